@@ -1,0 +1,290 @@
+"""Rotation helpers on top of `roma` (numpy and torch, batched over leading dims).
+
+Conventions
+-----------
+* Rotation matrices act on column vectors: ``x' = R @ x``. Shapes ``(..., 3, 3)``.
+* Axis-angle (rotation vector) ``aa = angle * axis``, shape ``(..., 3)``, angle in radians.
+* Quaternions are **XYZW** (scalar last), roma's convention, shape ``(..., 4)``.
+  Use ``roma.quat_wxyz_to_xyzw`` / ``roma.quat_xyzw_to_wxyz`` to convert.
+* 6D representation (Zhou et al., CVPR 2019): the first two **columns** of R concatenated,
+  ``[R[:, 0]; R[:, 1]]`` (shape ``(..., 6)``). Note that PyTorch3D's ``matrix_to_rotation_6d``
+  uses the first two *rows* instead; the two are not interchangeable.
+
+Every public function accepts a numpy array or a torch tensor. Torch inputs stay torch (dtype,
+device and autograd preserved); numpy inputs are computed in float64 and returned as numpy
+float64. The math is written once, against torch.
+
+This module also hosts the small numpy/torch bridge (`_to_torch`, `_restore`) that the other
+`reach.geometry` modules share.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import roma
+import torch
+
+__all__ = [
+    "axis_angle_to_matrix",
+    "matrix_to_axis_angle",
+    "quat_to_matrix",
+    "matrix_to_quat",
+    "matrix_to_6d",
+    "sixd_to_matrix",
+    "geodesic_angle",
+    "weighted_rotation_average_6d",
+    "chordal_l2_mean",
+    "mirror_rotation",
+    "mirror_axis_angle",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# numpy/torch bridge shared by reach.geometry
+# --------------------------------------------------------------------------------------------
+
+
+def _to_torch(*arrays: Any) -> tuple[list[torch.Tensor | None], bool]:
+    """Convert inputs to torch tensors of one floating dtype/device.
+
+    If any input is a torch tensor, the result uses the promoted floating dtype of the torch
+    inputs (non-floating torch inputs count as the default dtype) and the device of the first
+    torch input; non-torch inputs are converted to it. Otherwise everything becomes float64 on
+    the CPU. ``None`` passes through. Returns ``(tensors, inputs_were_numpy)``.
+    """
+    torch_inputs = [a for a in arrays if isinstance(a, torch.Tensor)]
+    if torch_inputs:
+        dtype = None
+        for a in torch_inputs:
+            d = a.dtype if a.is_floating_point() else torch.get_default_dtype()
+            dtype = d if dtype is None else torch.promote_types(dtype, d)
+        device = torch_inputs[0].device
+        is_numpy = False
+    else:
+        dtype, device, is_numpy = torch.float64, torch.device("cpu"), True
+    out: list[torch.Tensor | None] = []
+    for a in arrays:
+        if a is None:
+            out.append(None)
+        elif isinstance(a, torch.Tensor):
+            out.append(a.to(dtype=dtype, device=device))
+        else:
+            arr = np.asarray(a, dtype=np.float64)
+            if not arr.flags.writeable:
+                arr = arr.copy()
+            out.append(torch.as_tensor(arr, dtype=dtype, device=device))
+    return out, is_numpy
+
+
+def _restore(x: Any, is_numpy: bool) -> Any:
+    """Return torch results unchanged, or as numpy arrays (recursing into tuples/lists)."""
+    if not is_numpy:
+        return x
+    if isinstance(x, torch.Tensor):
+        return x.detach().cpu().numpy()
+    if isinstance(x, tuple):
+        return tuple(_restore(v, True) for v in x)
+    if isinstance(x, list):
+        return [_restore(v, True) for v in x]
+    return x
+
+
+def _shape(x: Any) -> tuple[int, ...]:
+    return tuple(x.shape) if hasattr(x, "shape") else tuple(np.shape(x))
+
+
+def _check_shape(x: Any, name: str, trailing: tuple[int, ...]) -> None:
+    """Raise ValueError unless ``x`` has shape ``(..., *trailing)``."""
+    shape = _shape(x)
+    n = len(trailing)
+    if len(shape) < n or shape[len(shape) - n :] != trailing:
+        want = ", ".join(["..."] + [str(t) for t in trailing])
+        raise ValueError(f"{name}: expected shape ({want}), got {shape}")
+
+
+# --------------------------------------------------------------------------------------------
+# conversions
+# --------------------------------------------------------------------------------------------
+
+
+def axis_angle_to_matrix(aa):
+    """Axis-angle ``(..., 3)`` [rad] -> rotation matrix ``(..., 3, 3)`` (Rodrigues, via roma)."""
+    _check_shape(aa, "aa", (3,))
+    (t,), is_np = _to_torch(aa)
+    return _restore(roma.rotvec_to_rotmat(t), is_np)
+
+
+def matrix_to_axis_angle(R):
+    """Rotation matrix ``(..., 3, 3)`` -> axis-angle ``(..., 3)``, angle in ``[0, pi]`` [rad]."""
+    _check_shape(R, "R", (3, 3))
+    (t,), is_np = _to_torch(R)
+    return _restore(roma.rotmat_to_rotvec(t), is_np)
+
+
+def quat_to_matrix(q):
+    """Quaternion ``(..., 4)`` in **XYZW** order -> rotation matrix ``(..., 3, 3)``.
+
+    The quaternion is normalised first (any non-zero scale is accepted).
+    """
+    _check_shape(q, "q", (4,))
+    (t,), is_np = _to_torch(q)
+    return _restore(roma.unitquat_to_rotmat(t / torch.linalg.norm(t, dim=-1, keepdim=True)), is_np)
+
+
+def matrix_to_quat(R):
+    """Rotation matrix ``(..., 3, 3)`` -> unit quaternion ``(..., 4)``, **XYZW**, with ``w >= 0``."""
+    _check_shape(R, "R", (3, 3))
+    (t,), is_np = _to_torch(R)
+    q = roma.rotmat_to_unitquat(t)
+    q = torch.where(q[..., 3:4] < 0, -q, q)
+    return _restore(q, is_np)
+
+
+def matrix_to_6d(R):
+    """Rotation matrix ``(..., 3, 3)`` -> 6D ``(..., 6)`` = ``[first column; second column]``."""
+    _check_shape(R, "R", (3, 3))
+    (t,), is_np = _to_torch(R)
+    return _restore(torch.cat([t[..., :, 0], t[..., :, 1]], dim=-1), is_np)
+
+
+def _sixd_to_matrix_t(x: torch.Tensor) -> torch.Tensor:
+    return roma.special_gramschmidt(torch.stack([x[..., 0:3], x[..., 3:6]], dim=-1))
+
+
+def sixd_to_matrix(x):
+    """6D ``(..., 6)`` -> rotation matrix ``(..., 3, 3)`` by Gram–Schmidt (Zhou et al.).
+
+    ``b1 = a1/|a1|``, ``b2 = normalise(a2 - (b1.a2) b1)``, ``b3 = b1 x b2``; ``R = [b1 b2 b3]``
+    (columns). Exact inverse of :func:`matrix_to_6d` on rotation matrices. Collinear or zero
+    input vectors give NaN.
+    """
+    _check_shape(x, "x", (6,))
+    (t,), is_np = _to_torch(x)
+    return _restore(_sixd_to_matrix_t(t), is_np)
+
+
+def _geodesic_angle_t(R1: torch.Tensor, R2: torch.Tensor) -> torch.Tensor:
+    Rr = R1.transpose(-1, -2) @ R2
+    cos = (Rr[..., 0, 0] + Rr[..., 1, 1] + Rr[..., 2, 2] - 1.0) * 0.5
+    v = torch.stack(
+        [Rr[..., 2, 1] - Rr[..., 1, 2], Rr[..., 0, 2] - Rr[..., 2, 0], Rr[..., 1, 0] - Rr[..., 0, 1]],
+        dim=-1,
+    )
+    s2 = (v * v).sum(-1)
+    pos = s2 > 0
+    sin = torch.where(pos, torch.sqrt(torch.where(pos, s2, torch.ones_like(s2))), torch.zeros_like(s2)) * 0.5
+    return torch.atan2(sin, cos)
+
+
+def geodesic_angle(R1, R2):
+    """Geodesic angle between rotations ``(..., 3, 3)`` (broadcast) -> ``(...)`` in ``[0, pi]`` rad.
+
+    Computed as ``atan2(|vee(A - A^T)|/2, (tr A - 1)/2)`` with ``A = R1^T R2``, which is accurate
+    near 0 and near pi (unlike arccos of the trace or roma's arcsin form). Differentiable, with
+    a zero (sub)gradient at identical inputs.
+    """
+    _check_shape(R1, "R1", (3, 3))
+    _check_shape(R2, "R2", (3, 3))
+    (a, b), is_np = _to_torch(R1, R2)
+    return _restore(_geodesic_angle_t(a, b), is_np)
+
+
+# --------------------------------------------------------------------------------------------
+# averaging
+# --------------------------------------------------------------------------------------------
+
+
+def _prepare_weights(R: torch.Tensor, w: torch.Tensor | None, on_zero_weight: str):
+    if on_zero_weight not in ("raise", "nan"):
+        raise ValueError(f"on_zero_weight: expected 'raise' or 'nan', got {on_zero_weight!r}")
+    batch = R.shape[:-2]
+    if w is None:
+        w = torch.ones(batch, dtype=R.dtype, device=R.device)
+    else:
+        try:
+            w = torch.broadcast_to(w, batch)
+        except RuntimeError:
+            raise ValueError(
+                f"w: expected shape broadcastable to {tuple(batch)} (R's (..., N)), got {tuple(w.shape)}"
+            ) from None
+    if bool((w < 0).any()) or bool(torch.isnan(w).any()):
+        raise ValueError("w: weights must be non-negative and not NaN")
+    total = w.sum(-1)
+    empty = total <= 0
+    if on_zero_weight == "raise" and bool(empty.any()):
+        idx = torch.nonzero(empty).tolist()[:5]
+        raise ValueError(f"w: all weights are zero for batch entries {idx}")
+    return w, total, empty
+
+
+def weighted_rotation_average_6d(R, w, on_zero_weight: str = "raise"):
+    """Paper's Multiview Unification: ``G^{-1}(sum_n c_n G(R_n) / sum_n c_n)``, G = 6D map.
+
+    Args:
+        R: ``(..., N, 3, 3)`` rotations of the N views (expressed in one common frame).
+        w: ``(..., N)`` non-negative confidences ``c_n`` (broadcastable). Zero-weight views are
+            ignored entirely (their R may be NaN/garbage). Equal weights give the plain 6D mean.
+        on_zero_weight: ``'raise'`` (ValueError if all weights of an entry are zero) or
+            ``'nan'`` (such entries return NaN).
+    Returns:
+        ``(..., 3, 3)`` rotation (Gram–Schmidt of the weighted mean 6D vector).
+    """
+    _check_shape(R, "R", (3, 3))
+    if len(_shape(R)) < 3:
+        raise ValueError(f"R: expected shape (..., N, 3, 3), got {_shape(R)}")
+    (Rt, wt), is_np = _to_torch(R, w)
+    wt, total, empty = _prepare_weights(Rt, wt, on_zero_weight)
+    g = torch.cat([Rt[..., :, 0], Rt[..., :, 1]], dim=-1)  # (..., N, 6)
+    use = (wt > 0)[..., None]
+    g = torch.where(use, g, torch.zeros_like(g))
+    mean = (g * wt[..., None]).sum(-2) / torch.where(empty, torch.ones_like(total), total)[..., None]
+    out = _sixd_to_matrix_t(mean)
+    out = torch.where(empty[..., None, None], torch.full_like(out, float("nan")), out)
+    return _restore(out, is_np)
+
+
+def chordal_l2_mean(R, w=None, on_zero_weight: str = "raise"):
+    """Chordal L2 mean: rotation nearest (Frobenius) to the weighted mean matrix.
+
+    Args:
+        R: ``(..., N, 3, 3)`` rotations.
+        w: optional ``(..., N)`` non-negative weights (default: equal). Zero-weight views are
+            ignored. ``on_zero_weight`` as in :func:`weighted_rotation_average_6d`.
+    Returns:
+        ``(..., 3, 3)``: ``U diag(1, 1, det(U V^T)) V^T`` for ``svd(sum w R / sum w) = U S V^T``.
+    """
+    _check_shape(R, "R", (3, 3))
+    if len(_shape(R)) < 3:
+        raise ValueError(f"R: expected shape (..., N, 3, 3), got {_shape(R)}")
+    (Rt, wt), is_np = _to_torch(R, w)
+    wt, total, empty = _prepare_weights(Rt, wt, on_zero_weight)
+    Ru = torch.where((wt > 0)[..., None, None], Rt, torch.zeros_like(Rt))
+    M = (Ru * wt[..., None, None]).sum(-3) / torch.where(empty, torch.ones_like(total), total)[..., None, None]
+    M = torch.where(empty[..., None, None], torch.eye(3, dtype=M.dtype, device=M.device).expand_as(M), M)
+    out = roma.special_procrustes(M)
+    out = torch.where(empty[..., None, None], torch.full_like(out, float("nan")), out)
+    return _restore(out, is_np)
+
+
+# --------------------------------------------------------------------------------------------
+# left/right mirroring (HaMeR-style estimators mirror left hands about the camera's x axis)
+# --------------------------------------------------------------------------------------------
+
+
+def mirror_rotation(R):
+    """``M R M`` with ``M = diag(-1, 1, 1)`` for ``R (..., 3, 3)``: the rotation seen in a mirror
+    that flips x (e.g. un-mirroring a left hand processed as a right hand). An involution."""
+    _check_shape(R, "R", (3, 3))
+    (t,), is_np = _to_torch(R)
+    m = torch.tensor([-1.0, 1.0, 1.0], dtype=t.dtype, device=t.device)
+    return _restore(t * m[:, None] * m[None, :], is_np)
+
+
+def mirror_axis_angle(aa):
+    """Axis-angle counterpart of :func:`mirror_rotation`: negate the y and z components."""
+    _check_shape(aa, "aa", (3,))
+    (t,), is_np = _to_torch(aa)
+    m = torch.tensor([1.0, -1.0, -1.0], dtype=t.dtype, device=t.device)
+    return _restore(t * m, is_np)

@@ -1,0 +1,219 @@
+"""``params.yaml`` → frozen, typed, validated configuration, read once at the CLI edge.
+
+Every section of ``params.yaml`` is described by a frozen dataclass below. A field's type
+annotation is its schema; bounds live in the field's metadata (``ge``/``le``/``gt``/``lt``,
+``choices``). :func:`load_params` rejects unknown keys, wrong types and out-of-range values with a
+one-line :class:`ParamsError` naming the dotted key, e.g.
+``params.yaml: synth.fps: expected a number >= 1, got 0``.
+
+``params.yaml`` stays plain YAML (no interpolation) so that ``dvc exp run -S key=value`` can
+rewrite it. Profiles (``profiles/*.yaml``) are partial overlays of the same schema;
+:func:`apply_overlay` merges one into a params mapping, and ``reach params`` exposes it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+
+class ParamsError(ValueError):
+    """A params file has an unknown key, a wrong type or an out-of-range value."""
+
+
+def _bounded(default: Any, **bounds: Any) -> Any:
+    return field(default=default, metadata=bounds)
+
+
+def _tuple(default: tuple, **bounds: Any) -> Any:
+    return field(default_factory=lambda: default, metadata=bounds)
+
+
+@dataclass(frozen=True)
+class BaseParams:
+    """Settings shared by every stage."""
+
+    seed: int = _bounded(0, ge=0)
+
+
+@dataclass(frozen=True)
+class SynthParams:
+    """The synthetic twin of the REACH capture (``reach synth``)."""
+
+    rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1)
+    n_subjects: int = _bounded(10, ge=1, le=200)
+    takes_per_subject: int = _bounded(1, ge=1, le=20)
+    activities_per_take: int = _bounded(3, ge=1, le=12)
+    duration_s: float = _bounded(8.0, gt=0.0, le=3600.0)
+    fps: float = _bounded(30.0, ge=1.0, le=240.0)
+    n_room_cameras: int = _bounded(4, ge=1, le=16)
+    room_width: int = _bounded(640, ge=32, le=8192)
+    room_height: int = _bounded(480, ge=24, le=8192)
+    chest_size: int = _bounded(384, ge=32, le=4096)
+    chest_fov_deg: float = _bounded(175.0, ge=90.0, le=200.0)
+    supersample: int = _bounded(1, ge=1, le=4)
+    noise_sigma: float = _bounded(0.01, ge=0.0, le=0.5)
+    max_start_offset_s: float = _bounded(0.5, ge=0.0, le=60.0)
+    max_drift_ppm: float = _bounded(50.0, ge=0.0, le=1000.0)
+    drop_rate: float = _bounded(0.002, ge=0.0, le=0.2)
+    strobe_lead_s: float = _bounded(1.0, gt=0.0, le=60.0)
+
+
+@dataclass(frozen=True)
+class Params:
+    """The whole ``params.yaml``."""
+
+    base: BaseParams = field(default_factory=BaseParams)
+    synth: SynthParams = field(default_factory=SynthParams)
+
+
+# --------------------------------------------------------------------------------------------
+# Generic validation
+# --------------------------------------------------------------------------------------------
+
+
+def _describe(bounds: Mapping[str, Any]) -> str:
+    words = {"ge": ">=", "gt": ">", "le": "<=", "lt": "<"}
+    return " and ".join(f"{words[k]} {v}" for k, v in bounds.items() if k in words)
+
+
+def _check_bounds(value: Any, bounds: Mapping[str, Any], key: str, src: str, kind: str) -> None:
+    ok = (
+        ("ge" not in bounds or value >= bounds["ge"])
+        and ("gt" not in bounds or value > bounds["gt"])
+        and ("le" not in bounds or value <= bounds["le"])
+        and ("lt" not in bounds or value < bounds["lt"])
+    )
+    if not ok:
+        raise ParamsError(f"{src}: {key}: expected {kind} {_describe(bounds)}, got {value!r}")
+
+
+def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) -> Any:
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, key, src)
+    if origin is Literal:
+        choices = typing.get_args(tp)
+        if value not in choices:
+            raise ParamsError(f"{src}: {key}: expected one of {list(choices)}, got {value!r}")
+        return value
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _coerce(value, inner, bounds, key, src)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ParamsError(f"{src}: {key}: expected a list, got {value!r}")
+        (inner, _ellipsis) = typing.get_args(tp)
+        if len(value) < bounds.get("min_len", 0):
+            raise ParamsError(f"{src}: {key}: expected at least {bounds['min_len']} item(s), got {len(value)}")
+        items = tuple(_coerce(v, inner, {}, f"{key}[{i}]", src) for i, v in enumerate(value))
+        if len(set(items)) != len(items):
+            raise ParamsError(f"{src}: {key}: items must be unique, got {list(value)}")
+        return items
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ParamsError(f"{src}: {key}: expected a mapping, got {value!r}")
+        _k, inner = typing.get_args(tp)
+        return types.MappingProxyType({str(k): _coerce(v, inner, {}, f"{key}.{k}", src) for k, v in value.items()})
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ParamsError(f"{src}: {key}: expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParamsError(f"{src}: {key}: expected an integer, got {value!r}")
+        _check_bounds(value, bounds, key, src, "an integer")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParamsError(f"{src}: {key}: expected a number, got {value!r}")
+        if value != value or value in (float("inf"), float("-inf")):
+            raise ParamsError(f"{src}: {key}: expected a finite number, got {value!r}")
+        _check_bounds(float(value), bounds, key, src, "a number")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str) or not value:
+            raise ParamsError(f"{src}: {key}: expected a non-empty string, got {value!r}")
+        if "choices" in bounds and value not in bounds["choices"]:
+            raise ParamsError(f"{src}: {key}: expected one of {list(bounds['choices'])}, got {value!r}")
+        return value
+    raise TypeError(f"unsupported params annotation {tp!r} at {key}")  # programming error
+
+
+def _build(cls: type, raw: Any, prefix: str, src: str) -> Any:
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, Mapping):
+        raise ParamsError(f"{src}: {prefix or 'top level'}: expected a mapping, got {raw!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(raw) - set(fields))
+    if unknown:
+        where = f"{prefix}." if prefix else ""
+        raise ParamsError(f"{src}: {where}{unknown[0]}: unknown key (known: {', '.join(sorted(fields))})")
+    values = {}
+    for name, f in fields.items():
+        if name in raw:
+            key = f"{prefix}.{name}" if prefix else name
+            values[name] = _coerce(raw[name], hints[name], f.metadata, key, src)
+    return cls(**values)
+
+
+def parse_params(raw: Any, src: str = "params.yaml") -> Params:
+    """Validate a parsed params mapping. Missing keys take the dataclass defaults."""
+    return _build(Params, raw, "", src)
+
+
+def read_yaml(path: Path) -> dict:
+    """Read a plain-YAML mapping, with errors that name the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ParamsError(f"{path}: file not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"{path}: not valid YAML ({exc.__class__.__name__}: {str(exc).splitlines()[0]})") from None
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise ParamsError(f"{path}: expected a mapping at the top level")
+    return raw
+
+
+def load_params(path: Path | str = "params.yaml") -> Params:
+    """Read and validate ``params.yaml`` (once, at the CLI edge)."""
+    path = Path(path)
+    return parse_params(read_yaml(path), src=str(path))
+
+
+def apply_overlay(base: Mapping[str, Any], overlay: Mapping[str, Any]) -> dict:
+    """Recursively merge ``overlay`` into ``base`` (a profile onto params); lists are replaced."""
+    merged = dict(base)
+    for key, value in overlay.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = apply_overlay(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def flatten(raw: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` → ``{"a.b": 1}`` — the key form of ``dvc exp run -S``."""
+    flat: dict[str, Any] = {}
+    for key, value in raw.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, dotted + "."))
+        else:
+            flat[dotted] = value
+    return flat
