@@ -102,6 +102,23 @@ def check_capture(
                    f"{len(cap.chest_videos)} chest cameras, {len(cap.calibration.markers.corners)} markers")
 
 
+@app.command("synth")
+@user_errors
+def synth(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Where the takes go, in the capture layout.")] = paths.CAPTURES,
+    truth: Annotated[Path, typer.Option(help="Where the ground truth goes (evaluation only).")] = paths.TRUTH,
+    stats: Annotated[Path, typer.Option(help="Twin statistics (JSON metrics).")] = paths.REPORTS / "twin_stats.json",
+    figure: Annotated[Path, typer.Option(help="Contact sheet of one take (PNG).")] = paths.FIGURES / "twin.png",
+    workers: Annotated[int, typer.Option(min=1, max=64, help="Takes rendered in parallel.")] = 2,
+) -> None:
+    """Render the synthetic twin of the REACH capture: takes in the capture layout + ground truth."""
+    from reach.synth.twin import run_synth
+
+    cfg = load_params(params)
+    run_synth(cfg.synth, cfg.base.seed, captures=captures, truth=truth, stats=stats, figure=figure, workers=workers)
+
+
 def _plain(obj):
     """Dataclass dicts hold tuples and mapping proxies; YAML wants lists and dicts."""
     if isinstance(obj, (tuple, list)):

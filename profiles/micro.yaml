@@ -1,0 +1,10 @@
+# The tiny profile of the end-to-end test (tests/test_e2e.py): every stage, seconds each.
+synth:
+  n_subjects: 2
+  activities_per_take: 1
+  duration_s: 1.0
+  fps: 10.0
+  room_width: 160
+  room_height: 120
+  chest_size: 192
+  strobe_lead_s: 0.8

@@ -1,0 +1,114 @@
+"""What the twin contains, measured from its ground truth: ``reports/twin_stats.json`` and the
+contact sheet ``reports/figures/twin.png`` (one frame of every camera, ground-truth hands drawn).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from reach.body.joints import BONES
+from reach.io.capture import load_capture
+from reach.io.shards import read_arrays
+from reach.io.video import read_frames
+from reach.synth.truth import interp_at
+
+DISTANCE_BINS = (("near_lt4m", 0.0, 4.0), ("medium_4to8m", 4.0, 8.0), ("distant_gt8m", 8.0, np.inf))
+OCCLUDED_BELOW = 0.5  # a hand is occluded when less than this share of its unoccluded pixels shows
+SIDES = ("left", "right")
+#: BGR colours of the paper's figures: left hand red, right hand blue.
+HAND_BGR = {"left": (40, 40, 230), "right": (230, 120, 30)}
+
+
+def twin_stats(take_dirs: list[Path], truth_root: Path) -> dict:
+    """Flat statistics over all takes.
+
+    Keys: counts (takes, subjects, rooms, room/chest frames), hand size in room views (median
+    and 10th/90th percentile of the projected hand's extent, px) per distance bin, and per room
+    camera slot and hand the share of in-view frames where the hand is occluded.
+    """
+    takes, subjects, rooms = set(), set(), set()
+    room_frames = chest_frames = 0
+    spans = {b[0]: [] for b in DISTANCE_BINS}
+    occl: dict[str, list[bool]] = {}
+    for take_dir in take_dirs:
+        cap = load_capture(take_dir, check_videos=False)
+        takes.add(cap.take.take_id)
+        subjects.add(cap.subject.subject_id)
+        rooms.add(cap.take.room_id)
+        fr = read_arrays(truth_root / cap.take.take_id / "frames")
+        cams = fr["camera"].astype(str)
+        is_chest = np.char.startswith(cams, "chest_")
+        chest_frames += int(is_chest.sum())
+        room_frames += int((~is_chest).sum())
+        slot = {c: i for i, c in enumerate(cap.room_camera_ids)}
+        for side in SIDES:
+            full, vis = fr[f"{side}_full_px"], fr[f"{side}_visible_px"]
+            span, dist = fr[f"{side}_span_px"], fr[f"{side}_distance_m"]
+            for name, lo, hi in DISTANCE_BINS:
+                sel = ~is_chest & (full > 0) & (dist >= lo) & (dist < hi) & np.isfinite(span)
+                spans[name].extend(span[sel].tolist())
+            for cam in cap.room_camera_ids:
+                sel = (cams == cam) & (full > 0)
+                occl.setdefault(f"occluded_{side}_cam{slot[cam]}", []).extend((vis[sel] < OCCLUDED_BELOW * full[sel]).tolist())
+    out: dict[str, float] = {"takes": len(takes), "subjects": len(subjects), "rooms": len(rooms),
+                             "room_frames": room_frames, "chest_frames": chest_frames}
+    for name, values in spans.items():
+        v = np.asarray(values)
+        out[f"hand_px_{name}_count"] = int(v.size)
+        for q in (10, 50, 90):
+            out[f"hand_px_{name}_p{q}"] = float(np.percentile(v, q)) if v.size else -1.0
+    for key, flags in sorted(occl.items()):
+        out[key] = float(np.mean(flags)) if flags else -1.0
+    return out
+
+
+def _draw_hand(img: np.ndarray, uv: np.ndarray, colour, scale: float) -> None:
+    if not np.isfinite(uv).all():
+        return
+    p = np.round(uv * scale).astype(int)
+    for a, b in BONES:
+        cv2.line(img, tuple(p[a]), tuple(p[b]), colour, 1, cv2.LINE_AA)
+    for q in p:
+        cv2.circle(img, tuple(q), 1, colour, -1, cv2.LINE_AA)
+
+
+def contact_sheet(take_dir: Path, truth_root: Path, out_png: Path, tile_width: int = 480) -> None:
+    """One frame (the take's middle) of every camera, ground-truth hands drawn, tiled in a grid."""
+    cap = load_capture(take_dir, check_videos=False)
+    truth = truth_root / cap.take.take_id
+    hands = read_arrays(truth / "hands", columns=["time", "left_joints", "right_joints"])
+    fr = read_arrays(truth / "frames", columns=["camera", "frame", "time", "cam_from_world"])
+    cams = fr["camera"].astype(str)
+    tiles = []
+    views = [(c, cap.room_camera(c), cap.room_videos[c]) for c in cap.room_camera_ids]
+    views += [(f"chest_{s}", None, cap.chest_videos[s]) for s in ("left", "right")]
+    for name, cam, video in views:
+        sel = np.flatnonzero(cams == name)
+        k = sel[len(sel) // 2]
+        frame_idx, t = int(fr["frame"][k]), float(fr["time"][k])
+        if cam is None:  # chest: its pose at that frame
+            T = fr["cam_from_world"][k]
+            cam = cap.chest_camera(name.removeprefix("chest_"), R=T[:3, :3], t=T[:3, 3])
+        img = read_frames(video, [frame_idx])[0]
+        scale = tile_width / img.shape[1]
+        img = cv2.resize(img, (tile_width, int(round(img.shape[0] * scale))), interpolation=cv2.INTER_AREA)
+        for side in SIDES:
+            joints = interp_at(hands["time"], hands[f"{side}_joints"], t)
+            _draw_hand(img, cam.project(joints), HAND_BGR[side], scale)
+        cv2.putText(img, f"{name}  frame {frame_idx}", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(img)
+    h = max(t.shape[0] for t in tiles)
+    tiles = [cv2.copyMakeBorder(t, 0, h - t.shape[0], 0, 0, cv2.BORDER_CONSTANT) for t in tiles]
+    cols = 3
+    while len(tiles) % cols:
+        tiles.append(np.zeros_like(tiles[0]))
+    grid = np.vstack([np.hstack(tiles[i:i + cols]) for i in range(0, len(tiles), cols)])
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    from reach.io.atomic import atomic_path
+
+    with atomic_path(out_png) as tmp:
+        if not cv2.imwrite(str(tmp), grid):
+            raise OSError(f"{out_png}: could not write PNG")

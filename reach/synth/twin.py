@@ -1,0 +1,412 @@
+"""``reach synth``: render the synthetic twin of the REACH capture.
+
+For every take: a subject performs activities in a room (:mod:`reach.synth.activities`), the
+room cameras and the two chest fisheye cameras record it on their own clocks with a strobe
+before and after (:mod:`reach.synth.timing`), and the take is written in the capture layout
+(:mod:`reach.io.capture`) under ``captures/<take_id>/``. The ground truth goes to
+``truth/<take_id>/`` — read only by evaluation stages:
+
+- ``hands/``   (shards) the motion grid: time, per hand MANO params + 21 joints, grasp, contact,
+  activity, phase; body joints.
+- ``frames/``  (shards) per recorded frame of every camera: content time, chest camera pose,
+  per-hand visible / unoccluded pixel counts, projected hand width (px), distance (m).
+- ``clocks.json`` per camera clock (start, drift, dropped frames), strobe flash times, and the
+  frames each flash touches.
+
+The motion is simulated on a grid four times finer than the cameras' frame rate; every
+camera frame is rendered at its own true content time with positions interpolated linearly
+on that grid (rotations of chest cameras by slerp), and the truth records what was rendered.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from reach.body.hand import HandLayer, build_reach_hand
+from reach.io.atomic import atomic_dir, write_json_atomic
+from reach.io.capture import (
+    Calibration,
+    ChestCameraCalib,
+    ChestRig,
+    MarkerBoard,
+    RoomCameraCalib,
+    StrobeInfo,
+    SubjectInfo,
+    TakeInfo,
+    write_capture_metadata,
+)
+from reach.io.shards import ShardWriter
+from reach.io.video import VideoWriter
+from reach.params import SynthParams
+from reach.render.post import to_uint8_bgr
+from reach.render.raycast import render, render_dynamic, render_static
+from reach.render.scene import Label, Scene
+from reach.synth import activities as act
+from reach.synth import assemble
+from reach.synth.assemble import MARKER_DICTIONARY, chest_camera, hand_primitives, room_camera, room_scene
+from reach.synth.truth import interp_weights
+from reach.synth.people import Subject, make_subjects
+from reach.synth.rooms import Room, make_rooms, select_cameras
+from reach.synth.timing import CameraClock, Strobe, sample_clock
+
+SIM_OVERSAMPLE = 4
+SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class TakePlan:
+    """What one take is: who, where, doing what, and its seed."""
+
+    take_id: str
+    room_index: int
+    subject_index: int
+    activities: tuple[str, ...]
+    seed: int
+
+
+def plan_takes(cfg: SynthParams, seed: int) -> list[TakePlan]:
+    """Deterministic take list: subjects rotate through rooms and activities."""
+    rng = np.random.default_rng([seed, 1])
+    names = act.ACTIVITIES
+    plans = []
+    for s in range(cfg.n_subjects):
+        for k in range(cfg.takes_per_subject):
+            room_index = (s + k) % len(cfg.rooms)
+            chosen = tuple(str(a) for a in rng.choice(names, size=min(cfg.activities_per_take, len(names)), replace=False))
+            plans.append(TakePlan(f"take_s{s:02d}_{k:02d}", room_index, s, chosen, int(rng.integers(2**31))))
+    return plans
+
+
+class _PoseTrack:
+    """Rigid poses (T, 4, 4) on the motion grid, interpolated by quaternion nlerp + lerp (the
+    grid is fine enough that nlerp and slerp differ by far less than a millidegree)."""
+
+    def __init__(self, poses: np.ndarray):
+        q = Rotation.from_matrix(poses[:, :3, :3]).as_quat()  # (T, 4) xyzw
+        flip = np.cumprod(np.where(np.sum(q[1:] * q[:-1], axis=1) < 0, -1.0, 1.0))
+        q[1:] *= flip[:, None]  # one hemisphere along the track
+        self.q, self.p = q, poses[:, :3, 3]
+
+    def at(self, i: int, j: int, w: float) -> np.ndarray:
+        q = (1 - w) * self.q[i] + w * self.q[j]
+        out = np.eye(4)
+        out[:3, :3] = Rotation.from_quat(q / np.linalg.norm(q)).as_matrix()
+        out[:3, 3] = (1 - w) * self.p[i] + w * self.p[j]
+        return out
+
+
+class _Sensor:
+    """Per-camera sensor: strobe row gains, then read + signal-dependent noise drawn from a bank
+    of pre-sampled fields (drawing fresh normals per frame costs more than rendering one)."""
+
+    def __init__(self, rng: np.random.Generator, height: int, width: int, sigma: float, bank: int = 8):
+        self.rng, self.sigma = rng, sigma
+        self.bank = rng.standard_normal((bank, height, width, 3), dtype=np.float32) if sigma > 0 else None
+
+    def __call__(self, color: np.ndarray, row_gain: np.ndarray) -> np.ndarray:
+        img = color * row_gain.astype(np.float32)[:, None, None]
+        if self.bank is not None:
+            noise = self.bank[self.rng.integers(len(self.bank))]
+            if self.rng.random() < 0.5:
+                noise = noise[::-1]
+            img = img + self.sigma * (0.5 + np.sqrt(np.clip(img, 0, None))) * noise
+        return to_uint8_bgr(img)
+
+
+# --------------------------------------------------------------------------------------------
+# One take
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _State:
+    """Everything dynamic at one instant, ready for the renderer."""
+
+    scene: Scene  # person + hands + props
+    points: np.ndarray  # (P, 3) points spanning the dynamic scene (for ROIs)
+    hand_joints: dict  # side -> (21, 3)
+    hand_scene: dict  # side -> Scene of that hand alone
+    chest: dict  # side -> (4, 4) cam_from_world
+
+
+class _Take:
+    """A simulated take: its motion on the fine grid, posed hands, the static room."""
+
+    def __init__(self, plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject):
+        self.plan, self.cfg, self.room, self.subject = plan, cfg, room, subject
+        self.rng = np.random.default_rng([plan.seed, 3])
+        self.duration = cfg.duration_s + 2 * cfg.strobe_lead_s
+        sim_fps = cfg.fps * SIM_OVERSAMPLE
+        n = int(np.ceil((self.duration + cfg.max_start_offset_s + 1.0) * sim_fps))
+        self.motion = act.simulate_take(room, subject, plan.activities, fps=sim_fps, n_frames=n,
+                                        rng=np.random.default_rng([plan.seed, 2]))
+        self.grid = np.asarray(self.motion.time, float) - cfg.max_start_offset_s - 0.5
+        self.betas = self.hand_betas(subject)
+        self.hand_joints = {side: self._pose_hand(side) for side in SIDES}
+        self.static = room_scene(room)
+        self.strobe = Strobe.bracketing(self.duration, cfg.strobe_lead_s)
+        self.object_tracks = [_PoseTrack(o.pose) for o in self.motion.objects]
+        self.chest_tracks = {"left": _PoseTrack(self.motion.cam_from_world_left),
+                             "right": _PoseTrack(self.motion.cam_from_world_right)}
+
+    @staticmethod
+    def hand_betas(subject: Subject) -> np.ndarray:
+        """The subject's shape coefficients without the overall-size mode β0: the hand's size is
+        the measured ``hand_length_m`` / ``hand_width_m`` (as the paper scales its hands)."""
+        betas = np.asarray(subject.betas, float).copy()
+        betas[0] = 0.0
+        return betas
+
+    def _pose_hand(self, side: str) -> np.ndarray:
+        h = self.motion.hands[side]
+        layer = HandLayer(build_reach_hand(side, self.subject.hand_length_m, self.subject.hand_width_m),
+                          flat_hand_mean=True, dtype=torch.float64)
+        T = len(self.grid)
+        with torch.no_grad():
+            res = layer(torch.as_tensor(h.global_orient), torch.as_tensor(h.hand_pose),
+                        torch.as_tensor(np.broadcast_to(self.betas, (T, 10)).copy()), torch.as_tensor(h.wrist))
+        return res.joints.numpy()
+
+    def state(self, t: float) -> _State:
+        (i,), (j,), (w,) = (np.atleast_1d(x) for x in interp_weights(self.grid, t))
+        m, g = self.motion, self.motion.geometry
+        lerp = lambda arr: (1 - w) * arr[i] + w * arr[j]  # noqa: E731
+        prims = assemble.body_primitives(lerp(g.capsules_a), lerp(g.capsules_b), g.radii, g.capsule_names,
+                                         lerp(g.ellipsoid_centres), g.ellipsoid_axes[i if w < 0.5 else j],
+                                         g.ellipsoid_radii, g.ellipsoid_names, self.subject)
+        hand_scene, hand_joints = {}, {}
+        for side in SIDES:
+            joints = lerp(self.hand_joints[side])
+            caps = hand_primitives(joints, side, self.subject.hand_width_m, tuple(self.subject.skin_rgb))
+            prims.append(caps)
+            hand_joints[side] = joints
+            hand_scene[side] = Scene([caps], lights=self.static.lights, ambient=self.static.ambient)
+        objs = m.objects
+        if objs:
+            poses = np.stack([track.at(i, j, w) for track in self.object_tracks])
+            prims += assemble.object_primitives([o.shape for o in objs], np.stack([lerp(o.sizes) for o in objs]),
+                                                poses, [o.material for o in objs])
+        chest = {side: track.at(i, j, w) for side, track in self.chest_tracks.items()}
+        points = np.concatenate([lerp(g.capsules_a), lerp(g.capsules_b), lerp(g.ellipsoid_centres), *hand_joints.values()])
+        scene = Scene(prims, lights=self.static.lights, ambient=self.static.ambient, id_offset=100_000)
+        return _State(scene, points, hand_joints, hand_scene, chest)
+
+
+def _roi(cam, points: np.ndarray, pad_m: float = 0.35):
+    """Pixel box (x0, y0, x1, y1) holding the dynamic scene, or None (whole image)."""
+    uv, valid = cam.project(points, return_valid=True)
+    if not valid.all():
+        return None
+    depth = cam.world_to_cam(points)[:, 2]
+    pad = pad_m * cam.K[0, 0] / max(depth.min(), 0.3)
+    x0, y0 = np.floor(uv.min(0) - pad).astype(int)
+    x1, y1 = np.ceil(uv.max(0) + pad).astype(int)
+    x0, y0 = max(x0, 0), max(y0, 0)
+    x1, y1 = min(x1, cam.width), min(y1, cam.height)
+    if x1 <= x0 or y1 <= y0:
+        return (0, 0, 1, 1)
+    return (int(x0), int(y0), int(x1), int(y1))
+
+
+def _hand_visibility(cam, result_label, state: _State, dirs, origin) -> dict:
+    """Per hand: visible label pixels, pixels the hand covers when nothing occludes it,
+    projected hand width (px) and distance (m)."""
+    out = {}
+    for side, label in (("left", Label.LEFT_HAND), ("right", Label.RIGHT_HAND)):
+        j = state.hand_joints[side]
+        roi = _roi(cam, j, pad_m=0.03)
+        dist = float(np.linalg.norm(j.mean(0) - cam.center))
+        if roi is None:
+            out[side] = (0, 0, np.nan, dist)
+            continue
+        x0, y0, x1, y1 = roi
+        sub = np.ascontiguousarray(dirs[y0:y1, x0:x1])
+        alone = render(state.hand_scene[side], origin, sub)
+        full = int((alone.label == label).sum())
+        visible = int((result_label[y0:y1, x0:x1] == label).sum())
+        uv = cam.project(j)
+        width_px = float(np.linalg.norm(uv[[1, 7]].mean(0) - uv[0]) if np.isfinite(uv).all() else np.nan)
+        span = float(np.max(np.ptp(uv, axis=0))) if np.isfinite(uv).all() else np.nan
+        out[side] = (visible, full, span, dist)
+    return out
+
+
+def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, captures: Path, truth: Path) -> dict:
+    """Render and write one take.
+
+    Returns ``{"take_id", "room", "subject", "timings": {camera: (frames, seconds)}}``.
+    """
+    take = _Take(plan, cfg, room, subject)
+    rng = take.rng
+    mounts = select_cameras(room, cfg.n_room_cameras)
+    room_cams = {m.name: room_camera(m, cfg.room_width, cfg.room_height, rng) for m in mounts}
+    chest_cams = {side: chest_camera(cfg.chest_size, cfg.chest_fov_deg) for side in SIDES}
+    clocks = {name: sample_clock(rng, fps=cfg.fps, duration_s=take.duration, max_start_offset_s=cfg.max_start_offset_s,
+                                 max_drift_ppm=cfg.max_drift_ppm, drop_rate=cfg.drop_rate)
+              for name in [*room_cams, *(f"chest_{s}" for s in SIDES)]}
+    frame_rows, timings = [], {}
+    with atomic_dir(captures / plan.take_id) as cap_dir, atomic_dir(truth / plan.take_id) as truth_dir:
+        (cap_dir / "room").mkdir()
+        (cap_dir / "chest").mkdir()
+        for name, cam in room_cams.items():
+            t_cam = time.perf_counter()
+            clock = clocks[name]
+            origin, dirs = cam.pixel_grid_rays_world()
+            layer = render_static(take.static, origin, dirs)
+            gains = take.strobe.row_gains(clock, clock.frame_times(), cam.height)
+            sensor = _Sensor(rng, cam.height, cam.width, cfg.noise_sigma)
+            with VideoWriter(cap_dir / "room" / f"{name}.mp4", cfg.fps, (cam.width, cam.height)) as video:
+                for k, t in enumerate(clock.content_times()):
+                    st = take.state(float(t))
+                    res = render_dynamic(layer, st.scene, roi=_roi(cam, st.points))
+                    video.write(sensor(res.color, gains[k]))
+                    vis = _hand_visibility(cam, res.label, st, dirs, origin)
+                    frame_rows.append(_frame_row(name, k, t, vis, None))
+            timings[name] = (clock.n_frames, time.perf_counter() - t_cam)
+        for side, cam0 in chest_cams.items():
+            t_cam = time.perf_counter()
+            clock = clocks[f"chest_{side}"]
+            dirs_cam = cam0.pixel_rays_cam(cam0.pixel_grid(1))
+            gains = take.strobe.row_gains(clock, clock.frame_times(), cam0.height)
+            sensor = _Sensor(rng, cam0.height, cam0.width, cfg.noise_sigma)
+            with VideoWriter(cap_dir / "chest" / f"{side}.mp4", cfg.fps, (cam0.width, cam0.height)) as video:
+                for k, t in enumerate(clock.content_times()):
+                    st = take.state(float(t))
+                    pose = st.chest[side]
+                    R, tr = pose[:3, :3], pose[:3, 3]
+                    origin = -R.T @ tr
+                    dirs = dirs_cam @ R  # (R^T d) for every ray
+                    res = render(Scene([*take.static.primitives, *st.scene.primitives], lights=take.static.lights,
+                                       ambient=take.static.ambient), origin, dirs)
+                    video.write(sensor(res.color, gains[k]))
+                    frame_rows.append(_frame_row(f"chest_{side}", k, t, None, pose))
+            timings[f"chest_{side}"] = (clock.n_frames, time.perf_counter() - t_cam)
+        calib = Calibration(
+            room_cameras={n: RoomCameraCalib(n, c.width, c.height, c.K, c.dist, c.R, c.t) for n, c in room_cams.items()},
+            chest_cameras={s: ChestCameraCalib(s, c.width, c.height, c.K, c.D, cfg.chest_fov_deg) for s, c in chest_cams.items()},
+            chest_rig=ChestRig(take.motion.right_from_left[:3, :3], take.motion.right_from_left[:3, 3]),
+            markers=MarkerBoard(MARKER_DICTIONARY, float(room.markers[0].size),
+                                {int(m.marker_id): m.corners for m in room.markers}),
+        )
+        info = TakeInfo(plan.take_id, room.name, subject.subject_id, cfg.fps,
+                        StrobeInfo(2, 2, take.strobe.duration_s, 0.25), activities=plan.activities)
+        write_capture_metadata(cap_dir, calib, info, SubjectInfo(**subject.to_subject_json()))
+        _write_truth(truth_dir, take, clocks, frame_rows, {**room_cams, **{f"chest_{s}": c for s, c in chest_cams.items()}})
+    return {"take_id": plan.take_id, "room": room.name, "subject": subject.subject_id, "timings": timings}
+
+
+def _frame_row(camera: str, k: int, t: float, vis: dict | None, pose: np.ndarray | None) -> dict:
+    row = {"camera": camera, "frame": int(k), "time": float(t),
+           "cam_from_world": (pose if pose is not None else np.full((4, 4), np.nan)).astype(np.float64)}
+    for side in SIDES:
+        v = vis[side] if vis else (0, 0, np.nan, np.nan)
+        row[f"{side}_visible_px"], row[f"{side}_full_px"] = int(v[0]), int(v[1])
+        row[f"{side}_span_px"], row[f"{side}_distance_m"] = float(v[2]), float(v[3])
+    return row
+
+
+def _write_truth(out: Path, take: _Take, clocks: dict, frame_rows: list, cameras: dict) -> None:
+    m = take.motion
+    cols = {"time": take.grid, "activity": np.asarray(m.activity, dtype=str), "phase": np.asarray(m.phase, dtype=str),
+            "body_joints": m.body_joints}
+    for side in SIDES:
+        h = m.hands[side]
+        cols[f"{side}_global_orient"] = h.global_orient
+        cols[f"{side}_hand_pose"] = h.hand_pose
+        cols[f"{side}_betas"] = np.broadcast_to(take.betas, (len(take.grid), 10)).copy()
+        cols[f"{side}_transl"] = h.wrist
+        cols[f"{side}_joints"] = take.hand_joints[side]
+        cols[f"{side}_grasp"] = np.asarray(h.grasp_label, dtype=str)
+        cols[f"{side}_contact"] = np.asarray(h.contact, dtype=bool)
+    with ShardWriter(out / "hands", metadata={"flat_hand_mean": True, "joint_order": "canonical21"}) as w:
+        w.write(cols)
+    rows = {k: [r[k] for r in frame_rows] for k in frame_rows[0]}
+    rows["cam_from_world"] = np.stack(rows["cam_from_world"])
+    with ShardWriter(out / "frames") as w:
+        w.write({k: np.asarray(v) for k, v in rows.items()})
+    height = {name: cam.height for name, cam in cameras.items()}
+    write_json_atomic(out / "clocks.json", {
+        "strobe": {"times_s": list(take.strobe.times_s), "duration_s": take.strobe.duration_s},
+        "cameras": {name: {**dataclasses.asdict(c), "dropped": list(c.dropped),
+                           "flash_frames": take.strobe.frames_touched(c, height[name]).tolist()}
+                    for name, c in clocks.items()},
+    })
+
+
+# --------------------------------------------------------------------------------------------
+# The whole twin
+# --------------------------------------------------------------------------------------------
+
+
+def _render_one(args) -> dict:
+    plan, cfg, seed, captures, truth = args
+    torch.set_num_threads(1)
+    rooms = _rooms(cfg, seed)
+    subjects = make_subjects(cfg.n_subjects, seed)
+    return write_take(plan, cfg, rooms[plan.room_index], subjects[plan.subject_index], captures, truth)
+
+
+def _rooms(cfg: SynthParams, seed: int) -> list[Room]:
+    by_name = {r.name: r for r in make_rooms(seed)}
+    unknown = [n for n in cfg.rooms if n not in by_name]
+    if unknown:
+        raise ValueError(f"synth.rooms: unknown room {unknown[0]!r} (known: {', '.join(by_name)})")
+    return [by_name[n] for n in cfg.rooms]
+
+
+def synthesize(cfg: SynthParams, seed: int, captures: Path, truth: Path, workers: int = 1) -> list[dict]:
+    """Render every take of the twin into ``captures`` and ``truth`` (both fully rewritten).
+
+    Takes are independent and rendered by ``workers`` processes (one torch thread each).
+    Returns one summary per take (see :func:`write_take`).
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    _rooms(cfg, seed)  # fail early on a bad room name
+    plans = plan_takes(cfg, seed)
+    with atomic_dir(captures) as cap_tmp, atomic_dir(truth) as truth_tmp:
+        jobs = [(plan, cfg, seed, cap_tmp, truth_tmp) for plan in plans]
+        with tqdm(total=len(plans), desc="synth", unit="take") as bar:
+            if workers == 1:
+                summaries = []
+                for job in jobs:
+                    summaries.append(_render_one(job))
+                    bar.update()
+            else:
+                import multiprocessing as mp
+
+                with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+                    summaries = []
+                    for summary in pool.map(_render_one, jobs):
+                        summaries.append(summary)
+                        bar.update()
+    return summaries
+
+
+def run_synth(cfg: SynthParams, seed: int, *, captures: Path, truth: Path, stats: Path, figure: Path,
+              workers: int = 1) -> None:
+    """The ``synth`` stage: render the twin, then measure it and draw its contact sheet."""
+    from reach.synth.stats import contact_sheet, twin_stats
+
+    t0 = time.perf_counter()
+    synthesize(cfg, seed, captures, truth, workers=workers)
+    elapsed = time.perf_counter() - t0
+    from reach.io.capture import find_captures
+
+    takes = find_captures(captures)
+    summary = twin_stats(takes, truth)
+    summary["synth_seconds"] = round(elapsed, 1)
+    write_json_atomic(stats, summary)
+    contact_sheet(takes[0], truth, figure)
+    print(f"synth: {summary['takes']} takes, {summary['room_frames']} room + {summary['chest_frames']} chest frames "
+          f"in {elapsed:.0f} s")

@@ -1,0 +1,193 @@
+"""The synthetic twin, end to end on a tiny take: what is rendered agrees with the ground truth.
+
+These are the checks that make every later result mean something: hands are where the truth
+says, the chest cameras can be localised from the ceiling markers they see, the strobe is in
+the frames the truth lists, and a seed fixes the videos.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from reach.geometry import virtual
+from reach.io.capture import load_capture
+from reach.io.shards import read_arrays
+from reach.io.video import iter_frames
+from reach.params import parse_params
+from reach.render.post import to_uint8_bgr
+from reach.render.raycast import render
+from reach.render.scene import Label, Scene
+from reach.synth.assemble import chest_camera, room_camera
+from reach.synth.people import make_subjects
+from reach.synth.rooms import select_cameras
+from reach.synth.twin import SIDES, _rooms, _Take, plan_takes, write_take
+
+TINY = {"n_subjects": 2, "activities_per_take": 1, "duration_s": 1.0, "fps": 10.0, "room_width": 320,
+        "room_height": 240, "chest_size": 256, "strobe_lead_s": 0.8}
+
+
+def _cfg(**over):
+    return parse_params({"synth": {**TINY, **over}}).synth
+
+
+@pytest.fixture(scope="module")
+def take():
+    cfg = _cfg(duration_s=6.0)
+    plan = plan_takes(cfg, 0)[0]
+    return _Take(plan, cfg, _rooms(cfg, 0)[plan.room_index], make_subjects(cfg.n_subjects, 0)[plan.subject_index])
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    cfg = _cfg()
+    out = tmp_path_factory.mktemp("twin")
+    plan = plan_takes(cfg, 0)[0]
+    room, subject = _rooms(cfg, 0)[plan.room_index], make_subjects(cfg.n_subjects, 0)[plan.subject_index]
+    write_take(plan, cfg, room, subject, out / "captures", out / "truth")
+    return cfg, plan, room, subject, out
+
+
+def test_projected_truth_joints_fall_inside_the_rendered_hand_labels(take):
+    """≥ 95 % of the unoccluded ground-truth joints project onto that hand's label (the label is
+    sampled by the camera ray through the joint's exact projection: at 640x480 a finger is about a
+    pixel wide, so a rounded pixel centre would test the rounding, not the geometry)."""
+    scene_static = take.static
+    cams = [room_camera(m, 640, 480) for m in select_cameras(take.room, 4)]
+    inside = total = 0
+    for t in np.linspace(0.2, take.duration - 0.2, 6):
+        st = take.state(float(t))
+        scene = Scene([*scene_static.primitives, *st.scene.primitives], lights=scene_static.lights)
+        for cam in cams:
+            for side, label in (("left", Label.LEFT_HAND), ("right", Label.RIGHT_HAND)):
+                joints = st.hand_joints[side]
+                uv, valid = cam.project(joints, return_valid=True)
+                px = uv[valid]
+                ok = (px[:, 0] >= 0) & (px[:, 0] < cam.width) & (px[:, 1] >= 0) & (px[:, 1] < cam.height)
+                j, px = joints[valid][ok], px[ok]
+                if len(j) == 0:
+                    continue
+                _, dirs = cam.pixel_rays_world(px)
+                res = render(scene, cam.center, dirs)
+                dist = np.linalg.norm(j - cam.center, axis=1)
+                unoccluded = res.t > dist - 0.03  # the hit is on this joint's own finger/palm capsule
+                inside += int((res.label[unoccluded] == label).sum())
+                total += int(unoccluded.sum())
+    assert total > 100
+    assert inside / total >= 0.95, f"{inside}/{total} visible joints inside their hand's label"
+
+
+def test_truth_hand_joints_are_the_hand_layer_at_the_truth_params(written):
+    import torch
+
+    from reach.body.hand import HandLayer, build_reach_hand
+
+    cfg, plan, room, subject, out = written
+    h = read_arrays(out / "truth" / plan.take_id / "hands")
+    for side in SIDES:
+        layer = HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
+                          dtype=torch.float64)
+        sel = slice(0, None, 7)
+        res = layer(torch.as_tensor(h[f"{side}_global_orient"][sel]), torch.as_tensor(h[f"{side}_hand_pose"][sel]),
+                    torch.as_tensor(h[f"{side}_betas"][sel]), torch.as_tensor(h[f"{side}_transl"][sel]))
+        np.testing.assert_allclose(res.joints.numpy(), h[f"{side}_joints"][sel], atol=1e-9)
+
+
+def _marker_rays(gray: np.ndarray, cam, detector) -> dict[int, np.ndarray]:
+    """Detect markers on the raw fisheye frame, then re-read each in an undistorted virtual view
+    aimed at it (straight edges again, so ArUco's quad fit is unbiased); id -> (4, 3) rays."""
+    corners, ids, _ = detector.detectMarkers(gray)
+    out = {}
+    if ids is None:
+        return out
+    for c, i in zip(corners, ids.ravel()):
+        rays = cam.pixel_rays_cam(c.reshape(4, 2).astype(float))
+        centre = rays.mean(axis=0)
+        half = np.degrees(np.max(np.arccos(np.clip(rays @ centre / np.linalg.norm(centre), -1, 1))))
+        view = virtual.aim(centre, fov_deg=min(4 * half, 120.0), size=160)
+        c2, ids2, _ = detector.detectMarkers(virtual.crop(gray, cam, view))
+        if ids2 is not None and i in ids2.ravel():
+            out[int(i)] = view.rays_cam(c2[list(ids2.ravel()).index(i)].reshape(4, 2).astype(float))
+    return out
+
+
+def test_chest_pose_from_detected_ceiling_markers(take):
+    """cv2.aruco finds ceiling markers with the right ids in rendered chest frames, and PnP on
+    their corners' rays recovers the true chest pose within 1° and 2 cm.
+
+    Markers are found on the raw fisheye image and re-read in a virtual pinhole view aimed at
+    each (near the lens' edge a marker's sides are curved, which biases the quad fit of a
+    raw-image read by a pixel). Frames are rendered at 1024 px; the paper's GoPros record 2.7k."""
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    det = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50), params)
+    corners_world = {m.marker_id: m.corners for m in take.room.markers}
+    solved = 0
+    for t in np.linspace(0.1, 1.5, 4):  # standing, before the first activity bends the body
+        st = take.state(float(t))
+        for side in SIDES:
+            pose = st.chest[side]
+            cam = chest_camera(1024, 175.0, pose[:3, :3], pose[:3, 3])
+            o, d = cam.pixel_grid_rays_world()
+            res = render(Scene([*take.static.primitives, *st.scene.primitives], lights=take.static.lights,
+                               ambient=take.static.ambient), o, d)
+            gray = cv2.cvtColor(to_uint8_bgr(res.color), cv2.COLOR_BGR2GRAY)
+            rays = _marker_rays(gray, cam, det)
+            assert set(rays) <= set(corners_world), f"unknown ids {set(rays) - set(corners_world)}"
+            if len(rays) < 3:
+                continue
+            obj = np.concatenate([corners_world[i] for i in rays])
+            r = np.concatenate(list(rays.values()))
+            ok, rvec, tvec = cv2.solvePnP(obj, r[:, :2] / r[:, 2:3], np.eye(3), None, flags=cv2.SOLVEPNP_SQPNP)
+            assert ok
+            R_est = cv2.Rodrigues(rvec)[0]
+            ang = np.degrees(np.arccos(np.clip((np.trace(R_est.T @ pose[:3, :3]) - 1) / 2, -1, 1)))
+            err = np.linalg.norm(-R_est.T @ tvec.ravel() + pose[:3, :3].T @ pose[:3, 3])
+            print(f"t={t:.2f} {side}: {len(rays)} markers, {ang:.2f} deg, {err * 1000:.1f} mm")
+            assert ang < 1.0, f"t={t:.2f} {side}: rotation error {ang:.2f} deg from {len(rays)} markers"
+            assert err < 0.02, f"t={t:.2f} {side}: position error {err:.3f} m from {len(rays)} markers"
+            solved += 1
+    assert solved >= 4, f"only {solved} chest frames saw three or more markers"
+
+
+def test_strobe_lights_exactly_the_frames_the_truth_lists(written):
+    cfg, plan, room, subject, out = written
+    cap = load_capture(out / "captures" / plan.take_id)
+    clocks = json.loads((out / "truth" / plan.take_id / "clocks.json").read_text())["cameras"]
+    videos = {**cap.room_videos, **{f"chest_{s}": p for s, p in cap.chest_videos.items()}}
+    for name, path in videos.items():
+        rows = np.array([np.median(f.mean(axis=2), axis=1) for _, f in iter_frames(path)])  # (K, H) row medians
+        # brighter than both neighbouring frames in a band of rows (the chest cameras move, so
+        # a take-wide baseline would not do)
+        pad = np.concatenate([rows[:1], rows, rows[-1:]])
+        jump = rows - np.maximum(pad[:-2], pad[2:])
+        lit = np.flatnonzero((jump > 20).mean(axis=1) > 0.02)
+        flash = clocks[name]["flash_frames"]
+        assert len(flash) >= 4, name
+        # frames whose flashed rows are only a sliver may stay under the threshold; none may be extra
+        assert set(lit.tolist()) <= set(flash), f"{name}: lit {lit.tolist()} vs truth {flash}"
+        assert len(lit) >= len(flash) - 2, f"{name}: lit {lit.tolist()} vs truth {flash}"
+
+
+def test_same_seed_same_videos(written, tmp_path):
+    cfg, plan, room, subject, out = written
+    write_take(plan, cfg, room, subject, tmp_path / "captures", tmp_path / "truth")
+    for rel in ["room/cam00.mp4", "chest/left.mp4"]:
+        a = [f for _, f in iter_frames(out / "captures" / plan.take_id / rel)]
+        b = [f for _, f in iter_frames(tmp_path / "captures" / plan.take_id / rel)]
+        assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b)), rel
+
+
+def test_written_take_is_a_valid_capture_and_truth_is_complete(written):
+    cfg, plan, room, subject, out = written
+    cap = load_capture(out / "captures" / plan.take_id)
+    assert cap.take.take_id == plan.take_id and len(cap.room_videos) == cfg.n_room_cameras
+    frames = read_arrays(out / "truth" / plan.take_id / "frames")
+    for cam, info in cap.room_video_info.items():
+        assert (frames["camera"].astype(str) == cam).sum() == info.frame_count
+    clocks = json.loads((out / "truth" / plan.take_id / "clocks.json").read_text())["cameras"]
+    assert set(clocks) == {*cap.room_videos, "chest_left", "chest_right"}

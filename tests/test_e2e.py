@@ -1,0 +1,74 @@
+"""End to end: copy the repository, apply the micro profile, run `dvc repro`, check the outputs.
+
+Every stage that exists in dvc.yaml runs here on a tiny twin; each stage's checks live in
+``check_<stage>`` below, and later stages add theirs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from reach.params import apply_overlay, load_params
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+def _repo_files() -> list[str]:
+    out = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, check=True, capture_output=True
+    ).stdout.decode()
+    return [f for f in out.split("\0") if f and (ROOT / f).is_file()]
+
+
+@pytest.fixture(scope="module")
+def micro_repo(tmp_path_factory) -> Path:
+    """A copy of the working tree with profiles/micro.yaml applied and `dvc repro` run in it."""
+    repo = tmp_path_factory.mktemp("repo")
+    for rel in _repo_files():
+        dst = repo / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / rel, dst)
+    for stale in ("dvc.lock",):
+        (repo / stale).unlink(missing_ok=True)
+    params = apply_overlay(yaml.safe_load((repo / "params.yaml").read_text()),
+                           yaml.safe_load((repo / "profiles" / "micro.yaml").read_text()))
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", "DVC_NO_ANALYTICS": "1"}
+    for cmd in (["git", "init", "-q"], [str(BIN / "dvc"), "repro"]):
+        proc = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, text=True, timeout=900)
+        assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+    return repo
+
+
+@pytest.mark.slow
+def test_repro_is_then_up_to_date(micro_repo):
+    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
+    proc = subprocess.run([str(BIN / "dvc"), "status"], cwd=micro_repo, env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "up to date" in proc.stdout or proc.stdout.strip() == "", proc.stdout
+
+
+@pytest.mark.slow
+def test_synth_stage_outputs(micro_repo):
+    from reach.io.capture import find_captures, load_capture
+
+    params = load_params(micro_repo / "params.yaml")
+    takes = find_captures(micro_repo / "pipeline" / "captures")
+    assert len(takes) == params.synth.n_subjects * params.synth.takes_per_subject
+    for take in takes:
+        cap = load_capture(take)
+        assert len(cap.room_videos) == params.synth.n_room_cameras
+        assert (micro_repo / "pipeline" / "truth" / cap.take.take_id / "clocks.json").is_file()
+    stats = json.loads((micro_repo / "reports" / "twin_stats.json").read_text())
+    assert stats["takes"] == len(takes) and stats["rooms"] == len(params.synth.rooms)
+    assert all(isinstance(v, (int, float)) for v in stats.values())  # flat, for `dvc metrics diff`
+    assert (micro_repo / "reports" / "figures" / "twin.png").stat().st_size > 10_000
