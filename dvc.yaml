@@ -18,3 +18,16 @@ stages:
     metrics:
       - reports/twin_stats.json:
           cache: false
+  synth_arctic:
+    cmd: reach synth-arctic --out pipeline/arctic
+    deps:
+      - reach/synth
+      - reach/render
+      - reach/body
+      - reach/geometry
+      - reach/io
+    params:
+      - base.seed
+      - synth_arctic
+    outs:
+      - pipeline/arctic

@@ -6,8 +6,8 @@ synth:
   rooms: [living_a, living_b]
   n_subjects: 10
   takes_per_subject: 1
-  activities_per_take: 2
-  duration_s: 6.0
+  activities_per_take: 1
+  duration_s: 4.0
   fps: 15.0
   n_room_cameras: 4
   room_width: 640
@@ -18,4 +18,10 @@ synth:
   max_start_offset_s: 0.5
   max_drift_ppm: 50.0
   drop_rate: 0.002
-  strobe_lead_s: 1.0
+  strobe_lead_s: 0.8
+synth_arctic:
+  n_subjects: 2
+  seqs_per_subject: 2
+  n_frames: 24
+  width: 320
+  height: 240

@@ -8,3 +8,9 @@ synth:
   room_height: 120
   chest_size: 192
   strobe_lead_s: 0.8
+synth_arctic:
+  n_subjects: 1
+  seqs_per_subject: 1
+  n_frames: 4
+  width: 96
+  height: 72

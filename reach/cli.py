@@ -119,6 +119,22 @@ def synth(
     run_synth(cfg.synth, cfg.base.seed, captures=captures, truth=truth, stats=stats, figure=figure, workers=workers)
 
 
+@app.command("synth-arctic")
+@user_errors
+def synth_arctic(
+    params: ParamsOption = Path("params.yaml"),
+    out: Annotated[Path, typer.Option(help="Root of the ARCTIC-layout twin.")] = paths.ARCTIC,
+) -> None:
+    """Render a small twin in ARCTIC's on-disk layout (raw_seqs, meta/misc.json, images)."""
+    from reach.synth.arctic import write_arctic_twin
+
+    cfg = load_params(params)
+    a = cfg.synth_arctic
+    write_arctic_twin(out, n_subjects=a.n_subjects, seqs_per_subject=a.seqs_per_subject, n_frames=a.n_frames,
+                      width=a.width, height=a.height, seed=cfg.base.seed)
+    typer.echo(f"synth-arctic: {a.n_subjects * a.seqs_per_subject} sequences under {out}")
+
+
 def _plain(obj):
     """Dataclass dicts hold tuples and mapping proxies; YAML wants lists and dicts."""
     if isinstance(obj, (tuple, list)):

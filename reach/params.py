@@ -50,8 +50,8 @@ class SynthParams:
     rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1)
     n_subjects: int = _bounded(10, ge=1, le=200)
     takes_per_subject: int = _bounded(1, ge=1, le=20)
-    activities_per_take: int = _bounded(2, ge=1, le=12)
-    duration_s: float = _bounded(6.0, gt=0.0, le=3600.0)
+    activities_per_take: int = _bounded(1, ge=1, le=12)
+    duration_s: float = _bounded(4.0, gt=0.0, le=3600.0)
     fps: float = _bounded(15.0, ge=1.0, le=240.0)
     n_room_cameras: int = _bounded(4, ge=1, le=16)
     room_width: int = _bounded(640, ge=32, le=8192)
@@ -62,7 +62,18 @@ class SynthParams:
     max_start_offset_s: float = _bounded(0.5, ge=0.0, le=60.0)
     max_drift_ppm: float = _bounded(50.0, ge=0.0, le=1000.0)
     drop_rate: float = _bounded(0.002, ge=0.0, le=0.2)
-    strobe_lead_s: float = _bounded(1.0, gt=0.0, le=60.0)
+    strobe_lead_s: float = _bounded(0.8, gt=0.0, le=60.0)
+
+
+@dataclass(frozen=True)
+class SynthArcticParams:
+    """The ARCTIC-layout twin (``reach synth-arctic``): close-range views of hands with a box."""
+
+    n_subjects: int = _bounded(2, ge=1, le=20)
+    seqs_per_subject: int = _bounded(2, ge=1, le=20)
+    n_frames: int = _bounded(24, ge=2, le=10000)
+    width: int = _bounded(320, ge=32, le=4096)
+    height: int = _bounded(240, ge=24, le=4096)
 
 
 @dataclass(frozen=True)
@@ -71,6 +82,7 @@ class Params:
 
     base: BaseParams = field(default_factory=BaseParams)
     synth: SynthParams = field(default_factory=SynthParams)
+    synth_arctic: SynthArcticParams = field(default_factory=SynthArcticParams)
 
 
 # --------------------------------------------------------------------------------------------

@@ -30,7 +30,7 @@ def test_defaults_fill_missing_sections():
         ({"synth": {"fpss": 30}}, "synth.fpss: unknown key"),
         ({"bogus": {}}, "bogus: unknown key"),
         ({"synth": {"fps": "fast"}}, "synth.fps: expected a number"),
-        ({"synth": {"fps": 0}}, "synth.fps: expected a number >= 1.0, got 0"),
+        ({"synth": {"fps": 0}}, "synth.fps: expected a number >= 1.0 and <= 240.0, got 0.0"),
         ({"synth": {"n_subjects": 2.5}}, "synth.n_subjects: expected an integer"),
         ({"synth": {"n_subjects": True}}, "synth.n_subjects: expected an integer"),
         ({"synth": {"rooms": []}}, "synth.rooms: expected at least 1"),

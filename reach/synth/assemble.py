@@ -156,7 +156,7 @@ def hand_primitives(joints: np.ndarray, side: str, hand_width: float, skin: tupl
         p, c = j[parent], j[child]
         if (parent, child) in _PALM_BONES:
             # start the metacarpal a little towards the palm centre so the palm closes at the wrist
-            a.append(p + 0.15 * (c - p)), b.append(c), ra.append(0.16 * hand_width), rb.append(finger_r * 1.1)
+            a.append(p + 0.15 * (c - p)), b.append(c), ra.append(0.2 * hand_width), rb.append(finger_r * 1.3)
         else:
             taper = 0.8 if child >= 16 else 0.9
             a.append(p), b.append(c), ra.append(finger_r if parent != 0 else 0.14 * hand_width), rb.append(finger_r * taper)

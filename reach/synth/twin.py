@@ -217,8 +217,8 @@ def _roi(cam, points: np.ndarray, pad_m: float = 0.35):
 
 
 def _hand_visibility(cam, result_label, state: _State, dirs, origin) -> dict:
-    """Per hand: visible label pixels, pixels the hand covers when nothing occludes it,
-    projected hand width (px) and distance (m)."""
+    """Per hand: visible label pixels, pixels the hand covers when nothing occludes it, its size
+    in the image (largest extent of the projected joints, px) and its distance (m)."""
     out = {}
     for side, label in (("left", Label.LEFT_HAND), ("right", Label.RIGHT_HAND)):
         j = state.hand_joints[side]
@@ -233,7 +233,6 @@ def _hand_visibility(cam, result_label, state: _State, dirs, origin) -> dict:
         full = int((alone.label == label).sum())
         visible = int((result_label[y0:y1, x0:x1] == label).sum())
         uv = cam.project(j)
-        width_px = float(np.linalg.norm(uv[[1, 7]].mean(0) - uv[0]) if np.isfinite(uv).all() else np.nan)
         span = float(np.max(np.ptp(uv, axis=0))) if np.isfinite(uv).all() else np.nan
         out[side] = (visible, full, span, dist)
     return out
