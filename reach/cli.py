@@ -25,6 +25,17 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+
+@app.callback()
+def _main() -> None:
+    """Stop cleanly on SIGTERM (dvc, CI and schedulers send it): the SystemExit it raises unwinds
+    through the atomic writers, which then remove their temporary outputs."""
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+
+
 params_app = typer.Typer(help="Inspect and apply parameter profiles.", no_args_is_help=True)
 app.add_typer(params_app, name="params")
 
