@@ -45,7 +45,17 @@ class BaseParams:
 
 @dataclass(frozen=True)
 class SynthParams:
-    """The synthetic twin of the REACH capture (``reach synth``)."""
+    """The synthetic twin of the REACH capture (``reach synth``).
+
+    ``rooms``: room names (``living_a``, ``living_b``); ``n_subjects`` × ``takes_per_subject``
+    takes of ``activities_per_take`` activities lasting ``duration_s`` (s) between a strobe
+    lead-in and lead-out of ``strobe_lead_s`` (s) each; cameras record at ``fps`` (Hz):
+    ``n_room_cameras`` of the room's 16 mounts at ``room_width`` × ``room_height`` px, and two
+    chest fisheyes of ``chest_size``² px and ``chest_fov_deg``. Each camera's clock starts up to
+    ``max_start_offset_s`` (s) early, drifts by up to ``max_drift_ppm``, and drops (duplicates)
+    each frame with probability ``drop_rate``; ``noise_sigma`` is the sensor noise (fraction of
+    full scale).
+    """
 
     rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1)
     n_subjects: int = _bounded(10, ge=1, le=200)

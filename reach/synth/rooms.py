@@ -646,7 +646,10 @@ def _shell(sx, sy, h, wall_mats, floor_mat, ceil_mat):
     return tuple(quads)
 
 
-def _markers(sx, sy, h, rng, nx, ny, size, lamps, margin=0.7):
+def _markers(sx, sy, h, rng, nx, ny, size, lamps, margin=1.3):
+    """A jittered ``nx`` x ``ny`` grid of ceiling markers, ``margin`` (m) away from the walls so
+    that the ceiling-corner room cameras see them only far off and small (the paper's markers are
+    "barely visible" from the room cameras), and clear of the ceiling lamps."""
     ids = rng.permutation(50)[: nx * ny]
     xs = np.linspace(margin, sx - margin, nx)
     ys = np.linspace(margin, sy - margin, ny)

@@ -203,3 +203,13 @@ def test_lights_and_walkable_floor(room):
             for s in np.linspace(0, 1, 10):
                 q = np.r_[a + s * (b - a), 0.5]
                 assert not any(R.box_contains(bx, q, 0.25) for bx in planner.boxes)
+
+
+@pytest.mark.parametrize("room", ROOMS, ids=lambda r: r.name)
+def test_markers_keep_away_from_the_walls_and_corner_cameras(room):
+    """The paper's ceiling markers are barely visible from the room cameras."""
+    c = np.stack([m.centre for m in room.markers])
+    assert c[:, 0].min() > 1.0 and c[:, 1].min() > 1.0
+    assert (room.size[0] - c[:, 0]).min() > 1.0 and (room.size[1] - c[:, 1]).min() > 1.0
+    corners = [cam.position for cam in room.cameras if cam.kind == "ceiling_corner"]
+    assert min(np.linalg.norm(c - p, axis=1).min() for p in corners) > 1.3

@@ -92,8 +92,7 @@ def test_truth_hand_joints_are_the_hand_layer_at_the_truth_params(written):
         layer = HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
                           dtype=torch.float64)
         sel = slice(0, None, 7)
-        res = layer(torch.as_tensor(h[f"{side}_global_orient"][sel]), torch.as_tensor(h[f"{side}_hand_pose"][sel]),
-                    torch.as_tensor(h[f"{side}_betas"][sel]), torch.as_tensor(h[f"{side}_transl"][sel]))
+        res = layer(*(torch.tensor(h[f"{side}_{k}"][sel]) for k in ("global_orient", "hand_pose", "betas", "transl")))
         np.testing.assert_allclose(res.joints.numpy(), h[f"{side}_joints"][sel], atol=1e-9)
 
 
@@ -106,6 +105,8 @@ def _marker_rays(gray: np.ndarray, cam, detector) -> dict[int, np.ndarray]:
         return out
     for c, i in zip(corners, ids.ravel()):
         rays = cam.pixel_rays_cam(c.reshape(4, 2).astype(float))
+        if not np.isfinite(rays).all():  # a corner on the image circle's rim, beyond the lens' edge
+            continue
         centre = rays.mean(axis=0)
         half = np.degrees(np.max(np.arccos(np.clip(rays @ centre / np.linalg.norm(centre), -1, 1))))
         view = virtual.aim(centre, fov_deg=min(4 * half, 120.0), size=160)
@@ -147,7 +148,6 @@ def test_chest_pose_from_detected_ceiling_markers(take):
             R_est = cv2.Rodrigues(rvec)[0]
             ang = np.degrees(np.arccos(np.clip((np.trace(R_est.T @ pose[:3, :3]) - 1) / 2, -1, 1)))
             err = np.linalg.norm(-R_est.T @ tvec.ravel() + pose[:3, :3].T @ pose[:3, 3])
-            print(f"t={t:.2f} {side}: {len(rays)} markers, {ang:.2f} deg, {err * 1000:.1f} mm")
             assert ang < 1.0, f"t={t:.2f} {side}: rotation error {ang:.2f} deg from {len(rays)} markers"
             assert err < 0.02, f"t={t:.2f} {side}: position error {err:.3f} m from {len(rays)} markers"
             solved += 1
