@@ -1,7 +1,6 @@
 """The CLI is a thin shell: errors a user can cause are one line on stderr and exit status 1,
 and an interrupted stage leaves no half-written output."""
 
-import os
 import signal
 import subprocess
 import sys

@@ -567,6 +567,24 @@ def _write(buf: dict, rays: _Rays, pk: _Packed, h: dict, extra: dict | None = No
         extra["point"].reshape(-1, 3)[pix] = h["p"].numpy()
 
 
+def _cast(scene: Scene, origins, dirs, shadows: bool, tile: int, chunk: int, t_min: float, keep_surface: bool):
+    """Nearest hits and shading of ``scene`` for a ray set: (buffers, surface extras or None,
+    rays, packed scene, nearest-hit keys)."""
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene: expected a Scene, got {type(scene).__name__}")
+    with torch.no_grad():
+        rays = _as_rays(origins, dirs, tile)
+        pk = _pack(scene)
+        tiles = torch.arange(rays.d.shape[1])
+        key = _nearest(pk, rays, tiles, t_min, chunk)
+        buf = _blank(rays, scene)
+        s = rays.shape
+        extra = (dict(albedo=np.zeros(s + (3,), np.float32), point=np.zeros(s + (3,), np.float32))
+                 if keep_surface else None)
+        _write(buf, rays, pk, _hits(pk, scene, rays, tiles, key, [pk], t_min, chunk, shadows), extra)
+    return buf, extra, rays, pk, key
+
+
 def render(scene: Scene, origins, dirs, *, shadows: bool = False, tile: int = 16, chunk: int = 1 << 20,
            t_min: float = 1e-4) -> RenderResult:
     """Render ``scene`` for rays (world frame, metres).
@@ -576,15 +594,7 @@ def render(scene: Scene, origins, dirs, *, shadows: bool = False, tile: int = 16
     pixel); tile: tile side (pixels) for culling; chunk: ray-primitive tests per batch (memory);
     t_min: minimal hit distance (metres). Returns a :class:`RenderResult` shaped like the grid.
     """
-    if not isinstance(scene, Scene):
-        raise ValueError(f"scene: expected a Scene, got {type(scene).__name__}")
-    with torch.no_grad():
-        rays = _as_rays(origins, dirs, tile)
-        pk = _pack(scene)
-        tiles = torch.arange(rays.d.shape[1])
-        key = _nearest(pk, rays, tiles, t_min, chunk)
-        buf = _blank(rays, scene)
-        _write(buf, rays, pk, _hits(pk, scene, rays, tiles, key, [pk], t_min, chunk, shadows))
+    buf, *_ = _cast(scene, origins, dirs, shadows, tile, chunk, t_min, keep_surface=False)
     return RenderResult(**buf)
 
 
@@ -608,18 +618,8 @@ def render_static(scene: Scene, origins, dirs, *, shadows: bool = False, tile: i
                   t_min: float = 1e-4) -> StaticLayer:
     """Render the static ``scene`` once for a fixed ray set and keep everything needed to add
     dynamic primitives per frame (arguments as :func:`render`)."""
-    if not isinstance(scene, Scene):
-        raise ValueError(f"scene: expected a Scene, got {type(scene).__name__}")
-    with torch.no_grad():
-        rays = _as_rays(origins, dirs, tile)
-        pk = _pack(scene)
-        tiles = torch.arange(rays.d.shape[1])
-        key = _nearest(pk, rays, tiles, t_min, chunk)
-        buf = _blank(rays, scene)
-        s = rays.shape
-        extra = dict(albedo=np.zeros(s + (3,), np.float32), point=np.zeros(s + (3,), np.float32))
-        _write(buf, rays, pk, _hits(pk, scene, rays, tiles, key, [pk], t_min, chunk, shadows), extra)
-        t_slots, _ = _unpack(key)
+    buf, extra, rays, pk, key = _cast(scene, origins, dirs, shadows, tile, chunk, t_min, keep_surface=True)
+    t_slots, _ = _unpack(key)
     return StaticLayer(scene, RenderResult(**buf), extra["albedo"], extra["point"], shadows, t_min, chunk,
                        rays, pk, t_slots)
 

@@ -15,7 +15,7 @@ import numpy as np
 from reach.body.joints import BONES
 from reach.geometry.cameras import FisheyeCamera, PinholeCamera, fisheye_theta_d
 from reach.render.scene import Boxes, Capsules, Ellipsoids, Label, PointLight, Quads, Scene
-from reach.render.textures import Checker, ImageTexture, Tiles, ValueNoise, Wood, aruco_marker_texture, poster_texture
+from reach.render.textures import Checker, Tiles, ValueNoise, Wood, aruco_marker_texture, poster_texture
 from reach.synth.rooms import MATERIAL_COLOURS, Room
 
 MARKER_DICTIONARY = "DICT_4X4_50"

@@ -64,16 +64,19 @@ class CameraClock:
         """True start time (s) of every frame slot, shape (n_frames,)."""
         return self.start_s + np.arange(self.n_frames) * self.rate / self.fps
 
+    def source_frames(self) -> np.ndarray:
+        """Index of the slot whose image each recorded frame is, shape (n_frames,): itself,
+        or for a dropped slot the one before (never two drops in a row)."""
+        source = np.arange(self.n_frames)
+        source[list(self.dropped)] -= 1
+        return source
+
     def content_times(self) -> np.ndarray:
         """True time (s) whose scene each recorded frame shows, shape (n_frames,).
 
         Equal to :meth:`frame_times` except at dropped slots, which repeat the previous frame.
         """
-        times = self.frame_times()
-        source = np.arange(self.n_frames)
-        for d in self.dropped:
-            source[d] = source[d - 1]
-        return times[source]
+        return self.frame_times()[self.source_frames()]
 
     def row_times(self, height: int) -> np.ndarray:
         """Offset (s) of each row's exposure start from the frame's start, shape (height,)."""
@@ -169,11 +172,13 @@ class Strobe:
         return gains
 
     def frames_touched(self, clock: CameraClock, height: int) -> np.ndarray:
-        """Indices of this camera's frames any row of which sees a flash (the truth of sync)."""
+        """Indices of this camera's recorded frames any row of which shows a flash (the truth of
+        sync): slots exposed during a flash, as recorded — a dropped slot repeats the image
+        before it, flash or not."""
         times = clock.frame_times()
         lo = times - self.duration_s
         hi = times + clock.readout_s * (height - 1) / height + clock.exposure_s
         hit = np.zeros(len(times), bool)
         for t in self.times_s:
             hit |= (t < hi) & (t > lo)
-        return np.flatnonzero(hit)
+        return np.flatnonzero(hit[clock.source_frames()])

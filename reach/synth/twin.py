@@ -21,7 +21,6 @@ on that grid (rotations of chest cameras by slerp), and the truth records what w
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,12 +49,19 @@ from reach.render.post import to_uint8_bgr
 from reach.render.raycast import render, render_dynamic, render_static
 from reach.render.scene import Label, Scene
 from reach.synth import activities as act
-from reach.synth import assemble
-from reach.synth.assemble import MARKER_DICTIONARY, chest_camera, hand_primitives, room_camera, room_scene
-from reach.synth.truth import interp_weights
+from reach.synth.assemble import (
+    MARKER_DICTIONARY,
+    body_primitives,
+    chest_camera,
+    hand_primitives,
+    object_primitives,
+    room_camera,
+    room_scene,
+)
 from reach.synth.people import Subject, make_subjects
 from reach.synth.rooms import Room, make_rooms, select_cameras
-from reach.synth.timing import CameraClock, Strobe, sample_clock
+from reach.synth.timing import Strobe, sample_clock
+from reach.synth.truth import interp_weights
 
 SIM_OVERSAMPLE = 4
 SIDES = ("left", "right")
@@ -179,7 +185,7 @@ class _Take:
         (i,), (j,), (w,) = (np.atleast_1d(x) for x in interp_weights(self.grid, t))
         m, g = self.motion, self.motion.geometry
         lerp = lambda arr: (1 - w) * arr[i] + w * arr[j]  # noqa: E731
-        prims = assemble.body_primitives(lerp(g.capsules_a), lerp(g.capsules_b), g.radii, g.capsule_names,
+        prims = body_primitives(lerp(g.capsules_a), lerp(g.capsules_b), g.radii, g.capsule_names,
                                          lerp(g.ellipsoid_centres), g.ellipsoid_axes[i if w < 0.5 else j],
                                          g.ellipsoid_radii, g.ellipsoid_names, self.subject)
         hand_scene, hand_joints = {}, {}
@@ -192,7 +198,7 @@ class _Take:
         objs = m.objects
         if objs:
             poses = np.stack([track.at(i, j, w) for track in self.object_tracks])
-            prims += assemble.object_primitives([o.shape for o in objs], np.stack([lerp(o.sizes) for o in objs]),
+            prims += object_primitives([o.shape for o in objs], np.stack([lerp(o.sizes) for o in objs]),
                                                 poses, [o.material for o in objs])
         chest = {side: track.at(i, j, w) for side, track in self.chest_tracks.items()}
         points = np.concatenate([lerp(g.capsules_a), lerp(g.capsules_b), lerp(g.ellipsoid_centres), *hand_joints.values()])
@@ -262,12 +268,14 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
             layer = render_static(take.static, origin, dirs)
             gains = take.strobe.row_gains(clock, clock.frame_times(), cam.height)
             sensor = _Sensor(rng, cam.height, cam.width, cfg.noise_sigma)
+            dropped = set(clock.dropped)
             with VideoWriter(cap_dir / "room" / f"{name}.mp4", cfg.fps, (cam.width, cam.height)) as video:
                 for k, t in enumerate(clock.content_times()):
-                    st = take.state(float(t))
-                    res = render_dynamic(layer, st.scene, roi=_roi(cam, st.points))
-                    video.write(sensor(res.color, gains[k]))
-                    vis = _hand_visibility(cam, res.label, st, dirs, origin)
+                    if k not in dropped:  # a dropped slot repeats the last image, as CFR encoders do
+                        st = take.state(float(t))
+                        res = render_dynamic(layer, st.scene, roi=_roi(cam, st.points))
+                        image, vis = sensor(res.color, gains[k]), _hand_visibility(cam, res.label, st, dirs, origin)
+                    video.write(image)
                     frame_rows.append(_frame_row(name, k, t, vis, None))
             timings[name] = (clock.n_frames, time.perf_counter() - t_cam)
         for side, cam0 in chest_cams.items():
@@ -276,16 +284,18 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
             dirs_cam = cam0.pixel_rays_cam(cam0.pixel_grid(1))
             gains = take.strobe.row_gains(clock, clock.frame_times(), cam0.height)
             sensor = _Sensor(rng, cam0.height, cam0.width, cfg.noise_sigma)
+            dropped = set(clock.dropped)
             with VideoWriter(cap_dir / "chest" / f"{side}.mp4", cfg.fps, (cam0.width, cam0.height)) as video:
                 for k, t in enumerate(clock.content_times()):
-                    st = take.state(float(t))
-                    pose = st.chest[side]
-                    R, tr = pose[:3, :3], pose[:3, 3]
-                    origin = -R.T @ tr
-                    dirs = dirs_cam @ R  # (R^T d) for every ray
-                    res = render(Scene([*take.static.primitives, *st.scene.primitives], lights=take.static.lights,
-                                       ambient=take.static.ambient), origin, dirs)
-                    video.write(sensor(res.color, gains[k]))
+                    if k not in dropped:
+                        st = take.state(float(t))
+                        pose = st.chest[side]
+                        R, tr = pose[:3, :3], pose[:3, 3]
+                        dirs = dirs_cam @ R  # (R^T d) for every ray
+                        res = render(Scene([*take.static.primitives, *st.scene.primitives], lights=take.static.lights,
+                                           ambient=take.static.ambient), -R.T @ tr, dirs)
+                        image = sensor(res.color, gains[k])
+                    video.write(image)
                     frame_rows.append(_frame_row(f"chest_{side}", k, t, None, pose))
             timings[f"chest_{side}"] = (clock.n_frames, time.perf_counter() - t_cam)
         calib = Calibration(

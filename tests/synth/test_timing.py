@@ -58,3 +58,13 @@ def test_bracketing_puts_flashes_in_the_lead_in_and_out():
 def test_bracketing_refuses_bursts_longer_than_the_lead():
     with pytest.raises(ValueError, match="do not fit"):
         Strobe.bracketing(duration_s=10.0, lead_s=0.5, n_each=3, period_s=0.3)
+
+
+def test_a_dropped_slot_shows_the_flash_of_the_image_it_repeats():
+    clock = CameraClock(start_s=0.0, drift_ppm=0.0, fps=10.0, n_frames=10, dropped=(3, 6), readout_s=0.08,
+                        exposure_s=0.02)
+    strobe = Strobe(times_s=(0.205, 0.605), duration_s=0.004)  # during slots 2 and 6
+    touched = strobe.frames_touched(clock, height=100)
+    # slot 3 repeats slot 2 (flashed); slot 6 was dropped, so its flash was never recorded
+    np.testing.assert_array_equal(touched, [2, 3])
+    np.testing.assert_array_equal(clock.source_frames(), [0, 1, 2, 2, 4, 5, 5, 7, 8, 9])

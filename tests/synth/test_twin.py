@@ -8,7 +8,6 @@ the frames the truth lists, and a seed fixes the videos.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -44,7 +43,7 @@ def take():
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
-    cfg = _cfg()
+    cfg = _cfg(drop_rate=0.1)
     out = tmp_path_factory.mktemp("twin")
     plan = plan_takes(cfg, 0)[0]
     room, subject = _rooms(cfg, 0)[plan.room_index], make_subjects(cfg.n_subjects, 0)[plan.subject_index]
@@ -167,7 +166,7 @@ def test_strobe_lights_exactly_the_frames_the_truth_lists(written):
         jump = rows - np.maximum(pad[:-2], pad[2:])
         lit = np.flatnonzero((jump > 20).mean(axis=1) > 0.02)
         flash = clocks[name]["flash_frames"]
-        assert len(flash) >= 4, name
+        assert len(flash) >= 2, name  # 4 flashes; a dropped slot can swallow one
         # frames whose flashed rows are only a sliver may stay under the threshold; none may be extra
         assert set(lit.tolist()) <= set(flash), f"{name}: lit {lit.tolist()} vs truth {flash}"
         assert len(lit) >= len(flash) - 2, f"{name}: lit {lit.tolist()} vs truth {flash}"
@@ -191,3 +190,19 @@ def test_written_take_is_a_valid_capture_and_truth_is_complete(written):
         assert (frames["camera"].astype(str) == cam).sum() == info.frame_count
     clocks = json.loads((out / "truth" / plan.take_id / "clocks.json").read_text())["cameras"]
     assert set(clocks) == {*cap.room_videos, "chest_left", "chest_right"}
+
+
+def test_dropped_frames_repeat_the_previous_image(written):
+    cfg, plan, room, subject, out = written
+    clocks = json.loads((out / "truth" / plan.take_id / "clocks.json").read_text())["cameras"]
+    cap = load_capture(out / "captures" / plan.take_id)
+    checked = 0
+    for name, path in cap.room_videos.items():
+        frames = np.stack([f for _, f in iter_frames(path)]).astype(float)
+        diffs = np.abs(np.diff(frames, axis=0)).mean(axis=(1, 2, 3))  # diffs[k - 1]: frame k vs k - 1
+        dropped = clocks[name]["dropped"]
+        others = np.delete(diffs, [d - 1 for d in dropped])
+        for d in dropped:
+            assert diffs[d - 1] < 0.2 * np.median(others), f"{name}: frame {d} is not a repeat"
+            checked += 1
+    assert checked >= 1
