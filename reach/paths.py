@@ -13,16 +13,5 @@ TRUTH = PIPELINE / "truth"  # the twin's ground truth: read by evaluation stages
 ARCTIC = PIPELINE / "arctic"  # the ARCTIC-layout twin
 
 REPORTS = Path("reports")
-METRICS = REPORTS / "metrics"
-TABLES = REPORTS / "tables"
 FIGURES = REPORTS / "figures"
 
-
-def truth_dir(take_id: str, root: Path = TRUTH) -> Path:
-    """Ground truth of one take: ``pipeline/truth/<take_id>/``."""
-    return root / take_id
-
-
-def capture_dir(take_id: str, root: Path = CAPTURES) -> Path:
-    """One take in the capture layout: ``pipeline/captures/<take_id>/``."""
-    return root / take_id
