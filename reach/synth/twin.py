@@ -244,8 +244,24 @@ def _hand_visibility(cam, result_label, state: _State, dirs, origin) -> dict:
     return out
 
 
+#: Rendered label -> the dynamic classes stored in ``truth/<take>/labels/``: 0 background (room,
+#: furniture, markers), 1 body (the chest rig counts as body), 2 left hand, 3 right hand, 4 held object.
+DYNAMIC_LABELS = np.zeros(max(Label) + 1, np.uint8)
+DYNAMIC_LABELS[[Label.BODY, Label.LEFT_HAND, Label.RIGHT_HAND, Label.HELD_OBJECT, Label.RIG]] = [1, 2, 3, 4, 1]
+
+
+def _label_writer(path: Path, height: int, width: int) -> ShardWriter:
+    return ShardWriter(path, schema={"camera": ("str", ()), "frame": ("int64", ()), "label": ("uint8", (height, width))},
+                       max_rows_per_shard=256, metadata={"classes": ["background", "body", "left_hand", "right_hand",
+                                                                     "held_object"]})
+
+
 def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, captures: Path, truth: Path) -> dict:
     """Render and write one take.
+
+    Besides the capture, the truth gets every written frame's label map (``labels/room`` and
+    ``labels/chest``: :data:`DYNAMIC_LABELS` classes at full resolution): the supervision of the
+    perception stand-ins' segmentation and detection heads, and the reference of their metrics.
 
     Returns ``{"take_id", "room", "subject", "timings": {camera: (frames, seconds)}}``.
     """
@@ -261,6 +277,9 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
     with atomic_dir(captures / plan.take_id) as cap_dir, atomic_dir(truth / plan.take_id) as truth_dir:
         (cap_dir / "room").mkdir()
         (cap_dir / "chest").mkdir()
+        (truth_dir / "labels").mkdir()
+        room_labels = _label_writer(truth_dir / "labels" / "room", cfg.room_height, cfg.room_width)
+        chest_labels = _label_writer(truth_dir / "labels" / "chest", cfg.chest_size, cfg.chest_size)
         for name, cam in room_cams.items():
             t_cam = time.perf_counter()
             clock = clocks[name]
@@ -275,7 +294,9 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
                         st = take.state(float(t))
                         res = render_dynamic(layer, st.scene, roi=_roi(cam, st.points))
                         image, vis = sensor(res.color, gains[k]), _hand_visibility(cam, res.label, st, dirs, origin)
+                        label = DYNAMIC_LABELS[res.label]
                     video.write(image)
+                    room_labels.write({"camera": [name], "frame": [k], "label": label[None]})
                     frame_rows.append(_frame_row(name, k, t, vis, None))
             timings[name] = (clock.n_frames, time.perf_counter() - t_cam)
         for side, cam0 in chest_cams.items():
@@ -295,8 +316,12 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
                         res = render(Scene([*take.static.primitives, *st.scene.primitives], lights=take.static.lights,
                                            ambient=take.static.ambient), -R.T @ tr, dirs)
                         image = sensor(res.color, gains[k])
+                        label = DYNAMIC_LABELS[res.label]
+                        vis = {s: (int((label == c).sum()), 0, np.nan, float(np.linalg.norm(st.hand_joints[s].mean(0) + R.T @ tr)))
+                               for s, c in (("left", 2), ("right", 3))}
                     video.write(image)
-                    frame_rows.append(_frame_row(f"chest_{side}", k, t, None, pose))
+                    chest_labels.write({"camera": [f"chest_{side}"], "frame": [k], "label": label[None]})
+                    frame_rows.append(_frame_row(f"chest_{side}", k, t, vis, pose))
             timings[f"chest_{side}"] = (clock.n_frames, time.perf_counter() - t_cam)
         calib = Calibration(
             room_cameras={n: RoomCameraCalib(n, c.width, c.height, c.K, c.dist, c.R, c.t) for n, c in room_cams.items()},
@@ -308,6 +333,8 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
         info = TakeInfo(plan.take_id, room.name, subject.subject_id, cfg.fps,
                         StrobeInfo(2, 2, take.strobe.duration_s, 0.25), activities=plan.activities)
         write_capture_metadata(cap_dir, calib, info, SubjectInfo(**subject.to_subject_json()))
+        room_labels.close()
+        chest_labels.close()
         _write_truth(truth_dir, take, clocks, frame_rows, {**room_cams, **{f"chest_{s}": c for s, c in chest_cams.items()}})
     return {"take_id": plan.take_id, "room": room.name, "subject": subject.subject_id, "timings": timings}
 

@@ -206,3 +206,29 @@ def test_dropped_frames_repeat_the_previous_image(written):
             assert diffs[d - 1] < 0.2 * np.median(others), f"{name}: frame {d} is not a repeat"
             checked += 1
     assert checked >= 1
+
+
+def test_label_maps_cover_every_written_frame_and_agree_with_the_video(written):
+    """Every frame of every camera has its label map; a hand's label count is the truth's visible
+    pixel count; and where the labels say "person", the video differs from the empty room."""
+    cfg, plan, _, _, out = written
+    frames = read_arrays(out / "truth" / plan.take_id / "frames")
+    cap = load_capture(out / "captures" / plan.take_id)
+    for group, shape in (("room", (cfg.room_height, cfg.room_width)), ("chest", (cfg.chest_size,) * 2)):
+        lab = read_arrays(out / "truth" / plan.take_id / "labels" / group)
+        assert lab["label"].shape[1:] == shape and lab["label"].dtype == np.uint8
+        assert set(np.unique(lab["label"])) <= {0, 1, 2, 3, 4} and (lab["label"] == 1).any()
+        key = {(c, int(f)): i for i, (c, f) in enumerate(zip(frames["camera"], frames["frame"]))}
+        rows = np.array([key[(c, int(f))] for c, f in zip(lab["camera"], lab["frame"])])
+        is_group = np.array([c.startswith("chest") for c in frames["camera"]]) == (group == "chest")
+        assert sorted(rows) == sorted(np.flatnonzero(is_group))
+        for side, cls in (("left", 2), ("right", 3)):
+            np.testing.assert_array_equal((lab["label"] == cls).sum((1, 2)), frames[f"{side}_visible_px"][rows])
+    lab = read_arrays(out / "truth" / plan.take_id / "labels" / "room")
+    cam = cap.room_camera_ids[0]
+    sel = np.flatnonzero(lab["camera"] == cam)
+    video = np.stack([f for _, f in iter_frames(cap.room_videos[cam])]).astype(float)
+    still = np.median(video, axis=0)
+    diff = np.abs(video[lab["frame"][sel]] - still).max(-1)
+    person = lab["label"][sel] > 0
+    assert np.median(diff[person]) > 4 * np.median(diff[~person])
