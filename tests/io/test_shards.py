@@ -94,9 +94,11 @@ def test_dataframe_input_and_filters(tmp_path: Path):
     np.testing.assert_array_equal(np.concatenate([c["frame"] for c in chunks]), np.arange(n))
     back = read_shards(tmp_path / "s")
     pd.testing.assert_frame_equal(back.drop(columns="joints"), df.drop(columns="joints"))
-    # arrow files really hold fixed-size lists (so other tools read them as arrays too)
+    # arrow files hold each row's little-endian bytes (FIXED_LEN_BYTE_ARRAY: no per-element levels)
     typ = pq.read_schema(tmp_path / "s" / "shard-00000.parquet").field("joints").type
-    assert pa.types.is_fixed_size_list(typ) and typ.list_size == 63 and typ.value_type == pa.float64()
+    assert pa.types.is_fixed_size_binary(typ) and typ.byte_width == 63 * 8
+    raw = pq.read_table(tmp_path / "s" / "shard-00000.parquet").column("joints").to_pylist()[3]
+    np.testing.assert_array_equal(np.frombuffer(raw, "<f8").reshape(21, 3), joints[3])
 
 
 def test_byte_cap_and_casts(tmp_path: Path):
