@@ -1,0 +1,936 @@
+"""``reach sync``: strobe synchronisation of a take's cameras.
+
+Every camera of a take runs on its own clock. Its frame ``k`` starts exposing row 0 at
+``k / fps`` on its own clock (``fps`` is the camera's nominal rate from take.json), and this stage
+finds for each camera the affine map onto the *reference* clock (the first room camera id,
+sorted, whose frame ``k`` starts at ``k / fps``)::
+
+    t_ref = A · (k / fps) + B          (seconds; A: rate ratio, B: offset)
+
+from the strobe flashed before and after the take (take.json ``strobe``).
+
+Flash detection (:func:`scan_video`). Per frame, the gray image is box-averaged 4:1 along
+each row and a robust per-row statistic is taken: the median of the row's pixels that are not
+black in the first frames (the black border of a fisheye). Its ratio to a running median of the
+same row over ``baseline_frames`` neighbouring frames is 1 where no flash is seen. A rolling
+shutter exposes rows one after another, so a flash shorter than a frame lights a *band* of rows
+(and may straddle two frames: the bottom of one and the top of the next). Rows brighter than
+``1 + max(min_rise, noise_k · σ)`` (σ: robust spread of the ratio) are lit; a band must reach
+``1 + min_peak`` somewhere. Its two edges are located to a fraction of a row where the ratio
+crosses the threshold. With ``ρ`` the readout time (row 0 to row H) and ``u = row / H``, the edges
+start exposing at camera times
+
+    bottom (last lit row):  k/fps + u ρ       = φ          (the flash's end: independent of exposure)
+    top    (first lit row): k/fps + u ρ + w   = φ          (w: exposure + flash duration)
+
+where φ is the flash's time on that camera's clock (up to a constant shared by all cameras).
+Rows whose baseline is so bright that a flash would saturate them cannot show one: a band may
+run through them, but no edge is taken next to them.
+
+Assumptions: ``ρ`` and ``w`` are unknown but shared by the cameras of one kind (room cameras
+of one image height; chest cameras likewise) and are estimated from the data together with
+everything else; another kind's values are tied to the reference kind's with a 2 ms standard
+deviation, which only matters where its own flashes cannot separate ``ρ`` from ``w`` (each
+flash showing one edge at the same place). The strobe's onsets within a burst are
+``flash_period_s`` apart; |A - 1| <= ``max_drift_ppm``, far below ``match_tol ·
+flash_period_s / take duration``; the flash is brighter than the room. A global-shutter
+camera, which lights whole frames, gives no edges and fails.
+
+Time models (:func:`solve_time_models`). Flash events of each camera are grouped into the start
+and end bursts (events between them are ignored) and numbered within a burst by their spacing
+(the largest subset that fits the period grid); each camera's numbering is aligned with the
+reference camera's by the only index shift that makes both bursts agree on one offset. Then one
+linear least-squares problem over all cameras estimates every camera's ``A``, ``B``, each
+camera kind's ``ρ`` and ``w``, and each flash's time ``G`` on the reference clock, from
+``A·φ + B = G`` for every edge and ``G_i - G_j = (i - j) · flash_period_s`` within a burst.
+While an edge's residual exceeds ``outlier_ms``, one edge of the worst camera is rejected (the
+one whose removal leaves the smallest residual with a plausible drift). A camera with no flash,
+one flash, only one of two bursts, spacing that does not fit the pattern, an ambiguous
+numbering, or flashes that stay inconsistent is reported ``"failed"`` with its reason (never
+given a zero offset); if the reference camera fails, the take fails with a
+:class:`CaptureError` naming its video.
+
+Dropped frames (:func:`find_dropped`): a slot whose image equals the previous one up to
+compression noise — fewer than ``dup_ratio`` times as many pixels changing by more than
+``dup_level`` gray levels as in the neighbouring frames, which must show motion (at least
+``dup_min_motion_px`` such pixels). A still scene makes a copy undetectable (and harmless).
+
+Outputs per take under ``<out>/<take_id>/``: ``time_model.json`` and the synchronised frame table
+``frames/`` (shards; one row per reference frame and camera: ``ref_frame``, ``time_ref``,
+``camera``, ``frame`` (nearest frame of that camera, -1 if none within half its frame period, or
+a dropped duplicate, or the camera failed), ``dt_s`` (that frame's reference time minus
+``time_ref``; NaN where ``frame`` is -1)).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import time
+from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy.ndimage import median_filter
+
+from reach.io.atomic import atomic_dir, write_json_atomic
+from reach.io.capture import CHEST_SIDES, StrobeInfo, load_capture
+from reach.io.errors import CaptureError
+from reach.io.shards import ShardWriter
+from reach.io.video import iter_frames
+
+__all__ = [
+    "SyncOptions",
+    "Edge",
+    "FlashEvent",
+    "VideoFlashes",
+    "SyncResult",
+    "scan_video",
+    "find_dropped",
+    "solve_time_models",
+    "sync_take",
+    "write_sync",
+    "run_sync",
+    "frame_times_ref",
+    "frame_table",
+    "chest_camera_id",
+    "sync_errors_ms",
+]
+
+#: Gray level below which a pixel of the first frames counts as outside the image (fisheye border).
+DARK_LEVEL = 16
+#: Fewest valid box-averaged columns for a row to be measured.
+MIN_VALID_COLUMNS = 4
+#: Columns averaged into one before the per-row median.
+COLUMN_BOX = 4
+#: Frames whose pixel-wise maximum defines the valid-pixel mask.
+MASK_FRAMES = 8
+#: Gray level at which a row statistic saturates (a row whose baseline times the lit threshold
+#: reaches it cannot show a flash).
+SATURATED = 250
+#: Fewest rows of a flash band.
+MIN_BAND_ROWS = 3
+#: Half-width (frames) of the neighbourhood whose motion level judges a frame a duplicate.
+DUP_NEIGHBOURS = 4
+
+
+def chest_camera_id(side: str) -> str:
+    """Camera id of a chest camera in the time model: ``chest_left`` / ``chest_right``."""
+    return f"chest_{side}"
+
+
+@dataclass(frozen=True)
+class SyncOptions:
+    """Tunables of the stage (defaults fit the demo twin and real strobes alike).
+
+    Attributes:
+        min_rise: lowest relative brightening of a row that counts as lit (0.15 = 15 %).
+        min_peak: a flash band must brighten some row by at least this much (0.5 = 50 %).
+        noise_k: the lit threshold is at least ``noise_k`` robust standard deviations of the
+            per-row brightness ratio.
+        baseline_frames: window (frames, odd) of the running per-row median baseline.
+        dup_level: gray-level change (0-255) counted as a changed pixel by the duplicate test.
+        dup_ratio: a frame is a duplicate if it changes fewer than ``dup_ratio`` times the
+            pixels its neighbours change.
+        dup_min_motion_px: ... and the neighbours change at least this many pixels.
+        outlier_ms: edges whose least-squares residual exceeds this (ms) are rejected.
+        match_tol: tolerance of flash spacing and cross-camera matching, as a fraction of the
+            strobe's ``flash_period_s``.
+        max_drift_ppm: largest plausible clock-rate difference |A - 1| (parts per million).
+    """
+
+    min_rise: float = 0.15
+    min_peak: float = 0.5
+    noise_k: float = 6.0
+    baseline_frames: int = 15
+    dup_level: int = 16
+    dup_ratio: float = 0.01
+    dup_min_motion_px: int = 50
+    outlier_ms: float = 3.0
+    match_tol: float = 0.25
+    max_drift_ppm: float = 1000.0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "min_rise": 0 < self.min_rise < 10, "min_peak": 0 < self.min_peak < 100,
+            "noise_k": 0 <= self.noise_k <= 100,
+            "baseline_frames": isinstance(self.baseline_frames, int) and self.baseline_frames >= 3
+            and self.baseline_frames % 2 == 1,
+            "dup_level": isinstance(self.dup_level, int) and 0 <= self.dup_level < 255,
+            "dup_ratio": 0 <= self.dup_ratio < 1,
+            "dup_min_motion_px": isinstance(self.dup_min_motion_px, int) and self.dup_min_motion_px >= 1,
+            "outlier_ms": self.outlier_ms > 0, "match_tol": 0 < self.match_tol < 0.5,
+            "max_drift_ppm": 0 < self.max_drift_ppm <= 1e5,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"SyncOptions: invalid {bad[0]}={getattr(self, bad[0])!r} "
+                             "(min_rise, min_peak > 0; baseline_frames odd >= 3; dup_level 0-254; "
+                             "dup_ratio in [0, 1); dup_min_motion_px >= 1; outlier_ms > 0; match_tol in (0, 0.5); "
+                             "max_drift_ppm in (0, 1e5])")
+
+
+# --------------------------------------------------------------------------------------------
+# Flash detection in one video
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Edge:
+    """One edge of a flash band.
+
+    Attributes:
+        frame: frame index.
+        row: fractional row (0 = top row) where the brightness ratio crosses the threshold.
+        top: True for the first lit row (rising edge), False for the last lit row.
+    """
+
+    frame: int
+    row: float
+    top: bool
+
+
+@dataclass(frozen=True)
+class FlashEvent:
+    """One flash as seen by one camera: the (non-duplicate) frames it lights, in order, and the
+    band edges visible in them (none where the band runs off the image or into the readout gap)."""
+
+    frames: tuple[int, ...]
+    edges: tuple[Edge, ...]
+    peak: float
+
+
+@dataclass(frozen=True)
+class VideoFlashes:
+    """What :func:`scan_video` found in one video.
+
+    Attributes:
+        path: the video.
+        n_frames, height: frame count and image rows.
+        threshold: brightness ratio above which a row counted as lit.
+        lit_frames: every frame showing a flash band (duplicates of a lit frame included).
+        dropped_frames: frames detected as copies of the previous frame.
+        events: the flashes, in time order.
+    """
+
+    path: Path
+    n_frames: int
+    height: int
+    threshold: float
+    lit_frames: tuple[int, ...]
+    dropped_frames: tuple[int, ...]
+    events: tuple[FlashEvent, ...]
+
+
+def _measure(path: Path, dup_level: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One decoding pass: per-row statistic (K, H) float32, valid rows (H,) bool, and per frame the
+    number of pixels whose gray level changed by more than ``dup_level`` since the previous frame
+    (K,) int64 (0 for frame 0)."""
+    stats, changed = [], []
+    pending: list[np.ndarray] = []  # box-averaged frames waiting for the mask
+    mask = None
+    prev = None
+
+    def row_stat(small: np.ndarray) -> np.ndarray:
+        invalid, fill = mask
+        small = small.copy()
+        np.copyto(small, fill, where=invalid)  # half of the invalid pixels 0, half 255: median unchanged
+        return np.sort(small, axis=1, kind="stable")[:, small.shape[1] // 2]
+
+    def make_mask(frames: list[np.ndarray]):
+        invalid = np.max(frames, axis=0) < DARK_LEVEL
+        parity = np.cumsum(invalid, axis=1) % 2
+        fill = np.where(parity == 1, 0, 255).astype(np.uint8)
+        return invalid, fill
+
+    for _, frame in iter_frames(path):
+        gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        h, w = gray.shape
+        small = cv2.resize(gray, (max(w // COLUMN_BOX, 1), h), interpolation=cv2.INTER_AREA)
+        changed.append(0 if prev is None else
+                       cv2.countNonZero(cv2.threshold(cv2.absdiff(gray, prev), dup_level, 255, cv2.THRESH_BINARY)[1]))
+        prev = gray
+        if mask is None:
+            pending.append(small)
+            if len(pending) == MASK_FRAMES:
+                mask = make_mask(pending)
+                stats.extend(row_stat(s) for s in pending)
+                pending = []
+        else:
+            stats.append(row_stat(small))
+    if mask is None:  # short video: the mask from all of its frames
+        if not pending:
+            raise CaptureError(path, "video has no decodable frames")
+        mask = make_mask(pending)
+        stats.extend(row_stat(s) for s in pending)
+    valid_rows = (~mask[0]).sum(axis=1) >= min(MIN_VALID_COLUMNS, mask[0].shape[1])
+    return np.asarray(stats, np.float32), valid_rows, np.asarray(changed, np.int64)
+
+
+def _brightness_ratio(stats: np.ndarray, valid_rows: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-row statistic over its running temporal median, (K, H) (1 on unmeasured rows), and
+    that baseline (K, H) in gray levels."""
+    base = median_filter(stats, size=(min(window, len(stats) | 1), 1), mode="nearest")
+    ok = (base >= DARK_LEVEL / 2) & valid_rows[None, :]
+    return np.where(ok, stats / np.maximum(base, 1.0), 1.0), base
+
+
+def _band(ratio: np.ndarray, blind: np.ndarray, lo: int, hi: int, threshold: float, min_peak: float):
+    """The flash band of one frame's row ratios (H,) within the measured rows ``lo..hi``.
+
+    ``blind`` (H,) marks rows too bright to show a flash (their baseline times the threshold
+    saturates): a band may run through them, but an edge next to one (or at ``lo``/``hi``) is
+    not an edge. Returns ``(top_row | None, bottom_row | None, peak)`` with fractional edge
+    rows, or None when no run of lit rows qualifies (at least ``MIN_BAND_ROWS`` lit rows, one
+    brightened by ``min_peak``).
+    """
+    seg, dark = ratio[lo:hi + 1], blind[lo:hi + 1]
+    lit = seg > threshold
+    if not lit.any():
+        return None
+    d = np.diff(np.concatenate([[0], (lit | dark).astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+    best, best_mass = None, 0.0
+    for s, e in zip(starts, ends):
+        on = lit[s:e + 1]
+        if on.sum() < MIN_BAND_ROWS:
+            continue
+        peak = float(seg[s:e + 1][on].max())
+        mass = float((seg[s:e + 1][on] - 1.0).sum())
+        if peak >= 1.0 + min_peak and mass > best_mass:
+            best, best_mass = (s, e, peak), mass
+    if best is None:
+        return None
+    s, e, peak = best
+    top = bottom = None
+    if s > 0 and lit[s]:  # crossing between rows s-1 (below) and s (above)
+        top = float(lo + s - 1 + (threshold - seg[s - 1]) / (seg[s] - seg[s - 1]))
+    if e < len(seg) - 1 and lit[e]:
+        bottom = float(lo + e + (seg[e] - threshold) / (seg[e] - seg[e + 1]))
+    return top, bottom, peak
+
+
+def find_dropped(changed: np.ndarray, lit: Sequence[int], options: SyncOptions = SyncOptions()) -> np.ndarray:
+    """Frames that are copies of the previous frame.
+
+    Args:
+        changed: (K,) per frame, pixels changed by more than ``dup_level`` since the previous
+            frame (entry 0 unused).
+        lit: frames showing a flash (their changes are not motion).
+    Returns:
+        sorted (D,) int64 frame indices: frames changing fewer than ``dup_ratio`` times the median
+        of their flash-free neighbours (within ``DUP_NEIGHBOURS`` frames), which must reach
+        ``dup_min_motion_px``. A frame after a lit frame is judged against the flash's own change.
+    """
+    changed = np.asarray(changed)
+    if changed.ndim != 1:
+        raise ValueError(f"changed: expected shape (K,), got {changed.shape}")
+    n = len(changed)
+    lit_set = set(int(k) for k in lit)
+    clean = np.array([j not in lit_set and j - 1 not in lit_set for j in range(n)])
+    clean[:1] = False
+    out = []
+    for k in range(1, n):
+        lo, hi = max(1, k - DUP_NEIGHBOURS), min(n, k + DUP_NEIGHBOURS + 1)
+        idx = [j for j in range(lo, hi) if j != k and clean[j]]
+        level = float(np.median(changed[idx])) if idx else 0.0
+        if k - 1 in lit_set:
+            level = max(level, float(changed[k - 1]))
+        if level >= options.dup_min_motion_px and changed[k] <= options.dup_ratio * level:
+            out.append(k)
+    return np.asarray(out, np.int64)
+
+
+def scan_video(path: str | PathLike[str], options: SyncOptions = SyncOptions()) -> VideoFlashes:
+    """Find flash bands, their edges, and dropped frames in one video (one decoding pass).
+
+    Raises:
+        CaptureError: the video is missing or cannot be decoded.
+    """
+    path = Path(path)
+    stats, valid_rows, changed = _measure(path, options.dup_level)
+    n, height = stats.shape
+    if not valid_rows.any():
+        return VideoFlashes(path, n, height, np.inf, (), (), ())
+    rows = np.flatnonzero(valid_rows)
+    lo, hi = int(rows[0]), int(rows[-1])
+    ratio, base = _brightness_ratio(stats, valid_rows, options.baseline_frames)
+    sigma = 1.4826 * float(np.median(np.abs(ratio[:, lo:hi + 1] - 1.0)))
+    threshold = 1.0 + max(options.min_rise, options.noise_k * sigma)
+    blind = base * threshold >= SATURATED
+    bands = [_band(ratio[k], blind[k], lo, hi, threshold, options.min_peak) for k in range(n)]
+    lit = [k for k in range(n) if bands[k] is not None]
+    dropped = find_dropped(changed, lit, options)
+    drop_set = set(dropped.tolist())
+    events, chain = [], []
+
+    def close(chain: list[int]) -> None:
+        if not chain:
+            return
+        edges = []
+        top = bands[chain[0]][0]
+        if top is not None:
+            edges.append(Edge(chain[0], top, True))
+        bottom = bands[chain[-1]][1]
+        if bottom is not None:
+            edges.append(Edge(chain[-1], bottom, False))
+        events.append(FlashEvent(tuple(chain), tuple(edges), max(bands[k][2] for k in chain)))
+
+    for k in lit:
+        if k in drop_set:
+            continue
+        if chain and k == chain[-1] + 1 and bands[chain[-1]][1] is None and bands[k][0] is None:
+            chain.append(k)  # the band runs off the bottom of one frame into the top of the next
+        else:
+            close(chain)
+            chain = [k]
+    close(chain)
+    return VideoFlashes(path, n, height, threshold, tuple(lit), tuple(dropped.tolist()), tuple(events))
+
+
+# --------------------------------------------------------------------------------------------
+# Time models of a take
+# --------------------------------------------------------------------------------------------
+
+#: Weight of the weak prior (readout = one frame period, w = 0) of the reference camera kind,
+#: relative to one edge: it only decides what the data leave open.
+WEAK_PRIOR = 1e-3
+#: Other camera kinds' readout and band time are tied to the reference kind's with this standard
+#: deviation (s): negligible when their own flashes determine them, decisive when they do not
+#: (e.g. every flash of that kind shows only one edge at the same place in the frame).
+SENSOR_TIE_S = 0.002
+#: Standard deviation (s) of one edge's time, the unit weight of the least squares.
+EDGE_SIGMA_S = 1e-4
+
+
+class _Failed(Exception):
+    """A camera cannot be synchronised; the message is the reason."""
+
+
+@dataclass
+class _Cam:
+    """Solver state of one camera."""
+
+    cam_id: str
+    fps: float
+    group: str
+    scan: VideoFlashes
+    reason: str | None = None
+    bursts: list | None = None  # per burst: [(event, flash index)], indices on the reference's numbering
+    dropped_edges: set | None = None  # {(burst, event position, edge position)} rejected as outliers
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.fps
+
+    def edges(self):
+        """Yield (burst, flash index, key, edge) for every edge not rejected."""
+        for b, burst in enumerate(self.bursts):
+            for e_i, (event, i) in enumerate(burst):
+                for g_i, edge in enumerate(event.edges):
+                    key = (b, e_i, g_i)
+                    if key not in (self.dropped_edges or ()):
+                        yield b, i, key, edge
+
+
+class _LeastSquares:
+    """A sparse-by-dict linear least-squares problem with named unknowns."""
+
+    def __init__(self) -> None:
+        self.cols: dict = {}
+        self.rows: list[tuple[dict, float, object]] = []
+
+    def add(self, coef: Mapping, rhs: float, tag=None) -> None:
+        self.rows.append(({self.cols.setdefault(k, len(self.cols)): v for k, v in coef.items()}, rhs, tag))
+
+    def solve(self) -> tuple[dict, np.ndarray, list]:
+        """Returns ({unknown: value}, residuals of the tagged rows, their tags)."""
+        M = np.zeros((len(self.rows), len(self.cols)))
+        y = np.zeros(len(self.rows))
+        for r, (coef, rhs, _) in enumerate(self.rows):
+            for j, v in coef.items():
+                M[r, j] = v
+            y[r] = rhs
+        sol = np.linalg.lstsq(M, y, rcond=None)[0]
+        tagged = [r for r, row in enumerate(self.rows) if row[2] is not None]
+        res = M[tagged] @ sol - y[tagged]
+        return {k: float(sol[j]) for k, j in self.cols.items()}, res, [self.rows[r][2] for r in tagged]
+
+
+def _add_sensor_priors(ls: _LeastSquares, cams: list[_Cam], ref: _Cam) -> None:
+    """Weak prior on the reference kind's readout and band time; the other kinds tied to it."""
+    tie = EDGE_SIGMA_S / SENSOR_TIE_S
+    for g in sorted({c.group for c in cams}):
+        for name, prior in (("rho", ref.period), ("w", 0.0)):
+            if g == ref.group:
+                ls.add({(name, g): WEAK_PRIOR}, WEAK_PRIOR * prior)
+            else:
+                ls.add({(name, g): tie, (name, ref.group): -tie}, 0.0)
+
+
+def _edge_time(edge: Edge, cam: _Cam, rho: float, w: float) -> float:
+    """Camera-clock time φ (s) of the flash from one edge, given readout ρ and band time w."""
+    return edge.frame * cam.period + edge.row / cam.scan.height * rho + (w if edge.top else 0.0)
+
+
+def _event_time(event: FlashEvent, cam: _Cam, rho: float, w: float) -> float:
+    return float(np.mean([_edge_time(e, cam, rho, w) for e in event.edges]))
+
+
+def _number_burst(times: np.ndarray, period: float, size: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The largest subset of flash times (sorted, s) that fits one burst of ``size`` flashes
+    ``period`` apart: (positions kept, their indices from 0)."""
+    best = (np.zeros(0, int), np.zeros(0, int))
+    for a in range(len(times)):
+        rel = (times - times[a]) / period
+        idx = np.round(rel).astype(int)
+        keep = np.flatnonzero(np.abs(rel - idx) <= tol)
+        keep = keep[np.unique(idx[keep], return_index=True)[1]]  # one event per index
+        if len(keep) > len(best[0]) and idx[keep].max() - idx[keep].min() < size:
+            best = (keep, idx[keep] - idx[keep].min())
+    return best
+
+
+def _split_bursts(cam: _Cam, strobe: StrobeInfo, tol: float) -> list[list[tuple[FlashEvent, int]]]:
+    """Group a camera's flash events into the start (and end) burst and number them within each
+    burst by their spacing, on coarse times (readout = one frame period, w = 0). Events between
+    the bursts and events off the burst's period grid are ignored. Raises _Failed."""
+    events = [e for e in cam.scan.events if e.edges]
+    n_found = len(cam.scan.events)
+    if n_found == 0:
+        raise _Failed("no flash found")
+    if not events:
+        raise _Failed(f"{n_found} flash(es) found but none shows a band edge (global shutter or saturated video?)")
+    if len(events) == 1:
+        raise _Failed("only one flash found")
+    period = strobe.flash_period_s
+    sizes = [strobe.n_flashes_start] + ([strobe.n_flashes_end] if strobe.n_flashes_end else [])
+    times = np.array([_event_time(e, cam, cam.period, 0.0) for e in events])
+    order = np.argsort(times)
+    events, times = [events[i] for i in order], times[order]
+    cut = np.flatnonzero(np.diff(times) > (max(sizes) - 0.5) * period)
+    groups = np.split(np.arange(len(events)), cut + 1)
+    if len(groups) < len(sizes):
+        raise _Failed(f"all {len(events)} flashes fall into one burst but take.json strobe has two "
+                      "(drift cannot be measured)")
+    groups = [groups[0], groups[-1]][:len(sizes)]
+    bursts = []
+    for name, g, size in zip(("start", "end"), groups, sizes):
+        keep, idx = _number_burst(times[g], period, size, tol)
+        if len(keep) == 0:
+            raise _Failed(f"the {name} burst's flash spacing {np.round(np.diff(times[g]), 3).tolist()} s does not "
+                          f"fit {size} flashes {period} s apart")
+        bursts.append([(events[g[p]], int(i)) for p, i in zip(keep, idx)])
+    return bursts
+
+
+def _fit_sensors(cams: list[_Cam], ref: _Cam, period: float) -> dict[str, tuple[float, float]]:
+    """Readout ρ and band time w per camera kind from the within-burst spacing alone:
+    ``k·P + u·ρ + [top]·w = c_(camera, burst) + i · period``."""
+    ls = _LeastSquares()
+    for c in cams:
+        for b, i, _, e in c.edges():
+            coef = {("rho", c.group): e.row / c.scan.height, ("c", c.cam_id, b): -1.0}
+            if e.top:
+                coef[("w", c.group)] = 1.0
+            ls.add(coef, i * period - e.frame * c.period)
+    _add_sensor_priors(ls, cams, ref)
+    sol = ls.solve()[0]
+    return {g: (sol[("rho", g)], sol.get(("w", g), 0.0)) for g in {c.group for c in cams}}
+
+
+def _align_indices(cam: _Cam, ref: _Cam, sensors, strobe: StrobeInfo, tol: float) -> None:
+    """Renumber ``cam``'s flashes onto the reference's numbering: the index shift per burst that
+    keeps every burst within its flash count and makes all bursts agree on one clock offset.
+    Raises _Failed when no shift, or more than one, fits."""
+    period = strobe.flash_period_s
+    sizes = [strobe.n_flashes_start, strobe.n_flashes_end]
+    options = []
+    for b, (mine, theirs) in enumerate(zip(cam.bursts, ref.bursts)):
+        ref_i = np.array([i for _, i in theirs])
+        anchor = np.mean([_event_time(e, ref, *sensors[ref.group]) - i * period for e, i in theirs])
+        mine_t = np.array([_event_time(e, cam, *sensors[cam.group]) for e, _ in mine])
+        mine_i = np.array([i for _, i in mine])
+        cands = []
+        for s in range(-sizes[b] + 1, sizes[b]):
+            idx = np.concatenate([ref_i, mine_i + s])
+            if idx.max() - idx.min() < sizes[b]:
+                cands.append((s, float(np.mean(anchor + (mine_i + s) * period - mine_t))))
+        options.append(cands)
+    if len(options) == 1:
+        fits = [(s,) for s, _ in options[0]]
+    else:
+        fits = [(s0, s1) for s0, o0 in options[0] for s1, o1 in options[1] if abs(o0 - o1) <= tol * period]
+    if len(fits) != 1:
+        raise _Failed("cannot number its flashes consistently with the reference camera "
+                      f"({'no' if not fits else len(fits)} consistent alignments)")
+    cam.bursts = [[(e, i + s) for e, i in burst] for burst, s in zip(cam.bursts, fits[0])]
+
+
+def _solve_joint(live: list[_Cam], ref: _Cam, strobe: StrobeInfo):
+    """One solve of the joint least squares: ({unknown: value}, edge residuals (s), their tags
+    (camera, edge key))."""
+    fix_rate = strobe.n_flashes_end == 0
+    ls = _LeastSquares()
+    for c in live:
+        for b, i, key, e in c.edges():
+            t_frame = e.frame * c.period
+            coef = {("rho", c.group): e.row / c.scan.height, ("G", b, i): -1.0}
+            if e.top:
+                coef[("w", c.group)] = 1.0
+            if c is not ref:
+                coef[("B", c.cam_id)] = 1.0
+                if not fix_rate:
+                    coef[("alpha", c.cam_id)] = t_frame
+            ls.add(coef, -t_frame, (c, key))
+    flashes = sorted(k for k in ls.cols if k[0] == "G")
+    for b in sorted({k[1] for k in flashes}):
+        idx = [k[2] for k in flashes if k[1] == b]
+        for i in idx[1:]:
+            ls.add({("G", b, i): 1.0, ("G", b, idx[0]): -1.0}, (i - idx[0]) * strobe.flash_period_s)
+    _add_sensor_priors(ls, live, ref)
+    return ls.solve()
+
+
+def _joint_fit(cams: list[_Cam], ref: _Cam, strobe: StrobeInfo, outlier_s: float, max_drift: float):
+    """The joint least squares over the cameras still in the race (see the module docstring).
+
+    While some edge's residual exceeds ``outlier_s``, one edge of the camera with the worst
+    residual is rejected: of its edges above ``outlier_s`` (at most four, worst first), the one
+    whose removal leaves every burst seen and every drift ``|A - 1| <= max_drift`` with the
+    smallest remaining residual (with two flashes per burst, a late flash and its partner have
+    equal residuals; only the drift tells them apart). A camera left without an edge in some
+    burst, with an implausible drift, or whose kind's readout comes out implausible, gets
+    ``reason`` and is left out. Returns ({camera: (A, B)}, {group: (ρ, w or NaN)}, {camera:
+    residuals (s)}, {camera: events used}). Raises _Failed for the reference camera."""
+    for c in cams:
+        c.dropped_edges = set()
+
+    def fail(cam: _Cam, msg: str) -> None:
+        if cam is ref:
+            raise _Failed(msg)
+        cam.reason = msg
+
+    def score(live: list[_Cam], cam: _Cam, key) -> tuple:
+        cam.dropped_edges.add(key)
+        try:
+            if len({b for b, _, _, _ in cam.edges()}) < len(cam.bursts):
+                return (2, 0.0)
+            sol, res, _ = _solve_joint(live, ref, strobe)
+            drifts = [abs(sol.get(("alpha", c.cam_id), 0.0)) for c in live]
+            return (int(max(drifts) > max_drift), float(np.abs(res).max()))
+        finally:
+            cam.dropped_edges.discard(key)
+
+    while True:
+        live = [c for c in cams if c.reason is None]
+        sol, res, tags = _solve_joint(live, ref, strobe)
+        worst = int(np.argmax(np.abs(res)))
+        if abs(res[worst]) > outlier_s:
+            cam = tags[worst][0]
+            cands = sorted(((abs(r), key) for r, (c, key) in zip(res, tags) if c is cam and abs(r) > outlier_s),
+                           reverse=True)[:4]
+            scores = [score(live, cam, key) for _, key in cands]
+            best = int(np.argmin([s[0] * 1e9 + s[1] for s in scores]))
+            cam.dropped_edges.add(cands[best][1])
+            if scores[best][0] == 2:
+                fail(cam, f"flash events inconsistent with the other cameras (residual "
+                          f"{1e3 * abs(res[worst]):.1f} ms > {1e3 * outlier_s:g} ms)")
+            continue
+        drifting = [c for c in live if abs(sol.get(("alpha", c.cam_id), 0.0)) > max_drift]
+        if drifting:
+            for c in drifting:
+                fail(c, f"clock drift {1e6 * sol[('alpha', c.cam_id)]:.0f} ppm exceeds {1e6 * max_drift:g} ppm")
+            continue
+        sensors = {g: (sol[("rho", g)], sol.get(("w", g), float("nan"))) for g in sorted({c.group for c in live})}
+        implausible = [g for g, (rho, _) in sensors.items()
+                       if not 0 < rho <= 1.05 * next(c.period for c in live if c.group == g)]
+        if implausible:
+            g = implausible[0]
+            for c in live:
+                if c.group == g:
+                    fail(c, f"estimated rolling-shutter readout {1e3 * sensors[g][0]:.2f} ms of '{g}' "
+                            "cameras is implausible")
+            continue
+        models, resid, used = {}, {}, {}
+        for c in live:
+            models[c.cam_id] = (1.0 + sol.get(("alpha", c.cam_id), 0.0), sol.get(("B", c.cam_id), 0.0))
+            resid[c.cam_id] = np.array([r for r, (cam, _) in zip(res, tags) if cam is c])
+            used[c.cam_id] = len({key[:2] for _, _, key, _ in c.edges()})
+        return models, sensors, resid, used
+
+
+def solve_time_models(
+    scans: Mapping[str, VideoFlashes],
+    fps: Mapping[str, float],
+    groups: Mapping[str, str],
+    reference: str,
+    strobe: StrobeInfo,
+    options: SyncOptions = SyncOptions(),
+) -> dict:
+    """Time model of every camera relative to ``reference`` from its flash events.
+
+    Args:
+        scans: camera id -> :func:`scan_video` result.
+        fps: camera id -> nominal frame rate (Hz).
+        groups: camera id -> kind sharing readout and exposure (e.g. ``room_480``).
+        reference: the reference camera id (a key of ``scans``).
+        strobe: the take's strobe pattern.
+    Returns:
+        ``{"reference", "fps", "cameras": {id: {"status", "reason", "A", "B", "fps", "n_events",
+        "rms_residual_ms", "flash_frames", "dropped_frames"}}, "sensors": {group: {"readout_s",
+        "band_s", "cameras"}}, "model"}``; failed cameras have ``A = B = rms_residual_ms = None``.
+    Raises:
+        CaptureError: the reference camera cannot be synchronised (names its video).
+    """
+    if reference not in scans:
+        raise ValueError(f"reference: {reference!r} is not among the cameras {sorted(scans)}")
+    tol = options.match_tol
+    cams = [_Cam(cid, float(fps[cid]), groups[cid], scans[cid]) for cid in scans]
+    ref = next(c for c in cams if c.cam_id == reference)
+    try:
+        for c in cams:
+            try:
+                c.bursts = _split_bursts(c, strobe, tol)
+            except _Failed as err:
+                if c is ref:
+                    raise
+                c.reason = str(err)
+        live = [c for c in cams if c.reason is None]
+        sensors = _fit_sensors(live, ref, strobe.flash_period_s)
+        for c in live:
+            if c is not ref:
+                try:
+                    _align_indices(c, ref, sensors, strobe, tol)
+                except _Failed as err:
+                    c.reason = str(err)
+        models, sensors, resid, used = _joint_fit(cams, ref, strobe, 1e-3 * options.outlier_ms,
+                                                   1e-6 * options.max_drift_ppm)
+    except _Failed as err:
+        raise CaptureError(ref.scan.path,
+                           f"reference camera '{reference}': {err}; cannot synchronise the take") from None
+    cameras = {}
+    for c in cams:
+        entry = {"status": "ok" if c.reason is None else "failed", "reason": c.reason, "fps": c.fps,
+                 "A": None, "B": None, "n_events": len(c.scan.events), "rms_residual_ms": None,
+                 "flash_frames": list(c.scan.lit_frames), "dropped_frames": list(c.scan.dropped_frames)}
+        if c.reason is None:
+            entry.update(A=models[c.cam_id][0], B=models[c.cam_id][1], n_events=used[c.cam_id],
+                         rms_residual_ms=float(1e3 * np.sqrt(np.mean(resid[c.cam_id] ** 2))))
+        cameras[c.cam_id] = entry
+    sensor_out = {g: {"readout_s": rho, "band_s": None if np.isnan(w) else w,
+                      "cameras": sorted(c.cam_id for c in cams if c.group == g and c.reason is None)}
+                  for g, (rho, w) in sensors.items()}
+    return {"reference": reference, "fps": ref.fps, "cameras": cameras, "sensors": sensor_out,
+            "model": "t_ref = A * (k / fps) + B: seconds on the reference camera's clock at which frame k "
+                     "(of that camera, nominal rate fps) starts exposing its first row"}
+
+
+# --------------------------------------------------------------------------------------------
+# Frame table, evaluation helpers
+# --------------------------------------------------------------------------------------------
+
+
+def frame_times_ref(model: Mapping, camera: str, frames: np.ndarray | Sequence[int]) -> np.ndarray:
+    """Reference-clock start time (s) of ``frames`` (N,) of ``camera``: ``A · k / fps + B``, (N,).
+
+    Raises:
+        ValueError: unknown camera, a failed camera (with its reason), or frames not 1-D.
+    """
+    cams = model["cameras"]
+    if camera not in cams:
+        raise ValueError(f"camera: {camera!r} is not in the time model (have {sorted(cams)})")
+    entry = cams[camera]
+    if entry["status"] != "ok":
+        raise ValueError(f"camera {camera!r} was not synchronised: {entry['reason']}")
+    k = np.asarray(frames, dtype=np.float64)
+    if k.ndim != 1:
+        raise ValueError(f"frames: expected shape (N,), got {k.shape}")
+    return entry["A"] * k / entry["fps"] + entry["B"]
+
+
+def frame_table(model: Mapping, n_frames: Mapping[str, int]) -> dict[str, np.ndarray]:
+    """The synchronised frame table: for every reference frame and every camera (in the model's
+    order) the nearest frame of that camera (see the module docstring).
+
+    Args:
+        model: a time model (:func:`solve_time_models`).
+        n_frames: camera id -> frame count of its video.
+    Returns:
+        columns ``ref_frame`` (R,) int64, ``time_ref`` (R,) float64 s, ``camera`` (R,) str,
+        ``frame`` (R,) int64, ``dt_s`` (R,) float64 s; R = reference frames × cameras.
+    """
+    ref = model["reference"]
+    k_ref = np.arange(n_frames[ref], dtype=np.int64)
+    t_ref = k_ref / model["fps"]
+    parts = {"ref_frame": [], "time_ref": [], "camera": [], "frame": [], "dt_s": []}
+    for cam, entry in model["cameras"].items():
+        frame = np.full(len(k_ref), -1, np.int64)
+        dt = np.full(len(k_ref), np.nan)
+        if entry["status"] == "ok":
+            a, b, fps = entry["A"], entry["B"], entry["fps"]
+            k = np.rint((t_ref - b) * fps / a).astype(np.int64)
+            t_k = a * k / fps + b
+            ok = (k >= 0) & (k < n_frames[cam]) & (np.abs(t_k - t_ref) <= 0.5 * a / fps + 1e-12)
+            ok &= ~np.isin(k, entry["dropped_frames"])
+            frame[ok], dt[ok] = k[ok], t_k[ok] - t_ref[ok]
+        parts["ref_frame"].append(k_ref)
+        parts["time_ref"].append(t_ref)
+        parts["camera"].append(np.full(len(k_ref), cam, dtype=object))
+        parts["frame"].append(frame)
+        parts["dt_s"].append(dt)
+    return {name: np.concatenate(v) for name, v in parts.items()}
+
+
+def sync_errors_ms(time_model: Mapping, clocks_truth: Mapping) -> dict[str, float]:
+    """Per camera, RMS (ms) over all its frames of predicted minus true reference-clock time.
+
+    The truth (``truth/<take>/clocks.json``) gives each camera's true clock
+    ``t = a · k / fps + b``; true times map onto the reference camera's clock by
+    ``t_ref = (t - b_ref) / a_ref``. Failed cameras get NaN. Only for evaluation.
+    """
+    truth = clocks_truth["cameras"]
+    ref = truth[time_model["reference"]]
+    a_ref, b_ref = 1.0 + ref["drift_ppm"] * 1e-6, ref["start_s"]
+    out = {}
+    for cam, entry in time_model["cameras"].items():
+        if entry["status"] != "ok":
+            out[cam] = float("nan")
+            continue
+        c = truth[cam]
+        k = np.arange(c["n_frames"])
+        t_true = (c["start_s"] + k * (1.0 + c["drift_ppm"] * 1e-6) / c["fps"] - b_ref) / a_ref
+        err = frame_times_ref(time_model, cam, k) - t_true
+        out[cam] = float(1e3 * np.sqrt(np.mean(err ** 2)))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# A take, the stage
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SyncResult:
+    """Result of :func:`sync_take`: the time model (JSON-ready dict) and the frame table columns."""
+
+    take_id: str
+    time_model: dict
+    frames: dict[str, np.ndarray]
+    seconds: float
+
+
+def sync_take(capture_dir: str | PathLike[str], options: SyncOptions = SyncOptions()) -> SyncResult:
+    """Synchronise every camera of one take directory (reads only its videos and take.json).
+
+    Raises:
+        CaptureError: invalid capture, a missing/corrupt video, or a reference camera that
+            cannot be synchronised.
+    """
+    t0 = time.perf_counter()
+    capture = load_capture(capture_dir)
+    info = {**capture.room_video_info}
+    videos = {**capture.room_videos}
+    fps = {cid: capture.take.fps for cid in capture.room_videos}
+    groups = {}
+    for cid, inf in capture.room_video_info.items():
+        groups[cid] = f"room_{inf.height}"
+    for side in CHEST_SIDES:
+        cid = chest_camera_id(side)
+        videos[cid], info[cid] = capture.chest_videos[side], capture.chest_video_info[side]
+        fps[cid] = capture.take.nominal_chest_fps
+        groups[cid] = f"chest_{info[cid].height}"
+    reference = sorted(capture.room_videos)[0]
+    scans = {cid: scan_video(path, options) for cid, path in videos.items()}
+    model = solve_time_models(scans, fps, groups, reference, capture.take.strobe, options)
+    model = {"take_id": capture.take.take_id, **model}
+    frames = frame_table(model, {cid: s.n_frames for cid, s in scans.items()})
+    return SyncResult(capture.take.take_id, model, frames, time.perf_counter() - t0)
+
+
+def write_sync(result: SyncResult, take_out: str | PathLike[str]) -> None:
+    """Write ``time_model.json`` and ``frames/`` of one take into ``take_out`` (created)."""
+    take_out = Path(take_out)
+    take_out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(take_out / "time_model.json", result.time_model)
+    schema = {"ref_frame": ("int64", ()), "time_ref": ("float64", ()), "camera": ("str", ()),
+              "frame": ("int64", ()), "dt_s": ("float64", ())}
+    with ShardWriter(take_out / "frames", schema=schema,
+                     metadata={"reference": result.time_model["reference"], "fps": result.time_model["fps"]}) as w:
+        w.write(result.frames)
+
+
+def _summary(result: SyncResult) -> dict:
+    cams = result.time_model["cameras"]
+    rms = [c["rms_residual_ms"] for c in cams.values() if c["status"] == "ok"]
+    return {"take_id": result.take_id, "reference": result.time_model["reference"],
+            "ok": sorted(c for c, e in cams.items() if e["status"] == "ok"),
+            "failed": {c: e["reason"] for c, e in cams.items() if e["status"] != "ok"},
+            "max_rms_residual_ms": max(rms), "seconds": round(result.seconds, 2)}
+
+
+def _sync_one(args) -> SyncResult:
+    capture_dir, options = args
+    cv2.setNumThreads(1)
+    return sync_take(capture_dir, options)
+
+
+def run_sync(
+    captures: Sequence[str | PathLike[str]],
+    out: str | PathLike[str],
+    *,
+    workers: int = 1,
+    min_rise: float = 0.15,
+    min_peak: float = 0.5,
+    noise_k: float = 6.0,
+    baseline_frames: int = 15,
+    dup_level: int = 16,
+    dup_ratio: float = 0.01,
+    dup_min_motion_px: int = 50,
+    outlier_ms: float = 3.0,
+    match_tol: float = 0.25,
+    max_drift_ppm: float = 1000.0,
+) -> list[dict]:
+    """The ``sync`` stage: synchronise every take of ``captures`` into ``out/<take_id>/``.
+
+    ``out`` is rewritten as a whole (atomically: nothing is left behind when a take fails).
+    Takes run in ``workers`` processes. Tunables: see :class:`SyncOptions`.
+
+    Returns:
+        one summary per take: ``take_id``, ``reference``, ``ok`` (camera ids), ``failed``
+        ({camera: reason}), ``max_rms_residual_ms``, ``seconds``.
+    """
+    from tqdm import tqdm
+
+    options = SyncOptions(min_rise, min_peak, noise_k, baseline_frames, dup_level, dup_ratio,
+                          dup_min_motion_px, outlier_ms, match_tol, max_drift_ppm)
+    if workers < 1:
+        raise ValueError(f"workers: expected >= 1, got {workers}")
+    dirs = [Path(c) for c in captures]
+    if not dirs:
+        raise ValueError("captures: expected at least one take directory")
+    t0 = time.perf_counter()
+    jobs = [(d, options) for d in dirs]
+    results: list[dict] = []
+    with contextlib.ExitStack() as stack:
+        tmp = stack.enter_context(atomic_dir(out))
+        bar = stack.enter_context(tqdm(total=len(jobs), desc="sync", unit="take"))
+        if workers == 1:
+            stream = map(_sync_one, jobs)
+        else:
+            pool = stack.enter_context(ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn")))
+            stream = pool.map(_sync_one, jobs)
+        for capture_dir, result in zip(dirs, stream):
+            if any(r["take_id"] == result.take_id for r in results):
+                raise CaptureError(capture_dir / "take.json", f"take_id '{result.take_id}' is also the take_id of "
+                                                              "another capture", "take_id")
+            write_sync(result, tmp / result.take_id)
+            results.append(_summary(result))
+            bar.update()
+    failed = sum(len(s["failed"]) for s in results)
+    print(f"sync: {len(results)} takes, {failed} camera(s) failed, in {time.perf_counter() - t0:.1f} s")
+    return results
