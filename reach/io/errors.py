@@ -11,7 +11,7 @@ from __future__ import annotations
 from os import PathLike
 from pathlib import Path
 
-__all__ = ["FileFieldError", "CaptureError", "ShardError"]
+__all__ = ["FileFieldError", "CaptureError", "ShardError", "CheckpointError"]
 
 
 class FileFieldError(ValueError):
@@ -40,3 +40,7 @@ class CaptureError(FileFieldError):
 
 class ShardError(FileFieldError):
     """A Parquet shard directory (manifest.json + shard files) is missing, incomplete or inconsistent."""
+
+
+class CheckpointError(FileFieldError):
+    """A model checkpoint is missing, unreadable, of another model, or of an unsupported version."""

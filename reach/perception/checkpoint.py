@@ -1,0 +1,82 @@
+"""Checkpoints that carry the config they were trained with.
+
+A checkpoint is one ``torch.save`` file holding plain data only (loadable with
+``weights_only=True``)::
+
+    {"format": "reach-checkpoint", "version": 1, "model": <registry name>,
+     "config": <dataclasses.asdict(config)>, "state_dict": ..., "meta": <JSON-able dict>}
+
+``meta`` records what the model was trained on (subjects, steps, seed, metrics).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from reach.io.atomic import atomic_path
+from reach.io.errors import CheckpointError
+
+_FORMAT, _VERSION = "reach-checkpoint", 1
+
+
+def save_checkpoint(path: str | PathLike[str], model: str, config: Any, state_dict: dict, meta: dict | None = None) -> Path:
+    """Write a checkpoint atomically. ``config`` is a dataclass instance (stored as a dict)."""
+    if not dataclasses.is_dataclass(config):
+        raise TypeError(f"config: expected a dataclass instance, got {type(config).__name__}")
+    payload = {"format": _FORMAT, "version": _VERSION, "model": model, "config": dataclasses.asdict(config),
+               "state_dict": {k: v.detach().cpu().clone() for k, v in state_dict.items()}, "meta": dict(meta or {})}
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+    return path
+
+
+def load_checkpoint(path: str | PathLike[str], model: str | None = None, config_cls: type | None = None):
+    """``(config, state_dict, meta)``; ``config`` is ``config_cls(**stored)`` when given, else the dict.
+
+    Raises ``CheckpointError`` naming the file for a missing, unreadable or foreign file, or one
+    holding another model than ``model``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(path, "checkpoint not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - any unpickling failure is a corrupt file
+        raise CheckpointError(path, f"not a readable checkpoint ({type(err).__name__}: {err})") from None
+    if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
+        raise CheckpointError(path, "not a REACH checkpoint (no 'format: reach-checkpoint')")
+    if payload.get("version") != _VERSION:
+        raise CheckpointError(path, f"checkpoint version {payload.get('version')} is not supported (expected {_VERSION})")
+    if model is not None and payload["model"] != model:
+        raise CheckpointError(path, f"holds a '{payload['model']}' model, expected '{model}'")
+    config = payload["config"]
+    if config_cls is not None:
+        try:
+            config = config_from_dict(config_cls, config)
+        except TypeError as err:
+            raise CheckpointError(path, f"config does not match {config_cls.__name__}: {err}") from None
+    return config, payload["state_dict"], payload["meta"]
+
+
+def config_from_dict(cls: type, data: dict) -> Any:
+    """Rebuild a (possibly nested) config dataclass from ``dataclasses.asdict`` output."""
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            continue
+        v = data[f.name]
+        if dataclasses.is_dataclass(f.type) and isinstance(v, dict):
+            v = config_from_dict(f.type, v)
+        elif isinstance(v, list):
+            v = tuple(v)
+        kwargs[f.name] = v
+    unknown = set(data) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise TypeError(f"unknown fields {sorted(unknown)}")
+    return cls(**kwargs)

@@ -1,0 +1,104 @@
+"""Training and validation of the room-view body model, the person detector and the chest hand
+detector (the hand regressor has its own module, :mod:`reach.perception.hand_regressor`).
+
+Every function takes its samples and plain settings and returns ``(model, history)``; metrics
+functions return flat dicts. Augmentation: brightness/contrast/noise jitter (the strobe flashes
+and sensor noise of real frames); no flips, which would swap the left/right semantics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from reach.perception import body_model as bm
+from reach.perception import detector as det
+from reach.perception.body_data import RoomSamples
+from reach.perception.nets import LogFn, deterministic, fit, to_tensor
+
+
+def photometric(images: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
+    """Random gain (×0.6–1.6), offset (±0.08) and noise (σ ≤ 0.03) per image → network input."""
+    x = to_tensor(images)
+    B = x.shape[0]
+    gain = torch.from_numpy(rng.uniform(0.6, 1.6, (B, 1, 1, 1)).astype(np.float32))
+    offset = torch.from_numpy(rng.uniform(-0.08, 0.08, (B, 1, 1, 1)).astype(np.float32))
+    sigma = torch.from_numpy(rng.uniform(0.0, 0.03, (B, 1, 1, 1)).astype(np.float32))
+    noise = torch.from_numpy(rng.standard_normal(x.shape).astype(np.float32))
+    return (x * gain + offset + sigma * noise).clamp(0, 1)
+
+
+def train_detector(frames: np.ndarray, boxes: np.ndarray, cfg: det.DetectorConfig, *, steps: int, batch: int, lr: float,
+                   seed: int, threads: int | None = None, log: LogFn | None = None, desc: str = "detector"):
+    """Train a :class:`~reach.perception.detector.CenterDetector` on detector-size ``frames (N, h, w, 3)``
+    with ``boxes (N, C, 4)`` in the *same* (detector-input) pixels (NaN: absent)."""
+    if len(frames) == 0:
+        raise ValueError(f"{desc}: no training samples")
+    with deterministic(seed, threads):
+        model = det.CenterDetector(cfg)
+        tgt_all = det.targets(cfg, boxes, np.ones(2))
+
+        def batch_loss(rng):
+            i = rng.integers(0, len(frames), batch)
+            out = model(photometric(frames[i], rng))
+            return det.loss(out, {k: v[i] for k, v in tgt_all.items()})
+
+        history = fit(model, batch_loss, steps=steps, lr=lr, weight_decay=1e-4, seed=seed, log=log, desc=desc)
+    return model, history
+
+
+def train_body(samples: RoomSamples, cfg: bm.BodyNetConfig, *, steps: int, batch: int, lr: float, seed: int,
+               threads: int | None = None, log: LogFn | None = None):
+    """Train the :class:`~reach.perception.body_model.BodyNet` on person crops."""
+    if len(samples.crops) == 0:
+        raise ValueError("body model: no training samples")
+    with deterministic(seed, threads):
+        model = bm.BodyNet(cfg)
+        tgt_all = bm.targets(cfg, samples.keypoints, samples.seg)
+
+        def batch_loss(rng):
+            i = rng.integers(0, len(samples.crops), batch)
+            out = model(photometric(samples.crops[i], rng))
+            return bm.loss(cfg, out, {k: v[i] for k, v in tgt_all.items()})
+
+        history = fit(model, batch_loss, steps=steps, lr=lr, weight_decay=1e-4, seed=seed, log=log, desc="body model")
+    return model, history
+
+
+def detector_recall(pred_boxes: np.ndarray, scores: np.ndarray, true_boxes: np.ndarray, *, score_min: float,
+                    iou_min: float = 0.5) -> dict[str, float]:
+    """Recall (share of present objects found with IoU ≥ ``iou_min`` and score ≥ ``score_min``),
+    precision of the detections, and mean IoU of the found objects, over ``(N, C, 4)`` boxes."""
+    present = np.isfinite(true_boxes).all(-1)
+    iou = det.box_iou(pred_boxes, np.where(present[..., None], true_boxes, 0.0))
+    fired = scores >= score_min
+    hit = present & fired & (iou >= iou_min)
+    return {"recall_iou50": float(hit.sum() / max(present.sum(), 1)),
+            "precision_iou50": float(hit.sum() / max(fired.sum(), 1)),
+            "mean_iou": float(iou[hit].mean()) if hit.any() else 0.0}
+
+
+def body_metrics(model: bm.BodyNet, samples: RoomSamples) -> dict[str, float]:
+    """On the samples' crops: PCK@0.1 of the person box (a keypoint is correct within 0.1 × the
+    true box's longer side; keypoints inside the crop), the keypoints' median error (px), and the
+    IoU of the body and hand segmentation (pooled over the samples)."""
+    cfg = model.cfg
+    pred_kp, ious = [], {c: [0, 0] for c in (1, 2, 3)}
+    with torch.no_grad():
+        for i in range(0, len(samples.crops), 64):
+            out = model(to_tensor(samples.crops[i:i + 64]))
+            p = bm.decode(cfg, out, samples.crop_regions[i:i + 64])
+            pred_kp.append(p.keypoints)
+            for c in ious:
+                a, b = p.seg == c, samples.seg[i:i + 64] == c
+                ious[c][0] += int((a & b).sum())
+                ious[c][1] += int((a | b).sum())
+    kp = np.concatenate(pred_kp)
+    labelled = np.isfinite(samples.keypoints).all(-1)
+    box = samples.crop_person_box
+    side = np.maximum(box[:, 2] - box[:, 0], box[:, 3] - box[:, 1])
+    err = np.linalg.norm(kp[..., :2] - samples.keypoints_image, axis=-1)
+    ok = err[labelled] < 0.1 * np.broadcast_to(side[:, None], err.shape)[labelled]
+    return {"keypoint_pck10": float(ok.mean()), "keypoint_median_px": float(np.median(err[labelled])),
+            "seg_iou_body": ious[1][0] / max(ious[1][1], 1), "seg_iou_left_hand": ious[2][0] / max(ious[2][1], 1),
+            "seg_iou_right_hand": ious[3][0] / max(ious[3][1], 1)}

@@ -1,0 +1,46 @@
+"""Subject splits: who may be trained on, tuned on, and tested on.
+
+The split is by subject (paper: 40/5/5), so no person is seen in training and at test time.
+Subjects are sorted by id; the last ``n_test`` are the test split, the ``n_val`` before them the
+validation split, the rest training. In the twin, subjects alternate between the two rooms, so
+a split of consecutive subjects holds both rooms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+SPLITS = ("train", "val", "test")
+
+
+class SplitError(ValueError):
+    """A stage was asked to use a subject outside the split it is allowed to read."""
+
+
+def assign_splits(subject_ids: Iterable[str], n_val: int, n_test: int) -> dict[str, str]:
+    """``{subject_id: "train" | "val" | "test"}``; at least one training subject must remain."""
+    ids = sorted(set(subject_ids))
+    if n_val < 0 or n_test < 0:
+        raise SplitError(f"split: n_val and n_test must be >= 0, got {n_val}, {n_test}")
+    if len(ids) - n_val - n_test < 1:
+        raise SplitError(f"split: {len(ids)} subjects cannot hold {n_val} validation + {n_test} test subjects "
+                         "and still leave one to train on")
+    n_train = len(ids) - n_val - n_test
+    return {s: "train" if i < n_train else "val" if i < n_train + n_val else "test" for i, s in enumerate(ids)}
+
+
+def subjects_in(splits: Mapping[str, str], *names: str) -> list[str]:
+    """The subject ids of the named splits, sorted."""
+    for n in names:
+        if n not in SPLITS:
+            raise SplitError(f"split: unknown split {n!r} (expected one of {', '.join(SPLITS)})")
+    return sorted(s for s, v in splits.items() if v in names)
+
+
+def require_split(splits: Mapping[str, str], subject_id: str, allowed: Iterable[str], purpose: str) -> None:
+    """Refuse (``SplitError``) to use ``subject_id`` for ``purpose`` unless its split is allowed."""
+    allowed = tuple(allowed)
+    got = splits.get(subject_id)
+    if got not in allowed:
+        raise SplitError(f"{purpose}: subject {subject_id} is in the {got or 'unknown'} split; "
+                         f"only {'/'.join(allowed)} subjects may be used")
