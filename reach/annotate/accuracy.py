@@ -1,0 +1,226 @@
+"""``reach annotation-accuracy``: how good the automatic annotation is, against the twin's truth
+(paper, "Accuracy of Hand Pose Annotation"). The only annotation stage that reads
+``pipeline/truth``.
+
+Reported (flat keys, mm / degrees / ms):
+
+* ``sync_error_ms_{median,max}``: per-camera RMS error of the synchronised frame times;
+* ``chest_ate_mm`` and ``chest_rot_deg`` (median over frames) of the chest trajectories;
+* ``wrist_error_mm_{consensus,paper}``: triangulated COCO wrists vs the truth's body wrists;
+  ``hand_keypoint_error_mm``: the hand keypoint vs the truth's MANO wrist;
+* ``annotation_mpjpe_mm`` / ``annotation_pa_mpjpe_mm`` / ``annotation_joint_angle_deg`` over all
+  annotated frames; ``annotation_velocity_deg_per_frame`` and ``truth_velocity_deg_per_frame``
+  (mean inter-frame change of the 15 finger joints' local rotations);
+* ``coverage_{left,right}``: share of reference frames annotated;
+* ``manual_*``: the paper's protocol — 100 random annotated frames; 2D hand keypoints in every
+  clear room view (the truth's projections + ``click_noise_px`` of noise standing in for manual
+  clicks), triangulated by DLT, compared with the annotation (MPJPE, PA-MPJPE).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from reach import metrics as M
+from reach.annotate.chest_pose import trajectory_errors
+from reach.annotate.sync import sync_errors_ms
+from reach.geometry.rotations import axis_angle_to_matrix
+from reach.geometry.triangulate import triangulate_rays_dlt
+from reach.io.atomic import atomic_file, write_json_atomic
+from reach.io.capture import load_capture
+from reach.io.shards import read_arrays
+from reach.synth.truth import interp_at
+
+SIDES = ("left", "right")
+WRIST = {"left": 9, "right": 10}
+
+
+def reference_to_true_time(clocks: dict, reference: str, t_ref: np.ndarray) -> np.ndarray:
+    """Reference-clock times → the take's true time (the reference camera's true clock)."""
+    c = clocks["cameras"][reference]
+    return c["start_s"] + (1 + c["drift_ppm"] * 1e-6) * np.asarray(t_ref, float)
+
+
+def angular_velocity_deg(pose: np.ndarray) -> np.ndarray:
+    """Mean over the 15 finger joints of the angle between consecutive frames' local rotations,
+    ``pose (T, 45)`` axis-angle → ``(T-1,)`` degrees per frame."""
+    R = axis_angle_to_matrix(pose.reshape(len(pose), 15, 3))
+    rel = np.einsum("tjba,tjbc->tjac", R[:-1], R[1:])
+    cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
+    return np.degrees(np.arccos(cos)).mean(-1)
+
+
+def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, ann: Path, rng, n_manual: int,
+               click_noise_px: float, clear_px: int) -> dict:
+    cap = load_capture(cap_dir)
+    take = cap.take.take_id
+    model = json.loads((sync / take / "time_model.json").read_text())
+    clocks = json.loads((truth / take / "clocks.json").read_text())
+    out: dict[str, list] = {"sync_ms": [v for v in sync_errors_ms(model, clocks).values() if np.isfinite(v)]}
+    # chest trajectories
+    tf = read_arrays(truth / take / "frames")
+    poses = read_arrays(chest / take / "poses")
+    out["ate_mm"], out["rot_deg"] = [], []
+    for side in SIDES:
+        sel_t = tf["camera"] == f"chest_{side}"
+        truth_T = dict(zip(tf["frame"][sel_t].tolist(), tf["cam_from_world"][sel_t]))
+        sel = poses["camera"] == side
+        frames = poses["frame"][sel]
+        est = poses["cam_from_world"][sel]
+        ok = np.isfinite(est).all((1, 2)) & np.array([int(f) in truth_T for f in frames])
+        if ok.any():
+            e = trajectory_errors(est[ok], np.stack([truth_T[int(f)] for f in frames[ok]]))
+            out["ate_mm"].append(e["ate_mm"])
+            out["rot_deg"].append(e["rot_deg_median"])
+    # triangulation and annotation at the reference times
+    hands = read_arrays(truth / take / "hands")
+    J = read_arrays(tri / take / "joints")
+    A = read_arrays(ann / take / "hands")
+    t_true = reference_to_true_time(clocks, model["reference"], J["time_ref"])
+    body = interp_at(hands["time"], hands["body_joints"], t_true)
+    for m in ("consensus", "paper"):
+        err = [np.linalg.norm(J[f"joints_{m}"][:, WRIST[s]] - body[:, WRIST[s]], axis=-1) for s in SIDES]
+        out[f"wrist_mm_{m}"] = list(1000 * np.concatenate(err))
+    out["hand_kp_mm"], out["mpjpe"], out["pa"], out["angle"], out["vel_ann"], out["vel_truth"] = [], [], [], [], [], []
+    out["coverage"] = {}
+    manual_pool = []
+    for s in SIDES:
+        gt_j = interp_at(hands["time"], hands[f"{s}_joints"], t_true)
+        gt_pose = interp_at(hands["time"], hands[f"{s}_hand_pose"], t_true)
+        out["hand_kp_mm"] += list(1000 * np.linalg.norm(J[f"{s}_hand"] - gt_j[:, 0], axis=-1))
+        valid = A[f"{s}_valid"]
+        out["coverage"][s] = float(valid.mean())
+        if valid.any():
+            out["mpjpe"] += list(1000 * M.mpjpe(A[f"{s}_joints"][valid], gt_j[valid]))
+            out["pa"] += list(1000 * M.pa_mpjpe(A[f"{s}_joints"][valid], gt_j[valid]))
+            out["angle"] += list(M.joint_angle_error(A[f"{s}_hand_pose"][valid], gt_pose[valid]))
+        run = valid[1:] & valid[:-1]
+        if run.any():
+            out["vel_ann"] += list(angular_velocity_deg(A[f"{s}_hand_pose"])[run])
+            out["vel_truth"] += list(angular_velocity_deg(gt_pose)[run])
+        manual_pool += [(s, k) for k in np.flatnonzero(valid)]
+    # the paper's manual protocol
+    out["manual_mpjpe"], out["manual_pa"] = [], []
+    if manual_pool:
+        pick = rng.choice(len(manual_pool), min(n_manual, len(manual_pool)), replace=False)
+        cams = {c: cap.room_camera(c) for c in cap.room_camera_ids}
+        for i in pick:
+            s, k = manual_pool[i]
+            gt = interp_at(hands["time"], hands[f"{s}_joints"], t_true[k:k + 1])[0]
+            origins, dirs = [], []
+            for cam_id, cam in cams.items():
+                f = _nearest_truth_frame(tf, cam_id, t_true[k])
+                if f is None or tf[f"{s}_visible_px"][f] < clear_px:
+                    continue
+                uv = cam.project(gt) + rng.normal(0, click_noise_px, (21, 2))
+                o, d = cam.pixel_rays_world(uv)
+                origins.append(np.broadcast_to(o, d.shape))
+                dirs.append(d)
+            if len(dirs) < 2:
+                continue
+            X = np.asarray(triangulate_rays_dlt(np.stack(origins, 1), np.stack(dirs, 1)))
+            out["manual_mpjpe"].append(1000 * float(M.mpjpe(A[f"{s}_joints"][k], X)))
+            out["manual_pa"].append(1000 * float(M.pa_mpjpe(A[f"{s}_joints"][k], X)))
+    return out
+
+
+def _nearest_truth_frame(tf: dict, camera: str, t: float) -> int | None:
+    sel = np.flatnonzero(tf["camera"] == camera)
+    if not len(sel):
+        return None
+    i = sel[np.argmin(np.abs(tf["time"][sel] - t))]
+    return int(i)
+
+
+def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Path, tri: Path, ann: Path, *,
+                        seed: int = 0, n_manual: int = 100, click_noise_px: float = 2.0, clear_px: int = 30) -> dict:
+    """The flat metrics dict over all ``captures`` (module docstring)."""
+    rng = np.random.default_rng([seed, 31])
+    per = [_take_rows(c, truth, sync, chest, tri, ann, rng, max(1, n_manual // len(captures)), click_noise_px, clear_px)
+           for c in captures]
+    cat = lambda k: np.asarray([v for p in per for v in p[k]], float)  # noqa: E731
+    med = lambda k: float(np.nanmedian(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
+    mean = lambda k: float(np.nanmean(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
+    res = {"sync_error_ms_median": med("sync_ms"), "sync_error_ms_max": float(np.max(cat("sync_ms"))),
+           "chest_ate_mm": mean("ate_mm"), "chest_rot_deg": mean("rot_deg"),
+           "wrist_error_mm_consensus": med("wrist_mm_consensus"), "wrist_error_mm_paper": med("wrist_mm_paper"),
+           "hand_keypoint_error_mm": med("hand_kp_mm"),
+           "annotation_mpjpe_mm": mean("mpjpe"), "annotation_pa_mpjpe_mm": mean("pa"),
+           "annotation_joint_angle_deg": mean("angle"),
+           "annotation_velocity_deg_per_frame": mean("vel_ann"), "truth_velocity_deg_per_frame": mean("vel_truth"),
+           "manual_frames": int(len(cat("manual_mpjpe"))),
+           "manual_mpjpe_mm": mean("manual_mpjpe"), "manual_pa_mpjpe_mm": mean("manual_pa")}
+    for s in SIDES:
+        res[f"coverage_{s}"] = float(np.mean([p["coverage"][s] for p in per]))
+    return res
+
+
+TABLE_ROWS = [
+    ("Sync error (ms, median / max over cameras)", "sync_error_ms_median", "sync_error_ms_max"),
+    ("Chest camera ATE (mm)", "chest_ate_mm", None), ("Chest camera rotation error (deg)", "chest_rot_deg", None),
+    ("Wrist triangulation, consensus / paper rule (mm)", "wrist_error_mm_consensus", "wrist_error_mm_paper"),
+    ("Hand keypoint vs MANO wrist (mm)", "hand_keypoint_error_mm", None),
+    ("Annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm", "annotation_pa_mpjpe_mm"),
+    ("Annotation joint-angle error (deg)", "annotation_joint_angle_deg", None),
+    ("Joint-angle velocity, annotation / truth (deg/frame)", "annotation_velocity_deg_per_frame",
+     "truth_velocity_deg_per_frame"),
+    ("Manual protocol MPJPE / PA-MPJPE (mm; paper 30.60 / 11.30)", "manual_mpjpe_mm", "manual_pa_mpjpe_mm"),
+    ("Coverage, left / right hand (share of frames)", "coverage_left", "coverage_right"),
+]
+
+
+def markdown_table(res: dict) -> str:
+    """The annotation-accuracy table (Markdown)."""
+    fmt = lambda v: "n/a" if v is None or not np.isfinite(v) else f"{v:.2f}"  # noqa: E731
+    lines = ["| Quantity | Value |", "|---|---|"]
+    for label, a, b in TABLE_ROWS:
+        val = fmt(res.get(a)) + ("" if b is None else f" / {fmt(res.get(b))}")
+        lines.append(f"| {label} | {val} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_accuracy(res: dict, metrics: Path, table: Path) -> None:
+    write_json_atomic(metrics, {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in res.items()})
+    with atomic_file(table, "w") as fh:
+        fh.write(markdown_table(res))
+
+
+def trajectory_figure(capture_dir: Path, truth: Path, chest: Path, path: Path) -> None:
+    """Top view (x, y) and height over frames of both chest cameras of one take: the truth, the
+    estimate, and which frames came from SfM, marker PnP or interpolation."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    take = load_capture(capture_dir).take.take_id
+    tf = read_arrays(truth / take / "frames")
+    poses = read_arrays(chest / take / "poses")
+    centre = lambda T: -np.einsum("nji,nj->ni", T[:, :3, :3], T[:, :3, 3])  # noqa: E731
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    colours = {"sfm": "tab:blue", "pnp": "tab:orange", "interp": "tab:purple", "none": "tab:gray"}
+    for side, marker in (("left", "o"), ("right", "s")):
+        sel_t = tf["camera"] == f"chest_{side}"
+        ct = centre(tf["cam_from_world"][sel_t])
+        axes[0].plot(ct[:, 0], ct[:, 1], "k-", lw=1, label="truth" if side == "left" else None)
+        axes[1].plot(tf["frame"][sel_t], ct[:, 2], "k-", lw=1)
+        sel = poses["camera"] == side
+        T = poses["cam_from_world"][sel]
+        ok = np.isfinite(T).all((1, 2))
+        c = centre(T[ok])
+        src = poses["source"][sel][ok]
+        for s, col in colours.items():
+            m = src == s
+            if m.any():
+                axes[0].scatter(c[m, 0], c[m, 1], s=9, c=col, marker=marker, label=f"{side}: {s}")
+                axes[1].scatter(poses["frame"][sel][ok][m], c[m, 2], s=9, c=col, marker=marker)
+    axes[0].set(xlabel="x (m)", ylabel="y (m)", title=f"{take}: chest camera centres (top view)", aspect="equal")
+    axes[1].set(xlabel="frame", ylabel="height z (m)", title="height over the take")
+    axes[0].legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    with atomic_file(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110)
+    plt.close(fig)

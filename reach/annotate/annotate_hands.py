@@ -1,0 +1,209 @@
+"""``reach annotate-hands``: MANO hands in world coordinates for every reference frame — the
+label set REACH-Net trains on (paper, "Automatic Data Annotation").
+
+Per chest camera frame: the ``hand_detector`` backend boxes each hand on the raw fisheye image;
+a virtual pinhole camera ``R^C`` aimed at the box centre with the FoV of the box's longer side
+gives an undistorted crop (:func:`reach.perception.crops.chest_hand_view`); the ``hand_regressor``
+backend estimates θ, β and the orientation ``O`` in the crop (left hands mirrored in and out);
+the orientation in the world is ``O^W = R_cwᵀ · R^Cᵀ · O`` with the chest pose ``R_cw``
+(cam_from_world, ``pipeline/chest_pose``).
+
+Per reference frame (``pipeline/sync``) and side, the estimates of both chest cameras in the
+frames nearest to it and their neighbours (±1 frame, half weight) are fused, weighted by the
+detector score: orientations and per-joint rotations by the weighted chordal mean, β by the
+weighted mean. The hand is placed with its wrist at the triangulated hand keypoint
+(``pipeline/triangulate``) and sized to the subject's measured hand (the built-in hand model at
+``hand_length_m`` / ``hand_width_m``; β0, the overall size, is set to 0).
+
+Output ``<out>/<take>/hands/``, one row per reference frame::
+
+    ref_frame int64, time_ref float64
+    {side}_valid bool, {side}_reason str (ok | no_hand_keypoint | not_detected | no_chest_pose)
+    {side}_global_orient (3,) axis-angle world; {side}_hand_pose (45,) flat-hand-mean axis-angle
+    {side}_betas (10,); {side}_transl (3,) wrist (m, world); {side}_joints (21, 3) (m, world)
+    {side}_views int64 (chest estimates fused); {side}_score float64 (their mean detector score)
+
+(metadata: ``flat_hand_mean: true``, ``joint_order: canonical21``).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from reach.annotate.sync import frame_times_ref
+from reach.body.hand import HandLayer, build_reach_hand
+from reach.geometry.rotations import axis_angle_to_matrix, chordal_l2_mean, matrix_to_axis_angle
+from reach.io.atomic import atomic_dir
+from reach.io.capture import load_capture
+from reach.io.errors import CaptureError
+from reach.io.shards import ShardWriter, read_arrays
+from reach.io.video import iter_frames
+from reach.perception import hand_regressor as hr
+from reach.perception.crops import chest_hand_view, crop_to_camera_rotation, make_crops
+
+SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class AnnotateOptions:
+    """``score_min``: detector score for a hand to count as seen; ``box_scale``: FoV factor of
+    the crop over the box's longer side (the paper: 1); ``neighbour_weight``: weight of the
+    estimates one frame before/after the nearest one; ``batch``: frames per detector batch."""
+
+    score_min: float = 0.3
+    box_scale: float = 1.0
+    neighbour_weight: float = 0.5
+    batch: int = 32
+
+
+def chest_estimates(capture_dir: Path, side_cam: str, poses: dict, detector, regressor: hr.HandRegressor,
+                    opts: AnnotateOptions) -> dict[str, np.ndarray]:
+    """Per frame of one chest camera (``"left"``/``"right"``) and hand: the world orientation,
+    pose, betas and detector score. Returns arrays over frames ``(F, 2, ...)`` (hand axis in
+    :data:`SIDES` order) with NaN / score 0 where the hand was not seen or the frame not posed."""
+    cap = load_capture(capture_dir)
+    cam = cap.chest_camera(side_cam, np.eye(3), np.zeros(3))
+    size = regressor.cfg.input_size
+    frames_out, O, pose, betas, score = [], [], [], [], []
+    buf_idx, buf_img = [], []
+
+    def flush():
+        boxes, scores = detector(np.stack(buf_img))
+        for i, f in enumerate(buf_idx):
+            row_O, row_p, row_b, row_s = np.full((2, 3, 3), np.nan), np.full((2, 45), np.nan), np.full((2, 10), np.nan), np.zeros(2)
+            T = poses.get(f)
+            if T is not None and np.isfinite(T).all():
+                views, hands = [], []
+                for h in range(2):
+                    if scores[i, h] >= opts.score_min and np.isfinite(boxes[i, h]).all():
+                        try:
+                            views.append(chest_hand_view(cam, boxes[i, h], size, opts.box_scale))
+                            hands.append(h)
+                        except ValueError:  # box centre outside the lens
+                            pass
+                if views:
+                    crops = make_crops(buf_img[i], cam, views)
+                    out = hr.predict(regressor, crops, np.array([h == 0 for h in hands]))
+                    for k, (h, v) in enumerate(zip(hands, views)):
+                        O_cam = crop_to_camera_rotation(v, out["global_orient"][k].astype(float))
+                        row_O[h] = T[:3, :3].T @ O_cam
+                        row_p[h], row_b[h], row_s[h] = out["hand_pose"][k], out["betas"][k], scores[i, h]
+            frames_out.append(f)
+            O.append(row_O)
+            pose.append(row_p)
+            betas.append(row_b)
+            score.append(row_s)
+        buf_idx.clear()
+        buf_img.clear()
+
+    for f, img in iter_frames(cap.chest_videos[side_cam]):
+        buf_idx.append(f)
+        buf_img.append(img)
+        if len(buf_img) == opts.batch:
+            flush()
+    if buf_img:
+        flush()
+    return {"frame": np.asarray(frames_out, np.int64), "O": np.stack(O), "pose": np.stack(pose), "betas": np.stack(betas),
+            "score": np.stack(score)}
+
+
+def fuse(Os: np.ndarray, poses: np.ndarray, betas: np.ndarray, weights: np.ndarray):
+    """Weighted fusion of ``n`` estimates: ``Os (n, 3, 3)``, ``poses (n, 45)`` axis-angle,
+    ``betas (n, 10)``, ``weights (n,)`` > 0 → ``(O (3, 3), pose (45,), betas (10,))``."""
+    w = torch.as_tensor(weights, dtype=torch.float64)
+    O = chordal_l2_mean(torch.as_tensor(Os, dtype=torch.float64), w).numpy()
+    R = axis_angle_to_matrix(torch.as_tensor(poses.reshape(-1, 15, 3), dtype=torch.float64))  # (n, 15, 3, 3)
+    joints = chordal_l2_mean(R.transpose(0, 1), w)  # (15, 3, 3)
+    pose = matrix_to_axis_angle(joints).reshape(45).numpy()
+    return O, pose, (weights[:, None] * betas).sum(0) / weights.sum()
+
+
+def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: Path, detector, regressor,
+                  opts: AnnotateOptions) -> dict[str, np.ndarray]:
+    """The annotation rows of one take (columns as in the module docstring)."""
+    cap = load_capture(capture_dir)
+    take = cap.take.take_id
+    model_path = sync_dir / take / "time_model.json"
+    if not model_path.is_file():
+        raise CaptureError(model_path, "missing: run reach sync first")
+    model = json.loads(model_path.read_text())
+    tri = read_arrays(tri_dir / take / "joints")
+    chest = read_arrays(chest_dir / take / "poses")
+    t_ref = tri["time_ref"]
+    period = 1.0 / float(model["fps"])
+    est = {}
+    for side_cam in SIDES:
+        cam_id = f"chest_{side_cam}"
+        if model["cameras"].get(cam_id, {}).get("status") != "ok":
+            continue
+        sel = chest["camera"] == side_cam
+        poses = {int(f): T for f, T in zip(chest["frame"][sel], chest["cam_from_world"][sel])}
+        e = chest_estimates(capture_dir, side_cam, poses, detector, regressor, opts)
+        e["time"] = frame_times_ref(model, cam_id, e["frame"])
+        e["posed"] = np.array([int(f) in poses and np.isfinite(poses[int(f)]).all() for f in e["frame"]])
+        est[side_cam] = e
+    layers = {s: HandLayer(build_reach_hand(s, cap.subject.hand_length_m, cap.subject.hand_width_m),
+                           flat_hand_mean=True, dtype=torch.float64) for s in SIDES}
+    n = len(t_ref)
+    cols: dict[str, object] = {"ref_frame": tri["ref_frame"], "time_ref": t_ref}
+    for h, side in enumerate(SIDES):
+        valid = np.zeros(n, bool)
+        reason = np.full(n, "not_detected", dtype=object)
+        O_w, pose, betas = np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 45)), np.zeros((n, 10))
+        views, score = np.zeros(n, np.int64), np.zeros(n)
+        transl = tri[f"{side}_hand"]
+        for k, t in enumerate(t_ref):
+            if not np.isfinite(transl[k]).all():
+                reason[k] = "no_hand_keypoint"
+                continue
+            items, any_posed = [], False
+            for e in est.values():
+                i = int(np.argmin(np.abs(e["time"] - t)))
+                if abs(e["time"][i] - t) > period:
+                    continue
+                for j, w in ((i, 1.0), (i - 1, opts.neighbour_weight), (i + 1, opts.neighbour_weight)):
+                    if 0 <= j < len(e["frame"]):
+                        any_posed |= bool(e["posed"][j])
+                        if e["score"][j, h] > 0:
+                            items.append((e["O"][j, h], e["pose"][j, h], e["betas"][j, h], w * e["score"][j, h]))
+            if not items:
+                reason[k] = "not_detected" if any_posed or not est else "no_chest_pose"
+                continue
+            Os, ps, bs, ws = (np.stack(x) for x in zip(*items))
+            O_w[k], pose[k], betas[k] = fuse(Os, ps, bs, ws)
+            valid[k], reason[k], views[k], score[k] = True, "ok", len(items), float(np.mean(ws))
+        betas[:, 0] = 0.0  # the size is the subject's measured hand, not β0
+        with torch.no_grad():
+            out = layers[side](matrix_to_axis_angle(torch.as_tensor(O_w)), torch.as_tensor(pose), torch.as_tensor(betas),
+                               torch.as_tensor(np.nan_to_num(transl)))
+        joints = out.joints.numpy()
+        joints[~valid] = np.nan
+        cols.update({f"{side}_valid": valid, f"{side}_reason": reason.astype(str),
+                     f"{side}_global_orient": matrix_to_axis_angle(torch.as_tensor(O_w)).numpy(),
+                     f"{side}_hand_pose": pose, f"{side}_betas": betas, f"{side}_transl": np.nan_to_num(transl, nan=0.0),
+                     f"{side}_joints": np.nan_to_num(joints, nan=0.0), f"{side}_views": views, f"{side}_score": score})
+    return cols
+
+
+def run_annotate_hands(captures: list[Path], sync_dir: Path, chest_dir: Path, tri_dir: Path, out: Path, detector,
+                       regressor, opts: AnnotateOptions) -> list[dict]:
+    """Annotate every take into ``out`` (rewritten atomically); one summary per take."""
+    from tqdm.auto import tqdm
+
+    summaries = []
+    with atomic_dir(out) as tmp:
+        for cap_dir in tqdm(captures, desc="annotate-hands", unit="take"):
+            t0 = time.perf_counter()
+            cols = annotate_take(cap_dir, sync_dir, chest_dir, tri_dir, detector, regressor, opts)
+            with ShardWriter(tmp / cap_dir.name / "hands", metadata={"flat_hand_mean": True, "joint_order": "canonical21",
+                                                                      "frame": "world"}) as w:
+                w.write(cols)
+            summaries.append({"take_id": cap_dir.name, "seconds": time.perf_counter() - t0,
+                              **{f"{s}_coverage": float(np.mean(cols[f"{s}_valid"])) for s in SIDES}})
+    return summaries
