@@ -25,3 +25,44 @@ synth_arctic:
   n_frames: 24
   width: 320
   height: 240
+split:
+  n_val: 2
+  n_test: 2
+sync:
+  workers: 2
+perception:
+  body: reach
+  hand_detector: reach
+  hand_regressor: reach
+  sample_stride: 1
+  person_detector_steps: 400
+  body_steps: 600
+  hand_detector_steps: 600
+  hand_regressor_steps: 150
+  batch: 16
+  lr: 0.01
+  hand_regressor_batch: 64
+  hand_regressor_lr: 0.001
+  hand_feature_dim: 256
+  threads: 2
+body2d:
+  frame_stride: 1
+  person_score_min: 0.3
+chest_pose:
+  workers: 2
+  keyframe_stride: 3
+  pose_graph: true
+triangulate:
+  method: consensus
+  tau_m: 0.15
+  accept_m: 0.1
+  conf_min: 0.3
+  rolling_shutter: false
+annotate:
+  score_min: 0.3
+  box_scale: 1.25
+  neighbour_weight: 0.5
+annotation_accuracy:
+  n_manual: 100
+  click_noise_px: 2.0
+  clear_px: 30

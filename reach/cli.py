@@ -47,11 +47,12 @@ def user_errors(fn: Callable) -> Callable:
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        from reach.io.errors import CaptureError
+        from reach.io.errors import FileFieldError
+        from reach.split import SplitError
 
         try:
             return fn(*args, **kwargs)
-        except (CaptureError, ParamsError, FileNotFoundError) as exc:
+        except (FileFieldError, ParamsError, SplitError, FileNotFoundError) as exc:
             typer.echo(f"reach {fn.__name__.replace('_', '-')}: error: {exc}", err=True)
             raise typer.Exit(1) from None
 
@@ -144,6 +145,160 @@ def synth_arctic(
     write_arctic_twin(out, n_subjects=a.n_subjects, seqs_per_subject=a.seqs_per_subject, n_frames=a.n_frames,
                       width=a.width, height=a.height, seed=cfg.base.seed)
     typer.echo(f"synth-arctic: {a.n_subjects * a.seqs_per_subject} sequences under {out}")
+
+
+@app.command("sync")
+@user_errors
+def sync(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    out: Annotated[Path, typer.Option(help="Per take: time_model.json + the synchronised frame table.")] = paths.SYNC,
+) -> None:
+    """Strobe-synchronise every take's cameras against its first room camera."""
+    from reach.annotate.sync import run_sync
+    from reach.io.capture import find_captures
+
+    cfg = load_params(params)
+    summaries = run_sync(find_captures(captures), out, workers=cfg.sync.workers)
+    failed = {s["take_id"]: s["failed"] for s in summaries if s["failed"]}
+    typer.echo(f"sync: {len(summaries)} takes, worst residual {max(s['max_rms_residual_ms'] for s in summaries):.3f} ms"
+               + (f"; failed cameras: {failed}" if failed else ""))
+
+
+@app.command("train-perception")
+@user_errors
+def train_perception(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    truth: Annotated[Path, typer.Option(help="The twin's truth (training and validation subjects only).")] = paths.TRUTH,
+    out: Annotated[Path, typer.Option(help="Checkpoint directory.")] = paths.PERCEPTION,
+    curves: Annotated[Path, typer.Option(help="dvclive training curves.")] = paths.TRAIN_CURVES / "perception",
+    metrics: Annotated[Path, typer.Option(help="Validation metrics (JSON).")] = paths.METRICS / "perception.json",
+) -> None:
+    """Train the perception stand-ins (person detector, body model, chest hand detector, hand regressor)."""
+    from reach.perception.run import training_settings, train_perception as run
+
+    cfg = load_params(params)
+    result = run(captures, truth, out, curves, metrics, training_settings(cfg))
+    typer.echo("train-perception: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items()))
+
+
+@app.command("body2d")
+@user_errors
+def body2d(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
+    out: Annotated[Path, typer.Option(help="Output shard directory.")] = paths.BODY2D,
+) -> None:
+    """2D body keypoints, person boxes and hand silhouettes in every room view (the `body` backend)."""
+    from reach.annotate.body2d import run_body2d
+    from reach.perception.backends import load_backend
+
+    cfg = load_params(params)
+    backend = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
+    takes = sorted(p for p in captures.iterdir() if (p / "take.json").is_file())
+    s = run_body2d(takes, backend, out, frame_stride=cfg.body2d.frame_stride)
+    typer.echo(f"body2d: {s['frames']} frames, person found in {100 * s['person_found_share']:.1f} %, {s['seconds']:.1f} s")
+
+
+@app.command("chest-pose")
+@user_errors
+def chest_pose(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    out: Annotated[Path, typer.Option(help="Per take: poses/ shard + summary.json.")] = paths.CHEST_POSE,
+) -> None:
+    """Chest fisheye poses: ceiling-marker PnP + SfM trajectory, similarity-aligned, every frame."""
+    from reach.annotate.chest_pose import run_chest_pose
+    from reach.io.capture import find_captures
+
+    cfg = load_params(params).chest_pose
+    written = run_chest_pose(find_captures(captures), out, workers=cfg.workers, keyframe_stride=cfg.keyframe_stride,
+                             pose_graph=cfg.pose_graph)
+    typer.echo(f"chest-pose: {len(written)} takes under {out}")
+
+
+@app.command("triangulate")
+@user_errors
+def triangulate(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
+    body2d_dir: Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")] = paths.BODY2D,
+    out: Annotated[Path, typer.Option(help="Per take: joints/ shard + hand_ratio.json.")] = paths.TRIANGULATE,
+) -> None:
+    """3D body keypoints with camera selection, and the hand keypoints on the forearm."""
+    from reach.annotate.triangulate import TriangulateOptions, run_triangulate
+    from reach.io.capture import find_captures
+    from reach.io.shards import read_manifest
+
+    cfg = load_params(params)
+    t = cfg.triangulate
+    opts = TriangulateOptions(method=t.method, tau_m=t.tau_m, accept_m=t.accept_m, conf_min=t.conf_min,
+                              rolling_shutter=t.rolling_shutter)
+    seg = read_manifest(body2d_dir).column("seg").shape
+    from reach.perception.body_model import SEG_STRIDE
+
+    s = run_triangulate(find_captures(captures), sync_dir, body2d_dir, out, opts,
+                        crop_hw=(seg[0] * SEG_STRIDE, seg[1] * SEG_STRIDE), seed=cfg.base.seed)
+    typer.echo(f"triangulate: {len(s)} takes, joints triangulated in "
+               f"{100 * sum(x['joint_ok_share'] for x in s) / len(s):.1f} % of frames")
+
+
+@app.command("annotate-hands")
+@user_errors
+def annotate_hands(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
+    chest_dir: Annotated[Path, typer.Option("--chest-pose", help="Output of reach chest-pose.")] = paths.CHEST_POSE,
+    tri_dir: Annotated[Path, typer.Option("--triangulate", help="Output of reach triangulate.")] = paths.TRIANGULATE,
+    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
+    out: Annotated[Path, typer.Option(help="Per take: hands/ shard (the labels).")] = paths.ANNOTATIONS,
+) -> None:
+    """MANO hands in world coordinates from the chest views, placed at the hand keypoints."""
+    from reach.annotate.annotate_hands import AnnotateOptions, run_annotate_hands
+    from reach.io.capture import find_captures
+    from reach.perception.backends import load_backend
+
+    cfg = load_params(params)
+    a = cfg.annotate
+    detector = load_backend("hand_detector", cfg.perception.hand_detector, perception)
+    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    s = run_annotate_hands(find_captures(captures), sync_dir, chest_dir, tri_dir, out, detector, regressor,
+                           AnnotateOptions(score_min=a.score_min, box_scale=a.box_scale,
+                                           neighbour_weight=a.neighbour_weight))
+    cov = {side: sum(x[f"{side}_coverage"] for x in s) / len(s) for side in ("left", "right")}
+    typer.echo(f"annotate-hands: {len(s)} takes, coverage left {100 * cov['left']:.1f} %, right {100 * cov['right']:.1f} %")
+
+
+@app.command("annotation-accuracy")
+@user_errors
+def annotation_accuracy(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    truth: Annotated[Path, typer.Option(help="The twin's truth.")] = paths.TRUTH,
+    sync_dir: Annotated[Path, typer.Option("--sync")] = paths.SYNC,
+    chest_dir: Annotated[Path, typer.Option("--chest-pose")] = paths.CHEST_POSE,
+    tri_dir: Annotated[Path, typer.Option("--triangulate")] = paths.TRIANGULATE,
+    ann_dir: Annotated[Path, typer.Option("--annotations")] = paths.ANNOTATIONS,
+    metrics: Annotated[Path, typer.Option(help="Metrics JSON.")] = paths.METRICS / "annotation.json",
+    table: Annotated[Path, typer.Option(help="Markdown table.")] = paths.TABLES / "annotation.md",
+    figure: Annotated[Path, typer.Option(help="Chest trajectory figure (PNG).")] = paths.FIGURES / "chest_trajectories.png",
+) -> None:
+    """Accuracy of the automatic annotation against the twin's truth (paper's protocol included)."""
+    from reach.annotate.accuracy import annotation_accuracy as run, trajectory_figure, write_accuracy
+    from reach.io.capture import find_captures
+
+    cfg = load_params(params)
+    a = cfg.annotation_accuracy
+    takes = find_captures(captures)
+    res = run(takes, truth, sync_dir, chest_dir, tri_dir, ann_dir, seed=cfg.base.seed, n_manual=a.n_manual,
+              click_noise_px=a.click_noise_px, clear_px=a.clear_px)
+    write_accuracy(res, metrics, table)
+    trajectory_figure(takes[0], truth, chest_dir, figure)
+    typer.echo(table.read_text(), nl=False)
 
 
 def _plain(obj):

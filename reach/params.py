@@ -87,12 +87,123 @@ class SynthArcticParams:
 
 
 @dataclass(frozen=True)
+class SplitParams:
+    """Subject split (``reach.split``): the last ``n_test`` subjects (sorted by id) are the test
+    split, the ``n_val`` before them validation, the rest training (paper: 40/5/5)."""
+
+    n_val: int = _bounded(2, ge=0, le=1000)
+    n_test: int = _bounded(2, ge=0, le=1000)
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """The perception backends and the training of their default stand-ins
+    (``reach train-perception``; :mod:`reach.perception`).
+
+    ``body`` / ``hand_detector`` / ``hand_regressor``: backend names per role (``reach`` is the
+    model trained here; ``mediapipe`` needs the optional extra). Training draws every
+    ``sample_stride``-th frame of the training subjects; ``*_steps`` are AdamW steps of ``batch``
+    samples at peak learning rate ``lr`` (one-cycle; the hand regressor: ``hand_regressor_batch``,
+    ``hand_regressor_lr``, warm-up + cosine); ``hand_feature_dim`` is the width of the
+    hand feature the tokens use (paper: 1024); ``threads``: torch CPU threads.
+    """
+
+    body: Literal["reach"] = "reach"
+    hand_detector: Literal["reach", "mediapipe"] = "reach"
+    hand_regressor: Literal["reach"] = "reach"
+    sample_stride: int = _bounded(1, ge=1, le=100)
+    person_detector_steps: int = _bounded(400, ge=1, le=1_000_000)
+    body_steps: int = _bounded(600, ge=1, le=1_000_000)
+    hand_detector_steps: int = _bounded(600, ge=1, le=1_000_000)
+    hand_regressor_steps: int = _bounded(150, ge=1, le=1_000_000)
+    batch: int = _bounded(16, ge=1, le=4096)
+    lr: float = _bounded(1e-2, gt=0.0, le=1.0)
+    hand_regressor_batch: int = _bounded(64, ge=1, le=4096)
+    hand_regressor_lr: float = _bounded(1e-3, gt=0.0, le=1.0)
+    hand_feature_dim: int = _bounded(256, ge=8, le=4096)
+    threads: int = _bounded(2, ge=1, le=256)
+
+
+@dataclass(frozen=True)
+class Body2dParams:
+    """``reach body2d``: every ``frame_stride``-th frame of every room video; a person counts as
+    found where the detector's score reaches ``person_score_min``."""
+
+    frame_stride: int = _bounded(1, ge=1, le=1000)
+    person_score_min: float = _bounded(0.3, ge=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
+class SyncParams:
+    """``reach sync``: takes processed in parallel. The flash/duplicate detector's thresholds are
+    :class:`reach.annotate.sync.SyncOptions` (defaults fit the twin and real strobes alike)."""
+
+    workers: int = _bounded(2, ge=1, le=64)
+
+
+@dataclass(frozen=True)
+class ChestPoseParams:
+    """``reach chest-pose``: takes in parallel (``workers``), SfM keyframe stride, and whether the
+    marker-ray pose graph refines the similarity-aligned SfM trajectory (False: the paper's rigid
+    alignment only). Other tunables: :class:`reach.annotate.chest_pose.ChestPoseOptions`."""
+
+    workers: int = _bounded(2, ge=1, le=64)
+    keyframe_stride: int = _bounded(3, ge=1, le=100)
+    pose_graph: bool = True
+
+
+@dataclass(frozen=True)
+class TriangulateParams:
+    """``reach triangulate``: ``method`` (``consensus`` or the paper's pairwise rule) written as
+    the joints (both are kept); ``tau_m`` pair agreement and ``accept_m`` acceptance (m);
+    ``conf_min`` lowest 2D keypoint confidence used; ``rolling_shutter``: time keypoints by
+    their row (real sensors; the twin renders each frame's geometry at one instant)."""
+
+    method: Literal["consensus", "paper"] = "consensus"
+    tau_m: float = _bounded(0.15, gt=0.0, le=2.0)
+    accept_m: float = _bounded(0.10, gt=0.0, le=2.0)
+    conf_min: float = _bounded(0.3, ge=0.0, le=1.0)
+    rolling_shutter: bool = False
+
+
+@dataclass(frozen=True)
+class AnnotateParams:
+    """``reach annotate-hands``: detector ``score_min`` for a hand to count as seen, ``box_scale``
+    FoV factor of the virtual crop over the box (paper: 1; 1.25 is what the hand regressor was
+    trained with, recorded in its checkpoint), ``neighbour_weight`` of the ±1 frame
+    estimates in the fusion."""
+
+    score_min: float = _bounded(0.3, ge=0.0, le=1.0)
+    box_scale: float = _bounded(1.25, gt=0.1, le=4.0)
+    neighbour_weight: float = _bounded(0.5, ge=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
+class AnnotationAccuracyParams:
+    """``reach annotation-accuracy``: the paper's manual protocol on ``n_manual`` random frames,
+    with ``click_noise_px`` of noise on the truth's 2D projections in views where at least
+    ``clear_px`` hand pixels are visible."""
+
+    n_manual: int = _bounded(100, ge=1, le=100000)
+    click_noise_px: float = _bounded(2.0, ge=0.0, le=50.0)
+    clear_px: int = _bounded(30, ge=0, le=100000)
+
+
+@dataclass(frozen=True)
 class Params:
     """The whole ``params.yaml``."""
 
     base: BaseParams = field(default_factory=BaseParams)
     synth: SynthParams = field(default_factory=SynthParams)
     synth_arctic: SynthArcticParams = field(default_factory=SynthArcticParams)
+    split: SplitParams = field(default_factory=SplitParams)
+    perception: PerceptionParams = field(default_factory=PerceptionParams)
+    body2d: Body2dParams = field(default_factory=Body2dParams)
+    sync: SyncParams = field(default_factory=SyncParams)
+    chest_pose: ChestPoseParams = field(default_factory=ChestPoseParams)
+    triangulate: TriangulateParams = field(default_factory=TriangulateParams)
+    annotate: AnnotateParams = field(default_factory=AnnotateParams)
+    annotation_accuracy: AnnotationAccuracyParams = field(default_factory=AnnotationAccuracyParams)
 
 
 # --------------------------------------------------------------------------------------------

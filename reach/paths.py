@@ -9,9 +9,18 @@ from pathlib import Path
 
 PIPELINE = Path("pipeline")
 CAPTURES = PIPELINE / "captures"  # one take directory per take, in the capture layout
-TRUTH = PIPELINE / "truth"  # the twin's ground truth: read by evaluation stages only
+TRUTH = PIPELINE / "truth"  # the twin's ground truth: evaluation, and the perception stand-ins' training subjects
 ARCTIC = PIPELINE / "arctic"  # the ARCTIC-layout twin
+PERCEPTION = PIPELINE / "perception"  # checkpoints of the trained perception stand-ins
+SYNC = PIPELINE / "sync"  # per take: time_model.json (each camera's clock vs the reference) + frames/
+BODY2D = PIPELINE / "body2d"  # 2D keypoints, person boxes, hand silhouettes per room frame
+CHEST_POSE = PIPELINE / "chest_pose"  # per take: world poses of both chest cameras, every frame
+TRIANGULATE = PIPELINE / "triangulate"  # per take: 3D body keypoints + hand keypoints per reference frame
+ANNOTATIONS = PIPELINE / "annotations"  # per take: MANO hands in world coordinates per reference frame
 
 REPORTS = Path("reports")
 FIGURES = REPORTS / "figures"
+METRICS = REPORTS / "metrics"
+TABLES = REPORTS / "tables"
+TRAIN_CURVES = REPORTS / "train"
 

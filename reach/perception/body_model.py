@@ -27,6 +27,8 @@ from reach.perception.nets import ConvBlock, Encoder, UpBlock, gaussian_heatmaps
 
 N_KEYPOINTS = 17
 SEG_CLASSES = ("background", "body", "left_hand", "right_hand")
+#: COCO-17 index of each keypoint's mirror image (left ↔ right)
+FLIP_KEYPOINTS = (0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15)
 HEAT_STRIDE, SEG_STRIDE = 4, 2
 
 
@@ -42,7 +44,7 @@ class BodyNetConfig:
     feature_channels: int = 256
     pad: float = 1.15
     sigma_cells: float = 1.25
-    hand_weight: float = 4.0
+    hand_weight: float = 10.0
 
     @classmethod
     def paper(cls) -> BodyNetConfig:
@@ -63,6 +65,9 @@ class BodyNet(nn.Module):
         self.head = ConvBlock(c4, c4)
         self.heat = nn.Conv2d(c4, N_KEYPOINTS, 1)
         self.seg = nn.Conv2d(c4, len(SEG_CLASSES), 1)
+        with torch.no_grad():  # start at typical class priors (background ≫ body ≫ hands)
+            self.seg.bias.copy_(torch.log(torch.tensor([0.84, 0.15, 0.005, 0.005])))
+        nn.init.constant_(self.heat.bias, 0.0)
 
     def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """``x (B, 3, Hc, Wc)`` → ``features (B, F, Hc/16, Wc/16)``, ``heat (B, 17, Hc/4, Wc/4)``,

@@ -31,7 +31,7 @@ class DetectorConfig:
     channels at strides 2, 4, 8, 16; ``sigma_cells``: target Gaussian width (heatmap cells)."""
 
     classes: tuple[str, ...] = ("person",)
-    input_hw: tuple[int, int] = (120, 160)
+    input_hw: tuple[int, int] = (90, 120)
     widths: tuple[int, int, int, int] = (8, 16, 24, 32)
     sigma_cells: float = 1.5
 

@@ -13,7 +13,7 @@ from reach.perception.checkpoint import load_checkpoint, save_checkpoint
 from reach.perception.nets import heatmap_peaks, to_tensor
 from reach.perception.training import train_body, train_detector
 
-TINY_BODY = bm.BodyNetConfig(crop_hw=(64, 48), widths=(8, 16, 24, 32))
+TINY_BODY = bm.BodyNetConfig(crop_hw=(64, 48), widths=(8, 16, 24, 32), feature_channels=32)
 TINY_DET = det.DetectorConfig(classes=("a", "b"), input_hw=(48, 64), widths=(8, 12, 16, 24))
 
 
@@ -62,7 +62,7 @@ def _blob_images(n, rng, hw=(48, 64)):
 
 def test_detector_overfits_a_handful_of_images_and_finds_the_boxes():
     images, boxes = _blob_images(8, np.random.default_rng(1))
-    model, hist = train_detector(images, boxes, TINY_DET, steps=150, batch=8, lr=1e-2, seed=0, threads=1)
+    model, hist = train_detector(images, boxes, TINY_DET, steps=150, batch=8, lr=1e-2, seed=0, threads=1, augment=False)
     assert hist[-1]["loss"] < hist[0]["loss"] / 10
     pred, score = det.detect(model, images)
     present = np.isfinite(boxes).all(-1)
@@ -82,19 +82,43 @@ def test_body_model_overfits_and_inference_is_deterministic_and_checkpoints_roun
     s = RoomSamples(frames=np.zeros((0,)), person_box=np.zeros((0,)), subject=np.zeros((0,)), crops=crops, keypoints=kp,
                     keypoints_image=kp, seg=seg, crop_regions=np.tile([[0.0, 0.0, 48.0, 64.0]], (6, 1)),
                     crop_person_box=np.tile([[0.0, 0.0, 48.0, 64.0]], (6, 1)), crop_subject=np.array(["s"] * 6))
-    model, hist = train_body(s, TINY_BODY, steps=120, batch=6, lr=1e-2, seed=0, threads=1)
+    model, hist = train_body(s, TINY_BODY, steps=250, batch=6, lr=1e-2, seed=0, threads=1, augment=False)
     assert hist[-1]["loss"] < hist[0]["loss"] / 10
     image = rng.integers(0, 255, (80, 100, 3), np.uint8)
     box = np.array([[10.0, 5.0, 50.0, 75.0]])
     a, b = bm.predict(model, image, box, features=True), bm.predict(model, image, box, features=True)
     np.testing.assert_array_equal(a.keypoints, b.keypoints)
     assert a.features.shape == (1, 32, 4, 3) and a.seg.shape == (1, 32, 24)
-    path = save_checkpoint(tmp_path / "body.pt", "reach-bodynet", TINY_BODY, model.state_dict(), {"steps": 120})
+    path = save_checkpoint(tmp_path / "body.pt", "reach-bodynet", TINY_BODY, model.state_dict(), {"steps": 250})
     cfg, state, meta = load_checkpoint(path, "reach-bodynet", bm.BodyNetConfig)
-    assert cfg == TINY_BODY and meta == {"steps": 120}
+    assert cfg == TINY_BODY and meta == {"steps": 250}
     clone = bm.BodyNet(cfg)
     clone.load_state_dict(state)
     np.testing.assert_array_equal(bm.predict(clone, image, box).keypoints, a.keypoints)
+
+
+def test_shift_moves_images_and_targets_together():
+    from reach.perception.training import shift
+
+    cfg = det.DetectorConfig(classes=("a",), input_hw=(32, 32), widths=(4, 4, 4, 4))
+    boxes = np.array([[[10.0, 10.0, 14.0, 14.0]]])
+    tgt = det.targets(cfg, boxes, np.ones(2))
+    x = torch.zeros(1, 3, 32, 32)
+    x[..., 10:14, 10:14] = 1
+    rng = np.random.default_rng(0)
+    xs, ts = shift(x, tgt, rng, max_cells=2)
+    dy, dx = (np.argwhere(xs[0, 0].numpy() > 0).min(0) - 10) // 4
+    assert (ts["cell"][0, 0] - tgt["cell"][0, 0]).tolist() == [dx, dy]
+    peak = np.unravel_index(int(ts["heat"][0, 0].argmax()), ts["heat"].shape[-2:])
+    assert list(peak) == [int(ts["cell"][0, 0, 1]), int(ts["cell"][0, 0, 0])]
+
+
+def test_flipped_boxes_swap_classes_and_mirror_x():
+    from reach.perception.training import flip_boxes
+
+    b = np.array([[[1.0, 2.0, 5.0, 6.0], [np.nan] * 4]])
+    f = flip_boxes(b, 10, (1, 0))
+    assert np.isnan(f[0, 0]).all() and f[0, 1].tolist() == [4.0, 2.0, 8.0, 6.0]
 
 
 def test_training_is_seeded():

@@ -1,0 +1,96 @@
+"""``reach body2d``: 2D body keypoints, person boxes and hand silhouettes in every room view.
+
+Runs the ``body`` perception backend over every ``frame_stride``-th frame of every room video of
+every take and writes one shard directory (``pipeline/body2d/``), one row per (take, camera,
+frame)::
+
+    take, camera (str); frame (int64)
+    keypoints (17, 3) float32       COCO-17 (x px, y px, confidence in [0, 1]); NaN x/y: no person
+    person_box (4,) float64         xyxy px (NaN: no person); person_score float32
+    region (4,) float64             the crop the segmentation covers, xyxy image px
+    seg (h, w) uint8                classes 0 background, 1 body, 2 left hand, 3 right hand over
+                                    `region` (h, w = crop / 2; see reach.perception.body_model)
+    left_hand_box, right_hand_box (4,) float64   the hand class's extent, image px (NaN: none)
+    left_hand_px, right_hand_px float32          its area (image px²)
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from reach.io.capture import load_capture
+from reach.io.shards import ShardWriter
+from reach.io.video import iter_frames
+from reach.perception import body_model as bm
+
+BATCH = 32
+
+
+def hand_boxes(seg: np.ndarray, regions: np.ndarray, crop_hw: tuple[int, int], cls: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per crop, the image-px box ``(N, 4)`` and area ``(N,)`` of class ``cls`` in ``seg (N, h, w)``
+    over ``regions (N, 4)`` (a seg cell is ``SEG_STRIDE`` crop px; NaN box where the class is absent)."""
+    boxes, area = np.full((len(seg), 4), np.nan), np.zeros(len(seg))
+    for i, (s, r) in enumerate(zip(seg, regions)):
+        ys, xs = np.nonzero(s == cls)
+        if len(xs) == 0 or not np.isfinite(r).all():
+            continue
+        k = bm.SEG_STRIDE
+        lo = bm.crop_to_image(r, crop_hw, np.array([k * xs.min() - 0.5, k * ys.min() - 0.5]))
+        hi = bm.crop_to_image(r, crop_hw, np.array([k * (xs.max() + 1) - 0.5, k * (ys.max() + 1) - 0.5]))
+        boxes[i] = [*lo, *hi]
+        px = (r[2] - r[0]) / crop_hw[1] * k
+        area[i] = len(xs) * px * px
+    return boxes, area
+
+
+def body2d_take(capture_dir: Path, backend, frame_stride: int) -> dict[str, np.ndarray]:
+    """All rows of one take (columns as in the module docstring)."""
+    cap = load_capture(capture_dir)
+    cols: dict[str, list] = {}
+    crop_hw = backend.body.cfg.crop_hw
+    for cam in cap.room_camera_ids:
+        idx, frames = [], []
+
+        def flush():
+            res = backend(np.stack(frames))
+            rows = {"take": [cap.take.take_id] * len(idx), "camera": [cam] * len(idx), "frame": list(idx),
+                    "keypoints": res.keypoints.astype(np.float32), "person_box": res.person_box,
+                    "person_score": res.person_score.astype(np.float32), "region": res.regions, "seg": res.seg}
+            for side, cls in (("left", 2), ("right", 3)):
+                b, a = hand_boxes(res.seg, res.regions, crop_hw, cls)
+                rows[f"{side}_hand_box"], rows[f"{side}_hand_px"] = b, a.astype(np.float32)
+            for k, v in rows.items():
+                cols.setdefault(k, []).extend(list(v))
+            idx.clear()
+            frames.clear()
+
+        for i, frame in iter_frames(cap.room_videos[cam], stride=frame_stride):
+            idx.append(i)
+            frames.append(frame)
+            if len(frames) == BATCH:
+                flush()
+        if frames:
+            flush()
+    return {k: np.asarray(v) if not isinstance(v[0], np.ndarray) else np.stack(v) for k, v in cols.items()}
+
+
+def run_body2d(captures: list[Path], backend, out: Path, *, frame_stride: int) -> dict:
+    """Write the body2d shard directory for ``captures``; returns a summary (frames, seconds,
+    share of frames with a person found)."""
+    from tqdm.auto import tqdm
+
+    if not captures:
+        raise FileNotFoundError("body2d: no takes given")
+    t0, n, found = time.perf_counter(), 0, 0
+    with ShardWriter(out, metadata={"frame_stride": frame_stride, "keypoints": "COCO-17",
+                                    "seg_classes": list(bm.SEG_CLASSES)}) as writer:
+        for take in tqdm(captures, desc="body2d", unit="take"):
+            rows = body2d_take(take, backend, frame_stride)
+            writer.write(rows)
+            n += len(rows["frame"])
+            found += int(np.isfinite(rows["person_box"]).all(1).sum())
+        writer.metadata.update({"frames": n, "person_found": found})
+    return {"frames": n, "person_found_share": found / max(n, 1), "seconds": time.perf_counter() - t0}

@@ -1,0 +1,192 @@
+"""Perception backends by role and name: what the annotation and token stages call.
+
+Roles (the paper's models → the defaults trained here by ``reach train-perception``):
+
+* ``body`` (ViTPose + SAM2 + ResNet layer3): room frames → person box, COCO-17 keypoints with
+  confidences, body/hand segmentation, body feature map. Default ``reach``: the person
+  detector + :class:`~reach.perception.body_model.BodyNet`, run twice per frame (the second crop
+  is the box of the first pass's confident keypoints, as top-down pose estimators refine).
+* ``hand_detector`` (MediaPipe): raw chest fisheye frames → a box and score per hand. Default
+  ``reach`` (:mod:`reach.perception.detector`); ``mediapipe`` runs MediaPipe Hands 0.10.x when the
+  optional extra is installed (``pip install reach[mediapipe]``).
+* ``hand_regressor`` (HaMeR): 256² (here: the config's size) hand crops → MANO + hand features.
+  Default ``reach`` (:mod:`reach.perception.hand_regressor`).
+
+``params.yaml`` names a backend per role; :func:`load_backend` builds it from the checkpoints in
+the perception directory. Every backend is deterministic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from reach.perception import body_model as bm
+from reach.perception import detector as det
+from reach.perception.body_data import BOX_GROWTH
+from reach.perception.checkpoint import load_checkpoint
+from reach.perception.nets import to_tensor
+
+#: checkpoint file names in the perception directory, by model
+CHECKPOINTS = {"person_detector": "person_detector.pt", "body": "body.pt", "hand_detector": "hand_detector.pt",
+               "hand_regressor": "hand_regressor.pt"}
+ROLES = ("body", "hand_detector", "hand_regressor")
+
+
+@dataclass(frozen=True)
+class RoomBody:
+    """Per frame: ``person_box (B, 4)`` xyxy px and ``person_score (B,)``; ``keypoints (B, 17, 3)``
+    (x, y px, confidence); ``seg (B, h, w)`` uint8 classes over ``regions (B, 4)`` (the final crop,
+    image px); ``features (B, F, h16, w16)`` when asked for. Frames without a person (score below
+    the threshold) have NaN boxes and keypoints, zero confidences and an empty segmentation."""
+
+    person_box: np.ndarray
+    person_score: np.ndarray
+    keypoints: np.ndarray
+    seg: np.ndarray
+    regions: np.ndarray
+    features: np.ndarray | None = None
+
+
+def box_from_keypoints(keypoints: np.ndarray, conf_min: float, width: int, height: int) -> np.ndarray:
+    """Person box ``(B, 4)`` from keypoints ``(B, 17, 3)`` above ``conf_min`` (NaN if < 4)."""
+    out = np.full((len(keypoints), 4), np.nan)
+    for i, kp in enumerate(keypoints):
+        ok = kp[:, 2] >= conf_min
+        if ok.sum() < 4:
+            continue
+        lo, hi = kp[ok, :2].min(0), kp[ok, :2].max(0)
+        g = BOX_GROWTH * (hi - lo).max()
+        out[i] = [max(lo[0] - g, 0), max(lo[1] - g, 0), min(hi[0] + g, width - 1), min(hi[1] + g, height - 1)]
+    return out
+
+
+class ReachBody:
+    """The default ``body`` backend: person detector → body model → body model on the refined box."""
+
+    def __init__(self, detector: det.CenterDetector, body: bm.BodyNet, *, score_min: float = 0.3,
+                 refine_conf: float = 0.3):
+        self.detector, self.body = detector, body
+        self.score_min, self.refine_conf = score_min, refine_conf
+
+    @torch.no_grad()
+    def __call__(self, frames: np.ndarray, *, features: bool = False) -> RoomBody:
+        """``frames (B, H, W, 3)`` BGR uint8 → :class:`RoomBody`."""
+        frames = np.asarray(frames)
+        B, H, W = frames.shape[:3]
+        boxes, scores = det.detect(self.detector, frames)
+        box, score = boxes[:, 0], scores[:, 0]
+        found = score >= self.score_min
+        cfg = self.body.cfg
+        seg_hw = (cfg.crop_hw[0] // bm.SEG_STRIDE, cfg.crop_hw[1] // bm.SEG_STRIDE)
+        kp = np.zeros((B, bm.N_KEYPOINTS, 3))
+        kp[..., :2] = np.nan
+        seg = np.zeros((B, *seg_hw), np.uint8)
+        regions = np.full((B, 4), np.nan)
+        feats = None
+        idx = np.flatnonzero(found)
+        if len(idx):
+            first = self._run(frames[idx], box[idx], False)
+            refined = box_from_keypoints(first.keypoints, self.refine_conf, W, H)
+            use = np.where(np.isfinite(refined).all(1, keepdims=True), refined, box[idx])
+            second = self._run(frames[idx], use, features)
+            kp[idx], seg[idx], regions[idx] = second.keypoints, second.seg, second.regions
+            box[idx] = use
+            if features:
+                feats = np.zeros((B, *second.features.shape[1:]), np.float32)
+                feats[idx] = second.features
+        box[~found] = np.nan
+        return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions, features=feats)
+
+    def _run(self, frames: np.ndarray, boxes: np.ndarray, features: bool) -> bm.BodyPrediction:
+        cfg = self.body.cfg
+        regions = bm.crop_box(cfg, boxes)
+        crops = np.concatenate([bm.person_crops(f, r[None], cfg.crop_hw) for f, r in zip(frames, regions)])
+        outs = [self.body(to_tensor(crops[i:i + 64])) for i in range(0, len(crops), 64)]
+        out = {k: torch.cat([o[k] for o in outs]) for k in outs[0]}
+        return bm.decode(cfg, out, regions, features)
+
+
+class ReachHandDetector:
+    """The default ``hand_detector`` backend on raw chest fisheye frames."""
+
+    def __init__(self, detector: det.CenterDetector):
+        self.detector = detector
+
+    def __call__(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``frames (B, H, W, 3)`` → ``boxes (B, 2, 4)`` (left, right) px and ``scores (B, 2)``."""
+        return det.detect(self.detector, frames)
+
+
+class MediaPipeHandDetector:
+    """MediaPipe Hands (0.10.x, bundled models, offline) as the ``hand_detector``.
+
+    MediaPipe's handedness assumes a mirrored (selfie) image; chest frames are not mirrored, so
+    its "Left" is our right hand and vice versa. The box is the landmarks' extent grown by 20 %;
+    the score is MediaPipe's handedness score.
+    """
+
+    def __init__(self, min_detection_confidence: float = 0.3):
+        try:
+            import mediapipe as mp
+        except ImportError:
+            raise ImportError("hand_detector backend 'mediapipe' needs the optional extra: "
+                              "pip install 'reach[mediapipe]' (mediapipe 0.10.x)") from None
+        self._hands = mp.solutions.hands.Hands(static_image_mode=True, max_num_hands=2,
+                                               min_detection_confidence=min_detection_confidence)
+
+    def __call__(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        frames = np.asarray(frames)
+        boxes, scores = np.full((len(frames), 2, 4), np.nan), np.zeros((len(frames), 2))
+        H, W = frames.shape[1:3]
+        for i, frame in enumerate(frames):
+            res = self._hands.process(np.ascontiguousarray(frame[..., ::-1]))
+            for lm, hd in zip(res.multi_hand_landmarks or [], res.multi_handedness or []):
+                label = hd.classification[0]
+                slot = 1 if label.label == "Left" else 0  # un-mirror MediaPipe's selfie convention
+                if label.score <= scores[i, slot]:
+                    continue
+                xy = np.array([[p.x * W, p.y * H] for p in lm.landmark])
+                lo, hi = xy.min(0), xy.max(0)
+                g = 0.2 * (hi - lo)
+                boxes[i, slot] = [*(lo - g), *(hi + g)]
+                scores[i, slot] = label.score
+        return boxes, scores
+
+
+def _load(directory: Path, model: str, cls, config_cls):
+    cfg, state, meta = load_checkpoint(directory / CHECKPOINTS[model], None, config_cls)
+    net = cls(cfg)
+    net.load_state_dict(state)
+    return net.eval()
+
+
+def load_backend(role: str, name: str, directory: str | Path, **options):
+    """Build the backend ``name`` for ``role`` from the checkpoints in ``directory``."""
+    directory = Path(directory)
+    makers: dict[str, dict[str, Callable]] = {
+        "body": {"reach": lambda: ReachBody(_load(directory, "person_detector", det.CenterDetector, det.DetectorConfig),
+                                            _load(directory, "body", bm.BodyNet, bm.BodyNetConfig), **options)},
+        "hand_detector": {"reach": lambda: ReachHandDetector(_load(directory, "hand_detector", det.CenterDetector,
+                                                                   det.DetectorConfig)),
+                          "mediapipe": lambda: MediaPipeHandDetector(**options)},
+        "hand_regressor": {"reach": lambda: _load_hand_regressor(directory)},
+    }
+    if role not in makers:
+        raise ValueError(f"unknown perception role {role!r} (expected one of {', '.join(makers)})")
+    if name not in makers[role]:
+        raise ValueError(f"unknown {role} backend {name!r} (expected one of {', '.join(makers[role])})")
+    return makers[role][name]()
+
+
+BACKEND_NAMES = {"body": ("reach",), "hand_detector": ("reach", "mediapipe"), "hand_regressor": ("reach",)}
+
+
+def _load_hand_regressor(directory: Path):
+    from reach.perception import hand_regressor as hr
+
+    return _load(directory, "hand_regressor", hr.HandRegressor, hr.HandRegressorConfig)

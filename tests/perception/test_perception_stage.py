@@ -1,0 +1,117 @@
+"""train-perception and body2d on a tiny twin: the split guard, the outputs, their consistency."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from reach.annotate.body2d import hand_boxes, run_body2d
+from reach.io.shards import read_arrays
+from reach.perception import backends
+from reach.perception import body_data as bd
+from reach.perception import body_model as bm
+from reach.perception import detector as det
+from reach.perception.run import PerceptionTraining, train_perception
+from reach.split import SplitError, assign_splits
+
+
+def _pairs(root):
+    return [(d, root / "truth" / d.name) for d in sorted((root / "captures").iterdir())]
+
+
+def test_split_assignment_and_guard():
+    s = assign_splits(["s03", "s01", "s02", "s04", "s05"], n_val=1, n_test=2)
+    assert s == {"s01": "train", "s02": "train", "s03": "val", "s04": "test", "s05": "test"}
+    with pytest.raises(SplitError, match="leave one to train"):
+        assign_splits(["s01", "s02"], n_val=1, n_test=1)
+
+
+def test_samples_refuse_test_subjects(tiny_twin):
+    root, _ = tiny_twin
+    splits = assign_splits([f"s0{i}" for i in range(1, 4)], 1, 1)
+    with pytest.raises(SplitError, match="s03 is in the test split"):
+        bd.room_samples(_pairs(root)[-1:], splits, ("train",), bm.BodyNetConfig(), det.DetectorConfig(), stride=2, seed=0,
+                        jitter=False)
+
+
+def test_room_samples_put_keypoints_where_the_camera_projects_them(tiny_twin):
+    root, _ = tiny_twin
+    splits = assign_splits([f"s0{i}" for i in range(1, 4)], 1, 1)
+    pairs = [p for p in _pairs(root) if p[0].name.startswith("take_s00")]
+    cfg = bm.BodyNetConfig()
+    s = bd.room_samples(pairs, splits, ("train",), cfg, det.DetectorConfig(), stride=3, seed=0, jitter=False)
+    assert len(s.crops) > 0 and s.crops.shape[1:] == (*cfg.crop_hw, 3) and s.seg.shape[1:] == (48, 36)
+    # crop px → image px is the inverse of the affine the crop was sampled with
+    back = np.stack([bm.crop_to_image(r, cfg.crop_hw, k) for r, k in zip(s.crop_regions, s.keypoints)])
+    ok = np.isfinite(back).all(-1)
+    np.testing.assert_allclose(back[ok], s.keypoints_image[ok], atol=1e-6)
+    # the person's label pixels lie inside the person box
+    assert (s.seg > 0).any() and set(np.unique(s.seg)) <= {0, 1, 2, 3}
+
+
+def test_train_perception_writes_checkpoints_metrics_and_curves_and_body2d_runs(tiny_twin, tmp_path, monkeypatch):
+    root, _ = tiny_twin
+    import reach.perception.run as run
+
+    monkeypatch.setattr(run, "_train_hand_regressor", lambda *a, **k: {"hand_regressor_pa_mpjpe_mm_chest": 0.0})
+    cfg = PerceptionTraining(n_val=1, n_test=1, sample_stride=2, val_stride=2, person_detector_steps=3, body_steps=3,
+                             hand_detector_steps=3, batch=4, threads=1,
+                             body=bm.BodyNetConfig(crop_hw=(48, 36), widths=(8, 8, 16, 16), feature_channels=16))
+    out, curves, metrics = tmp_path / "perception", tmp_path / "curves", tmp_path / "perception.json"
+    res = train_perception(root / "captures", root / "truth", out, curves, metrics, cfg)
+    assert json.loads(metrics.read_text()) == pytest.approx(res)
+    assert {"body_keypoint_pck10", "person_detector_recall_iou50", "hand_detector_recall_iou50"} <= set(res)
+    for name in backends.CHECKPOINTS.values():
+        if name != "hand_regressor.pt":
+            assert (out / name).is_file()
+    assert (curves / "body" / "plots" / "metrics" / "loss.tsv").is_file()
+    backend = backends.load_backend("body", "reach", out, score_min=0.0)
+    takes = sorted((root / "captures").iterdir())[:1]
+    summary = run_body2d(takes, backend, tmp_path / "body2d", frame_stride=4)
+    rows = read_arrays(tmp_path / "body2d")
+    assert summary["frames"] == len(rows["frame"]) > 0
+    assert rows["keypoints"].shape[1:] == (17, 3) and rows["seg"].shape[1:] == (24, 18)
+    assert set(rows["camera"]) == {"cam00", "cam01", "cam02"} and (rows["frame"] % 4 == 0).all()
+
+
+def test_hand_boxes_map_segmentation_cells_back_to_image_pixels():
+    cfg_hw = (8, 6)
+    seg = np.zeros((1, 4, 3), np.uint8)
+    seg[0, 1, 2] = 2  # one cell = crop px x 4..5, y 2..3 → with a 2x region scale: image x 8..12
+    region = np.array([[-0.5, -0.5, 11.5, 15.5]])  # 12 × 16 image px → 6 × 8 crop: scale 2
+    box, area = hand_boxes(seg, region, cfg_hw, 2)
+    np.testing.assert_allclose(box[0], [7.5, 3.5, 11.5, 7.5])
+    assert area[0] == pytest.approx(16.0)
+    assert np.isnan(hand_boxes(seg, region, cfg_hw, 3)[0]).all()
+
+
+def test_mediapipe_adapter_unmirrors_handedness(monkeypatch):
+    """MediaPipe labels handedness for a mirrored (selfie) image: its "Left" is our right hand."""
+    import sys
+    import types
+
+    class P:
+        def __init__(self, x, y):
+            self.x, self.y = x, y
+
+    class Hands:
+        def __init__(self, **kw):
+            pass
+
+        def process(self, rgb):
+            lm = types.SimpleNamespace(landmark=[P(0.1, 0.2), P(0.3, 0.4)])
+            hd = types.SimpleNamespace(classification=[types.SimpleNamespace(label="Left", score=0.9)])
+            return types.SimpleNamespace(multi_hand_landmarks=[lm], multi_handedness=[hd])
+
+    fake = types.SimpleNamespace(solutions=types.SimpleNamespace(hands=types.SimpleNamespace(Hands=Hands)))
+    monkeypatch.setitem(sys.modules, "mediapipe", fake)
+    boxes, scores = backends.load_backend("hand_detector", "mediapipe", ".")(np.zeros((1, 100, 200, 3), np.uint8))
+    assert scores[0].tolist() == [0.0, 0.9] and np.isnan(boxes[0, 0]).all()
+    np.testing.assert_allclose(boxes[0, 1], [20 - 8, 20 - 4, 60 + 8, 40 + 4])
+
+
+def test_unknown_backend_names_are_refused():
+    with pytest.raises(ValueError, match="unknown hand_detector backend 'yolo'"):
+        backends.load_backend("hand_detector", "yolo", ".")
