@@ -1,0 +1,431 @@
+"""Chest camera trajectories: interpolation, alignment of SfM to markers, fusion, the stage."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from reach.annotate import chest_pose as cp
+from reach.annotate.chest_pose import (
+    ChestPoseOptions,
+    align_model,
+    fuse_trajectory,
+    keyframe_indices,
+    pose_at,
+    refine_pose_graph,
+    run_chest_pose,
+    trajectory_errors,
+)
+from reach.annotate.markers import MarkerReads, predict_markers, solve_pnp_rays
+from reach.geometry.align import Similarity, paper_translation
+from reach.geometry.cameras import FisheyeCamera
+from reach.io.errors import CaptureError
+from reach.io.shards import read_arrays
+
+SNAPSHOT = Path("/work/twin_snapshot")
+TAKE = SNAPSHOT / "captures" / "take_s01_00"
+needs_snapshot = pytest.mark.skipif(not TAKE.is_dir(), reason="twin snapshot absent")
+
+
+def compose(R_wc: np.ndarray, c: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = R_wc.T
+    T[:3, 3] = -R_wc.T @ c
+    return T
+
+
+def centre(T: np.ndarray) -> np.ndarray:
+    return -T[:3, :3].T @ T[:3, 3]
+
+
+def walk(n: int = 45, fps: float = 15.0) -> tuple[np.ndarray, np.ndarray]:
+    """A walking chest camera: nearly straight line, vertical bobbing, swaying yaw; (N, 4, 4), times."""
+    t = np.arange(n) / fps
+    base = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # camera axes in world: x, y = -z, z = +y
+    poses = []
+    for tk in t:
+        c = np.array([0.2 + 0.9 * tk, 0.5 + 0.02 * np.sin(3 * tk), 1.35 + 0.02 * np.sin(12 * tk)])
+        R_wc = Rotation.from_euler("zx", [-90 + 8 * np.sin(4 * tk), 12.0], degrees=True).as_matrix() @ base
+        poses.append(compose(R_wc, c))
+    return np.stack(poses), t
+
+
+def ceiling_board(height: float = 2.6, size: float = 0.4) -> dict[int, np.ndarray]:
+    out, h = {}, size / 2
+    for k in range(25):
+        cx, cy = -1.0 + 1.1 * (k % 5), -1.7 + 1.1 * (k // 5)
+        out[k] = np.array([[cx - h, cy - h, height], [cx + h, cy - h, height], [cx + h, cy + h, height],
+                           [cx - h, cy + h, height]])
+    return out
+
+
+def fisheye() -> FisheyeCamera:
+    K = np.array([[117.3, 0, 191.5], [0, 117.3, 191.5], [0, 0, 1.0]])
+    return FisheyeCamera(384, 384, K, np.array([0.03, -0.006, 0.0015, -0.0002]), max_theta=np.radians(87.5))
+
+
+def synthetic_reads(poses: np.ndarray, board: dict, noise_deg: float, rng) -> list[MarkerReads]:
+    """Exact corner rays of the markers in view, each rotated by a random angle ~ noise_deg."""
+    cam = fisheye()
+    out = []
+    for T in poses:
+        pred = predict_markers(T, cam, board)
+        ids = np.array(sorted(pred), np.int64)
+        rays = np.stack([pred[int(i)] for i in ids]) if len(ids) else np.zeros((0, 4, 3))
+        if len(ids):
+            rot = Rotation.from_rotvec(rng.normal(scale=np.radians(noise_deg), size=(rays.size // 3, 3)))
+            rays = rot.apply(rays.reshape(-1, 3)).reshape(rays.shape)
+        out.append(MarkerReads(ids, rays, cam.project_cam(rays)))
+    return out
+
+
+def marker_poses(reads: list[MarkerReads], board: dict) -> list:
+    cam = fisheye()
+    return [solve_pnp_rays(r.rays, np.stack([board[int(i)] for i in r.ids]), r.ids, cam) if len(r) else None
+            for r in reads]
+
+
+def to_sfm(poses: np.ndarray, sim: Similarity) -> np.ndarray:
+    """World poses seen in an SfM frame related to the world by x_world = s R x_sfm + t."""
+    out = []
+    for T in poses:
+        R_wc, c = T[:3, :3].T, centre(T)
+        out.append(compose(sim.R.T @ R_wc, sim.R.T @ (c - sim.t) / sim.s))
+    return np.stack(out)
+
+
+def errors(est: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    pos = np.array([np.linalg.norm(centre(a) - centre(b)) for a, b in zip(est, ref)])
+    ang = np.array([np.degrees(Rotation.from_matrix(a[:3, :3] @ b[:3, :3].T).magnitude()) for a, b in zip(est, ref)])
+    return pos, ang
+
+
+# --------------------------------------------------------------------------------------------
+# pose_at, keyframes, trajectory_errors
+
+
+def test_pose_at_is_exact_for_constant_rate_motion():
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    times = np.array([0.0, 0.1, 0.25, 0.4])
+    poses = np.stack([compose(Rotation.from_rotvec(axis * 2.0 * t).as_matrix(), np.array([1.0, 2.0, 0.5]) * t)
+                      for t in times])
+    query = np.array([-0.05, 0.0, 0.05, 0.1, 0.2, 0.39, 0.41])
+    out = pose_at(poses, times, query)
+    for q, T in zip(query, out):
+        if q < 0 or q > 0.4:
+            assert np.isnan(T).all()
+        else:
+            ref = compose(Rotation.from_rotvec(axis * 2.0 * q).as_matrix(), np.array([1.0, 2.0, 0.5]) * q)
+            np.testing.assert_allclose(T, ref, atol=1e-12)
+    np.testing.assert_array_equal(out[3], poses[1])  # a sample time returns the sample exactly
+
+
+def test_pose_at_skips_nan_samples_and_respects_max_gap():
+    times = np.arange(5) * 0.1
+    poses = np.stack([compose(np.eye(3), np.array([t, 0, 0])) for t in times])
+    poses[2] = np.nan
+    out = pose_at(poses, times, np.array([0.2, 0.15]))
+    np.testing.assert_allclose(centre(out[0]), [0.2, 0, 0], atol=1e-12)  # bridged 0.1 -> 0.3
+    assert np.isnan(pose_at(poses, times, np.array([0.2]), max_gap=0.15)).all()
+    assert np.isfinite(pose_at(poses, times, np.array([0.05]), max_gap=0.15)).all()
+
+
+def test_pose_at_rejects_bad_input():
+    with pytest.raises(ValueError, match="poses"):
+        pose_at(np.zeros((3, 3, 4)), np.arange(3.0), np.zeros(1))
+    with pytest.raises(ValueError, match="times"):
+        pose_at(np.tile(np.eye(4), (3, 1, 1)), np.arange(4.0), np.zeros(1))
+    with pytest.raises(ValueError, match="increasing"):
+        pose_at(np.tile(np.eye(4), (3, 1, 1)), np.array([0.0, 0.2, 0.1]), np.zeros(1))
+
+
+def test_keyframes_cover_both_ends():
+    assert keyframe_indices(10, 3).tolist() == [0, 3, 6, 9]
+    assert keyframe_indices(11, 3).tolist() == [0, 3, 6, 9, 10]
+    assert keyframe_indices(1, 3).tolist() == [0]
+
+
+def test_trajectory_errors_on_known_offsets():
+    poses, _ = walk(20)
+    shifted = poses.copy()
+    for T in shifted:  # centre moved 10 mm along world x, rotation turned 2 degrees
+        c = centre(T) + [0.01, 0, 0]
+        R_wc = T[:3, :3].T @ Rotation.from_euler("y", 2.0, degrees=True).as_matrix()
+        T[:] = compose(R_wc, c)
+    e = trajectory_errors(shifted, poses)
+    assert abs(e["ate_mm"] - 10.0) < 1e-6 and e["ate_sim3_mm"] < 1e-6 and e["n"] == 20
+    assert abs(e["rot_deg_median"] - 2.0) < 1e-6 and abs(e["rot_deg_mean"] - 2.0) < 1e-6
+    shifted[3] = np.nan
+    assert trajectory_errors(shifted, poses)["n"] == 19
+    with pytest.raises(ValueError, match="est"):
+        trajectory_errors(np.zeros((3, 4)), poses)
+
+
+# --------------------------------------------------------------------------------------------
+# alignment and fusion on known synthetic geometry
+
+
+INJECTED = Similarity(0.37, Rotation.from_euler("xyz", [20, -35, 110], degrees=True).as_matrix(),
+                      np.array([1.5, -0.8, 0.3]))
+
+
+def test_alignment_recovers_an_injected_similarity():
+    """SfM poses = truth seen through a known similarity; marker reads with 0.15-degree noise and
+    three grossly wrong marker poses. The alignment recovers s, R and the paper's t = t'/s, and
+    the composed poses P_i = (R R^S_i, s (R t^S_i + t)) are the truth."""
+    rng = np.random.default_rng(3)
+    truth, _ = walk()
+    board = ceiling_board()
+    reads = synthetic_reads(truth, board, 0.15, rng)
+    mps = marker_poses(reads, board)
+    for f in (4, 17, 30):  # outliers: marker poses 0.5 m off
+        mps[f] = type(mps[f])(compose(np.eye(3), centre(truth[f]) + 0.5), mps[f].ids, 0.0, 0.0)
+    sfm = dict(enumerate(to_sfm(truth, INJECTED)))
+    al = align_model(sfm, reads, mps, board, ChestPoseOptions())
+    assert al is not None
+    assert abs(al.s / INJECTED.s - 1) < 2e-3
+    assert np.degrees(Rotation.from_matrix(al.R @ INJECTED.R.T).magnitude()) < 0.05
+    t_paper = paper_translation(Similarity(np.float64(al.s), al.R, al.t))
+    np.testing.assert_allclose(t_paper, INJECTED.t / INJECTED.s, atol=5e-3 / INJECTED.s)
+    # the paper's composition, written out independently of ModelAlignment.apply
+    for f, T_s in sfm.items():
+        R_wc = al.R @ T_s[:3, :3].T
+        c = al.s * (al.R @ centre(T_s) + t_paper)
+        pos, ang = errors(compose(R_wc, c)[None], truth[f][None])
+        assert pos[0] < 0.005 and ang[0] < 0.05
+    np.testing.assert_allclose(al.apply(np.stack(list(sfm.values()))), np.stack([compose(
+        al.R @ T[:3, :3].T, al.s * (al.R @ centre(T) + t_paper)) for T in sfm.values()]), atol=1e-12)
+    assert al.rms_deg < 0.3 and al.n_frames <= len(truth) - 3
+
+
+def test_pose_graph_undoes_sfm_orientation_drift():
+    """SfM orientations drift by up to 1 degree along the take and markers are seen only in its
+    first and last stretch: a rigid alignment leaves degree-level rotation errors; the pose
+    graph brings the trajectory back within a fraction of that."""
+    rng = np.random.default_rng(5)
+    truth, times = walk()
+    board = ceiling_board()
+    reads = synthetic_reads(truth, board, 0.15, rng)
+    for f in range(12, 33):
+        reads[f] = MarkerReads(np.zeros(0, np.int64), np.zeros((0, 4, 3)), np.zeros((0, 4, 2)))
+    mps = marker_poses(reads, board)
+    keyframes = keyframe_indices(len(truth), 3)
+    sfm, c_prev, c_drift = {}, None, None
+    for f, T in zip(keyframes, to_sfm(truth[keyframes], INJECTED)):
+        # drift: the SfM frame turns slowly (1 degree over the take); the trajectory bends with it
+        drift = Rotation.from_rotvec(np.radians(1.0) * f / len(truth) * np.array([0.6, 0.0, 0.8])).as_matrix()
+        c = centre(T)
+        c_drift = c if c_prev is None else c_drift + drift @ (c - c_prev)
+        c_prev = c
+        sfm[int(f)] = compose(drift @ T[:3, :3].T, c_drift)
+    opts = ChestPoseOptions()
+    al = align_model(sfm, reads, mps, board, opts)
+    rigid = np.stack([al.apply(sfm[int(f)]) for f in keyframes])
+    graph, stats = refine_pose_graph(sfm, al, reads, board, opts)
+    graph = np.stack([graph[int(f)] for f in keyframes])
+    pos_r, ang_r = errors(rigid, truth[keyframes])
+    pos_g, ang_g = errors(graph, truth[keyframes])
+    assert ang_r.max() > 0.4 and ang_g.max() < 0.5 * ang_r.max(), (ang_r.max(), ang_g.max())
+    assert np.sqrt((pos_g**2).mean()) < 0.01
+    assert stats["marker_rms_deg"] < 0.3 and abs(stats["scale_change"] - 1) < 0.01
+
+
+def test_alignment_refuses_too_few_marker_frames():
+    rng = np.random.default_rng(0)
+    truth, _ = walk(12)
+    board = ceiling_board()
+    reads = synthetic_reads(truth, board, 0.1, rng)
+    mps = [None] * 12
+    sfm = dict(enumerate(to_sfm(truth, INJECTED)))
+    assert align_model(sfm, reads, mps, board, ChestPoseOptions()) is None
+
+
+def test_markers_hidden_for_a_stretch_are_filled_by_sfm_and_interpolation():
+    rng = np.random.default_rng(1)
+    truth, times = walk()
+    board = ceiling_board()
+    reads = synthetic_reads(truth, board, 0.15, rng)
+    mps = marker_poses(reads, board)
+    hidden = range(12, 24)  # markers occluded: no reads, no PnP
+    for f in hidden:
+        reads[f] = MarkerReads(np.zeros(0, np.int64), np.zeros((0, 4, 3)), np.zeros((0, 4, 2)))
+        mps[f] = None
+    opts = ChestPoseOptions()
+    keyframes = keyframe_indices(len(truth), opts.keyframe_stride)
+    sfm = {int(f): T for f, T in zip(keyframes, to_sfm(truth[keyframes], INJECTED))}
+    al = align_model(sfm, reads, mps, board, opts)
+    world = {f: al.apply(T) for f, T in sfm.items()}
+    poses, source, model = fuse_trajectory(times, [world], mps, opts.min_pnp_markers, opts.max_interp_gap)
+    assert set(source[keyframes]) == {"sfm"} and (model[keyframes] == 0).all()
+    assert set(np.delete(source, keyframes)) == {"interp"}
+    pos, ang = errors(poses, truth)
+    # interpolating across h = 3 frames (0.2 s) a sinusoid of amplitude A and rate w is off by at
+    # most A (1 - cos(w h / 2)): the 2 cm bob at 12 rad/s and the 8-degree sway at 4 rad/s
+    h = 3 / 15.0
+    assert pos[list(hidden)].max() < 0.02 * (1 - np.cos(12 * h / 2)) + 0.002
+    assert ang[list(hidden)].max() < 8.0 * (1 - np.cos(4 * h / 2)) + 0.1
+
+    # without SfM: PnP where markers are read, interpolation across gaps of at most max_interp_gap
+    poses, source, _ = fuse_trajectory(times, [], mps, opts.min_pnp_markers, max_interp_gap=13)
+    assert set(source[list(hidden)]) == {"interp"} and (np.delete(source, list(hidden)) == "pnp").all()
+    pos, _ = errors(poses, truth)
+    assert pos[list(hidden)].max() < 0.05
+    poses, source, _ = fuse_trajectory(times, [], mps, opts.min_pnp_markers, max_interp_gap=12)
+    assert set(source[list(hidden)]) == {"none"} and np.isnan(poses[list(hidden)]).all()
+
+
+# --------------------------------------------------------------------------------------------
+# the stage on the twin, and its error paths
+
+
+def _capture_copy(tmp_path: Path, left=None) -> Path:
+    """A copy of the snapshot take with ``left(path)`` writing its left chest video."""
+    dst = tmp_path / "captures" / TAKE.name
+    shutil.copytree(TAKE, dst)
+    if left is not None:
+        left(dst / "chest" / "left.mp4")
+    return dst
+
+
+@needs_snapshot
+def test_unreadable_chest_video_is_a_capture_error(tmp_path):
+    take = _capture_copy(tmp_path, lambda p: p.write_bytes(b"not a video" * 100))
+    with pytest.raises(CaptureError, match="left.mp4"):
+        run_chest_pose([take], tmp_path / "out")
+    assert not (tmp_path / "out" / TAKE.name).exists()
+
+
+@needs_snapshot
+def test_a_camera_without_markers_is_a_capture_error(tmp_path):
+    from reach.io.video import VideoWriter
+
+    def blank(path: Path) -> None:
+        with VideoWriter(path, 15.0, (384, 384)) as w:
+            for k in range(20):
+                w.write(np.full((384, 384, 3), 90 + k, np.uint8))
+
+    take = _capture_copy(tmp_path, blank)
+    with pytest.raises(CaptureError, match=r"no ceiling markers seen in .*left\.mp4"):
+        cp.estimate_chest_trajectory(take / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
+                                     ChestPoseOptions())
+
+
+def _calib(side):
+    from reach.io.capture import Calibration
+
+    return Calibration.from_json(TAKE / "calibration.json").chest_cameras[side]
+
+
+def _board():
+    from reach.io.capture import Calibration
+
+    return Calibration.from_json(TAKE / "calibration.json").markers
+
+
+def _truth(side: str, n: int) -> np.ndarray:
+    fr = read_arrays(SNAPSHOT / "truth" / TAKE.name / "frames")
+    sel = fr["camera"] == f"chest_{side}"
+    T = np.full((n, 4, 4), np.nan)
+    T[fr["frame"][sel]] = fr["cam_from_world"][sel]
+    return T
+
+
+@needs_snapshot
+def test_sfm_failure_falls_back_to_markers_and_says_so(monkeypatch):
+    def fail(*args, **kwargs):
+        raise RuntimeError("mapping exploded")
+
+    monkeypatch.setattr(cp, "sfm_trajectories", fail)
+    traj = cp.estimate_chest_trajectory(TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
+                                        ChestPoseOptions())
+    s = traj.summary["sfm"]
+    assert not s["ok"] and "mapping exploded" in s["error"] and s["models"] == []
+    assert set(traj.source) <= {"pnp", "interp", "none"} and (traj.source == "pnp").sum() > 40
+    assert (traj.sfm_model == -1).all()
+    e = trajectory_errors(traj.cam_from_world, _truth("left", len(traj.source)))
+    assert e["ate_mm"] < 150 and e["rot_deg_median"] < 2.0
+
+    with pytest.raises(CaptureError, match="no frame could be posed.*mapping exploded"):
+        cp.estimate_chest_trajectory(TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
+                                     ChestPoseOptions(min_pnp_markers=50))
+
+
+@needs_snapshot
+def test_unregistered_keyframes_trigger_a_dense_second_sfm_pass(monkeypatch):
+    """First pass: the keyframes after frame 50 stay unregistered; the second pass is asked for
+    every frame within one stride of them, and its larger model is used."""
+    truth = _truth("left", 89)
+    calls = []
+
+    def fake_sfm(frames, keyframes, calib, opts):
+        calls.append(np.asarray(keyframes))
+        keep = keyframes if len(calls) > 1 else keyframes[keyframes <= 50]
+        return [{int(f): truth[int(f)] for f in keep}]
+
+    monkeypatch.setattr(cp, "sfm_trajectories", fake_sfm)
+    traj = cp.estimate_chest_trajectory(TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
+                                        ChestPoseOptions(pose_graph=False))
+    first, second = calls
+    assert first.tolist() == keyframe_indices(89, 3).tolist()
+    assert set(range(48, 89)) <= set(second.tolist()) and set(first.tolist()) <= set(second.tolist())
+    assert traj.summary["sfm"]["passes"] == 2 and traj.summary["sfm"]["keyframes"] == len(second)
+    assert (traj.source[second] == "sfm").all()
+    sfm = traj.source == "sfm"  # the fake SfM is exact: what is left is the alignment's error
+    e = trajectory_errors(traj.cam_from_world[sfm], truth[sfm])
+    assert e["ate_mm"] < 5 and e["rot_deg_median"] < 0.1
+
+
+LEFT_TIMES = 0.25 + np.arange(89) * 1.0002 / 15.0  # a synchronised time base: t_ref = A k / fps + B
+
+
+@needs_snapshot
+def test_frame_times_of_the_wrong_length_are_a_capture_error():
+    with pytest.raises(CaptureError, match=r"left\.mp4: frame_times: expected 89"):
+        cp.estimate_chest_trajectory(TAKE / "chest" / "left.mp4", _calib("left"), _board(), np.arange(80) / 15.0,
+                                     15.0, ChestPoseOptions())
+
+
+@pytest.fixture(scope="module")
+def stage_out(tmp_path_factory):
+    if not TAKE.is_dir():
+        pytest.skip("twin snapshot absent")
+    out = tmp_path_factory.mktemp("chest_pose")
+    written = run_chest_pose([TAKE], out, frame_times={TAKE.name: {"left": LEFT_TIMES}})
+    assert written == [out / TAKE.name]
+    return out / TAKE.name
+
+
+def test_stage_meets_the_accuracy_targets_on_a_real_take(stage_out):
+    """take_s01_00 of the twin (walking): ATE < 30 mm and rotation < 2 degrees for both cameras."""
+    rows = read_arrays(stage_out / "poses")
+    for side in ("left", "right"):
+        sel = rows["camera"] == side
+        assert (rows["frame"][sel] == np.arange(sel.sum())).all()
+        e = trajectory_errors(rows["cam_from_world"][sel], _truth(side, int(sel.sum())))
+        assert e["n"] == sel.sum(), f"{side}: only {e['n']} of {sel.sum()} frames posed"
+        assert e["ate_mm"] < 30 and e["rot_deg_median"] < 2.0, (side, e)
+        assert (rows["source"][sel] == "sfm").sum() >= sel.sum() // 4
+
+
+def test_stage_outputs_and_summary(stage_out):
+    rows = read_arrays(stage_out / "poses")
+    assert set(rows) == set(cp.POSE_COLUMNS)
+    assert rows["cam_from_world"].shape[1:] == (4, 4) and set(rows["source"]) <= set(cp.SOURCES)
+    np.testing.assert_array_equal(rows["time"][rows["camera"] == "left"], LEFT_TIMES)
+    np.testing.assert_allclose(rows["time"][rows["camera"] == "right"], np.arange(87) / 15.0)
+    ok = rows["n_markers"] > 0
+    assert np.isfinite(rows["reproj_err_px"][ok]).all() and np.isnan(rows["reproj_err_px"][~ok]).all()
+    assert np.nanmedian(rows["reproj_err_px"]) < 1.0
+    summary = json.loads((stage_out / "summary.json").read_text())
+    for side in ("left", "right"):
+        s = summary["cameras"][side]
+        n = int((rows["camera"] == side).sum())
+        assert s["n_frames"] == n and sum(s["sources"].values()) == n
+        assert s["sfm"]["ok"] and s["sfm"]["models"][0]["aligned"]
+        m = s["sfm"]["models"][0]
+        assert m["scale"] > 0 and len(m["t_paper"]) == 3 and m["marker_rms_deg"] < 0.5
