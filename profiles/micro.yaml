@@ -1,6 +1,6 @@
 # The tiny profile of the end-to-end test (tests/test_e2e.py): every stage, seconds each.
 synth:
-  n_subjects: 2
+  n_subjects: 3
   activities_per_take: 1
   duration_s: 1.0
   fps: 10.0
@@ -14,3 +14,16 @@ synth_arctic:
   n_frames: 4
   width: 96
   height: 72
+split:
+  n_val: 1
+  n_test: 1
+perception:
+  person_detector_steps: 4
+  body_steps: 4
+  hand_detector_steps: 4
+  hand_regressor_steps: 4
+  batch: 4
+  hand_regressor_batch: 8
+  threads: 1
+annotation_accuracy:
+  n_manual: 10

@@ -30,10 +30,13 @@ app = typer.Typer(
 @app.callback()
 def _main() -> None:
     """Stop cleanly on SIGTERM (dvc, CI and schedulers send it): the SystemExit it raises unwinds
-    through the atomic writers, which then remove their temporary outputs."""
+    through the atomic writers, which then remove their temporary outputs. Stages log what they
+    are doing (and how long it took) to stderr."""
+    import logging
     import signal
 
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+    logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s", stream=sys.stderr)
 
 
 params_app = typer.Typer(help="Inspect and apply parameter profiles.", no_args_is_help=True)

@@ -72,3 +72,26 @@ def test_synth_stage_outputs(micro_repo):
     assert stats["takes"] == len(takes) and stats["rooms"] == len(params.synth.rooms)
     assert all(isinstance(v, (int, float)) for v in stats.values())  # flat, for `dvc metrics diff`
     assert (micro_repo / "reports" / "figures" / "twin.png").stat().st_size > 10_000
+
+
+def test_annotation_stages_outputs(micro_repo):
+    """sync → train-perception → body2d → chest-pose → triangulate → annotate-hands →
+    annotation-accuracy: every take has its outputs, the metrics are flat and the table exists."""
+    from reach.io.capture import find_captures
+    from reach.io.shards import read_arrays
+
+    pipe = micro_repo / "pipeline"
+    takes = [t.name for t in find_captures(pipe / "captures")]
+    for take in takes:
+        assert (pipe / "sync" / take / "time_model.json").is_file()
+        assert (pipe / "chest_pose" / take / "poses" / "manifest.json").is_file()
+        rows = read_arrays(pipe / "annotations" / take / "hands", columns=["ref_frame", "left_valid"])
+        assert len(rows["ref_frame"]) > 0
+    body2d = read_arrays(pipe / "body2d", columns=["take"])
+    assert set(body2d["take"]) == set(takes)
+    perception = json.loads((micro_repo / "reports" / "metrics" / "perception.json").read_text())
+    assert all(isinstance(v, (int, float)) for v in perception.values())
+    accuracy = json.loads((micro_repo / "reports" / "metrics" / "annotation.json").read_text())
+    assert "annotation_pa_mpjpe_mm" in accuracy and "sync_error_ms_max" in accuracy
+    assert (micro_repo / "reports" / "tables" / "annotation.md").read_text().startswith("| Quantity")
+    assert (micro_repo / "reports" / "figures" / "chest_trajectories.png").stat().st_size > 5_000

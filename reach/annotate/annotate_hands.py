@@ -57,7 +57,7 @@ class AnnotateOptions:
     estimates one frame before/after the nearest one; ``batch``: frames per detector batch."""
 
     score_min: float = 0.3
-    box_scale: float = 1.0
+    box_scale: float = 1.25
     neighbour_weight: float = 0.5
     batch: int = 32
 
