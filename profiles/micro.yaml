@@ -8,6 +8,7 @@ synth:
   room_height: 120
   chest_size: 192
   strobe_lead_s: 0.8
+  max_start_offset_s: 0.2  # a 1 s take with 0.5 s offsets leaves the flash numbering ambiguous
 synth_arctic:
   n_subjects: 1
   seqs_per_subject: 1

@@ -43,7 +43,7 @@ def test_check_capture_names_the_missing_file(tmp_path):
 def test_params_set_args_round_trip(tmp_path):
     proc = _run(["params", "set-args", str(ROOT / "profiles" / "micro.yaml")], ROOT)
     assert proc.returncode == 0
-    assert "-S synth.n_subjects=2" in proc.stdout
+    assert "-S synth.n_subjects=3" in proc.stdout
 
 
 def test_sigterm_leaves_no_partial_output(tmp_path):

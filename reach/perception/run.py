@@ -4,7 +4,7 @@ on the validation subjects, write checkpoints, curves and metrics.
 Outputs::
 
     <out>/person_detector.pt  body.pt  hand_detector.pt  hand_regressor.pt   (checkpoints + config)
-    <curves>/<model>/...                                                      (dvclive, x: step)
+    <curves>/<model>/plots/metrics/*.tsv, metrics.json                        (dvclive layout, x: step)
     <metrics>                                                                 (flat JSON)
 """
 
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from reach.curves import Curves
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import load_capture
 from reach.perception import body_data as bd
@@ -74,25 +75,6 @@ def training_settings(params) -> PerceptionTraining:
                               score_min=params.body2d.person_score_min, hand_feature_dim=p.hand_feature_dim)
 
 
-class _Curves:
-    """dvclive logger for one model (``dvcyaml=False``: the curves are declared in dvc.yaml)."""
-
-    def __init__(self, directory: Path):
-        from dvclive import Live
-
-        self.live = Live(str(directory), save_dvc_exp=False, dvcyaml=False, report=None)
-
-    def __call__(self, step: int, row: dict) -> None:
-        self.live.step = step
-        for k, v in row.items():
-            if k != "step":
-                self.live.log_metric(k, v)
-        self.live.next_step()
-
-    def close(self) -> None:
-        self.live.end()
-
-
 def _takes(captures: Path, truth: Path):
     dirs = sorted(p for p in captures.iterdir() if (p / "take.json").is_file())
     if not dirs:
@@ -129,7 +111,7 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
         # person detector (room frames at detector size; boxes scaled into those pixels)
         t = time.perf_counter()
         scale = _scale(cfg.person_detector, captures / dirs[0].name)
-        logger = _Curves(tmp_curves / "person_detector")
+        logger = Curves(tmp_curves / "person_detector")
         model, _ = train_detector(room_tr.frames, room_tr.person_box[:, None] * np.tile(scale, 2), cfg.person_detector,
                                   steps=cfg.person_detector_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
                                   threads=cfg.threads, log=logger, desc="person detector", flip_perm=(0,))
@@ -144,7 +126,7 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
                  {k: round(v, 3) for k, v in result.items() if k.startswith("person_detector")})
         # body model
         t = time.perf_counter()
-        logger = _Curves(tmp_curves / "body")
+        logger = Curves(tmp_curves / "body")
         model, _ = train_body(room_tr, cfg.body, steps=cfg.body_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
                               threads=cfg.threads, log=logger)
         logger.close()
@@ -158,7 +140,7 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
         # chest hand detector
         t = time.perf_counter()
         hscale = np.array([cfg.hand_detector.input_hw[1], cfg.hand_detector.input_hw[0]]) / _chest_size(captures / dirs[0].name)
-        logger = _Curves(tmp_curves / "hand_detector")
+        logger = Curves(tmp_curves / "hand_detector")
         model, _ = train_detector(chest_tr.frames, chest_tr.boxes * np.tile(hscale, 2), cfg.hand_detector,
                                   steps=cfg.hand_detector_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
                                   threads=cfg.threads, log=logger, desc="hand detector", flip_perm=(1, 0))
@@ -202,7 +184,7 @@ def _train_hand_regressor(train, val, splits, cfg: PerceptionTraining, out: Path
     tr = hd.build_hand_samples(train, splits, ("train",), data_cfg, cfg.seed)
     va = hd.build_hand_samples(val, splits, ("val",), hd.HandDataConfig(crop_size=cfg.hand_regressor.input_size,
                                                                          jitter_center=0.0, jitter_scale=0.0), cfg.seed)
-    logger = _Curves(curves / "hand_regressor")
+    logger = Curves(curves / "hand_regressor")
     model, _ = hr.train_hand_regressor(tr, va, cfg.hand_regressor, steps=cfg.hand_regressor_steps,
                                        batch=cfg.hand_regressor_batch, lr=cfg.hand_regressor_lr, seed=cfg.seed,
                                        threads=cfg.threads, log=logger,
