@@ -281,6 +281,11 @@ def predict(model: HandRegressor, crops: np.ndarray, is_left: np.ndarray, batch_
             out = model(crops_to_input(x[i:i + batch_size]))
             for k in parts:
                 parts[k].append(out[k].float().numpy())
+    if not parts["features"]:  # no crops: empty outputs of the right shapes
+        F, B = model.cfg.feature_dim, model.cfg.num_betas
+        return {"global_orient": np.zeros((0, 3, 3), np.float32), "hand_pose": np.zeros((0, 45), np.float32),
+                "betas": np.zeros((0, B), np.float32), "cam": np.zeros((0, 3), np.float32),
+                "features": np.zeros((0, F), np.float32)}
     res = {k: np.concatenate(v) for k, v in parts.items()}
     feats = res.pop("features")
     res = {k: v.astype(np.float32) for k, v in mirror_targets(left, **res).items()}
