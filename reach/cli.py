@@ -183,7 +183,7 @@ def train_perception(
 
     cfg = load_params(params)
     result = run(captures, truth, out, curves, metrics, training_settings(cfg))
-    typer.echo("train-perception: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items()))
+    typer.echo("train-perception: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items() if v is not None))
 
 
 @app.command("body2d")

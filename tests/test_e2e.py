@@ -90,7 +90,7 @@ def test_annotation_stages_outputs(micro_repo):
     body2d = read_arrays(pipe / "body2d", columns=["take"])
     assert set(body2d["take"]) == set(takes)
     perception = json.loads((micro_repo / "reports" / "metrics" / "perception.json").read_text())
-    assert all(isinstance(v, (int, float)) for v in perception.values())
+    assert all(v is None or isinstance(v, (int, float)) for v in perception.values())  # null: no samples
     accuracy = json.loads((micro_repo / "reports" / "metrics" / "annotation.json").read_text())
     assert "annotation_pa_mpjpe_mm" in accuracy and "sync_error_ms_max" in accuracy
     assert (micro_repo / "reports" / "tables" / "annotation.md").read_text().startswith("| Quantity")

@@ -162,6 +162,8 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
         log.info("%s: %.0f s, %s", "hand_regressor", timings["hand_regressor_s"],
                  {k: round(v, 3) for k, v in result.items() if k.startswith("hand_regressor")})
     result.update({f"time_{k}": v for k, v in timings.items()})
+    # a metric without samples (e.g. a validation split where no hand is visible) is null, not NaN
+    result = {k: (v if np.isfinite(v) else None) for k, v in result.items()}
     write_json_atomic(metrics, result)
     return result
 
