@@ -19,18 +19,17 @@ Reported (flat keys, mm / degrees / ms):
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from reach import metrics as M
 from reach.annotate.chest_pose import trajectory_errors
-from reach.annotate.sync import sync_errors_ms
+from reach.annotate.sync import read_time_model, sync_errors_ms
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.geometry.triangulate import triangulate_rays_dlt
 from reach.io.atomic import atomic_file, write_json_atomic
-from reach.io.capture import load_capture
+from reach.io.capture import load_capture, read_json
 from reach.io.shards import read_arrays
 from reach.synth.truth import interp_at
 
@@ -57,8 +56,8 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
                click_noise_px: float, clear_px: int) -> dict:
     cap = load_capture(cap_dir)
     take = cap.take.take_id
-    model = json.loads((sync / take / "time_model.json").read_text())
-    clocks = json.loads((truth / take / "clocks.json").read_text())
+    model = read_time_model(sync, take)
+    clocks = read_json(truth / take / "clocks.json")
     out: dict[str, list] = {"sync_ms": [v for v in sync_errors_ms(model, clocks).values() if np.isfinite(v)]}
     # chest trajectories
     tf = read_arrays(truth / take / "frames")

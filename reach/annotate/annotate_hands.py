@@ -28,7 +28,6 @@ Output ``<out>/<take>/hands/``, one row per reference frame::
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,12 +35,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from reach.annotate.sync import frame_times_ref
+from reach.annotate.sync import frame_times_ref, read_time_model
 from reach.body.hand import HandLayer, build_reach_hand
 from reach.geometry.rotations import axis_angle_to_matrix, chordal_l2_mean, matrix_to_axis_angle
 from reach.io.atomic import atomic_dir
 from reach.io.capture import load_capture
-from reach.io.errors import CaptureError
 from reach.io.shards import ShardWriter, read_arrays
 from reach.io.video import iter_frames
 from reach.perception import hand_regressor as hr
@@ -62,12 +60,12 @@ class AnnotateOptions:
     batch: int = 32
 
 
-def chest_estimates(capture_dir: Path, side_cam: str, poses: dict, detector, regressor: hr.HandRegressor,
+def chest_estimates(cap, side_cam: str, poses: dict, detector, regressor: hr.HandRegressor,
                     opts: AnnotateOptions) -> dict[str, np.ndarray]:
     """Per frame of one chest camera (``"left"``/``"right"``) and hand: the world orientation,
     pose, betas and detector score. Returns arrays over frames ``(F, 2, ...)`` (hand axis in
-    :data:`SIDES` order) with NaN / score 0 where the hand was not seen or the frame not posed."""
-    cap = load_capture(capture_dir)
+    :data:`SIDES` order) with NaN / score 0 where the hand was not seen or the frame not posed.
+    ``cap``: the take's :class:`reach.io.capture.Capture`."""
     cam = cap.chest_camera(side_cam, np.eye(3), np.zeros(3))
     size = regressor.cfg.input_size
     frames_out, O, pose, betas, score = [], [], [], [], []
@@ -129,10 +127,7 @@ def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: P
     """The annotation rows of one take (columns as in the module docstring)."""
     cap = load_capture(capture_dir)
     take = cap.take.take_id
-    model_path = sync_dir / take / "time_model.json"
-    if not model_path.is_file():
-        raise CaptureError(model_path, "missing: run reach sync first")
-    model = json.loads(model_path.read_text())
+    model = read_time_model(sync_dir, take)
     tri = read_arrays(tri_dir / take / "joints")
     chest = read_arrays(chest_dir / take / "poses")
     t_ref = tri["time_ref"]
@@ -144,7 +139,7 @@ def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: P
             continue
         sel = chest["camera"] == side_cam
         poses = {int(f): T for f, T in zip(chest["frame"][sel], chest["cam_from_world"][sel])}
-        e = chest_estimates(capture_dir, side_cam, poses, detector, regressor, opts)
+        e = chest_estimates(cap, side_cam, poses, detector, regressor, opts)
         e["time"] = frame_times_ref(model, cam_id, e["frame"])
         e["posed"] = np.array([int(f) in poses and np.isfinite(poses[int(f)]).all() for f in e["frame"]])
         est[side_cam] = e

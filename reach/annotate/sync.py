@@ -78,7 +78,7 @@ import numpy as np
 from scipy.ndimage import median_filter
 
 from reach.io.atomic import atomic_dir, write_json_atomic
-from reach.io.capture import CHEST_SIDES, StrobeInfo, load_capture
+from reach.io.capture import CHEST_SIDES, StrobeInfo, load_capture, read_json
 from reach.io.errors import CaptureError
 from reach.io.shards import ShardWriter
 from reach.io.video import iter_frames
@@ -733,6 +733,15 @@ def solve_time_models(
 # --------------------------------------------------------------------------------------------
 # Frame table, evaluation helpers
 # --------------------------------------------------------------------------------------------
+
+
+def read_time_model(sync_dir: str | PathLike[str], take_id: str) -> dict:
+    """The ``time_model.json`` of one take written by ``reach sync`` (``CaptureError`` naming the
+    file when it is missing or not valid JSON: run ``reach sync`` first)."""
+    path = Path(sync_dir) / take_id / "time_model.json"
+    if not path.is_file():
+        raise CaptureError(path, "missing: run reach sync first")
+    return read_json(path)
 
 
 def frame_times_ref(model: Mapping, camera: str, frames: np.ndarray | Sequence[int]) -> np.ndarray:

@@ -27,7 +27,6 @@ and ``<out>/<take>/hand_ratio.json`` (per side: chosen ratio, the IoU of every c
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +36,7 @@ import numpy as np
 import torch
 
 from reach.body.hand import HandLayer, build_reach_hand
-from reach.annotate.sync import frame_times_ref
+from reach.annotate.sync import frame_times_ref, read_time_model
 from reach.geometry.robust_triangulation import METHODS, triangulate_robust
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import load_capture
@@ -196,10 +195,7 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, crop_hw: t
     """Triangulate one take: ``(columns of the joints shard, hand_ratio.json content)``."""
     cap = load_capture(capture_dir)
     take_id = cap.take.take_id
-    model_path = sync_dir / take_id / "time_model.json"
-    if not model_path.is_file():
-        raise CaptureError(model_path, "missing: run reach sync first")
-    model = json.loads(model_path.read_text())
+    model = read_time_model(sync_dir, take_id)
     table = read_arrays(sync_dir / take_id / "frames")
     by_cam = _body2d_by_camera(body2d, take_id)
     ref = model["reference"]
@@ -209,7 +205,8 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, crop_hw: t
     readout = {c: s["readout_s"] for s in model["sensors"].values() for c in s["cameras"]}
     cams = {c: cap.room_camera(c) for c in cap.room_camera_ids if model["cameras"].get(c, {}).get("status") == "ok"}
     if len(cams) < 2:
-        raise CaptureError(model_path, f"only {len(cams)} room cameras are synchronised; triangulation needs 2")
+        raise CaptureError(sync_dir / take_id / "time_model.json",
+                           f"only {len(cams)} room cameras are synchronised; triangulation needs 2")
     if not opts.rolling_shutter:
         readout = dict.fromkeys(readout, 0.0)
     query = t_ref + 0.5 * readout[ref]  # the middle row of each reference frame

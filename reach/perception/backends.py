@@ -34,7 +34,6 @@ from reach.perception.nets import to_tensor
 #: checkpoint file names in the perception directory, by model
 CHECKPOINTS = {"person_detector": "person_detector.pt", "body": "body.pt", "hand_detector": "hand_detector.pt",
                "hand_regressor": "hand_regressor.pt"}
-ROLES = ("body", "hand_detector", "hand_regressor")
 
 
 @dataclass(frozen=True)
@@ -181,9 +180,6 @@ def load_backend(role: str, name: str, directory: str | Path, **options):
     if name not in makers[role]:
         raise ValueError(f"unknown {role} backend {name!r} (expected one of {', '.join(makers[role])})")
     return makers[role][name]()
-
-
-BACKEND_NAMES = {"body": ("reach",), "hand_detector": ("reach", "mediapipe"), "hand_regressor": ("reach",)}
 
 
 def _load_hand_regressor(directory: Path):

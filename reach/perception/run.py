@@ -110,7 +110,8 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
     with atomic_dir(out) as tmp, atomic_dir(curves) as tmp_curves:
         # person detector (room frames at detector size; boxes scaled into those pixels)
         t = time.perf_counter()
-        scale = _scale(cfg.person_detector, captures / dirs[0].name)
+        calib = load_capture(dirs[0]).calibration
+        scale = _input_scale(cfg.person_detector, next(iter(calib.room_cameras.values())))
         logger = Curves(tmp_curves / "person_detector")
         model, _ = train_detector(room_tr.frames, room_tr.person_box[:, None] * np.tile(scale, 2), cfg.person_detector,
                                   steps=cfg.person_detector_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
@@ -139,7 +140,7 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
                  {k: round(v, 3) for k, v in result.items() if k.startswith("body")})
         # chest hand detector
         t = time.perf_counter()
-        hscale = np.array([cfg.hand_detector.input_hw[1], cfg.hand_detector.input_hw[0]]) / _chest_size(captures / dirs[0].name)
+        hscale = _input_scale(cfg.hand_detector, calib.chest_cameras["left"])
         logger = Curves(tmp_curves / "hand_detector")
         model, _ = train_detector(chest_tr.frames, chest_tr.boxes * np.tile(hscale, 2), cfg.hand_detector,
                                   steps=cfg.hand_detector_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
@@ -168,14 +169,9 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
     return result
 
 
-def _scale(cfg: det.DetectorConfig, take: Path) -> np.ndarray:
-    cam = load_capture(take).room_camera(load_capture(take).room_camera_ids[0])
-    return np.array([cfg.input_hw[1] / cam.width, cfg.input_hw[0] / cam.height])
-
-
-def _chest_size(take: Path) -> np.ndarray:
-    c = load_capture(take).calibration.chest_cameras["left"]
-    return np.array([c.width, c.height], float)
+def _input_scale(cfg: det.DetectorConfig, camera) -> np.ndarray:
+    """(x, y) factors from a camera's pixels (calibration entry with width/height) to the detector input."""
+    return np.array([cfg.input_hw[1] / camera.width, cfg.input_hw[0] / camera.height])
 
 
 def _train_hand_regressor(train, val, splits, cfg: PerceptionTraining, out: Path, curves: Path, meta: dict) -> dict:
