@@ -1663,14 +1663,21 @@ def _cat(xs):
 
 
 def simulate_take(room: Room, subject: Subject, activity_names, fps: float = 30.0, duration_s: float | None = None,
-                  n_frames: int | None = None, rng: np.random.Generator | None = None) -> TakeMotion:
+                  n_frames: int | None = None, rng: np.random.Generator | None = None,
+                  window: str = "start") -> TakeMotion:
     """Simulate one take of ``subject`` in ``room`` performing ``activity_names`` (names from
     :data:`ACTIVITIES`, cycled until the take is long enough) at ``fps``.
 
     Exactly one of ``duration_s`` (s) / ``n_frames`` may be given; without either the take
-    is as long as one pass through the activities. ``rng`` (``numpy.random.Generator``) drives
-    all randomness; the same seed gives identical arrays. Returns a :class:`TakeMotion`.
+    is as long as one pass through the activities. ``window`` says which part of the simulated
+    activities a shorter take records: ``"start"`` their beginning (the walk towards the first
+    object, mostly), ``"active"`` the stretch with the most finger motion within at least one
+    whole pass (grasps forming and releasing; what a short demo take should show). ``rng``
+    (``numpy.random.Generator``) drives all randomness; the same seed gives identical arrays.
+    Returns a :class:`TakeMotion`.
     """
+    if window not in ("start", "active"):
+        raise ValueError(f"window: expected 'start' or 'active', got {window!r}")
     names = [activity_names] if isinstance(activity_names, str) else list(activity_names)
     if not names:
         raise ValueError("activity_names: expected at least one activity")
@@ -1705,16 +1712,22 @@ def simulate_take(room: Room, subject: Subject, activity_names, fps: float = 30.
         k += 1
         if want is None and k >= len(names):
             break
-        if want is not None and b.n_total >= want:
+        if want is not None and b.n_total >= want and (window == "start" or k >= len(names)):
             break
     ev = _Evaluator(b)
     states, hands, objs_out, out = ev.run()
     T = b.n_total if want is None else want
-    J = _cat([s.joints for s in states])[:T]
-    Rj = _cat([s.rotations for s in states])[:T]
-    full = BodyState(skeleton=b.skel, joints=J, rotations=Rj, local=_cat([s.local for s in states])[:T],
-                     root_R=_cat([s.root_R for s in states])[:T], root_t=_cat([s.root_t for s in states])[:T],
-                     heading=_cat([s.heading for s in states])[:T])
+    s0 = 0
+    if window == "active" and b.n_total > T:
+        motion = sum(np.abs(np.diff(_cat(hands[side]["anat"]), axis=0)).sum(axis=(1, 2)) for side in SIDES)
+        csum = np.concatenate([[0.0], np.cumsum(motion)])
+        s0 = int(np.argmax(csum[T - 1:] - csum[:len(csum) - T + 1]))  # window [s0, s0 + T) moves the most
+    sl = slice(s0, s0 + T)
+    J = _cat([s.joints for s in states])[sl]
+    Rj = _cat([s.rotations for s in states])[sl]
+    full = BodyState(skeleton=b.skel, joints=J, rotations=Rj, local=_cat([s.local for s in states])[sl],
+                     root_R=_cat([s.root_R for s in states])[sl], root_t=_cat([s.root_t for s in states])[sl],
+                     heading=_cat([s.heading for s in states])[sl])
     geo = body_geometry(full)
     cl, cr = chest_camera_poses(full)
     # hand articulation: smooth per-take noise, clip to limits
@@ -1722,27 +1735,27 @@ def simulate_take(room: Room, subject: Subject, activity_names, fps: float = 30.
     tracks = {}
     for side in SIDES:
         hs = hands[side]
-        anat = _cat(hs["anat"])[:T]
+        anat = _cat(hs["anat"])[sl]
         noise = noise_rng.normal(0, 1, anat.shape)
         noise = gaussian_filter1d(noise, sigma=max(0.2 * fps, 1.0), axis=0, mode="nearest")
         noise *= 0.03 / max(noise.std(), 1e-9)
         anat = G.clip_to_limits(anat + noise * np.array([1.0, 0.5, 0.3]))
-        R = _cat(hs["R"])[:T]
+        R = _cat(hs["R"])[sl]
         tracks[side] = HandTrack(
             side=side, global_orient=matrix_to_rotvec(R), hand_pose=G.anatomical_to_hand_pose(anat, side),
-            betas=np.asarray(subject.betas, dtype=np.float64).copy(), wrist=_cat(hs["wrist"])[:T],
-            grasp_label=_cat(hs["label"])[:T], contact=_cat(hs["contact"])[:T],
-            contact_point=_cat(hs["cp"])[:T], target_wrist=_cat(hs["tw"])[:T], hand_length=subject.hand_length_m)
+            betas=np.asarray(subject.betas, dtype=np.float64).copy(), wrist=_cat(hs["wrist"])[sl],
+            grasp_label=_cat(hs["label"])[sl], contact=_cat(hs["contact"])[sl],
+            contact_point=_cat(hs["cp"])[sl], target_wrist=_cat(hs["tw"])[sl], hand_length=subject.hand_length_m)
     objects = []
     for name, p in b.props.items():
-        pose = _cat(objs_out[name]["pose"])[:T]
+        pose = _cat(objs_out[name]["pose"])[sl]
         objects.append(ObjectTrack(name=name, kind=p.kind, shape=p.shape, size=p.size.copy(),
                                    sizes=np.repeat(p.size[None], T, 0), pose=pose,
-                                   holder=_cat(objs_out[name]["holder"])[:T], material=p.material))
+                                   holder=_cat(objs_out[name]["holder"])[sl], material=p.material))
     return TakeMotion(
         fps=float(fps), time=np.arange(T) / float(fps), joint_names=JOINT_NAMES, body_joints=J, body_rotations=Rj,
-        geometry=geo, hands=tracks, activity=_cat(out["act"])[:T], phase=_cat(out["phase"])[:T], objects=objects,
+        geometry=geo, hands=tracks, activity=_cat(out["act"])[sl], phase=_cat(out["phase"])[sl], objects=objects,
         cam_from_world_left=cl, cam_from_world_right=cr, right_from_left=chest_rig(b.skel),
-        root_xy=_cat(out["xy"])[:T], heading=_cat(out["yaw"])[:T], subject_id=subject.subject_id,
+        root_xy=_cat(out["xy"])[sl], heading=_cat(out["yaw"])[sl], subject_id=subject.subject_id,
         room_name=room.name,
     )

@@ -153,7 +153,7 @@ class _Take:
         sim_fps = cfg.fps * SIM_OVERSAMPLE
         n = int(np.ceil((self.duration + cfg.max_start_offset_s + 1.0) * sim_fps))
         self.motion = act.simulate_take(room, subject, plan.activities, fps=sim_fps, n_frames=n,
-                                        rng=np.random.default_rng([plan.seed, 2]))
+                                        rng=np.random.default_rng([plan.seed, 2]), window=cfg.window)
         self.grid = np.asarray(self.motion.time, float) - cfg.max_start_offset_s - 0.5
         self.betas = self.hand_betas(subject)
         self.hand_joints = {side: self._pose_hand(side) for side in SIDES}

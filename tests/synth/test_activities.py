@@ -425,3 +425,31 @@ def test_skeleton_hand_length_scale_is_consistent():
     sub = make_subjects(5, 0)[2]
     sk = make_skeleton(sub.height_m)
     assert abs(sub.hand_length_m - 0.108 * sk.height) < 0.015
+
+
+def test_active_window_records_the_stretch_with_the_most_finger_motion():
+    """A short take of a long activity: ``window="start"`` records its beginning (the walk to the
+    wardrobe), ``"active"`` the stretch of the same simulation where the fingers move most."""
+    room, sub = make_room(0, 0), make_subjects(2, 0)[1]
+    fps, T = 30, 150
+    whole = simulate_take(room, sub, ["fold_clothes"], fps=fps, rng=np.random.default_rng(3))
+    start = simulate_take(room, sub, ["fold_clothes"], fps=fps, n_frames=T, rng=np.random.default_rng(3))
+    active = simulate_take(room, sub, ["fold_clothes"], fps=fps, n_frames=T, rng=np.random.default_rng(3),
+                           window="active")
+    assert len(whole.time) > 2 * T and len(active.time) == len(start.time) == T
+    assert np.array_equal(start.body_joints, whole.body_joints[:T])
+    # the active take is one contiguous stretch of the whole simulation
+    err = [np.abs(whole.body_joints[s:s + T] - active.body_joints).max() for s in range(len(whole.time) - T + 1)]
+    s0 = int(np.argmin(err))
+    assert err[s0] < 1e-9 and s0 > 0
+    assert np.array_equal(active.hands["right"].wrist, whole.hands["right"].wrist[s0:s0 + T])
+    assert np.allclose(active.time, np.arange(T) / fps)
+
+    def motion(m):
+        return sum(np.abs(np.diff(m.hands[s].hand_pose, axis=0)).sum() for s in ("left", "right"))
+
+    assert motion(active) > 2 * motion(start)
+    busy = lambda m: np.mean(m.hands["right"].grasp_label != "relaxed") + np.mean(m.hands["left"].grasp_label != "relaxed")  # noqa: E731
+    assert busy(active) > busy(start)
+    with pytest.raises(ValueError, match="window"):
+        simulate_take(room, sub, ["walk"], fps=fps, n_frames=10, window="middle")
