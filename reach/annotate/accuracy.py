@@ -5,7 +5,8 @@
 Reported (flat keys, mm / degrees / ms):
 
 * ``sync_error_ms_{median,max}``: per-camera RMS error of the synchronised frame times;
-* ``chest_ate_mm`` and ``chest_rot_deg`` (median over frames) of the chest trajectories;
+* ``chest_ate_mm`` and ``chest_rot_deg`` (median over frames) of the chest trajectories that were
+  posed; ``chest_cameras_not_posed``: chest videos without any pose (no markers seen);
 * ``wrist_error_mm_{consensus,paper}``: triangulated COCO wrists vs the truth's body wrists;
   ``hand_keypoint_error_mm``: the hand keypoint vs the truth's MANO wrist;
 * ``annotation_mpjpe_mm`` / ``annotation_pa_mpjpe_mm`` / ``annotation_joint_angle_deg`` over all
@@ -70,6 +71,7 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
         frames = poses["frame"][sel]
         est = poses["cam_from_world"][sel]
         ok = np.isfinite(est).all((1, 2)) & np.array([int(f) in truth_T for f in frames])
+        out.setdefault("not_posed", []).append(float(not np.isfinite(est).all((1, 2)).any()))
         if ok.any():
             e = trajectory_errors(est[ok], np.stack([truth_T[int(f)] for f in frames[ok]]))
             out["ate_mm"].append(e["ate_mm"])
@@ -145,6 +147,7 @@ def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Pa
     mean = lambda k: float(np.nanmean(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
     res = {"sync_error_ms_median": med("sync_ms"), "sync_error_ms_max": float(np.max(cat("sync_ms"))),
            "chest_ate_mm": mean("ate_mm"), "chest_rot_deg": mean("rot_deg"),
+           "chest_cameras_not_posed": int(cat("not_posed").sum()),
            "wrist_error_mm_consensus": med("wrist_mm_consensus"), "wrist_error_mm_paper": med("wrist_mm_paper"),
            "hand_keypoint_error_mm": med("hand_kp_mm"),
            "annotation_mpjpe_mm": mean("mpjpe"), "annotation_pa_mpjpe_mm": mean("pa"),
@@ -160,6 +163,7 @@ def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Pa
 TABLE_ROWS = [
     ("Sync error (ms, median / max over cameras)", "sync_error_ms_median", "sync_error_ms_max"),
     ("Chest camera ATE (mm)", "chest_ate_mm", None), ("Chest camera rotation error (deg)", "chest_rot_deg", None),
+    ("Chest cameras not posed (no markers seen)", "chest_cameras_not_posed", None),
     ("Wrist triangulation, consensus / paper rule (mm)", "wrist_error_mm_consensus", "wrist_error_mm_paper"),
     ("Hand keypoint vs MANO wrist (mm)", "hand_keypoint_error_mm", None),
     ("Annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm", "annotation_pa_mpjpe_mm"),

@@ -194,6 +194,12 @@ class ModelAlignment:
         return _compose(self.R @ np.swapaxes(T[..., :3, :3], -1, -2), self.s * _centres(T) @ self.R.T + self.t)
 
 
+class CameraNotPosed(CaptureError):
+    """A chest video that cannot be posed at all (no markers seen, or no frame posed). The stage
+    records such a camera as failed (all poses NaN, ``status: failed`` with the reason in the
+    summary) and goes on: the person may have looked down for a whole short take."""
+
+
 @dataclass
 class ChestTrajectory:
     """Per-frame result for one chest video (arrays of length N = frame count).
@@ -735,7 +741,7 @@ def estimate_chest_trajectory(
         marker_poses.append(p)
     n_markers = np.array([len(r) for r in reads], np.int64)
     if not n_markers.any():
-        raise CaptureError(video, f"no ceiling markers seen in {video} (dictionary {board.dictionary}, "
+        raise CameraNotPosed(video, f"no ceiling markers seen in {video} (dictionary {board.dictionary}, "
                                   f"{len(board.corners)} calibrated markers)")
     t_markers = time.perf_counter()
 
@@ -778,7 +784,7 @@ def estimate_chest_trajectory(
 
     poses, source, sfm_model = fuse_trajectory(times, aligned, marker_poses, opts.min_pnp_markers, opts.max_interp_gap)
     if (source == "none").all():
-        raise CaptureError(video, f"no frame could be posed: markers read in {int((n_markers > 0).sum())} of {n} "
+        raise CameraNotPosed(video, f"no frame could be posed: markers read in {int((n_markers > 0).sum())} of {n} "
                                   f"frames, none with {opts.min_pnp_markers}+ markers, and no aligned SfM model"
                                   + (f" ({sfm_error})" if sfm_error else ""))
     errs = np.array([_marker_errors(T, r, board.corners, camera) for T, r in zip(poses, reads)]).reshape(n, 2)
@@ -806,8 +812,18 @@ def _one_camera(job: tuple) -> tuple[str, str, ChestTrajectory]:
     cv2.setNumThreads(1)
     cap = load_capture(take_dir)
     calib = cap.calibration
-    traj = estimate_chest_trajectory(cap.chest_videos[side], calib.chest_cameras[side], calib.markers, times,
-                                     cap.take.nominal_chest_fps, opts)
+    try:
+        traj = estimate_chest_trajectory(cap.chest_videos[side], calib.chest_cameras[side], calib.markers, times,
+                                         cap.take.nominal_chest_fps, opts)
+    except CameraNotPosed as err:
+        n = cap.chest_video_info[side].frame_count
+        logging.getLogger(__name__).warning("chest-pose: %s", err)
+        traj = ChestTrajectory(cam_from_world=np.full((n, 4, 4), np.nan), source=np.full(n, "none", dtype=object),
+                               sfm_model=np.full(n, -1, np.int64), n_markers=np.zeros(n, np.int64),
+                               reproj_err_px=np.full(n, np.nan), marker_err_deg=np.full(n, np.nan),
+                               summary={"status": "failed", "reason": str(err)})
+    else:
+        traj.summary["status"] = "ok"
     return cap.take.take_id, side, traj
 
 
@@ -850,8 +866,9 @@ def run_chest_pose(
     Returns:
         The written take directories.
     Raises:
-        CaptureError: a capture is invalid, a video unreadable, or a camera sees no markers / cannot be
-            posed at all (see :func:`estimate_chest_trajectory`).
+        CaptureError: a capture is invalid or a video unreadable. A camera that sees no markers or
+            cannot be posed at all is not an error of the stage: it is written as failed
+            (:class:`CameraNotPosed`; NaN poses, ``summary.json`` ``cameras.<side>.status``).
     """
     from concurrent.futures import ProcessPoolExecutor
 

@@ -301,7 +301,7 @@ def test_unreadable_chest_video_is_a_capture_error(tmp_path):
 
 
 @needs_snapshot
-def test_a_camera_without_markers_is_a_capture_error(tmp_path):
+def test_a_camera_without_markers_is_an_error_of_that_camera_only(tmp_path):
     from reach.io.video import VideoWriter
 
     def blank(path: Path) -> None:
@@ -313,6 +313,15 @@ def test_a_camera_without_markers_is_a_capture_error(tmp_path):
     with pytest.raises(CaptureError, match=r"no ceiling markers seen in .*left\.mp4"):
         cp.estimate_chest_trajectory(take / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
                                      ChestPoseOptions())
+    # the stage records the camera as failed (NaN poses, the reason in the summary) and poses the other one
+    (written,) = run_chest_pose([take], tmp_path / "out")
+    summary = json.loads((written / "summary.json").read_text())["cameras"]
+    assert summary["left"]["status"] == "failed" and "no ceiling markers" in summary["left"]["reason"]
+    assert summary["right"]["status"] == "ok"
+    poses = read_arrays(written / "poses")
+    left = poses["camera"] == "left"
+    assert left.sum() == 20 and np.isnan(poses["cam_from_world"][left]).all() and set(poses["source"][left]) == {"none"}
+    assert np.isfinite(poses["cam_from_world"][~left]).all(axis=(1, 2)).mean() > 0.9
 
 
 def _calib(side):
