@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+import torch
 
+from reach.annotate.sync import run_sync
+from reach.io.capture import load_capture
+from reach.io.shards import read_arrays
 from reach.params import parse_params
+from reach.perception import body_model as bm
+from reach.perception import hand_regressor as hr
+from reach.perception.backends import box_from_keypoints
+from reach.synth.truth import interp_at
+from reach.tokens.build import TokenOptions, run_tokens
 from reach.synth.twin import synthesize
 
 TINY_TWIN = {"n_subjects": 3, "activities_per_take": 1, "duration_s": 0.8, "fps": 10.0, "room_width": 192,
@@ -19,3 +29,45 @@ def tiny_twin(tmp_path_factory):
     cfg = parse_params({"synth": TINY_TWIN}).synth
     synthesize(cfg, 0, root / "captures", root / "truth", workers=2)
     return root, cfg
+
+
+@pytest.fixture(scope="session")
+def tokenised(tiny_twin, tmp_path_factory):
+    """The tiny twin synchronised, oracle body2d rows, tokens with truth labels."""
+    root, _ = tiny_twin
+    tmp = tmp_path_factory.mktemp("tokens")
+    caps = sorted((root / "captures").iterdir())
+    run_sync(caps, tmp / "sync", workers=1)
+    torch.manual_seed(0)
+    body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
+    reg = hr.HandRegressor(hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6)).eval()
+    body2d = _oracle_body2d(root, caps, body.cfg)
+    out = tmp / "tokens"
+    manifest = run_tokens(caps, tmp / "sync", None, root / "truth", out, body, reg, TokenOptions(labels="truth"),
+                          n_val=1, n_test=1, body2d=body2d)
+    return root, tmp, out, manifest, body2d
+
+
+def _oracle_body2d(root, caps, cfg):
+    """body2d columns from the truth's projected COCO joints in every room frame."""
+    cols = {k: [] for k in ("take", "camera", "frame", "keypoints", "region", "left_hand_px", "right_hand_px")}
+    for cap_dir in caps:
+        cap = load_capture(cap_dir)
+        take = cap.take.take_id
+        hands = read_arrays(root / "truth" / take / "hands", columns=["time", "body_joints"])
+        frames = read_arrays(root / "truth" / take / "frames")
+        for cam_id in cap.room_camera_ids:
+            cam = cap.room_camera(cam_id)
+            sel = np.flatnonzero(frames["camera"] == cam_id)
+            J = interp_at(hands["time"], hands["body_joints"], frames["time"][sel])[:, :17]
+            uv = cam.project(J.reshape(-1, 3)).reshape(len(sel), 17, 2)
+            kp = np.concatenate([uv, np.ones((len(sel), 17, 1))], -1)
+            box = box_from_keypoints(kp, 0.3, cam.width, cam.height)
+            cols["take"] += [take] * len(sel)
+            cols["camera"] += [cam_id] * len(sel)
+            cols["frame"] += list(frames["frame"][sel])
+            cols["keypoints"] += list(kp.astype(np.float32))
+            cols["region"] += list(bm.crop_box(cfg, box))
+            cols["left_hand_px"] += [10.0] * len(sel)
+            cols["right_hand_px"] += [12.0] * len(sel)
+    return {k: np.asarray(v) for k, v in cols.items()}

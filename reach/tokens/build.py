@@ -1,0 +1,310 @@
+"""``reach tokens``: the per-view inputs and labels of REACH-Net, cached as Parquet shards.
+
+One row per (take, reference frame at ``stride``, room camera), for the room camera's frame that
+``reach sync`` maps to that reference frame (paper, "Hand and Body Coordination")::
+
+    take, subject, room, camera (str); ref_frame, frame (int64; frame -1: the camera has no frame
+        there); time_ref (float64, s, reference clock)
+    view_ok bool                      a person was found in that frame (body2d)
+    body_roi (17, C) float32          the body feature map ROI-aligned at the 17 keypoints
+    body_kp (17, 3) float32           keypoints relative to the person box: ((x, y) − box centre)
+                                      / box height, and the keypoint confidence
+    hand_feat (2, F) float32          hand features (left, right) of the hand-regressor backbone
+    hand_center_px (2, 2) float64     the hand crops' centres (left, right), image px
+    crop_side_px float64              their side: half the person's height from the keypoints
+    crop_angle float64                the angle that side subtends at the crop centre (rad)
+    ray (2, 3) float64                unit rays (world) from the camera to the hand crop centres
+    cam_R (3, 3), cam_t (3,) float64  the camera's cam_from_world rotation and translation (m)
+    wrist_conf (2,) float32           the body backend's wrist confidences (target of L_C)
+    hand_seg_px (2,) float32          visible hand area in the segmentation (image px²)
+    distance_m (2,) float64           camera-to-wrist distance of the label (NaN: no label)
+    label_valid (2,) bool             the hand has a label at this reference frame
+    label_global_orient (2, 3)        world axis-angle; label_hand_pose (2, 45) flat-hand-mean
+    label_betas (2, 10); label_joints (2, 21, 3) world m, canonical order (wrist = joint 0)
+
+Choices where the paper is silent (documented once here):
+
+* the hand crop is centred ``HAND_CENTRE_RATIO`` of the forearm beyond the wrist keypoint
+  (``wrist + r · (wrist − elbow)``; the hand's centre, not its wrist) and resampled through a
+  virtual camera like the chest crops (:func:`reach.perception.crops.room_hand_view`);
+* ROI-align samples a one-cell box around each keypoint with 2 × 2 bilinear points;
+* "person height from the keypoints" is the vertical extent of the confident keypoints.
+
+Layout: ``<out>/<split>/<room>/`` one shard directory per split (by subject, ``reach.split``) and
+room, and ``<out>/manifest.json`` (label source, dims, counts). Labels come from
+``pipeline/annotations`` (``labels: annotations``) or the twin's truth (``labels: truth``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from reach.annotate.accuracy import reference_to_true_time
+from reach.annotate.sync import read_time_model
+from reach.annotate.triangulate import ELBOW, WRIST
+from reach.io.atomic import atomic_dir, write_json_atomic
+from reach.io.capture import CaptureError, load_capture, read_json
+from reach.io.shards import ShardWriter, read_arrays
+from reach.io.video import read_frames
+from reach.perception import body_model as bm
+from reach.perception import hand_regressor as hr
+from reach.perception.crops import make_crops, room_hand_view
+from reach.perception.nets import to_tensor
+from reach.split import assign_splits
+from reach.synth.truth import interp_at
+
+SIDES = ("left", "right")
+HAND_CENTRE_RATIO = 0.3
+LABEL_SOURCES = ("annotations", "truth")
+MANIFEST = "manifest.json"
+
+
+@dataclass(frozen=True)
+class TokenOptions:
+    """``stride``: every ``stride``-th reference frame; ``labels``: annotations | truth;
+    ``conf_min``: keypoint confidence that counts for the person's height and the hand crop."""
+
+    stride: int = 1
+    labels: str = "annotations"
+    conf_min: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.stride < 1:
+            raise ValueError(f"stride: expected >= 1, got {self.stride}")
+        if self.labels not in LABEL_SOURCES:
+            raise ValueError(f"labels: expected one of {LABEL_SOURCES}, got {self.labels!r}")
+
+
+def roi_align(features: torch.Tensor, xy_crop: torch.Tensor, stride: int) -> torch.Tensor:
+    """Mean of 2 × 2 bilinear samples of a one-cell box around each point.
+
+    Args:
+        features: ``(B, C, h, w)`` feature maps of crops, one cell = ``stride`` crop px.
+        xy_crop: ``(B, K, 2)`` points in crop px (pixel centres at integers).
+    Returns:
+        ``(B, K, C)``; points outside the map read zeros.
+    """
+    if features.ndim != 4 or xy_crop.ndim != 3 or xy_crop.shape[-1] != 2 or len(features) != len(xy_crop):
+        raise ValueError(f"roi_align: expected (B, C, h, w) and (B, K, 2), got {tuple(features.shape)}, "
+                         f"{tuple(xy_crop.shape)}")
+    h, w = features.shape[-2:]
+    cell = (xy_crop + 0.5) / stride  # in cells, 0 = the map's left/top edge
+    offs = torch.tensor([[-0.25, -0.25], [0.25, -0.25], [-0.25, 0.25], [0.25, 0.25]], dtype=cell.dtype)
+    pts = cell[:, :, None, :] + offs  # (B, K, 4, 2)
+    grid = torch.stack([pts[..., 0] / w * 2 - 1, pts[..., 1] / h * 2 - 1], -1)
+    out = F.grid_sample(features, grid.to(features.dtype), mode="bilinear", padding_mode="zeros", align_corners=False)
+    return out.mean(-1).permute(0, 2, 1)  # (B, K, C)
+
+
+def person_height_px(keypoints: np.ndarray, conf_min: float) -> np.ndarray:
+    """``(B,)`` vertical extent (px) of the keypoints ``(B, 17, 3)`` above ``conf_min`` (NaN if < 4)."""
+    ok = (keypoints[..., 2] >= conf_min) & np.isfinite(keypoints[..., 1])
+    y = np.where(ok, keypoints[..., 1], np.nan)
+    with np.errstate(invalid="ignore"):
+        h = np.nanmax(np.where(ok.any(1, keepdims=True), y, 0), 1) - np.nanmin(np.where(ok.any(1, keepdims=True), y, 0), 1)
+    return np.where(ok.sum(1) >= 4, h, np.nan)
+
+
+def hand_centres(keypoints: np.ndarray) -> np.ndarray:
+    """``(B, 2, 2)`` hand crop centres (left, right) px from keypoints ``(B, 17, 3)`` (NaN where an
+    elbow or wrist is missing)."""
+    out = np.full((len(keypoints), 2, 2), np.nan)
+    for h, s in enumerate(SIDES):
+        e, w = keypoints[:, ELBOW[s], :2], keypoints[:, WRIST[s], :2]
+        out[:, h] = w + HAND_CENTRE_RATIO * (w - e)
+    return out
+
+
+def view_inputs(frames: np.ndarray, keypoints: np.ndarray, regions: np.ndarray, camera, body: bm.BodyNet,
+                regressor: hr.HandRegressor, conf_min: float) -> dict[str, np.ndarray]:
+    """The image-derived token columns of one camera's frames.
+
+    Args:
+        frames: ``(B, H, W, 3)`` BGR uint8 frames of ``camera`` (a PinholeCamera with its pose).
+        keypoints: ``(B, 17, 3)`` body keypoints (px, conf; NaN x/y: no person), from ``body2d``.
+        regions: ``(B, 4)`` the body model's crop regions (image px) of those keypoints.
+    Returns:
+        ``view_ok, body_roi, body_kp, hand_feat, hand_center_px, crop_side_px, crop_angle, ray,
+        wrist_conf`` as in the module docstring (zeros / NaN where ``view_ok`` is False).
+    """
+    B = len(frames)
+    cfg = body.cfg
+    height = person_height_px(keypoints, conf_min)
+    centres = hand_centres(keypoints)
+    ok = np.isfinite(regions).all(1) & np.isfinite(height) & (height > 1) & np.isfinite(centres).all((1, 2))
+    ok &= ((centres >= 0) & (centres < [camera.width, camera.height])).all((1, 2))
+    F_h = regressor.cfg.feature_dim
+    out = {"view_ok": ok, "body_roi": np.zeros((B, 17, cfg.feature_channels), np.float32),
+           "body_kp": np.zeros((B, 17, 3), np.float32), "hand_feat": np.zeros((B, 2, F_h), np.float32),
+           "hand_center_px": np.where(ok[:, None, None], centres, np.nan), "crop_side_px": np.where(ok, height / 2, np.nan),
+           "crop_angle": np.full(B, np.nan), "ray": np.full((B, 2, 3), np.nan),
+           "wrist_conf": np.stack([keypoints[:, WRIST[s], 2] for s in SIDES], 1).astype(np.float32)}
+    idx = np.flatnonzero(ok)
+    if not len(idx):
+        return out
+    crops = np.concatenate([bm.person_crops(frames[i], regions[i][None], cfg.crop_hw) for i in idx])
+    with torch.no_grad():
+        feats = torch.cat([body(to_tensor(crops[i:i + 64]))["features"] for i in range(0, len(crops), 64)])
+    xy_crop = np.stack([bm.image_to_crop(regions[i], cfg.crop_hw, keypoints[i, :, :2]) for i in idx])
+    stride = cfg.crop_hw[0] // feats.shape[-2]
+    out["body_roi"][idx] = roi_align(feats, torch.as_tensor(xy_crop, dtype=torch.float32), stride).numpy()
+    kp = keypoints[idx]
+    lo, hi = np.nanmin(kp[..., :2], 1), np.nanmax(kp[..., :2], 1)
+    box_h = np.maximum(hi[:, 1] - lo[:, 1], 1.0)[:, None]
+    out["body_kp"][idx, :, :2] = (kp[..., :2] - (lo + hi)[:, None] / 2) / box_h[..., None]
+    out["body_kp"][idx, :, 2] = kp[..., 2]
+    size = regressor.cfg.input_size
+    views, owner = [], []
+    for i in idx:
+        for h in range(2):
+            views.append(room_hand_view(camera, centres[i, h], height[i] / 2, size))
+            owner.append((i, h))
+    crops = np.concatenate([make_crops(frames[i], camera, views[2 * k:2 * k + 2]) for k, i in enumerate(idx)])
+    is_left = np.array([h == 0 for _, h in owner])
+    feat = hr.predict(regressor, crops, is_left)["features"]
+    R_wc = np.asarray(camera.R).T
+    for (i, h), v, f in zip(owner, views, feat):
+        out["hand_feat"][i, h] = f
+        d = R_wc @ v.R.T @ np.array([0.0, 0.0, 1.0])  # the crop's optical axis, world
+        out["ray"][i, h] = d / np.linalg.norm(d)
+        out["crop_angle"][i] = 2 * np.arctan(v.size / 2 / v.K[0, 0])
+    return out
+
+
+def labels_from_annotations(ann_dir: Path, take: str, ref_frames: np.ndarray) -> dict[str, np.ndarray]:
+    """Label columns ``(F, 2, ...)`` at ``ref_frames`` from ``reach annotate-hands``."""
+    path = ann_dir / take / "hands"
+    if not path.is_dir():
+        raise CaptureError(path, "no annotations for this take: run reach annotate-hands first "
+                                 "(or set tokens.labels: truth)")
+    A = read_arrays(path)
+    lookup = {int(k): i for i, k in enumerate(A["ref_frame"])}
+    missing = [int(k) for k in ref_frames if int(k) not in lookup]
+    if missing:
+        raise CaptureError(path, f"no annotation rows for reference frames {missing[:5]} of take {take}: rerun "
+                                 "reach annotate-hands")
+    rows = np.array([lookup[int(k)] for k in ref_frames], np.int64)
+    return {"label_valid": np.stack([A[f"{s}_valid"][rows] for s in SIDES], 1),
+            **{f"label_{k}": np.stack([A[f"{s}_{k}"][rows] for s in SIDES], 1)
+               for k in ("global_orient", "hand_pose", "betas", "joints")}}
+
+
+def labels_from_truth(truth_dir: Path, take: str, reference: str, time_ref: np.ndarray) -> dict[str, np.ndarray]:
+    """Label columns ``(F, 2, ...)`` at reference-clock times from the twin's truth."""
+    clocks = read_json(truth_dir / take / "clocks.json")
+    hands = read_arrays(truth_dir / take / "hands")
+    t = reference_to_true_time(clocks, reference, time_ref)
+    cols = {f"label_{k}": np.stack([interp_at(hands["time"], hands[f"{s}_{k}"], t) for s in SIDES], 1)
+            for k in ("global_orient", "hand_pose", "betas", "joints")}
+    # axis-angle does not interpolate linearly across the whole ball; at the twin's motion-grid
+    # spacing (far finer than a frame) the error is negligible
+    cols["label_valid"] = np.ones((len(t), 2), bool)
+    return cols
+
+
+def take_tokens(capture_dir: Path, sync_dir: Path, body2d: dict, labels_dir: Path, body: bm.BodyNet,
+                regressor: hr.HandRegressor, opts: TokenOptions, split: str) -> dict[str, np.ndarray]:
+    """All token rows of one take (columns as in the module docstring)."""
+    cap = load_capture(capture_dir)
+    take = cap.take.take_id
+    model = read_time_model(sync_dir, take)
+    table = read_arrays(sync_dir / take / "frames")
+    ref = model["reference"]
+    sel = table["camera"] == ref
+    order = np.argsort(table["ref_frame"][sel])
+    ref_frames = table["ref_frame"][sel][order][::opts.stride]
+    time_ref = table["time_ref"][sel][order][::opts.stride]
+    if opts.labels == "annotations":
+        labels = labels_from_annotations(labels_dir, take, ref_frames)
+    else:
+        labels = labels_from_truth(labels_dir, take, ref, time_ref)
+    in_take = body2d["take"] == take
+    rows: list[dict[str, np.ndarray]] = []
+    for cam_id in cap.room_camera_ids:
+        if model["cameras"].get(cam_id, {}).get("status") != "ok":
+            continue
+        cam = cap.room_camera(cam_id)
+        s = table["camera"] == cam_id
+        lookup = dict(zip(table["ref_frame"][s].tolist(), table["frame"][s].tolist()))
+        frames = np.array([lookup.get(int(k), -1) for k in ref_frames], np.int64)
+        b_sel = np.flatnonzero(in_take & (body2d["camera"] == cam_id))
+        b_row = dict(zip(body2d["frame"][b_sel].tolist(), b_sel.tolist()))
+        have = np.array([f >= 0 and int(f) in b_row for f in frames])
+        n = len(frames)
+        kp = np.full((n, 17, 3), np.nan)
+        kp[..., 2] = 0.0
+        regions = np.full((n, 4), np.nan)
+        seg_px = np.zeros((n, 2), np.float32)
+        images = np.zeros((n, cam.height, cam.width, 3), np.uint8)
+        if have.any():
+            bi = np.array([b_row[int(f)] for f in frames[have]])
+            kp[have] = body2d["keypoints"][bi]
+            regions[have] = body2d["region"][bi]
+            seg_px[have] = np.stack([body2d[f"{sd}_hand_px"][bi] for sd in SIDES], 1)
+            images[have] = read_frames(cap.room_videos[cam_id], frames[have])
+        v = view_inputs(images, kp, regions, cam, body, regressor, opts.conf_min)
+        wrists = labels["label_joints"][:, :, 0]
+        dist = np.linalg.norm(wrists - cam.center, axis=-1)
+        rows.append({"take": np.full(n, take), "subject": np.full(n, cap.take.subject_id),
+                     "room": np.full(n, cap.take.room_id), "split": np.full(n, split), "camera": np.full(n, cam_id),
+                     "ref_frame": ref_frames.astype(np.int64), "frame": frames, "time_ref": time_ref, **v,
+                     "cam_R": np.broadcast_to(np.asarray(cam.R, float), (n, 3, 3)).copy(),
+                     "cam_t": np.broadcast_to(np.asarray(cam.t, float), (n, 3)).copy(),
+                     "hand_seg_px": seg_px, "distance_m": np.where(labels["label_valid"], dist, np.nan),
+                     **labels})
+    if not rows:
+        raise CaptureError(sync_dir / take / "time_model.json", "no synchronised room camera: nothing to tokenise")
+    return {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+
+
+def run_tokens(captures: list[Path], sync_dir: Path, body2d_dir: Path | None, labels_dir: Path, out: Path,
+               body: bm.BodyNet, regressor: hr.HandRegressor, opts: TokenOptions, *, n_val: int, n_test: int,
+               body2d: dict[str, np.ndarray] | None = None) -> dict:
+    """Tokenise every take into ``out`` (rewritten atomically); returns the manifest written.
+
+    ``body2d``: the body2d columns already in memory (then ``body2d_dir`` is not read)."""
+    from tqdm.auto import tqdm
+
+    if not captures:
+        raise FileNotFoundError("tokens: no takes given")
+    t0 = time.perf_counter()
+    caps = [load_capture(c) for c in captures]
+    splits = assign_splits([c.take.subject_id for c in caps], n_val, n_test)
+    if body2d is None:
+        body2d = read_arrays(body2d_dir, columns=["take", "camera", "frame", "keypoints", "region", "left_hand_px",
+                                                  "right_hand_px"])
+    body.eval()
+    writers: dict[tuple[str, str], ShardWriter] = {}
+    counts: dict[str, dict[str, int]] = {}
+    with atomic_dir(out) as tmp:
+        try:
+            for cap_dir, cap in tqdm(list(zip(captures, caps)), desc="tokens", unit="take"):
+                split, room = splits[cap.take.subject_id], cap.take.room_id
+                cols = take_tokens(cap_dir, sync_dir, body2d, labels_dir, body, regressor, opts, split)
+                key = (split, room)
+                if key not in writers:
+                    writers[key] = ShardWriter(tmp / split / room, metadata={"labels": opts.labels,
+                                                                             "flat_hand_mean": True,
+                                                                             "joint_order": "canonical21"})
+                writers[key].write(cols)
+                c = counts.setdefault(f"{split}/{room}", {"takes": 0, "rows": 0, "views_ok": 0})
+                c["takes"] += 1
+                c["rows"] += len(cols["take"])
+                c["views_ok"] += int(cols["view_ok"].sum())
+            for w in writers.values():
+                w.close()
+        except BaseException as err:
+            for w in writers.values():
+                w.abort(err)
+            raise
+        manifest = {"labels": opts.labels, "stride": opts.stride, "body_dim": int(body.cfg.feature_channels),
+                    "hand_dim": int(regressor.cfg.feature_dim), "splits": splits, "parts": counts,
+                    "seconds": round(time.perf_counter() - t0, 2)}
+        write_json_atomic(tmp / MANIFEST, manifest)
+    return manifest

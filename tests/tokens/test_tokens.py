@@ -1,0 +1,136 @@
+"""``reach tokens`` on the tiny twin (oracle 2D keypoints, untrained backbones) and its pieces."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from reach.io.capture import CaptureError, load_capture
+from reach.io.shards import read_arrays
+from reach.perception import body_model as bm
+from reach.perception import hand_regressor as hr
+from reach.synth.truth import interp_at
+from reach.tokens.build import (HAND_CENTRE_RATIO, TokenOptions, hand_centres, person_height_px, roi_align,
+                                run_tokens)
+from reach.tokens.dataset import WindowSampler, load_tokens, take_batch
+
+
+def test_roi_align_matches_a_naive_bilinear_loop():
+    g = torch.Generator().manual_seed(0)
+    feats = torch.randn(2, 3, 6, 5, generator=g)
+    xy = torch.tensor([[[10.0, 20.0], [0.0, 0.0], [70.0, 30.0]], [[33.3, 41.7], [5.5, 90.0], [-30.0, 10.0]]])
+    out = roi_align(feats, xy, stride=16)
+
+    def bilinear(fm, x, y):  # fm (C, h, w); x, y in cells with centres at integers; zeros outside
+        x0, y0 = int(np.floor(x)), int(np.floor(y))
+        v = torch.zeros(fm.shape[0])
+        for yy, wy in ((y0, 1 - (y - y0)), (y0 + 1, y - y0)):
+            for xx, wx in ((x0, 1 - (x - x0)), (x0 + 1, x - x0)):
+                if 0 <= yy < fm.shape[1] and 0 <= xx < fm.shape[2]:
+                    v += wx * wy * fm[:, yy, xx]
+        return v
+
+    for b in range(2):
+        for k in range(3):
+            cx, cy = (xy[b, k, 0] + 0.5) / 16 - 0.5, (xy[b, k, 1] + 0.5) / 16 - 0.5
+            ref = sum(bilinear(feats[b], float(cx + dx), float(cy + dy)) for dx in (-0.25, 0.25)
+                      for dy in (-0.25, 0.25)) / 4
+            assert torch.allclose(out[b, k], ref, atol=1e-5), (b, k)
+
+
+def test_person_height_and_hand_centres():
+    kp = np.zeros((2, 17, 3))
+    kp[..., 0] = np.arange(17)
+    kp[..., 1] = np.linspace(100, 300, 17)
+    kp[..., 2] = 1.0
+    kp[1, :14, 2] = 0.0  # only three confident keypoints: no height
+    h = person_height_px(kp, 0.3)
+    assert h[0] == pytest.approx(200) and np.isnan(h[1])
+    c = hand_centres(kp)
+    # left: elbow 7, wrist 9; right: elbow 8, wrist 10
+    assert np.allclose(c[0, 0], kp[0, 9, :2] + HAND_CENTRE_RATIO * (kp[0, 9, :2] - kp[0, 7, :2]))
+    assert np.allclose(c[0, 1], kp[0, 10, :2] + HAND_CENTRE_RATIO * (kp[0, 10, :2] - kp[0, 8, :2]))
+
+
+def test_one_row_per_reference_frame_and_camera_split_by_subject(tokenised):
+    root, tmp, out, manifest, _ = tokenised
+    assert manifest["splits"] == {"s01": "train", "s02": "val", "s03": "test"}
+    assert json.loads((out / "manifest.json").read_text()) == manifest
+    for take in ("take_s00_00", "take_s01_00", "take_s02_00"):
+        sync = read_arrays(tmp / "sync" / take / "frames")
+        cap = load_capture(root / "captures" / take)
+        n_ref = int((sync["camera"] == json.loads((tmp / "sync" / take / "time_model.json").read_text())["reference"]).sum())
+        split = manifest["splits"][cap.take.subject_id]
+        rows = read_arrays(out / split / cap.take.room_id)
+        mine = rows["take"] == take
+        assert mine.sum() == n_ref * len(cap.room_camera_ids)
+        assert set(rows["split"][mine]) == {split}
+
+
+def test_rays_point_at_the_hand_crop_centres(tokenised):
+    root, _, out, _, _ = tokenised
+    rows = read_arrays(out / "train" / load_capture(root / "captures" / "take_s00_00").take.room_id)
+    cap = load_capture(root / "captures" / "take_s00_00")
+    ok = rows["view_ok"]
+    assert ok.mean() > 0.5
+    for i in np.flatnonzero(ok)[::7]:
+        cam = cap.room_camera(str(rows["camera"][i]))
+        for h in range(2):
+            ray = rows["ray"][i, h]
+            assert np.linalg.norm(ray) == pytest.approx(1.0)
+            uv = cam.project(cam.center + 3.0 * ray)
+            assert np.allclose(uv, rows["hand_center_px"][i, h], atol=0.05), (i, h)
+        # the crop's side is half the person's height; its angle is what that side subtends
+        assert rows["crop_angle"][i] == pytest.approx(rows["crop_side_px"][i] / cam.K[0, 0], rel=0.1)
+
+
+def test_truth_labels_and_distances(tokenised):
+    root, tmp, out, _, _ = tokenised
+    takes = load_tokens(out, ("train", "val", "test"))
+    assert sorted(t.take for t in takes) == ["take_s00_00", "take_s01_00", "take_s02_00"]
+    t = next(t for t in takes if t.take == "take_s00_00")
+    model = json.loads((tmp / "sync" / t.take / "time_model.json").read_text())
+    clocks = json.loads((root / "truth" / t.take / "clocks.json").read_text())["cameras"][model["reference"]]
+    t_true = clocks["start_s"] + (1 + clocks["drift_ppm"] * 1e-6) * t.time_ref
+    hands = read_arrays(root / "truth" / t.take / "hands")
+    wrist = interp_at(hands["time"], hands["right_joints"], t_true)[:, 0]
+    assert torch.allclose(t.labels["label_joints"][:, 1, 0], torch.as_tensor(wrist, dtype=torch.float32), atol=1e-5)
+    cap = load_capture(root / "captures" / t.take)
+    c0 = cap.room_camera(t.cameras[0]).center
+    d = np.linalg.norm(wrist - c0, axis=-1)
+    assert np.allclose(t.views["distance_m"][:, 0, 1].numpy(), d, atol=1e-4)
+    assert t.views["body_roi"].shape[1:] == (len(t.cameras), 17, 12)
+    assert t.views["hand_feat"].shape[1:] == (len(t.cameras), 2, 6)
+
+
+def test_window_sampler_is_seeded_and_shaped(tokenised):
+    _, _, out, _, _ = tokenised
+    takes = load_tokens(out, ("train",))
+    a = WindowSampler(takes, 3, 2, torch.Generator().manual_seed(5))(4)
+    b = WindowSampler(takes, 3, 2, torch.Generator().manual_seed(5))(4)
+    assert a["body_roi"].shape == (4, 3, 2, 17, 12) and a["label_joints"].shape == (4, 3, 2, 21, 3)
+    for k in a:
+        assert torch.equal(a[k], b[k])
+    with pytest.raises(ValueError, match="fewer than N"):
+        WindowSampler(takes, 3, 9, torch.Generator())
+    one = take_batch(takes[0], np.arange(2), np.array([1, 0]))
+    assert torch.equal(one["cam_R"][0, :, 0], takes[0].views["cam_R"][:2, 1])
+
+
+def test_missing_annotations_fail_cleanly_and_write_nothing(tokenised, tmp_path):
+    root, tmp, _, _, body2d = tokenised
+    caps = sorted((root / "captures").iterdir())
+    body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
+    reg = hr.HandRegressor(hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6))
+    with pytest.raises(CaptureError, match="hands"):
+        run_tokens(caps, tmp / "sync", None, tmp_path / "no_annotations", tmp_path / "tok", body, reg,
+                   TokenOptions(labels="annotations"), n_val=1, n_test=1, body2d=body2d)
+    assert not (tmp_path / "tok").exists()
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(CaptureError, match="no tokens"):
+        load_tokens(tmp_path, ("train",))
+    with pytest.raises(ValueError, match="labels"):
+        TokenOptions(labels="oracle")
