@@ -1,0 +1,197 @@
+"""``reach evaluate``: hand-pose accuracy of a model on a split, against the twin's truth.
+
+Every model — REACH-Net, its ablations, the baselines, the trivial mean-pose predictor — is
+scored here by one code path from its per-frame predictions
+(:class:`Predictions`: θ, β, world orientation and wrist per reference frame and hand).
+
+Per (reference frame, hand) with a truth label (``labels_from_truth``, the true time of the
+reference frame through the twin's clocks):
+
+* ``pa_mpjpe_mm``: 21 joints from (θ, β) through the subject's hand model vs the truth's joints,
+  after a similarity Procrustes (the headline with ``joint_angle_deg``);
+* ``joint_angle_deg``: mean geodesic error of the 15 finger-joint rotations;
+* ``mpjpe_mm``: root-relative MPJPE with the predicted world orientation;
+* ``global_orient_deg``: world orientation error; ``wrist_mm``: world wrist position error;
+* ``accel_mm_s2``: acceleration error of the root-relative joints (frames with both neighbours);
+* distance bins (paper: Near < 4 m, Medium 4–8 m, Distant > 8 m) by the mean distance from the
+  hand (truth wrist) to the cameras the model looked at.
+
+Per-clip means (non-overlapping ``clip_s`` windows of each take) are what significance tests
+use; ``pipeline/eval/<model>/{per_frame,per_clip}.parquet`` keep both. The summary (flat keys,
+identical for every model) goes to ``reports/metrics/<model>.json``: each metric's mean over
+samples, ``<metric>_std``, ``<metric>_<bin>`` and counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from reach import metrics as M
+from reach.annotate.sync import read_time_model
+from reach.body.hand import HandLayer, build_reach_hand
+from reach.geometry.rotations import axis_angle_to_matrix, chordal_l2_mean
+from reach.io.atomic import atomic_dir, write_json_atomic
+from reach.io.capture import load_capture
+from reach.io.shards import read_arrays
+from reach.models.reach_net import ReachNet, world_wrists
+from reach.tokens.build import SIDES, labels_from_truth
+from reach.tokens.dataset import TakeTokens, take_batch
+
+DISTANCE_BINS = (("near", 0.0, 4.0), ("medium", 4.0, 8.0), ("distant", 8.0, np.inf))
+METRICS = ("pa_mpjpe_mm", "joint_angle_deg", "mpjpe_mm", "global_orient_deg", "wrist_mm", "accel_mm_s2")
+
+
+@dataclass
+class Predictions:
+    """One take's estimates per reference frame ``(F, 2, …)`` (hand 0 left, 1 right):
+    ``hand_pose (F,2,45)``, ``betas (F,2,k)``, ``O_world (F,2,3,3)``, ``wrist (F,2,3)`` m world,
+    and ``cameras`` the camera indices the model used (for the distance bins)."""
+
+    hand_pose: np.ndarray
+    betas: np.ndarray
+    O_world: np.ndarray
+    wrist: np.ndarray
+    cameras: list[int] = field(default_factory=list)
+
+
+def eval_cameras(take: TakeTokens, n_cameras: int) -> np.ndarray:
+    """The cameras a multiview model sees on a test take: the first ``n_cameras`` by id (all if
+    the take has fewer). Fixed, so that every model sees the same views."""
+    return np.arange(min(n_cameras, len(take.cameras)))
+
+
+@torch.no_grad()
+def predict_reach_net(model: ReachNet, take: TakeTokens, cameras: np.ndarray) -> Predictions:
+    """REACH-Net run autoregressively over the whole take with ``cameras``."""
+    model.eval()
+    batch = take_batch(take, np.arange(take.n_frames), cameras)
+    out, _ = model(batch)
+    wrist = world_wrists(out, batch)
+    return Predictions(hand_pose=out["hand_pose"][0].double().numpy(), betas=out["betas"][0].double().numpy(),
+                       O_world=out["O_world"][0].double().numpy(), wrist=wrist[0].double().numpy(),
+                       cameras=[int(c) for c in cameras])
+
+
+def mean_pose_model(train: list[TakeTokens]) -> dict[str, np.ndarray]:
+    """The trivial predictor: per hand the training labels' mean θ, β and chordal-mean world
+    orientation ``{"hand_pose": (2,45), "betas": (2,k), "O_world": (2,3,3)}``."""
+    valid = torch.cat([t.labels["label_valid"] for t in train]).bool()
+    pose = torch.cat([t.labels["label_hand_pose"] for t in train]).double()
+    betas = torch.cat([t.labels["label_betas"] for t in train]).double()
+    orient = axis_angle_to_matrix(torch.cat([t.labels["label_global_orient"] for t in train]).double())
+    out = {"hand_pose": [], "betas": [], "O_world": []}
+    for h in range(2):
+        v = valid[:, h]
+        if not v.any():
+            raise ValueError("mean pose: the training tokens hold no labelled hand")
+        out["hand_pose"].append(pose[v, h].mean(0))
+        out["betas"].append(betas[v, h].mean(0))
+        out["O_world"].append(chordal_l2_mean(orient[v, h]))
+    return {k: torch.stack(v).numpy() for k, v in out.items()}
+
+
+def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, tri_dir: Path) -> Predictions:
+    """The mean pose placed at the triangulated hand keypoints of the take (``reach triangulate``)."""
+    J = read_arrays(tri_dir / take.take / "joints")
+    lookup = {int(k): i for i, k in enumerate(J["ref_frame"])}
+    rows = np.array([lookup.get(int(k), -1) for k in take.ref_frame])
+    wrist = np.full((take.n_frames, 2, 3), np.nan)
+    for h, s in enumerate(SIDES):
+        wrist[rows >= 0, h] = J[f"{s}_hand"][rows[rows >= 0]]
+    F = take.n_frames
+    return Predictions(hand_pose=np.broadcast_to(mean["hand_pose"], (F, 2, 45)).copy(),
+                       betas=np.broadcast_to(mean["betas"], (F, *mean["betas"].shape)).copy(),
+                       O_world=np.broadcast_to(mean["O_world"], (F, 2, 3, 3)).copy(), wrist=wrist,
+                       cameras=list(range(len(take.cameras))))
+
+
+def _subject_joints(layer: HandLayer, O_world: np.ndarray, pose: np.ndarray, betas: np.ndarray) -> np.ndarray:
+    """Root-relative joints ``(F, 21, 3)`` with the world orientation ``O_world (F, 3, 3)``."""
+    from reach.geometry.rotations import matrix_to_axis_angle
+
+    with torch.no_grad():
+        j = layer(matrix_to_axis_angle(torch.as_tensor(O_world)), torch.as_tensor(pose),
+                  torch.as_tensor(betas[:, :layer.num_betas])).joints.numpy()
+    return j - j[:, :1]
+
+
+def score_take(pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path) -> pd.DataFrame:
+    """Per (reference frame, hand) metrics of one take (columns: take, subject, room, ref_frame,
+    time_ref, hand, distance_m, bin, and :data:`METRICS`)."""
+    reference = read_time_model(sync_dir, take.take)["reference"]
+    gt = labels_from_truth(truth_dir, take.take, reference, take.time_ref)
+    subject = load_capture(captures_dir / take.take).subject
+    centres = np.stack([-(take.views["cam_R"][0, c].double().numpy().T @ take.views["cam_t"][0, c].double().numpy())
+                        for c in pred.cameras])
+    fps = 1.0 / np.median(np.diff(take.time_ref)) if take.n_frames > 1 else None
+    rows = []
+    for h, side in enumerate(SIDES):
+        layer = HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
+                          dtype=torch.float64)
+        gt_J = gt["label_joints"][:, h]
+        gt_rel = gt_J - gt_J[:, :1]
+        p_rel = _subject_joints(layer, pred.O_world[:, h], pred.hand_pose[:, h], pred.betas[:, h])
+        gt_O = axis_angle_to_matrix(torch.as_tensor(gt["label_global_orient"][:, h])).numpy()
+        accel = np.full(take.n_frames, np.nan)
+        if take.n_frames >= 3:
+            accel[1:-1] = 1000 * M.acceleration_error(p_rel, gt_rel, fps=fps)
+        dist = np.linalg.norm(gt_J[:, None, 0] - centres[None], axis=-1).mean(1)
+        rows.append(pd.DataFrame({
+            "take": take.take, "subject": take.subject, "room": take.room, "ref_frame": take.ref_frame,
+            "time_ref": take.time_ref, "hand": side, "distance_m": dist,
+            "bin": pd.cut(dist, [b[1] for b in DISTANCE_BINS] + [np.inf], labels=[b[0] for b in DISTANCE_BINS],
+                          right=False).astype(str),
+            "pa_mpjpe_mm": 1000 * M.pa_mpjpe(p_rel, gt_rel),
+            "joint_angle_deg": M.joint_angle_error(pred.hand_pose[:, h], gt["label_hand_pose"][:, h]),
+            "mpjpe_mm": 1000 * M.mpjpe(p_rel, gt_rel),
+            "global_orient_deg": M.global_orientation_error(pred.O_world[:, h], gt_O),
+            "wrist_mm": 1000 * np.linalg.norm(pred.wrist[:, h] - gt_J[:, 0], axis=-1),
+            "accel_mm_s2": accel}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def per_clip(frames: pd.DataFrame, clip_s: float = 1.0) -> pd.DataFrame:
+    """Means of :data:`METRICS` over non-overlapping ``clip_s`` windows of each take (both hands)."""
+    if clip_s <= 0:
+        raise ValueError(f"clip_s: expected > 0, got {clip_s}")
+    f = frames.copy()
+    f["clip"] = ((f["time_ref"] - f.groupby("take")["time_ref"].transform("min")) // clip_s).astype(int)
+    g = f.groupby(["take", "clip"], sort=True)
+    out = g[list(METRICS)].mean()
+    out["n"] = g.size()
+    out["distance_m"] = g["distance_m"].mean()
+    return out.reset_index()
+
+
+def summarize(frames: pd.DataFrame, clips: pd.DataFrame) -> dict[str, float | int]:
+    """The flat metrics dict every model's metrics file holds (see the module docstring)."""
+    def stat(v: np.ndarray, fn) -> float | None:  # None (JSON null) where there is nothing to average
+        v = v[np.isfinite(v)]
+        return float(fn(v)) if len(v) else None
+
+    out: dict[str, float | int | None] = {"n_samples": int(len(frames)), "n_clips": int(len(clips))}
+    for m in METRICS:
+        v = frames[m].to_numpy(float)
+        out[m], out[f"{m}_std"] = stat(v, np.mean), stat(v, np.std)
+    for name, _, _ in DISTANCE_BINS:
+        sel = (frames["bin"] == name).to_numpy()
+        out[f"n_{name}"] = int(sel.sum())
+        for m in ("pa_mpjpe_mm", "joint_angle_deg"):
+            out[f"{m}_{name}"] = stat(frames[m].to_numpy(float)[sel], np.mean)
+    return out
+
+
+def write_evaluation(name: str, frames: pd.DataFrame, clip_s: float, eval_dir: Path, metrics_path: Path) -> dict:
+    """Write ``eval_dir`` (per_frame / per_clip Parquet, atomically) and the metrics JSON."""
+    clips = per_clip(frames, clip_s)
+    summary = {"model": name, **summarize(frames, clips)}
+    with atomic_dir(eval_dir) as tmp:
+        frames.to_parquet(tmp / "per_frame.parquet", index=False)
+        clips.to_parquet(tmp / "per_clip.parquet", index=False)
+    write_json_atomic(metrics_path, {k: v for k, v in summary.items() if k != "model"}, allow_nan=False)
+    return summary

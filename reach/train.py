@@ -1,0 +1,271 @@
+"""``reach train --stage 1|2``: REACH-Net training (paper, Sec. "Training" and appendix D).
+
+Each step draws ``sequences`` temporal batches of ``frames`` consecutive reference frames seen by
+``cameras`` cameras drawn at random from the take's (paper: 8 × 4 frames; N = 4 in stage 1, 2 in
+stage 2 which starts from stage 1's weights), runs the model autoregressively through each
+window and minimises the six losses (:mod:`reach.models.losses`) with AdamW (paper: lr 2e-5,
+wd 1e-4; gradients clipped at ``grad_clip``). Training reads the ``train`` split only; the
+``val`` split is scored every ``val_every`` steps (loss on fixed windows, PA-MPJPE and joint
+angles on whole takes against the tokens' labels).
+
+Outputs (``out``): ``model.pt`` (final weights + config, :mod:`reach.perception.checkpoint`),
+``state.pt`` (weights, optimiser, step and sampler state, written every ``ckpt_every`` steps:
+``--resume`` continues from it bit-for-bit), ``summary.json``. Curves go to ``curves`` in
+dvclive's layout (:class:`reach.curves.Curves`).
+
+Distributed: under ``torchrun`` (``WORLD_SIZE`` > 1) every rank draws the same global batch from
+the same seeded sampler and takes its share of the sequences (``rank::world``); DDP averages the
+gradients, so the run follows the single-process one on the same global batch. Only rank 0
+writes. The backend is NCCL on GPUs and gloo on CPUs.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+
+from reach.curves import Curves
+from reach.io.atomic import atomic_path, write_json_atomic
+from reach.io.errors import CheckpointError
+from reach.models.losses import LossWeights, hand_layers, reach_losses
+from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
+from reach.perception.checkpoint import config_from_dict, load_checkpoint, save_checkpoint
+from reach.tokens.dataset import TakeTokens, WindowSampler, load_tokens
+
+MODEL_FILE, STATE_FILE = "model.pt", "state.pt"
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """One training stage (see the module docstring); ``rooms``: train on these rooms only (None:
+    all; the cross-room experiment)."""
+
+    stage: int = 1
+    steps: int = 400
+    sequences: int = 8
+    frames: int = 4
+    cameras: int = 4
+    lr: float = 2e-5
+    weight_decay: float = 1e-4
+    grad_clip: float = 1.0
+    seed: int = 0
+    threads: int = 2
+    val_every: int = 100
+    ckpt_every: int = 100
+    log_every: int = 10
+    weights: LossWeights = field(default_factory=LossWeights)
+    rooms: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "sequences", "frames", "cameras", "val_every", "ckpt_every", "log_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"train.{name}: expected >= 1, got {getattr(self, name)}")
+        if self.stage not in (1, 2):
+            raise ValueError(f"train.stage: expected 1 or 2, got {self.stage}")
+
+
+def model_config(p) -> ReachNetConfig:
+    """:class:`ReachNetConfig` from ``params.reach_net`` (input widths are set from the tokens)."""
+    r = p.reach_net
+    return ReachNetConfig(pose_dim=r.pose_dim, pose_layers=r.pose_layers, pose_heads=r.pose_heads, dim=r.dim,
+                          layers=r.layers, heads=r.heads, mlp_ratio=r.mlp_ratio, ray_freqs=r.ray_freqs,
+                          dropout=r.dropout)
+
+
+def stage_settings(p, stage: int, rooms: tuple[str, ...] | None = None) -> TrainSettings:
+    """:class:`TrainSettings` of ``stage`` from the validated params ``p``."""
+    t = p.train
+    st = t.s1 if stage == 1 else t.s2
+    lw = t.loss
+    return TrainSettings(stage=stage, steps=st.steps, sequences=t.sequences, frames=t.frames, cameras=st.cameras,
+                         lr=t.lr, weight_decay=t.weight_decay, grad_clip=t.grad_clip, seed=p.base.seed,
+                         threads=t.threads, val_every=t.val_every, ckpt_every=t.ckpt_every,
+                         weights=LossWeights(R=lw.R, T=lw.T, beta=lw.beta, theta=lw.theta, J=lw.J, C=lw.C),
+                         rooms=rooms)
+
+
+def _dist() -> tuple[int, int]:
+    """``(rank, world)``, initialising the process group under torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return (dist.get_rank(), dist.get_world_size()) if world > 1 else (0, 1)
+
+
+def shard_batch(batch: dict[str, torch.Tensor], rank: int, world: int) -> dict[str, torch.Tensor]:
+    """This rank's share ``rank::world`` of a global batch (sequences on axis 0)."""
+    if len(next(iter(batch.values()))) % world:
+        raise ValueError(f"sequences per batch must be divisible by the {world} processes")
+    return {k: v[rank::world] for k, v in batch.items()}
+
+
+def val_windows(takes: list[TakeTokens], s: TrainSettings, n_batches: int = 4) -> list[dict[str, torch.Tensor]]:
+    """Fixed validation windows (seeded apart from training)."""
+    if not takes:
+        return []
+    sampler = WindowSampler(takes, s.frames, min(s.cameras, min(len(t.cameras) for t in takes)),
+                            torch.Generator().manual_seed(10_000 + s.seed))
+    return [sampler(s.sequences) for _ in range(n_batches)]
+
+
+@torch.no_grad()
+def val_scores(model: ReachNet, takes: list[TakeTokens], windows: list, layers, s: TrainSettings) -> dict[str, float]:
+    """Validation loss on fixed windows and PA-MPJPE / joint angles on whole takes (vs labels)."""
+    from reach import metrics as M
+    from reach.evaluate import eval_cameras, predict_reach_net
+    from reach.models.losses import local_joints
+
+    model.eval()
+    out = {}
+    if windows:
+        out["val_loss"] = float(np.mean([float(reach_losses(model(w)[0], w, layers, s.weights)["total"]) for w in windows]))
+    pa, ang = [], []
+    for t in takes:
+        p = predict_reach_net(model, t, eval_cameras(t, s.cameras))
+        v = t.labels["label_valid"].numpy()
+        Jp = local_joints(layers, torch.as_tensor(p.hand_pose, dtype=torch.float32), torch.as_tensor(p.betas, dtype=torch.float32))
+        Jg = local_joints(layers, t.labels["label_hand_pose"], t.labels["label_betas"])
+        pa.append(1000 * M.pa_mpjpe(Jp.numpy()[v], Jg.numpy()[v]))
+        ang.append(M.joint_angle_error(p.hand_pose[v], t.labels["label_hand_pose"].numpy()[v]))
+    if pa:
+        out["val_pa_mpjpe_mm"] = float(np.nanmean(np.concatenate(pa)))
+        out["val_joint_angle_deg"] = float(np.nanmean(np.concatenate(ang)))
+    model.train()
+    return out
+
+
+def _save_state(path: Path, model: ReachNet, opt, step: int, gen: torch.Generator, cfg: ReachNetConfig,
+                s: TrainSettings) -> None:
+    payload = {"format": "reach-train-state", "config": asdict(cfg), "settings": _plain(asdict(s)),
+               "model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "generator": gen.get_state()}
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+
+
+def _plain(d):
+    return {k: (_plain(v) if isinstance(v, dict) else list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+def _load_state(path: Path) -> dict:
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - any unpickling failure is a corrupt file
+        raise CheckpointError(path, f"not a readable training state ({type(err).__name__}: {err})") from None
+    if not isinstance(state, dict) or state.get("format") != "reach-train-state":
+        raise CheckpointError(path, "not a REACH training state")
+    return state
+
+
+def load_reach_net(path: str | Path) -> tuple[ReachNet, dict]:
+    """A trained REACH-Net from ``model.pt`` (``CheckpointError`` naming the file on a bad one)."""
+    cfg, state, meta = load_checkpoint(path, MODEL_NAME, ReachNetConfig)
+    model = ReachNet(cfg)
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as err:
+        raise CheckpointError(Path(path), f"weights do not fit the stored config: {err}") from None
+    return model.eval(), meta
+
+
+def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s: TrainSettings, *,
+          init: Path | None = None, resume: bool = False, progress: bool = True) -> dict:
+    """Run one training stage; returns its summary (also ``out/summary.json``).
+
+    ``init``: a ``model.pt`` to start from (stage 2 from stage 1; its config wins over ``cfg``).
+    ``resume``: continue from ``out/state.pt``.
+    """
+    from tqdm.auto import tqdm
+
+    rank, world = _dist()
+    torch.manual_seed(s.seed)
+    torch.set_num_threads(s.threads)
+    t0 = time.perf_counter()
+    train_takes = load_tokens(tokens_dir, ("train",), s.rooms)
+    try:
+        val_takes = load_tokens(tokens_dir, ("val",), s.rooms)
+    except Exception:  # noqa: BLE001 - a run without validation subjects (split.n_val = 0)
+        val_takes = []
+    dims = {"body_dim": int(train_takes[0].views["body_roi"].shape[-1]),
+            "hand_dim": int(train_takes[0].views["hand_feat"].shape[-1])}
+    step0, state = 0, None
+    if resume:
+        if not (out / STATE_FILE).is_file():
+            raise CheckpointError(out / STATE_FILE, "no training state to resume from")
+        state = _load_state(out / STATE_FILE)
+        cfg = config_from_dict(ReachNetConfig, state["config"])
+        step0 = int(state["step"])
+    elif init is not None:
+        init_model, _ = load_reach_net(init)
+        cfg = init_model.cfg
+    if state is None and init is None:
+        cfg = replace(cfg, **dims)  # a fresh model takes its input widths from the tokens
+    if (cfg.body_dim, cfg.hand_dim) != tuple(dims.values()):
+        raise CheckpointError(init or out / STATE_FILE, f"model expects body/hand features of {cfg.body_dim}/"
+                                                        f"{cfg.hand_dim}, the tokens hold {tuple(dims.values())}")
+    model = ReachNet(cfg)
+    if state is not None:
+        model.load_state_dict(state["model"])
+    elif init is not None:
+        model.load_state_dict(init_model.state_dict())
+    model.train()
+    net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=s.weight_decay)
+    gen = torch.Generator().manual_seed(s.seed * 1000 + s.stage)
+    if state is not None:
+        opt.load_state_dict(state["optimizer"])
+        gen.set_state(state["generator"])
+    sampler = WindowSampler(train_takes, s.frames, s.cameras, gen)
+    layers = hand_layers()
+    windows = val_windows(val_takes, s)
+    curves = None
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        if not resume and curves_dir.exists():
+            import shutil
+
+            shutil.rmtree(curves_dir)
+        curves = Curves(curves_dir)
+    last: dict[str, float] = {}
+    bar = tqdm(range(step0, s.steps), desc=f"train s{s.stage}", unit="step", disable=not progress or rank != 0)
+    for step in bar:
+        batch = shard_batch(sampler(s.sequences), rank, world)
+        outputs, _ = net(batch)
+        terms = reach_losses(outputs, batch, layers, s.weights)
+        opt.zero_grad(set_to_none=True)
+        terms["total"].backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), s.grad_clip)
+        opt.step()
+        logged = {f"loss_{k}": v.detach() for k, v in terms.items()}
+        if world > 1:
+            for v in logged.values():
+                dist.all_reduce(v)
+                v /= world
+        last = {k: float(v) for k, v in logged.items()}
+        done = step + 1
+        if rank == 0 and (done % s.log_every == 0 or done == s.steps):
+            curves(done, {**last, "grad_norm": float(grad_norm)})
+            bar.set_postfix(loss=f"{last['loss_total']:.3f}")
+        if rank == 0 and val_takes and (done % s.val_every == 0 or done == s.steps):
+            curves(done, val_scores(model, val_takes, windows, layers, s))
+        if rank == 0 and (done % s.ckpt_every == 0 or done == s.steps):
+            _save_state(out / STATE_FILE, model, opt, done, gen, cfg, s)
+    summary = {"stage": s.stage, "steps": s.steps, "world_size": world, "seconds": round(time.perf_counter() - t0, 2),
+               "train_takes": len(train_takes), "val_takes": len(val_takes), **last}
+    if rank == 0:
+        final = val_scores(model, val_takes, windows, layers, s) if val_takes else {}
+        summary.update(final)
+        curves.close()
+        save_checkpoint(out / MODEL_FILE, MODEL_NAME, cfg, model.state_dict(),
+                        meta={"stage": s.stage, "settings": _plain(asdict(s)), "train_subjects":
+                              sorted({t.subject for t in train_takes}), **{k: v for k, v in summary.items()
+                                                                              if isinstance(v, (int, float))}})
+        write_json_atomic(out / "summary.json", summary)
+    if world > 1:
+        dist.barrier()
+    return summary

@@ -1,0 +1,90 @@
+"""``reach evaluate``: exact scores for exact predictions, per-clip means, the flat summary."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from reach import evaluate as E
+from reach.geometry.rotations import axis_angle_to_matrix
+from reach.tokens.dataset import load_tokens
+
+
+def _truth_predictions(take) -> E.Predictions:
+    lab = take.labels
+    return E.Predictions(hand_pose=lab["label_hand_pose"].double().numpy(), betas=lab["label_betas"].double().numpy(),
+                         O_world=axis_angle_to_matrix(lab["label_global_orient"].double()).numpy(),
+                         wrist=lab["label_joints"][:, :, 0].double().numpy(), cameras=[0, 1])
+
+
+def test_the_truth_scores_zero(tokenised):
+    root, tmp, out, _, _ = tokenised
+    (take,) = load_tokens(out, ("test",))
+    df = E.score_take(_truth_predictions(take), take, root / "truth", tmp / "sync", root / "captures")
+    assert len(df) == 2 * take.n_frames and set(df["hand"]) == {"left", "right"}
+    # the labels are the truth's parameters interpolated at the frame times (float32), the truth's
+    # joints are interpolated joints: the two differ by a fraction of a millimetre between samples
+    for m, tol in (("pa_mpjpe_mm", 0.5), ("mpjpe_mm", 0.5), ("wrist_mm", 0.05), ("joint_angle_deg", 0.01),
+                   ("global_orient_deg", 0.05), ("accel_mm_s2", 100.0)):
+        v = df[m].to_numpy(float)
+        assert np.nanmax(v) < tol, m
+    assert set(df["bin"]) <= {"near", "medium", "distant"}
+
+
+def test_a_wrong_pose_is_scored_against_the_truth(tokenised):
+    root, tmp, out, _, _ = tokenised
+    (take,) = load_tokens(out, ("test",))
+    p = _truth_predictions(take)
+    p.hand_pose = p.hand_pose + 0.3
+    p.wrist = p.wrist + np.array([0.0, 0.0, 0.1])
+    df = E.score_take(p, take, root / "truth", tmp / "sync", root / "captures")
+    assert df["pa_mpjpe_mm"].mean() > 1.0 and df["joint_angle_deg"].min() > 5.0
+    assert df["wrist_mm"].to_numpy() == pytest.approx(100.0, abs=0.1)
+
+
+def test_mean_pose_predictor(tokenised):
+    root, tmp, out, _, _ = tokenised
+    train = load_tokens(out, ("train",))
+    mean = E.mean_pose_model(train)
+    lab = train[0].labels
+    assert np.allclose(mean["hand_pose"][1], lab["label_hand_pose"][:, 1].double().mean(0).numpy(), atol=1e-6)
+    R = mean["O_world"]
+    assert np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-6)
+
+
+def test_per_clip_means_match_a_naive_loop():
+    rng = np.random.default_rng(0)
+    rows = []
+    for take in ("a", "b"):
+        for f in range(31):
+            for hand in ("left", "right"):
+                rows.append({"take": take, "time_ref": 10.0 + f / 15, "hand": hand, "distance_m": 3 + rng.random(),
+                             **{m: rng.random() for m in E.METRICS}})
+    df = pd.DataFrame(rows)
+    clips = E.per_clip(df, 1.0)
+    for (take, clip), g in clips.groupby(["take", "clip"]):
+        sel = [r for r in rows if r["take"] == take and int((r["time_ref"] - 10.0) // 1.0) == clip]
+        assert int(g["n"].iloc[0]) == len(sel)
+        for m in E.METRICS:
+            assert g[m].iloc[0] == pytest.approx(np.mean([r[m] for r in sel]))
+    assert sorted(clips["clip"].unique()) == [0, 1, 2]  # 31 frames at 15 FPS: clips of 15, 15, 1 frames
+
+
+def test_summary_has_the_same_flat_keys_for_every_model(tmp_path):
+    df = pd.DataFrame({"take": "a", "time_ref": np.arange(8) / 4, "hand": "left", "distance_m": [2, 3, 5, 6, 7, 9, 9, 9],
+                       **{m: np.arange(8, dtype=float) for m in E.METRICS}})
+    df["bin"] = pd.cut(df["distance_m"], [0, 4, 8, np.inf], labels=["near", "medium", "distant"], right=False).astype(str)
+    s = E.write_evaluation("x", df, 1.0, tmp_path / "eval", tmp_path / "x.json")
+    saved = json.loads((tmp_path / "x.json").read_text())
+    assert "model" not in saved and saved["n_samples"] == 8 and saved["n_clips"] == 2
+    for m in E.METRICS:
+        assert saved[m] == pytest.approx(3.5) and saved[f"{m}_std"] == pytest.approx(np.std(np.arange(8)))
+    assert saved["pa_mpjpe_mm_near"] == pytest.approx(0.5) and saved["n_distant"] == 3
+    assert saved["pa_mpjpe_mm_distant"] == pytest.approx(6.0)
+    assert (tmp_path / "eval" / "per_clip.parquet").is_file() and s["model"] == "x"
+    empty = df.assign(bin="near")
+    assert E.summarize(empty, E.per_clip(empty))["pa_mpjpe_mm_distant"] is None
