@@ -132,6 +132,112 @@ stages:
     metrics:
       - reports/metrics/annotation.json:
           cache: false
+  tokens:
+    cmd: reach tokens --captures pipeline/captures --sync pipeline/sync --body2d pipeline/body2d --perception pipeline/perception --out pipeline/tokens
+    deps:
+      - pipeline/captures
+      - pipeline/sync
+      - pipeline/body2d
+      - pipeline/perception
+      - pipeline/annotations
+      - pipeline/truth
+      - reach/tokens/build.py
+      - reach/perception
+      - reach/split.py
+    params:
+      - split
+      - perception.body
+      - perception.hand_regressor
+      - tokens
+    outs:
+      - pipeline/tokens
+  train_s1:
+    cmd: reach train --stage 1 --tokens pipeline/tokens --out pipeline/train/s1 --curves reports/train/s1
+    deps:
+      - pipeline/tokens
+      - reach/train.py
+      - reach/models
+      - reach/tokens/dataset.py
+    params:
+      - base.seed
+      - reach_net
+      - train.sequences
+      - train.frames
+      - train.lr
+      - train.weight_decay
+      - train.grad_clip
+      - train.val_every
+      - train.ckpt_every
+      - train.threads
+      - train.loss
+      - train.s1
+    outs:
+      - pipeline/train/s1
+      - reports/train/s1:
+          cache: false
+  train_s2:
+    cmd: reach train --stage 2 --tokens pipeline/tokens --init pipeline/train/s1/model.pt --out pipeline/train/s2 --curves reports/train/s2
+    deps:
+      - pipeline/tokens
+      - pipeline/train/s1
+      - reach/train.py
+      - reach/models
+      - reach/tokens/dataset.py
+    params:
+      - base.seed
+      - train.sequences
+      - train.frames
+      - train.lr
+      - train.weight_decay
+      - train.grad_clip
+      - train.val_every
+      - train.ckpt_every
+      - train.threads
+      - train.loss
+      - train.s2
+    outs:
+      - pipeline/train/s2
+      - reports/train/s2:
+          cache: false
+  evaluate:
+    foreach:
+      reach_net_s1: pipeline/train/s1
+      reach_net: pipeline/train/s2
+    do:
+      cmd: reach evaluate ${key} --model reach_net --checkpoint ${item}/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --out pipeline/eval/${key} --metrics reports/metrics/${key}.json
+      deps:
+        - ${item}
+        - pipeline/tokens
+        - pipeline/truth
+        - pipeline/sync
+        - reach/evaluate.py
+        - reach/metrics.py
+        - reach/models
+        - reach/tokens/dataset.py
+      params:
+        - evaluate
+      outs:
+        - pipeline/eval/${key}
+      metrics:
+        - reports/metrics/${key}.json:
+            cache: false
+  evaluate_mean_pose:
+    cmd: reach evaluate mean_pose --model mean_pose --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --triangulate pipeline/triangulate --out pipeline/eval/mean_pose --metrics reports/metrics/mean_pose.json
+    deps:
+      - pipeline/tokens
+      - pipeline/truth
+      - pipeline/sync
+      - pipeline/triangulate
+      - reach/evaluate.py
+      - reach/metrics.py
+      - reach/tokens/dataset.py
+    params:
+      - evaluate
+    outs:
+      - pipeline/eval/mean_pose
+    metrics:
+      - reports/metrics/mean_pose.json:
+          cache: false
 plots:
   - reports/train/perception/person_detector/plots/metrics:
       x: step
@@ -140,4 +246,8 @@ plots:
   - reports/train/perception/hand_detector/plots/metrics:
       x: step
   - reports/train/perception/hand_regressor/plots/metrics:
+      x: step
+  - reports/train/s1/plots/metrics:
+      x: step
+  - reports/train/s2/plots/metrics:
       x: step

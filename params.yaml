@@ -19,6 +19,7 @@ synth:
   max_drift_ppm: 50.0
   drop_rate: 0.002
   strobe_lead_s: 0.8
+  window: active
 synth_arctic:
   n_subjects: 2
   seqs_per_subject: 2
@@ -66,3 +67,44 @@ annotation_accuracy:
   n_manual: 100
   click_noise_px: 2.0
   clear_px: 30
+tokens:
+  stride: 1
+  labels: annotations
+  conf_min: 0.3
+  threads: 2
+reach_net:
+  pose_dim: 64
+  pose_layers: 2
+  pose_heads: 4
+  dim: 128
+  layers: 2
+  heads: 4
+  mlp_ratio: 2.0
+  ray_freqs: 4
+  dropout: 0.1
+train:
+  sequences: 8
+  frames: 4
+  lr: 0.0003
+  weight_decay: 0.01
+  grad_clip: 1.0
+  val_every: 100
+  ckpt_every: 100
+  threads: 2
+  s1:
+    steps: 400
+    cameras: 4
+  s2:
+    steps: 400
+    cameras: 2
+    lr: 0.0001
+  loss:
+    R: 1.0
+    T: 1.0
+    beta: 1.0
+    theta: 1.0
+    J: 1.0
+    C: 0.1
+evaluate:
+  n_cameras: 2
+  clip_s: 1.0

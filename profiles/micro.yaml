@@ -28,3 +28,24 @@ perception:
   threads: 1
 annotation_accuracy:
   n_manual: 10
+tokens:
+  labels: truth  # the micro stand-ins train for 4 steps and find no hand to annotate
+reach_net:
+  pose_dim: 16
+  pose_layers: 1
+  pose_heads: 2
+  dim: 32
+  layers: 1
+  heads: 4
+train:
+  sequences: 2
+  frames: 3
+  val_every: 2
+  ckpt_every: 2
+  threads: 1
+  s1:
+    steps: 3
+    cameras: 4
+  s2:
+    steps: 2
+    cameras: 2

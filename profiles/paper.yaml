@@ -10,3 +10,31 @@ synth:
   room_width: 2704
   room_height: 2028
   chest_size: 1920
+split:
+  n_val: 5
+  n_test: 5
+perception:
+  hand_feature_dim: 1024
+tokens:
+  stride: 4  # 60 FPS sampled at 15 FPS
+reach_net:
+  pose_dim: 256
+  pose_layers: 6
+  pose_heads: 8
+  dim: 1024
+  layers: 6
+  heads: 4
+  mlp_ratio: 4.0
+train:
+  sequences: 8
+  frames: 4
+  lr: 0.00002
+  weight_decay: 0.0001
+  val_every: 2000
+  ckpt_every: 2000
+  s1:
+    steps: 60000
+    cameras: 4
+  s2:
+    steps: 60000
+    cameras: 2

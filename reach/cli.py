@@ -219,7 +219,12 @@ def chest_pose(
     cfg = load_params(params).chest_pose
     written = run_chest_pose(find_captures(captures), out, workers=cfg.workers, keyframe_stride=cfg.keyframe_stride,
                              pose_graph=cfg.pose_graph)
-    typer.echo(f"chest-pose: {len(written)} takes under {out}")
+    import json
+
+    failed = [f"{d.name}/{side}" for d in written
+              for side, c in json.loads((d / "summary.json").read_text())["cameras"].items() if c["status"] != "ok"]
+    typer.echo(f"chest-pose: {len(written)} takes under {out}" +
+               (f"; not posed (no markers): {', '.join(failed)}" if failed else ""))
 
 
 @app.command("triangulate")
@@ -302,6 +307,150 @@ def annotation_accuracy(
     write_accuracy(res, metrics, table)
     trajectory_figure(takes[0], truth, chest_dir, figure)
     typer.echo(table.read_text(), nl=False)
+
+
+@app.command("tokens")
+@user_errors
+def tokens(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
+    body2d_dir: Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")] = paths.BODY2D,
+    labels_dir: Annotated[Path | None, typer.Option("--labels", help="Label source directory [pipeline/annotations "
+                                                                     "or pipeline/truth, as tokens.labels says].")] = None,
+    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
+    out: Annotated[Path, typer.Option(help="Token shards (<split>/<room>/) + manifest.json.")] = paths.TOKENS,
+) -> None:
+    """REACH-Net's per-view tokens and labels, split by subject and room."""
+    import torch
+
+    from reach.io.capture import find_captures
+    from reach.perception.backends import load_backend
+    from reach.tokens.build import TokenOptions, run_tokens
+
+    cfg = load_params(params)
+    t = cfg.tokens
+    torch.set_num_threads(t.threads)
+    body = load_backend("body", cfg.perception.body, perception)
+    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    labels_dir = labels_dir or (paths.ANNOTATIONS if t.labels == "annotations" else paths.TRUTH)
+    m = run_tokens(find_captures(captures), sync_dir, body2d_dir, labels_dir, out, body.body, regressor,
+                   TokenOptions(stride=t.stride, labels=t.labels, conf_min=t.conf_min),
+                   n_val=cfg.split.n_val, n_test=cfg.split.n_test)
+    parts = ", ".join(f"{k} {v['rows']} rows ({v['views_ok']} with a person)" for k, v in m["parts"].items())
+    typer.echo(f"tokens ({m['labels']} labels): {parts}; {m['seconds']:.1f} s")
+
+
+@app.command("train")
+@user_errors
+def train(
+    stage: Annotated[int, typer.Option(help="1: N = train.s1.cameras from scratch; 2: N = train.s2.cameras "
+                                            "from stage 1.", min=1, max=2)] = 1,
+    params: ParamsOption = Path("params.yaml"),
+    tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
+    out: Annotated[Path | None, typer.Option(help="Checkpoint directory [pipeline/train/s<stage>].")] = None,
+    init: Annotated[Path | None, typer.Option(help="Weights to start from [stage 2: pipeline/train/s1/model.pt].")] = None,
+    curves: Annotated[Path | None, typer.Option(help="Training curves [reports/train/s<stage>].")] = None,
+    room: Annotated[list[str] | None, typer.Option(help="Train on these rooms only (repeatable).")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
+) -> None:
+    """Train REACH-Net (stage 1 with 4 cameras, stage 2 with 2 from stage 1); torchrun-ready."""
+    from reach.train import model_config, stage_settings, train as run
+
+    cfg = load_params(params)
+    out = out or paths.TRAIN / f"s{stage}"
+    curves = curves or paths.TRAIN_CURVES / f"s{stage}"
+    if init is None and stage == 2 and not resume:
+        init = paths.TRAIN / "s1" / "model.pt"
+    s = run(tokens_dir, out, curves, model_config(cfg), stage_settings(cfg, stage, tuple(room) if room else None),
+            init=init, resume=resume)
+    shown = {k: v for k, v in s.items() if k in ("loss_total", "val_loss", "val_pa_mpjpe_mm", "val_joint_angle_deg",
+                                                 "seconds")}
+    typer.echo(f"train s{stage}: " + ", ".join(f"{k} {v:.4g}" for k, v in shown.items()))
+
+
+@app.command("evaluate")
+@user_errors
+def evaluate(
+    name: Annotated[str, typer.Argument(help="Name of the result: reports/metrics/<name>.json, pipeline/eval/<name>/.")],
+    model: Annotated[str, typer.Option(help="reach_net (needs --checkpoint) or mean_pose (the trivial predictor).")]
+    = "reach_net",
+    checkpoint: Annotated[Path | None, typer.Option(help="A REACH-Net model.pt.")] = None,
+    params: ParamsOption = Path("params.yaml"),
+    tokens_dir: Annotated[Path, typer.Option("--tokens")] = paths.TOKENS,
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
+    truth: Annotated[Path, typer.Option(help="The twin's truth.")] = paths.TRUTH,
+    sync_dir: Annotated[Path, typer.Option("--sync")] = paths.SYNC,
+    tri_dir: Annotated[Path, typer.Option("--triangulate", help="Hand keypoints (mean_pose places its hands there).")]
+    = paths.TRIANGULATE,
+    split: Annotated[str, typer.Option(help="Split to score.")] = "test",
+    room: Annotated[list[str] | None, typer.Option(help="Score these rooms only (repeatable).")] = None,
+    out: Annotated[Path | None, typer.Option(help="Per-frame/per-clip results [pipeline/eval/<name>].")] = None,
+    metrics: Annotated[Path | None, typer.Option(help="Summary [reports/metrics/<name>.json].")] = None,
+) -> None:
+    """Score a model on the test split against the twin's truth (PA-MPJPE, joint angles, …)."""
+    import pandas as pd
+
+    from reach import evaluate as E
+    from reach.tokens.dataset import load_tokens
+
+    cfg = load_params(params)
+    rooms = tuple(room) if room else None
+    takes = load_tokens(tokens_dir, (split,), rooms)
+    if model == "reach_net":
+        if checkpoint is None:
+            raise FileNotFoundError("evaluate: --checkpoint is required for --model reach_net")
+        from reach.train import load_reach_net
+
+        net, _ = load_reach_net(checkpoint)
+        preds = [E.predict_reach_net(net, t, E.eval_cameras(t, cfg.evaluate.n_cameras)) for t in takes]
+    elif model == "mean_pose":
+        mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
+        preds = [E.predict_mean_pose(mean, t, tri_dir) for t in takes]
+    else:
+        raise typer.BadParameter(f"unknown model {model!r} (expected reach_net or mean_pose)")
+    frames = pd.concat([E.score_take(p, t, truth, sync_dir, captures) for p, t in zip(preds, takes)], ignore_index=True)
+    s = E.write_evaluation(name, frames, cfg.evaluate.clip_s, out or paths.EVAL / name,
+                           metrics or paths.METRICS / f"{name}.json")
+    typer.echo(f"evaluate {name}: PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg, "
+               f"MPJPE {s['mpjpe_mm']:.2f} mm, orientation {s['global_orient_deg']:.1f} deg over {s['n_samples']} "
+               f"hands × frames ({s['n_clips']} clips)")
+
+
+@app.command("infer")
+@user_errors
+def infer(
+    checkpoint: Annotated[Path, typer.Argument(help="A trained REACH-Net model.pt (e.g. pipeline/train/s2/model.pt).")],
+    captures: Annotated[list[Path], typer.Argument(help="Take directories in the capture layout (or a folder of them).")],
+    params: ParamsOption = Path("params.yaml"),
+    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
+    out: Annotated[Path, typer.Option(help="Per take: hands/ shards, overlays, summary.json.")] = paths.INFER,
+    camera: Annotated[list[str] | None, typer.Option(help="Room camera ids to use (repeatable; default all).")] = None,
+    stride: Annotated[int, typer.Option(help="Every n-th reference frame.", min=1)] = 1,
+    assume_synchronised: Annotated[bool, typer.Option(help="Cameras share a clock: skip the strobe sync.")] = False,
+    overlay: Annotated[bool, typer.Option(help="Write overlay videos and a PNG.")] = True,
+) -> None:
+    """Both hands in world coordinates from any calibrated capture with a trained REACH-Net."""
+    import torch
+
+    from reach.infer import InferOptions, infer_take
+    from reach.io.capture import find_captures
+    from reach.perception.backends import load_backend
+    from reach.train import load_reach_net
+
+    cfg = load_params(params)
+    torch.set_num_threads(cfg.tokens.threads)
+    net, _ = load_reach_net(checkpoint)
+    body = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
+    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    takes = [t for c in captures for t in ([c] if (c / "take.json").is_file() else find_captures(c))]
+    opts = InferOptions(cameras=tuple(camera) if camera else None, stride=stride, conf_min=cfg.tokens.conf_min,
+                        assume_synchronised=assume_synchronised, overlay=overlay)
+    for take in takes:
+        s = infer_take(take, net, body, regressor, out, opts)
+        typer.echo(f"infer {s['take_id']}: {s['frames']} frames from {', '.join(s['cameras'])} "
+                   f"(person seen in {100 * s['person_seen_share']:.0f} % of views), {s['frames_per_s']:.1f} frames/s "
+                   f"-> {out / s['take_id']}")
 
 
 def _plain(obj):

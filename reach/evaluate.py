@@ -34,7 +34,7 @@ import torch
 from reach import metrics as M
 from reach.annotate.sync import read_time_model
 from reach.body.hand import HandLayer, build_reach_hand
-from reach.geometry.rotations import axis_angle_to_matrix, chordal_l2_mean
+from reach.geometry.rotations import axis_angle_to_matrix, chordal_l2_mean, matrix_to_axis_angle
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import load_capture
 from reach.io.shards import read_arrays
@@ -60,9 +60,12 @@ class Predictions:
 
 
 def eval_cameras(take: TakeTokens, n_cameras: int) -> np.ndarray:
-    """The cameras a multiview model sees on a test take: the first ``n_cameras`` by id (all if
-    the take has fewer). Fixed, so that every model sees the same views."""
-    return np.arange(min(n_cameras, len(take.cameras)))
+    """The cameras a multiview model sees on a test take: the ``n_cameras`` that see the person
+    (body backend) in the most frames, ties broken by camera id; all if the take has fewer.
+    Chosen from the model's inputs only, and the same for every model. Returned in id order."""
+    seen = take.views["view_ok"].float().sum(0).numpy()  # (C,)
+    order = sorted(range(len(take.cameras)), key=lambda c: (-seen[c], c))
+    return np.sort(np.array(order[:n_cameras], np.int64))
 
 
 @torch.no_grad()
@@ -112,8 +115,6 @@ def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, tri_dir: Pa
 
 def _subject_joints(layer: HandLayer, O_world: np.ndarray, pose: np.ndarray, betas: np.ndarray) -> np.ndarray:
     """Root-relative joints ``(F, 21, 3)`` with the world orientation ``O_world (F, 3, 3)``."""
-    from reach.geometry.rotations import matrix_to_axis_angle
-
     with torch.no_grad():
         j = layer(matrix_to_axis_angle(torch.as_tensor(O_world)), torch.as_tensor(pose),
                   torch.as_tensor(betas[:, :layer.num_betas])).joints.numpy()

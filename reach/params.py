@@ -54,7 +54,9 @@ class SynthParams:
     chest fisheyes of ``chest_size``² px and ``chest_fov_deg``. Each camera's clock starts up to
     ``max_start_offset_s`` (s) early, drifts by up to ``max_drift_ppm``, and drops (duplicates)
     each frame with probability ``drop_rate``; ``noise_sigma`` is the sensor noise (fraction of
-    full scale).
+    full scale). ``window``: which stretch of the scripted activities a take records — ``active``
+    the one with the most finger motion (grasps forming and releasing), ``start`` their
+    beginning (:func:`reach.synth.activities.simulate_take`).
     """
 
     rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1)
@@ -73,6 +75,7 @@ class SynthParams:
     max_drift_ppm: float = _bounded(50.0, ge=0.0, le=1000.0)
     drop_rate: float = _bounded(0.002, ge=0.0, le=0.2)
     strobe_lead_s: float = _bounded(0.8, gt=0.0, le=60.0)
+    window: Literal["start", "active"] = "active"
 
 
 @dataclass(frozen=True)
@@ -190,6 +193,89 @@ class AnnotationAccuracyParams:
 
 
 @dataclass(frozen=True)
+class TokensParams:
+    """``reach tokens``: every ``stride``-th reference frame (paper: 4 at 60 FPS → 15 FPS); the
+    training ``labels`` (``annotations`` from ``reach annotate-hands``, or the twin's ``truth``
+    to study label noise); ``conf_min`` keypoint confidence for the person's height and the
+    hand crops; ``threads``: torch CPU threads."""
+
+    stride: int = _bounded(1, ge=1, le=1000)
+    labels: Literal["annotations", "truth"] = "annotations"
+    conf_min: float = _bounded(0.3, ge=0.0, le=1.0)
+    threads: int = _bounded(2, ge=1, le=256)
+
+
+@dataclass(frozen=True)
+class ReachNetParams:
+    """REACH-Net's architecture (:class:`reach.models.reach_net.ReachNetConfig`; the input widths
+    come from the tokens). Paper: Pose Encoder 6 × 8 heads × 256, encoder–decoder 6 layers × 4
+    heads × 1024 (``profiles/paper.yaml``)."""
+
+    pose_dim: int = _bounded(64, ge=8, le=4096)
+    pose_layers: int = _bounded(2, ge=1, le=48)
+    pose_heads: int = _bounded(4, ge=1, le=64)
+    dim: int = _bounded(128, ge=8, le=8192)
+    layers: int = _bounded(2, ge=1, le=48)
+    heads: int = _bounded(4, ge=1, le=64)
+    mlp_ratio: float = _bounded(2.0, gt=0.0, le=16.0)
+    ray_freqs: int = _bounded(4, ge=1, le=16)
+    dropout: float = _bounded(0.0, ge=0.0, lt=1.0)
+
+
+@dataclass(frozen=True)
+class StageParams:
+    """One training stage: AdamW ``steps`` with ``cameras`` (N) views per sample, at learning rate
+    ``lr`` (None: ``train.lr``)."""
+
+    steps: int = _bounded(400, ge=1, le=10_000_000)
+    cameras: int = _bounded(4, ge=1, le=16)
+    lr: float | None = _bounded(None, gt=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
+class LossParams:
+    """The λ of the six losses (paper: all 1, ``C`` 0.1)."""
+
+    R: float = _bounded(1.0, ge=0.0)
+    T: float = _bounded(1.0, ge=0.0)
+    beta: float = _bounded(1.0, ge=0.0)
+    theta: float = _bounded(1.0, ge=0.0)
+    J: float = _bounded(1.0, ge=0.0)
+    C: float = _bounded(0.1, ge=0.0)
+
+
+@dataclass(frozen=True)
+class TrainParams:
+    """``reach train --stage 1|2`` (:mod:`reach.train`): ``sequences`` temporal batches of
+    ``frames`` frames per step (paper: 8 × 4), AdamW ``lr`` / ``weight_decay`` (paper: 2e-5 /
+    1e-4 for both stages; the demo trains 0.7 % of the paper's steps on six takes, so it uses a
+    larger rate, 3e-4 then 1e-4 in stage 2, stronger weight decay and dropout against
+    overfitting), gradient clipping, validation and checkpoint intervals; ``s1`` / ``s2`` the two
+    stages (paper: N = 4, then 2)."""
+
+    sequences: int = _bounded(8, ge=1, le=4096)
+    frames: int = _bounded(4, ge=1, le=256)
+    lr: float = _bounded(3e-4, gt=0.0, le=1.0)
+    weight_decay: float = _bounded(1e-4, ge=0.0, le=1.0)
+    grad_clip: float = _bounded(1.0, gt=0.0)
+    val_every: int = _bounded(100, ge=1)
+    ckpt_every: int = _bounded(100, ge=1)
+    threads: int = _bounded(2, ge=1, le=256)
+    s1: StageParams = field(default_factory=lambda: StageParams(steps=400, cameras=4))
+    s2: StageParams = field(default_factory=lambda: StageParams(steps=400, cameras=2))
+    loss: LossParams = field(default_factory=LossParams)
+
+
+@dataclass(frozen=True)
+class EvaluateParams:
+    """``reach evaluate``: multiview models see the first ``n_cameras`` cameras (by id) of each
+    test take; per-clip means over ``clip_s`` windows feed the significance tests."""
+
+    n_cameras: int = _bounded(2, ge=1, le=16)
+    clip_s: float = _bounded(1.0, gt=0.0, le=3600.0)
+
+
+@dataclass(frozen=True)
 class Params:
     """The whole ``params.yaml``."""
 
@@ -204,6 +290,10 @@ class Params:
     triangulate: TriangulateParams = field(default_factory=TriangulateParams)
     annotate: AnnotateParams = field(default_factory=AnnotateParams)
     annotation_accuracy: AnnotationAccuracyParams = field(default_factory=AnnotationAccuracyParams)
+    tokens: TokensParams = field(default_factory=TokensParams)
+    reach_net: ReachNetParams = field(default_factory=ReachNetParams)
+    train: TrainParams = field(default_factory=TrainParams)
+    evaluate: EvaluateParams = field(default_factory=EvaluateParams)
 
 
 # --------------------------------------------------------------------------------------------

@@ -17,6 +17,10 @@ BODY2D = PIPELINE / "body2d"  # 2D keypoints, person boxes, hand silhouettes per
 CHEST_POSE = PIPELINE / "chest_pose"  # per take: world poses of both chest cameras, every frame
 TRIANGULATE = PIPELINE / "triangulate"  # per take: 3D body keypoints + hand keypoints per reference frame
 ANNOTATIONS = PIPELINE / "annotations"  # per take: MANO hands in world coordinates per reference frame
+TOKENS = PIPELINE / "tokens"  # REACH-Net inputs + labels: <split>/<room>/ shards + manifest.json
+TRAIN = PIPELINE / "train"  # s1/, s2/: REACH-Net checkpoints (model.pt, state.pt) per training stage
+EVAL = PIPELINE / "eval"  # <model>/: per_frame.parquet, per_clip.parquet
+INFER = PIPELINE / "infer"  # reach infer: per take hands.parquet + overlays/
 
 REPORTS = Path("reports")
 FIGURES = REPORTS / "figures"

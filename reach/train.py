@@ -22,6 +22,7 @@ writes. The backend is NCCL on GPUs and gloo on CPUs.
 from __future__ import annotations
 
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -32,7 +33,7 @@ import torch.distributed as dist
 
 from reach.curves import Curves
 from reach.io.atomic import atomic_path, write_json_atomic
-from reach.io.errors import CheckpointError
+from reach.io.errors import CaptureError, CheckpointError
 from reach.models.losses import LossWeights, hand_layers, reach_losses
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
 from reach.perception.checkpoint import config_from_dict, load_checkpoint, save_checkpoint
@@ -84,7 +85,7 @@ def stage_settings(p, stage: int, rooms: tuple[str, ...] | None = None) -> Train
     st = t.s1 if stage == 1 else t.s2
     lw = t.loss
     return TrainSettings(stage=stage, steps=st.steps, sequences=t.sequences, frames=t.frames, cameras=st.cameras,
-                         lr=t.lr, weight_decay=t.weight_decay, grad_clip=t.grad_clip, seed=p.base.seed,
+                         lr=t.lr if st.lr is None else st.lr, weight_decay=t.weight_decay, grad_clip=t.grad_clip, seed=p.base.seed,
                          threads=t.threads, val_every=t.val_every, ckpt_every=t.ckpt_every,
                          weights=LossWeights(R=lw.R, T=lw.T, beta=lw.beta, theta=lw.theta, J=lw.J, C=lw.C),
                          rooms=rooms)
@@ -127,8 +128,10 @@ def val_scores(model: ReachNet, takes: list[TakeTokens], windows: list, layers, 
         out["val_loss"] = float(np.mean([float(reach_losses(model(w)[0], w, layers, s.weights)["total"]) for w in windows]))
     pa, ang = [], []
     for t in takes:
-        p = predict_reach_net(model, t, eval_cameras(t, s.cameras))
         v = t.labels["label_valid"].numpy()
+        if not v.any():
+            continue
+        p = predict_reach_net(model, t, eval_cameras(t, s.cameras))
         Jp = local_joints(layers, torch.as_tensor(p.hand_pose, dtype=torch.float32), torch.as_tensor(p.betas, dtype=torch.float32))
         Jg = local_joints(layers, t.labels["label_hand_pose"], t.labels["label_betas"])
         pa.append(1000 * M.pa_mpjpe(Jp.numpy()[v], Jg.numpy()[v]))
@@ -138,6 +141,17 @@ def val_scores(model: ReachNet, takes: list[TakeTokens], windows: list, layers, 
         out["val_joint_angle_deg"] = float(np.nanmean(np.concatenate(ang)))
     model.train()
     return out
+
+
+def label_means(takes: list[TakeTokens]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean θ ``(2, 45)`` and β ``(2, k)`` per hand over the labelled frames of ``takes``."""
+    valid = torch.cat([t.labels["label_valid"] for t in takes]).bool()
+    pose = torch.cat([t.labels["label_hand_pose"] for t in takes])
+    betas = torch.cat([t.labels["label_betas"] for t in takes])
+    if not valid.any(0).all():
+        raise ValueError("train: the training tokens hold no label for one of the hands")
+    return (torch.stack([pose[valid[:, h], h].mean(0) for h in range(2)]),
+            torch.stack([betas[valid[:, h], h].mean(0) for h in range(2)]))
 
 
 def _save_state(path: Path, model: ReachNet, opt, step: int, gen: torch.Generator, cfg: ReachNetConfig,
@@ -189,7 +203,7 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s:
     train_takes = load_tokens(tokens_dir, ("train",), s.rooms)
     try:
         val_takes = load_tokens(tokens_dir, ("val",), s.rooms)
-    except Exception:  # noqa: BLE001 - a run without validation subjects (split.n_val = 0)
+    except CaptureError:  # no validation subjects (split.n_val = 0)
         val_takes = []
     dims = {"body_dim": int(train_takes[0].views["body_roi"].shape[-1]),
             "hand_dim": int(train_takes[0].views["hand_feat"].shape[-1])}
@@ -213,6 +227,8 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s:
         model.load_state_dict(state["model"])
     elif init is not None:
         model.load_state_dict(init_model.state_dict())
+    else:
+        model.set_label_means(*label_means(train_takes))
     model.train()
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=s.weight_decay)
@@ -227,9 +243,7 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s:
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         if not resume and curves_dir.exists():
-            import shutil
-
-            shutil.rmtree(curves_dir)
+            shutil.rmtree(curves_dir)  # a fresh run starts fresh curves
         curves = Curves(curves_dir)
     last: dict[str, float] = {}
     bar = tqdm(range(step0, s.steps), desc=f"train s{s.stage}", unit="step", disable=not progress or rank != 0)

@@ -95,3 +95,25 @@ def test_annotation_stages_outputs(micro_repo):
     assert "annotation_pa_mpjpe_mm" in accuracy and "sync_error_ms_max" in accuracy
     assert (micro_repo / "reports" / "tables" / "annotation.md").read_text().startswith("| Quantity")
     assert (micro_repo / "reports" / "figures" / "chest_trajectories.png").stat().st_size > 5_000
+
+
+def test_reach_net_stages_outputs(micro_repo):
+    """tokens → train s1 → train s2 → evaluate (REACH-Net s1/s2 and the mean pose): the token
+    shards per split, both checkpoints, curves, and metrics files with one set of flat keys."""
+    from reach.train import load_reach_net
+
+    pipe = micro_repo / "pipeline"
+    manifest = json.loads((pipe / "tokens" / "manifest.json").read_text())
+    assert {p.split("/")[0] for p in manifest["parts"]} == {"train", "val", "test"}
+    for stage in (1, 2):
+        _, meta = load_reach_net(pipe / "train" / f"s{stage}" / "model.pt")
+        assert meta["stage"] == stage
+        assert (micro_repo / "reports" / "train" / f"s{stage}" / "plots" / "metrics" / "loss_total.tsv").is_file()
+    keys = None
+    for name in ("reach_net_s1", "reach_net", "mean_pose"):
+        m = json.loads((micro_repo / "reports" / "metrics" / f"{name}.json").read_text())
+        assert all(v is None or isinstance(v, (int, float)) for v in m.values())
+        assert m["n_samples"] > 0 and m["pa_mpjpe_mm"] is not None
+        keys = keys or set(m)
+        assert set(m) == keys
+        assert (pipe / "eval" / name / "per_clip.parquet").is_file()

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 
 from reach import evaluate as E
 from reach.geometry.rotations import axis_angle_to_matrix

@@ -29,7 +29,8 @@ Choices where the paper is silent (each named in the code):
   the box centre / box height, keypoint confidence) plus a joint-index embedding;
 * ``T_n = d0 · exp(a) · ν_own + 0.1 m · (b_x, b_y, 0)`` with ``d0 = nominal_half_height_m / crop_angle``:
   the crop's side is half the person's height, so ``d0`` is the distance that height implies;
-* the last layers of every head start at zero: flat hand, mean shape, identity-like 6D, ``d0``;
+* the last layers of every head start at zero, and θ, β are residuals on the training labels'
+  means: an untrained model predicts the mean hand at distance ``d0`` with an identity-like 6D;
 * the autoregressive queries are the decoder's (layer-normed) outputs; the ray embedding of the
   new frame is added to them (the ablation ``ray_after_first=False`` drops it, and the encoder's,
   after the first frame; ``autoregressive=False`` re-initialises the queries every frame).
@@ -180,6 +181,15 @@ class ReachNet(nn.Module):
         self.hand_head = _mlp(d, d, 2 * (cfg.num_betas + N_POSE), zero_last=True)
         self.view_head = _mlp(d, d, 2 * (6 + 3 + 1), zero_last=True)
         self.register_buffer("sixd_base", torch.tensor([1.0, 0.0, 0.0, 0.0, 1.0, 0.0]), persistent=False)
+        # θ and β are predicted as residuals on the training labels' means (set by reach.train,
+        # stored in checkpoints): an untrained head predicts the mean hand, as HaMeR's does
+        self.register_buffer("pose_mean", torch.zeros(2, N_POSE))
+        self.register_buffer("betas_mean", torch.zeros(2, cfg.num_betas))
+
+    def set_label_means(self, hand_pose: torch.Tensor, betas: torch.Tensor) -> None:
+        """Set the means ``(2, 45)`` / ``(2, num_betas)`` that θ / β are predicted relative to."""
+        self.pose_mean.copy_(hand_pose)
+        self.betas_mean.copy_(betas[..., :self.cfg.num_betas])
 
     # ------------------------------------------------------------------ one frame
     def frame_geometry(self, x: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -234,7 +244,7 @@ class ReachNet(nn.Module):
         O_ref = multiview_unification(O_view, R_rel, conf, ok)
         return {"O_view": O_view, "conf_logit": conf, "T_view": T_view, "O_ref": O_ref,
                 "O_cam": R_rel[:, :, None] @ O_ref[:, None], "O_world": geo["R1"].transpose(-1, -2)[:, None] @ O_ref,
-                "hand_pose": h[..., cfg.num_betas:], "betas": h[..., :cfg.num_betas]}
+                "hand_pose": self.pose_mean + h[..., cfg.num_betas:], "betas": self.betas_mean + h[..., :cfg.num_betas]}
 
     # ------------------------------------------------------------------ a window
     def forward(self, batch: dict[str, torch.Tensor], queries: torch.Tensor | None = None):
@@ -275,9 +285,29 @@ INPUT_KEYS = ("body_roi", "body_kp", "hand_feat", "ray", "cam_R", "crop_angle", 
 
 
 def world_wrists(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
-    """``(B, T, 2, 3)`` world wrist positions: each view's ``T_n`` taken to the world
-    (``R_nᵀ (T_n − t_n)``) and averaged with the MVU weights σ(c_n) over views that see the person."""
+    """``(B, T, 2, 3)`` world wrist positions from the views' translations ``T_n``.
+
+    Each view's ``T_n`` is a direction from its camera centre (what the image shows well) and a
+    depth along it (what one view shows poorly). Where two or more views see the person the
+    wrist is the point closest to their directions (weighted least squares over the rays
+    ``c_n + λ R_nᵀ T_n``, weights σ(c_n)); with one view it is that view's ``R_nᵀ (T_n − t_n)``;
+    NaN where no view sees the person (a position needs an observation; θ, β, O carry over).
+    """
     R, t = batch["cam_R"], batch["cam_t"]
-    X = torch.einsum("btnji,btnhj->btnhi", R, out["T_view"] - t[:, :, :, None])
-    w = torch.sigmoid(out["conf_logit"]) * batch["view_ok"][..., None] + 1e-6
-    return (X * w[..., None]).sum(2) / w.sum(2)[..., None]
+    ok = batch["view_ok"].bool()
+    T = torch.where(ok[..., None, None], out["T_view"], torch.zeros_like(out["T_view"]))
+    X = torch.einsum("btnji,btnhj->btnhi", R, T - t[:, :, :, None])  # per-view world estimates
+    centre = -torch.einsum("btnji,btnj->btni", R, t)[:, :, :, None]  # (B, T, N, 1, 3)
+    d = X - centre
+    d = d / d.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    w = (torch.sigmoid(out["conf_logit"]) + 1e-3) * ok[..., None]  # (B, T, N, 2)
+    eye = torch.eye(3, dtype=X.dtype, device=X.device)
+    A = (eye - d[..., :, None] * d[..., None, :]) * w[..., None, None]  # (B, T, N, 2, 3, 3)
+    lhs, rhs = A.sum(2), (A @ centre.expand_as(X)[..., None]).sum(2)[..., 0]
+    n_views = ok.sum(2)[..., None].expand(-1, -1, 2)  # (B, T, 2)
+    well_posed = (n_views >= 2) & (torch.linalg.det(lhs).abs() > 1e-9 * w.sum(2) ** 3)
+    safe = torch.where(well_posed[..., None, None], lhs, eye.expand_as(lhs))
+    tri = torch.linalg.solve(safe, torch.where(well_posed[..., None], rhs, torch.zeros_like(rhs)))
+    single = (X * w[..., None]).sum(2) / w.sum(2).clamp_min(1e-12)[..., None]
+    pos = torch.where(well_posed[..., None], tri, single)
+    return torch.where((n_views >= 1)[..., None], pos, torch.full_like(pos, float("nan")))

@@ -208,24 +208,20 @@ def labels_from_truth(truth_dir: Path, take: str, reference: str, time_ref: np.n
     return cols
 
 
-def take_tokens(capture_dir: Path, sync_dir: Path, body2d: dict, labels_dir: Path, body: bm.BodyNet,
-                regressor: hr.HandRegressor, opts: TokenOptions, split: str) -> dict[str, np.ndarray]:
-    """All token rows of one take (columns as in the module docstring)."""
-    cap = load_capture(capture_dir)
-    take = cap.take.take_id
-    model = read_time_model(sync_dir, take)
-    table = read_arrays(sync_dir / take / "frames")
-    ref = model["reference"]
-    sel = table["camera"] == ref
+def reference_frames(model: dict, table: dict[str, np.ndarray], stride: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every ``stride``-th reference frame of a synchronised take and its reference time (s)."""
+    sel = table["camera"] == model["reference"]
     order = np.argsort(table["ref_frame"][sel])
-    ref_frames = table["ref_frame"][sel][order][::opts.stride]
-    time_ref = table["time_ref"][sel][order][::opts.stride]
-    if opts.labels == "annotations":
-        labels = labels_from_annotations(labels_dir, take, ref_frames)
-    else:
-        labels = labels_from_truth(labels_dir, take, ref, time_ref)
+    return table["ref_frame"][sel][order][::stride], table["time_ref"][sel][order][::stride]
+
+
+def take_views(cap, model: dict, table: dict[str, np.ndarray], ref_frames: np.ndarray, body2d: dict,
+               body: bm.BodyNet, regressor: hr.HandRegressor, conf_min: float) -> list[dict[str, np.ndarray]]:
+    """The label-free token columns of one take, one dict per synchronised room camera (rows:
+    ``ref_frames``): ids, ``frame``, :func:`view_inputs`, ``cam_R``, ``cam_t``, ``hand_seg_px``."""
+    take = cap.take.take_id
     in_take = body2d["take"] == take
-    rows: list[dict[str, np.ndarray]] = []
+    out = []
     for cam_id in cap.room_camera_ids:
         if model["cameras"].get(cam_id, {}).get("status") != "ok":
             continue
@@ -248,18 +244,38 @@ def take_tokens(capture_dir: Path, sync_dir: Path, body2d: dict, labels_dir: Pat
             regions[have] = body2d["region"][bi]
             seg_px[have] = np.stack([body2d[f"{sd}_hand_px"][bi] for sd in SIDES], 1)
             images[have] = read_frames(cap.room_videos[cam_id], frames[have])
-        v = view_inputs(images, kp, regions, cam, body, regressor, opts.conf_min)
-        wrists = labels["label_joints"][:, :, 0]
-        dist = np.linalg.norm(wrists - cam.center, axis=-1)
-        rows.append({"take": np.full(n, take), "subject": np.full(n, cap.take.subject_id),
-                     "room": np.full(n, cap.take.room_id), "split": np.full(n, split), "camera": np.full(n, cam_id),
-                     "ref_frame": ref_frames.astype(np.int64), "frame": frames, "time_ref": time_ref, **v,
-                     "cam_R": np.broadcast_to(np.asarray(cam.R, float), (n, 3, 3)).copy(),
-                     "cam_t": np.broadcast_to(np.asarray(cam.t, float), (n, 3)).copy(),
-                     "hand_seg_px": seg_px, "distance_m": np.where(labels["label_valid"], dist, np.nan),
-                     **labels})
-    if not rows:
+        v = view_inputs(images, kp, regions, cam, body, regressor, conf_min)
+        out.append({"take": np.full(n, take), "subject": np.full(n, cap.take.subject_id),
+                    "room": np.full(n, cap.take.room_id), "camera": np.full(n, cam_id),
+                    "ref_frame": ref_frames.astype(np.int64), "frame": frames, **v,
+                    "cam_R": np.broadcast_to(np.asarray(cam.R, float), (n, 3, 3)).copy(),
+                    "cam_t": np.broadcast_to(np.asarray(cam.t, float), (n, 3)).copy(), "hand_seg_px": seg_px})
+    return out
+
+
+def take_tokens(capture_dir: Path, sync_dir: Path, body2d: dict, labels_dir: Path, body: bm.BodyNet,
+                regressor: hr.HandRegressor, opts: TokenOptions, split: str) -> dict[str, np.ndarray]:
+    """All token rows of one take (columns as in the module docstring)."""
+    cap = load_capture(capture_dir)
+    take = cap.take.take_id
+    model = read_time_model(sync_dir, take)
+    table = read_arrays(sync_dir / take / "frames")
+    ref_frames, time_ref = reference_frames(model, table, opts.stride)
+    if opts.labels == "annotations":
+        labels = labels_from_annotations(labels_dir, take, ref_frames)
+    else:
+        labels = labels_from_truth(labels_dir, take, model["reference"], time_ref)
+    views = take_views(cap, model, table, ref_frames, body2d, body, regressor, opts.conf_min)
+    if not views:
         raise CaptureError(sync_dir / take / "time_model.json", "no synchronised room camera: nothing to tokenise")
+    wrists = labels["label_joints"][:, :, 0]
+    rows = []
+    for v in views:
+        n = len(v["frame"])
+        centre = cap.room_camera(str(v["camera"][0])).center
+        dist = np.linalg.norm(wrists - centre, axis=-1)
+        rows.append({**v, "split": np.full(n, split), "time_ref": time_ref,
+                     "distance_m": np.where(labels["label_valid"], dist, np.nan), **labels})
     return {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
 
 

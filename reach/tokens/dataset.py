@@ -33,7 +33,8 @@ LABEL_KEYS = ("label_valid", "label_global_orient", "label_hand_pose", "label_be
 @dataclass
 class TakeTokens:
     """One take: ``views[k] (F, C, ...)``, ``labels[k] (F, 2, ...)``, ``ref_frame (F,)``,
-    ``time_ref (F,)`` and the camera ids ``cameras (C,)``."""
+    ``time_ref (F,)``, the camera ids ``cameras (C,)`` and each camera's video frame at each
+    reference frame ``frames (F, C)`` (-1: none)."""
 
     take: str
     subject: str
@@ -43,6 +44,7 @@ class TakeTokens:
     time_ref: np.ndarray
     views: dict[str, torch.Tensor]
     labels: dict[str, torch.Tensor]
+    frames: np.ndarray
 
     @property
     def n_frames(self) -> int:
@@ -70,7 +72,8 @@ def _dense(rows: dict[str, np.ndarray], take: str) -> TakeTokens:
         a = rows[k][first]
         labels[k] = torch.from_numpy(a) if a.dtype == bool else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
     return TakeTokens(take=take, subject=str(rows["subject"][0]), room=str(rows["room"][0]), cameras=cams,
-                      ref_frame=frames, time_ref=rows["time_ref"][first], views=views, labels=labels)
+                      ref_frame=frames, time_ref=rows["time_ref"][first], views=views, labels=labels,
+                      frames=rows["frame"][order].reshape(Fn, C))
 
 
 def load_tokens(root: str | Path, splits: tuple[str, ...], rooms: tuple[str, ...] | None = None) -> list[TakeTokens]:

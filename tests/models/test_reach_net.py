@@ -181,3 +181,22 @@ def test_config_rejects_bad_values():
         ReachNetConfig(dim=30, heads=4)
     with pytest.raises(ValueError, match="positive integer"):
         ReachNetConfig(layers=0)
+
+
+def test_world_wrists_triangulate_the_view_directions():
+    """Right directions with wrong depths: two or more views recover the wrist exactly; one view
+    keeps its own (wrong) depth; no view gives NaN."""
+    from reach.models.reach_net import world_wrists
+
+    t = _dense(take_rows("w", n_frames=5, n_cams=3, all_views_ok=True), "w")
+    b = take_batch(t, np.arange(5), np.arange(3))
+    wrist = b["label_joints"][..., 0, :]
+    T = torch.einsum("btnij,bthj->btnhi", b["cam_R"], wrist) + b["cam_t"][:, :, :, None]
+    depth = torch.tensor([1.3, 0.8, 1.1])[None, None, :, None, None]
+    out = {"T_view": T * depth, "conf_logit": torch.randn(1, 5, 3, 2)}
+    assert torch.allclose(world_wrists(out, b), wrist, atol=1e-5)
+    b["view_ok"][:, :, 1:] = False
+    centre = -torch.einsum("btji,btj->bti", b["cam_R"][:, :, 0], b["cam_t"][:, :, 0])[:, :, None]
+    assert torch.allclose(world_wrists(out, b), centre + 1.3 * (wrist - centre), atol=1e-5)
+    b["view_ok"][:, 2] = False
+    assert torch.isnan(world_wrists(out, b)[0, 2]).all() and torch.isfinite(world_wrists(out, b)[0, 1]).all()
