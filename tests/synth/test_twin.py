@@ -36,7 +36,9 @@ def _cfg(**over):
 
 @pytest.fixture(scope="module")
 def take():
-    cfg = _cfg(duration_s=6.0)
+    # the take's beginning (walking, hands free, ceiling in view): these tests check the renderer's
+    # geometry, where a held object within 3 cm of a finger would count as an occluder
+    cfg = _cfg(duration_s=6.0, window="start")
     plan = plan_takes(cfg, 0)[0]
     return _Take(plan, cfg, _rooms(cfg, 0)[plan.room_index], make_subjects(cfg.n_subjects, 0)[plan.subject_index])
 
