@@ -19,7 +19,8 @@ reference frame through the twin's clocks):
 Per-clip means (non-overlapping ``clip_s`` windows of each take) are what significance tests
 use; ``pipeline/eval/<model>/{per_frame,per_clip}.parquet`` keep both. The summary (flat keys,
 identical for every model) goes to ``reports/metrics/<model>.json``: each metric's mean over
-samples, ``<metric>_std``, ``<metric>_<bin>`` and counts.
+samples (where it is defined: ``wrist_share`` says for how many samples the model placed the
+wrist at all), ``<metric>_std``, ``<metric>_<bin>`` and counts.
 """
 
 from __future__ import annotations
@@ -175,7 +176,9 @@ def summarize(frames: pd.DataFrame, clips: pd.DataFrame) -> dict[str, float | in
         v = v[np.isfinite(v)]
         return float(fn(v)) if len(v) else None
 
-    out: dict[str, float | int | None] = {"n_samples": int(len(frames)), "n_clips": int(len(clips))}
+    out: dict[str, float | int | None] = {"n_samples": int(len(frames)), "n_clips": int(len(clips)),
+                                          "wrist_share": float(np.isfinite(frames["wrist_mm"].to_numpy(float)).mean())
+                                          if len(frames) else None}
     for m in METRICS:
         v = frames[m].to_numpy(float)
         out[m], out[f"{m}_std"] = stat(v, np.mean), stat(v, np.std)

@@ -79,7 +79,7 @@ def test_summary_has_the_same_flat_keys_for_every_model(tmp_path):
     df["bin"] = pd.cut(df["distance_m"], [0, 4, 8, np.inf], labels=["near", "medium", "distant"], right=False).astype(str)
     s = E.write_evaluation("x", df, 1.0, tmp_path / "eval", tmp_path / "x.json")
     saved = json.loads((tmp_path / "x.json").read_text())
-    assert "model" not in saved and saved["n_samples"] == 8 and saved["n_clips"] == 2
+    assert "model" not in saved and saved["n_samples"] == 8 and saved["n_clips"] == 2 and saved["wrist_share"] == 1.0
     for m in E.METRICS:
         assert saved[m] == pytest.approx(3.5) and saved[f"{m}_std"] == pytest.approx(np.std(np.arange(8)))
     assert saved["pa_mpjpe_mm_near"] == pytest.approx(0.5) and saved["n_distant"] == 3
