@@ -113,7 +113,7 @@ def infer_take(capture_dir: Path, net: ReachNet, body_backend, regressor, out: P
         model, table = synchronised_table(cap, capture_dir, tmp / "sync", opts.assume_synchronised)
         ref_frames, time_ref = reference_frames(model, table, opts.stride)
         if body2d is None:
-            body2d = body2d_take(capture_dir, body_backend, 1)
+            body2d = body2d_take(capture_dir, body_backend, 1, list(opts.cameras) if opts.cameras else None)
         views = take_views(cap, model, table, ref_frames, body2d, body_backend.body, regressor, opts.conf_min)
         if opts.cameras is not None:
             unknown = sorted(set(opts.cameras) - {str(v["camera"][0]) for v in views})

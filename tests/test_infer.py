@@ -70,3 +70,24 @@ def test_infer_rejects_an_unknown_camera(tokenised, trained, tmp_path):
     with pytest.raises(CaptureError, match="cam_nope"):
         infer_take(take, net, body, reg, tmp_path / "out", InferOptions(cameras=("cam_nope",)), body2d=body2d)
     assert not (tmp_path / "out" / take.name).exists()
+
+
+def test_body2d_of_the_selected_cameras_only(tiny_twin):
+    """infer runs the body backend on the cameras it uses, not on every room camera."""
+    from reach.annotate.body2d import body2d_take
+    from reach.perception.backends import RoomBody
+
+    class Stub:
+        body = SimpleNamespace(cfg=bm.BodyNetConfig())
+
+        def __call__(self, frames):
+            B = len(frames)
+            return RoomBody(person_box=np.full((B, 4), np.nan), person_score=np.zeros(B),
+                            keypoints=np.zeros((B, 17, 3)), seg=np.zeros((B, 48, 36), np.uint8),
+                            regions=np.full((B, 4), np.nan))
+
+    take = sorted((tiny_twin[0] / "captures").iterdir())[0]
+    cams = load_capture(take).room_camera_ids
+    rows = body2d_take(take, Stub(), 1, cameras=[cams[1]])
+    assert set(rows["camera"]) == {cams[1]}
+    assert set(body2d_take(take, Stub(), 1)["camera"]) == set(cams)

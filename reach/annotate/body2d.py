@@ -46,12 +46,12 @@ def hand_boxes(seg: np.ndarray, regions: np.ndarray, crop_hw: tuple[int, int], c
     return boxes, area
 
 
-def body2d_take(capture_dir: Path, backend, frame_stride: int) -> dict[str, np.ndarray]:
-    """All rows of one take (columns as in the module docstring)."""
+def body2d_take(capture_dir: Path, backend, frame_stride: int, cameras: list[str] | None = None) -> dict[str, np.ndarray]:
+    """All rows of one take (columns as in the module docstring), of ``cameras`` (default all)."""
     cap = load_capture(capture_dir)
     cols: dict[str, list] = {}
     crop_hw = backend.body.cfg.crop_hw
-    for cam in cap.room_camera_ids:
+    for cam in cap.room_camera_ids if cameras is None else [c for c in cap.room_camera_ids if c in cameras]:
         idx, frames = [], []
 
         def flush():
