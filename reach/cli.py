@@ -316,8 +316,8 @@ def tokens(
     captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
     sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
     body2d_dir: Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")] = paths.BODY2D,
-    labels_dir: Annotated[Path | None, typer.Option("--labels", help="Label source directory [pipeline/annotations "
-                                                                     "or pipeline/truth, as tokens.labels says].")] = None,
+    labels_dir: Annotated[Path | None, typer.Option("--labels", help="Label source directory (default: pipeline/annotations "
+                                                                     "or pipeline/truth, as tokens.labels says).")] = None,
     perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
     out: Annotated[Path, typer.Option(help="Token shards (<split>/<room>/) + manifest.json.")] = paths.TOKENS,
 ) -> None:
@@ -348,9 +348,9 @@ def train(
                                             "from stage 1.", min=1, max=2)] = 1,
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
-    out: Annotated[Path | None, typer.Option(help="Checkpoint directory [pipeline/train/s<stage>].")] = None,
-    init: Annotated[Path | None, typer.Option(help="Weights to start from [stage 2: pipeline/train/s1/model.pt].")] = None,
-    curves: Annotated[Path | None, typer.Option(help="Training curves [reports/train/s<stage>].")] = None,
+    out: Annotated[Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/s<stage>).")] = None,
+    init: Annotated[Path | None, typer.Option(help="Weights to start from (stage 2 default: pipeline/train/s1/model.pt).")] = None,
+    curves: Annotated[Path | None, typer.Option(help="Training curves (default: reports/train/s<stage>).")] = None,
     room: Annotated[list[str] | None, typer.Option(help="Train on these rooms only (repeatable).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
 ) -> None:
@@ -385,8 +385,8 @@ def evaluate(
     = paths.TRIANGULATE,
     split: Annotated[str, typer.Option(help="Split to score.")] = "test",
     room: Annotated[list[str] | None, typer.Option(help="Score these rooms only (repeatable).")] = None,
-    out: Annotated[Path | None, typer.Option(help="Per-frame/per-clip results [pipeline/eval/<name>].")] = None,
-    metrics: Annotated[Path | None, typer.Option(help="Summary [reports/metrics/<name>.json].")] = None,
+    out: Annotated[Path | None, typer.Option(help="Per-frame/per-clip results (default: pipeline/eval/<name>).")] = None,
+    metrics: Annotated[Path | None, typer.Option(help="Summary (default: reports/metrics/<name>.json).")] = None,
 ) -> None:
     """Score a model on the test split against the twin's truth (PA-MPJPE, joint angles, …)."""
     import pandas as pd
