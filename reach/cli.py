@@ -402,7 +402,13 @@ def evaluate(
             raise FileNotFoundError("evaluate: --checkpoint is required for --model reach_net")
         from reach.train import load_reach_net
 
+        from reach.io.errors import CheckpointError
+
         net, _ = load_reach_net(checkpoint)
+        dims = (takes[0].views["body_roi"].shape[-1], takes[0].views["hand_feat"].shape[-1])
+        if dims != (net.cfg.body_dim, net.cfg.hand_dim):
+            raise CheckpointError(checkpoint, f"trained on body/hand features of {(net.cfg.body_dim, net.cfg.hand_dim)}, "
+                                              f"the tokens hold {dims}")
         preds = [E.predict_reach_net(net, t, E.eval_cameras(t, cfg.evaluate.n_cameras)) for t in takes]
     elif model == "mean_pose":
         mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))

@@ -102,3 +102,21 @@ def test_ddp_on_two_cpu_processes_matches_one_process(tokens_all_ok, tmp_path):
     a, b = _weights(tmp_path / "ddp" / MODEL_FILE), _weights(tmp_path / "one" / MODEL_FILE)
     for k in a:
         assert torch.allclose(a[k], b[k], atol=1e-5), k
+
+
+def test_cli_errors_name_the_file(tokens, tmp_path):
+    """`reach train` without tokens and `reach evaluate` with a checkpoint of other feature
+    widths: one line naming the file, exit status 1."""
+    from typer.testing import CliRunner
+
+    from reach.cli import app
+
+    runner = CliRunner()
+    res = runner.invoke(app, ["train", "--tokens", str(tmp_path / "none"), "--out", str(tmp_path / "o"),
+                              "--curves", str(tmp_path / "c")])
+    assert res.exit_code == 1 and "no tokens" in res.output and str(tmp_path / "none") in res.output
+    train(tokens, tmp_path / "s1", tmp_path / "c1", CFG, _settings(steps=1), progress=False)
+    other = write_tokens(tmp_path / "wide", TAKES, body_dim=24)
+    res = runner.invoke(app, ["evaluate", "x", "--checkpoint", str(tmp_path / "s1" / MODEL_FILE), "--tokens",
+                              str(other), "--split", "val"])
+    assert res.exit_code == 1 and "model.pt" in res.output and "(16, 8)" in res.output
