@@ -8,8 +8,8 @@
 * ``L_β``, ``L_θ``: L2 of the MANO shape and joint angles (axis-angle, flat-hand-mean);
 * ``L_J``: L2 of the 21 hand joints projected onto each view's image plane, in units of the
   hand crop (normalised image coordinates relative to the crop centre, divided by the crop's
-  side): joints posed from (Õ in that view, ``T_n``, θ, β) against the label's, both through the
-  same hand layer;
+  side, clamped at ±4 crop widths): joints posed from (Õ in that view, ``T_n``, θ, β) against
+  the label's, both through the same hand layer;
 * ``L_C``: sigmoid cross-entropy of each view's ``c_n`` against the body backend's wrist
   confidence in that view.
 
@@ -69,12 +69,17 @@ def _mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return torch.where(m, x, torch.zeros_like(x)).sum() / m.sum().clamp_min(1).to(x.dtype)
 
 
+CROP_LIMIT = 4.0  # crop widths: a joint projected farther from the crop centre counts as this far
+
+
 def _image_plane(X: torch.Tensor, ray_own: torch.Tensor, crop_angle: torch.Tensor) -> torch.Tensor:
-    """Camera-frame points ``(..., 21, 3)`` → crop units relative to the crop centre ``(..., 21, 2)``."""
+    """Camera-frame points ``(..., 21, 3)`` → crop units relative to the crop centre ``(..., 21, 2)``,
+    clamped to ±``CROP_LIMIT``: a wild early estimate (a hand placed almost at the camera) must
+    not dominate the batch (without it one stage-2 step of a 20-take twin read L = 495)."""
     uv = X[..., :2] / X[..., 2:].clamp_min(0.05)
     c = ray_own[..., None, :2] / ray_own[..., None, 2:].clamp_min(0.05)
     side = 2 * torch.tan(crop_angle.clamp_min(1e-3) / 2)
-    return (uv - c) / side[..., None, None]
+    return ((uv - c) / side[..., None, None]).clamp(-CROP_LIMIT, CROP_LIMIT)
 
 
 def reach_losses(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], layers: dict[str, HandLayer],

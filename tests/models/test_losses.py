@@ -86,3 +86,11 @@ def test_local_joints_put_the_wrist_at_the_origin():
     O = axis_angle_to_matrix(b["label_global_orient"])
     posed = torch.einsum("...ij,...kj->...ki", O, J) + b["label_joints"][..., :1, :]
     assert torch.allclose(posed, b["label_joints"], atol=1e-5)
+
+
+def test_a_hand_at_the_camera_does_not_blow_up_the_joint_loss():
+    b = _batch()
+    out = _perfect(b)
+    out["T_view"] = out["T_view"] * 0.01  # every hand a few cm in front of its camera
+    terms = reach_losses(out, b, LAYERS)
+    assert float(terms["J"]) <= 2 * 4.0 ** 2 and float(terms["J"]) > 0.1
