@@ -392,6 +392,7 @@ def evaluate(
     import pandas as pd
 
     from reach import evaluate as E
+    from reach.io.capture import CaptureError
     from reach.tokens.dataset import load_tokens
 
     cfg = load_params(params)
@@ -411,7 +412,10 @@ def evaluate(
                                               f"the tokens hold {dims}")
         preds = [E.predict_reach_net(net, t, E.eval_cameras(t, cfg.evaluate.n_cameras)) for t in takes]
     elif model == "mean_pose":
-        mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
+        try:
+            mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
+        except ValueError as err:
+            raise CaptureError(tokens_dir / "train", str(err)) from None
         preds = [E.predict_mean_pose(mean, t, tri_dir) for t in takes]
     else:
         raise typer.BadParameter(f"unknown model {model!r} (expected reach_net or mean_pose)")

@@ -41,7 +41,7 @@ from reach.io.capture import load_capture
 from reach.io.shards import read_arrays
 from reach.models.reach_net import ReachNet, world_wrists
 from reach.tokens.build import SIDES, labels_from_truth
-from reach.tokens.dataset import TakeTokens, take_batch
+from reach.tokens.dataset import TakeTokens, label_means, take_batch
 
 DISTANCE_BINS = (("near", 0.0, 4.0), ("medium", 4.0, 8.0), ("distant", 8.0, np.inf))
 METRICS = ("pa_mpjpe_mm", "joint_angle_deg", "mpjpe_mm", "global_orient_deg", "wrist_mm", "accel_mm_s2")
@@ -51,13 +51,16 @@ METRICS = ("pa_mpjpe_mm", "joint_angle_deg", "mpjpe_mm", "global_orient_deg", "w
 class Predictions:
     """One take's estimates per reference frame ``(F, 2, …)`` (hand 0 left, 1 right):
     ``hand_pose (F,2,45)``, ``betas (F,2,k)``, ``O_world (F,2,3,3)``, ``wrist (F,2,3)`` m world,
-    and ``cameras`` the camera indices the model used (for the distance bins)."""
+    ``cameras`` the camera indices the model used (for the distance bins), and for models that
+    have one ``confidence (F,2)`` in [0, 1] (REACH-Net: mean σ(c_n) over the views that see the
+    person)."""
 
     hand_pose: np.ndarray
     betas: np.ndarray
     O_world: np.ndarray
     wrist: np.ndarray
     cameras: list[int] = field(default_factory=list)
+    confidence: np.ndarray | None = None
 
 
 def eval_cameras(take: TakeTokens, n_cameras: int) -> np.ndarray:
@@ -76,27 +79,21 @@ def predict_reach_net(model: ReachNet, take: TakeTokens, cameras: np.ndarray) ->
     batch = take_batch(take, np.arange(take.n_frames), cameras)
     out, _ = model(batch)
     wrist = world_wrists(out, batch)
+    ok = batch["view_ok"][0][..., None]  # (F, N, 1)
+    conf = (torch.sigmoid(out["conf_logit"][0]) * ok).sum(1) / ok.sum(1).clamp_min(1)
     return Predictions(hand_pose=out["hand_pose"][0].double().numpy(), betas=out["betas"][0].double().numpy(),
                        O_world=out["O_world"][0].double().numpy(), wrist=wrist[0].double().numpy(),
-                       cameras=[int(c) for c in cameras])
+                       cameras=[int(c) for c in cameras], confidence=conf.double().numpy())
 
 
 def mean_pose_model(train: list[TakeTokens]) -> dict[str, np.ndarray]:
     """The trivial predictor: per hand the training labels' mean θ, β and chordal-mean world
     orientation ``{"hand_pose": (2,45), "betas": (2,k), "O_world": (2,3,3)}``."""
+    pose, betas = label_means(train)
     valid = torch.cat([t.labels["label_valid"] for t in train]).bool()
-    pose = torch.cat([t.labels["label_hand_pose"] for t in train]).double()
-    betas = torch.cat([t.labels["label_betas"] for t in train]).double()
     orient = axis_angle_to_matrix(torch.cat([t.labels["label_global_orient"] for t in train]).double())
-    out = {"hand_pose": [], "betas": [], "O_world": []}
-    for h in range(2):
-        v = valid[:, h]
-        if not v.any():
-            raise ValueError("mean pose: the training tokens hold no labelled hand")
-        out["hand_pose"].append(pose[v, h].mean(0))
-        out["betas"].append(betas[v, h].mean(0))
-        out["O_world"].append(chordal_l2_mean(orient[v, h]))
-    return {k: torch.stack(v).numpy() for k, v in out.items()}
+    O = torch.stack([chordal_l2_mean(orient[valid[:, h], h]) for h in range(2)])
+    return {"hand_pose": pose.numpy(), "betas": betas.numpy(), "O_world": O.numpy()}
 
 
 def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, tri_dir: Path) -> Predictions:
@@ -114,7 +111,7 @@ def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, tri_dir: Pa
                        cameras=list(range(len(take.cameras))))
 
 
-def _subject_joints(layer: HandLayer, O_world: np.ndarray, pose: np.ndarray, betas: np.ndarray) -> np.ndarray:
+def root_relative_joints(layer: HandLayer, O_world: np.ndarray, pose: np.ndarray, betas: np.ndarray) -> np.ndarray:
     """Root-relative joints ``(F, 21, 3)`` with the world orientation ``O_world (F, 3, 3)``."""
     with torch.no_grad():
         j = layer(matrix_to_axis_angle(torch.as_tensor(O_world)), torch.as_tensor(pose),
@@ -137,7 +134,7 @@ def score_take(pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: P
                           dtype=torch.float64)
         gt_J = gt["label_joints"][:, h]
         gt_rel = gt_J - gt_J[:, :1]
-        p_rel = _subject_joints(layer, pred.O_world[:, h], pred.hand_pose[:, h], pred.betas[:, h])
+        p_rel = root_relative_joints(layer, pred.O_world[:, h], pred.hand_pose[:, h], pred.betas[:, h])
         gt_O = axis_angle_to_matrix(torch.as_tensor(gt["label_global_orient"][:, h])).numpy()
         accel = np.full(take.n_frames, np.nan)
         if take.n_frames >= 3:

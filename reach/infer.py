@@ -39,7 +39,7 @@ from reach.io.shards import ShardWriter, read_arrays
 from reach.io.video import VideoWriter, read_frames
 from reach.models.reach_net import ReachNet
 from reach.tokens.build import SIDES, reference_frames, take_views
-from reach.tokens.dataset import LABEL_KEYS, _dense
+from reach.tokens.dataset import LABEL_KEYS, dense_take
 
 COLOURS = {"left": (40, 40, 230), "right": (230, 90, 40)}  # BGR: left red, right blue
 
@@ -104,7 +104,7 @@ def infer_take(capture_dir: Path, net: ReachNet, body_backend, regressor, out: P
 
     ``body2d``: the take's body2d columns when already computed (else the ``body`` backend runs).
     """
-    from reach.evaluate import predict_reach_net
+    from reach.evaluate import predict_reach_net, root_relative_joints
 
     t0 = time.perf_counter()
     cap = load_capture(capture_dir)
@@ -125,7 +125,7 @@ def infer_take(capture_dir: Path, net: ReachNet, body_backend, regressor, out: P
         rows = {k: np.concatenate([v[k] for v in views]) for k in views[0]}
         n = len(rows["frame"])
         rows.update(time_ref=np.tile(time_ref, len(views)), distance_m=np.zeros((n, 2)), **_no_labels(n))
-        tokens = _dense(rows, take)
+        tokens = dense_take(rows, take)
         dims = (tokens.views["body_roi"].shape[-1], tokens.views["hand_feat"].shape[-1])
         if dims != (net.cfg.body_dim, net.cfg.hand_dim):
             raise CaptureError(capture_dir, f"the perception backends give body/hand features of {dims}, the model "
@@ -133,22 +133,17 @@ def infer_take(capture_dir: Path, net: ReachNet, body_backend, regressor, out: P
         pred = predict_reach_net(net, tokens, np.arange(len(tokens.cameras)))
         cols: dict[str, np.ndarray] = {"ref_frame": tokens.ref_frame.astype(np.int64), "time_ref": tokens.time_ref,
                                        "views": tokens.views["view_ok"].sum(1).numpy().astype(np.int64)}
-        batch = {k: v[None] for k, v in tokens.views.items()}
-        out_net, _ = net(batch)
-        conf = torch.sigmoid(out_net["conf_logit"][0]) * batch["view_ok"][0][..., None]
         joints = {}
         for h, side in enumerate(SIDES):
             layer = HandLayer(build_reach_hand(side, cap.subject.hand_length_m, cap.subject.hand_width_m),
                               flat_hand_mean=True, dtype=torch.float64)
-            aa = matrix_to_axis_angle(torch.as_tensor(pred.O_world[:, h]))
-            J = layer(aa, torch.as_tensor(pred.hand_pose[:, h]), torch.as_tensor(pred.betas[:, h, :layer.num_betas]),
-                      torch.as_tensor(np.nan_to_num(pred.wrist[:, h]))).joints.numpy()
-            J = J - J[:, :1] + pred.wrist[:, h, None]
+            J = root_relative_joints(layer, pred.O_world[:, h], pred.hand_pose[:, h], pred.betas[:, h])
+            J = J + pred.wrist[:, h, None]
             joints[side] = J
-            seen = batch["view_ok"][0].sum(1).clamp_min(1)
+            aa = matrix_to_axis_angle(torch.as_tensor(pred.O_world[:, h]))
             cols.update({f"{side}_global_orient": aa.numpy(), f"{side}_hand_pose": pred.hand_pose[:, h],
                          f"{side}_betas": pred.betas[:, h], f"{side}_wrist": pred.wrist[:, h], f"{side}_joints": J,
-                         f"{side}_confidence": (conf[:, :, h].sum(1) / seen).double().numpy()})
+                         f"{side}_confidence": pred.confidence[:, h]})
         with ShardWriter(tmp / "hands", metadata={"flat_hand_mean": True, "joint_order": "canonical21",
                                                   "frame": "world", "cameras": tokens.cameras}) as w:
             w.write(cols)

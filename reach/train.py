@@ -32,12 +32,12 @@ import torch
 import torch.distributed as dist
 
 from reach.curves import Curves
-from reach.io.atomic import atomic_path, write_json_atomic
+from reach.io.atomic import atomic_path, to_jsonable, write_json_atomic
 from reach.io.errors import CaptureError, CheckpointError
 from reach.models.losses import LossWeights, hand_layers, reach_losses
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
 from reach.perception.checkpoint import config_from_dict, load_checkpoint, save_checkpoint
-from reach.tokens.dataset import TakeTokens, WindowSampler, load_tokens
+from reach.tokens.dataset import TakeTokens, WindowSampler, label_means, load_tokens
 
 MODEL_FILE, STATE_FILE = "model.pt", "state.pt"
 
@@ -143,27 +143,12 @@ def val_scores(model: ReachNet, takes: list[TakeTokens], windows: list, layers, 
     return out
 
 
-def label_means(takes: list[TakeTokens]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean θ ``(2, 45)`` and β ``(2, k)`` per hand over the labelled frames of ``takes``."""
-    valid = torch.cat([t.labels["label_valid"] for t in takes]).bool()
-    pose = torch.cat([t.labels["label_hand_pose"] for t in takes])
-    betas = torch.cat([t.labels["label_betas"] for t in takes])
-    if not valid.any(0).all():
-        raise ValueError("train: the training tokens hold no label for one of the hands")
-    return (torch.stack([pose[valid[:, h], h].mean(0) for h in range(2)]),
-            torch.stack([betas[valid[:, h], h].mean(0) for h in range(2)]))
-
-
 def _save_state(path: Path, model: ReachNet, opt, step: int, gen: torch.Generator, cfg: ReachNetConfig,
                 s: TrainSettings) -> None:
-    payload = {"format": "reach-train-state", "config": asdict(cfg), "settings": _plain(asdict(s)),
+    payload = {"format": "reach-train-state", "config": asdict(cfg), "settings": to_jsonable(asdict(s)),
                "model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "generator": gen.get_state()}
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
-
-
-def _plain(d):
-    return {k: (_plain(v) if isinstance(v, dict) else list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
 def _load_state(path: Path) -> dict:
@@ -228,7 +213,10 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s:
     elif init is not None:
         model.load_state_dict(init_model.state_dict())
     else:
-        model.set_label_means(*label_means(train_takes))
+        try:
+            model.set_label_means(*label_means(train_takes))
+        except ValueError as err:
+            raise CaptureError(tokens_dir / "train", f"{err}: see tokens.labels and the annotation coverage") from None
     model.train()
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=s.weight_decay)
@@ -276,7 +264,7 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s:
         summary.update(final)
         curves.close()
         save_checkpoint(out / MODEL_FILE, MODEL_NAME, cfg, model.state_dict(),
-                        meta={"stage": s.stage, "settings": _plain(asdict(s)), "train_subjects":
+                        meta={"stage": s.stage, "settings": to_jsonable(asdict(s)), "train_subjects":
                               sorted({t.subject for t in train_takes}), **{k: v for k, v in summary.items()
                                                                               if isinstance(v, (int, float))}})
         write_json_atomic(out / "summary.json", summary)

@@ -51,7 +51,8 @@ class TakeTokens:
         return len(self.ref_frame)
 
 
-def _dense(rows: dict[str, np.ndarray], take: str) -> TakeTokens:
+def dense_take(rows: dict[str, np.ndarray], take: str) -> TakeTokens:
+    """Token rows of one take (any order, one per reference frame and camera) → :class:`TakeTokens`."""
     cams = sorted(set(rows["camera"].tolist()))
     frames = np.unique(rows["ref_frame"])
     Fn, C = len(frames), len(cams)
@@ -92,8 +93,23 @@ def load_tokens(root: str | Path, splits: tuple[str, ...], rooms: tuple[str, ...
         rows = read_arrays(d)
         for take in sorted(set(rows["take"].tolist())):
             sel = rows["take"] == take
-            takes.append(_dense({k: v[sel] for k, v in rows.items()}, take))
+            takes.append(dense_take({k: v[sel] for k, v in rows.items()}, take))
     return takes
+
+
+def label_means(takes: list[TakeTokens]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean θ ``(2, 45)`` and β ``(2, k)`` per hand (float64) over the labelled frames of ``takes``.
+
+    Raises:
+        ValueError: a hand has no label in any of them.
+    """
+    valid = torch.cat([t.labels["label_valid"] for t in takes]).bool()
+    if not valid.any(0).all():
+        raise ValueError("the training tokens hold no label for one of the hands")
+    pose = torch.cat([t.labels["label_hand_pose"] for t in takes]).double()
+    betas = torch.cat([t.labels["label_betas"] for t in takes]).double()
+    return (torch.stack([pose[valid[:, h], h].mean(0) for h in range(2)]),
+            torch.stack([betas[valid[:, h], h].mean(0) for h in range(2)]))
 
 
 def take_batch(t: TakeTokens, frames: np.ndarray, cameras: np.ndarray) -> dict[str, torch.Tensor]:

@@ -9,13 +9,13 @@ from fake_tokens import take_rows
 
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.models.losses import LossWeights, hand_layers, local_joints, reach_losses
-from reach.tokens.dataset import _dense, take_batch
+from reach.tokens.dataset import dense_take, take_batch
 
 LAYERS = hand_layers()
 
 
 def _batch(T=3, N=3, seed=0):
-    t = _dense(take_rows("t", n_frames=6, n_cams=4, seed=seed), "t")
+    t = dense_take(take_rows("t", n_frames=6, n_cams=4, seed=seed), "t")
     return take_batch(t, np.arange(T), np.arange(N))
 
 

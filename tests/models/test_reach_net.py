@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from reach.models.losses import hand_layers, reach_losses
 from reach.models.reach_net import ReachNet, ReachNetConfig, multiview_unification
-from reach.tokens.dataset import _dense, take_batch
+from reach.tokens.dataset import dense_take, take_batch
 from fake_tokens import take_rows
 
 SMALL = ReachNetConfig(body_dim=16, hand_dim=8, pose_dim=16, pose_layers=1, pose_heads=2, dim=32, layers=2, heads=4)
@@ -28,7 +28,7 @@ def _randomise(model: ReachNet, seed: int = 0) -> ReachNet:
 
 @pytest.fixture(scope="module")
 def take():
-    return _dense(take_rows("t0", n_frames=8, n_cams=4), "t0")
+    return dense_take(take_rows("t0", n_frames=8, n_cams=4), "t0")
 
 
 def _batch(take, T, N, start=0):
@@ -163,7 +163,7 @@ def test_paper_config_runs_one_training_step():
     cfg = ReachNetConfig.paper()
     assert (cfg.dim, cfg.layers, cfg.heads, cfg.pose_dim, cfg.pose_layers, cfg.pose_heads) == (1024, 6, 4, 256, 6, 8)
     assert cfg.pose_dim + 2 * cfg.hand_dim == 2304  # paper: e_n^t = 256 + 1024 + 1024
-    take = _dense(take_rows("p", n_frames=2, n_cams=2, body_dim=cfg.body_dim, hand_dim=cfg.hand_dim), "p")
+    take = dense_take(take_rows("p", n_frames=2, n_cams=2, body_dim=cfg.body_dim, hand_dim=cfg.hand_dim), "p")
     b = take_batch(take, np.arange(2), np.arange(2))
     torch.manual_seed(0)
     model = ReachNet(cfg)
@@ -188,7 +188,7 @@ def test_world_wrists_triangulate_the_view_directions():
     keeps its own (wrong) depth; no view gives NaN."""
     from reach.models.reach_net import world_wrists
 
-    t = _dense(take_rows("w", n_frames=5, n_cams=3, all_views_ok=True), "w")
+    t = dense_take(take_rows("w", n_frames=5, n_cams=3, all_views_ok=True), "w")
     b = take_batch(t, np.arange(5), np.arange(3))
     wrist = b["label_joints"][..., 0, :]
     T = torch.einsum("btnij,bthj->btnhi", b["cam_R"], wrist) + b["cam_t"][:, :, :, None]
