@@ -40,6 +40,8 @@ def take_rows(take: str, n_frames: int = 12, n_cams: int = 4, body_dim: int = 16
         j = layer(torch.as_tensor(orient[:, h]), torch.as_tensor(pose[:, h]), torch.as_tensor(betas[:, h])).joints.numpy()
         joints[:, h] = j - j[:, :1] + wrist[:, h, None]
     mix = rng.normal(size=(45, body_dim)) / 7
+    pixels = np.random.default_rng(seed + 1000).normal(size=(45, 16 * 16 * 3)) * 6  # crops showing the pose
+    crop = np.clip(128 + np.einsum("fhp,pq->fhq", pose, pixels), 0, 255).astype(np.uint8).reshape(F, 2, 16, 16, 3)
     rows: dict[str, list] = {}
     for c, (R, t) in enumerate(cams):
         centre = -R.T @ t
@@ -55,6 +57,7 @@ def take_rows(take: str, n_frames: int = 12, n_cams: int = 4, body_dim: int = 16
             "body_roi": (body * ok[:, None, None]).astype(np.float32),
             "body_kp": rng.normal(0, 0.3, (F, 17, 3)).astype(np.float32),
             "hand_feat": rng.normal(size=(F, 2, hand_dim)).astype(np.float32),
+            "hand_crop": crop * ok[:, None, None, None, None].astype(np.uint8),
             "hand_center_px": rng.uniform(100, 200, (F, 2, 2)), "crop_side_px": np.full(F, 40.0),
             "crop_angle": np.full(F, 0.12), "ray": ray, "cam_R": np.broadcast_to(R, (F, 3, 3)).copy(),
             "cam_t": np.broadcast_to(t, (F, 3)).copy(),

@@ -10,6 +10,8 @@ One row per (take, reference frame at ``stride``, room camera), for the room cam
     body_kp (17, 3) float32           keypoints relative to the person box: ((x, y) − box centre)
                                       / box height, and the keypoint confidence
     hand_feat (2, F) float32          hand features (left, right) of the hand-regressor backbone
+    hand_crop (2, S, S, 3) uint8      the hand crops themselves (BGR), resampled to ``crop_px``:
+                                      the image input of the single-view baselines
     hand_center_px (2, 2) float64     the hand crops' centres (left, right), image px
     crop_side_px float64              their side: half the person's height from the keypoints
     crop_angle float64                the angle that side subtends at the crop centre (rad)
@@ -41,6 +43,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -68,15 +71,19 @@ MANIFEST = "manifest.json"
 @dataclass(frozen=True)
 class TokenOptions:
     """``stride``: every ``stride``-th reference frame; ``labels``: annotations | truth;
-    ``conf_min``: keypoint confidence that counts for the person's height and the hand crop."""
+    ``conf_min``: keypoint confidence that counts for the person's height and the hand crop;
+    ``crop_px``: side of the stored hand crops (px)."""
 
     stride: int = 1
     labels: str = "annotations"
     conf_min: float = 0.3
+    crop_px: int = 64
 
     def __post_init__(self) -> None:
         if self.stride < 1:
             raise ValueError(f"stride: expected >= 1, got {self.stride}")
+        if self.crop_px < 4:
+            raise ValueError(f"crop_px: expected >= 4, got {self.crop_px}")
         if self.labels not in LABEL_SOURCES:
             raise ValueError(f"labels: expected one of {LABEL_SOURCES}, got {self.labels!r}")
 
@@ -122,55 +129,77 @@ def hand_centres(keypoints: np.ndarray) -> np.ndarray:
 
 
 def view_inputs(frames: np.ndarray, keypoints: np.ndarray, regions: np.ndarray, camera, body: bm.BodyNet,
-                regressor: hr.HandRegressor, conf_min: float) -> dict[str, np.ndarray]:
+                regressor: hr.HandRegressor, conf_min: float, crop_px: int = 64,
+                hand_boxes: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The image-derived token columns of one camera's frames.
 
     Args:
         frames: ``(B, H, W, 3)`` BGR uint8 frames of ``camera`` (a PinholeCamera with its pose).
         keypoints: ``(B, 17, 3)`` body keypoints (px, conf; NaN x/y: no person), from ``body2d``.
         regions: ``(B, 4)`` the body model's crop regions (image px) of those keypoints.
+        crop_px: side of the stored ``hand_crop`` images.
+        hand_boxes: ``(B, 2, 3)`` hand crops (centre x, y, side; image px) given by the caller
+            instead of the keypoint rule (datasets that come with hand boxes, e.g. ARCTIC's
+            protocol; both crops take the larger side, a view has one crop angle); a view is then
+            usable where both boxes are finite, and the body inputs are zeros where there is no
+            person.
     Returns:
-        ``view_ok, body_roi, body_kp, hand_feat, hand_center_px, crop_side_px, crop_angle, ray,
-        wrist_conf`` as in the module docstring (zeros / NaN where ``view_ok`` is False).
+        ``view_ok, body_roi, body_kp, hand_feat, hand_crop, hand_center_px, crop_side_px,
+        crop_angle, ray, wrist_conf`` as in the module docstring (zeros / NaN where ``view_ok``
+        is False).
     """
     B = len(frames)
     cfg = body.cfg
     height = person_height_px(keypoints, conf_min)
-    centres = hand_centres(keypoints)
-    ok = np.isfinite(regions).all(1) & np.isfinite(height) & (height > 1) & np.isfinite(centres).all((1, 2))
+    person = np.isfinite(regions).all(1) & np.isfinite(height) & (height > 1)
+    if hand_boxes is None:
+        centres, sides = hand_centres(keypoints), np.repeat(height[:, None] / 2, 2, 1)
+        ok = person & np.isfinite(centres).all((1, 2))
+    else:
+        hb = np.asarray(hand_boxes, float)
+        if hb.shape != (B, 2, 3):
+            raise ValueError(f"hand_boxes: expected ({B}, 2, 3), got {hb.shape}")
+        centres = hb[..., :2]
+        sides = np.repeat(np.max(hb[..., 2], 1, keepdims=True), 2, 1)  # one crop angle per view
+        ok = np.isfinite(hb).all((1, 2)) & (sides > 1).all(1)
     ok &= ((centres >= 0) & (centres < [camera.width, camera.height])).all((1, 2))
     F_h = regressor.cfg.feature_dim
     out = {"view_ok": ok, "body_roi": np.zeros((B, 17, cfg.feature_channels), np.float32),
            "body_kp": np.zeros((B, 17, 3), np.float32), "hand_feat": np.zeros((B, 2, F_h), np.float32),
-           "hand_center_px": np.where(ok[:, None, None], centres, np.nan), "crop_side_px": np.where(ok, height / 2, np.nan),
+           "hand_crop": np.zeros((B, 2, crop_px, crop_px, 3), np.uint8),
+           "hand_center_px": np.where(ok[:, None, None], centres, np.nan),
+           "crop_side_px": np.where(ok, sides[:, 0], np.nan),
            "crop_angle": np.full(B, np.nan), "ray": np.full((B, 2, 3), np.nan),
            "wrist_conf": np.stack([keypoints[:, WRIST[s], 2] for s in SIDES], 1).astype(np.float32)}
     idx = np.flatnonzero(ok)
     if not len(idx):
         return out
-    crops = np.concatenate([bm.person_crops(frames[i], regions[i][None], cfg.crop_hw) for i in idx])
-    with torch.no_grad():
-        feats = torch.cat([body(to_tensor(crops[i:i + 64]))["features"] for i in range(0, len(crops), 64)])
-    xy_crop = np.stack([bm.image_to_crop(regions[i], cfg.crop_hw, keypoints[i, :, :2]) for i in idx])
-    stride = cfg.crop_hw[0] // feats.shape[-2]
-    out["body_roi"][idx] = roi_align(feats, torch.as_tensor(xy_crop, dtype=torch.float32), stride).numpy()
-    kp = keypoints[idx]
-    lo, hi = np.nanmin(kp[..., :2], 1), np.nanmax(kp[..., :2], 1)
-    box_h = np.maximum(hi[:, 1] - lo[:, 1], 1.0)[:, None]
-    out["body_kp"][idx, :, :2] = (kp[..., :2] - (lo + hi)[:, None] / 2) / box_h[..., None]
-    out["body_kp"][idx, :, 2] = kp[..., 2]
+    with_body = idx[person[idx]]
+    if len(with_body):
+        crops = np.concatenate([bm.person_crops(frames[i], regions[i][None], cfg.crop_hw) for i in with_body])
+        with torch.no_grad():
+            feats = torch.cat([body(to_tensor(crops[i:i + 64]))["features"] for i in range(0, len(crops), 64)])
+        xy_crop = np.stack([bm.image_to_crop(regions[i], cfg.crop_hw, keypoints[i, :, :2]) for i in with_body])
+        stride = cfg.crop_hw[0] // feats.shape[-2]
+        out["body_roi"][with_body] = roi_align(feats, torch.as_tensor(xy_crop, dtype=torch.float32), stride).numpy()
+        kp = keypoints[with_body]
+        lo, hi = np.nanmin(kp[..., :2], 1), np.nanmax(kp[..., :2], 1)
+        box_h = np.maximum(hi[:, 1] - lo[:, 1], 1.0)[:, None]
+        out["body_kp"][with_body, :, :2] = (kp[..., :2] - (lo + hi)[:, None] / 2) / box_h[..., None]
+        out["body_kp"][with_body, :, 2] = kp[..., 2]
     size = regressor.cfg.input_size
     views, owner = [], []
     for i in idx:
         for h in range(2):
-            views.append(room_hand_view(camera, centres[i, h], height[i] / 2, size))
+            views.append(room_hand_view(camera, centres[i, h], sides[i, h], size))
             owner.append((i, h))
     crops = np.concatenate([make_crops(frames[i], camera, views[2 * k:2 * k + 2]) for k, i in enumerate(idx)])
     is_left = np.array([h == 0 for _, h in owner])
     feat = hr.predict(regressor, crops, is_left)["features"]
     R_wc = np.asarray(camera.R).T
-    for (i, h), v, f in zip(owner, views, feat):
+    for (i, h), v, f, c in zip(owner, views, feat, crops):
         out["hand_feat"][i, h] = f
+        out["hand_crop"][i, h] = cv2.resize(c, (crop_px, crop_px), interpolation=cv2.INTER_AREA)
         d = R_wc @ v.R.T @ np.array([0.0, 0.0, 1.0])  # the crop's optical axis, world
         out["ray"][i, h] = d / np.linalg.norm(d)
         out["crop_angle"][i] = 2 * np.arctan(v.size / 2 / v.K[0, 0])
@@ -216,7 +245,8 @@ def reference_frames(model: dict, table: dict[str, np.ndarray], stride: int) -> 
 
 
 def take_views(cap, model: dict, table: dict[str, np.ndarray], ref_frames: np.ndarray, body2d: dict,
-               body: bm.BodyNet, regressor: hr.HandRegressor, conf_min: float) -> list[dict[str, np.ndarray]]:
+               body: bm.BodyNet, regressor: hr.HandRegressor, conf_min: float,
+               crop_px: int = 64) -> list[dict[str, np.ndarray]]:
     """The label-free token columns of one take, one dict per synchronised room camera (rows:
     ``ref_frames``): ids, ``frame``, :func:`view_inputs`, ``cam_R``, ``cam_t``, ``hand_seg_px``."""
     take = cap.take.take_id
@@ -244,7 +274,7 @@ def take_views(cap, model: dict, table: dict[str, np.ndarray], ref_frames: np.nd
             regions[have] = body2d["region"][bi]
             seg_px[have] = np.stack([body2d[f"{sd}_hand_px"][bi] for sd in SIDES], 1)
             images[have] = read_frames(cap.room_videos[cam_id], frames[have])
-        v = view_inputs(images, kp, regions, cam, body, regressor, conf_min)
+        v = view_inputs(images, kp, regions, cam, body, regressor, conf_min, crop_px)
         out.append({"take": np.full(n, take), "subject": np.full(n, cap.take.subject_id),
                     "room": np.full(n, cap.take.room_id), "camera": np.full(n, cam_id),
                     "ref_frame": ref_frames.astype(np.int64), "frame": frames, **v,
@@ -265,7 +295,7 @@ def take_tokens(capture_dir: Path, sync_dir: Path, body2d: dict, labels_dir: Pat
         labels = labels_from_annotations(labels_dir, take, ref_frames)
     else:
         labels = labels_from_truth(labels_dir, take, model["reference"], time_ref)
-    views = take_views(cap, model, table, ref_frames, body2d, body, regressor, opts.conf_min)
+    views = take_views(cap, model, table, ref_frames, body2d, body, regressor, opts.conf_min, opts.crop_px)
     if not views:
         raise CaptureError(sync_dir / take / "time_model.json", "no synchronised room camera: nothing to tokenise")
     wrists = labels["label_joints"][:, :, 0]

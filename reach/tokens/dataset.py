@@ -2,10 +2,11 @@
 
 A :class:`TokenSet` holds every take of the requested splits and rooms as dense tensors shaped
 ``(F, C, ...)`` (reference frames × the take's room cameras, sorted by id). Batches are dicts of
-float32 tensors shaped ``(B, T, N, ...)`` for per-view inputs and ``(B, T, 2, ...)`` for labels
+float32 tensors (the crops uint8) shaped ``(B, T, N, ...)`` for per-view inputs and ``(B, T, 2, ...)`` for labels
 (hand 0 left, 1 right)::
 
     body_roi (B,T,N,17,Cb)  body_kp (B,T,N,17,3)  hand_feat (B,T,N,2,Fh)  ray (B,T,N,2,3) world
+    hand_crop (B,T,N,2,S,S,3) uint8 BGR
     cam_R (B,T,N,3,3)  cam_t (B,T,N,3)  crop_angle (B,T,N)  view_ok (B,T,N) bool
     wrist_conf (B,T,N,2)  distance_m (B,T,N,2)  hand_seg_px (B,T,N,2)
     label_valid (B,T,2) bool  label_global_orient (B,T,2,3)  label_hand_pose (B,T,2,45)
@@ -25,7 +26,7 @@ import torch
 from reach.io.capture import CaptureError
 from reach.io.shards import read_arrays
 
-VIEW_KEYS = ("body_roi", "body_kp", "hand_feat", "ray", "cam_R", "cam_t", "crop_angle", "view_ok", "wrist_conf",
+VIEW_KEYS = ("body_roi", "body_kp", "hand_feat", "hand_crop", "ray", "cam_R", "cam_t", "crop_angle", "view_ok", "wrist_conf",
              "distance_m", "hand_seg_px")
 LABEL_KEYS = ("label_valid", "label_global_orient", "label_hand_pose", "label_betas", "label_joints")
 
@@ -66,7 +67,7 @@ def dense_take(rows: dict[str, np.ndarray], take: str) -> TakeTokens:
     for k in VIEW_KEYS:
         a = rows[k][order]
         a = a.reshape(Fn, C, *a.shape[1:])
-        views[k] = torch.from_numpy(a) if a.dtype == bool else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
+        views[k] = torch.from_numpy(a) if a.dtype in (bool, np.uint8) else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
     first = order.reshape(Fn, C)[:, 0]
     labels = {}
     for k in LABEL_KEYS:

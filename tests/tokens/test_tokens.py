@@ -134,3 +134,53 @@ def test_missing_annotations_fail_cleanly_and_write_nothing(tokenised, tmp_path)
         load_tokens(tmp_path, ("train",))
     with pytest.raises(ValueError, match="labels"):
         TokenOptions(labels="oracle")
+
+
+def test_hand_crops_are_the_virtual_views_of_the_frames(tokenised):
+    """The stored crops equal an independent resampling of the video frame at the stored crop
+    centre and side (through ``virtual.crop``); views without a person store black crops."""
+    import cv2
+
+    from reach.geometry.virtual import crop
+    from reach.io.video import read_frames
+    from reach.perception.crops import room_hand_view
+
+    root, _, out, _, _ = tokenised
+    cap = load_capture(root / "captures" / "take_s00_00")
+    rows = read_arrays(out / "train" / cap.take.room_id)
+    mine = rows["take"] == "take_s00_00"
+    ok = rows["view_ok"] & mine
+    S = rows["hand_crop"].shape[-2]
+    assert rows["hand_crop"].shape[1:] == (2, S, S, 3) and rows["hand_crop"].dtype == np.uint8
+    assert not rows["hand_crop"][mine & ~rows["view_ok"]].any()
+    for i in np.flatnonzero(ok)[::11]:
+        cam = cap.room_camera(str(rows["camera"][i]))
+        frame = read_frames(cap.room_videos[str(rows["camera"][i])], np.array([rows["frame"][i]]))[0]
+        for h in range(2):
+            view = room_hand_view(cam, rows["hand_center_px"][i, h], rows["crop_side_px"][i], 16)  # the regressor input
+            ref = cv2.resize(crop(frame, cam, view), (S, S), interpolation=cv2.INTER_AREA)
+            assert np.abs(ref.astype(int) - rows["hand_crop"][i, h]).mean() < 1.0, (i, h)
+
+
+def test_given_hand_boxes_need_no_person(tokenised):
+    """``hand_boxes`` (datasets with their own boxes): the crops follow them, the view is usable
+    without a person, and the body inputs are zeros."""
+    from reach.tokens.build import view_inputs
+
+    root, _, _, _, _ = tokenised
+    cap = load_capture(root / "captures" / "take_s00_00")
+    cam = cap.room_camera(cap.room_camera_ids[0])
+    rng = np.random.default_rng(0)
+    frames = rng.integers(0, 255, (2, cam.height, cam.width, 3), dtype=np.uint8)
+    kp = np.full((2, 17, 3), np.nan)
+    kp[..., 2] = 0.0
+    boxes = np.array([[[40.0, 50.0, 30.0], [80.0, 60.0, 20.0]], [[np.nan, 50.0, 30.0], [80.0, 60.0, 20.0]]])
+    body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
+    reg = hr.HandRegressor(hr.HandRegressorConfig(input_size=16, patch=4, dim=8, depth=1, heads=2, feature_dim=6))
+    v = view_inputs(frames, kp, np.full((2, 4), np.nan), cam, body, reg, 0.3, crop_px=8, hand_boxes=boxes)
+    assert v["view_ok"].tolist() == [True, False]
+    assert not v["body_roi"].any() and not v["body_kp"].any()
+    assert np.allclose(v["hand_center_px"][0], boxes[0, :, :2]) and v["crop_side_px"][0] == 30.0  # the larger side
+    assert v["hand_crop"][0].any() and not v["hand_crop"][1].any()
+    with pytest.raises(ValueError, match="hand_boxes"):
+        view_inputs(frames, kp, np.full((2, 4), np.nan), cam, body, reg, 0.3, hand_boxes=boxes[:, :1])
