@@ -1,4 +1,6 @@
-"""``reach train --stage 1|2``: REACH-Net training (paper, Sec. "Training" and appendix D).
+"""``reach train --stage 1|2``: REACH-Net training (paper, Sec. "Training" and appendix D), and
+the same loop for its ablations and the baselines (``reach train-baseline``): every model of
+:mod:`reach.models.registry` speaks REACH-Net's output contract and trains on the same losses.
 
 Each step draws ``sequences`` temporal batches of ``frames`` consecutive reference frames seen by
 ``cameras`` cameras drawn at random from the take's (paper: 8 × 4 frames; N = 4 in stage 1, 2 in
@@ -26,6 +28,7 @@ import shutil
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -36,7 +39,8 @@ from reach.io.atomic import atomic_path, to_jsonable, write_json_atomic
 from reach.io.errors import CaptureError, CheckpointError
 from reach.models.losses import LossWeights, hand_layers, reach_losses
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
-from reach.perception.checkpoint import config_from_dict, load_checkpoint, save_checkpoint
+from reach.models.registry import INPUT_DIMS, build_model, config_for, input_mismatch, load_model, with_input_dims
+from reach.perception.checkpoint import save_checkpoint
 from reach.tokens.dataset import TakeTokens, WindowSampler, label_means, load_tokens
 
 MODEL_FILE, STATE_FILE = "model.pt", "state.pt"
@@ -91,6 +95,41 @@ def stage_settings(p, stage: int, rooms: tuple[str, ...] | None = None) -> Train
                          rooms=rooms)
 
 
+def ablation(p, name: str | None, cfg: ReachNetConfig, s: TrainSettings) -> tuple[ReachNetConfig, TrainSettings]:
+    """REACH-Net's config and a stage's settings with the ablation ``name`` of ``params.ablations``
+    applied (None: unchanged)."""
+    if name is None:
+        return cfg, s
+    if name not in p.ablations:
+        raise ValueError(f"ablation {name!r}: not in params.ablations (expected one of {sorted(p.ablations)})")
+    a = p.ablations[name]
+    cfg = replace(cfg, use_body=a.use_body, autoregressive=a.autoregressive, ray_after_first=a.ray_after_first)
+    return cfg, (s if a.cameras is None else replace(s, cameras=a.cameras))
+
+
+def baseline_setup(p, name: str, regressor=None, body=None):
+    """``(config, settings)`` of the baseline ``name``: its backbone shaped like the pretrained
+    perception stand-in it starts from (``regressor``: HaMeR/WiLoR's ViT; ``body``: the
+    ArcticNets' CNN), single-view, ``baselines.steps`` (default: stage 2's) at ``baselines.lr``;
+    no confidence term (single-view models have none)."""
+    from reach.models.baselines import BASELINES
+
+    if name not in BASELINES:
+        raise ValueError(f"baseline {name!r}: expected one of {sorted(BASELINES)}")
+    cls = BASELINES[name][0]
+    cfg = cls()
+    if name in ("hamer", "wilor") and regressor is not None:
+        r = regressor.cfg
+        cfg = replace(cfg, crop_px=r.input_size, patch=r.patch, dim=r.dim, depth=r.depth, heads=r.heads,
+                      mlp_ratio=r.mlp_ratio)
+    if name.startswith("arcticnet") and body is not None:
+        cfg = replace(cfg, widths=tuple(body.cfg.widths))
+    s = stage_settings(p, 2)
+    b = p.baselines
+    s = replace(s, cameras=1, steps=b.steps or s.steps, lr=b.lr, weights=replace(s.weights, C=0.0))
+    return cfg, s
+
+
 def _dist() -> tuple[int, int]:
     """``(rank, world)``, initialising the process group under torchrun."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -143,10 +182,11 @@ def val_scores(model: ReachNet, takes: list[TakeTokens], windows: list, layers, 
     return out
 
 
-def _save_state(path: Path, model: ReachNet, opt, step: int, gen: torch.Generator, cfg: ReachNetConfig,
+def _save_state(path: Path, model: torch.nn.Module, name: str, opt, step: int, gen: torch.Generator, cfg,
                 s: TrainSettings) -> None:
-    payload = {"format": "reach-train-state", "config": asdict(cfg), "settings": to_jsonable(asdict(s)),
-               "model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "generator": gen.get_state()}
+    payload = {"format": "reach-train-state", "model_name": name, "config": asdict(cfg),
+               "settings": to_jsonable(asdict(s)), "model": model.state_dict(), "optimizer": opt.state_dict(),
+               "step": step, "generator": gen.get_state()}
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
 
@@ -162,22 +202,29 @@ def _load_state(path: Path) -> dict:
 
 
 def load_reach_net(path: str | Path) -> tuple[ReachNet, dict]:
-    """A trained REACH-Net from ``model.pt`` (``CheckpointError`` naming the file on a bad one)."""
-    cfg, state, meta = load_checkpoint(path, MODEL_NAME, ReachNetConfig)
-    model = ReachNet(cfg)
-    try:
-        model.load_state_dict(state)
-    except RuntimeError as err:
-        raise CheckpointError(Path(path), f"weights do not fit the stored config: {err}") from None
-    return model.eval(), meta
+    """A trained REACH-Net from ``model.pt`` (``CheckpointError`` naming the file on a bad one or
+    on another model's checkpoint)."""
+    model, name, meta = load_model(path)
+    if name != MODEL_NAME:
+        raise CheckpointError(Path(path), f"holds a '{name}' model, expected '{MODEL_NAME}'")
+    return model, meta
 
 
-def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s: TrainSettings, *,
-          init: Path | None = None, resume: bool = False, progress: bool = True) -> dict:
-    """Run one training stage; returns its summary (also ``out/summary.json``).
+def token_dims(take: TakeTokens) -> dict[str, int]:
+    """The input widths the tokens hold (:data:`reach.models.registry.INPUT_DIMS`)."""
+    v = take.views
+    return dict(zip(INPUT_DIMS, (int(v["body_roi"].shape[-1]), int(v["hand_feat"].shape[-1]))))
 
-    ``init``: a ``model.pt`` to start from (stage 2 from stage 1; its config wins over ``cfg``).
-    ``resume``: continue from ``out/state.pt``.
+
+def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg, s: TrainSettings, *, init: Path | None = None,
+          resume: bool = False, progress: bool = True, model_name: str = MODEL_NAME,
+          pretrained: Callable[[torch.nn.Module], list[str]] | None = None) -> dict:
+    """Run one training stage of ``model_name`` (config ``cfg``); returns its summary (also
+    ``out/summary.json``).
+
+    ``init``: a ``model.pt`` to start from (stage 2 from stage 1; its model and config win over
+    ``cfg``). ``resume``: continue from ``out/state.pt``. ``pretrained``: called on a fresh model
+    to copy pretrained weights into it (the baselines' backbones); returns what it copied.
     """
     from tqdm.auto import tqdm
 
@@ -190,29 +237,32 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s:
         val_takes = load_tokens(tokens_dir, ("val",), s.rooms)
     except CaptureError:  # no validation subjects (split.n_val = 0)
         val_takes = []
-    dims = {"body_dim": int(train_takes[0].views["body_roi"].shape[-1]),
-            "hand_dim": int(train_takes[0].views["hand_feat"].shape[-1])}
-    step0, state = 0, None
+    dims = token_dims(train_takes[0])
+    step0, state, init_model, copied = 0, None, None, []
     if resume:
         if not (out / STATE_FILE).is_file():
             raise CheckpointError(out / STATE_FILE, "no training state to resume from")
         state = _load_state(out / STATE_FILE)
-        cfg = config_from_dict(ReachNetConfig, state["config"])
+        model_name = state.get("model_name", MODEL_NAME)
+        cfg = config_for(model_name, state["config"])
         step0 = int(state["step"])
     elif init is not None:
-        init_model, _ = load_reach_net(init)
+        init_model, model_name, _ = load_model(init)
         cfg = init_model.cfg
-    if state is None and init is None:
-        cfg = replace(cfg, **dims)  # a fresh model takes its input widths from the tokens
-    if (cfg.body_dim, cfg.hand_dim) != tuple(dims.values()):
-        raise CheckpointError(init or out / STATE_FILE, f"model expects body/hand features of {cfg.body_dim}/"
-                                                        f"{cfg.hand_dim}, the tokens hold {tuple(dims.values())}")
-    model = ReachNet(cfg)
+    else:
+        cfg = with_input_dims(cfg, dims)  # a fresh model takes its input widths from the tokens
+    bad = input_mismatch(cfg, dims)
+    if bad:
+        raise CheckpointError(init or out / STATE_FILE, "model and tokens disagree on the input widths " + ", ".join(
+            f"{k} {m} vs {t}" for k, (m, t) in bad.items()))
+    model = build_model(model_name, cfg)
     if state is not None:
         model.load_state_dict(state["model"])
-    elif init is not None:
+    elif init_model is not None:
         model.load_state_dict(init_model.state_dict())
     else:
+        if pretrained is not None:
+            copied = pretrained(model)
         try:
             model.set_label_means(*label_means(train_takes))
         except ValueError as err:
@@ -256,15 +306,16 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg: ReachNetConfig, s:
         if rank == 0 and val_takes and (done % s.val_every == 0 or done == s.steps):
             curves(done, val_scores(model, val_takes, windows, layers, s))
         if rank == 0 and (done % s.ckpt_every == 0 or done == s.steps):
-            _save_state(out / STATE_FILE, model, opt, done, gen, cfg, s)
-    summary = {"stage": s.stage, "steps": s.steps, "world_size": world, "seconds": round(time.perf_counter() - t0, 2),
-               "train_takes": len(train_takes), "val_takes": len(val_takes), **last}
+            _save_state(out / STATE_FILE, model, model_name, opt, done, gen, cfg, s)
+    summary = {"model": model_name, "pretrained": copied, "stage": s.stage, "steps": s.steps, "world_size": world,
+               "seconds": round(time.perf_counter() - t0, 2), "train_takes": len(train_takes),
+               "val_takes": len(val_takes), **last}
     if rank == 0:
         final = val_scores(model, val_takes, windows, layers, s) if val_takes else {}
         summary.update(final)
         curves.close()
-        save_checkpoint(out / MODEL_FILE, MODEL_NAME, cfg, model.state_dict(),
-                        meta={"stage": s.stage, "settings": to_jsonable(asdict(s)), "train_subjects":
+        save_checkpoint(out / MODEL_FILE, model_name, cfg, model.state_dict(),
+                        meta={"model": model_name, "stage": s.stage, "settings": to_jsonable(asdict(s)), "train_subjects":
                               sorted({t.subject for t in train_takes}), **{k: v for k, v in summary.items()
                                                                               if isinstance(v, (int, float))}})
         write_json_atomic(out / "summary.json", summary)

@@ -119,4 +119,34 @@ def test_cli_errors_name_the_file(tokens, tmp_path):
     other = write_tokens(tmp_path / "wide", TAKES, body_dim=24)
     res = runner.invoke(app, ["evaluate", "x", "--checkpoint", str(tmp_path / "s1" / MODEL_FILE), "--tokens",
                               str(other), "--split", "val"])
-    assert res.exit_code == 1 and "model.pt" in res.output and "(16, 8)" in res.output
+    assert res.exit_code == 1 and "model.pt" in res.output and "body_dim 16 vs 24" in res.output
+
+
+def test_ablations_and_baselines_are_set_up_from_params():
+    from reach.params import Params
+    from reach.train import ablation, baseline_setup, model_config, stage_settings
+
+    p = Params()
+    cfg, s = ablation(p, "no_body", model_config(p), stage_settings(p, 1))
+    assert not cfg.use_body and cfg.autoregressive and s.cameras == p.train.s1.cameras
+    cfg, s = ablation(p, "no_multiview", model_config(p), stage_settings(p, 2))
+    assert cfg.use_body and s.cameras == 1
+    assert ablation(p, None, CFG, _settings()) == (CFG, _settings())
+    with pytest.raises(ValueError, match="not in params.ablations"):
+        ablation(p, "no_such", model_config(p), stage_settings(p, 1))
+    cfg, s = baseline_setup(p, "hamer")
+    assert s.cameras == 1 and s.steps == p.train.s2.steps and s.lr == p.baselines.lr and s.weights.C == 0.0
+    with pytest.raises(ValueError, match="expected one of"):
+        baseline_setup(p, "no_such")
+
+
+def test_cli_rejects_unknown_variants(tmp_path):
+    from typer.testing import CliRunner
+
+    from reach.cli import app
+
+    runner = CliRunner()
+    res = runner.invoke(app, ["train", "--ablation", "no_such", "--tokens", str(tmp_path)])
+    assert res.exit_code == 2 and "no_such" in res.output
+    res = runner.invoke(app, ["train-baseline", "no_such", "--tokens", str(tmp_path)])
+    assert res.exit_code == 2 and "no_such" in res.output

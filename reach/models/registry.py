@@ -1,0 +1,60 @@
+"""Every trainable hand-pose model by name: REACH-Net and the baselines, built fresh or from a
+checkpoint (whose ``meta["model"]`` names the model; REACH-Net checkpoints without it are
+REACH-Net's)."""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+from pathlib import Path
+
+from torch import nn
+
+from reach.io.errors import CheckpointError
+from reach.models.baselines import BASELINES
+from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
+from reach.perception.checkpoint import config_from_dict, load_checkpoint
+
+#: name → (config class, model class)
+MODELS = {MODEL_NAME: (ReachNetConfig, ReachNet), **BASELINES}
+
+#: the input widths a model takes from the tokens (where its config has the field); image models
+#: resample the stored crops to their own ``crop_px``
+INPUT_DIMS = ("body_dim", "hand_dim")
+
+
+def with_input_dims(cfg, dims: dict[str, int]):
+    """``cfg`` with the input widths of the tokens (only the fields it has)."""
+    names = {f.name for f in fields(cfg)}
+    return replace(cfg, **{k: v for k, v in dims.items() if k in names})
+
+
+def input_mismatch(cfg, dims: dict[str, int]) -> dict[str, tuple[int, int]]:
+    """``{field: (model's, tokens')}`` for the input widths that differ."""
+    return {k: (getattr(cfg, k), v) for k, v in dims.items() if hasattr(cfg, k) and getattr(cfg, k) != v}
+
+
+def build_model(name: str, cfg) -> nn.Module:
+    if name not in MODELS:
+        raise ValueError(f"unknown model {name!r} (expected one of {sorted(MODELS)})")
+    return MODELS[name][1](cfg)
+
+
+def load_model(path: str | Path) -> tuple[nn.Module, str, dict]:
+    """``(model in eval mode, its name, meta)`` from a ``model.pt``; ``CheckpointError`` naming
+    the file on a bad one."""
+    _, _, meta = load_checkpoint(path)
+    name = meta.get("model", MODEL_NAME)
+    if name not in MODELS:
+        raise CheckpointError(Path(path), f"holds an unknown model {name!r}")
+    cfg, state, meta = load_checkpoint(path, name, MODELS[name][0])
+    model = build_model(name, cfg)
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as err:
+        raise CheckpointError(Path(path), f"weights do not fit the stored config: {err}") from None
+    return model.eval(), name, meta
+
+
+def config_for(name: str, stored: dict):
+    """A model's config from a stored dict (training states)."""
+    return config_from_dict(MODELS[name][0], stored)
