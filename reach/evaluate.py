@@ -16,8 +16,14 @@ reference frame through the twin's clocks):
 * distance bins (paper: Near < 4 m, Medium 4–8 m, Distant > 8 m) by the mean distance from the
   hand (truth wrist) to the cameras the model looked at.
 
+Single-view models (the baselines, the ``no_multiview`` ablation: trained with N = 1) are run on
+each of the evaluation cameras separately; their per-sample errors are averaged over the views
+(:func:`score_views`).
+
 Per-clip means (non-overlapping ``clip_s`` windows of each take) are what significance tests
-use; ``pipeline/eval/<model>/{per_frame,per_clip}.parquet`` keep both. The summary (flat keys,
+use; ``pipeline/eval/<model>/{per_frame,per_clip}.parquet`` keep both, and
+``predictions/<take>.npz`` the estimates themselves (:func:`prediction_record`: world joints per
+view set, the truth, which cameras and video frames) for the report's figures. The summary (flat keys,
 identical for every model) goes to ``reports/metrics/<model>.json``: each metric's mean over
 samples (where it is defined: ``wrist_share`` says for how many samples the model placed the
 wrist at all), ``<metric>_std``, ``<metric>_<bin>`` and counts.
@@ -74,7 +80,8 @@ def eval_cameras(take: TakeTokens, n_cameras: int) -> np.ndarray:
 
 @torch.no_grad()
 def predict_reach_net(model: ReachNet, take: TakeTokens, cameras: np.ndarray) -> Predictions:
-    """REACH-Net run autoregressively over the whole take with ``cameras``."""
+    """REACH-Net (or any model with its output contract: the baselines) run autoregressively over
+    the whole take with ``cameras``."""
     model.eval()
     batch = take_batch(take, np.arange(take.n_frames), cameras)
     out, _ = model(batch)
@@ -84,6 +91,13 @@ def predict_reach_net(model: ReachNet, take: TakeTokens, cameras: np.ndarray) ->
     return Predictions(hand_pose=out["hand_pose"][0].double().numpy(), betas=out["betas"][0].double().numpy(),
                        O_world=out["O_world"][0].double().numpy(), wrist=wrist[0].double().numpy(),
                        cameras=[int(c) for c in cameras], confidence=conf.double().numpy())
+
+
+def predict_views(model, take: TakeTokens, cameras: np.ndarray, single_view: bool) -> list[Predictions]:
+    """A multiview model's one prediction with ``cameras``, or a single-view model's one per camera."""
+    if single_view:
+        return [predict_reach_net(model, take, np.array([c])) for c in cameras]
+    return [predict_reach_net(model, take, cameras)]
 
 
 def mean_pose_model(train: list[TakeTokens]) -> dict[str, np.ndarray]:
@@ -143,8 +157,7 @@ def score_take(pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: P
         rows.append(pd.DataFrame({
             "take": take.take, "subject": take.subject, "room": take.room, "ref_frame": take.ref_frame,
             "time_ref": take.time_ref, "hand": side, "distance_m": dist,
-            "bin": pd.cut(dist, [b[1] for b in DISTANCE_BINS] + [np.inf], labels=[b[0] for b in DISTANCE_BINS],
-                          right=False).astype(str),
+            "bin": distance_bins(dist),
             "pa_mpjpe_mm": 1000 * M.pa_mpjpe(p_rel, gt_rel),
             "joint_angle_deg": M.joint_angle_error(pred.hand_pose[:, h], gt["label_hand_pose"][:, h]),
             "mpjpe_mm": 1000 * M.mpjpe(p_rel, gt_rel),
@@ -152,6 +165,47 @@ def score_take(pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: P
             "wrist_mm": 1000 * np.linalg.norm(pred.wrist[:, h] - gt_J[:, 0], axis=-1),
             "accel_mm_s2": accel}))
     return pd.concat(rows, ignore_index=True)
+
+
+def score_views(preds: list[Predictions], take: TakeTokens, truth_dir: Path, sync_dir: Path,
+                captures_dir: Path) -> pd.DataFrame:
+    """:func:`score_take` of each prediction, averaged per (reference frame, hand) over the views
+    (one prediction: unchanged); the distance is then the mean over all the views' cameras."""
+    parts = [score_take(p, take, truth_dir, sync_dir, captures_dir) for p in preds]
+    if len(parts) == 1:
+        return parts[0]
+    keys = ["take", "subject", "room", "ref_frame", "time_ref", "hand"]
+    df = pd.concat(parts).groupby(keys, sort=False)[["distance_m", *METRICS]].mean().reset_index()
+    df.insert(len(keys) + 1, "bin", distance_bins(df["distance_m"].to_numpy()))
+    return df
+
+
+def distance_bins(dist: np.ndarray) -> np.ndarray:
+    """The :data:`DISTANCE_BINS` name of each distance (m)."""
+    return pd.cut(dist, [b[1] for b in DISTANCE_BINS] + [np.inf], labels=[b[0] for b in DISTANCE_BINS],
+                  right=False).astype(str)
+
+
+def prediction_record(preds: list[Predictions], take: TakeTokens, truth_dir: Path, sync_dir: Path,
+                      captures_dir: Path) -> dict[str, np.ndarray]:
+    """The arrays of ``predictions/<take>.npz``: ``ref_frame (F,)``, ``time_ref (F,)``,
+    ``camera_names (C,)``, ``video_frame (F, C)``, ``views (V, n)`` camera indices of each
+    prediction, ``joints`` / ``joints_rel (V, F, 2, 21, 3)`` world m (NaN where no wrist),
+    ``gt_joints (F, 2, 21, 3)``, ``view_ok (F, C)``, ``hand_seg_px (F, C, 2)``."""
+    reference = read_time_model(sync_dir, take.take)["reference"]
+    gt = labels_from_truth(truth_dir, take.take, reference, take.time_ref)
+    subject = load_capture(captures_dir / take.take).subject
+    rel = np.zeros((len(preds), take.n_frames, 2, 21, 3))
+    for h, side in enumerate(SIDES):
+        layer = HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
+                          dtype=torch.float64)
+        for v, p in enumerate(preds):
+            rel[v, :, h] = root_relative_joints(layer, p.O_world[:, h], p.hand_pose[:, h], p.betas[:, h])
+    wrist = np.stack([p.wrist for p in preds])  # (V, F, 2, 3)
+    return {"ref_frame": take.ref_frame, "time_ref": take.time_ref, "camera_names": np.array(take.cameras),
+            "video_frame": take.frames, "views": np.array([p.cameras for p in preds], np.int64),
+            "joints": rel + wrist[..., None, :], "joints_rel": rel, "gt_joints": gt["label_joints"],
+            "view_ok": take.views["view_ok"].numpy(), "hand_seg_px": take.views["hand_seg_px"].numpy()}
 
 
 def per_clip(frames: pd.DataFrame, clip_s: float = 1.0) -> pd.DataFrame:
@@ -187,12 +241,18 @@ def summarize(frames: pd.DataFrame, clips: pd.DataFrame) -> dict[str, float | in
     return out
 
 
-def write_evaluation(name: str, frames: pd.DataFrame, clip_s: float, eval_dir: Path, metrics_path: Path) -> dict:
-    """Write ``eval_dir`` (per_frame / per_clip Parquet, atomically) and the metrics JSON."""
+def write_evaluation(name: str, frames: pd.DataFrame, clip_s: float, eval_dir: Path, metrics_path: Path,
+                     records: dict[str, dict[str, np.ndarray]] | None = None) -> dict:
+    """Write ``eval_dir`` (per_frame / per_clip Parquet, ``predictions/<take>.npz`` from
+    ``records``; atomically) and the metrics JSON."""
     clips = per_clip(frames, clip_s)
     summary = {"model": name, **summarize(frames, clips)}
     with atomic_dir(eval_dir) as tmp:
         frames.to_parquet(tmp / "per_frame.parquet", index=False)
         clips.to_parquet(tmp / "per_clip.parquet", index=False)
+        if records:
+            (tmp / "predictions").mkdir()
+            for take, arrays in records.items():
+                np.savez_compressed(tmp / "predictions" / f"{take}.npz", **arrays)
     write_json_atomic(metrics_path, {k: v for k, v in summary.items() if k != "model"}, allow_nan=False)
     return summary

@@ -87,3 +87,37 @@ def test_summary_has_the_same_flat_keys_for_every_model(tmp_path):
     assert (tmp_path / "eval" / "per_clip.parquet").is_file() and s["model"] == "x"
     empty = df.assign(bin="near")
     assert E.summarize(empty, E.per_clip(empty))["pa_mpjpe_mm_distant"] is None
+
+
+def test_single_view_scores_are_averaged_over_the_views(tokenised):
+    """Two per-view predictions: each metric is the mean of the two views' own scores, per frame
+    and hand (a naive loop over the rows), and the distance the mean of their distances."""
+    root, tmp, out, _, _ = tokenised
+    (take,) = load_tokens(out, ("test",))
+    a, b = _truth_predictions(take), _truth_predictions(take)
+    a.cameras, b.cameras = [0], [1]
+    b.hand_pose = b.hand_pose + 0.2
+    b.wrist = b.wrist + 0.05
+    df = E.score_views([a, b], take, root / "truth", tmp / "sync", root / "captures")
+    da = E.score_take(a, take, root / "truth", tmp / "sync", root / "captures")
+    db = E.score_take(b, take, root / "truth", tmp / "sync", root / "captures")
+    assert len(df) == len(da)
+    for i in range(len(df)):
+        r = df.iloc[i]
+        ra = da[(da["ref_frame"] == r["ref_frame"]) & (da["hand"] == r["hand"])].iloc[0]
+        rb = db[(db["ref_frame"] == r["ref_frame"]) & (db["hand"] == r["hand"])].iloc[0]
+        for m in ("pa_mpjpe_mm", "joint_angle_deg", "wrist_mm", "distance_m"):
+            assert r[m] == pytest.approx((ra[m] + rb[m]) / 2), m
+    assert set(df.columns) == set(da.columns)
+
+
+def test_prediction_records_hold_world_joints_and_truth(tokenised):
+    root, tmp, out, _, _ = tokenised
+    (take,) = load_tokens(out, ("test",))
+    p = _truth_predictions(take)
+    rec = E.prediction_record([p], take, root / "truth", tmp / "sync", root / "captures")
+    F, C = take.n_frames, len(take.cameras)
+    assert rec["joints"].shape == (1, F, 2, 21, 3) and rec["gt_joints"].shape == (F, 2, 21, 3)
+    assert rec["views"].tolist() == [[0, 1]] and rec["video_frame"].shape == (F, C)
+    assert np.abs(rec["joints"][0] - rec["gt_joints"]).max() < 2e-3  # the truth's parameters → the truth's joints
+    assert np.allclose(rec["joints_rel"][0], rec["joints"][0] - rec["joints"][0, :, :, :1])
