@@ -1,0 +1,250 @@
+"""``reach arctic``: REACH-Net's zero-shot evaluation on ARCTIC (paper, "Generalization to
+Different Environments": MPJPE 26.4 mm without fine-tuning vs ArcticNet-LSTM's 22.9 mm).
+
+A model trained on room-corner views is run, unchanged, on ARCTIC's close-range allocentric
+views (``arctic.views``, default 1 and 5: two views, as stage 2 is trained with N = 2; the
+first is REACH-Net's reference camera). Per sequence and view:
+
+* **hand crops** follow ARCTIC's own protocol, where the crops come from boxes derived from the
+  ground truth: the crop centre is the projection of the centroid of the hand's 21 GT joints;
+  the side is chosen so that the hand fills the same fraction of the crop as in REACH's room
+  tokens. There the side is half the person's height, about ``crop_m`` = 0.85 m at the hand's
+  depth for a 1.7 m person (``ReachNetConfig.nominal_half_height_m``), so here
+  ``side_px = f · 0.85 m / z_wrist`` (``f`` = fx of the view, ``z_wrist`` the GT wrist depth in
+  that camera; :func:`hand_boxes`). Both hands of a view share the larger side (one crop angle
+  per view, as :func:`reach.tokens.build.view_inputs` does). A view is usable for a frame where
+  both crop centres are in the image.
+* **body inputs** come from the ``body`` perception backend run on the frames, as
+  ``reach body2d`` does (zeros where it finds no person). ARCTIC's cameras see hands and
+  objects at arm's length, not a whole person — on the ARCTIC twin there is no body at all, yet
+  the twin-trained detector fires on most of these table scenes: whatever it returns is what the
+  model gets, the honest zero-shot condition; ``person_share`` in the metrics says in how many
+  (frame, view) pairs it found a "person".
+* the tokens are assembled into a :class:`reach.tokens.dataset.TakeTokens` per sequence (labels:
+  the GT in flat-hand-mean, world), REACH-Net runs autoregressively over the whole sequence
+  (:func:`reach.evaluate.predict_reach_net`).
+
+Scoring (:func:`frame_errors`): ARCTIC's ``mpjpe.ra`` (:func:`reach.metrics.arctic_mpjpe_ra`,
+wrist-aligned MPJPE averaged over the valid hands of each frame) of the 21 joints posed from the
+predicted world orientation, θ and β through the hand model (:func:`reach.io.arctic.hand_models`)
+vs the GT joints, both root-relative; PA-MPJPE (per hand, averaged over hands) for reference;
+and the trivial **mean-pose reference** (the REACH training labels' mean θ, β and world
+orientation, :func:`reach.evaluate.mean_pose_model`) on the same frames. The mean world
+orientation is expressed in REACH's room frame, which ARCTIC's world frame is not: it is only
+a floor that a model that learnt nothing transferable would reach.
+
+Outputs: ``<out>/per_frame.parquet`` (subject, sequence, frame, mpjpe_ra_mm, pa_mpjpe_mm,
+mean_pose_mpjpe_ra_mm, views_ok, person_views), ``<out>/per_sequence.parquet`` and the flat
+metrics JSON (``mpjpe_ra_mm``, ``mpjpe_ra_mm_std``, ``pa_mpjpe_mm``, ``mean_pose_mpjpe_ra_mm``,
+``n_frames``, ``n_sequences``, ``n_views``, ``person_share``; null where undefined).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from reach import metrics as M
+from reach.body.hand import HandLayer, HandModelData
+from reach.evaluate import mean_pose_model, predict_reach_net, root_relative_joints
+from reach.io import arctic as A
+from reach.io.atomic import atomic_dir, write_json_atomic
+from reach.io.errors import CaptureError, CheckpointError
+from reach.tokens.build import view_inputs
+from reach.tokens.dataset import LABEL_KEYS, VIEW_KEYS, TakeTokens, load_tokens
+
+log = logging.getLogger(__name__)
+
+CROP_M = 0.85
+"""the hand crop's side in metres at the wrist's depth (REACH: half a 1.7 m person's height)."""
+CHUNK = 32
+"""frames decoded and run through the backbones at once (ARCTIC's images are 2800 × 2000)."""
+ARCTIC_FPS = 30.0
+METRIC_KEYS = ("mpjpe_ra_mm", "mpjpe_ra_mm_std", "pa_mpjpe_mm", "mean_pose_mpjpe_ra_mm", "n_frames", "n_sequences",
+               "n_views", "person_share")
+
+
+def check_feature_widths(net_cfg, body_dim: int, hand_dim: int, checkpoint: str | Path) -> None:
+    """The checkpoint's input widths must be the perception backbones' (``CheckpointError``)."""
+    from reach.models.registry import input_mismatch
+
+    bad = input_mismatch(net_cfg, {"body_dim": int(body_dim), "hand_dim": int(hand_dim)})
+    if bad:
+        raise CheckpointError(Path(checkpoint), "REACH-Net was trained on other feature widths than the perception "
+                              "backbones give (" + ", ".join(f"{k} {m} vs {t}" for k, (m, t) in bad.items())
+                              + "): use the perception checkpoints the model's tokens were made with")
+
+
+def hand_boxes(joints: np.ndarray, camera, crop_m: float = CROP_M) -> np.ndarray:
+    """``(T, 2, 3)`` hand crops (centre x, y, side; image px) of both hands in ``camera`` from the
+    GT world joints ``(T, 2, 21, 3)``: the projected centroid of the 21 joints and
+    ``side = fx · crop_m / z_wrist`` (module docstring). NaN where the hand is behind the camera."""
+    J = np.asarray(joints, np.float64)
+    uv = np.asarray(camera.project(J.mean(2)))  # (T, 2, 2), NaN where invalid
+    z = (J[:, :, 0] @ np.asarray(camera.R).T + np.asarray(camera.t))[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        side = np.where(z > 1e-6, camera.K[0, 0] * crop_m / z, np.nan)
+    return np.concatenate([uv, side[..., None]], -1)
+
+
+def _body(body_backend, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``keypoints (B, 17, 3)``, ``regions (B, 4)`` and ``person (B,)`` from the body backend."""
+    res = body_backend(frames)
+    return res.keypoints, res.regions, np.isfinite(res.person_box).all(1)
+
+
+def sequence_tokens(root: Path, subject: str, seq: str, misc: A.ArcticSubject, views: Sequence[int],
+                    labels: Mapping[str, np.ndarray], body_backend, regressor, *, conf_min: float, crop_px: int,
+                    crop_m: float = CROP_M, chunk: int = CHUNK) -> tuple[TakeTokens, np.ndarray]:
+    """One sequence as REACH-Net input: a :class:`TakeTokens` with ``cameras = views`` (in the
+    given order) and the per-(frame, view) person flags ``(T, C)`` of the body backend."""
+    cams = A.arctic_cameras(misc)
+    T = len(labels["label_joints"])
+    per_view, person = [], np.zeros((T, len(views)), bool)
+    for c, v in enumerate(views):
+        cam = cams[v - 1]
+        boxes = hand_boxes(labels["label_joints"], cam, crop_m)
+        parts = []
+        for s in range(0, T, chunk):
+            idx = np.arange(s, min(s + chunk, T))
+            frames = A.read_frames(root, subject, seq, v, idx, misc)
+            kp, regions, found = _body(body_backend, frames)
+            person[idx, c] = found
+            parts.append(view_inputs(frames, kp, regions, cam, body_backend.body, regressor, conf_min, crop_px,
+                                     hand_boxes=boxes[idx]))
+        cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        centre = cam.center
+        cols.update({"cam_R": np.broadcast_to(np.asarray(cam.R, float), (T, 3, 3)).copy(),
+                     "cam_t": np.broadcast_to(np.asarray(cam.t, float), (T, 3)).copy(),
+                     "distance_m": np.linalg.norm(labels["label_joints"][:, :, 0] - centre, axis=-1),
+                     "hand_seg_px": np.zeros((T, 2), np.float32)})
+        per_view.append(cols)
+    tensors = {}
+    for k in VIEW_KEYS:
+        a = np.stack([pv[k] for pv in per_view], 1)  # (T, C, ...)
+        tensors[k] = torch.from_numpy(a) if a.dtype in (bool, np.uint8) else torch.from_numpy(
+            np.nan_to_num(a).astype(np.float32))
+    lab = {k: torch.from_numpy(labels[k]) if labels[k].dtype == bool else
+           torch.from_numpy(np.nan_to_num(labels[k]).astype(np.float32)) for k in LABEL_KEYS}
+    frames = np.broadcast_to(np.arange(T)[:, None] + misc.ioi_offset, (T, len(views))).copy()
+    take = TakeTokens(take=f"{subject}/{seq}", subject=subject, room="arctic", cameras=[str(v) for v in views],
+                      ref_frame=np.arange(T, dtype=np.int64), time_ref=np.arange(T) / ARCTIC_FPS, views=tensors,
+                      labels=lab, frames=frames)
+    return take, person
+
+
+def flat_layers(hands: Mapping[str, HandModelData]) -> list[HandLayer]:
+    """Flat-hand-mean float64 layers (left, right) that θ predictions are posed through."""
+    return [HandLayer(hands[s], flat_hand_mean=True, dtype=torch.float64) for s in A.SIDES]
+
+
+def frame_errors(O_world: np.ndarray, hand_pose: np.ndarray, betas: np.ndarray, labels: Mapping[str, np.ndarray],
+                 layers: Sequence[HandLayer]) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame ``(T,)`` mm: ARCTIC's ``mpjpe.ra`` and PA-MPJPE (mean over the valid hands) of
+    predictions ``O_world (T,2,3,3)``, ``hand_pose (T,2,45)`` flat-hand-mean, ``betas (T,2,k)``
+    against the labels' joints."""
+    valid = np.asarray(labels["label_valid"], bool)
+    gt = np.asarray(labels["label_joints"], np.float64)
+    pred = np.stack([root_relative_joints(layers[h], O_world[:, h], hand_pose[:, h], betas[:, h]) for h in range(2)], 1)
+    gt_rel = gt - gt[:, :, :1]
+    ra = M.arctic_mpjpe_ra(pred[:, 0], gt_rel[:, 0], pred[:, 1], gt_rel[:, 1], valid[:, 0], valid[:, 1])
+    pa = np.stack([M.pa_mpjpe(pred[:, h], gt_rel[:, h], valid=valid[:, h]) for h in range(2)], 1)
+    n = np.isfinite(pa).sum(1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pa_mean = np.where(n > 0, np.where(np.isfinite(pa), pa, 0.0).sum(1) / np.maximum(n, 1), np.nan)
+    return 1000 * ra, 1000 * pa_mean
+
+
+def training_mean_pose(tokens_dir: str | Path) -> dict[str, np.ndarray]:
+    """:func:`reach.evaluate.mean_pose_model` of the training tokens.
+
+    Raises:
+        CaptureError: no training tokens, or a hand without any label.
+    """
+    try:
+        return mean_pose_model(load_tokens(tokens_dir, ("train",)))
+    except ValueError as err:
+        raise CaptureError(Path(tokens_dir) / "train", str(err)) from None
+
+
+def summarize(per_frame: pd.DataFrame, n_sequences: int, n_views: int, person_share: float | None) -> dict:
+    """The flat metrics (module docstring); None (JSON null) where nothing is defined."""
+    def stat(col: str, fn) -> float | None:
+        v = per_frame[col].to_numpy(float)
+        v = v[np.isfinite(v)]
+        return float(fn(v)) if len(v) else None
+
+    return {"mpjpe_ra_mm": stat("mpjpe_ra_mm", np.mean), "mpjpe_ra_mm_std": stat("mpjpe_ra_mm", np.std),
+            "pa_mpjpe_mm": stat("pa_mpjpe_mm", np.mean), "mean_pose_mpjpe_ra_mm": stat("mean_pose_mpjpe_ra_mm", np.mean),
+            "n_frames": int(np.isfinite(per_frame["mpjpe_ra_mm"].to_numpy(float)).sum()), "n_sequences": int(n_sequences),
+            "n_views": int(n_views), "person_share": None if person_share is None else float(person_share)}
+
+
+def run_arctic(root: str | Path, net, body_backend, regressor, mean_pose: Mapping[str, np.ndarray], out: Path,
+               metrics_path: Path, *, views: Sequence[int] = (1, 5), hands: Mapping[str, HandModelData] | None = None,
+               subjects: Sequence[str] | None = None, conf_min: float = 0.3, crop_px: int = 32,
+               checkpoint: str | Path = "model.pt", progress: bool = True) -> dict:
+    """Evaluate ``net`` zero-shot on every sequence under ``root`` (of ``subjects``); writes
+    ``out`` (rewritten atomically) and ``metrics_path``; returns the metrics plus ``seconds``.
+
+    ``body_backend``: the ``body`` perception backend (``.body`` its BodyNet); ``regressor``: the
+    hand regressor; ``mean_pose``: :func:`training_mean_pose`; ``hands``: :func:`reach.io.arctic.
+    hand_models` (default the built-in hand of the twin's size); ``checkpoint``: named in errors.
+
+    Raises:
+        CaptureError: a malformed ARCTIC file (naming it); CheckpointError: feature widths differ.
+    """
+    from tqdm.auto import tqdm
+
+    t0 = time.perf_counter()
+    root = Path(root)
+    views = [int(v) for v in views]
+    for v in views:
+        if v not in A.ALLOCENTRIC_VIEWS:
+            raise ValueError(f"views: expected allocentric view ids 1–8, got {views}")
+    check_feature_widths(net.cfg, body_backend.body.cfg.feature_channels, regressor.cfg.feature_dim, checkpoint)
+    misc = A.read_misc(root)
+    seqs = A.list_sequences(root, subjects)
+    unknown = sorted({s for s, _ in seqs} - set(misc))
+    if unknown:
+        raise CaptureError(A.misc_path(root), f"no cameras for subject(s) {unknown} that raw_seqs holds")
+    hands = hands or A.hand_models(None)
+    layers = flat_layers(hands)
+    body_backend.body.eval()
+    net.eval()
+    rows, n_person, n_view_frames = [], 0, 0
+    for subject, seq in tqdm(seqs, desc="arctic", unit="seq", disable=not progress):
+        labels = A.gt_labels(A.read_mano(root, subject, seq), hands)
+        take, person = sequence_tokens(root, subject, seq, misc[subject], views, labels, body_backend, regressor,
+                                       conf_min=conf_min, crop_px=crop_px, crop_m=net.cfg.nominal_half_height_m)
+        pred = predict_reach_net(net, take, np.arange(len(views)))
+        ra, pa = frame_errors(pred.O_world, pred.hand_pose, pred.betas, labels, layers)
+        T = len(ra)
+        mp = {k: np.repeat(np.asarray(v, np.float64)[None], T, 0) for k, v in mean_pose.items()}
+        mean_ra, _ = frame_errors(mp["O_world"], mp["hand_pose"], mp["betas"], labels, layers)
+        n_person += int(person.sum())
+        n_view_frames += person.size
+        rows.append(pd.DataFrame({"subject": subject, "sequence": seq, "frame": np.arange(T, dtype=np.int64),
+                                  "mpjpe_ra_mm": ra, "pa_mpjpe_mm": pa, "mean_pose_mpjpe_ra_mm": mean_ra,
+                                  "views_ok": take.views["view_ok"].sum(1).numpy().astype(np.int64),
+                                  "person_views": person.sum(1).astype(np.int64)}))
+    frames = pd.concat(rows, ignore_index=True)
+    g = frames.groupby(["subject", "sequence"], sort=True)
+    per_seq = g[["mpjpe_ra_mm", "pa_mpjpe_mm", "mean_pose_mpjpe_ra_mm"]].mean()
+    per_seq["n_frames"] = g.size()
+    per_seq["person_share"] = g["person_views"].sum() / (per_seq["n_frames"] * len(views))
+    per_seq = per_seq.reset_index()
+    summary = summarize(frames, len(seqs), len(views), n_person / n_view_frames if n_view_frames else None)
+    with atomic_dir(out) as tmp:
+        frames.to_parquet(tmp / "per_frame.parquet", index=False)
+        per_seq.to_parquet(tmp / "per_sequence.parquet", index=False)
+    write_json_atomic(metrics_path, summary, allow_nan=False)
+    seconds = time.perf_counter() - t0
+    log.info("arctic: %d sequences, %d frames, %d views in %.1f s", len(seqs), len(frames), len(views), seconds)
+    return {**summary, "seconds": seconds}

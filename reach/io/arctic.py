@@ -1,0 +1,402 @@
+"""Reader of ARCTIC's on-disk layout (the real release, or the twin of ``reach synth-arctic``).
+
+Layout (``root`` is ARCTIC's ``data/arctic_data/data`` or ``pipeline/arctic``)::
+
+    raw_seqs/sNN/<seq>.mano.npy     a pickled dict ``{"right": {...}, "left": {...}}``, each with
+                                    rot (T, 3), pose (T, 45), trans (T, 3), shape (T, 10) or (10,),
+                                    fitting_err (T,)
+    meta/misc.json                  per subject: world2cam (8 × 4 × 4), intris_mat (8 × 3 × 3),
+                                    ioi_offset (int), image_size (9 × [w, h]); other keys ignored
+    images/sNN/<seq>/<view>/<image:05d>.jpg   image = frame + ioi_offset; view 0 egocentric
+                                    (not read here), views 1–8 allocentric
+
+Conventions (ARCTIC's): ``pose`` is MANO θ relative to the hands mean (ARCTIC's layers use
+``flat_hand_mean=False``), ``rot`` the world orientation (axis-angle), ``trans`` MANO's
+translation (added to every joint), metres; ``world2cam`` is ``cam_from_world`` (x_cam =
+R x_world + t); joints are MANO's 16 + 5 tips, which is the canonical 21 order of
+:mod:`reach.body.joints`. The conversion to the flat-hand-mean θ that REACH's labels and
+models use happens in one place, :func:`gt_labels` (``θ_flat = θ + hands_mean``).
+
+``.mano.npy`` files are pickles (``np.load(path, allow_pickle=True).item()`` is how ARCTIC reads
+them). They are read here with the same result but through the restricted unpickler of
+:mod:`reach.body.mano`, which resolves numpy's array reconstruction and nothing else, so a
+foreign file cannot run code.
+
+Every problem with a file raises :class:`reach.io.errors.CaptureError` naming the file (and the
+field inside it), so the CLI prints one line and exits 1.
+"""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+
+from reach.body.hand import HandLayer, HandModelData, build_reach_hand
+from reach.body.joints import to_flat
+from reach.io.capture import read_json
+from reach.io.errors import CaptureError
+
+__all__ = [
+    "SIDES",
+    "ALLOCENTRIC_VIEWS",
+    "MISC_FILE",
+    "TWIN_HAND_LENGTH_M",
+    "TWIN_HAND_WIDTH_M",
+    "ArcticSubject",
+    "misc_path",
+    "read_misc",
+    "list_sequences",
+    "mano_path",
+    "read_mano",
+    "image_path",
+    "read_frames",
+    "arctic_cameras",
+    "hand_models",
+    "gt_labels",
+    "gt_joints",
+]
+
+SIDES = ("left", "right")
+"""hand order of every array here (REACH's: 0 left, 1 right)."""
+ALLOCENTRIC_VIEWS = tuple(range(1, 9))
+MISC_FILE = Path("meta") / "misc.json"
+TWIN_HAND_LENGTH_M = 0.18
+TWIN_HAND_WIDTH_M = 0.085
+"""the size of the twin's built-in hands (``reach.synth.arctic``)."""
+ROTATION_TOL = 1e-4
+"""max |R^T R - I| accepted for the rotation of a world2cam (ARCTIC stores float32-rounded ones)."""
+_N_ALLO = len(ALLOCENTRIC_VIEWS)
+_MANO_FIELDS = {"rot": 3, "pose": 45, "trans": 3, "shape": 10}
+
+
+# --------------------------------------------------------------------------------------------
+# meta/misc.json
+
+
+@dataclass(frozen=True, eq=False)
+class ArcticSubject:
+    """One subject's cameras from ``meta/misc.json``.
+
+    Attributes:
+        world2cam: ``(8, 4, 4)`` cam_from_world of the allocentric views 1–8 (metres).
+        K: ``(8, 3, 3)`` their intrinsics (px; ``intris_mat`` in the file).
+        ioi_offset: image index = frame + ``ioi_offset``.
+        image_size: ``[w, h]`` per view 0–8 (index = view id; view 0 egocentric).
+    """
+
+    world2cam: np.ndarray
+    K: np.ndarray
+    ioi_offset: int
+    image_size: list[list[int]]
+
+    def size(self, view: int) -> tuple[int, int]:
+        """``(width, height)`` px of allocentric ``view`` (1–8)."""
+        _check_view(view)
+        w, h = self.image_size[view]
+        return int(w), int(h)
+
+
+def _check_view(view: int) -> None:
+    if isinstance(view, bool) or not isinstance(view, (int, np.integer)) or int(view) not in ALLOCENTRIC_VIEWS:
+        raise ValueError(f"view: expected an allocentric view id 1–8, got {view!r}")
+
+
+def misc_path(root: str | PathLike[str]) -> Path:
+    return Path(root) / MISC_FILE
+
+
+def _matrices(value: Any, path: Path, field: str, shape: tuple[int, ...]) -> np.ndarray:
+    def numbers(v: Any) -> bool:
+        if isinstance(v, list):
+            return all(numbers(x) for x in v)
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    if not isinstance(value, list) or not numbers(value):
+        raise CaptureError(path, f"expected nested lists of numbers of shape {shape}", field)
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except ValueError:
+        raise CaptureError(path, f"expected shape {shape}, got a ragged nested list", field) from None
+    if arr.shape != shape:
+        raise CaptureError(path, f"expected shape {shape}, got {arr.shape}", field)
+    if not np.isfinite(arr).all():
+        bad = np.argwhere(~np.isfinite(arr))[0].tolist()
+        raise CaptureError(path, f"contains non-finite values (NaN or inf), first at index {bad}", field)
+    return arr
+
+
+def _subject(sid: str, d: Any, path: Path) -> ArcticSubject:
+    if not isinstance(d, Mapping):
+        raise CaptureError(path, f"expected a JSON object, got {type(d).__name__}", sid)
+    for key in ("world2cam", "intris_mat", "ioi_offset", "image_size"):
+        if key not in d:
+            raise CaptureError(path, "missing required field", f"{sid}.{key}")
+    w2c = _matrices(d["world2cam"], path, f"{sid}.world2cam", (_N_ALLO, 4, 4))
+    for v in range(_N_ALLO):
+        f = f"{sid}.world2cam[{v}]"
+        if not np.allclose(w2c[v, 3], [0, 0, 0, 1], atol=1e-6):
+            raise CaptureError(path, f"last row must be [0, 0, 0, 1], got {w2c[v, 3].tolist()}", f)
+        R = w2c[v, :3, :3]
+        err = float(np.abs(R.T @ R - np.eye(3)).max())
+        if err > ROTATION_TOL or np.linalg.det(R) < 0:
+            raise CaptureError(path, f"rotation part is not a rotation (max |R^T R - I| = {err:.3g}, "
+                                     f"det = {np.linalg.det(R):.4f})", f)
+    K = _matrices(d["intris_mat"], path, f"{sid}.intris_mat", (_N_ALLO, 3, 3))
+    for v in range(_N_ALLO):
+        k = K[v]
+        if not (k[0, 0] > 0 and k[1, 1] > 0) or np.any(k[2] != [0, 0, 1]) or k[1, 0] != 0:
+            raise CaptureError(path, f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got "
+                                     f"{k.tolist()}", f"{sid}.intris_mat[{v}]")
+    off = d["ioi_offset"]
+    if isinstance(off, bool) or not isinstance(off, int) or off < 0:
+        raise CaptureError(path, f"expected an integer >= 0, got {off!r}", f"{sid}.ioi_offset")
+    sizes = d["image_size"]
+    if (not isinstance(sizes, list) or len(sizes) != _N_ALLO + 1
+            or not all(isinstance(s, list) and len(s) == 2 and all(isinstance(x, int) and not isinstance(x, bool)
+                                                                   and 0 < x <= 65536 for x in s) for s in sizes)):
+        raise CaptureError(path, f"expected {_N_ALLO + 1} pairs [w, h] of positive integers (views 0–8)",
+                           f"{sid}.image_size")
+    return ArcticSubject(world2cam=w2c, K=K, ioi_offset=int(off), image_size=[list(s) for s in sizes])
+
+
+def read_misc(root: str | PathLike[str]) -> dict[str, ArcticSubject]:
+    """``meta/misc.json`` → ``{subject: ArcticSubject}``, validated.
+
+    Raises:
+        CaptureError: the file is missing, not JSON, or a subject misses a key or holds a matrix
+            of the wrong shape or non-finite values (the message names the file and the field).
+    """
+    path = misc_path(root)
+    raw = read_json(path, CaptureError)
+    if not isinstance(raw, Mapping) or not raw:
+        raise CaptureError(path, "expected a JSON object {subject: {world2cam, intris_mat, ioi_offset, image_size}}")
+    return {str(sid): _subject(str(sid), d, path) for sid, d in sorted(raw.items())}
+
+
+# --------------------------------------------------------------------------------------------
+# raw_seqs/sNN/<seq>.mano.npy
+
+
+def mano_path(root: str | PathLike[str], subject: str, seq: str) -> Path:
+    return Path(root) / "raw_seqs" / subject / f"{seq}.mano.npy"
+
+
+def list_sequences(root: str | PathLike[str], subjects: Sequence[str] | None = None) -> list[tuple[str, str]]:
+    """Every ``(subject, seq)`` with a ``raw_seqs/<subject>/<seq>.mano.npy`` (sorted), of
+    ``subjects`` (default all).
+
+    Raises:
+        CaptureError: no ``raw_seqs`` directory, a requested subject has none, or none at all.
+    """
+    base = Path(root) / "raw_seqs"
+    if not base.is_dir():
+        raise CaptureError(base, "directory missing (is arctic.root the ARCTIC data root?)")
+    found = sorted((d.name, f.name[: -len(".mano.npy")]) for d in base.iterdir() if d.is_dir()
+                   for f in d.glob("*.mano.npy"))
+    if subjects is not None:
+        missing = sorted(set(subjects) - {s for s, _ in found})
+        if missing:
+            raise CaptureError(base, f"no sequences of subject(s) {missing}")
+        found = [(s, q) for s, q in found if s in set(subjects)]
+    if not found:
+        raise CaptureError(base, "no <subject>/<seq>.mano.npy files")
+    return found
+
+
+def _load_pickled_npy(path: Path) -> Any:
+    """What ``np.load(path, allow_pickle=True)`` returns for a pickled object array, through the
+    restricted unpickler (numpy arrays only)."""
+    from reach.body.mano import RestrictedUnpickler, UnsafePickleError
+
+    with open(path, "rb") as fh:
+        try:
+            version = np.lib.format.read_magic(fh)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+            else:
+                shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+        except (ValueError, OSError, EOFError) as err:
+            raise CaptureError(path, f"not a .npy file ({err})") from None
+        if dtype != np.dtype(object):
+            raise CaptureError(path, f"expected a pickled dict (dtype object), got an array of dtype {dtype} "
+                                     f"shape {shape}")
+        try:
+            obj = RestrictedUnpickler(fh, encoding="latin1").load()
+        except UnsafePickleError as err:
+            raise CaptureError(path, str(err)) from None
+        except (pickle.UnpicklingError, EOFError, TypeError, ValueError, AttributeError, IndexError) as err:
+            raise CaptureError(path, f"not a readable pickle ({type(err).__name__}: {err})") from None
+    if isinstance(obj, np.ndarray) and obj.dtype == object and obj.shape == ():
+        return obj.item()
+    return obj
+
+
+def read_mano(root: str | PathLike[str], subject: str, seq: str) -> dict[str, dict[str, np.ndarray]]:
+    """One sequence's MANO parameters ``{side: {rot (T,3), pose (T,45), trans (T,3), shape (T,10),
+    fitting_err (T,)}}`` (float64; ``shape`` given as ``(10,)`` is broadcast to every frame;
+    ``pose`` hands-mean-relative, as in the file).
+
+    Raises:
+        CaptureError: the file is missing or not a pickled dict of both hands with these fields,
+            shapes and finite values (naming the file and the field).
+    """
+    path = mano_path(root, subject, seq)
+    if not path.is_file():
+        raise CaptureError(path, "file missing")
+    raw = _load_pickled_npy(path)
+    if not isinstance(raw, Mapping):
+        raise CaptureError(path, f"expected a dict with 'right' and 'left', got {type(raw).__name__}")
+    out: dict[str, dict[str, np.ndarray]] = {}
+    T = None
+    for side in SIDES:
+        if side not in raw:
+            raise CaptureError(path, "missing required field", side)
+        d = raw[side]
+        if not isinstance(d, Mapping):
+            raise CaptureError(path, f"expected a dict of arrays, got {type(d).__name__}", side)
+        hand = {}
+        for key in (*_MANO_FIELDS, "fitting_err"):
+            if key not in d:
+                raise CaptureError(path, "missing required field", f"{side}.{key}")
+            a = d[key]
+            if not isinstance(a, np.ndarray) or a.dtype.kind not in "iuf":
+                raise CaptureError(path, f"expected a numeric array, got {type(a).__name__}"
+                                         + (f" of dtype {a.dtype}" if isinstance(a, np.ndarray) else ""),
+                                   f"{side}.{key}")
+            hand[key] = np.asarray(a, np.float64)
+        T = len(hand["rot"]) if T is None else T
+        if hand["shape"].shape == (10,):
+            hand["shape"] = np.broadcast_to(hand["shape"], (T, 10)).copy()
+        for key, width in _MANO_FIELDS.items():
+            if hand[key].shape != (T, width):
+                raise CaptureError(path, f"expected shape ({T}, {width}), got {hand[key].shape}", f"{side}.{key}")
+        if hand["fitting_err"].shape != (T,):
+            raise CaptureError(path, f"expected shape ({T},), got {hand['fitting_err'].shape}", f"{side}.fitting_err")
+        for key, a in hand.items():
+            if not np.isfinite(a).all():
+                raise CaptureError(path, f"contains non-finite values (NaN or inf), first at frame "
+                                         f"{int(np.argwhere(~np.isfinite(a))[0][0])}", f"{side}.{key}")
+        out[side] = hand
+    if T == 0:
+        raise CaptureError(path, "holds no frames")
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# images
+
+
+def image_path(root: str | PathLike[str], subject: str, seq: str, view: int, frame: int, misc: ArcticSubject) -> Path:
+    """``images/<subject>/<seq>/<view>/<frame + ioi_offset:05d>.jpg``."""
+    _check_view(view)
+    return Path(root) / "images" / subject / seq / str(int(view)) / f"{int(frame) + misc.ioi_offset:05d}.jpg"
+
+
+def read_frames(root: str | PathLike[str], subject: str, seq: str, view: int, frames: Sequence[int],
+                misc: ArcticSubject) -> np.ndarray:
+    """``(B, H, W, 3)`` BGR uint8 images of allocentric ``view`` at the MANO ``frames``.
+
+    Raises:
+        CaptureError: an image is missing, cannot be decoded, or is not the ``image_size`` that
+            ``misc.json`` gives for the view (naming the image).
+    """
+    w, h = misc.size(view)
+    out = np.empty((len(frames), h, w, 3), np.uint8)
+    for i, f in enumerate(frames):
+        path = image_path(root, subject, seq, view, f, misc)
+        if not path.is_file():
+            raise CaptureError(path, f"image missing (frame {int(f)} of {subject}/{seq}, view {view}, "
+                                     f"ioi_offset {misc.ioi_offset})")
+        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if img is None:
+            raise CaptureError(path, "could not be decoded (not a JPEG, truncated or corrupt)")
+        if img.shape[:2] != (h, w):
+            raise CaptureError(path, f"image is {img.shape[1]}x{img.shape[0]} px, meta/misc.json says {w}x{h} "
+                                     f"for view {view}")
+        out[i] = img
+    return out
+
+
+def arctic_cameras(misc: ArcticSubject):
+    """The allocentric views 1–8 as ``PinholeCamera`` s (list index = view − 1; no distortion:
+    ARCTIC's images are undistorted). The egocentric view 0 moves with the head and is skipped."""
+    from reach.geometry.cameras import PinholeCamera
+
+    cams = []
+    for v in ALLOCENTRIC_VIEWS:
+        w, h = misc.size(v)
+        T = misc.world2cam[v - 1]
+        cams.append(PinholeCamera(width=w, height=h, K=misc.K[v - 1].copy(), dist=np.zeros(5), R=T[:3, :3].copy(),
+                                  t=T[:3, 3].copy()))
+    return cams
+
+
+# --------------------------------------------------------------------------------------------
+# hands
+
+
+def hand_models(mano_dir: str | PathLike[str] | None = None) -> dict[str, HandModelData]:
+    """The hand model per side: real MANO from ``mano_dir/MANO_{LEFT,RIGHT}.pkl`` when given
+    (``arctic.mano_dir``; fingertips in the smplx convention ARCTIC uses), else the built-in
+    reach-hand of the twin's size (``build_reach_hand(side, 0.18, 0.085)``), which reproduces the
+    twin's joints exactly. REACH-Net's θ/β are scored through the same models.
+
+    Raises:
+        CaptureError: a MANO file is missing or malformed.
+    """
+    if mano_dir is None:
+        return {s: build_reach_hand(s, TWIN_HAND_LENGTH_M, TWIN_HAND_WIDTH_M) for s in SIDES}
+    from reach.body.mano import load_mano
+    from reach.io.errors import FileFieldError
+
+    out = {}
+    for s in SIDES:
+        path = Path(mano_dir) / f"MANO_{s.upper()}.pkl"
+        if not path.is_file():
+            raise CaptureError(path, "MANO model file missing (arctic.mano_dir)")
+        try:
+            out[s] = load_mano(path, side=s, tips="smplx")
+        except FileFieldError as err:
+            raise CaptureError(err.path, err.detail, err.field) from None
+    return out
+
+
+def gt_labels(mano: Mapping[str, Mapping[str, np.ndarray]], hands: Mapping[str, HandModelData]) -> dict[str, np.ndarray]:
+    """REACH label columns ``(T, 2, …)`` (hand 0 left, 1 right) from one sequence's MANO params.
+
+    ``label_hand_pose`` is **flat-hand-mean** (``θ_file + hands_mean`` of the side's model, the
+    boundary between ARCTIC's and REACH's conventions); ``label_global_orient`` world axis-angle;
+    ``label_betas`` the shape; ``label_joints`` world joints (m, canonical 21 = ARCTIC order)
+    through a flat-hand-mean layer with ``trans`` as MANO's translation; ``label_valid`` all True
+    (:func:`read_mano` rejects non-finite values).
+    """
+    T = len(mano[SIDES[0]]["rot"])
+    cols = {"label_valid": np.ones((T, 2), bool), "label_global_orient": np.zeros((T, 2, 3)),
+            "label_hand_pose": np.zeros((T, 2, 45)), "label_betas": np.zeros((T, 2, 10)),
+            "label_joints": np.zeros((T, 2, 21, 3))}
+    for h, side in enumerate(SIDES):
+        m, data = mano[side], hands[side]
+        flat = to_flat(np.asarray(m["pose"], np.float64), data.hands_mean)
+        layer = HandLayer(data, flat_hand_mean=True, dtype=torch.float64)
+        betas = np.asarray(m["shape"], np.float64)[:, :layer.num_betas]
+        with torch.no_grad():
+            j = layer(torch.as_tensor(m["rot"], dtype=torch.float64), torch.as_tensor(flat),
+                      torch.as_tensor(betas), torch.as_tensor(m["trans"], dtype=torch.float64)).joints.numpy()
+        cols["label_global_orient"][:, h] = m["rot"]
+        cols["label_hand_pose"][:, h] = flat
+        cols["label_betas"][:, h, :betas.shape[1]] = betas
+        cols["label_joints"][:, h] = j
+    return cols
+
+
+def gt_joints(mano: Mapping[str, Mapping[str, np.ndarray]], hands: Mapping[str, HandModelData]) -> np.ndarray:
+    """World joints ``(T, 2, 21, 3)`` (m; hand 0 left, 1 right) of both hands: see :func:`gt_labels`."""
+    return gt_labels(mano, hands)["label_joints"]
