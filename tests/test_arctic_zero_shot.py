@@ -15,12 +15,12 @@ import torch
 import yaml
 from typer.testing import CliRunner
 
-from reach import arctic as R
+from reach.arctic import zero_shot as R
 from reach.body.hand import HandLayer, build_reach_hand
 from reach.cli import app
 from reach.evaluate import mean_pose_model, predict_reach_net
 from reach.geometry.rotations import matrix_to_axis_angle
-from reach.io import arctic as A
+from reach.arctic import reader as A
 from reach.io.errors import CheckpointError
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
 from reach.perception import body_model as bm

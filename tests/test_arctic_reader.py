@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from reach.body.hand import HandLayer, build_reach_hand
-from reach.io import arctic as A
+from reach.arctic import reader as A
 from reach.io.errors import CaptureError
 from reach.synth import arctic as S
 

@@ -26,7 +26,7 @@ first is REACH-Net's reference camera). Per sequence and view:
 
 Scoring (:func:`frame_errors`): ARCTIC's ``mpjpe.ra`` (:func:`reach.metrics.arctic_mpjpe_ra`,
 wrist-aligned MPJPE averaged over the valid hands of each frame) of the 21 joints posed from the
-predicted world orientation, θ and β through the hand model (:func:`reach.io.arctic.hand_models`)
+predicted world orientation, θ and β through the hand model (:func:`reach.arctic.reader.hand_models`)
 vs the GT joints, both root-relative; PA-MPJPE (per hand, averaged over hands) for reference;
 and the trivial **mean-pose reference** (the REACH training labels' mean θ, β and world
 orientation, :func:`reach.evaluate.mean_pose_model`) on the same frames. The mean world
@@ -53,7 +53,7 @@ import torch
 from reach import metrics as M
 from reach.body.hand import HandLayer, HandModelData
 from reach.evaluate import mean_pose_model, predict_reach_net, root_relative_joints
-from reach.io import arctic as A
+from reach.arctic import reader as A
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.errors import CaptureError, CheckpointError
 from reach.tokens.build import view_inputs
@@ -194,7 +194,7 @@ def run_arctic(root: str | Path, net, body_backend, regressor, mean_pose: Mappin
     ``out`` (rewritten atomically) and ``metrics_path``; returns the metrics plus ``seconds``.
 
     ``body_backend``: the ``body`` perception backend (``.body`` its BodyNet); ``regressor``: the
-    hand regressor; ``mean_pose``: :func:`training_mean_pose`; ``hands``: :func:`reach.io.arctic.
+    hand regressor; ``mean_pose``: :func:`training_mean_pose`; ``hands``: :func:`reach.arctic.reader.
     hand_models` (default the built-in hand of the twin's size); ``checkpoint``: named in errors.
 
     Raises:
