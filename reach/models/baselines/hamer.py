@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from reach.models.baselines.common import SingleViewBaseline, crop_images, mlp, n_params
+from reach.perception.hand_regressor import HandRegressor, HandRegressorConfig
 
 _PIXEL_MEAN, _PIXEL_STD = 0.45, 0.25  # the hand regressor's input normalisation (BGR)
 
@@ -44,20 +45,16 @@ class HamerConfig:
 
 
 class ViT(nn.Module):
-    """The hand regressor's ViT layout (patch_embed, cls_token, pos_embed, blocks, norm):
+    """The hand regressor's ViT (its patch_embed, cls_token, pos_embed, blocks and norm, built by
+    :class:`reach.perception.hand_regressor.HandRegressor` itself, without its heads):
     ``(n, 3, S, S)`` normalised crops → tokens ``(n, 1 + (S/patch)², dim)`` after every block."""
 
     def __init__(self, cfg: HamerConfig):
         super().__init__()
-        n = (cfg.crop_px // cfg.patch) ** 2
-        self.patch_embed = nn.Conv2d(3, cfg.dim, cfg.patch, stride=cfg.patch)
-        self.cls_token = nn.Parameter(torch.zeros(1, 1, cfg.dim))
-        self.pos_embed = nn.Parameter(torch.randn(1, n + 1, cfg.dim) * 0.02)
-        self.blocks = nn.ModuleList(
-            nn.TransformerEncoderLayer(cfg.dim, cfg.heads, int(round(cfg.mlp_ratio * cfg.dim)), cfg.dropout,
-                                       activation="gelu", batch_first=True, norm_first=True)
-            for _ in range(cfg.depth))
-        self.norm = nn.LayerNorm(cfg.dim)
+        r = HandRegressor(HandRegressorConfig(input_size=cfg.crop_px, patch=cfg.patch, dim=cfg.dim, depth=cfg.depth,
+                                              heads=cfg.heads, mlp_ratio=cfg.mlp_ratio, dropout=cfg.dropout))
+        self.patch_embed, self.cls_token, self.pos_embed = r.patch_embed, r.cls_token, r.pos_embed
+        self.blocks, self.norm = r.blocks, r.norm
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         tok = self.patch_embed(x).flatten(2).transpose(1, 2)
