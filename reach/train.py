@@ -284,6 +284,7 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg, s: TrainSettings, 
             shutil.rmtree(curves_dir)  # a fresh run starts fresh curves
         curves = Curves(curves_dir)
     last: dict[str, float] = {}
+    val: dict[str, float] = {}
     bar = tqdm(range(step0, s.steps), desc=f"train s{s.stage}", unit="step", disable=not progress or rank != 0)
     for step in bar:
         batch = shard_batch(sampler(s.sequences), rank, world)
@@ -304,15 +305,15 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg, s: TrainSettings, 
             curves(done, {**last, "grad_norm": float(grad_norm)})
             bar.set_postfix(loss=f"{last['loss_total']:.3f}")
         if rank == 0 and val_takes and (done % s.val_every == 0 or done == s.steps):
-            curves(done, val_scores(model, val_takes, windows, layers, s))
+            val = val_scores(model, val_takes, windows, layers, s)
+            curves(done, val)
         if rank == 0 and (done % s.ckpt_every == 0 or done == s.steps):
             _save_state(out / STATE_FILE, model, model_name, opt, done, gen, cfg, s)
     summary = {"model": model_name, "pretrained": copied, "stage": s.stage, "steps": s.steps, "world_size": world,
                "seconds": round(time.perf_counter() - t0, 2), "train_takes": len(train_takes),
                "val_takes": len(val_takes), **last}
     if rank == 0:
-        final = val_scores(model, val_takes, windows, layers, s) if val_takes else {}
-        summary.update(final)
+        summary.update(val)  # the last step is always validated
         curves.close()
         save_checkpoint(out / MODEL_FILE, model_name, cfg, model.state_dict(),
                         meta={"model": model_name, "stage": s.stage, "settings": to_jsonable(asdict(s)), "train_subjects":
