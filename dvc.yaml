@@ -204,7 +204,7 @@ stages:
       reach_net_s1: pipeline/train/s1
       reach_net: pipeline/train/s2
     do:
-      cmd: reach evaluate ${key} --model reach_net --checkpoint ${item}/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --out pipeline/eval/${key} --metrics reports/metrics/${key}.json
+      cmd: reach evaluate ${key} --checkpoint ${item}/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --out pipeline/eval/${key} --metrics reports/metrics/${key}.json
       deps:
         - ${item}
         - pipeline/tokens
@@ -222,7 +222,7 @@ stages:
         - reports/metrics/${key}.json:
             cache: false
   evaluate_mean_pose:
-    cmd: reach evaluate mean_pose --model mean_pose --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --triangulate pipeline/triangulate --out pipeline/eval/mean_pose --metrics reports/metrics/mean_pose.json
+    cmd: reach evaluate mean_pose --mean-pose --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --triangulate pipeline/triangulate --out pipeline/eval/mean_pose --metrics reports/metrics/mean_pose.json
     deps:
       - pipeline/tokens
       - pipeline/truth
@@ -238,6 +238,247 @@ stages:
     metrics:
       - reports/metrics/mean_pose.json:
           cache: false
+  baselines:
+    foreach: ${baselines.names}
+    do:
+      cmd: >-
+        reach train-baseline ${item} --tokens pipeline/tokens --perception pipeline/perception
+        --out pipeline/train/${item} --curves reports/train/${item}
+        && reach evaluate ${item} --checkpoint pipeline/train/${item}/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
+        --out pipeline/eval/${item} --metrics reports/metrics/${item}.json
+      deps:
+        - pipeline/tokens
+        - pipeline/perception
+        - pipeline/truth
+        - pipeline/sync
+        - reach/train.py
+        - reach/models
+        - reach/tokens/dataset.py
+        - reach/evaluate.py
+        - reach/metrics.py
+      params:
+        - base.seed
+        - baselines
+        - perception.body
+        - perception.hand_regressor
+        - train.sequences
+        - train.frames
+        - train.weight_decay
+        - train.grad_clip
+        - train.val_every
+        - train.ckpt_every
+        - train.threads
+        - train.loss
+        - train.s2
+        - evaluate
+      outs:
+        - pipeline/train/${item}
+        - pipeline/eval/${item}
+        - reports/train/${item}:
+            cache: false
+      metrics:
+        - reports/metrics/${item}.json:
+            cache: false
+  ablations:
+    foreach: ${ablations}
+    do:
+      cmd: >-
+        reach train --stage 1 --ablation ${key} --tokens pipeline/tokens --out pipeline/train/${key}/s1
+        --curves reports/train/${key}_s1
+        && reach train --stage 2 --ablation ${key} --tokens pipeline/tokens --init pipeline/train/${key}/s1/model.pt
+        --out pipeline/train/${key}/s2 --curves reports/train/${key}_s2
+        && reach evaluate ${key} --checkpoint pipeline/train/${key}/s2/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
+        --out pipeline/eval/${key} --metrics reports/metrics/${key}.json
+      deps:
+        - pipeline/tokens
+        - pipeline/truth
+        - pipeline/sync
+        - reach/train.py
+        - reach/models
+        - reach/tokens/dataset.py
+        - reach/evaluate.py
+        - reach/metrics.py
+      params:
+        - base.seed
+        - ablations.${key}
+        - reach_net
+        - train
+        - evaluate
+      outs:
+        - pipeline/train/${key}
+        - pipeline/eval/${key}
+        - reports/train/${key}_s1:
+            cache: false
+        - reports/train/${key}_s2:
+            cache: false
+      metrics:
+        - reports/metrics/${key}.json:
+            cache: false
+  cross_room:
+    cmd: >-
+      reach train --stage 1 --room ${cross_room.train_room} --tokens pipeline/tokens --out pipeline/train/cross_room/s1
+      --curves reports/train/cross_room_s1
+      && reach train --stage 2 --room ${cross_room.train_room} --tokens pipeline/tokens
+      --init pipeline/train/cross_room/s1/model.pt --out pipeline/train/cross_room/s2 --curves reports/train/cross_room_s2
+      && reach evaluate cross_room --checkpoint pipeline/train/cross_room/s2/model.pt --room ${cross_room.test_room}
+      --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --out pipeline/eval/cross_room --metrics reports/metrics/cross_room.json
+    deps:
+      - pipeline/tokens
+      - pipeline/truth
+      - pipeline/sync
+      - reach/train.py
+      - reach/models
+      - reach/tokens/dataset.py
+      - reach/evaluate.py
+      - reach/metrics.py
+    params:
+      - base.seed
+      - cross_room
+      - reach_net
+      - train
+      - evaluate
+    outs:
+      - pipeline/train/cross_room
+      - pipeline/eval/cross_room
+      - reports/train/cross_room_s1:
+          cache: false
+      - reports/train/cross_room_s2:
+          cache: false
+    metrics:
+      - reports/metrics/cross_room.json:
+          cache: false
+  arctic:
+    cmd: reach arctic --root ${arctic.root} --checkpoint pipeline/train/s2/model.pt --perception pipeline/perception --tokens pipeline/tokens --out pipeline/eval/arctic --metrics reports/metrics/arctic.json
+    deps:
+      - ${arctic.root}
+      - pipeline/train/s2
+      - pipeline/perception
+      - pipeline/tokens
+      - reach/arctic
+      - reach/io
+      - reach/evaluate.py
+      - reach/metrics.py
+      - reach/train.py
+      - reach/models
+      - reach/tokens/build.py
+      - reach/tokens/dataset.py
+      - reach/perception
+      - reach/body
+      - reach/geometry
+    params:
+      - arctic
+      - perception.body
+      - perception.hand_regressor
+      - body2d.person_score_min
+      - tokens.conf_min
+      - tokens.crop_px
+      - tokens.threads
+    outs:
+      - pipeline/eval/arctic
+    metrics:
+      - reports/metrics/arctic.json:
+          cache: false
+  report:
+    cmd: reach report --metrics reports/metrics --eval pipeline/eval --captures pipeline/captures --curves reports/train --twin-stats reports/twin_stats.json --tokens pipeline/tokens --tables reports/tables --figures reports/figures --readme reports/README.md
+    deps:
+      - reports/metrics/hamer.json
+      - reports/metrics/wilor.json
+      - reports/metrics/arcticnet_sf.json
+      - reports/metrics/arcticnet_lstm.json
+      - reports/metrics/body2hands.json
+      - reports/metrics/mean_pose.json
+      - reports/metrics/reach_net.json
+      - reports/metrics/reach_net_s1.json
+      - reports/metrics/no_multiview.json
+      - reports/metrics/no_body.json
+      - reports/metrics/no_autoregressive.json
+      - reports/metrics/no_ray_embedding.json
+      - reports/metrics/cross_room.json
+      - reports/metrics/arctic.json
+      - reports/metrics/annotation.json
+      - pipeline/eval/hamer
+      - pipeline/eval/wilor
+      - pipeline/eval/arcticnet_sf
+      - pipeline/eval/arcticnet_lstm
+      - pipeline/eval/body2hands
+      - pipeline/eval/mean_pose
+      - pipeline/eval/reach_net
+      - pipeline/eval/reach_net_s1
+      - pipeline/eval/no_multiview
+      - pipeline/eval/no_body
+      - pipeline/eval/no_autoregressive
+      - pipeline/eval/no_ray_embedding
+      - pipeline/eval/cross_room
+      - reports/train/s1
+      - reports/train/s2
+      - reports/train/hamer
+      - reports/train/wilor
+      - reports/train/arcticnet_sf
+      - reports/train/arcticnet_lstm
+      - reports/train/body2hands
+      - reports/train/no_multiview_s1
+      - reports/train/no_multiview_s2
+      - reports/train/no_body_s1
+      - reports/train/no_body_s2
+      - reports/train/no_autoregressive_s1
+      - reports/train/no_autoregressive_s2
+      - reports/train/no_ray_embedding_s1
+      - reports/train/no_ray_embedding_s2
+      - reports/train/cross_room_s1
+      - reports/train/cross_room_s2
+      - reports/twin_stats.json
+      - pipeline/tokens
+      - pipeline/captures
+      - reach/report
+      - reach/stats.py
+      - reach/annotate/accuracy.py
+    params:
+      - cross_room.test_room
+    outs:
+      - reports/tables/baselines.md:
+          cache: false
+      - reports/tables/baselines.tex:
+          cache: false
+      - reports/tables/baselines.csv:
+          cache: false
+      - reports/tables/distance.md:
+          cache: false
+      - reports/tables/distance.tex:
+          cache: false
+      - reports/tables/distance.csv:
+          cache: false
+      - reports/tables/ablations.md:
+          cache: false
+      - reports/tables/ablations.tex:
+          cache: false
+      - reports/tables/ablations.csv:
+          cache: false
+      - reports/tables/generalisation.md:
+          cache: false
+      - reports/tables/generalisation.tex:
+          cache: false
+      - reports/tables/generalisation.csv:
+          cache: false
+      - reports/tables/annotation_accuracy.md:
+          cache: false
+      - reports/tables/annotation_accuracy.tex:
+          cache: false
+      - reports/tables/annotation_accuracy.csv:
+          cache: false
+      - reports/tables/dataset.md:
+          cache: false
+      - reports/tables/dataset.tex:
+          cache: false
+      - reports/tables/dataset.csv:
+          cache: false
+      - reports/figures/qualitative.png:
+          cache: false
+      - reports/figures/trajectory.png:
+          cache: false
+      - reports/figures/curves.png:
+          cache: false
+      - reports/README.md:
+          cache: false
 plots:
   - reports/train/perception/person_detector/plots/metrics:
       x: step
@@ -250,4 +491,34 @@ plots:
   - reports/train/s1/plots/metrics:
       x: step
   - reports/train/s2/plots/metrics:
+      x: step
+  - reports/train/hamer/plots/metrics:
+      x: step
+  - reports/train/wilor/plots/metrics:
+      x: step
+  - reports/train/arcticnet_sf/plots/metrics:
+      x: step
+  - reports/train/arcticnet_lstm/plots/metrics:
+      x: step
+  - reports/train/body2hands/plots/metrics:
+      x: step
+  - reports/train/no_multiview_s1/plots/metrics:
+      x: step
+  - reports/train/no_multiview_s2/plots/metrics:
+      x: step
+  - reports/train/no_body_s1/plots/metrics:
+      x: step
+  - reports/train/no_body_s2/plots/metrics:
+      x: step
+  - reports/train/no_autoregressive_s1/plots/metrics:
+      x: step
+  - reports/train/no_autoregressive_s2/plots/metrics:
+      x: step
+  - reports/train/no_ray_embedding_s1/plots/metrics:
+      x: step
+  - reports/train/no_ray_embedding_s2/plots/metrics:
+      x: step
+  - reports/train/cross_room_s1/plots/metrics:
+      x: step
+  - reports/train/cross_room_s2/plots/metrics:
       x: step

@@ -71,6 +71,7 @@ tokens:
   stride: 1
   labels: annotations
   conf_min: 0.3
+  crop_px: 64
   threads: 2
 reach_net:
   pose_dim: 64
@@ -83,19 +84,21 @@ reach_net:
   ray_freqs: 4
   dropout: 0.1
 train:
-  sequences: 8
+  # demo scale: the full model, its four ablations, cross-room and the baselines all train within
+  # the experiments' CPU budget (paper: 8 sequences, 60k steps per stage: profiles/paper.yaml)
+  sequences: 4
   frames: 4
   lr: 0.0003
   weight_decay: 0.01
   grad_clip: 1.0
-  val_every: 100
-  ckpt_every: 100
+  val_every: 75
+  ckpt_every: 75
   threads: 2
   s1:
-    steps: 400
+    steps: 150
     cameras: 4
   s2:
-    steps: 400
+    steps: 150
     cameras: 2
     lr: 0.0001
   loss:
@@ -108,3 +111,25 @@ train:
 evaluate:
   n_cameras: 2
   clip_s: 1.0
+ablations:  # each trains both stages like the full model with one component removed
+  no_multiview:
+    cameras: 1
+  no_body:
+    use_body: false
+  no_autoregressive:
+    autoregressive: false
+  no_ray_embedding:
+    ray_after_first: false
+baselines:
+  names: [hamer, wilor, arcticnet_sf, arcticnet_lstm, body2hands]
+  steps: null  # null: train.s2.steps, as the paper fine-tunes them for its second stage's iterations
+  lr: 0.0003
+cross_room:
+  train_room: living_a
+  test_room: living_b
+arctic:
+  root: pipeline/arctic
+  views:
+  - 1
+  - 5
+  mano_dir: null

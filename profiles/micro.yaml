@@ -49,3 +49,6 @@ train:
   s2:
     steps: 2
     cameras: 2
+cross_room:  # one training subject (living_a) and one test subject (living_a): the mechanics only
+  train_room: living_a
+  test_room: living_a

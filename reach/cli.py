@@ -335,7 +335,7 @@ def tokens(
     regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
     labels_dir = labels_dir or (paths.ANNOTATIONS if t.labels == "annotations" else paths.TRUTH)
     m = run_tokens(find_captures(captures), sync_dir, body2d_dir, labels_dir, out, body.body, regressor,
-                   TokenOptions(stride=t.stride, labels=t.labels, conf_min=t.conf_min),
+                   TokenOptions(stride=t.stride, labels=t.labels, conf_min=t.conf_min, crop_px=t.crop_px),
                    n_val=cfg.split.n_val, n_test=cfg.split.n_test)
     parts = ", ".join(f"{k} {v['rows']} rows ({v['views_ok']} with a person)" for k, v in m["parts"].items())
     typer.echo(f"tokens ({m['labels']} labels): {parts}; {m['seconds']:.1f} s")
@@ -348,34 +348,76 @@ def train(
                                             "from stage 1.", min=1, max=2)] = 1,
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
-    out: Annotated[Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/s<stage>).")] = None,
-    init: Annotated[Path | None, typer.Option(help="Weights to start from (stage 2 default: pipeline/train/s1/model.pt).")] = None,
-    curves: Annotated[Path | None, typer.Option(help="Training curves (default: reports/train/s<stage>).")] = None,
+    out: Annotated[Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train[/<ablation>]/s<stage>).")]
+    = None,
+    init: Annotated[Path | None, typer.Option(help="Weights to start from (stage 2 default: s1/model.pt beside --out).")]
+    = None,
+    curves: Annotated[Path | None, typer.Option(help="Training curves (default: reports/train/[<ablation>_]s<stage>).")]
+    = None,
     room: Annotated[list[str] | None, typer.Option(help="Train on these rooms only (repeatable).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
+    ablation: Annotated[str | None, typer.Option(help="Train this variant of params.ablations instead of the full "
+                                                      "model (default: the full model).")] = None,
 ) -> None:
     """Train REACH-Net (stage 1 with 4 cameras, stage 2 with 2 from stage 1); torchrun-ready."""
-    from reach.train import model_config, stage_settings, train as run
+    from reach.train import ablation as ablate, model_config, stage_settings, train as run
 
     cfg = load_params(params)
-    out = out or paths.TRAIN / f"s{stage}"
-    curves = curves or paths.TRAIN_CURVES / f"s{stage}"
+    out = out or (paths.TRAIN / ablation if ablation else paths.TRAIN) / f"s{stage}"
+    curves = curves or paths.TRAIN_CURVES / (f"{ablation}_s{stage}" if ablation else f"s{stage}")
     if init is None and stage == 2 and not resume:
-        init = paths.TRAIN / "s1" / "model.pt"
-    s = run(tokens_dir, out, curves, model_config(cfg), stage_settings(cfg, stage, tuple(room) if room else None),
-            init=init, resume=resume)
+        init = out.parent / "s1" / "model.pt"
+    try:
+        model_cfg, settings = ablate(cfg, ablation, model_config(cfg), stage_settings(cfg, stage, tuple(room) if room
+                                                                                          else None))
+    except ValueError as err:
+        raise typer.BadParameter(str(err), param_hint="--ablation") from None
+    s = run(tokens_dir, out, curves, model_cfg, settings, init=init, resume=resume)
     shown = {k: v for k, v in s.items() if k in ("loss_total", "val_loss", "val_pa_mpjpe_mm", "val_joint_angle_deg",
                                                  "seconds")}
     typer.echo(f"train s{stage}: " + ", ".join(f"{k} {v:.4g}" for k, v in shown.items()))
+
+
+@app.command("train-baseline")
+@user_errors
+def train_baseline(
+    name: Annotated[str, typer.Argument(help="hamer, wilor, arcticnet_sf, arcticnet_lstm or body2hands.")],
+    params: ParamsOption = Path("params.yaml"),
+    tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
+    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception (the pretrained backbones).")]
+    = paths.PERCEPTION,
+    out: Annotated[Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/<name>).")] = None,
+    curves: Annotated[Path | None, typer.Option(help="Training curves (default: reports/train/<name>).")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
+) -> None:
+    """Train a baseline single-view on the same tokens and crops, for stage 2's iterations."""
+    from reach.perception.backends import load_backend
+    from reach.train import baseline_setup, train as run
+
+    cfg = load_params(params)
+    regressor = body = None
+    if name in ("hamer", "wilor"):
+        regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    elif name.startswith("arcticnet"):
+        body = load_backend("body", cfg.perception.body, perception).body
+    try:
+        model_cfg, settings = baseline_setup(cfg, name, regressor, body)
+    except ValueError as err:
+        raise typer.BadParameter(str(err), param_hint="NAME") from None
+    s = run(tokens_dir, out or paths.TRAIN / name, curves or paths.TRAIN_CURVES / name, model_cfg, settings,
+            resume=resume, model_name=name, pretrained=lambda m: m.load_pretrained(regressor=regressor, body=body))
+    typer.echo(f"train-baseline {name}: loss {s['loss_total']:.4g}, {s['seconds']:.1f} s"
+               + (f", started from the pretrained {', '.join(s['pretrained'])}" if s["pretrained"] else ""))
 
 
 @app.command("evaluate")
 @user_errors
 def evaluate(
     name: Annotated[str, typer.Argument(help="Name of the result: reports/metrics/<name>.json, pipeline/eval/<name>/.")],
-    model: Annotated[str, typer.Option(help="reach_net (needs --checkpoint) or mean_pose (the trivial predictor).")]
-    = "reach_net",
-    checkpoint: Annotated[Path | None, typer.Option(help="A REACH-Net model.pt.")] = None,
+    checkpoint: Annotated[Path | None, typer.Option(help="A model.pt of reach train / train-baseline (REACH-Net, an "
+                                                         "ablation or a baseline: the checkpoint says which).")] = None,
+    mean_pose: Annotated[bool, typer.Option("--mean-pose", help="Score the trivial predictor instead (the training "
+                                                               "labels' mean at the triangulated hands).")] = False,
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: Annotated[Path, typer.Option("--tokens")] = paths.TOKENS,
     captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
@@ -383,8 +425,8 @@ def evaluate(
     sync_dir: Annotated[Path, typer.Option("--sync")] = paths.SYNC,
     tri_dir: Annotated[Path, typer.Option("--triangulate", help="Hand keypoints (mean_pose places its hands there).")]
     = paths.TRIANGULATE,
-    split: Annotated[str, typer.Option(help="Split to score.")] = "test",
-    room: Annotated[list[str] | None, typer.Option(help="Score these rooms only (repeatable).")] = None,
+    split: Annotated[str, typer.Option(help="Split to score (default: test).")] = "test",
+    room: Annotated[list[str] | None, typer.Option(help="Score these rooms only (repeatable; default: all).")] = None,
     out: Annotated[Path | None, typer.Option(help="Per-frame/per-clip results (default: pipeline/eval/<name>).")] = None,
     metrics: Annotated[Path | None, typer.Option(help="Summary (default: reports/metrics/<name>.json).")] = None,
 ) -> None:
@@ -397,31 +439,32 @@ def evaluate(
 
     cfg = load_params(params)
     rooms = tuple(room) if room else None
+    if (checkpoint is None) == (not mean_pose):
+        raise FileNotFoundError("evaluate: give exactly one of --checkpoint and --mean-pose")
     takes = load_tokens(tokens_dir, (split,), rooms)
-    if model == "reach_net":
-        if checkpoint is None:
-            raise FileNotFoundError("evaluate: --checkpoint is required for --model reach_net")
-        from reach.train import load_reach_net
-
+    n_cam = cfg.evaluate.n_cameras
+    if checkpoint is not None:
         from reach.io.errors import CheckpointError
+        from reach.models.registry import input_mismatch, load_model
+        from reach.train import token_dims
 
-        net, _ = load_reach_net(checkpoint)
-        dims = (takes[0].views["body_roi"].shape[-1], takes[0].views["hand_feat"].shape[-1])
-        if dims != (net.cfg.body_dim, net.cfg.hand_dim):
-            raise CheckpointError(checkpoint, f"trained on body/hand features of {(net.cfg.body_dim, net.cfg.hand_dim)}, "
-                                              f"the tokens hold {dims}")
-        preds = [E.predict_reach_net(net, t, E.eval_cameras(t, cfg.evaluate.n_cameras)) for t in takes]
-    elif model == "mean_pose":
+        net, model_name, meta = load_model(checkpoint)
+        bad = input_mismatch(net.cfg, token_dims(takes[0]))
+        if bad:
+            raise CheckpointError(checkpoint, "trained on other input widths than the tokens hold: " + ", ".join(
+                f"{k} {m} vs {t}" for k, (m, t) in bad.items()))
+        single = int(meta.get("settings", {}).get("cameras", n_cam)) == 1
+        preds = [E.predict_views(net, t, E.eval_cameras(t, n_cam), single) for t in takes]
+    else:
         try:
             mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
         except ValueError as err:
             raise CaptureError(tokens_dir / "train", str(err)) from None
-        preds = [E.predict_mean_pose(mean, t, tri_dir) for t in takes]
-    else:
-        raise typer.BadParameter(f"unknown model {model!r} (expected reach_net or mean_pose)")
-    frames = pd.concat([E.score_take(p, t, truth, sync_dir, captures) for p, t in zip(preds, takes)], ignore_index=True)
+        preds = [[E.predict_mean_pose(mean, t, tri_dir)] for t in takes]
+    frames = pd.concat([E.score_views(p, t, truth, sync_dir, captures) for p, t in zip(preds, takes)], ignore_index=True)
+    records = {t.take: E.prediction_record(p, t, truth, sync_dir, captures) for p, t in zip(preds, takes)}
     s = E.write_evaluation(name, frames, cfg.evaluate.clip_s, out or paths.EVAL / name,
-                           metrics or paths.METRICS / f"{name}.json")
+                           metrics or paths.METRICS / f"{name}.json", records)
     typer.echo(f"evaluate {name}: PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg, "
                f"MPJPE {s['mpjpe_mm']:.2f} mm, orientation {s['global_orient_deg']:.1f} deg over {s['n_samples']} "
                f"hands × frames ({s['n_clips']} clips)")
@@ -461,6 +504,94 @@ def infer(
         typer.echo(f"infer {s['take_id']}: {s['frames']} frames from {', '.join(s['cameras'])} "
                    f"(person seen in {100 * s['person_seen_share']:.0f} % of views), {s['frames_per_s']:.1f} frames/s "
                    f"-> {out / s['take_id']}")
+
+
+@app.command("arctic")
+@user_errors
+def arctic(
+    params: ParamsOption = Path("params.yaml"),
+    root: Annotated[Path | None, typer.Option(help="ARCTIC data root with raw_seqs/, meta/misc.json, images/ "
+                                                   "(default: params arctic.root, pipeline/arctic).")] = None,
+    checkpoint: Annotated[Path, typer.Option(help="The trained REACH-Net (default: pipeline/train/s2/model.pt).")]
+    = paths.TRAIN / "s2" / "model.pt",
+    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception (default: pipeline/perception).")]
+    = paths.PERCEPTION,
+    tokens_dir: Annotated[Path, typer.Option("--tokens", help="REACH tokens whose training labels give the mean-pose "
+                                                              "reference (default: pipeline/tokens).")] = paths.TOKENS,
+    out: Annotated[Path, typer.Option(help="per_frame.parquet + per_sequence.parquet (default: pipeline/eval/arctic).")]
+    = paths.EVAL / "arctic",
+    metrics: Annotated[Path, typer.Option(help="Flat metrics JSON (default: reports/metrics/arctic.json).")]
+    = paths.METRICS / "arctic.json",
+    subject: Annotated[list[str] | None, typer.Option(help="Evaluate these subjects only, repeatable (default: all "
+                                                           "subjects under raw_seqs/).")] = None,
+) -> None:
+    """REACH-Net zero-shot on ARCTIC: MPJPE.ra (wrist-aligned, mm) from the allocentric views arctic.views."""
+    import torch
+
+    from reach.arctic.zero_shot import run_arctic, training_mean_pose
+    from reach.arctic import reader as A
+    from reach.perception.backends import load_backend
+    from reach.train import load_reach_net
+
+    cfg = load_params(params)
+    a = cfg.arctic
+    root = root or Path(a.root)
+    A.read_misc(root)  # fail fast on a malformed dataset, before loading any model
+    A.list_sequences(root, subject)
+    hands = A.hand_models(a.mano_dir)
+    torch.set_num_threads(cfg.tokens.threads)
+    net, _ = load_reach_net(checkpoint)
+    body = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
+    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    mean = training_mean_pose(tokens_dir)
+    s = run_arctic(root, net, body, regressor, mean, out, metrics, views=a.views, hands=hands, subjects=subject,
+                   conf_min=cfg.tokens.conf_min, crop_px=cfg.tokens.crop_px, checkpoint=checkpoint)
+
+    def mm(v):
+        return "n/a" if v is None else f"{v:.1f} mm"
+
+    typer.echo(f"arctic: MPJPE.ra {mm(s['mpjpe_ra_mm'])} (mean pose {mm(s['mean_pose_mpjpe_ra_mm'])}), PA-MPJPE "
+               f"{mm(s['pa_mpjpe_mm'])} over {s['n_frames']} frames of {s['n_sequences']} sequences from views "
+               f"{', '.join(map(str, a.views))}; person found in {100 * (s['person_share'] or 0):.0f} % of views; "
+               f"{s['seconds']:.1f} s")
+
+
+@app.command("report")
+@user_errors
+def report(
+    metrics: Annotated[Path, typer.Option(help="Metrics JSON of every model, arctic.json and annotation.json.")]
+    = paths.METRICS,
+    eval_dir: Annotated[Path, typer.Option("--eval", help="Per model: per_clip.parquet, per_frame.parquet, "
+                                                          "predictions/<take>.npz.")] = paths.EVAL,
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (figure frames, dataset table).")]
+    = paths.CAPTURES,
+    curves: Annotated[Path, typer.Option(help="dvclive training curves, one folder per run.")] = paths.TRAIN_CURVES,
+    twin_stats: Annotated[Path, typer.Option(help="Dataset statistics of reach synth.")]
+    = paths.REPORTS / "twin_stats.json",
+    tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens (its manifest.json).")]
+    = paths.TOKENS,
+    tables: Annotated[Path, typer.Option(help="Where the tables go (<name>.md, .tex, .csv).")] = paths.TABLES,
+    figures: Annotated[Path, typer.Option(help="Where the figures go (PNG).")] = paths.FIGURES,
+    readme: Annotated[Path, typer.Option(help="The report's README (tables embedded, figures described).")]
+    = paths.REPORTS / "README.md",
+    cross_room_test_room: Annotated[str | None, typer.Option(help="The room the cross-room model was tested on "
+                                                                  "(default: params cross_room.test_room).")] = None,
+    params: ParamsOption = Path("params.yaml"),
+    take: Annotated[str | None, typer.Option(help="Test take of the qualitative and trajectory figures (default: the "
+                                                  "first by name with REACH-Net predictions and a capture).")] = None,
+    frames: Annotated[int, typer.Option(min=1, max=8, help="Reference frames (rows) of the qualitative figure.")] = 3,
+    occluded_px: Annotated[float, typer.Option(min=0.0, help="A hand counts as not visible in a view below this "
+                                                             "segmented area (px²).")] = 1.0,
+) -> None:
+    """The paper's tables (Markdown, LaTeX, CSV), figures and reports/README.md from the evaluations."""
+    from reach.report.run import write_report
+
+    test_room = cross_room_test_room or load_params(params).cross_room.test_room
+    r = write_report(metrics, eval_dir, captures, curves, twin_stats, tokens_dir / "manifest.json", tables, figures,
+                     readme, cross_room_test_room=test_room, take=take, n_frames=frames,
+                     occluded_px=occluded_px)
+    typer.echo(f"report: {len(r['tables'])} table files under {tables}, {len(r['figures'])} figures under {figures}, "
+               f"{readme}" + (f"; {len(r['warnings'])} missing inputs (listed in {readme})" if r["warnings"] else ""))
 
 
 def _plain(obj):

@@ -197,11 +197,13 @@ class TokensParams:
     """``reach tokens``: every ``stride``-th reference frame (paper: 4 at 60 FPS → 15 FPS); the
     training ``labels`` (``annotations`` from ``reach annotate-hands``, or the twin's ``truth``
     to study label noise); ``conf_min`` keypoint confidence for the person's height and the
-    hand crops; ``threads``: torch CPU threads."""
+    hand crops; ``crop_px`` side of the stored hand crops (the baselines' image input);
+    ``threads``: torch CPU threads."""
 
     stride: int = _bounded(1, ge=1, le=1000)
     labels: Literal["annotations", "truth"] = "annotations"
     conf_min: float = _bounded(0.3, ge=0.0, le=1.0)
+    crop_px: int = _bounded(64, ge=4, le=512)
     threads: int = _bounded(2, ge=1, le=256)
 
 
@@ -248,9 +250,9 @@ class LossParams:
 class TrainParams:
     """``reach train --stage 1|2`` (:mod:`reach.train`): ``sequences`` temporal batches of
     ``frames`` frames per step (paper: 8 × 4), AdamW ``lr`` / ``weight_decay`` (paper: 2e-5 /
-    1e-4 for both stages; the demo trains 0.7 % of the paper's steps on six takes, so it uses a
-    larger rate, 3e-4 then 1e-4 in stage 2, stronger weight decay and dropout against
-    overfitting), gradient clipping, validation and checkpoint intervals; ``s1`` / ``s2`` the two
+    1e-4 for both stages; the demo trains 0.25 % of the paper's steps with half its batch on six
+    takes, so it uses a larger rate, 3e-4 then 1e-4 in stage 2, stronger weight decay and dropout
+    against overfitting), gradient clipping, validation and checkpoint intervals; ``s1`` / ``s2`` the two
     stages (paper: N = 4, then 2)."""
 
     sequences: int = _bounded(8, ge=1, le=4096)
@@ -267,12 +269,64 @@ class TrainParams:
 
 
 @dataclass(frozen=True)
+class AblationParams:
+    """One ablation of REACH-Net (``reach train --ablation NAME``): the switches of
+    :class:`reach.models.reach_net.ReachNetConfig` it turns off and, for the single-view variant,
+    ``cameras`` (N in both stages; None: the stages' own)."""
+
+    cameras: int | None = _bounded(None, ge=1, le=16)
+    use_body: bool = True
+    autoregressive: bool = True
+    ray_after_first: bool = True
+
+
+@dataclass(frozen=True)
+class CrossRoomParams:
+    """The cross-room experiment: REACH-Net trained (both stages) on ``train_room`` only and
+    tested on ``test_room``'s test takes."""
+
+    train_room: str = "living_a"
+    test_room: str = "living_b"
+
+
+@dataclass(frozen=True)
+class BaselinesParams:
+    """``reach train-baseline NAME``: the baselines train single-view for ``steps`` (None: as many
+    as REACH-Net's stage 2, as the paper fine-tunes them) at AdamW rate ``lr`` (they start from
+    pretrained backbones but with new heads: REACH-Net's from-scratch stage-1 rate)."""
+
+    names: tuple[str, ...] = _tuple(("hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"), min_len=1)
+    steps: int | None = _bounded(None, ge=1, le=10_000_000)
+    lr: float = _bounded(3e-4, gt=0.0, le=1.0)
+
+
+@dataclass(frozen=True)
 class EvaluateParams:
     """``reach evaluate``: multiview models see the first ``n_cameras`` cameras (by id) of each
     test take; per-clip means over ``clip_s`` windows feed the significance tests."""
 
     n_cameras: int = _bounded(2, ge=1, le=16)
     clip_s: float = _bounded(1.0, gt=0.0, le=3600.0)
+
+
+@dataclass(frozen=True)
+class ArcticParams:
+    """``reach arctic``: REACH-Net's zero-shot evaluation on ARCTIC (:mod:`reach.arctic.zero_shot`).
+
+    ``root``: the ARCTIC data root (``raw_seqs/``, ``meta/misc.json``, ``images/``; default the
+    twin of ``reach synth-arctic``); ``views``: the allocentric views (1–8) REACH-Net sees, in
+    order (the first is its reference camera; stage 2 is trained with N = 2); ``mano_dir``: a
+    directory with MANO_LEFT.pkl / MANO_RIGHT.pkl for real ARCTIC (None: the built-in hand of
+    the twin's size)."""
+
+    root: str = "pipeline/arctic"
+    views: tuple[int, ...] = _tuple((1, 5), min_len=1)
+    mano_dir: str | None = None
+
+    def __post_init__(self) -> None:
+        bad = [v for v in self.views if not 1 <= v <= 8]
+        if bad:
+            raise ParamsError(f"arctic.views: expected allocentric view ids 1..8, got {list(self.views)}")
 
 
 @dataclass(frozen=True)
@@ -294,6 +348,13 @@ class Params:
     reach_net: ReachNetParams = field(default_factory=ReachNetParams)
     train: TrainParams = field(default_factory=TrainParams)
     evaluate: EvaluateParams = field(default_factory=EvaluateParams)
+    ablations: dict[str, AblationParams] = field(default_factory=lambda: {
+        "no_multiview": AblationParams(cameras=1), "no_body": AblationParams(use_body=False),
+        "no_autoregressive": AblationParams(autoregressive=False),
+        "no_ray_embedding": AblationParams(ray_after_first=False)})
+    baselines: BaselinesParams = field(default_factory=BaselinesParams)
+    cross_room: CrossRoomParams = field(default_factory=CrossRoomParams)
+    arctic: ArcticParams = field(default_factory=ArcticParams)
 
 
 # --------------------------------------------------------------------------------------------

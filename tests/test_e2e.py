@@ -117,3 +117,30 @@ def test_reach_net_stages_outputs(micro_repo):
         keys = keys or set(m)
         assert set(m) == keys
         assert (pipe / "eval" / name / "per_clip.parquet").is_file()
+
+
+def test_experiments_and_report_outputs(micro_repo):
+    """baselines, ablations, cross-room and ARCTIC each write a metrics file with the models'
+    flat keys and per-clip values; `reach report` writes every table and figure."""
+    from reach.models.registry import load_model
+
+    pipe, reports = micro_repo / "pipeline", micro_repo / "reports"
+    params = load_params(micro_repo / "params.yaml")
+    keys = set(json.loads((reports / "metrics" / "reach_net.json").read_text()))
+    for name in (*params.baselines.names, *params.ablations, "cross_room"):
+        m = json.loads((reports / "metrics" / f"{name}.json").read_text())
+        assert set(m) == keys, name
+        assert (pipe / "eval" / name / "per_clip.parquet").is_file()
+    for name in params.baselines.names:
+        _, got, meta = load_model(pipe / "train" / name / "model.pt")
+        assert got == name and meta["settings"]["cameras"] == 1
+    _, _, meta = load_model(pipe / "train" / "no_multiview" / "s2" / "model.pt")
+    assert meta["settings"]["cameras"] == 1
+    arctic = json.loads((reports / "metrics" / "arctic.json").read_text())
+    assert arctic["n_frames"] > 0 and arctic["mpjpe_ra_mm"] is not None
+    for table in ("baselines", "distance", "ablations", "generalisation", "annotation_accuracy", "dataset"):
+        for ext in ("md", "tex", "csv"):
+            assert (reports / "tables" / f"{table}.{ext}").stat().st_size > 0
+    for fig in ("qualitative", "trajectory", "curves"):
+        assert (reports / "figures" / f"{fig}.png").stat().st_size > 1_000
+    assert "REACH-Net" in (reports / "README.md").read_text()
