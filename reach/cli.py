@@ -360,19 +360,16 @@ def train(
                                                       "model (default: the full model).")] = None,
 ) -> None:
     """Train REACH-Net (stage 1 with 4 cameras, stage 2 with 2 from stage 1); torchrun-ready."""
-    from reach.train import ablation as ablate, model_config, stage_settings, train as run
+    from reach.train import train_stage
 
     cfg = load_params(params)
     out = out or (paths.TRAIN / ablation if ablation else paths.TRAIN) / f"s{stage}"
     curves = curves or paths.TRAIN_CURVES / (f"{ablation}_s{stage}" if ablation else f"s{stage}")
-    if init is None and stage == 2 and not resume:
-        init = out.parent / "s1" / "model.pt"
-    try:
-        model_cfg, settings = ablate(cfg, ablation, model_config(cfg), stage_settings(cfg, stage, tuple(room) if room
-                                                                                          else None))
-    except ValueError as err:
-        raise typer.BadParameter(str(err), param_hint="--ablation") from None
-    s = run(tokens_dir, out, curves, model_cfg, settings, init=init, resume=resume)
+    if ablation is not None and ablation not in cfg.ablations:
+        raise typer.BadParameter(f"{ablation!r} is not in params.ablations ({', '.join(cfg.ablations)})",
+                                 param_hint="--ablation")
+    s = train_stage(cfg, stage, tokens_dir, out, curves, ablation_name=ablation, rooms=tuple(room) if room else None,
+                    init=init, resume=resume)
     shown = {k: v for k, v in s.items() if k in ("loss_total", "val_loss", "val_pa_mpjpe_mm", "val_joint_angle_deg",
                                                  "seconds")}
     typer.echo(f"train s{stage}: " + ", ".join(f"{k} {v:.4g}" for k, v in shown.items()))
@@ -391,21 +388,14 @@ def train_baseline(
     resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
 ) -> None:
     """Train a baseline single-view on the same tokens and crops, for stage 2's iterations."""
-    from reach.perception.backends import load_backend
-    from reach.train import baseline_setup, train as run
+    from reach.models.baselines import BASELINES
+    from reach.train import train_baseline as run
 
     cfg = load_params(params)
-    regressor = body = None
-    if name in ("hamer", "wilor"):
-        regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
-    elif name.startswith("arcticnet"):
-        body = load_backend("body", cfg.perception.body, perception).body
-    try:
-        model_cfg, settings = baseline_setup(cfg, name, regressor, body)
-    except ValueError as err:
-        raise typer.BadParameter(str(err), param_hint="NAME") from None
-    s = run(tokens_dir, out or paths.TRAIN / name, curves or paths.TRAIN_CURVES / name, model_cfg, settings,
-            resume=resume, model_name=name, pretrained=lambda m: m.load_pretrained(regressor=regressor, body=body))
+    if name not in BASELINES:
+        raise typer.BadParameter(f"{name!r}: expected one of {', '.join(BASELINES)}", param_hint="NAME")
+    s = run(cfg, name, tokens_dir, perception, out or paths.TRAIN / name, curves or paths.TRAIN_CURVES / name,
+            resume=resume)
     typer.echo(f"train-baseline {name}: loss {s['loss_total']:.4g}, {s['seconds']:.1f} s"
                + (f", started from the pretrained {', '.join(s['pretrained'])}" if s["pretrained"] else ""))
 
@@ -431,8 +421,6 @@ def evaluate(
     metrics: Annotated[Path | None, typer.Option(help="Summary (default: reports/metrics/<name>.json).")] = None,
 ) -> None:
     """Score a model on the test split against the twin's truth (PA-MPJPE, joint angles, …)."""
-    import pandas as pd
-
     from reach import evaluate as E
     from reach.io.capture import CaptureError
     from reach.tokens.dataset import load_tokens
@@ -442,32 +430,63 @@ def evaluate(
     if (checkpoint is None) == (not mean_pose):
         raise FileNotFoundError("evaluate: give exactly one of --checkpoint and --mean-pose")
     takes = load_tokens(tokens_dir, (split,), rooms)
-    n_cam = cfg.evaluate.n_cameras
     if checkpoint is not None:
-        from reach.io.errors import CheckpointError
-        from reach.models.registry import input_mismatch, load_model
-        from reach.train import token_dims
-
-        net, model_name, meta = load_model(checkpoint)
-        bad = input_mismatch(net.cfg, token_dims(takes[0]))
-        if bad:
-            raise CheckpointError(checkpoint, "trained on other input widths than the tokens hold: " + ", ".join(
-                f"{k} {m} vs {t}" for k, (m, t) in bad.items()))
-        single = int(meta.get("settings", {}).get("cameras", n_cam)) == 1
-        preds = [E.predict_views(net, t, E.eval_cameras(t, n_cam), single) for t in takes]
+        preds = E.checkpoint_predictions(checkpoint, takes, cfg.evaluate.n_cameras)
     else:
         try:
             mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
         except ValueError as err:
             raise CaptureError(tokens_dir / "train", str(err)) from None
         preds = [[E.predict_mean_pose(mean, t, tri_dir)] for t in takes]
-    frames = pd.concat([E.score_views(p, t, truth, sync_dir, captures) for p, t in zip(preds, takes)], ignore_index=True)
-    records = {t.take: E.prediction_record(p, t, truth, sync_dir, captures) for p, t in zip(preds, takes)}
-    s = E.write_evaluation(name, frames, cfg.evaluate.clip_s, out or paths.EVAL / name,
-                           metrics or paths.METRICS / f"{name}.json", records)
+    s = E.evaluate_predictions(name, preds, takes, truth, sync_dir, captures, cfg.evaluate.clip_s,
+                               out or paths.EVAL / name, metrics or paths.METRICS / f"{name}.json")
     typer.echo(f"evaluate {name}: PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg, "
                f"MPJPE {s['mpjpe_mm']:.2f} mm, orientation {s['global_orient_deg']:.1f} deg over {s['n_samples']} "
                f"hands × frames ({s['n_clips']} clips)")
+
+
+@app.command("experiment")
+@user_errors
+def experiment(
+    name: Annotated[str, typer.Argument(help="An ablation of params.ablations, a baseline of params.baselines.names, "
+                                             "or cross_room.")],
+    params: ParamsOption = Path("params.yaml"),
+    tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
+    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception (the baselines' backbones).")]
+    = paths.PERCEPTION,
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
+    truth: Annotated[Path, typer.Option(help="The twin's truth.")] = paths.TRUTH,
+    sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
+) -> None:
+    """Train one experiment of the paper and score it on the test split, in one process (what the
+    dvc stages run): an ablation (both stages), a baseline, or cross-room (both stages on
+    cross_room.train_room, scored on cross_room.test_room). Writes pipeline/train/NAME,
+    reports/train/NAME[_s1|_s2], pipeline/eval/NAME and reports/metrics/NAME.json."""
+    from reach import evaluate as E
+    from reach.tokens.dataset import load_tokens
+    from reach.train import MODEL_FILE, train_baseline, train_stage
+
+    cfg = load_params(params)
+    test_rooms = None
+    if name in cfg.ablations or name == "cross_room":
+        rooms = (cfg.cross_room.train_room,) if name == "cross_room" else None
+        for stage in (1, 2):
+            train_stage(cfg, stage, tokens_dir, paths.TRAIN / name / f"s{stage}",
+                        paths.TRAIN_CURVES / f"{name}_s{stage}", ablation_name=None if rooms else name, rooms=rooms)
+        checkpoint = paths.TRAIN / name / "s2" / MODEL_FILE
+        test_rooms = (cfg.cross_room.test_room,) if rooms else None
+    elif name in cfg.baselines.names:
+        train_baseline(cfg, name, tokens_dir, perception, paths.TRAIN / name, paths.TRAIN_CURVES / name)
+        checkpoint = paths.TRAIN / name / MODEL_FILE
+    else:
+        raise typer.BadParameter(f"{name!r} is not an ablation ({', '.join(cfg.ablations)}), a baseline "
+                                 f"({', '.join(cfg.baselines.names)}) or cross_room", param_hint="NAME")
+    takes = load_tokens(tokens_dir, ("test",), test_rooms)
+    s = E.evaluate_predictions(name, E.checkpoint_predictions(checkpoint, takes, cfg.evaluate.n_cameras), takes, truth,
+                               sync_dir, captures, cfg.evaluate.clip_s, paths.EVAL / name,
+                               paths.METRICS / f"{name}.json")
+    typer.echo(f"experiment {name}: PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg "
+               f"over {s['n_samples']} hands × frames ({s['n_clips']} clips)")
 
 
 @app.command("infer")

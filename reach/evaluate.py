@@ -100,6 +100,32 @@ def predict_views(model, take: TakeTokens, cameras: np.ndarray, single_view: boo
     return [predict_reach_net(model, take, cameras)]
 
 
+def checkpoint_predictions(checkpoint: Path, takes: list[TakeTokens], n_cameras: int) -> list[list[Predictions]]:
+    """Any trained model's predictions on ``takes`` (:func:`predict_views`; single-view if it
+    was trained with N = 1). ``CheckpointError`` naming the file on a bad checkpoint or one
+    trained on other input widths than the tokens hold."""
+    from reach.io.errors import CheckpointError
+    from reach.models.registry import input_mismatch, load_model
+    from reach.train import token_dims
+
+    net, _, meta = load_model(checkpoint)
+    bad = input_mismatch(net.cfg, token_dims(takes[0]))
+    if bad:
+        raise CheckpointError(Path(checkpoint), "trained on other input widths than the tokens hold: " + ", ".join(
+            f"{k} {m} vs {t}" for k, (m, t) in bad.items()))
+    single = int(meta.get("settings", {}).get("cameras", n_cameras)) == 1
+    return [predict_views(net, t, eval_cameras(t, n_cameras), single) for t in takes]
+
+
+def evaluate_predictions(name: str, preds: list[list[Predictions]], takes: list[TakeTokens], truth_dir: Path,
+                         sync_dir: Path, captures_dir: Path, clip_s: float, eval_dir: Path, metrics_path: Path) -> dict:
+    """Score every take's predictions and write ``eval_dir`` and the metrics (:func:`write_evaluation`)."""
+    frames = pd.concat([score_views(p, t, truth_dir, sync_dir, captures_dir) for p, t in zip(preds, takes)],
+                       ignore_index=True)
+    records = {t.take: prediction_record(p, t, truth_dir, sync_dir, captures_dir) for p, t in zip(preds, takes)}
+    return write_evaluation(name, frames, clip_s, eval_dir, metrics_path, records)
+
+
 def mean_pose_model(train: list[TakeTokens]) -> dict[str, np.ndarray]:
     """The trivial predictor: per hand the training labels' mean θ, β and chordal-mean world
     orientation ``{"hand_pose": (2,45), "betas": (2,k), "O_world": (2,3,3)}``."""

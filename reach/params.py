@@ -295,7 +295,8 @@ class BaselinesParams:
     as REACH-Net's stage 2, as the paper fine-tunes them) at AdamW rate ``lr`` (they start from
     pretrained backbones but with new heads: REACH-Net's from-scratch stage-1 rate)."""
 
-    names: tuple[str, ...] = _tuple(("hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"), min_len=1)
+    names: tuple[Literal["hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"], ...] = _tuple(
+        ("hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"), min_len=1)
     steps: int | None = _bounded(None, ge=1, le=10_000_000)
     lr: float = _bounded(3e-4, gt=0.0, le=1.0)
 

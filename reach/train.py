@@ -130,6 +130,35 @@ def baseline_setup(p, name: str, regressor=None, body=None):
     return cfg, s
 
 
+def train_stage(p, stage: int, tokens_dir: Path, out: Path, curves: Path, *, ablation_name: str | None = None,
+                rooms: tuple[str, ...] | None = None, init: Path | None = None, resume: bool = False,
+                progress: bool = True) -> dict:
+    """One REACH-Net stage as the params say (optionally an ablation, or some rooms only); stage
+    2 starts from ``s1/model.pt`` beside ``out`` unless ``init`` or ``resume`` is given."""
+    cfg, s = ablation(p, ablation_name, model_config(p), stage_settings(p, stage, rooms))
+    if init is None and stage == 2 and not resume:
+        init = out.parent / "s1" / MODEL_FILE
+    return train(tokens_dir, out, curves, cfg, s, init=init, resume=resume, progress=progress)
+
+
+def train_baseline(p, name: str, tokens_dir: Path, perception_dir: Path, out: Path, curves: Path, *,
+                   resume: bool = False, progress: bool = True) -> dict:
+    """Train the baseline ``name`` from the pretrained perception stand-in it starts from."""
+    from reach.models.baselines import BASELINES
+    from reach.perception.backends import load_backend
+
+    if name not in BASELINES:
+        raise ValueError(f"baseline {name!r}: expected one of {sorted(BASELINES)}")
+    regressor = body = None
+    if name in ("hamer", "wilor"):
+        regressor = load_backend("hand_regressor", p.perception.hand_regressor, perception_dir)
+    elif name.startswith("arcticnet"):
+        body = load_backend("body", p.perception.body, perception_dir).body
+    cfg, s = baseline_setup(p, name, regressor, body)
+    return train(tokens_dir, out, curves, cfg, s, resume=resume, progress=progress, model_name=name,
+                 pretrained=lambda m: m.load_pretrained(regressor=regressor, body=body))
+
+
 def _dist() -> tuple[int, int]:
     """``(rank, world)``, initialising the process group under torchrun."""
     world = int(os.environ.get("WORLD_SIZE", "1"))

@@ -150,3 +150,5 @@ def test_cli_rejects_unknown_variants(tmp_path):
     assert res.exit_code == 2 and "no_such" in res.output
     res = runner.invoke(app, ["train-baseline", "no_such", "--tokens", str(tmp_path)])
     assert res.exit_code == 2 and "no_such" in res.output
+    res = runner.invoke(app, ["experiment", "no_such", "--tokens", str(tmp_path)])
+    assert res.exit_code == 2 and "not an ablation" in res.output
