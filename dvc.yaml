@@ -241,11 +241,7 @@ stages:
   baselines:
     foreach: ${baselines.names}
     do:
-      cmd: >-
-        reach train-baseline ${item} --tokens pipeline/tokens --perception pipeline/perception
-        --out pipeline/train/${item} --curves reports/train/${item}
-        && reach evaluate ${item} --checkpoint pipeline/train/${item}/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
-        --out pipeline/eval/${item} --metrics reports/metrics/${item}.json
+      cmd: reach experiment ${item} --tokens pipeline/tokens --perception pipeline/perception --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
       deps:
         - pipeline/tokens
         - pipeline/perception
@@ -282,13 +278,7 @@ stages:
   ablations:
     foreach: ${ablations}
     do:
-      cmd: >-
-        reach train --stage 1 --ablation ${key} --tokens pipeline/tokens --out pipeline/train/${key}/s1
-        --curves reports/train/${key}_s1
-        && reach train --stage 2 --ablation ${key} --tokens pipeline/tokens --init pipeline/train/${key}/s1/model.pt
-        --out pipeline/train/${key}/s2 --curves reports/train/${key}_s2
-        && reach evaluate ${key} --checkpoint pipeline/train/${key}/s2/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
-        --out pipeline/eval/${key} --metrics reports/metrics/${key}.json
+      cmd: reach experiment ${key} --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
       deps:
         - pipeline/tokens
         - pipeline/truth
@@ -315,13 +305,7 @@ stages:
         - reports/metrics/${key}.json:
             cache: false
   cross_room:
-    cmd: >-
-      reach train --stage 1 --room ${cross_room.train_room} --tokens pipeline/tokens --out pipeline/train/cross_room/s1
-      --curves reports/train/cross_room_s1
-      && reach train --stage 2 --room ${cross_room.train_room} --tokens pipeline/tokens
-      --init pipeline/train/cross_room/s1/model.pt --out pipeline/train/cross_room/s2 --curves reports/train/cross_room_s2
-      && reach evaluate cross_room --checkpoint pipeline/train/cross_room/s2/model.pt --room ${cross_room.test_room}
-      --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --out pipeline/eval/cross_room --metrics reports/metrics/cross_room.json
+    cmd: reach experiment cross_room --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
     deps:
       - pipeline/tokens
       - pipeline/truth
