@@ -31,6 +31,7 @@ wrist at all), ``<metric>_std``, ``<metric>_<bin>`` and counts.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -159,19 +160,26 @@ def root_relative_joints(layer: HandLayer, O_world: np.ndarray, pose: np.ndarray
     return j - j[:, :1]
 
 
+@functools.lru_cache(maxsize=64)
+def subject_hand_layers(captures_dir: Path, take: str) -> tuple[HandLayer, HandLayer]:
+    """The (left, right) hand layers of the take's subject (float64, flat-hand-mean), from its
+    ``subject.json`` hand size (the videos are not probed); cached per take."""
+    subject = load_capture(captures_dir / take, check_videos=False).subject
+    return tuple(HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
+                           dtype=torch.float64) for side in SIDES)
+
+
 def score_take(pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path) -> pd.DataFrame:
     """Per (reference frame, hand) metrics of one take (columns: take, subject, room, ref_frame,
     time_ref, hand, distance_m, bin, and :data:`METRICS`)."""
     reference = read_time_model(sync_dir, take.take)["reference"]
     gt = labels_from_truth(truth_dir, take.take, reference, take.time_ref)
-    subject = load_capture(captures_dir / take.take).subject
+    layers = subject_hand_layers(captures_dir, take.take)
     centres = np.stack([-(take.views["cam_R"][0, c].double().numpy().T @ take.views["cam_t"][0, c].double().numpy())
                         for c in pred.cameras])
     fps = 1.0 / np.median(np.diff(take.time_ref)) if take.n_frames > 1 else None
     rows = []
-    for h, side in enumerate(SIDES):
-        layer = HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
-                          dtype=torch.float64)
+    for h, (side, layer) in enumerate(zip(SIDES, layers)):
         gt_J = gt["label_joints"][:, h]
         gt_rel = gt_J - gt_J[:, :1]
         p_rel = root_relative_joints(layer, pred.O_world[:, h], pred.hand_pose[:, h], pred.betas[:, h])
@@ -220,11 +228,8 @@ def prediction_record(preds: list[Predictions], take: TakeTokens, truth_dir: Pat
     ``gt_joints (F, 2, 21, 3)``, ``view_ok (F, C)``, ``hand_seg_px (F, C, 2)``."""
     reference = read_time_model(sync_dir, take.take)["reference"]
     gt = labels_from_truth(truth_dir, take.take, reference, take.time_ref)
-    subject = load_capture(captures_dir / take.take).subject
     rel = np.zeros((len(preds), take.n_frames, 2, 21, 3))
-    for h, side in enumerate(SIDES):
-        layer = HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
-                          dtype=torch.float64)
+    for h, layer in enumerate(subject_hand_layers(captures_dir, take.take)):
         for v, p in enumerate(preds):
             rel[v, :, h] = root_relative_joints(layer, p.O_world[:, h], p.hand_pose[:, h], p.betas[:, h])
     wrist = np.stack([p.wrist for p in preds])  # (V, F, 2, 3)
