@@ -428,7 +428,7 @@ def evaluate(
     cfg = load_params(params)
     rooms = tuple(room) if room else None
     if (checkpoint is None) == (not mean_pose):
-        raise FileNotFoundError("evaluate: give exactly one of --checkpoint and --mean-pose")
+        raise typer.BadParameter("give exactly one of --checkpoint and --mean-pose", param_hint="--checkpoint")
     takes = load_tokens(tokens_dir, (split,), rooms)
     if checkpoint is not None:
         preds = E.checkpoint_predictions(checkpoint, takes, cfg.evaluate.n_cameras)

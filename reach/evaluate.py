@@ -105,15 +105,10 @@ def checkpoint_predictions(checkpoint: Path, takes: list[TakeTokens], n_cameras:
     """Any trained model's predictions on ``takes`` (:func:`predict_views`; single-view if it
     was trained with N = 1). ``CheckpointError`` naming the file on a bad checkpoint or one
     trained on other input widths than the tokens hold."""
-    from reach.io.errors import CheckpointError
-    from reach.models.registry import input_mismatch, load_model
-    from reach.train import token_dims
+    from reach.models.registry import check_input_dims, load_model, token_dims
 
     net, _, meta = load_model(checkpoint)
-    bad = input_mismatch(net.cfg, token_dims(takes[0]))
-    if bad:
-        raise CheckpointError(Path(checkpoint), "trained on other input widths than the tokens hold: " + ", ".join(
-            f"{k} {m} vs {t}" for k, (m, t) in bad.items()))
+    check_input_dims(net.cfg, token_dims(takes[0]), checkpoint, "the tokens were made with other perception backbones")
     single = int(meta.get("settings", {}).get("cameras", n_cameras)) == 1
     return [predict_views(net, t, eval_cameras(t, n_cameras), single) for t in takes]
 

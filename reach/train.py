@@ -39,7 +39,7 @@ from reach.io.atomic import atomic_path, to_jsonable, write_json_atomic
 from reach.io.errors import CaptureError, CheckpointError
 from reach.models.losses import LossWeights, hand_layers, reach_losses
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
-from reach.models.registry import INPUT_DIMS, build_model, config_for, input_mismatch, load_model, with_input_dims
+from reach.models.registry import build_model, check_input_dims, config_for, load_model, token_dims, with_input_dims
 from reach.perception.checkpoint import save_checkpoint
 from reach.tokens.dataset import TakeTokens, WindowSampler, label_means, load_tokens
 
@@ -144,11 +144,8 @@ def train_stage(p, stage: int, tokens_dir: Path, out: Path, curves: Path, *, abl
 def train_baseline(p, name: str, tokens_dir: Path, perception_dir: Path, out: Path, curves: Path, *,
                    resume: bool = False, progress: bool = True) -> dict:
     """Train the baseline ``name`` from the pretrained perception stand-in it starts from."""
-    from reach.models.baselines import BASELINES
     from reach.perception.backends import load_backend
 
-    if name not in BASELINES:
-        raise ValueError(f"baseline {name!r}: expected one of {sorted(BASELINES)}")
     regressor = body = None
     if name in ("hamer", "wilor"):
         regressor = load_backend("hand_regressor", p.perception.hand_regressor, perception_dir)
@@ -239,12 +236,6 @@ def load_reach_net(path: str | Path) -> tuple[ReachNet, dict]:
     return model, meta
 
 
-def token_dims(take: TakeTokens) -> dict[str, int]:
-    """The input widths the tokens hold (:data:`reach.models.registry.INPUT_DIMS`)."""
-    v = take.views
-    return dict(zip(INPUT_DIMS, (int(v["body_roi"].shape[-1]), int(v["hand_feat"].shape[-1]))))
-
-
 def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg, s: TrainSettings, *, init: Path | None = None,
           resume: bool = False, progress: bool = True, model_name: str = MODEL_NAME,
           pretrained: Callable[[torch.nn.Module], list[str]] | None = None) -> dict:
@@ -280,10 +271,7 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg, s: TrainSettings, 
         cfg = init_model.cfg
     else:
         cfg = with_input_dims(cfg, dims)  # a fresh model takes its input widths from the tokens
-    bad = input_mismatch(cfg, dims)
-    if bad:
-        raise CheckpointError(init or out / STATE_FILE, "model and tokens disagree on the input widths " + ", ".join(
-            f"{k} {m} vs {t}" for k, (m, t) in bad.items()))
+    check_input_dims(cfg, dims, init or out / STATE_FILE)
     model = build_model(model_name, cfg)
     if state is not None:
         model.load_state_dict(state["model"])

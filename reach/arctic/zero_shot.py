@@ -55,7 +55,8 @@ from reach.body.hand import HandLayer, HandModelData
 from reach.evaluate import mean_pose_model, predict_reach_net, root_relative_joints
 from reach.arctic import reader as A
 from reach.io.atomic import atomic_dir, write_json_atomic
-from reach.io.errors import CaptureError, CheckpointError
+from reach.io.errors import CaptureError
+from reach.models.registry import check_input_dims
 from reach.tokens.build import view_inputs
 from reach.tokens.dataset import LABEL_KEYS, VIEW_KEYS, TakeTokens, load_tokens
 
@@ -68,17 +69,6 @@ CHUNK = 32
 ARCTIC_FPS = 30.0
 METRIC_KEYS = ("mpjpe_ra_mm", "mpjpe_ra_mm_std", "pa_mpjpe_mm", "mean_pose_mpjpe_ra_mm", "n_frames", "n_sequences",
                "n_views", "person_share")
-
-
-def check_feature_widths(net_cfg, body_dim: int, hand_dim: int, checkpoint: str | Path) -> None:
-    """The checkpoint's input widths must be the perception backbones' (``CheckpointError``)."""
-    from reach.models.registry import input_mismatch
-
-    bad = input_mismatch(net_cfg, {"body_dim": int(body_dim), "hand_dim": int(hand_dim)})
-    if bad:
-        raise CheckpointError(Path(checkpoint), "REACH-Net was trained on other feature widths than the perception "
-                              "backbones give (" + ", ".join(f"{k} {m} vs {t}" for k, (m, t) in bad.items())
-                              + "): use the perception checkpoints the model's tokens were made with")
 
 
 def hand_boxes(joints: np.ndarray, camera, crop_m: float = CROP_M) -> np.ndarray:
@@ -208,7 +198,8 @@ def run_arctic(root: str | Path, net, body_backend, regressor, mean_pose: Mappin
     for v in views:
         if v not in A.ALLOCENTRIC_VIEWS:
             raise ValueError(f"views: expected allocentric view ids 1–8, got {views}")
-    check_feature_widths(net.cfg, body_backend.body.cfg.feature_channels, regressor.cfg.feature_dim, checkpoint)
+    check_input_dims(net.cfg, {"body_dim": body_backend.body.cfg.feature_channels, "hand_dim": regressor.cfg.feature_dim},
+                     checkpoint, "use the perception checkpoints the model's tokens were made with")
     misc = A.read_misc(root)
     seqs = A.list_sequences(root, subjects)
     unknown = sorted({s for s, _ in seqs} - set(misc))

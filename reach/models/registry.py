@@ -28,9 +28,19 @@ def with_input_dims(cfg, dims: dict[str, int]):
     return replace(cfg, **{k: v for k, v in dims.items() if k in names})
 
 
-def input_mismatch(cfg, dims: dict[str, int]) -> dict[str, tuple[int, int]]:
-    """``{field: (model's, tokens')}`` for the input widths that differ."""
-    return {k: (getattr(cfg, k), v) for k, v in dims.items() if hasattr(cfg, k) and getattr(cfg, k) != v}
+def token_dims(take) -> dict[str, int]:
+    """The :data:`INPUT_DIMS` a :class:`reach.tokens.dataset.TakeTokens` holds."""
+    v = take.views
+    return dict(zip(INPUT_DIMS, (int(v["body_roi"].shape[-1]), int(v["hand_feat"].shape[-1]))))
+
+
+def check_input_dims(cfg, dims: dict[str, int], path: str | Path, hint: str = "") -> None:
+    """``CheckpointError`` naming ``path`` where the model ``cfg`` and the inputs ``dims``
+    disagree on a width (only the fields ``cfg`` has count)."""
+    bad = {k: (getattr(cfg, k), v) for k, v in dims.items() if hasattr(cfg, k) and getattr(cfg, k) != v}
+    if bad:
+        raise CheckpointError(Path(path), "model and inputs disagree on the input widths " + ", ".join(
+            f"{k} {m} vs {t}" for k, (m, t) in bad.items()) + (f": {hint}" if hint else ""))
 
 
 def build_model(name: str, cfg) -> nn.Module:
