@@ -38,15 +38,17 @@ give mirrored poses).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import roma
 import torch
-import trimesh
 from torch import nn
 
 from reach.body.joints import FINGERS, MANO_PARENTS, NUM_MANO_JOINTS, to_flat, to_hands_mean
+from reach.geometry.rotations import axis_angle_to_matrix, euler_xyz_to_matrix, matrix_to_axis_angle, matrix_to_euler_xyz
+
+if TYPE_CHECKING:
+    import trimesh
 
 __all__ = [
     "HandModelData",
@@ -358,9 +360,9 @@ def pose_to_anatomical(hand_pose: Any, joint_frames: Any) -> Any:
     """
     t, was_np = _torch_in(hand_pose, "hand_pose", (45,))
     f = _frames_like(joint_frames, t)
-    rot = roma.rotvec_to_rotmat(t.reshape(*t.shape[:-1], 15, 3))
+    rot = axis_angle_to_matrix(t.reshape(*t.shape[:-1], 15, 3))
     local = f.transpose(-1, -2) @ rot @ f
-    out = roma.rotmat_to_euler("XYZ", local)
+    out = matrix_to_euler_xyz(local)
     return out.numpy() if was_np else out
 
 
@@ -371,9 +373,9 @@ def pose_from_anatomical(angles: Any, joint_frames: Any) -> Any:
     """
     t, was_np = _torch_in(angles, "angles", (15, 3))
     f = _frames_like(joint_frames, t)
-    local = roma.euler_to_rotmat("XYZ", t)
+    local = euler_xyz_to_matrix(t)
     rot = f @ local @ f.transpose(-1, -2)
-    out = roma.rotmat_to_rotvec(rot).reshape(*t.shape[:-2], 45)
+    out = matrix_to_axis_angle(rot).reshape(*t.shape[:-2], 45)
     return out.numpy() if was_np else out
 
 
@@ -522,7 +524,7 @@ class HandLayer(nn.Module):
 
         pose = hp if self.flat_hand_mean else to_flat(hp, self.hands_mean)
         full = torch.cat([go, pose], dim=1).reshape(bsz, NUM_MANO_JOINTS, 3)
-        rot = roma.rotvec_to_rotmat(full)  # (B, 16, 3, 3)
+        rot = axis_angle_to_matrix(full)  # (B, 16, 3, 3)
 
         v_shaped = self.v_template + torch.einsum("vck,bk->bvc", self.shapedirs, b)
         if self.joint_regressor is not None:
@@ -580,6 +582,8 @@ class HandLayer(nn.Module):
 
 def to_trimesh(output: HandOutput, i: int = 0) -> trimesh.Trimesh:
     """Batch element ``i`` of ``output`` as a ``trimesh.Trimesh`` (metres, not processed)."""
+    import trimesh  # here, not at the top: it costs every process that poses a hand 0.7 s
+
     n = output.vertices.shape[0]
     if not -n <= i < n:
         raise ValueError(f"i: batch index {i} outside a batch of {n}")

@@ -1,18 +1,21 @@
-"""Rotation helpers on top of `roma` (numpy and torch, batched over leading dims).
+"""Rotation conversions and averages in plain torch (numpy and torch, batched over leading dims).
 
 Conventions
 -----------
 * Rotation matrices act on column vectors: ``x' = R @ x``. Shapes ``(..., 3, 3)``.
 * Axis-angle (rotation vector) ``aa = angle * axis``, shape ``(..., 3)``, angle in radians.
-* Quaternions are **XYZW** (scalar last), roma's convention, shape ``(..., 4)``.
-  Use ``roma.quat_wxyz_to_xyzw`` / ``roma.quat_xyzw_to_wxyz`` to convert.
+* Quaternions are **XYZW** (scalar last, scipy's order), shape ``(..., 4)``.
+* Euler angles ``(..., 3)`` are intrinsic XYZ: ``R = Rx(a) Ry(b) Rz(c)``.
 * 6D representation (Zhou et al., CVPR 2019): the first two **columns** of R concatenated,
   ``[R[:, 0]; R[:, 1]]`` (shape ``(..., 6)``). Note that PyTorch3D's ``matrix_to_rotation_6d``
   uses the first two *rows* instead; the two are not interchangeable.
 
 Every public function accepts a numpy array or a torch tensor. Torch inputs stay torch (dtype,
 device and autograd preserved); numpy inputs are computed in float64 and returned as numpy
-float64. The math is written once, against torch.
+float64. The math is written once, against torch, and stays differentiable: small-angle
+branches use Taylor series, and the branches not taken see safe values, so no NaN gradient
+leaks from them. (No rotation library is imported: `roma` costs each process 1.3 s of
+``torch._dynamo`` imports, and the tests check every conversion against scipy.)
 
 This module also hosts the small numpy/torch bridge (`_to_torch`, `_restore`) that the other
 `reach.geometry` modules share.
@@ -23,7 +26,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import roma
 import torch
 
 __all__ = [
@@ -31,6 +33,8 @@ __all__ = [
     "matrix_to_axis_angle",
     "quat_to_matrix",
     "matrix_to_quat",
+    "euler_xyz_to_matrix",
+    "matrix_to_euler_xyz",
     "matrix_to_6d",
     "sixd_to_matrix",
     "geodesic_angle",
@@ -109,18 +113,81 @@ def _check_shape(x: Any, name: str, trailing: tuple[int, ...]) -> None:
 # --------------------------------------------------------------------------------------------
 
 
+def _skew(v: torch.Tensor) -> torch.Tensor:
+    """``(..., 3)`` -> the cross-product matrices ``[v]x`` ``(..., 3, 3)``."""
+    z = torch.zeros_like(v[..., 0])
+    x, y, w = v.unbind(-1)
+    return torch.stack([z, -w, y, w, z, -x, -y, x, z], dim=-1).reshape(*v.shape, 3)
+
+
+_SMALL_ANGLE = 1e-3  # rad: below it the Taylor series are exact to float64 precision
+
+
+def _axis_angle_to_matrix_t(aa: torch.Tensor) -> torch.Tensor:
+    """Rodrigues ``I + a [v]x + b [v]x^2`` with ``a = sin t / t``, ``b = 2 sin^2(t/2) / t^2``."""
+    t2 = (aa * aa).sum(-1)
+    small = t2 < _SMALL_ANGLE**2
+    t = torch.sqrt(torch.where(small, torch.ones_like(t2), t2))
+    a = torch.where(small, 1.0 - t2 / 6.0, torch.sin(t) / t)
+    b = torch.where(small, 0.5 - t2 / 24.0, 2.0 * torch.sin(0.5 * t) ** 2 / (t * t))
+    K = _skew(aa)
+    eye = torch.eye(3, dtype=aa.dtype, device=aa.device)
+    return eye + a[..., None, None] * K + b[..., None, None] * (K @ K)
+
+
+def _matrix_to_quat_t(R: torch.Tensor) -> torch.Tensor:
+    """Shepperd's method: of the four ways to read q from R, take the one with the largest
+    pivot (``1 + 2 R_ii - tr`` or ``1 + tr``), which is always >= 1; XYZW, normalised."""
+    r = R.reshape(*R.shape[:-2], 9)
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = r.unbind(-1)
+    tr = m00 + m11 + m22
+    cand = torch.stack([
+        torch.stack([1 + 2 * m00 - tr, m01 + m10, m02 + m20, m21 - m12], -1),
+        torch.stack([m01 + m10, 1 + 2 * m11 - tr, m12 + m21, m02 - m20], -1),
+        torch.stack([m02 + m20, m12 + m21, 1 + 2 * m22 - tr, m10 - m01], -1),
+        torch.stack([m21 - m12, m02 - m20, m10 - m01, 1 + tr], -1),
+    ], -2)  # (..., 4, 4): candidate k has pivot cand[..., k, k]
+    best = torch.stack([m00, m11, m22, tr], -1).argmax(-1)
+    q = torch.take_along_dim(cand, best[..., None, None].expand(*best.shape, 1, 4), dim=-2)[..., 0, :]
+    return q / torch.linalg.norm(q, dim=-1, keepdim=True)
+
+
+def _quat_to_matrix_t(q: torch.Tensor) -> torch.Tensor:
+    """Unit XYZW quaternion -> rotation matrix."""
+    x, y, z, w = q.unbind(-1)
+    return torch.stack([
+        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+    ], -1).reshape(*q.shape[:-1], 3, 3)
+
+
+def _matrix_to_axis_angle_t(R: torch.Tensor) -> torch.Tensor:
+    """Through the quaternion with ``w >= 0``: ``t = 2 atan2(|xyz|, w)`` in ``[0, pi]``, and
+    ``aa = xyz * t / |xyz|`` (``t/|xyz| = 2 asin(n)/n = 2 + n^2/3 + O(n^4)`` for small ``n = |xyz|``)."""
+    q = _matrix_to_quat_t(R)
+    q = torch.where(q[..., 3:4] < 0, -q, q)
+    xyz, w = q[..., :3], q[..., 3]
+    n2 = (xyz * xyz).sum(-1)
+    small = n2 < (0.5 * _SMALL_ANGLE) ** 2
+    n = torch.sqrt(torch.where(small, torch.ones_like(n2), n2))
+    t = 2.0 * torch.atan2(n, w)
+    scale = torch.where(small, 2.0 + n2 / 3.0, t / n)
+    return xyz * scale[..., None]
+
+
 def axis_angle_to_matrix(aa):
-    """Axis-angle ``(..., 3)`` [rad] -> rotation matrix ``(..., 3, 3)`` (Rodrigues, via roma)."""
+    """Axis-angle ``(..., 3)`` [rad] -> rotation matrix ``(..., 3, 3)`` (Rodrigues)."""
     _check_shape(aa, "aa", (3,))
     (t,), is_np = _to_torch(aa)
-    return _restore(roma.rotvec_to_rotmat(t), is_np)
+    return _restore(_axis_angle_to_matrix_t(t), is_np)
 
 
 def matrix_to_axis_angle(R):
     """Rotation matrix ``(..., 3, 3)`` -> axis-angle ``(..., 3)``, angle in ``[0, pi]`` [rad]."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
-    return _restore(roma.rotmat_to_rotvec(t), is_np)
+    return _restore(_matrix_to_axis_angle_t(t), is_np)
 
 
 def quat_to_matrix(q):
@@ -130,16 +197,47 @@ def quat_to_matrix(q):
     """
     _check_shape(q, "q", (4,))
     (t,), is_np = _to_torch(q)
-    return _restore(roma.unitquat_to_rotmat(t / torch.linalg.norm(t, dim=-1, keepdim=True)), is_np)
+    return _restore(_quat_to_matrix_t(t / torch.linalg.norm(t, dim=-1, keepdim=True)), is_np)
 
 
 def matrix_to_quat(R):
     """Rotation matrix ``(..., 3, 3)`` -> unit quaternion ``(..., 4)``, **XYZW**, with ``w >= 0``."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
-    q = roma.rotmat_to_unitquat(t)
+    q = _matrix_to_quat_t(t)
     q = torch.where(q[..., 3:4] < 0, -q, q)
     return _restore(q, is_np)
+
+
+def euler_xyz_to_matrix(angles):
+    """Intrinsic XYZ Euler angles ``(..., 3)`` [rad] -> ``Rx(a) Ry(b) Rz(c)`` ``(..., 3, 3)``."""
+    _check_shape(angles, "angles", (3,))
+    (t,), is_np = _to_torch(angles)
+    ca, cb, cc = torch.cos(t).unbind(-1)
+    sa, sb, sc = torch.sin(t).unbind(-1)
+    R = torch.stack([
+        cb * cc, -cb * sc, sb,
+        ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb,
+        sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb,
+    ], -1).reshape(*t.shape[:-1], 3, 3)
+    return _restore(R, is_np)
+
+
+def matrix_to_euler_xyz(R):
+    """Rotation matrix ``(..., 3, 3)`` -> intrinsic XYZ Euler angles ``(..., 3)`` [rad], the
+    inverse of :func:`euler_xyz_to_matrix` for ``|b| < pi/2``: ``a, c`` in ``(-pi, pi]``.
+
+    ``b = atan2(R02, hypot(R00, R01))`` rather than ``asin(R02)``: exact and with a finite
+    gradient up to gimbal lock. At gimbal lock (``cos b = 0``) ``c = 0`` and ``a`` takes the rest.
+    """
+    _check_shape(R, "R", (3, 3))
+    (t,), is_np = _to_torch(R)
+    cb = torch.hypot(t[..., 0, 0], t[..., 0, 1])
+    b = torch.atan2(t[..., 0, 2], cb)
+    lock = cb < 1e-9 if t.dtype == torch.float64 else cb < 1e-6
+    a = torch.where(lock, torch.atan2(t[..., 2, 1], t[..., 1, 1]), torch.atan2(-t[..., 1, 2], t[..., 2, 2]))
+    c = torch.where(lock, torch.zeros_like(b), torch.atan2(-t[..., 0, 1], t[..., 0, 0]))
+    return _restore(torch.stack([a, b, c], -1), is_np)
 
 
 def matrix_to_6d(R):
@@ -150,7 +248,11 @@ def matrix_to_6d(R):
 
 
 def _sixd_to_matrix_t(x: torch.Tensor) -> torch.Tensor:
-    return roma.special_gramschmidt(torch.stack([x[..., 0:3], x[..., 3:6]], dim=-1))
+    b1 = x[..., 0:3] / torch.linalg.norm(x[..., 0:3], dim=-1, keepdim=True)
+    a2 = x[..., 3:6]
+    b2 = a2 - (b1 * a2).sum(-1, keepdim=True) * b1
+    b2 = b2 / torch.linalg.norm(b2, dim=-1, keepdim=True)
+    return torch.stack([b1, b2, torch.linalg.cross(b1, b2)], dim=-1)
 
 
 def sixd_to_matrix(x):
@@ -182,7 +284,7 @@ def geodesic_angle(R1, R2):
     """Geodesic angle between rotations ``(..., 3, 3)`` (broadcast) -> ``(...)`` in ``[0, pi]`` rad.
 
     Computed as ``atan2(|vee(A - A^T)|/2, (tr A - 1)/2)`` with ``A = R1^T R2``, which is accurate
-    near 0 and near pi (unlike arccos of the trace or roma's arcsin form). Differentiable, with
+    near 0 and near pi (unlike arccos of the trace, or arcsin of the skew part). Differentiable, with
     a zero (sub)gradient at identical inputs.
     """
     _check_shape(R1, "R1", (3, 3))
@@ -263,7 +365,10 @@ def chordal_l2_mean(R, w=None, on_zero_weight: str = "raise"):
     Ru = torch.where((wt > 0)[..., None, None], Rt, torch.zeros_like(Rt))
     M = (Ru * wt[..., None, None]).sum(-3) / torch.where(empty, torch.ones_like(total), total)[..., None, None]
     M = torch.where(empty[..., None, None], torch.eye(3, dtype=M.dtype, device=M.device).expand_as(M), M)
-    out = roma.special_procrustes(M)
+    U, _, Vh = torch.linalg.svd(M)
+    d = torch.linalg.det(U @ Vh)
+    U = torch.cat([U[..., :2], U[..., 2:] * d[..., None, None]], dim=-1)
+    out = U @ Vh
     out = torch.where(empty[..., None, None], torch.full_like(out, float("nan")), out)
     return _restore(out, is_np)
 

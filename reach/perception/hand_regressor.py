@@ -38,13 +38,12 @@ from os import PathLike
 from pathlib import Path
 
 import numpy as np
-import roma
 import torch
 from torch import nn
 from tqdm import tqdm
 
 from reach.body.hand import HandLayer, build_reach_hand, mirror_pose
-from reach.geometry.rotations import chordal_l2_mean, matrix_to_6d, mirror_rotation, sixd_to_matrix
+from reach.geometry.rotations import chordal_l2_mean, matrix_to_6d, matrix_to_axis_angle, mirror_rotation, sixd_to_matrix
 from reach.io.errors import CheckpointError
 from reach.metrics import global_orientation_error, mpjpe_root_relative, pa_mpjpe, to_mm
 from reach.perception.checkpoint import load_checkpoint, save_checkpoint
@@ -457,7 +456,7 @@ class _BatchSampler:
 
 def _model_joints(hand: HandLayer, O: torch.Tensor, pose: torch.Tensor, betas: torch.Tensor) -> torch.Tensor:
     """Root-relative joints ``(N, 21, 3)`` [m] of ``hand`` posed with orientation ``O (N, 3, 3)``."""
-    return hand(roma.rotmat_to_rotvec(O), pose, betas).joints
+    return hand(matrix_to_axis_angle(O), pose, betas).joints
 
 
 LOSS_WEIGHTS = {"pose": 1.0, "betas": 0.1, "orient": 10.0, "joints": 0.1, "joints_local": 1.0, "kp2d": 1.0}

@@ -47,6 +47,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from reach.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from reach.body.skeleton import (
     JOINT_NAMES,
     POSTURE_FIELDS,
@@ -57,14 +58,12 @@ from reach.body.skeleton import (
     body_geometry,
     chest_camera_poses,
     chest_rig,
-    matrix_to_rotvec,
     pose_trunk,
     posture_bend,
     posture_kneel,
     posture_sit,
     posture_stand,
     rot_z,
-    rotvec_to_matrix,
     solve_arms,
 )
 from reach.synth import grasps as G
@@ -116,13 +115,13 @@ def _inv(T) -> np.ndarray:
 
 def _rot_axis(axis, angle) -> np.ndarray:
     a = np.asarray(angle, dtype=np.float64)
-    return rotvec_to_matrix(np.asarray(axis, dtype=np.float64) * a[..., None])
+    return axis_angle_to_matrix(np.asarray(axis, dtype=np.float64) * a[..., None])
 
 
 def _slerp_R(R0, R1, w) -> np.ndarray:
     """Per-frame geodesic interpolation ``R0 (n,3,3) -> R1 (n,3,3)`` by ``w (n,)``."""
-    d = matrix_to_rotvec(np.swapaxes(R0, -1, -2) @ R1)
-    return R0 @ rotvec_to_matrix(d * w[:, None])
+    d = matrix_to_axis_angle(np.swapaxes(R0, -1, -2) @ R1)
+    return R0 @ axis_angle_to_matrix(d * w[:, None])
 
 
 def _unit(v):
@@ -283,7 +282,7 @@ class HandTrack:
 
     def rotation(self) -> np.ndarray:
         """``(T, 3, 3)`` R_world_from_mano."""
-        return rotvec_to_matrix(self.global_orient)
+        return axis_angle_to_matrix(self.global_orient)
 
 
 @dataclass
@@ -581,7 +580,7 @@ class _Builder:
                 th = np.arctan2(np.sum(a * np.cross(d0, f0), -1), np.sum(d0 * f0, -1))
                 th = np.where((np.linalg.norm(d0, axis=-1) > 1e-6) & (np.linalg.norm(f0, axis=-1) > 1e-6), th, 0.0)
                 th = np.clip(total + th, -limit, limit) - total
-                Rot = rotvec_to_matrix(a * th[:, None])
+                Rot = axis_angle_to_matrix(a * th[:, None])
                 R = Rot @ R
                 w = cp + np.einsum("nij,nj->ni", Rot, w - cp)
                 total += th
@@ -1636,7 +1635,7 @@ class _Evaluator:
         ax = np.cross(distal, forearm_dir)
         nrm = np.linalg.norm(ax, axis=-1, keepdims=True)
         ax = np.where(nrm > 1e-9, ax / np.maximum(nrm, 1e-12), 0.0)
-        return rotvec_to_matrix(ax * excess[:, None]) @ R
+        return axis_angle_to_matrix(ax * excess[:, None]) @ R
 
     def _grasp(self, ph, side, tau, D):
         name, param = ph.grasp[side]
@@ -1742,7 +1741,7 @@ def simulate_take(room: Room, subject: Subject, activity_names, fps: float = 30.
         anat = G.clip_to_limits(anat + noise * np.array([1.0, 0.5, 0.3]))
         R = _cat(hs["R"])[sl]
         tracks[side] = HandTrack(
-            side=side, global_orient=matrix_to_rotvec(R), hand_pose=G.anatomical_to_hand_pose(anat, side),
+            side=side, global_orient=matrix_to_axis_angle(R), hand_pose=G.anatomical_to_hand_pose(anat, side),
             betas=np.asarray(subject.betas, dtype=np.float64).copy(), wrist=_cat(hs["wrist"])[sl],
             grasp_label=_cat(hs["label"])[sl], contact=_cat(hs["contact"])[sl],
             contact_point=_cat(hs["cp"])[sl], target_wrist=_cat(hs["tw"])[sl], hand_length=subject.hand_length_m)

@@ -316,7 +316,7 @@ def convert_to_frame(global_orient, hand_pose, side: str, target_axes) -> tuple[
     ``R_target = R_mano @ C`` and every joint's axis-angle becomes ``C.T @ aa`` (valid when the
     target layer's joint frames are aligned with its canonical frame at rest, as in MANO).
     """
-    from reach.body.skeleton import matrix_to_rotvec, rotvec_to_matrix
+    from reach.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 
     A = np.asarray(target_axes, dtype=np.float64)
     if A.shape != (3, 3):
@@ -328,6 +328,6 @@ def convert_to_frame(global_orient, hand_pose, side: str, target_axes) -> tuple[
     hp = np.asarray(hand_pose, dtype=np.float64)
     if go.shape[-1:] != (3,) or hp.shape[-1:] != (45,):
         raise ValueError(f"global_orient/hand_pose: expected (..., 3)/(..., 45), got {go.shape}/{hp.shape}")
-    R = rotvec_to_matrix(go) @ C
+    R = axis_angle_to_matrix(go) @ C
     aa = hp.reshape(hp.shape[:-1] + (15, 3)) @ C  # (C.T @ aa) as row vectors
-    return matrix_to_rotvec(R), aa.reshape(hp.shape)
+    return matrix_to_axis_angle(R), aa.reshape(hp.shape)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import roma
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -44,17 +43,21 @@ def test_umeyama_recovers_exact_similarity(seed, n):
 
 @SETTINGS
 @given(st.integers(0, 2**31 - 1))
-def test_umeyama_noisy_matches_roma_and_truth(seed):
+def test_umeyama_noisy_matches_scipy_kabsch_and_truth(seed):
+    """Reference: scipy's weighted Kabsch rotation of the centred points, then the scale and
+    translation that minimise the weighted squared error for that rotation."""
     rng = np.random.default_rng(seed)
     s, R, t = random_sim(rng, seed)
     src = rng.normal(size=(200, 3))
     dst = s * src @ R.T + t + rng.normal(scale=0.01, size=(200, 3))
     w = rng.uniform(0.2, 1.0, 200)
     sim = umeyama(src, dst, weights=w)
-    Rr, tr, sr = roma.rigid_points_registration(torch.tensor(src), torch.tensor(dst), torch.tensor(w), compute_scaling=True)
-    np.testing.assert_allclose(sim.R, Rr.numpy(), atol=1e-9)
-    np.testing.assert_allclose(sim.t, tr.numpy(), atol=1e-9)
-    assert abs(sim.s - float(sr)) < 1e-9
+    mu_s, mu_d = np.average(src, axis=0, weights=w), np.average(dst, axis=0, weights=w)
+    Rr = Rotation.align_vectors(dst - mu_d, src - mu_s, weights=w)[0].as_matrix()
+    sr = np.sum(w * np.einsum("ij,ij->i", dst - mu_d, (src - mu_s) @ Rr.T)) / np.sum(w * np.sum((src - mu_s) ** 2, 1))
+    np.testing.assert_allclose(sim.R, Rr, atol=1e-9)
+    assert abs(sim.s - sr) < 1e-9
+    np.testing.assert_allclose(sim.t, mu_d - sr * Rr @ mu_s, atol=1e-9)
     assert abs(sim.s - s) < 0.01 * s
     assert np.degrees(np.arccos(np.clip((np.trace(sim.R.T @ R) - 1) / 2, -1, 1))) < 0.5
 

@@ -13,9 +13,11 @@ from scipy.spatial.transform import Rotation
 from reach.geometry.rotations import (
     axis_angle_to_matrix,
     chordal_l2_mean,
+    euler_xyz_to_matrix,
     geodesic_angle,
     matrix_to_6d,
     matrix_to_axis_angle,
+    matrix_to_euler_xyz,
     matrix_to_quat,
     mirror_axis_angle,
     mirror_rotation,
@@ -72,6 +74,56 @@ def test_quaternion_xyzw_roundtrip_and_scipy(q):
     if abs(qn[3]) > 1e-9:  # sign is unique unless w == 0
         np.testing.assert_allclose(q2, qn, atol=1e-9)
     np.testing.assert_allclose(quat_to_matrix(q2), R, atol=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-12, 1e-7, 9.9e-4, 1.01e-3, 0.3, np.pi - 1e-6, np.pi])
+def test_axis_angle_small_and_near_pi_angles_match_scipy(angle):
+    """Both sides of the small-angle switch, and the half-turn, where the axis-angle of a
+    matrix is read off the largest diagonal entry."""
+    axes = Rotation.random(16, random_state=3).as_rotvec()
+    aa = axes / np.linalg.norm(axes, axis=1, keepdims=True) * angle
+    R = axis_angle_to_matrix(aa)
+    np.testing.assert_allclose(R, Rotation.from_rotvec(aa).as_matrix(), atol=1e-15)
+    back = matrix_to_axis_angle(R)
+    if angle < np.pi:
+        np.testing.assert_allclose(back, aa, atol=2e-9 if angle > 3 else 1e-15)
+    else:  # a half-turn's axis has both signs: compare the rotations
+        np.testing.assert_allclose(np.linalg.norm(back, axis=1), np.pi, atol=1e-12)
+        np.testing.assert_allclose(axis_angle_to_matrix(back), R, atol=1e-12)
+
+
+def test_axis_angle_float32_and_finite_gradients_at_zero_and_pi():
+    aa = torch.tensor(Rotation.random(64, random_state=4).as_rotvec(), dtype=torch.float32)
+    R = axis_angle_to_matrix(aa)
+    assert R.dtype == torch.float32
+    np.testing.assert_allclose(R.numpy(), Rotation.from_rotvec(aa.double().numpy()).as_matrix(), atol=2e-6)
+    np.testing.assert_allclose(matrix_to_axis_angle(R).numpy(), aa.numpy(), atol=2e-5)
+    for start in (np.zeros(3), np.array([np.pi - 1e-4, 0.0, 0.0]), np.array([1e-8, -2e-8, 0.0])):
+        x = torch.tensor(start, requires_grad=True)
+        matrix_to_axis_angle(axis_angle_to_matrix(x)).sum().backward()
+        assert torch.isfinite(x.grad).all()
+        np.testing.assert_allclose(x.grad.numpy(), 1.0, atol=1e-6)  # the round trip is the identity
+    x = torch.tensor([0.3, -0.2, 0.5], requires_grad=True, dtype=torch.float64)
+    assert torch.autograd.gradcheck(lambda v: matrix_to_axis_angle(axis_angle_to_matrix(v)), (x,))
+    assert torch.autograd.gradcheck(axis_angle_to_matrix, (torch.tensor([1e-5, 2e-5, -1e-5], dtype=torch.float64, requires_grad=True),))
+
+
+@SETTINGS
+@given(arrays(np.float64, (3,), elements=st.floats(-3.1, 3.1)).map(lambda e: np.array([e[0], e[1] / 2.05, e[2]])))
+def test_euler_xyz_is_intrinsic_xyz_of_scipy_and_round_trips(e):
+    R = euler_xyz_to_matrix(e)
+    np.testing.assert_allclose(R, Rotation.from_euler("XYZ", e).as_matrix(), atol=1e-12)  # uppercase: intrinsic
+    np.testing.assert_allclose(matrix_to_euler_xyz(R), e, atol=1e-9)
+
+
+def test_euler_xyz_gimbal_lock_and_gradients():
+    for b in (np.pi / 2, -np.pi / 2):
+        R = euler_xyz_to_matrix(np.array([0.4, b, -0.3]))
+        e = matrix_to_euler_xyz(R)
+        assert e[2] == 0.0 and abs(e[1] - b) < 1e-9
+        np.testing.assert_allclose(euler_xyz_to_matrix(e), R, atol=1e-9)
+    x = torch.tensor([0.2, 1.2, -2.0], dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda v: matrix_to_euler_xyz(euler_xyz_to_matrix(v)), (x,))
 
 
 @SETTINGS

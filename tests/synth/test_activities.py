@@ -5,7 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from reach.body.skeleton import JOINT_INDEX, PARENTS, make_skeleton, rotvec_to_matrix
+from reach.body.skeleton import JOINT_INDEX, PARENTS, make_skeleton
+from reach.geometry.rotations import axis_angle_to_matrix
 from reach.synth import grasps as G
 from reach.synth.activities import ACTIVITIES, PathPlanner, simulate_take
 from reach.synth.people import make_subjects
@@ -216,14 +217,14 @@ def test_hands_reach_the_furniture_targets_in_contact_phases(takes, i):
     top = table.targets["wipe_area"].position[2]
     cp = m.hands[d].contact_point[k]
     np.testing.assert_allclose(cp[:, 2], top + 0.016, atol=1e-9)
-    R = rotvec_to_matrix(m.hands[d].global_orient[k])
+    R = axis_angle_to_matrix(m.hands[d].global_orient[k])
     dorsal = G.hand_to_world(R, d, np.array([0, 1.0, 0]))
     assert np.mean(dorsal[:, 2] > 0.85) > 0.95
     assert np.ptp(cp[:, 0]) > 0.1 and np.ptp(cp[:, 1]) > 0.1  # circles
     # pointing the remote at the TV
     k = np.flatnonzero(m.phase == "press")
     screen = room.of_kind("tv")[0].targets["screen"].position
-    R = rotvec_to_matrix(m.hands[d].global_orient[k])
+    R = axis_angle_to_matrix(m.hands[d].global_orient[k])
     distal = G.hand_to_world(R, d, np.array([1.0, 0, 0]))
     to_tv = screen - m.hands[d].wrist[k]
     to_tv /= np.linalg.norm(to_tv, axis=1, keepdims=True)
@@ -234,7 +235,7 @@ def test_hands_reach_the_furniture_targets_in_contact_phases(takes, i):
 def test_wrists_stay_in_a_natural_range(takes, i):
     room, sub, m = takes[i]
     for s in SIDES:
-        R = rotvec_to_matrix(m.hands[s].global_orient)
+        R = axis_angle_to_matrix(m.hands[s].global_orient)
         distal = G.hand_to_world(R, s, np.array([1.0, 0, 0]))
         fa = m.body_joints[:, JOINT_INDEX[f"{s[0]}_wrist"]] - m.body_joints[:, JOINT_INDEX[f"{s[0]}_elbow"]]
         fa /= np.linalg.norm(fa, axis=1, keepdims=True)
@@ -250,7 +251,7 @@ def test_objects_follow_the_holding_hand_and_rest_otherwise(takes, i):
     for s in SIDES:
         h = m.hands[s]
         T = np.zeros((m.n_frames, 4, 4))
-        T[:, :3, :3] = rotvec_to_matrix(h.global_orient)
+        T[:, :3, :3] = axis_angle_to_matrix(h.global_orient)
         T[:, :3, 3] = h.wrist
         T[:, 3, 3] = 1
         Tw[s] = T
@@ -344,7 +345,7 @@ def test_mano_axes_match_the_mano_rest_hand():
     # flexing the index MCP about its flex axis moves the fingertip to the palm side (-y)
     f = G.anatomical_bases("right")[0, 0]
     tip = J[3] - J[1]
-    moved = rotvec_to_matrix(0.8 * f) @ tip
+    moved = axis_angle_to_matrix(0.8 * f) @ tip
     assert moved @ G.MANO_AXES["right"][:, 1] < tip @ G.MANO_AXES["right"][:, 1] - 0.01
     # MANO_LEFT is the x-mirror of MANO_RIGHT
     np.testing.assert_allclose(G.MANO_AXES["left"], np.diag([-1.0, 1, 1]) @ G.MANO_AXES["right"])
@@ -411,11 +412,11 @@ def test_convert_to_frame_keeps_world_directions():
         go = rng.normal(size=(6, 3))
         hp = rng.normal(0, 0.3, (6, 45))
         go_b, hp_b = G.convert_to_frame(go, hp, s, tgt)
-        Rm, Rb = rotvec_to_matrix(go), rotvec_to_matrix(go_b)
+        Rm, Rb = axis_angle_to_matrix(go), axis_angle_to_matrix(go_b)
         np.testing.assert_allclose(Rm @ G.MANO_AXES[s], Rb @ tgt, atol=1e-9)
         C = G.MANO_AXES[s] @ tgt.T
-        loc_m = rotvec_to_matrix(hp.reshape(6, 15, 3))
-        loc_b = rotvec_to_matrix(hp_b.reshape(6, 15, 3))
+        loc_m = axis_angle_to_matrix(hp.reshape(6, 15, 3))
+        loc_b = axis_angle_to_matrix(hp_b.reshape(6, 15, 3))
         np.testing.assert_allclose(C @ loc_b @ C.T, loc_m, atol=1e-9)
     with pytest.raises(ValueError, match="target_axes"):
         G.convert_to_frame(go, hp, "right", np.diag([1.0, 1, 1]) * [1, 1, -1] @ np.eye(3) * 2)

@@ -54,12 +54,11 @@ def crop_images(batch: dict[str, torch.Tensor], mirror_left: bool) -> torch.Tens
 def unmirror(p: torch.Tensor, num_betas: int) -> torch.Tensor:
     """Parameter vectors ``(B, T, 2, P)`` (absolute 6D) of mirrored (right-hand-like) estimates →
     each hand's own side: the left hand's (index 0) orientation, θ and ``b_x`` mirrored back."""
-    left = p[:, :, 0].clone()
+    left = p[:, :, 0]
     R_left = mirror_rotation(sixd_to_matrix(left[..., :6]))
-    left[..., :6] = torch.cat([R_left[..., :, 0], R_left[..., :, 1]], -1)
-    left[..., 6:6 + N_POSE] = mirror_pose(left[..., 6:6 + N_POSE])
     bx = PARAMS + num_betas + 1
-    left[..., bx] = -left[..., bx]
+    left = torch.cat([R_left[..., :, 0], R_left[..., :, 1], mirror_pose(left[..., 6:6 + N_POSE]),
+                      left[..., 6 + N_POSE:bx], -left[..., bx:bx + 1], left[..., bx + 1:]], -1)
     return torch.stack([left, p[:, :, 1]], 2)
 
 
