@@ -45,8 +45,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import roma
-import torch
 
 __all__ = [
     "JOINT_NAMES",
@@ -65,8 +63,6 @@ __all__ = [
     "rot_x",
     "rot_y",
     "rot_z",
-    "rotvec_to_matrix",
-    "matrix_to_rotvec",
     "look_rotation",
     "forward_kinematics",
     "two_bone_ik",
@@ -187,22 +183,6 @@ def rot_y(angle) -> np.ndarray:
 def rot_z(angle) -> np.ndarray:
     """Rotation matrices ``(..., 3, 3)`` about +z by ``angle (...)`` radians."""
     return _axis_rot(angle, 2)
-
-
-def rotvec_to_matrix(rv) -> np.ndarray:
-    """Axis-angle ``(..., 3)`` (radians) -> rotation matrices ``(..., 3, 3)`` (via roma)."""
-    rv = np.asarray(rv, dtype=np.float64)
-    if rv.shape[-1:] != (3,):
-        raise ValueError(f"rv: expected shape (..., 3), got {rv.shape}")
-    return roma.rotvec_to_rotmat(torch.from_numpy(rv.copy())).numpy()
-
-
-def matrix_to_rotvec(R) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` -> axis-angle ``(..., 3)`` with angle in [0, pi]."""
-    R = np.asarray(R, dtype=np.float64)
-    if R.shape[-2:] != (3, 3):
-        raise ValueError(f"R: expected shape (..., 3, 3), got {R.shape}")
-    return roma.rotmat_to_rotvec(torch.from_numpy(R.copy())).numpy()
 
 
 def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
@@ -548,7 +528,7 @@ def arm_ik(skel: Skeleton, shoulder, chest_R, side: str, wrist_target, swivel) -
     too close or too far are clamped along the shoulder->target ray); the swivel is clipped
     to [swivel_min, swivel_max] and, where the upper arm would leave the shoulder's range
     (too far across the body, behind the back or above the head), replaced by the nearest
-    admissible swivel on a 29-value grid. Returns the dict of :func:`two_bone_ik` plus
+    admissible swivel (a 29-value grid, then bisection to the limit). Returns the dict of :func:`two_bone_ik` plus
     ``swivel (T,)`` (used) and ``violation (T,)`` (remaining shoulder-limit violation).
     """
     if side not in ("left", "right"):
@@ -576,14 +556,26 @@ def arm_ik(skel: Skeleton, shoulder, chest_R, side: str, wrist_target, swivel) -
     e = _elbow_pole(uu, cR, side, cand.reshape(-1)).reshape(T, C, 3)
     up_dir = (a[:, None, None] * u[:, None] + r[:, None, None] * e) / l1
     viol = _shoulder_violation(up_dir, chest_R[:, None], side)  # (T, C)
-    cost = viol * 100.0 + np.abs(cand - want[:, None])
-    best = np.where(viol[:, 0] <= 0, 0, np.argmin(cost, axis=1))
+    # the admissible candidate nearest the wish; where none is, the least violating one
+    cost = np.where(viol <= 0, np.abs(cand - want[:, None]), 1e3 + viol)
+    best = np.argmin(cost, axis=1)
     sw = cand[np.arange(T), best]
+    # between an inadmissible wish and its nearest admissible grid value, bisect to the boundary
+    lo, hi = want.copy(), sw.copy()
+    refine = (viol[:, 0] > 0) & (viol[np.arange(T), best] <= 0)
+    if refine.any():
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            up_mid = (a[:, None] * u + r[:, None] * _elbow_pole(u, chest_R, side, mid)) / l1
+            ok = _shoulder_violation(up_mid, chest_R, side) <= 0
+            hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
+        sw = np.where(refine, hi, sw)
     pole = _elbow_pole(u, chest_R, side, sw)
     out = two_bone_ik(shoulder, wrist_target, l1, l2, pole, upper_x_sign=1.0,
                       max_flex=L["elbow_flex_max"], min_flex=L["elbow_flex_min"])
     out["swivel"] = sw
-    out["violation"] = viol[np.arange(T), best]
+    up_used = (a[:, None] * u + r[:, None] * pole) / l1
+    out["violation"] = _shoulder_violation(up_used, chest_R, side)
     return out
 
 
