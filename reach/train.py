@@ -286,7 +286,7 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg, s: TrainSettings, 
             raise CaptureError(tokens_dir / "train", f"{err}: see tokens.labels and the annotation coverage") from None
     model.train()
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
-    opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=s.weight_decay)
+    opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=s.weight_decay, foreach=True)
     gen = torch.Generator().manual_seed(s.seed * 1000 + s.stage)
     if state is not None:
         opt.load_state_dict(state["optimizer"])

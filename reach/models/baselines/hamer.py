@@ -25,7 +25,8 @@ _PIXEL_MEAN, _PIXEL_STD = 0.45, 0.25  # the hand regressor's input normalisation
 @dataclass(frozen=True)
 class HamerConfig:
     """``crop_px`` input side (set from the tokens), ViT ``patch × dim × depth × heads``, decoder
-    head ``head_layers``; WiLoR adds ``refine_dim`` (its refinement MLP width)."""
+    head ``head_layers``; WiLoR adds ``refine_dim`` (its refinement MLP width). No dropout: the
+    ViT was pretrained without it (the hand regressor's default), and fine-tuning keeps it so."""
 
     crop_px: int = 64
     patch: int = 8
@@ -35,7 +36,7 @@ class HamerConfig:
     mlp_ratio: float = 2.0
     head_layers: int = 2
     num_betas: int = 10
-    dropout: float = 0.1
+    dropout: float = 0.0
     refine_dim: int = 128
 
     def __post_init__(self) -> None:
