@@ -214,6 +214,8 @@ stages:
         - reach/metrics.py
         - reach/models
         - reach/tokens/dataset.py
+        - reach/body
+        - reach/geometry
       params:
         - evaluate
       outs:
@@ -231,6 +233,8 @@ stages:
       - reach/evaluate.py
       - reach/metrics.py
       - reach/tokens/dataset.py
+      - reach/body
+      - reach/geometry
     params:
       - evaluate
     outs:
@@ -250,6 +254,8 @@ stages:
         - reach/train.py
         - reach/models
         - reach/tokens/dataset.py
+        - reach/body
+        - reach/geometry
         - reach/evaluate.py
         - reach/metrics.py
       params:
@@ -286,6 +292,8 @@ stages:
         - reach/train.py
         - reach/models
         - reach/tokens/dataset.py
+        - reach/body
+        - reach/geometry
         - reach/evaluate.py
         - reach/metrics.py
       params:
@@ -313,6 +321,8 @@ stages:
       - reach/train.py
       - reach/models
       - reach/tokens/dataset.py
+      - reach/body
+      - reach/geometry
       - reach/evaluate.py
       - reach/metrics.py
     params:
