@@ -21,7 +21,7 @@ import csv
 import io
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -295,25 +295,34 @@ def welch_p(per_clip: Mapping[str, Any], model: str, column: str, reference: str
     return p
 
 
+def _method_rows(metrics: Mapping[str, Mapping | None], row: Callable[[str, Mapping | None], dict]
+                 ) -> tuple[tuple[dict, ...], tuple[int, ...]]:
+    """The rows of the per-method tables: the baselines, then REACH-Net, each ``{"method": label}``
+    plus ``row(name, its metrics)``; and the indices of the rows that start a new group."""
+    rows, rules, group = [], [], None
+    for name, label, g in BASELINES + ((FULL_MODEL, FULL_LABEL, 3),):
+        if group is not None and g != group:
+            rules.append(len(rows))
+        group = g
+        rows.append({"method": label, **row(name, metrics.get(name))})
+    return tuple(rows), tuple(rules)
+
+
 def baselines_table(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any]) -> Table:
     """Table 2 of the paper: PA-MPJPE (mm) and joint-angle error (deg) of the baselines, the
     trivial mean-pose predictor and REACH-Net, with Welch p-values of REACH-Net vs each row."""
     cols = (Column("method", "Method", "text"), Column("pa", "PA-MPJPE (mm)", best=True),
             Column("ja", "Joint angles (deg)", best=True), Column("p_pa", "p (PA)", "p"),
             Column("p_ja", "p (angles)", "p"))
-    rows, rules, group = [], [], None
-    for name, label, g in BASELINES + ((FULL_MODEL, FULL_LABEL, 3),):
-        if group is not None and g != group:
-            rules.append(len(rows))
-        group = g
-        m = metrics.get(name)
+    def row(name: str, m: Mapping | None) -> dict:
         is_ref = name == FULL_MODEL
-        rows.append({"method": label, "pa": metric(m, "pa_mpjpe_mm"), "ja": metric(m, "joint_angle_deg"),
-                     "p_pa": NA if is_ref else welch_p(per_clip, name, "pa_mpjpe_mm"),
-                     "p_ja": NA if is_ref else welch_p(per_clip, name, "joint_angle_deg")})
+        return {"pa": metric(m, "pa_mpjpe_mm"), "ja": metric(m, "joint_angle_deg"),
+                "p_pa": NA if is_ref else welch_p(per_clip, name, "pa_mpjpe_mm"),
+                "p_ja": NA if is_ref else welch_p(per_clip, name, "joint_angle_deg")}
+
+    rows, rules = _method_rows(metrics, row)
     return Table("baselines", "Hand pose accuracy of REACH-Net and the baselines on the test split "
-                 "(p: Welch's one-tailed t-test of REACH-Net's per-clip errors being lower).", cols, tuple(rows),
-                 tuple(rules))
+                 "(p: Welch's one-tailed t-test of REACH-Net's per-clip errors being lower).", cols, rows, rules)
 
 
 def distance_table(metrics: Mapping[str, Mapping | None]) -> Table:
@@ -322,19 +331,12 @@ def distance_table(metrics: Mapping[str, Mapping | None]) -> Table:
     cols = (Column("method", "Method", "text"),
             *(Column(b, label, best=True) for b, label in BINS),
             *(Column(f"n_{b}", f"n {label.split(' ')[0]}", "int") for b, label in BINS))
-    rows, rules, group = [], [], None
-    for name, label, g in BASELINES + ((FULL_MODEL, FULL_LABEL, 3),):
-        if group is not None and g != group:
-            rules.append(len(rows))
-        group = g
-        m = metrics.get(name)
-        row = {"method": label}
-        for b, _ in BINS:
-            row[b] = metric(m, f"pa_mpjpe_mm_{b}")
-            row[f"n_{b}"] = metric(m, f"n_{b}")
-        rows.append(row)
+    def row(name: str, m: Mapping | None) -> dict:
+        return {k: metric(m, f"{prefix}{b}") for b, _ in BINS for k, prefix in ((b, "pa_mpjpe_mm_"), (f"n_{b}", "n_"))}
+
+    rows, rules = _method_rows(metrics, row)
     return Table("distance", "PA-MPJPE (mm) per hand-to-camera distance range, with the number of "
-                 "(frame, hand) samples per range.", cols, tuple(rows), tuple(rules))
+                 "(frame, hand) samples per range.", cols, rows, rules)
 
 
 def ablations_table(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any]) -> Table:
