@@ -201,33 +201,47 @@ class ReachNet(nn.Module):
         return {"R1": R1, "R_rel": R @ R1.transpose(-1, -2)[:, None],
                 "ray_ref": torch.einsum("bij,bnhj->bnhi", R1, ray), "ray_own": torch.einsum("bnij,bnhj->bnhi", R, ray)}
 
-    def step(self, x: dict[str, torch.Tensor], queries: torch.Tensor | None, first: bool = True):
-        """One frame. ``x``: per-view inputs ``(B, N, …)``; ``queries (B, N + 1, dim)`` from the
-        previous frame or None (initial queries). Returns ``(outputs without the T axis,
-        decoder outputs (B, N + 1, dim))``."""
+    def encode(self, x: dict[str, torch.Tensor], use_ray: torch.Tensor | bool) -> dict:
+        """The part of a frame that does not depend on the queries, for a batch of frames
+        ``(M, N, …)`` (:meth:`forward` encodes a window's ``B·T`` frames in one call): the
+        geometry, ``ok``/``pad (M, N)``, the ray embedding ``pe (M, N, dim)`` and the encoder's
+        ``memory (M, N, dim)``; ``use_ray`` (bool or ``(M,)``) adds ``pe`` to the tokens."""
         cfg = self.cfg
-        B, N = x["view_ok"].shape
+        M, N = x["view_ok"].shape
         geo = self.frame_geometry(x)
         ok = x["view_ok"].bool()
         pad = ~ok & ok.any(1, keepdim=True)  # a frame where no view sees the person attends to all
         parts = []
         if self.pose_encoder is not None:
-            roi = x["body_roi"].reshape(B * N, N_JOINTS, cfg.body_dim)
-            parts.append(self.pose_encoder(roi, x["body_kp"].reshape(B * N, N_JOINTS, 3)).reshape(B, N, cfg.pose_dim))
-        parts.append(x["hand_feat"].reshape(B, N, 2 * cfg.hand_dim))
+            roi = x["body_roi"].reshape(M * N, N_JOINTS, cfg.body_dim)
+            parts.append(self.pose_encoder(roi, x["body_kp"].reshape(M * N, N_JOINTS, 3)).reshape(M, N, cfg.pose_dim))
+        parts.append(x["hand_feat"].reshape(M, N, 2 * cfg.hand_dim))
         e = self.token(torch.cat(parts, -1))
-        use_ray = first or cfg.ray_after_first
         pe = self.ray(geo["ray_ref"], geo["ray_own"], x["crop_angle"])
-        if use_ray:
-            e = e + pe
-        memory = self.encoder(e, src_key_padding_mask=pad)
-        init = torch.cat([self.cls_query.expand(B, -1, -1), self.cam_query + pe], 1)
-        if queries is None or not cfg.autoregressive:
-            q = init
+        if isinstance(use_ray, bool):
+            e = e + pe if use_ray else e
+        else:
+            e = torch.where(use_ray[:, None, None], e + pe, e)
+        return {"geo": geo, "ok": ok, "pad": pad, "pe": pe, "memory": self.encoder(e, src_key_padding_mask=pad)}
+
+    def decode(self, enc: dict, queries: torch.Tensor | None, use_ray: bool) -> torch.Tensor:
+        """The decoder on one frame ``enc`` (of :meth:`encode`), from ``queries (B, N + 1, dim)``
+        of the previous frame or None → decoder outputs ``(B, N + 1, dim)``."""
+        pe = enc["pe"]
+        if queries is None or not self.cfg.autoregressive:
+            q = torch.cat([self.cls_query.expand(len(pe), -1, -1), self.cam_query + pe], 1)
         else:
             q = queries + torch.cat([torch.zeros_like(pe[:, :1]), pe], 1) if use_ray else queries
-        out = self.decoder(q, memory, memory_key_padding_mask=pad)
-        return self._heads(out, x, geo, ok), out
+        return self.decoder(q, enc["memory"], memory_key_padding_mask=enc["pad"])
+
+    def step(self, x: dict[str, torch.Tensor], queries: torch.Tensor | None, first: bool = True):
+        """One frame. ``x``: per-view inputs ``(B, N, …)``; ``queries (B, N + 1, dim)`` from the
+        previous frame or None (initial queries). Returns ``(outputs without the T axis,
+        decoder outputs (B, N + 1, dim))``."""
+        use_ray = first or self.cfg.ray_after_first
+        enc = self.encode(x, use_ray)
+        out = self.decode(enc, queries, use_ray)
+        return self._heads(out, x, enc["geo"], enc["ok"]), out
 
     def _heads(self, out: torch.Tensor, x: dict, geo: dict, ok: torch.Tensor) -> dict[str, torch.Tensor]:
         cfg = self.cfg
@@ -253,13 +267,18 @@ class ReachNet(nn.Module):
         ok = batch["view_ok"]
         if ok.ndim != 3:
             raise ValueError(f"view_ok: expected (B, T, N), got {tuple(ok.shape)}")
-        T = ok.shape[1]
+        B, T = ok.shape[:2]
+        # everything but the decoder is per frame: it runs on the window's B·T frames at once
+        x = {k: batch[k].flatten(0, 1) for k in INPUT_KEYS}
+        use_ray = [self.cfg.ray_after_first or (t == 0 and queries is None) for t in range(T)]
+        enc = self.encode(x, torch.tensor(use_ray, device=ok.device).repeat(B))  # frames in (b, t) order
+        per_frame = {k: v.unflatten(0, (B, T)) for k, v in enc.items() if k != "geo"}
         outs = []
         for t in range(T):
-            x = {k: batch[k][:, t] for k in INPUT_KEYS}
-            o, queries = self.step(x, queries, first=(t == 0 and queries is None))
-            outs.append(o)
-        return {k: torch.stack([o[k] for o in outs], 1) for k in outs[0]}, queries
+            queries = self.decode({k: v[:, t] for k, v in per_frame.items()}, queries, use_ray[t])
+            outs.append(queries)
+        heads = self._heads(torch.stack(outs, 1).flatten(0, 1), x, enc["geo"], enc["ok"])
+        return {k: v.unflatten(0, (B, T)) for k, v in heads.items()}, queries
 
 
 def multiview_unification(O_view: torch.Tensor, R_rel: torch.Tensor, conf_logit: torch.Tensor,
