@@ -32,16 +32,10 @@ from reach.geometry.triangulate import triangulate_rays_dlt
 from reach.io.atomic import atomic_file, write_json_atomic
 from reach.io.capture import load_capture, read_json
 from reach.io.shards import read_arrays
-from reach.synth.truth import interp_at
+from reach.synth.truth import interp_at, reference_to_true_time
 
 SIDES = ("left", "right")
 WRIST = {"left": 9, "right": 10}
-
-
-def reference_to_true_time(clocks: dict, reference: str, t_ref: np.ndarray) -> np.ndarray:
-    """Reference-clock times → the take's true time (the reference camera's true clock)."""
-    c = clocks["cameras"][reference]
-    return c["start_s"] + (1 + c["drift_ppm"] * 1e-6) * np.asarray(t_ref, float)
 
 
 def angular_velocity_deg(pose: np.ndarray) -> np.ndarray:

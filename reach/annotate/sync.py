@@ -75,7 +75,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from scipy.ndimage import median_filter
 
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import CHEST_SIDES, StrobeInfo, load_capture, read_json
@@ -274,6 +273,8 @@ def _measure(path: Path, dup_level: int) -> tuple[np.ndarray, np.ndarray, np.nda
 def _brightness_ratio(stats: np.ndarray, valid_rows: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-row statistic over its running temporal median, (K, H) (1 on unmeasured rows), and
     that baseline (K, H) in gray levels."""
+    from scipy.ndimage import median_filter  # here: evaluation imports this module for its time models
+
     base = median_filter(stats, size=(min(window, len(stats) | 1), 1), mode="nearest")
     ok = (base >= DARK_LEVEL / 2) & valid_rows[None, :]
     return np.where(ok, stats / np.maximum(base, 1.0), 1.0), base

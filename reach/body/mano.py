@@ -31,7 +31,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.sparse
 
 from reach.body.hand import HandModelData, anatomical_frames
 from reach.body.joints import MANO_PARENTS, NUM_MANO_JOINTS
@@ -159,6 +158,8 @@ def _sparse_to_dense(obj: _SparseStandIn, path: Path, key: str) -> np.ndarray:
     if not isinstance(st, dict):
         raise FileFieldError(path, f"{obj.source} without a state dict", key)
     shape = st.get("_shape", st.get("shape"))
+    import scipy.sparse  # here: only real MANO files hold one, and it costs every process 0.3 s
+
     try:
         data, indices, indptr = (np.asarray(st[k]) for k in ("data", "indices", "indptr"))
         shape = tuple(int(s) for s in shape)

@@ -25,6 +25,12 @@ def interp_weights(grid: np.ndarray, times) -> tuple[np.ndarray, np.ndarray, np.
     return i, i + 1, w
 
 
+def reference_to_true_time(clocks: dict, reference: str, t_ref: np.ndarray) -> np.ndarray:
+    """Reference-clock times (of the sync time model) → the take's true time (the reference camera's true clock)."""
+    c = clocks["cameras"][reference]
+    return c["start_s"] + (1 + c["drift_ppm"] * 1e-6) * np.asarray(t_ref, float)
+
+
 def interp_at(grid: np.ndarray, values: np.ndarray, times) -> np.ndarray:
     """Linear interpolation of ``values (T, ...)`` sampled on ``grid (T,)`` at ``times (...)``.
 

@@ -48,7 +48,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from reach.annotate.accuracy import reference_to_true_time
 from reach.annotate.sync import read_time_model
 from reach.annotate.triangulate import ELBOW, WRIST
 from reach.io.atomic import atomic_dir, write_json_atomic
@@ -60,7 +59,7 @@ from reach.perception import hand_regressor as hr
 from reach.perception.crops import make_crops, room_hand_view
 from reach.perception.nets import to_tensor
 from reach.split import assign_splits
-from reach.synth.truth import interp_at
+from reach.synth.truth import interp_at, reference_to_true_time
 
 SIDES = ("left", "right")
 HAND_CENTRE_RATIO = 0.3

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from reach.annotate.accuracy import angular_velocity_deg, markdown_table, reference_to_true_time
+from reach.annotate.accuracy import angular_velocity_deg, markdown_table
+from reach.synth.truth import reference_to_true_time
 from reach.annotate.annotate_hands import fuse
 
 
