@@ -48,11 +48,17 @@ def test_params_set_args_round_trip(tmp_path):
 
 def test_sigterm_leaves_no_partial_output(tmp_path):
     params = yaml.safe_load((ROOT / "params.yaml").read_text())
-    params["synth"].update(n_subjects=2, duration_s=3.0, fps=10.0, room_width=160, room_height=120, chest_size=128)
+    params["synth"].update(n_subjects=3, duration_s=3.0, fps=10.0, room_width=160, room_height=120, chest_size=128)
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     proc = subprocess.Popen(REACH + ["synth", "--captures", "out/c", "--truth", "out/t", "--workers", "1"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6)
+    # interrupt mid-write: once the staging directories hold a first file, with takes still to go
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline:
+        if (tmp_path / "out").exists() and any(f.is_file() for f in (tmp_path / "out").rglob("*")):
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "synth finished (or failed) before it wrote anything to interrupt"
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=120)
     assert proc.returncode != 0
