@@ -137,7 +137,7 @@ def _axis_angle_to_matrix_t(aa: torch.Tensor) -> torch.Tensor:
 
 def _matrix_to_quat_t(R: torch.Tensor) -> torch.Tensor:
     """Shepperd's method: of the four ways to read q from R, take the one with the largest
-    pivot (``1 + 2 R_ii - tr`` or ``1 + tr``), which is always >= 1; XYZW, normalised."""
+    pivot (``1 + 2 R_ii - tr`` or ``1 + tr``), which is always >= 1; XYZW, normalised, ``w >= 0``."""
     r = R.reshape(*R.shape[:-2], 9)
     m00, m01, m02, m10, m11, m12, m20, m21, m22 = r.unbind(-1)
     tr = m00 + m11 + m22
@@ -149,6 +149,7 @@ def _matrix_to_quat_t(R: torch.Tensor) -> torch.Tensor:
     ], -2)  # (..., 4, 4): candidate k has pivot cand[..., k, k]
     best = torch.stack([m00, m11, m22, tr], -1).argmax(-1)
     q = torch.take_along_dim(cand, best[..., None, None].expand(*best.shape, 1, 4), dim=-2)[..., 0, :]
+    q = torch.where(q[..., 3:4] < 0, -q, q)
     return q / torch.linalg.norm(q, dim=-1, keepdim=True)
 
 
@@ -166,7 +167,6 @@ def _matrix_to_axis_angle_t(R: torch.Tensor) -> torch.Tensor:
     """Through the quaternion with ``w >= 0``: ``t = 2 atan2(|xyz|, w)`` in ``[0, pi]``, and
     ``aa = xyz * t / |xyz|`` (``t/|xyz| = 2 asin(n)/n = 2 + n^2/3 + O(n^4)`` for small ``n = |xyz|``)."""
     q = _matrix_to_quat_t(R)
-    q = torch.where(q[..., 3:4] < 0, -q, q)
     xyz, w = q[..., :3], q[..., 3]
     n2 = (xyz * xyz).sum(-1)
     small = n2 < (0.5 * _SMALL_ANGLE) ** 2
@@ -204,9 +204,7 @@ def matrix_to_quat(R):
     """Rotation matrix ``(..., 3, 3)`` -> unit quaternion ``(..., 4)``, **XYZW**, with ``w >= 0``."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
-    q = _matrix_to_quat_t(t)
-    q = torch.where(q[..., 3:4] < 0, -q, q)
-    return _restore(q, is_np)
+    return _restore(_matrix_to_quat_t(t), is_np)
 
 
 def euler_xyz_to_matrix(angles):

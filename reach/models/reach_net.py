@@ -201,11 +201,11 @@ class ReachNet(nn.Module):
         return {"R1": R1, "R_rel": R @ R1.transpose(-1, -2)[:, None],
                 "ray_ref": torch.einsum("bij,bnhj->bnhi", R1, ray), "ray_own": torch.einsum("bnij,bnhj->bnhi", R, ray)}
 
-    def encode(self, x: dict[str, torch.Tensor], use_ray: torch.Tensor | bool) -> dict:
+    def encode(self, x: dict[str, torch.Tensor], use_ray: torch.Tensor) -> dict:
         """The part of a frame that does not depend on the queries, for a batch of frames
         ``(M, N, …)`` (:meth:`forward` encodes a window's ``B·T`` frames in one call): the
         geometry, ``ok``/``pad (M, N)``, the ray embedding ``pe (M, N, dim)`` and the encoder's
-        ``memory (M, N, dim)``; ``use_ray`` (bool or ``(M,)``) adds ``pe`` to the tokens."""
+        ``memory (M, N, dim)``; ``use_ray (M,)`` bool: the frames whose tokens get ``pe`` added."""
         cfg = self.cfg
         M, N = x["view_ok"].shape
         geo = self.frame_geometry(x)
@@ -218,10 +218,7 @@ class ReachNet(nn.Module):
         parts.append(x["hand_feat"].reshape(M, N, 2 * cfg.hand_dim))
         e = self.token(torch.cat(parts, -1))
         pe = self.ray(geo["ray_ref"], geo["ray_own"], x["crop_angle"])
-        if isinstance(use_ray, bool):
-            e = e + pe if use_ray else e
-        else:
-            e = torch.where(use_ray[:, None, None], e + pe, e)
+        e = torch.where(use_ray[:, None, None], e + pe, e)
         return {"geo": geo, "ok": ok, "pad": pad, "pe": pe, "memory": self.encoder(e, src_key_padding_mask=pad)}
 
     def decode(self, enc: dict, queries: torch.Tensor | None, use_ray: bool) -> torch.Tensor:
@@ -239,7 +236,7 @@ class ReachNet(nn.Module):
         previous frame or None (initial queries). Returns ``(outputs without the T axis,
         decoder outputs (B, N + 1, dim))``."""
         use_ray = first or self.cfg.ray_after_first
-        enc = self.encode(x, use_ray)
+        enc = self.encode(x, torch.full((len(x["view_ok"]),), use_ray, device=x["view_ok"].device))
         out = self.decode(enc, queries, use_ray)
         return self._heads(out, x, enc["geo"], enc["ok"]), out
 

@@ -332,7 +332,7 @@ def distance_table(metrics: Mapping[str, Mapping | None]) -> Table:
             *(Column(b, label, best=True) for b, label in BINS),
             *(Column(f"n_{b}", f"n {label.split(' ')[0]}", "int") for b, label in BINS))
     def row(name: str, m: Mapping | None) -> dict:
-        return {k: metric(m, f"{prefix}{b}") for b, _ in BINS for k, prefix in ((b, "pa_mpjpe_mm_"), (f"n_{b}", "n_"))}
+        return {**{b: metric(m, f"pa_mpjpe_mm_{b}") for b, _ in BINS}, **{f"n_{b}": metric(m, f"n_{b}") for b, _ in BINS}}
 
     rows, rules = _method_rows(metrics, row)
     return Table("distance", "PA-MPJPE (mm) per hand-to-camera distance range, with the number of "
