@@ -37,7 +37,7 @@ perception:
   hand_regressor: reach
   sample_stride: 1
   person_detector_steps: 400
-  body_steps: 600
+  body_steps: 1800
   hand_detector_steps: 600
   hand_regressor_steps: 150
   batch: 16

@@ -42,7 +42,7 @@ class PerceptionTraining:
     sample_stride: int = 1
     val_stride: int = 2
     person_detector_steps: int = 400
-    body_steps: int = 600
+    body_steps: int = 1800
     hand_detector_steps: int = 600
     hand_regressor_steps: int = 150
     batch: int = 16
