@@ -58,6 +58,7 @@ triangulate:
   tau_m: 0.15
   accept_m: 0.1
   conf_min: 0.3
+  min_views: 3
   rolling_shutter: false
 annotate:
   score_min: 0.3

@@ -244,7 +244,7 @@ def triangulate(
     cfg = load_params(params)
     t = cfg.triangulate
     opts = TriangulateOptions(method=t.method, tau_m=t.tau_m, accept_m=t.accept_m, conf_min=t.conf_min,
-                              rolling_shutter=t.rolling_shutter)
+                              min_views=t.min_views, rolling_shutter=t.rolling_shutter)
     seg = read_manifest(body2d_dir).column("seg").shape
     from reach.perception.body_model import SEG_STRIDE
 

@@ -159,13 +159,15 @@ class ChestPoseParams:
 class TriangulateParams:
     """``reach triangulate``: ``method`` (``consensus`` or the paper's pairwise rule) written as
     the joints (both are kept); ``tau_m`` pair agreement and ``accept_m`` acceptance (m);
-    ``conf_min`` lowest 2D keypoint confidence used; ``rolling_shutter``: time keypoints by
+    ``conf_min`` lowest 2D keypoint confidence used; ``min_views`` cameras an accepted joint is
+    triangulated from (2 views cannot outvote a wrong detection); ``rolling_shutter``: time keypoints by
     their row (real sensors; the twin renders each frame's geometry at one instant)."""
 
     method: Literal["consensus", "paper"] = "consensus"
     tau_m: float = _bounded(0.15, gt=0.0, le=2.0)
     accept_m: float = _bounded(0.10, gt=0.0, le=2.0)
     conf_min: float = _bounded(0.3, ge=0.0, le=1.0)
+    min_views: int = _bounded(3, ge=2, le=64)
     rolling_shutter: bool = False
 
 

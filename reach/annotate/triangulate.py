@@ -52,7 +52,9 @@ WRIST = {"left": 9, "right": 10}
 class TriangulateOptions:
     """``method``: the selection rule written as ``joints``; ``tau_m`` / ``accept_m``: pair
     agreement and acceptance thresholds (m); ``conf_min``: 2D keypoints below this confidence
-    are not used; ``ratios``: candidate hand-keypoint ratios; ``ratio_frames``: frames sampled per
+    are not used; ``min_views``: cameras a joint must be triangulated from to be accepted
+    (2 views cannot vote out a wrong detection: on the demo twin, 2-view wrists have a median
+    error of 111 mm and a tail to metres, 3-4-view wrists 47-52 mm); ``ratios``: candidate hand-keypoint ratios; ``ratio_frames``: frames sampled per
     take for the ratio search; ``rolling_shutter``: time each keypoint by its row (real sensors);
     False times the whole frame at its start (the twin renders a frame's geometry at one instant)."""
 
@@ -60,6 +62,7 @@ class TriangulateOptions:
     tau_m: float = 0.15
     accept_m: float = 0.10
     conf_min: float = 0.3
+    min_views: int = 3
     ratios: tuple[float, ...] = tuple(np.round(np.linspace(0.5, 1.0, 11), 3))
     ratio_frames: int = 24
     rolling_shutter: bool = True
@@ -67,6 +70,8 @@ class TriangulateOptions:
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method: expected one of {METHODS}, got {self.method!r}")
+        if isinstance(self.min_views, bool) or int(self.min_views) != self.min_views or self.min_views < 2:
+            raise ValueError(f"min_views: expected an int >= 2, got {self.min_views!r}")
 
 
 def interpolate_keypoints(frames: np.ndarray, kp: np.ndarray, t_frame: np.ndarray, dropped: set[int], query: np.ndarray,
@@ -204,9 +209,10 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, crop_hw: t
     ref_frames = np.sort(table["ref_frame"][sel_ref])
     readout = {c: s["readout_s"] for s in model["sensors"].values() for c in s["cameras"]}
     cams = {c: cap.room_camera(c) for c in cap.room_camera_ids if model["cameras"].get(c, {}).get("status") == "ok"}
-    if len(cams) < 2:
+    if len(cams) < opts.min_views:
         raise CaptureError(sync_dir / take_id / "time_model.json",
-                           f"only {len(cams)} room cameras are synchronised; triangulation needs 2")
+                           f"only {len(cams)} room cameras are synchronised; triangulation needs {opts.min_views} "
+                           "(triangulate.min_views)")
     if not opts.rolling_shutter:
         readout = dict.fromkeys(readout, 0.0)
     query = t_ref + 0.5 * readout[ref]  # the middle row of each reference frame
@@ -227,7 +233,8 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, crop_hw: t
     weights = np.where(kp[..., 2] >= opts.conf_min, kp[..., 2], 0.0).reshape(Q * K, C)
     O = np.stack(origins, 2).reshape(Q * K, C, 3)
     D = np.stack(dirs, 2).reshape(Q * K, C, 3)
-    results = {m: triangulate_robust(O, D, weights, method=m, tau_m=opts.tau_m, accept_m=opts.accept_m) for m in METHODS}
+    results = {m: triangulate_robust(O, D, weights, method=m, tau_m=opts.tau_m, accept_m=opts.accept_m,
+                                     min_views=opts.min_views) for m in METHODS}
     cols = {"ref_frame": ref_frames.astype(np.int64), "time_ref": t_ref}
     for m, r in results.items():
         cols[f"joints_{m}"] = np.where(r.ok[:, None], r.points, np.nan).reshape(Q, K, 3)

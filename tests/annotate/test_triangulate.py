@@ -90,15 +90,41 @@ def _truth_at_reference_times(root, sync_dir, take, time_ref):
 def test_triangulation_recovers_the_truth_joints(synced, noise_px, outliers, median_mm, ok_share):
     """Exact 2D keypoints give the truth to < 2 mm (sync, interpolation and rays agree); 20 %
     outlier detections (moved 40-80 px, full confidence) are rejected. The tiny twin's 192 px
-    cameras turn 0.25 px of noise into centimetres at room distances."""
+    cameras turn 0.25 px of noise into centimetres at room distances. It has 3 cameras, so an
+    outlier in one view leaves two to agree: ``min_views=2``."""
     root, sync_dir = synced
     take = sorted((root / "captures").iterdir())[0].name
     body2d = _oracle_body2d(root, take, outliers, np.random.default_rng(1), noise_px)
-    cols, ratios = triangulate_take(root / "captures" / take, sync_dir, body2d, (8, 6),
-                                    TriangulateOptions(rolling_shutter=False))  # the twin renders frames at one instant
+    opts = TriangulateOptions(rolling_shutter=False, min_views=2)  # the twin renders frames at one instant
+    cols, ratios = triangulate_take(root / "captures" / take, sync_dir, body2d, (8, 6), opts)
     assert ratios["left"]["ratio"] == 1.0 and ratios["left"]["views"] == 0  # no silhouettes: the wrist itself
     truth = _truth_at_reference_times(root, sync_dir, take, cols["time_ref"])
     ok = cols["joint_ok"]
     err = np.linalg.norm(cols["joints"] - truth, axis=-1)[ok]
     assert ok.mean() > ok_share and np.median(err) * 1000 < median_mm, (ok.mean(), np.median(err))
     assert np.isfinite(cols["joints_paper"]).all(-1).mean() > 0.5
+
+
+def test_min_views_rejects_joints_seen_by_two_cameras_only(synced):
+    """Two views cannot outvote a wrong detection, so by default (``min_views=3``) a joint that only
+    two cameras see is not accepted; ``min_views=2`` accepts it from the same keypoints."""
+    root, sync_dir = synced
+    take = sorted((root / "captures").iterdir())[0].name
+    body2d = _oracle_body2d(root, take, 0.0, np.random.default_rng(2), 0.0)
+    cams = sorted(set(body2d["camera"]))
+    assert len(cams) >= 3
+    hidden = np.isin(body2d["camera"], cams[2:])
+    body2d["keypoints"][hidden, 9] = [np.nan, np.nan, 0.0]  # the left wrist: only cameras 0 and 1 see it
+    cap_dir = root / "captures" / take
+    strict = triangulate_take(cap_dir, sync_dir, body2d, (8, 6), TriangulateOptions(rolling_shutter=False))[0]
+    loose = triangulate_take(cap_dir, sync_dir, body2d, (8, 6), TriangulateOptions(rolling_shutter=False, min_views=2))[0]
+    assert not strict["joint_ok"][:, 9].any()
+    assert loose["joint_ok"][:, 9].mean() > 0.9 and (loose["joint_views"][loose["joint_ok"][:, 9], 9] == 2).all()
+    assert strict["joint_ok"][:, 10].mean() > 0.9  # the right wrist is still seen by every camera
+    assert np.isnan(strict["left_hand"]).all() and np.isfinite(strict["right_hand"]).all(-1).mean() > 0.9
+
+
+@pytest.mark.parametrize("bad", [1, 0, 2.5, True])
+def test_min_views_must_be_an_int_of_at_least_two(bad):
+    with pytest.raises(ValueError, match="min_views"):
+        TriangulateOptions(min_views=bad)
