@@ -66,7 +66,8 @@ annotate:
   neighbour_weight: 0.5
 annotation_accuracy:
   n_manual: 100
-  click_noise_px: 2.0
+  click_noise_px: 2.0  # at the paper's 2704 px wide cameras; scaled to each camera's width
+  click_reference_width_px: 2704
   clear_px: 30
 tokens:
   stride: 1

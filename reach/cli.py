@@ -303,7 +303,8 @@ def annotation_accuracy(
     a = cfg.annotation_accuracy
     takes = find_captures(captures)
     res = run(takes, truth, sync_dir, chest_dir, tri_dir, ann_dir, seed=cfg.base.seed, n_manual=a.n_manual,
-              click_noise_px=a.click_noise_px, clear_px=a.clear_px)
+              click_noise_px=a.click_noise_px, click_reference_width_px=a.click_reference_width_px,
+              clear_px=a.clear_px)
     write_accuracy(res, metrics, table)
     trajectory_figure(takes[0], truth, chest_dir, figure)
     typer.echo(table.read_text(), nl=False)

@@ -186,11 +186,13 @@ class AnnotateParams:
 @dataclass(frozen=True)
 class AnnotationAccuracyParams:
     """``reach annotation-accuracy``: the paper's manual protocol on ``n_manual`` random frames,
-    with ``click_noise_px`` of noise on the truth's 2D projections in views where at least
-    ``clear_px`` hand pixels are visible."""
+    with ``click_noise_px`` of noise (px of an image ``click_reference_width_px`` wide, scaled to
+    each camera) on the truth's 2D projections in views where at least ``clear_px`` hand pixels
+    are visible."""
 
     n_manual: int = _bounded(100, ge=1, le=100000)
     click_noise_px: float = _bounded(2.0, ge=0.0, le=50.0)
+    click_reference_width_px: int = _bounded(2704, ge=1, le=100000)
     clear_px: int = _bounded(30, ge=0, le=100000)
 
 

@@ -14,8 +14,12 @@ Reported (flat keys, mm / degrees / ms):
   (mean inter-frame change of the 15 finger joints' local rotations);
 * ``coverage_{left,right}``: share of reference frames annotated;
 * ``manual_*``: the paper's protocol — 100 random annotated frames; 2D hand keypoints in every
-  clear room view (the truth's projections + ``click_noise_px`` of noise standing in for manual
-  clicks), triangulated by DLT, compared with the annotation (MPJPE, PA-MPJPE).
+  clear room view (the truth's projections + noise standing in for manual clicks), triangulated
+  by DLT, compared with the annotation (MPJPE, PA-MPJPE). The clicks' noise is ``click_noise_px``
+  at an image ``click_reference_width_px`` wide (default: the paper's 2704 px cameras), scaled
+  to each camera's width: a person clicking a knuckle errs by a share of the hand's size, and
+  the twin's 640 px views show the hands ~4x smaller than the paper's, so 2 px there are ~0.5 px
+  here. Unscaled, the twin's reference itself would be ~35 mm PA-MPJPE off (measured).
 """
 
 from __future__ import annotations
@@ -48,7 +52,7 @@ def angular_velocity_deg(pose: np.ndarray) -> np.ndarray:
 
 
 def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, ann: Path, rng, n_manual: int,
-               click_noise_px: float, clear_px: int) -> dict:
+               click_noise_px: float, click_reference_width_px: int, clear_px: int) -> dict:
     cap = load_capture(cap_dir)
     take = cap.take.take_id
     model = read_time_model(sync, take)
@@ -110,7 +114,8 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
                 f = _nearest_truth_frame(tf, cam_id, t_true[k])
                 if f is None or tf[f"{s}_visible_px"][f] < clear_px:
                     continue
-                uv = cam.project(gt) + rng.normal(0, click_noise_px, (21, 2))
+                sigma = click_noise_px * cam.width / click_reference_width_px
+                uv = cam.project(gt) + rng.normal(0, sigma, (21, 2))
                 o, d = cam.pixel_rays_world(uv)
                 origins.append(np.broadcast_to(o, d.shape))
                 dirs.append(d)
@@ -131,10 +136,12 @@ def _nearest_truth_frame(tf: dict, camera: str, t: float) -> int | None:
 
 
 def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Path, tri: Path, ann: Path, *,
-                        seed: int = 0, n_manual: int = 100, click_noise_px: float = 2.0, clear_px: int = 30) -> dict:
+                        seed: int = 0, n_manual: int = 100, click_noise_px: float = 2.0,
+                        click_reference_width_px: int = 2704, clear_px: int = 30) -> dict:
     """The flat metrics dict over all ``captures`` (module docstring)."""
     rng = np.random.default_rng([seed, 31])
-    per = [_take_rows(c, truth, sync, chest, tri, ann, rng, max(1, n_manual // len(captures)), click_noise_px, clear_px)
+    per = [_take_rows(c, truth, sync, chest, tri, ann, rng, max(1, n_manual // len(captures)), click_noise_px,
+                      click_reference_width_px, clear_px)
            for c in captures]
     cat = lambda k: np.asarray([v for p in per for v in p[k]], float)  # noqa: E731
     med = lambda k: float(np.nanmedian(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
