@@ -114,8 +114,7 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
                 f = _nearest_truth_frame(tf, cam_id, t_true[k])
                 if f is None or tf[f"{s}_visible_px"][f] < clear_px:
                     continue
-                sigma = click_noise_px * cam.width / click_reference_width_px
-                uv = cam.project(gt) + rng.normal(0, sigma, (21, 2))
+                uv = simulated_clicks(cam, gt, rng, click_noise_px, click_reference_width_px)
                 o, d = cam.pixel_rays_world(uv)
                 origins.append(np.broadcast_to(o, d.shape))
                 dirs.append(d)
@@ -125,6 +124,15 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
             out["manual_mpjpe"].append(1000 * float(M.mpjpe(A[f"{s}_joints"][k], X)))
             out["manual_pa"].append(1000 * float(M.pa_mpjpe(A[f"{s}_joints"][k], X)))
     return out
+
+
+def simulated_clicks(camera, joints: np.ndarray, rng: np.random.Generator, noise_px: float,
+                     reference_width_px: int) -> np.ndarray:
+    """A person's clicks on ``joints (J, 3)`` (m, world) in one view: their projections ``(J, 2)``
+    px plus Gaussian noise of ``noise_px`` at an image ``reference_width_px`` wide, scaled to
+    ``camera.width`` (the same share of the hand at any resolution)."""
+    sigma = noise_px * camera.width / reference_width_px
+    return camera.project(joints) + rng.normal(0, sigma, (len(joints), 2))
 
 
 def _nearest_truth_frame(tf: dict, camera: str, t: float) -> int | None:
