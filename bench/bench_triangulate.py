@@ -121,6 +121,9 @@ def main(n_points: int = 2000, write: bool = False) -> dict:
         for method in ("consensus", "paper"):
             out = triangulate_robust(data["origins"], data["dirs"], data["weights"], method=method)
             r[method] = accuracy(out, data)
+        # the triangulate stage's default: a joint needs 3 agreeing cameras (triangulate.min_views)
+        out = triangulate_robust(data["origins"], data["dirs"], data["weights"], method="consensus", min_views=3)
+        r["consensus_min_views3"] = accuracy(out, data)
         dlt = triangulate_rays_dlt(data["origins"], data["dirs"], data["weights"])
         r["plain_dlt_median_err_mm"] = float(np.nanmedian(np.linalg.norm(dlt - data["X"], axis=-1)) * 1e3)
         for threads in sorted({1, min(2, os.cpu_count() or 1)}):
