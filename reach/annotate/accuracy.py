@@ -19,7 +19,7 @@ Reported (flat keys, mm / degrees / ms):
   at an image ``click_reference_width_px`` wide (default: the paper's 2704 px cameras), scaled
   to each camera's width: a person clicking a knuckle errs by a share of the hand's size, and
   the twin's 640 px views show the hands ~4x smaller than the paper's, so 2 px there are ~0.5 px
-  here. Unscaled, the twin's reference itself would be ~35 mm PA-MPJPE off (measured).
+  here. Unscaled, the protocol reported 35.8 mm PA-MPJPE for labels 2.9 mm from the truth.
 """
 
 from __future__ import annotations

@@ -53,10 +53,11 @@ class TriangulateOptions:
     """``method``: the selection rule written as ``joints``; ``tau_m`` / ``accept_m``: pair
     agreement and acceptance thresholds (m); ``conf_min``: 2D keypoints below this confidence
     are not used; ``min_views``: cameras a joint must be triangulated from to be accepted
-    (2 views cannot vote out a wrong detection: on the demo twin, 2-view wrists have a median
-    error of 111 mm and a tail to metres, 3-4-view wrists 47-52 mm); ``ratios``: candidate hand-keypoint ratios; ``ratio_frames``: frames sampled per
-    take for the ratio search; ``rolling_shutter``: time each keypoint by its row (real sensors);
-    False times the whole frame at its start (the twin renders a frame's geometry at one instant)."""
+    (2 views cannot vote out a wrong detection: on the demo twin, 2-view wrists had a median
+    error of 111 mm and a tail to metres, 3-4-view wrists 47-52 mm); ``ratios``: candidate
+    hand-keypoint ratios; ``ratio_frames``: frames sampled per take for the ratio search;
+    ``rolling_shutter``: time each keypoint by its row (real sensors); False times the whole
+    frame at its start (the twin renders a frame's geometry at one instant)."""
 
     method: str = "consensus"
     tau_m: float = 0.15
