@@ -9,6 +9,7 @@ from reach.annotate.sync import run_sync
 from reach.annotate.triangulate import (TriangulateOptions, _forearm_frame, hand_proxy_vertices,
                                         interpolate_keypoints, triangulate_take)
 from reach.io.capture import load_capture
+from reach.io.errors import CaptureError
 from reach.io.shards import read_arrays
 from reach.synth.truth import interp_at
 
@@ -116,12 +117,22 @@ def test_min_views_rejects_joints_seen_by_two_cameras_only(synced):
     hidden = np.isin(body2d["camera"], cams[2:])
     body2d["keypoints"][hidden, 9] = [np.nan, np.nan, 0.0]  # the left wrist: only cameras 0 and 1 see it
     cap_dir = root / "captures" / take
-    strict = triangulate_take(cap_dir, sync_dir, body2d, (8, 6), TriangulateOptions(rolling_shutter=False))[0]
-    loose = triangulate_take(cap_dir, sync_dir, body2d, (8, 6), TriangulateOptions(rolling_shutter=False, min_views=2))[0]
+    run = lambda **kw: triangulate_take(cap_dir, sync_dir, body2d, (8, 6),  # noqa: E731
+                                        TriangulateOptions(rolling_shutter=False, **kw))[0]
+    strict, loose = run(), run(min_views=2)
     assert not strict["joint_ok"][:, 9].any()
     assert loose["joint_ok"][:, 9].mean() > 0.9 and (loose["joint_views"][loose["joint_ok"][:, 9], 9] == 2).all()
     assert strict["joint_ok"][:, 10].mean() > 0.9  # the right wrist is still seen by every camera
     assert np.isnan(strict["left_hand"]).all() and np.isfinite(strict["right_hand"]).all(-1).mean() > 0.9
+
+
+def test_more_min_views_than_synchronised_cameras_is_a_clear_error(synced):
+    root, sync_dir = synced
+    take = sorted((root / "captures").iterdir())[0].name
+    body2d = _oracle_body2d(root, take, 0.0, np.random.default_rng(3), 0.0)
+    with pytest.raises(CaptureError, match=r"time_model\.json.*needs 4 \(triangulate\.min_views\)"):
+        triangulate_take(root / "captures" / take, sync_dir, body2d, (8, 6),
+                         TriangulateOptions(rolling_shutter=False, min_views=4))
 
 
 @pytest.mark.parametrize("bad", [1, 0, 2.5, True])
