@@ -79,14 +79,29 @@ class TakePlan:
 
 
 def plan_takes(cfg: SynthParams, seed: int) -> list[TakePlan]:
-    """Deterministic take list: subjects rotate through rooms and activities."""
+    """Deterministic take list: subjects alternate between the rooms, and the takes of each
+    room rotate through :data:`~reach.synth.activities.ACTIVITIES`.
+
+    The rotation (not a random draw) is what gives every split a spread of activities: with
+    one activity per take, a random draw can give the few test subjects nothing but walking,
+    whose hands stay relaxed, and a test on which the training set's mean pose is all but
+    unbeatable. Room ``r`` starts its rotation ``r * len(ACTIVITIES) // len(rooms)`` activities
+    further on, so that the two rooms do not pair up the same activities with the same subjects
+    (a room does not see only half of them). A take of ``activities_per_take`` activities takes
+    that many consecutive ones from its starting point (all of them, each once, at most).
+    """
     rng = np.random.default_rng([seed, 1])
     names = act.ACTIVITIES
+    n_rooms = len(cfg.rooms)
+    m = min(cfg.activities_per_take, len(names))
+    in_room = [0] * n_rooms  # takes planned so far per room
     plans = []
     for s in range(cfg.n_subjects):
         for k in range(cfg.takes_per_subject):
-            room_index = (s + k) % len(cfg.rooms)
-            chosen = tuple(str(a) for a in rng.choice(names, size=min(cfg.activities_per_take, len(names)), replace=False))
+            room_index = (s + k) % n_rooms
+            start = in_room[room_index] + room_index * len(names) // n_rooms
+            in_room[room_index] += 1
+            chosen = tuple(names[(start + q) % len(names)] for q in range(m))
             plans.append(TakePlan(f"take_s{s:02d}_{k:02d}", room_index, s, chosen, int(rng.integers(2**31))))
     return plans
 
@@ -268,7 +283,12 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
     take = _Take(plan, cfg, room, subject)
     rng = take.rng
     mounts = select_cameras(room, cfg.n_room_cameras)
-    room_cams = {m.name: room_camera(m, cfg.room_width, cfg.room_height, rng) for m in mounts}
+    # a room's cameras are a fixed installation: each mount's intrinsics are drawn once per room
+    # (seeded by the room and the mount), identical in every take recorded there
+    mount_index = {c.name: k for k, c in enumerate(room.cameras)}
+    room_cams = {m.name: room_camera(m, cfg.room_width, cfg.room_height,
+                                     np.random.default_rng([room.seed, 7, room.layout, mount_index[m.name]]))
+                 for m in mounts}
     chest_cams = {side: chest_camera(cfg.chest_size, cfg.chest_fov_deg) for side in SIDES}
     clocks = {name: sample_clock(rng, fps=cfg.fps, duration_s=take.duration, max_start_offset_s=cfg.max_start_offset_s,
                                  max_drift_ppm=cfg.max_drift_ppm, drop_rate=cfg.drop_rate)

@@ -7,6 +7,7 @@ the frames the truth lists, and a seed fixes the videos.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import cv2
@@ -39,7 +40,7 @@ def take():
     # the take's beginning (walking, hands free, ceiling in view): these tests check the renderer's
     # geometry, where a held object within 3 cm of a finger would count as an occluder
     cfg = _cfg(duration_s=6.0, window="start")
-    plan = plan_takes(cfg, 0)[0]
+    plan = dataclasses.replace(plan_takes(cfg, 0)[0], activities=("walk",))
     return _Take(plan, cfg, _rooms(cfg, 0)[plan.room_index], make_subjects(cfg.n_subjects, 0)[plan.subject_index])
 
 
@@ -118,8 +119,9 @@ def _marker_rays(gray: np.ndarray, cam, detector) -> dict[int, np.ndarray]:
 
 
 def test_chest_pose_from_detected_ceiling_markers(take):
-    """cv2.aruco finds ceiling markers with the right ids in rendered chest frames, and PnP on
-    their corners' rays recovers the true chest pose within 1° and 2 cm.
+    """cv2.aruco finds ceiling markers with the right ids in rendered chest frames, their corners'
+    rays lie where the true chest pose puts them (median < 0.2°), and PnP on them recovers the
+    true pose within 1° and 2 cm wherever five or more markers are seen.
 
     Markers are found on the raw fisheye image and re-read in a virtual pinhole view aimed at
     each (near the lens' edge a marker's sides are curved, which biases the quad fit of a
@@ -149,8 +151,16 @@ def test_chest_pose_from_detected_ceiling_markers(take):
             R_est = cv2.Rodrigues(rvec)[0]
             ang = np.degrees(np.arccos(np.clip((np.trace(R_est.T @ pose[:3, :3]) - 1) / 2, -1, 1)))
             err = np.linalg.norm(-R_est.T @ tvec.ravel() + pose[:3, :3].T @ pose[:3, 3])
-            assert ang < 1.0, f"t={t:.2f} {side}: rotation error {ang:.2f} deg from {len(rays)} markers"
-            assert err < 0.02, f"t={t:.2f} {side}: position error {err:.3f} m from {len(rays)} markers"
+            # every corner's ray is where the true pose puts the marker's corner (the renderer's
+            # geometry); the pose from a few clustered markers is ill-conditioned, so PnP's own
+            # error is checked only where five or more markers spread over the ceiling
+            true = obj @ pose[:3, :3].T + pose[:3, 3]
+            cos = np.sum(true / np.linalg.norm(true, axis=1, keepdims=True) * r / np.linalg.norm(r, axis=1, keepdims=True), 1)
+            corner_deg = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+            assert np.median(corner_deg) < 0.2 and corner_deg.max() < 1.0, f"t={t:.2f} {side}: corner rays {corner_deg}"
+            if len(rays) >= 5:
+                assert ang < 1.0, f"t={t:.2f} {side}: rotation error {ang:.2f} deg from {len(rays)} markers"
+                assert err < 0.02, f"t={t:.2f} {side}: position error {err:.3f} m from {len(rays)} markers"
             solved += 1
     assert solved >= 4, f"only {solved} chest frames saw three or more markers"
 
@@ -162,11 +172,15 @@ def test_strobe_lights_exactly_the_frames_the_truth_lists(written):
     videos = {**cap.room_videos, **{f"chest_{s}": p for s, p in cap.chest_videos.items()}}
     for name, path in videos.items():
         rows = np.array([np.median(f.mean(axis=2), axis=1) for _, f in iter_frames(path)])  # (K, H) row medians
-        # brighter than both neighbouring frames in a band of rows (the chest cameras move, so
-        # a take-wide baseline would not do)
-        pad = np.concatenate([rows[:1], rows, rows[-1:]])
-        jump = rows - np.maximum(pad[:-2], pad[2:])
-        lit = np.flatnonzero((jump > 20).mean(axis=1) > 0.02)
+        # brighter than the take's median frame in a band of rows (the room cameras are fixed; a
+        # flash may light consecutive frames), or for the moving chest cameras, brighter than
+        # both neighbouring frames
+        if name.startswith("chest"):
+            pad = np.concatenate([rows[:1], rows, rows[-1:]])
+            jump = rows - np.maximum(pad[:-2], pad[2:])
+        else:
+            jump = rows - np.median(rows, axis=0)
+        lit = np.flatnonzero((jump > 50).mean(axis=1) > 0.02)  # a flashed row gains ~100 levels; motion ~20
         flash = clocks[name]["flash_frames"]
         assert len(flash) >= 2, name  # 4 flashes; a dropped slot can swallow one
         # frames whose flashed rows are only a sliver may stay under the threshold; none may be extra
@@ -234,3 +248,30 @@ def test_label_maps_cover_every_written_frame_and_agree_with_the_video(written):
     diff = np.abs(video[lab["frame"][sel]] - still).max(-1)
     person = lab["label"][sel] > 0
     assert np.median(diff[person]) > 4 * np.median(diff[~person])
+
+
+def test_takes_rotate_through_the_activities_in_each_room():
+    from reach.synth.activities import ACTIVITIES
+
+    cfg = parse_params({"synth": {"n_subjects": 12}}).synth
+    plans = plan_takes(cfg, 0)
+    for room in (0, 1):
+        acts = [p.activities[0] for p in plans if p.room_index == room]
+        assert len(acts) == 6 and sorted(acts) == sorted(ACTIVITIES), acts  # every activity once per room
+    assert plans[0].activities != plans[1].activities  # the rooms start their rotations apart
+    many = plan_takes(parse_params({"synth": {"n_subjects": 2, "activities_per_take": 6}}).synth, 0)
+    assert all(sorted(p.activities) == sorted(ACTIVITIES) for p in many)
+
+
+def test_a_rooms_cameras_are_the_same_in_every_take(tiny_twin):
+    root, _ = tiny_twin
+    by_room: dict[str, list] = {}
+    for d in sorted((root / "captures").iterdir()):
+        cap = load_capture(d, check_videos=False)
+        by_room.setdefault(cap.take.room_id, []).append(cap.calibration.room_cameras)
+    assert any(len(v) > 1 for v in by_room.values())
+    for calibs in by_room.values():
+        for other in calibs[1:]:
+            assert {k: c.to_dict() for k, c in other.items()} == {k: c.to_dict() for k, c in calibs[0].items()}
+    a, b = (v[0] for v in list(by_room.values())[:2])
+    assert not np.allclose(a["cam00"].K, b["cam00"].K)  # rooms have their own cameras

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -83,8 +84,18 @@ def test_rays_point_at_the_hand_crop_centres(tokenised):
             assert np.linalg.norm(ray) == pytest.approx(1.0)
             uv = cam.project(cam.center + 3.0 * ray)
             assert np.allclose(uv, rows["hand_center_px"][i, h], atol=0.05), (i, h)
-        # the crop's side is half the person's height; its angle is what that side subtends
-        assert rows["crop_angle"][i] == pytest.approx(rows["crop_side_px"][i] / cam.K[0, 0], rel=0.1)
+        # the crop's side is half the person's height; its angle is what that side subtends at a
+        # hand's crop centre (OpenCV's undistortion as the reference; one angle per view, of
+        # either hand's crop)
+        half_side = rows["crop_side_px"][i] / 2
+        angles = []
+        for h in range(2):
+            cx, cy = rows["hand_center_px"][i, h]
+            pts = np.array([[[cx, cy]], [[cx - half_side, cy]], [[cx + half_side, cy]]])
+            xy = cv2.undistortPoints(pts, np.asarray(cam.K), np.asarray(cam.dist)).reshape(-1, 2)
+            r = np.c_[xy, np.ones(3)] / np.linalg.norm(np.c_[xy, np.ones(3)], axis=1, keepdims=True)
+            angles.append(2 * max(np.arccos(np.clip(r[0] @ r[1], -1, 1)), np.arccos(np.clip(r[0] @ r[2], -1, 1))))
+        assert min(angles) * (1 - 1e-3) <= rows["crop_angle"][i] <= max(angles) * (1 + 1e-3)
 
 
 def test_truth_labels_and_distances(tokenised):
@@ -184,3 +195,26 @@ def test_given_hand_boxes_need_no_person(tokenised):
     assert v["hand_crop"][0].any() and not v["hand_crop"][1].any()
     with pytest.raises(ValueError, match="hand_boxes"):
         view_inputs(frames, kp, np.full((2, 4), np.nan), cam, body, reg, 0.3, hand_boxes=boxes[:, :1])
+
+
+def test_window_sampler_draws_only_windows_with_a_label():
+    from tests.fake_tokens import take_rows
+
+    from reach.tokens.dataset import dense_take
+
+    part = take_rows("part", n_frames=20, seed=1)
+    part["label_valid"][:] = False
+    part["label_valid"][part["ref_frame"] == 9, 1] = True  # one labelled frame: windows starting at 6…9
+    none = take_rows("none", n_frames=20, seed=2)
+    none["label_valid"][:] = False
+    takes = [dense_take(part, "part"), dense_take(none, "none")]
+    sampler = WindowSampler(takes, 4, 2, torch.Generator().manual_seed(0))
+    assert [t.take for t in sampler.takes] == ["part"]
+    assert sampler.starts[0].tolist() == [6, 7, 8, 9]
+    for _ in range(20):
+        b = sampler(3)
+        assert b["label_valid"].any(-1).any(-1).all()  # every sequence holds the label
+    everything = WindowSampler(takes, 4, 2, torch.Generator().manual_seed(0), labelled=False)
+    assert [len(s) for s in everything.starts] == [17, 17]
+    with pytest.raises(ValueError, match="with a label"):
+        WindowSampler(takes[1:], 4, 2, torch.Generator())
