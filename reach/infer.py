@@ -2,7 +2,8 @@
 
 No annotations and no ground truth: the capture layout (calibrated room videos; a strobe for
 ``reach sync``, or ``assume_synchronised`` for cameras that share a clock) and the perception
-backends are all it needs. Per take, into ``<out>/<take>/``:
+backends are all it needs (a background person detector takes each camera's background from
+the take's own frames: :func:`reach.annotate.body2d.body2d_take`). Per take, into ``<out>/<take>/``:
 
 * ``hands/`` (Parquet shards), one row per reference frame::
 

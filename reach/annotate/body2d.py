@@ -17,6 +17,7 @@ frame)::
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from reach.io.capture import load_capture
 from reach.io.shards import ShardWriter
 from reach.io.video import iter_frames
 from reach.perception import body_model as bm
+from reach.perception.background import room_backgrounds
 
 BATCH = 32
 
@@ -46,16 +48,26 @@ def hand_boxes(seg: np.ndarray, regions: np.ndarray, crop_hw: tuple[int, int], c
     return boxes, area
 
 
-def body2d_take(capture_dir: Path, backend, frame_stride: int, cameras: list[str] | None = None) -> dict[str, np.ndarray]:
-    """All rows of one take (columns as in the module docstring), of ``cameras`` (default all)."""
+def body2d_take(capture_dir: Path, backend, frame_stride: int, cameras: list[str] | None = None,
+                backgrounds: Mapping[tuple[str, str], np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """All rows of one take (columns as in the module docstring), of ``cameras`` (default all).
+
+    ``backgrounds`` ``{(take_id, camera_id): (H, W, 3)}``: the cameras' empty rooms for a backend
+    that :attr:`~reach.perception.backends.ReachBody.needs_background`; None: the medians of this
+    take's own frames (:func:`reach.perception.background.room_backgrounds` of this take alone).
+    """
     cap = load_capture(capture_dir)
+    take_id = cap.take.take_id
+    if getattr(backend, "needs_background", False) and backgrounds is None:
+        backgrounds = room_backgrounds([capture_dir])
     cols: dict[str, list] = {}
     crop_hw = backend.body.cfg.crop_hw
     for cam in cap.room_camera_ids if cameras is None else [c for c in cap.room_camera_ids if c in cameras]:
         idx, frames = [], []
+        extra = {"background": backgrounds[(take_id, cam)]} if getattr(backend, "needs_background", False) else {}
 
         def flush():
-            res = backend(np.stack(frames))
+            res = backend(np.stack(frames), **extra)
             rows = {"take": [cap.take.take_id] * len(idx), "camera": [cam] * len(idx), "frame": list(idx),
                     "keypoints": res.keypoints.astype(np.float32), "person_box": res.person_box,
                     "person_score": res.person_score.astype(np.float32), "region": res.regions, "seg": res.seg}
@@ -85,10 +97,12 @@ def run_body2d(captures: list[Path], backend, out: Path, *, frame_stride: int) -
     if not captures:
         raise FileNotFoundError("body2d: no takes given")
     t0, n, found = time.perf_counter(), 0, 0
+    # one background per physical camera, from every take it recorded (reach.perception.background)
+    backgrounds = room_backgrounds(captures) if getattr(backend, "needs_background", False) else None
     with ShardWriter(out, metadata={"frame_stride": frame_stride, "keypoints": "COCO-17",
                                     "seg_classes": list(bm.SEG_CLASSES)}) as writer:
         for take in tqdm(captures, desc="body2d", unit="take"):
-            rows = body2d_take(take, backend, frame_stride)
+            rows = body2d_take(take, backend, frame_stride, backgrounds=backgrounds)
             writer.write(rows)
             n += len(rows["frame"])
             found += int(np.isfinite(rows["person_box"]).all(1).sum())

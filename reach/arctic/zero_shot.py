@@ -19,7 +19,9 @@ first is REACH-Net's reference camera). Per sequence and view:
   objects at arm's length, not a whole person — on the ARCTIC twin there is no body at all, yet
   the twin-trained detector fires on most of these table scenes: whatever it returns is what the
   model gets, the honest zero-shot condition; ``person_share`` in the metrics says in how many
-  (frame, view) pairs it found a "person".
+  (frame, view) pairs it found a "person". A background person detector gets, per sequence and
+  view, the median of frames sampled through the sequence as the camera's background (ARCTIC's
+  allocentric cameras are static; the subject rarely leaves the table, so it is a poor one).
 * the tokens are assembled into a :class:`reach.tokens.dataset.TakeTokens` per sequence (labels:
   the GT in flat-hand-mean, world), REACH-Net runs autoregressively over the whole sequence
   (:func:`reach.evaluate.predict_reach_net`).
@@ -57,6 +59,7 @@ from reach.arctic import reader as A
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.errors import CaptureError
 from reach.models.registry import check_input_dims
+from reach.perception.background import FRAMES_PER_TAKE, median_background
 from reach.tokens.build import view_inputs
 from reach.tokens.dataset import LABEL_KEYS, VIEW_KEYS, TakeTokens, load_tokens
 
@@ -83,9 +86,9 @@ def hand_boxes(joints: np.ndarray, camera, crop_m: float = CROP_M) -> np.ndarray
     return np.concatenate([uv, side[..., None]], -1)
 
 
-def _body(body_backend, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _body(body_backend, frames: np.ndarray, background: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``keypoints (B, 17, 3)``, ``regions (B, 4)`` and ``person (B,)`` from the body backend."""
-    res = body_backend(frames)
+    res = body_backend(frames, background=background) if background is not None else body_backend(frames)
     return res.keypoints, res.regions, np.isfinite(res.person_box).all(1)
 
 
@@ -100,11 +103,15 @@ def sequence_tokens(root: Path, subject: str, seq: str, misc: A.ArcticSubject, v
     for c, v in enumerate(views):
         cam = cams[v - 1]
         boxes = hand_boxes(labels["label_joints"], cam, crop_m)
+        background = None
+        if getattr(body_backend, "needs_background", False):  # ARCTIC's allocentric cameras are static
+            pick = np.unique(np.linspace(0, T - 1, FRAMES_PER_TAKE).round().astype(int))
+            background = median_background(A.read_frames(root, subject, seq, v, pick, misc))
         parts = []
         for s in range(0, T, chunk):
             idx = np.arange(s, min(s + chunk, T))
             frames = A.read_frames(root, subject, seq, v, idx, misc)
-            kp, regions, found = _body(body_backend, frames)
+            kp, regions, found = _body(body_backend, frames, background)
             person[idx, c] = found
             parts.append(view_inputs(frames, kp, regions, cam, body_backend.body, regressor, conf_min, crop_px,
                                      hand_boxes=boxes[idx]))

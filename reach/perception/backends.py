@@ -5,7 +5,9 @@ Roles (the paper's models → the defaults trained here by ``reach train-percept
 * ``body`` (ViTPose + SAM2 + ResNet layer3): room frames → person box, COCO-17 keypoints with
   confidences, body/hand segmentation, body feature map. Default ``reach``: the person
   detector + :class:`~reach.perception.body_model.BodyNet`, run twice per frame (the second crop
-  is the box of the first pass's confident keypoints, as top-down pose estimators refine).
+  is the box of the first pass's confident keypoints, as top-down pose estimators refine). Its
+  person detector also reads the frame's difference from the camera's empty-room background
+  (``needs_background``; :mod:`reach.perception.background`).
 * ``hand_detector`` (MediaPipe): raw chest fisheye frames → a box and score per hand. Default
   ``reach`` (:mod:`reach.perception.detector`); ``mediapipe`` runs MediaPipe Hands 0.10.x when the
   optional extra is installed (``pip install reach[mediapipe]``).
@@ -72,12 +74,18 @@ class ReachBody:
         self.detector, self.body = detector, body
         self.score_min, self.refine_conf = score_min, refine_conf
 
+    @property
+    def needs_background(self) -> bool:
+        """Whether :meth:`__call__` needs the camera's background (a background person detector)."""
+        return self.detector.cfg.background
+
     @torch.no_grad()
-    def __call__(self, frames: np.ndarray, *, features: bool = False) -> RoomBody:
-        """``frames (B, H, W, 3)`` BGR uint8 → :class:`RoomBody`."""
+    def __call__(self, frames: np.ndarray, *, background: np.ndarray | None = None, features: bool = False) -> RoomBody:
+        """``frames (B, H, W, 3)`` BGR uint8 of one camera (``background (H, W, 3)``: its empty room,
+        :mod:`reach.perception.background`; required when :attr:`needs_background`) → :class:`RoomBody`."""
         frames = np.asarray(frames)
         B, H, W = frames.shape[:3]
-        boxes, scores = det.detect(self.detector, frames)
+        boxes, scores = det.detect(self.detector, frames, background)
         box, score = boxes[:, 0], scores[:, 0]
         found = score >= self.score_min
         cfg = self.body.cfg

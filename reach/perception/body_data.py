@@ -14,6 +14,7 @@ hand datasets): the twin's truth of the allowed subjects only, never of the test
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,8 +35,8 @@ SEG_FROM_LABEL = np.array([0, 1, 2, 3, 0], np.uint8)  # twin labels (bg, body, L
 
 @dataclass
 class RoomSamples:
-    """``frames (N, h, w, 3)`` detector-size frames and ``person_box (N, 4)`` image px (NaN: no
-    person); ``crops (M, Hc, Wc, 3)``, ``keypoints (M, 17, 2)`` crop px (NaN: outside the crop),
+    """``frames (N, h, w, 3 | 4)`` detector inputs (:func:`reach.perception.detector.prepare`) and
+    ``person_box (N, 4)`` image px (NaN: no person); ``crops (M, Hc, Wc, 3)``, ``keypoints (M, 17, 2)`` crop px (NaN: outside the crop),
     ``seg (M, Hc/2, Wc/2)`` classes, ``crop_regions (M, 4)`` image px (jittered when training),
     ``crop_person_box (M, 4)`` the true person box, ``keypoints_image (M, 17, 2)`` image px, for
     the M frames with a person in view; ``subject (N,)`` and ``crop_subject (M,)``."""
@@ -87,8 +88,13 @@ def _jitter(box: np.ndarray, rng: np.random.Generator, shift: float = 0.06, scal
 
 
 def room_samples(takes: list[tuple[Path, Path]], splits: dict, allowed: tuple[str, ...], body_cfg: bm.BodyNetConfig,
-                 det_cfg: det.DetectorConfig, *, stride: int, seed: int, jitter: bool) -> RoomSamples:
-    """Room-view samples of ``takes`` (``(capture_dir, truth_dir)`` pairs) at a frame ``stride``."""
+                 det_cfg: det.DetectorConfig, *, stride: int, seed: int, jitter: bool,
+                 backgrounds: Mapping[tuple[str, str], np.ndarray] | None = None) -> RoomSamples:
+    """Room-view samples of ``takes`` (``(capture_dir, truth_dir)`` pairs) at a frame ``stride``;
+    ``backgrounds`` ``{(take_id, camera_id): (H, W, 3)}`` (:func:`reach.perception.background.room_backgrounds`)
+    when the detector takes them (``det_cfg.background``): ``frames`` then hold the difference channel."""
+    if det_cfg.background and backgrounds is None:
+        raise ValueError("room_samples: the detector takes backgrounds (DetectorConfig.background); none given")
     rng = np.random.default_rng([seed, 11])
     cols: dict[str, list] = {k: [] for k in ("frames", "person_box", "subject", "crops", "keypoints", "keypoints_image",
                                              "seg", "crop_regions", "crop_person_box", "crop_subject")}
@@ -111,7 +117,8 @@ def room_samples(takes: list[tuple[Path, Path]], splits: dict, allowed: tuple[st
             images = read_frames(cap.room_videos[cam_id], idx)
             joints = interp_at(hands["time"], hands["body_joints"], frames["time"][sel])  # (n, K, 3)
             uv = cam.project(joints.reshape(-1, 3)).reshape(len(sel), -1, 2)
-            small, _ = det.resize_for(det_cfg, images)
+            bg = backgrounds[(cap.take.take_id, cam_id)] if det_cfg.background else None
+            small, _ = det.prepare(det_cfg, images, bg)
             for k, (image, f) in enumerate(zip(images, idx)):
                 box = person_box_from_joints(uv[k], cam.width, cam.height)
                 cols["frames"].append(small[k])

@@ -8,6 +8,11 @@ the strongest peak per class, and its sigmoid score says whether the object is t
 Frames are resized (aspect kept by the config's input size) to ``input_hw``; the network predicts
 at stride 4 a heatmap per class, the box size per class (log px of the input) and a shared
 sub-cell offset. Cell ``u`` covers input pixels whose centre is ``x = 4 (u + 0.5) - 0.5``.
+
+With ``background`` (the room-view person detector) the network gets a fourth input channel:
+the frame's difference from its camera's empty-room background
+(:func:`reach.perception.background.foreground`, at the input size), a cue that does not depend
+on the person's appearance. :func:`prepare` builds the input either way.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from reach.perception.background import foreground
 from reach.perception.nets import ConvBlock, Encoder, UpBlock, focal_heatmap_loss, gaussian_heatmaps, to_tensor
 
 STRIDE = 4
@@ -28,12 +34,19 @@ STRIDE = 4
 @dataclass(frozen=True)
 class DetectorConfig:
     """``classes``: names, one heatmap each; ``input_hw``: network input (px); ``widths``: encoder
-    channels at strides 2, 4, 8, 16; ``sigma_cells``: target Gaussian width (heatmap cells)."""
+    channels at strides 2, 4, 8, 16; ``sigma_cells``: target Gaussian width (heatmap cells);
+    ``background``: a fourth input channel, the difference from the camera's background (fixed
+    cameras only)."""
 
     classes: tuple[str, ...] = ("person",)
     input_hw: tuple[int, int] = (90, 120)
     widths: tuple[int, int, int, int] = (8, 16, 24, 32)
     sigma_cells: float = 1.5
+    background: bool = False
+
+    @property
+    def in_channels(self) -> int:
+        return 4 if self.background else 3
 
     @property
     def heat_hw(self) -> tuple[int, int]:
@@ -45,7 +58,7 @@ class CenterDetector(nn.Module):
         super().__init__()
         self.cfg = cfg
         c2, c4, c8, c16 = cfg.widths
-        self.encoder = Encoder(cfg.widths)
+        self.encoder = Encoder(cfg.widths, cfg.in_channels)
         self.up8 = UpBlock(c16, c8, c8)
         self.up4 = UpBlock(c8, c4, c4)
         n = len(cfg.classes)
@@ -55,7 +68,7 @@ class CenterDetector(nn.Module):
         nn.init.constant_(self.heat.bias, -2.19)  # CenterNet's prior: sigmoid = 0.1
 
     def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
-        """``x (B, 3, H, W)`` → ``heat (B, C, h, w)`` logits, ``size (B, C, 2, h, w)`` log (w, h)
+        """``x (B, in_channels, H, W)`` (:func:`input_tensor`) → ``heat (B, C, h, w)`` logits, ``size (B, C, 2, h, w)`` log (w, h)
         input px, ``offset (B, 2, h, w)`` cells."""
         f = self.encoder(x)
         y = self.head(self.up4(self.up8(f[16], f[8]), f[4]))
@@ -76,6 +89,35 @@ def resize_for(cfg: DetectorConfig, images: np.ndarray) -> tuple[np.ndarray, np.
         return images, np.ones(2)
     out = np.stack([cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) for im in images])
     return out, np.array([w / W, h / H])
+
+
+def prepare(cfg: DetectorConfig, images: np.ndarray, background: np.ndarray | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Network-size input ``(B, h, w, in_channels)`` uint8 of frames ``(B, H, W, 3)`` BGR uint8 and
+    the per-axis scale (input / image). With ``cfg.background`` the last channel is the frames'
+    difference from ``background (H, W, 3)`` uint8, their camera's empty room (required then)."""
+    small, scale = resize_for(cfg, images)
+    if not cfg.background:
+        return small, scale
+    if background is None:
+        raise ValueError("this detector takes the camera's background as an input (DetectorConfig.background); "
+                         "none was given (reach.perception.background.room_backgrounds)")
+    background = np.asarray(background)
+    if background.shape != np.asarray(images).shape[1:]:
+        raise ValueError(f"background: expected the frames' shape {np.asarray(images).shape[1:]}, got {background.shape}")
+    bg_small = resize_for(cfg, background[None])[0]
+    return np.concatenate([small, foreground(small, bg_small[0])[..., None]], -1), scale
+
+
+def input_tensor(small: np.ndarray) -> torch.Tensor:
+    """:func:`prepare`'s uint8 ``(B, h, w, 3 | 4)`` → float ``(B, 3 | 4, h, w)`` in [0, 1] (RGB first)."""
+    small = np.asarray(small)
+    if small.ndim != 4 or small.shape[-1] not in (3, 4):
+        raise ValueError(f"detector input: expected (B, h, w, 3 or 4), got {small.shape}")
+    x = to_tensor(np.ascontiguousarray(small[..., :3]))
+    if small.shape[-1] == 3:
+        return x
+    return torch.cat([x, torch.from_numpy(small[..., 3:].astype(np.float32) / 255.0).permute(0, 3, 1, 2)], 1)
 
 
 def targets(cfg: DetectorConfig, boxes: np.ndarray, scale: np.ndarray) -> dict[str, torch.Tensor]:
@@ -108,15 +150,22 @@ def loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> tuple[to
     return total, {"heat": float(heat.detach()), "size": float(size.detach()), "offset": float(offset.detach())}
 
 
+def detect(model: CenterDetector, images: np.ndarray, background: np.ndarray | None = None, batch: int = 32
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Frames ``(B, H, W, 3)`` BGR uint8 (and, for a ``background`` detector, their camera's
+    background ``(H, W, 3)``) → ``boxes (B, C, 4)`` xyxy image px and ``scores (B, C)`` in [0, 1]
+    (the strongest peak per class; threshold the score to decide presence)."""
+    return detect_prepared(model, *prepare(model.cfg, images, background), batch=batch)
+
+
 @torch.no_grad()
-def detect(model: CenterDetector, images: np.ndarray, batch: int = 32) -> tuple[np.ndarray, np.ndarray]:
-    """Frames ``(B, H, W, 3)`` BGR uint8 → ``boxes (B, C, 4)`` xyxy image px and ``scores (B, C)``
-    in [0, 1] (the strongest peak per class; threshold the score to decide presence)."""
+def detect_prepared(model: CenterDetector, small: np.ndarray, scale: np.ndarray, batch: int = 32
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`detect` on inputs made by :func:`prepare` (``scale``: input / image per axis)."""
     model.eval()
-    small, scale = resize_for(model.cfg, images)
     boxes, scores = [], []
     for i in range(0, len(small), batch):
-        out = model(to_tensor(small[i:i + batch]))
+        out = model(input_tensor(small[i:i + batch]))
         heat = torch.sigmoid(out["heat"])
         B, C, h, w = heat.shape
         value, idx = heat.reshape(B, C, -1).max(-1)

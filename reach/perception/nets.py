@@ -39,14 +39,14 @@ class ConvBlock(nn.Sequential):
 class Encoder(nn.Module):
     """A stride-2 stem and stages at strides 4, 8, 16: returns the feature maps of every stride.
 
-    ``widths`` are the channels at strides 2, 4, 8, 16; the stages at strides 8 and 16 have two
-    convolutions (where the maps are small), the others one.
+    ``widths`` are the channels at strides 2, 4, 8, 16 (``in_channels``: the input's); the stages
+    at strides 8 and 16 have two convolutions (where the maps are small), the others one.
     """
 
-    def __init__(self, widths: tuple[int, int, int, int]):
+    def __init__(self, widths: tuple[int, int, int, int], in_channels: int = 3):
         super().__init__()
         c2, c4, c8, c16 = widths
-        self.s2 = ConvBlock(3, c2, 2)
+        self.s2 = ConvBlock(in_channels, c2, 2)
         self.s4 = ConvBlock(c2, c4, 2)
         self.s8 = ConvBlock(c4, c8, 2, depth=2)
         self.s16 = ConvBlock(c8, c16, 2, depth=2)

@@ -25,6 +25,7 @@ from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import CHECKPOINTS
+from reach.perception.background import room_backgrounds
 from reach.perception.checkpoint import save_checkpoint
 from reach.perception.training import body_metrics, detector_recall, train_body, train_detector
 from reach.split import assign_splits
@@ -52,7 +53,7 @@ class PerceptionTraining:
     visible_hand_px: int = 200
     score_min: float = 0.3
     hand_feature_dim: int = 256
-    person_detector: det.DetectorConfig = det.DetectorConfig()
+    person_detector: det.DetectorConfig = det.DetectorConfig(background=True)  # fixed cameras: frame + difference
     body: bm.BodyNetConfig = bm.BodyNetConfig()
     hand_detector: det.DetectorConfig = det.DetectorConfig(classes=("left_hand", "right_hand"), input_hw=(192, 192))
     hand_regressor_lr: float = 1e-3
@@ -94,10 +95,12 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
     result: dict[str, float] = {}
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
+    # the cameras' empty rooms, from the frames of every take (images only; see reach.perception.background)
+    backgrounds = room_backgrounds(dirs) if cfg.person_detector.background else None
     room_tr = bd.room_samples(train, splits, ("train",), cfg.body, cfg.person_detector, stride=cfg.sample_stride,
-                              seed=cfg.seed, jitter=True)
+                              seed=cfg.seed, jitter=True, backgrounds=backgrounds)
     room_va = bd.room_samples(val, splits, ("val",), cfg.body, cfg.person_detector, stride=cfg.val_stride,
-                              seed=cfg.seed, jitter=False)
+                              seed=cfg.seed, jitter=False, backgrounds=backgrounds)
     chest_tr = bd.chest_samples(train, splits, ("train",), cfg.hand_detector, stride=cfg.sample_stride,
                                 min_hand_px=cfg.min_hand_px)
     chest_va = bd.chest_samples(val, splits, ("val",), cfg.hand_detector, stride=cfg.val_stride,
@@ -117,11 +120,12 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
                                   steps=cfg.person_detector_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
                                   threads=cfg.threads, log=logger, desc="person detector", flip_perm=(0,))
         logger.close()
-        boxes, scores = det.detect(model, room_va.frames)
+        boxes, scores = det.detect_prepared(model, room_va.frames, np.ones(2))
         m = detector_recall(boxes, scores, room_va.person_box[:, None] * np.tile(scale, 2), score_min=cfg.score_min)
         result.update({f"person_detector_{k}": v for k, v in m.items()})
         save_checkpoint(tmp / CHECKPOINTS["person_detector"], "person_detector", cfg.person_detector, model.state_dict(),
-                        {**meta, "steps": cfg.person_detector_steps, "val": m, "input": "room frame resized to input_hw"})
+                        {**meta, "steps": cfg.person_detector_steps, "val": m, "input": "room frame resized to input_hw"
+                         + (", + its difference from the camera's background" if cfg.person_detector.background else "")})
         timings["person_detector_s"] = time.perf_counter() - t
         log.info("%s: %.0f s, %s", "person_detector", timings["person_detector_s"],
                  {k: round(v, 3) for k, v in result.items() if k.startswith("person_detector")})

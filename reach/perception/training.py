@@ -33,6 +33,15 @@ def photometric(images: np.ndarray, rng: np.random.Generator, augment: bool = Tr
     return (x * gain + offset + sigma * noise).clamp(0, 1)
 
 
+def detector_input(small: np.ndarray, rng: np.random.Generator, augment: bool = True) -> torch.Tensor:
+    """:func:`photometric` on the colour channels of detector inputs ``(B, h, w, 3 | 4)``
+    (:func:`reach.perception.detector.prepare`); a background-difference channel passes unchanged."""
+    x = photometric(np.ascontiguousarray(small[..., :3]), rng, augment)
+    if small.shape[-1] == 3:
+        return x
+    return torch.cat([x, det.input_tensor(small)[:, 3:]], 1)
+
+
 def shift(x: torch.Tensor, tgt: dict[str, torch.Tensor], rng: np.random.Generator,
           max_cells: int = 4) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Translate a batch by a whole number of heatmap cells (≤ ``max_cells``, zero fill), moving
@@ -74,12 +83,15 @@ def flip_boxes(boxes: np.ndarray, width: int, class_perm: tuple[int, ...]) -> np
 def train_detector(frames: np.ndarray, boxes: np.ndarray, cfg: det.DetectorConfig, *, steps: int, batch: int, lr: float,
                    seed: int, threads: int | None = None, log: LogFn | None = None, desc: str = "detector",
                    flip_perm: tuple[int, ...] | None = None, augment: bool = True):
-    """Train a :class:`~reach.perception.detector.CenterDetector` on detector-size ``frames (N, h, w, 3)``
+    """Train a :class:`~reach.perception.detector.CenterDetector` on detector inputs ``frames (N, h, w, 3 | 4)``
+    (:func:`reach.perception.detector.prepare`, as ``cfg.in_channels`` says)
     with ``boxes (N, C, 4)`` in the *same* (detector-input) pixels (NaN: absent). ``flip_perm``:
     class permutation of a left-right flip (e.g. ``(1, 0)`` for left/right hands; None: no flips);
     ``augment=False`` turns off the photometric, shift and flip augmentation."""
     if len(frames) == 0:
         raise ValueError(f"{desc}: no training samples")
+    if frames.shape[-1] != cfg.in_channels:
+        raise ValueError(f"{desc}: frames have {frames.shape[-1]} channels, the detector takes {cfg.in_channels}")
     with deterministic(seed, threads):
         model = det.CenterDetector(cfg)
         tgt_all = det.targets(cfg, boxes, np.ones(2))
@@ -91,7 +103,7 @@ def train_detector(frames: np.ndarray, boxes: np.ndarray, cfg: det.DetectorConfi
             i = rng.integers(0, len(frames), batch)
             flip = augment and flip_perm is not None and rng.random() < 0.5
             images, tgt = (frames_flip, tgt_flip) if flip else (frames, tgt_all)
-            x, tgt = photometric(images[i], rng, augment), {k: v[i] for k, v in tgt.items()}
+            x, tgt = detector_input(images[i], rng, augment), {k: v[i] for k, v in tgt.items()}
             if augment:
                 x, tgt = shift(x, tgt, rng)
             return det.loss(model(x), tgt)
