@@ -172,8 +172,9 @@ def shard_batch(batch: dict[str, torch.Tensor], rank: int, world: int) -> dict[s
 
 
 def val_windows(takes: list[TakeTokens], s: TrainSettings, n_batches: int = 4) -> list[dict[str, torch.Tensor]]:
-    """Fixed validation windows (seeded apart from training)."""
-    if not takes:
+    """Fixed validation windows (seeded apart from training), labelled ones where the takes have
+    labels (none: no validation loss)."""
+    if not takes or not any(bool(t.labels["label_valid"].any()) for t in takes):
         return []
     sampler = WindowSampler(takes, s.frames, min(s.cameras, min(len(t.cameras) for t in takes)),
                             torch.Generator().manual_seed(10_000 + s.seed))

@@ -130,26 +130,48 @@ def collate(batches: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
 
 class WindowSampler:
     """Random temporal windows: ``n_seq`` sequences of ``T`` consecutive frames seen by ``N``
-    cameras drawn without replacement from the take's cameras (takes drawn by their number of
-    windows). Seeded through ``generator``."""
+    cameras drawn without replacement from the take's cameras. Seeded through ``generator``.
 
-    def __init__(self, takes: list[TakeTokens], T: int, N: int, generator: torch.Generator):
-        self.takes = [t for t in takes if t.n_frames >= T]
-        if not self.takes:
-            raise ValueError(f"no take has the {T} frames a window needs")
+    With ``labelled`` (training's default) only windows holding at least one label (a frame with
+    either hand labelled) are drawn, all of them equally likely: the annotation labels a part of
+    the frames only (the chest cameras lose the ceiling, a wrist lacks three agreeing views), and
+    a window without labels gives no gradient but the confidence term's. Without it, every
+    window of every take is equally likely.
+
+    Raises:
+        ValueError: no take has ``T`` frames (with ``labelled``: a labelled window), or a take has
+            fewer than ``N`` cameras.
+    """
+
+    def __init__(self, takes: list[TakeTokens], T: int, N: int, generator: torch.Generator, labelled: bool = True):
+        starts = []
+        for t in takes:
+            if t.n_frames < T:
+                starts.append(np.zeros(0, np.int64))
+                continue
+            s = np.arange(t.n_frames - T + 1)
+            if labelled:
+                has = t.labels["label_valid"].bool().any(1).numpy()  # (F,) frame holds a label
+                s = s[np.convolve(has, np.ones(T), "valid") > 0]
+            starts.append(s)
+        keep = [i for i, s in enumerate(starts) if len(s)]
+        if not keep:
+            raise ValueError(f"no take has the {T} frames a window needs" + (" with a label among them" if labelled else ""))
+        self.takes = [takes[i] for i in keep]
+        self.starts = [starts[i] for i in keep]
         short = [t.take for t in self.takes if len(t.cameras) < N]
         if short:
             raise ValueError(f"takes {short[:3]} have fewer than N={N} cameras")
         self.T, self.N, self.gen = T, N, generator
-        w = torch.tensor([t.n_frames - T + 1 for t in self.takes], dtype=torch.float64)
+        w = torch.tensor([len(s) for s in self.starts], dtype=torch.float64)
         self.weights = w / w.sum()
 
     def __call__(self, n_seq: int) -> dict[str, torch.Tensor]:
         picks = torch.multinomial(self.weights, n_seq, replacement=True, generator=self.gen).tolist()
         parts = []
         for i in picks:
-            t = self.takes[i]
-            start = int(torch.randint(0, t.n_frames - self.T + 1, (1,), generator=self.gen))
+            t, starts = self.takes[i], self.starts[i]
+            start = int(starts[int(torch.randint(0, len(starts), (1,), generator=self.gen))])
             cams = torch.randperm(len(t.cameras), generator=self.gen)[:self.N].numpy()
             parts.append(take_batch(t, np.arange(start, start + self.T), cams))
         return collate(parts)
