@@ -349,11 +349,11 @@ def train(
                                             "from stage 1.", min=1, max=2)] = 1,
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
-    out: Annotated[Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train[/<ablation>]/s<stage>).")]
+    out: Annotated[Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/s<stage>; with --ablation pipeline/train/<ablation>/s<stage>).")]
     = None,
     init: Annotated[Path | None, typer.Option(help="Weights to start from (stage 2 default: s1/model.pt beside --out).")]
     = None,
-    curves: Annotated[Path | None, typer.Option(help="Training curves (default: reports/train/[<ablation>_]s<stage>).")]
+    curves: Annotated[Path | None, typer.Option(help="Training curves (default: reports/train/s<stage>; with --ablation reports/train/<ablation>_s<stage>).")]
     = None,
     room: Annotated[list[str] | None, typer.Option(help="Train on these rooms only (repeatable).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,

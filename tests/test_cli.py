@@ -23,6 +23,21 @@ def test_help_lists_every_stage():
         assert command in out
 
 
+def test_every_command_prints_its_help():
+    """Each command's --help renders (rich markup in a help text, e.g. "[/x]", used to crash it)."""
+    from typer.main import get_command
+    from typer.testing import CliRunner
+
+    from reach.cli import app
+
+    group = get_command(app)
+    runner = CliRunner()
+    for name in group.commands:
+        res = runner.invoke(app, [name, "--help"])
+        assert res.exit_code == 0, f"reach {name} --help: {res.output[-300:]}"
+        assert "Usage" in res.output, name
+
+
 def test_bad_param_is_one_line_naming_the_key(tmp_path):
     (tmp_path / "params.yaml").write_text(yaml.safe_dump({"synth": {"fps": -3}}))
     proc = _run(["synth", "--captures", "c", "--truth", "t"], tmp_path)
