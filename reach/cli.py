@@ -438,7 +438,7 @@ def evaluate(
             mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
         except ValueError as err:
             raise CaptureError(tokens_dir / "train", str(err)) from None
-        preds = [[E.predict_mean_pose(mean, t, tri_dir)] for t in takes]
+        preds = [[E.predict_mean_pose(mean, t, tri_dir, cfg.evaluate.n_cameras)] for t in takes]
     s = E.evaluate_predictions(name, preds, takes, truth, sync_dir, captures, cfg.evaluate.clip_s,
                                out or paths.EVAL / name, metrics or paths.METRICS / f"{name}.json")
     typer.echo(f"evaluate {name}: PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg, "

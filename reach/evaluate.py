@@ -132,8 +132,10 @@ def mean_pose_model(train: list[TakeTokens]) -> dict[str, np.ndarray]:
     return {"hand_pose": pose.numpy(), "betas": betas.numpy(), "O_world": O.numpy()}
 
 
-def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, tri_dir: Path) -> Predictions:
-    """The mean pose placed at the triangulated hand keypoints of the take (``reach triangulate``)."""
+def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, tri_dir: Path, n_cameras: int) -> Predictions:
+    """The mean pose placed at the triangulated hand keypoints of the take (``reach triangulate``).
+    It looks at no camera; its distance bins are those of the ``n_cameras`` the other models are
+    scored from (:func:`eval_cameras`), so that every model's bins hold the same samples."""
     J = read_arrays(tri_dir / take.take / "joints")
     lookup = {int(k): i for i, k in enumerate(J["ref_frame"])}
     rows = np.array([lookup.get(int(k), -1) for k in take.ref_frame])
@@ -144,7 +146,7 @@ def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, tri_dir: Pa
     return Predictions(hand_pose=np.broadcast_to(mean["hand_pose"], (F, 2, 45)).copy(),
                        betas=np.broadcast_to(mean["betas"], (F, *mean["betas"].shape)).copy(),
                        O_world=np.broadcast_to(mean["O_world"], (F, 2, 3, 3)).copy(), wrist=wrist,
-                       cameras=list(range(len(take.cameras))))
+                       cameras=eval_cameras(take, n_cameras).tolist())
 
 
 def root_relative_joints(layer: HandLayer, O_world: np.ndarray, pose: np.ndarray, betas: np.ndarray) -> np.ndarray:

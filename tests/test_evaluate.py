@@ -10,6 +10,7 @@ import pytest
 
 from reach import evaluate as E
 from reach.geometry.rotations import axis_angle_to_matrix
+from reach.io.shards import ShardWriter
 from reach.tokens.dataset import load_tokens
 
 
@@ -53,6 +54,15 @@ def test_mean_pose_predictor(tokenised):
     assert np.allclose(mean["hand_pose"][1], lab["label_hand_pose"][:, 1].double().mean(0).numpy(), atol=1e-6)
     R = mean["O_world"]
     assert np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-6)
+    # placed at the triangulated hands; binned by the cameras the other models are scored from
+    take = load_tokens(out, ("test",))[0]
+    tri = tmp / "tri_for_mean_pose" / take.take / "joints"
+    hands = np.random.default_rng(0).normal(size=(take.n_frames, 2, 3))
+    with ShardWriter(tri) as w:
+        w.write({"ref_frame": take.ref_frame, "left_hand": hands[:, 0], "right_hand": hands[:, 1]})
+    pred = E.predict_mean_pose(mean, take, tmp / "tri_for_mean_pose", n_cameras=2)
+    assert pred.cameras == E.eval_cameras(take, 2).tolist()
+    assert np.allclose(pred.wrist, hands)
 
 
 def test_per_clip_means_match_a_naive_loop():
