@@ -102,7 +102,10 @@ def test_triangulation_recovers_the_truth_joints(synced, noise_px, outliers, med
     truth = _truth_at_reference_times(root, sync_dir, take, cols["time_ref"])
     ok = cols["joint_ok"]
     err = np.linalg.norm(cols["joints"] - truth, axis=-1)[ok]
-    assert ok.mean() > ok_share and np.median(err) * 1000 < median_mm, (ok.mean(), np.median(err))
+    # at the take's first and last reference frame the other cameras' clocks may not bracket the
+    # reference time (no view to interpolate), so the share counts the frames in between
+    inner = ok[1:-1]
+    assert inner.mean() > ok_share and np.median(err) * 1000 < median_mm, (inner.mean(), np.median(err))
     assert np.isfinite(cols["joints_paper"]).all(-1).mean() > 0.5
 
 
