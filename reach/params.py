@@ -116,7 +116,7 @@ class PerceptionParams:
     hand_regressor: Literal["reach"] = "reach"
     sample_stride: int = _bounded(1, ge=1, le=100)
     person_detector_steps: int = _bounded(400, ge=1, le=1_000_000)
-    body_steps: int = _bounded(600, ge=1, le=1_000_000)
+    body_steps: int = _bounded(1800, ge=1, le=1_000_000)
     hand_detector_steps: int = _bounded(600, ge=1, le=1_000_000)
     hand_regressor_steps: int = _bounded(150, ge=1, le=1_000_000)
     batch: int = _bounded(16, ge=1, le=4096)
