@@ -58,17 +58,18 @@ def body2d_take(capture_dir: Path, backend, frame_stride: int, cameras: list[str
     """
     cap = load_capture(capture_dir)
     take_id = cap.take.take_id
-    if getattr(backend, "needs_background", False) and backgrounds is None:
+    needs_background = getattr(backend, "needs_background", False)
+    if needs_background and backgrounds is None:
         backgrounds = room_backgrounds([capture_dir])
     cols: dict[str, list] = {}
     crop_hw = backend.body.cfg.crop_hw
     for cam in cap.room_camera_ids if cameras is None else [c for c in cap.room_camera_ids if c in cameras]:
         idx, frames = [], []
-        extra = {"background": backgrounds[(take_id, cam)]} if getattr(backend, "needs_background", False) else {}
+        extra = {"background": backgrounds[(take_id, cam)]} if needs_background else {}
 
         def flush():
             res = backend(np.stack(frames), **extra)
-            rows = {"take": [cap.take.take_id] * len(idx), "camera": [cam] * len(idx), "frame": list(idx),
+            rows = {"take": [take_id] * len(idx), "camera": [cam] * len(idx), "frame": list(idx),
                     "keypoints": res.keypoints.astype(np.float32), "person_box": res.person_box,
                     "person_score": res.person_score.astype(np.float32), "region": res.regions, "seg": res.seg}
             for side, cls in (("left", 2), ("right", 3)):

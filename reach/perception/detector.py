@@ -109,12 +109,14 @@ def prepare(cfg: DetectorConfig, images: np.ndarray, background: np.ndarray | No
     return np.concatenate([small, foreground(small, bg_small[0])[..., None]], -1), scale
 
 
-def input_tensor(small: np.ndarray) -> torch.Tensor:
-    """:func:`prepare`'s uint8 ``(B, h, w, 3 | 4)`` → float ``(B, 3 | 4, h, w)`` in [0, 1] (RGB first)."""
+def input_tensor(small: np.ndarray, colour: torch.Tensor | None = None) -> torch.Tensor:
+    """:func:`prepare`'s uint8 ``(B, h, w, 3 | 4)`` → float ``(B, 3 | 4, h, w)`` in [0, 1] (RGB first).
+    ``colour``: the colour channels already as a network tensor ``(B, 3, h, w)`` (e.g. augmented);
+    default: :func:`~reach.perception.nets.to_tensor` of them."""
     small = np.asarray(small)
     if small.ndim != 4 or small.shape[-1] not in (3, 4):
         raise ValueError(f"detector input: expected (B, h, w, 3 or 4), got {small.shape}")
-    x = to_tensor(np.ascontiguousarray(small[..., :3]))
+    x = to_tensor(np.ascontiguousarray(small[..., :3])) if colour is None else colour
     if small.shape[-1] == 3:
         return x
     return torch.cat([x, torch.from_numpy(small[..., 3:].astype(np.float32) / 255.0).permute(0, 3, 1, 2)], 1)

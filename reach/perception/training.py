@@ -36,10 +36,7 @@ def photometric(images: np.ndarray, rng: np.random.Generator, augment: bool = Tr
 def detector_input(small: np.ndarray, rng: np.random.Generator, augment: bool = True) -> torch.Tensor:
     """:func:`photometric` on the colour channels of detector inputs ``(B, h, w, 3 | 4)``
     (:func:`reach.perception.detector.prepare`); a background-difference channel passes unchanged."""
-    x = photometric(np.ascontiguousarray(small[..., :3]), rng, augment)
-    if small.shape[-1] == 3:
-        return x
-    return torch.cat([x, det.input_tensor(small)[:, 3:]], 1)
+    return det.input_tensor(small, photometric(np.ascontiguousarray(small[..., :3]), rng, augment))
 
 
 def shift(x: torch.Tensor, tgt: dict[str, torch.Tensor], rng: np.random.Generator,
