@@ -123,6 +123,7 @@ stages:
       - reach/annotate/accuracy.py
     params:
       - base.seed
+      - split
       - annotation_accuracy
     outs:
       - reports/tables/annotation.md:

@@ -297,12 +297,16 @@ def annotation_accuracy(
 ) -> None:
     """Accuracy of the automatic annotation against the twin's truth (paper's protocol included)."""
     from reach.annotate.accuracy import annotation_accuracy as run, trajectory_figure, write_accuracy
-    from reach.io.capture import find_captures
+    from reach.io.capture import find_captures, load_capture
+    from reach.split import assign_splits, subjects_in
 
     cfg = load_params(params)
     a = cfg.annotation_accuracy
     takes = find_captures(captures)
-    res = run(takes, truth, sync_dir, chest_dir, tri_dir, ann_dir, seed=cfg.base.seed, n_manual=a.n_manual,
+    subjects = [load_capture(t).subject.subject_id for t in takes]
+    splits = assign_splits(subjects, cfg.split.n_val, cfg.split.n_test)
+    res = run(takes, truth, sync_dir, chest_dir, tri_dir, ann_dir, training_subjects=set(subjects_in(splits, "train")),
+              seed=cfg.base.seed, n_manual=a.n_manual,
               click_noise_px=a.click_noise_px, click_reference_width_px=a.click_reference_width_px,
               clear_px=a.clear_px)
     write_accuracy(res, metrics, table)

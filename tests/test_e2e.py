@@ -93,6 +93,9 @@ def test_annotation_stages_outputs(micro_repo):
     assert all(v is None or isinstance(v, (int, float)) for v in perception.values())  # null: no samples
     accuracy = json.loads((micro_repo / "reports" / "metrics" / "annotation.json").read_text())
     assert "annotation_pa_mpjpe_mm" in accuracy and "sync_error_ms_max" in accuracy
+    # the held-out subjects' figures and the mean-pose reference sit beside the all-takes ones
+    assert {"annotation_pa_mpjpe_mm_heldout", "mean_pose_pa_mpjpe_mm", "coverage_left_heldout"} <= set(accuracy)
+    assert all(v is None or isinstance(v, (int, float)) for v in accuracy.values())
     assert (micro_repo / "reports" / "tables" / "annotation.md").read_text().startswith("| Quantity")
     assert (micro_repo / "reports" / "figures" / "chest_trajectories.png").stat().st_size > 5_000
 

@@ -13,6 +13,11 @@ Reported (flat keys, mm / degrees / ms):
   annotated frames; ``annotation_velocity_deg_per_frame`` and ``truth_velocity_deg_per_frame``
   (mean inter-frame change of the 15 finger joints' local rotations);
 * ``coverage_{left,right}``: share of reference frames annotated;
+* ``mean_pose_{pa_mpjpe_mm,joint_angle_deg}``: the trivial reference on the same annotated frames,
+  the training takes' mean annotated θ on each subject's hand;
+* the same annotation, reference, manual and coverage figures over the held-out subjects only
+  (validation and test; suffix ``_heldout``, :data:`HELD_OUT_KEYS`): the perception models that
+  make the annotation were trained on the training subjects' truth;
 * ``manual_*``: the paper's protocol — 100 random annotated frames; 2D hand keypoints in every
   clear room view (the truth's projections + noise standing in for manual clicks), triangulated
   by DLT, compared with the annotation (MPJPE, PA-MPJPE). The clicks' noise is ``click_noise_px``
@@ -57,7 +62,9 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
     take = cap.take.take_id
     model = read_time_model(sync, take)
     clocks = read_json(truth / take / "clocks.json")
-    out: dict[str, list] = {"sync_ms": [v for v in sync_errors_ms(model, clocks).values() if np.isfinite(v)]}
+    out: dict = {"sync_ms": [v for v in sync_errors_ms(model, clocks).values() if np.isfinite(v)],
+                 "subject": cap.subject.subject_id, "hand_size": (cap.subject.hand_length_m, cap.subject.hand_width_m),
+                 "reference": {}}
     # chest trajectories
     tf = read_arrays(truth / take / "frames")
     poses = read_arrays(chest / take / "poses")
@@ -96,6 +103,9 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
             out["mpjpe"] += list(1000 * M.mpjpe(A[f"{s}_joints"][valid], gt_j[valid]))
             out["pa"] += list(1000 * M.pa_mpjpe(A[f"{s}_joints"][valid], gt_j[valid]))
             out["angle"] += list(M.joint_angle_error(A[f"{s}_hand_pose"][valid], gt_pose[valid]))
+        # what the training labels' mean pose needs on the same frames (see _mean_pose_pa)
+        out["reference"][s] = {"pose": A[f"{s}_hand_pose"][valid], "betas": A[f"{s}_betas"][valid],
+                               "truth_joints": gt_j[valid], "truth_pose": gt_pose[valid]}
         run = valid[1:] & valid[:-1]
         if run.any():
             out["vel_ann"] += list(angular_velocity_deg(A[f"{s}_hand_pose"])[run])
@@ -143,29 +153,95 @@ def _nearest_truth_frame(tf: dict, camera: str, t: float) -> int | None:
     return int(i)
 
 
-def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Path, tri: Path, ann: Path, *,
-                        seed: int = 0, n_manual: int = 100, click_noise_px: float = 2.0,
-                        click_reference_width_px: int = 2704, clear_px: int = 30) -> dict:
-    """The flat metrics dict over all ``captures`` (module docstring)."""
-    rng = np.random.default_rng([seed, 31])
-    per = [_take_rows(c, truth, sync, chest, tri, ann, rng, max(1, n_manual // len(captures)), click_noise_px,
-                      click_reference_width_px, clear_px)
-           for c in captures]
+HELD_OUT_KEYS = ("annotation_mpjpe_mm", "annotation_pa_mpjpe_mm", "annotation_joint_angle_deg",
+                 "mean_pose_pa_mpjpe_mm", "mean_pose_joint_angle_deg", "manual_frames", "manual_mpjpe_mm",
+                 "manual_pa_mpjpe_mm", "coverage_left", "coverage_right")
+"""The metrics also reported over the held-out subjects only, with the suffix ``_heldout``."""
+
+
+def _mean_pose_reference(per: list[dict], training: list[bool]) -> dict[str, np.ndarray]:
+    """Per side, the mean of the training takes' annotated θ ``(45,)``: the labels' mean pose, the
+    trivial predictor the annotation must beat (as REACH-Net's evaluation uses it)."""
+    out = {}
+    for s in SIDES:
+        poses = [p["reference"][s]["pose"] for p, t in zip(per, training) if t and s in p["reference"]]
+        if poses:
+            out[s] = np.concatenate(poses).mean(0)
+    return out
+
+
+def _mean_pose_errors(p: dict, mean_pose: dict[str, np.ndarray]) -> tuple[list[float], list[float]]:
+    """PA-MPJPE (mm) and joint-angle error (deg) of the labels' mean pose on one take's annotated
+    frames: the mean θ on the subject's hand with the annotation's β (PA-MPJPE removes the global
+    rotation, translation and scale, so only θ and β matter)."""
+    import torch
+
+    from reach.body.hand import HandLayer, build_reach_hand
+
+    pa, angle = [], []
+    for s, ref in p["reference"].items():
+        if s not in mean_pose or not len(ref["pose"]):
+            continue
+        n = len(ref["pose"])
+        layer = HandLayer(build_reach_hand(s, *p["hand_size"]), flat_hand_mean=True, dtype=torch.float64)
+        theta = np.broadcast_to(mean_pose[s], (n, 45))
+        with torch.no_grad():
+            joints = layer(torch.zeros(n, 3, dtype=torch.float64), torch.as_tensor(theta.copy()),
+                           torch.as_tensor(ref["betas"], dtype=torch.float64),
+                           torch.zeros(n, 3, dtype=torch.float64)).joints.numpy()
+        pa += list(1000 * M.pa_mpjpe(joints, ref["truth_joints"]))
+        angle += list(M.joint_angle_error(theta, ref["truth_pose"]))
+    return pa, angle
+
+
+def _summary(per: list[dict], mean_pose: dict[str, np.ndarray]) -> dict:
+    """The flat metrics dict over the takes' rows ``per`` (module docstring)."""
     cat = lambda k: np.asarray([v for p in per for v in p[k]], float)  # noqa: E731
     med = lambda k: float(np.nanmedian(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
     mean = lambda k: float(np.nanmean(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
-    res = {"sync_error_ms_median": med("sync_ms"), "sync_error_ms_max": float(np.max(cat("sync_ms"))),
+    ref_pa, ref_angle = [], []
+    for p in per:
+        pa, angle = _mean_pose_errors(p, mean_pose)
+        ref_pa += pa
+        ref_angle += angle
+    ref_mean = lambda v: float(np.mean(v)) if v else float("nan")  # noqa: E731
+    res = {"sync_error_ms_median": med("sync_ms"),
+           "sync_error_ms_max": float(np.max(cat("sync_ms"))) if len(cat("sync_ms")) else float("nan"),
            "chest_ate_mm": mean("ate_mm"), "chest_rot_deg": mean("rot_deg"),
            "chest_cameras_not_posed": int(cat("not_posed").sum()),
            "wrist_error_mm_consensus": med("wrist_mm_consensus"), "wrist_error_mm_paper": med("wrist_mm_paper"),
            "hand_keypoint_error_mm": med("hand_kp_mm"),
            "annotation_mpjpe_mm": mean("mpjpe"), "annotation_pa_mpjpe_mm": mean("pa"),
            "annotation_joint_angle_deg": mean("angle"),
+           "mean_pose_pa_mpjpe_mm": ref_mean(ref_pa), "mean_pose_joint_angle_deg": ref_mean(ref_angle),
            "annotation_velocity_deg_per_frame": mean("vel_ann"), "truth_velocity_deg_per_frame": mean("vel_truth"),
            "manual_frames": int(len(cat("manual_mpjpe"))),
            "manual_mpjpe_mm": mean("manual_mpjpe"), "manual_pa_mpjpe_mm": mean("manual_pa")}
     for s in SIDES:
-        res[f"coverage_{s}"] = float(np.mean([p["coverage"][s] for p in per]))
+        res[f"coverage_{s}"] = float(np.mean([p["coverage"][s] for p in per])) if per else float("nan")
+    return res
+
+
+def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Path, tri: Path, ann: Path, *,
+                        training_subjects: set[str], seed: int = 0, n_manual: int = 100, click_noise_px: float = 2.0,
+                        click_reference_width_px: int = 2704, clear_px: int = 30) -> dict:
+    """The flat metrics dict over all ``captures`` (module docstring), plus :data:`HELD_OUT_KEYS`
+    over the takes of subjects outside ``training_subjects`` (suffix ``_heldout``; NaN when every
+    take is a training subject's).
+
+    The perception models that make the annotation (the hand regressor above all) are trained on
+    the training subjects' truth, so on their takes the annotation is partly recall; the held-out
+    subjects' figures are what a new capture gets. ``mean_pose_*`` is the trivial reference on the
+    same annotated frames: the training takes' mean annotated θ (:func:`_mean_pose_reference`)."""
+    rng = np.random.default_rng([seed, 31])
+    per = [_take_rows(c, truth, sync, chest, tri, ann, rng, max(1, n_manual // len(captures)), click_noise_px,
+                      click_reference_width_px, clear_px)
+           for c in captures]
+    training = [p["subject"] in training_subjects for p in per]
+    mean_pose = _mean_pose_reference(per, training)
+    res = _summary(per, mean_pose)
+    held_out = _summary([p for p, t in zip(per, training) if not t], mean_pose)
+    res.update({f"{k}_heldout": held_out[k] for k in HELD_OUT_KEYS})
     return res
 
 
@@ -177,10 +253,20 @@ TABLE_ROWS = [
     ("Hand keypoint vs MANO wrist (mm)", "hand_keypoint_error_mm", None),
     ("Annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm", "annotation_pa_mpjpe_mm"),
     ("Annotation joint-angle error (deg)", "annotation_joint_angle_deg", None),
+    ("Training labels' mean pose on the annotated frames, PA-MPJPE (mm) / joint angles (deg)",
+     "mean_pose_pa_mpjpe_mm", "mean_pose_joint_angle_deg"),
     ("Joint-angle velocity, annotation / truth (deg/frame)", "annotation_velocity_deg_per_frame",
      "truth_velocity_deg_per_frame"),
     ("Manual protocol MPJPE / PA-MPJPE (mm; paper 30.60 / 11.30)", "manual_mpjpe_mm", "manual_pa_mpjpe_mm"),
     ("Coverage, left / right hand (share of frames)", "coverage_left", "coverage_right"),
+    ("Held-out subjects: annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm_heldout",
+     "annotation_pa_mpjpe_mm_heldout"),
+    ("Held-out subjects: annotation joint-angle error (deg)", "annotation_joint_angle_deg_heldout", None),
+    ("Held-out subjects: training labels' mean pose, PA-MPJPE (mm) / joint angles (deg)",
+     "mean_pose_pa_mpjpe_mm_heldout", "mean_pose_joint_angle_deg_heldout"),
+    ("Held-out subjects: manual protocol MPJPE / PA-MPJPE (mm)", "manual_mpjpe_mm_heldout",
+     "manual_pa_mpjpe_mm_heldout"),
+    ("Held-out subjects: coverage, left / right hand", "coverage_left_heldout", "coverage_right_heldout"),
 ]
 
 

@@ -413,8 +413,12 @@ def _sentences(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any
     out["annotation_accuracy"] = (
         f"The automatic annotation is {_f(a('annotation_mpjpe_mm'), ' mm')} MPJPE / "
         f"{_f(a('annotation_pa_mpjpe_mm'), ' mm')} PA-MPJPE and {_f(a('annotation_joint_angle_deg'), '°')} from the "
-        f"truth; the paper's manual protocol gives {_f(a('manual_mpjpe_mm'), ' mm')} / "
-        f"{_f(a('manual_pa_mpjpe_mm'), ' mm')} here (paper: 30.60 / 11.30 mm).")
+        f"truth (the training labels' mean pose on the same frames: {_f(a('mean_pose_pa_mpjpe_mm'), ' mm')} / "
+        f"{_f(a('mean_pose_joint_angle_deg'), '°')}); on the held-out subjects, whose truth no perception model "
+        f"was trained on, {_f(a('annotation_pa_mpjpe_mm_heldout'), ' mm')} / "
+        f"{_f(a('annotation_joint_angle_deg_heldout'), '°')} against {_f(a('mean_pose_pa_mpjpe_mm_heldout'), ' mm')} / "
+        f"{_f(a('mean_pose_joint_angle_deg_heldout'), '°')}; the paper's manual protocol gives "
+        f"{_f(a('manual_mpjpe_mm'), ' mm')} / {_f(a('manual_pa_mpjpe_mm'), ' mm')} here (paper: 30.60 / 11.30 mm).")
     return out
 
 
