@@ -40,6 +40,7 @@ log = logging.getLogger(__name__)
 TABLE_FORMATS = ("md", "tex", "csv")
 FIGURES = ("qualitative", "trajectory", "curves")
 METRIC_COLUMNS = ("pa_mpjpe_mm", "joint_angle_deg")
+PER_FRAME_COLUMNS = ("take", "hand", "room")
 #: Runs shown first in the curves figure, in this order (then any other run found, by name).
 CURVE_RUNS = ("s1", "s2") + tuple(n for n, _, _ in T.BASELINES if n != "mean_pose")
 CURVE_LABELS = {"s1": "s1 (REACH-Net stage 1)", "s2": "s2 (REACH-Net stage 2)"}
@@ -67,12 +68,13 @@ def read_json_or_none(path: Path) -> dict | None:
     return obj
 
 
-def read_parquet_or_none(path: Path, columns: Sequence[str]):
-    """The DataFrame in ``path`` (``columns`` required), or None (with a warning) when missing."""
+def read_parquet_or_none(path: Path, columns: Sequence[str], shows: str = "its p-values show"):
+    """The DataFrame in ``path`` (``columns`` required), or None (with a warning ``missing input
+    <path>: <shows> —``) when missing."""
     import pandas as pd
 
     if not path.is_file():
-        log.warning("missing input %s: its p-values show %s", path, T.MISSING)
+        log.warning("missing input %s: %s %s", path, shows, T.MISSING)
         return None
     try:
         df = pd.read_parquet(path)
@@ -163,7 +165,7 @@ def load_predictions(path: Path) -> TakePredictions:
 
 def capture_summary(captures: Path) -> dict | None:
     """``{"takes": n, "cameras": [room cameras per take], "duration_s": Σ longest room video /
-    fps}`` over the take directories under ``captures`` (metadata and video headers only); None
+    fps, "activities": {take: its activities, comma-separated}}`` over the take directories under ``captures`` (metadata and video headers only); None
     (with a warning) when there are none."""
     from reach.io.capture import find_captures, load_capture
     from reach.io.video import probe_video
@@ -173,13 +175,14 @@ def capture_summary(captures: Path) -> dict | None:
         log.warning("missing input %s: no takes, the dataset table's camera and duration rows show %s",
                     captures, T.MISSING)
         return None
-    cams, duration = [], 0.0
+    cams, duration, activities = [], 0.0, {}
     for take_dir in takes:
         cap = load_capture(take_dir, check_videos=False)
         cams.append(len(cap.room_camera_ids))
         frames = max(probe_video(p, verify="header").frame_count for p in cap.room_videos.values())
         duration += frames / cap.take.fps
-    return {"takes": len(takes), "cameras": cams, "duration_s": duration}
+        activities[cap.take.take_id] = ", ".join(cap.take.activities)
+    return {"takes": len(takes), "cameras": cams, "duration_s": duration, "activities": activities}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -422,7 +425,8 @@ def _sentences(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any
     return out
 
 
-_TABLE_TITLES = {"baselines": "Comparison with the baselines", "distance": "Accuracy by distance",
+_TABLE_TITLES = {"baselines": "Comparison with the baselines", "per_take": "Per test take",
+                 "distance": "Accuracy by distance",
                  "ablations": "Ablations", "generalisation": "Generalisation (new room, ARCTIC)",
                  "annotation_accuracy": "Annotation accuracy", "dataset": "Dataset"}
 
@@ -538,12 +542,15 @@ def write_report(metrics_dir: Path, eval_dir: Path, captures: Path, curves: Path
         metrics["annotation"] = annotation = read_json_or_none(metrics_dir / "annotation.json")
         per_clip = {n: read_parquet_or_none(eval_dir / n / "per_clip.parquet", METRIC_COLUMNS)
                     for n in models if n != T.CROSS_ROOM}
-        full_frame = read_parquet_or_none(eval_dir / T.FULL_MODEL / "per_frame.parquet", ("room",) + METRIC_COLUMNS)
+        per_frame = {n: read_parquet_or_none(eval_dir / n / "per_frame.parquet", PER_FRAME_COLUMNS + METRIC_COLUMNS,
+                                             "its per-take row shows")
+                     for n, _, _ in T.BASELINES + ((T.FULL_MODEL, T.FULL_LABEL, 3),)}
+        full_frame = per_frame[T.FULL_MODEL]
         twin = read_json_or_none(twin_stats)
         manifest = read_json_or_none(tokens_manifest)
         caps = capture_summary(captures)
         tables = T.all_tables(metrics, per_clip, full_frame, arctic, annotation, twin, manifest, caps,
-                              cross_room_test_room)
+                              cross_room_test_room, per_frame)
         gen = next(t for t in tables if t.name == "generalisation")
         sentences = _sentences(metrics, per_clip, gen, cross_room_test_room)
         q_png, q_info = qualitative_figure(eval_dir, captures, take, n_frames)

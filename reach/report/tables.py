@@ -477,11 +477,36 @@ def dataset_table(twin: Mapping | None, manifest: Mapping | None, captures: Mapp
                  tuple({"quantity": q, "value": v} for q, v in rows))
 
 
+def per_take_table(per_frame: Mapping[str, Any], activities: Mapping[str, str] | None) -> Table:
+    """PA-MPJPE (mm) of every method per test take and hand, the mean over that hand's frames
+    (``<model>/per_frame.parquet``: ``take``, ``hand``, ``pa_mpjpe_mm``): where the methods part,
+    which the test split's single mean hides. ``activities``: ``{take: activity}`` for the headers."""
+    keys = sorted({(str(t), str(h)) for df in per_frame.values() if df is not None
+                   for t, h in zip(df["take"], df["hand"])})
+    acts = activities or {}
+    cols = (Column("method", "Method", "text"),) + tuple(
+        Column(f"{t}/{h}", f"{t}{f' ({acts[t]})' if t in acts else ''}, {h}", best=True) for t, h in keys)
+
+    def row(_name: str, df: Any) -> dict:
+        if df is None:
+            return {f"{t}/{h}": None for t, h in keys}
+        means = df.groupby(["take", "hand"])["pa_mpjpe_mm"].mean()
+        return {f"{t}/{h}": _finite(means.get((t, h))) for t, h in keys}
+
+    rows, rules = _method_rows(per_frame, row)
+    return Table("per_take", "PA-MPJPE (mm) per test take and hand: the mean over the hand's frames.", cols, rows,
+                 rules)
+
+
 def all_tables(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any], full_per_frame: Any,
                arctic: Mapping | None, annotation: Mapping | None, twin: Mapping | None, manifest: Mapping | None,
-               captures: Mapping | None, room: str = "living_b") -> list[Table]:
-    """Every table of the report, in README order."""
-    return [baselines_table(metrics, per_clip), distance_table(metrics), ablations_table(metrics, per_clip),
+               captures: Mapping | None, room: str = "living_b", per_frame: Mapping[str, Any] | None = None
+               ) -> list[Table]:
+    """Every table of the report, in README order (``per_frame``: the methods' per-frame errors,
+    :func:`per_take_table`)."""
+    activities = None if captures is None else captures.get("activities")
+    return [baselines_table(metrics, per_clip), per_take_table(per_frame or {}, activities), distance_table(metrics),
+            ablations_table(metrics, per_clip),
             generalisation_table(metrics, full_per_frame, arctic, room), annotation_table(annotation),
             dataset_table(twin, manifest, captures)]
 
@@ -493,5 +518,5 @@ def render(table: Table) -> dict[str, str]:
 
 __all__ = ["MISSING", "NA", "Column", "Table", "fmt_num", "fmt_p", "best_cells", "tex_escape", "to_markdown",
            "to_latex", "to_csv", "render", "metric", "welch_p", "baselines_table", "distance_table",
-           "ablations_table", "generalisation_table", "annotation_table", "dataset_table", "all_tables",
+           "ablations_table", "per_take_table", "generalisation_table", "annotation_table", "dataset_table", "all_tables",
            "room_subset", "BASELINES", "ABLATIONS", "FULL_MODEL", "CROSS_ROOM", "MODEL_NAMES", "LABELS"]

@@ -56,7 +56,7 @@ def write_capture(root: Path) -> list[RoomCameraCalib]:
     h = 0.075
     markers = MarkerBoard("DICT_4X4_50", 0.15, {3: [[-h, -h, 2.5], [h, -h, 2.5], [h, h, 2.5], [-h, h, 2.5]]})
     write_capture_metadata(root, Calibration(room, chest, rig, markers),
-                           TakeInfo(TAKE, "living_b", "s01", FPS, StrobeInfo(3, 3, 0.1, 0.5)),
+                           TakeInfo(TAKE, "living_b", "s01", FPS, StrobeInfo(3, 3, 0.1, 0.5), ("wipe_table",)),
                            SubjectInfo("s01", 1.72, 0.185, 0.085))
     ramp = np.tile(np.linspace(0, 255, W, dtype=np.uint8)[None, :, None], (H, 1, 3))
     for video in [root / "room" / f"{c}.mp4" for c in room] + [root / "chest" / f"{s}.mp4" for s in chest]:
@@ -109,6 +109,7 @@ def tree(tmp_path_factory):
     for m in METRICS:
         frames[m] = np.arange(10, dtype=float) + (1.0 if m == "pa_mpjpe_mm" else 2.0)
     frames.to_parquet(ev / "reach_net" / "per_frame.parquet")
+    frames.assign(pa_mpjpe_mm=frames["pa_mpjpe_mm"] + 0.5).to_parquet(ev / "mean_pose" / "per_frame.parquet")
     (metrics / "arctic.json").write_text(json.dumps({"mpjpe_ra_mm": 26.4, "mpjpe_ra_mm_std": 3.0, "n_frames": 120,
                                                      "n_sequences": 2}))
     (metrics / "annotation.json").write_text(json.dumps({"annotation_mpjpe_mm": 30.6, "annotation_pa_mpjpe_mm": 11.3,
@@ -254,6 +255,20 @@ def test_latex_is_booktabs_and_escaped(report):
     assert "—" not in base and "---" in base
 
 
+def test_per_take_table_is_the_mean_per_take_and_hand(report):
+    """REACH-Net's per-frame PA-MPJPE is 1, 2, …, 10 over (t000 left, right, left, …; t001 …): its
+    cells are the naive means per take and hand; the mean pose lies 0.5 mm above it; a method
+    without per-frame errors shows the missing mark; the header names the take's activity."""
+    out, _ = report
+    table = out / "tables" / "per_take.md"
+    header = table.read_text().splitlines()[0]
+    assert "t000 (wipe_table), left" in header and "t001, right" in header
+    cells = md_row(table, "REACH-Net (ours)")[1:]
+    assert [c.strip("*") for c in cells] == ["3.00", "4.00", "8.00", "9.00"]
+    assert md_row(table, "Mean pose (trivial)")[1:] == ["3.50", "4.50", "8.50", "9.50"]
+    assert md_row(table, "HaMeR")[1:] == [T.MISSING] * 4
+
+
 def test_annotation_and_dataset_tables(report):
     out, _ = report
     ann = out / "tables" / "annotation_accuracy.md"
@@ -370,6 +385,6 @@ def test_cli(tree, tmp_path):
             "--readme", str(out / "README.md"), "--take", TAKE, "--frames", "2"]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
-    assert "report: 18 table files" in res.output and (out / "tables" / "baselines.tex").is_file()
+    assert "report: 21 table files" in res.output and (out / "tables" / "baselines.tex").is_file()
     res = runner.invoke(app, args[:-4] + ["--take", "nope"])  # no predictions of that take: placeholders
     assert res.exit_code == 0 and "Qualitative results: not drawn" in (out / "README.md").read_text()
