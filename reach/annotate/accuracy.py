@@ -103,7 +103,7 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
             out["mpjpe"] += list(1000 * M.mpjpe(A[f"{s}_joints"][valid], gt_j[valid]))
             out["pa"] += list(1000 * M.pa_mpjpe(A[f"{s}_joints"][valid], gt_j[valid]))
             out["angle"] += list(M.joint_angle_error(A[f"{s}_hand_pose"][valid], gt_pose[valid]))
-        # what the training labels' mean pose needs on the same frames (see _mean_pose_pa)
+        # what the training labels' mean pose needs on the same frames (see _mean_pose_errors)
         out["reference"][s] = {"pose": A[f"{s}_hand_pose"][valid], "betas": A[f"{s}_betas"][valid],
                                "truth_joints": gt_j[valid], "truth_pose": gt_pose[valid]}
         run = valid[1:] & valid[:-1]
@@ -194,17 +194,12 @@ def _mean_pose_errors(p: dict, mean_pose: dict[str, np.ndarray]) -> tuple[list[f
     return pa, angle
 
 
-def _summary(per: list[dict], mean_pose: dict[str, np.ndarray]) -> dict:
-    """The flat metrics dict over the takes' rows ``per`` (module docstring)."""
+def _summary(per: list[dict]) -> dict:
+    """The flat metrics dict over the takes' rows ``per`` (module docstring; ``ref_pa`` and
+    ``ref_angle`` of each row from :func:`_mean_pose_errors`)."""
     cat = lambda k: np.asarray([v for p in per for v in p[k]], float)  # noqa: E731
     med = lambda k: float(np.nanmedian(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
     mean = lambda k: float(np.nanmean(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
-    ref_pa, ref_angle = [], []
-    for p in per:
-        pa, angle = _mean_pose_errors(p, mean_pose)
-        ref_pa += pa
-        ref_angle += angle
-    ref_mean = lambda v: float(np.mean(v)) if v else float("nan")  # noqa: E731
     res = {"sync_error_ms_median": med("sync_ms"),
            "sync_error_ms_max": float(np.max(cat("sync_ms"))) if len(cat("sync_ms")) else float("nan"),
            "chest_ate_mm": mean("ate_mm"), "chest_rot_deg": mean("rot_deg"),
@@ -213,7 +208,7 @@ def _summary(per: list[dict], mean_pose: dict[str, np.ndarray]) -> dict:
            "hand_keypoint_error_mm": med("hand_kp_mm"),
            "annotation_mpjpe_mm": mean("mpjpe"), "annotation_pa_mpjpe_mm": mean("pa"),
            "annotation_joint_angle_deg": mean("angle"),
-           "mean_pose_pa_mpjpe_mm": ref_mean(ref_pa), "mean_pose_joint_angle_deg": ref_mean(ref_angle),
+           "mean_pose_pa_mpjpe_mm": mean("ref_pa"), "mean_pose_joint_angle_deg": mean("ref_angle"),
            "annotation_velocity_deg_per_frame": mean("vel_ann"), "truth_velocity_deg_per_frame": mean("vel_truth"),
            "manual_frames": int(len(cat("manual_mpjpe"))),
            "manual_mpjpe_mm": mean("manual_mpjpe"), "manual_pa_mpjpe_mm": mean("manual_pa")}
@@ -239,8 +234,10 @@ def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Pa
            for c in captures]
     training = [p["subject"] in training_subjects for p in per]
     mean_pose = _mean_pose_reference(per, training)
-    res = _summary(per, mean_pose)
-    held_out = _summary([p for p, t in zip(per, training) if not t], mean_pose)
+    for p in per:
+        p["ref_pa"], p["ref_angle"] = _mean_pose_errors(p, mean_pose)
+    res = _summary(per)
+    held_out = _summary([p for p, t in zip(per, training) if not t])
     res.update({f"{k}_heldout": held_out[k] for k in HELD_OUT_KEYS})
     return res
 
