@@ -53,6 +53,7 @@ stages:
       - split
       - perception
       - body2d.person_score_min
+      - annotate.box_scale
     outs:
       - pipeline/perception
       - reports/train/perception:

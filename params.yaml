@@ -1,5 +1,6 @@
-# Demo scale: the whole `dvc repro` runs on a 2-core CPU machine. The paper's scale is
-# profiles/paper.yaml (apply with `reach params apply` or `dvc exp run $(reach params set-args …)`).
+# Demo scale: the whole `dvc repro` runs on a 2-core CPU machine. The paper's configuration is
+# profiles/paper.yaml (see docs/paper-profile.md): a profile replaces each section it names, whole;
+# apply it with `reach params apply` or `dvc exp run $(reach params set-args profiles/paper.yaml)`.
 base:
   seed: 0
 synth:
@@ -29,9 +30,11 @@ synth_arctic:
 split:
   n_val: 2
   n_test: 2
+  method: last  # the last subjects by id: the twin alternates rooms, so each split holds both (paper: random)
 sync:
   workers: 2
 perception:
+  scale: demo  # the stand-ins' input sizes and widths (paper: 256x192 person, 256x256 hand crops)
   body: reach
   hand_detector: reach
   hand_regressor: reach
@@ -99,6 +102,7 @@ train:
   s1:
     steps: 150
     cameras: 4
+    lr: null  # train.lr
   s2:
     steps: 150
     cameras: 2
@@ -116,11 +120,23 @@ evaluate:
 ablations:  # each trains both stages like the full model with one component removed
   no_multiview:
     cameras: 1
+    use_body: true
+    autoregressive: true
+    ray_after_first: true
   no_body:
+    cameras: null  # the stages' own N
     use_body: false
+    autoregressive: true
+    ray_after_first: true
   no_autoregressive:
+    cameras: null
+    use_body: true
     autoregressive: false
+    ray_after_first: true
   no_ray_embedding:
+    cameras: null
+    use_body: true
+    autoregressive: true
     ray_after_first: false
 baselines:
   names: [hamer, wilor, arcticnet_sf, arcticnet_lstm, body2hands]

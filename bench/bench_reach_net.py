@@ -95,10 +95,10 @@ def main(device: str = "cpu") -> dict:
         seq = dense_take(take_rows("inf", n_frames=64, n_cams=2, body_dim=256, hand_dim=256), "inf")
         out["infer_demo_frames_per_s"] = infer_rate(demo, seq, device)
         paper = ReachNetConfig.paper()
-        big = [dense_take(take_rows(f"p{i}", n_frames=8, n_cams=2, body_dim=1024,
+        big = [dense_take(take_rows(f"p{i}", n_frames=8, n_cams=2, body_dim=256,
                                                            hand_dim=1024, seed=i), f"p{i}") for i in range(2)]
         out["train_paper_n2_steps_per_s"] = train_rate(paper, big, 2, 8, device, 2 if device == "cpu" else 10)
-        seq_p = dense_take(take_rows("pinf", n_frames=64, n_cams=2, body_dim=1024,
+        seq_p = dense_take(take_rows("pinf", n_frames=64, n_cams=2, body_dim=256,
                                                             hand_dim=1024), "pinf")
         out["infer_paper_frames_per_s"] = infer_rate(paper, seq_p, device)
     return {k: round(v, 2) if isinstance(v, float) else v for k, v in out.items()}

@@ -16,7 +16,7 @@ import typer
 import yaml
 
 from reach import paths
-from reach.params import ParamsError, apply_overlay, flatten, load_params, parse_params, read_yaml
+from reach.params import MAPPING_SECTIONS, ParamsError, apply_profile, flatten, load_params, parse_params, read_yaml, to_plain
 
 app = typer.Typer(
     name="reach",
@@ -62,43 +62,77 @@ def user_errors(fn: Callable) -> Callable:
     return wrapper
 
 
+ProfilesArgument = Annotated[list[Path], typer.Argument(
+    help="Profiles applied in order, each replacing the sections it names, e.g. profiles/paper.yaml.")]
+
+
+def _with_profiles(params: Path, profiles: list[Path]) -> dict:
+    """``params`` with each profile applied in turn, validated as a whole."""
+    merged = read_yaml(params)
+    for profile in profiles:
+        merged = apply_profile(merged, read_yaml(profile), src=str(profile))
+    parse_params(merged, src=" + ".join(map(str, [params, *profiles])))
+    return merged
+
+
 @params_app.command("show")
 @user_errors
-def params_show(params: ParamsOption = Path("params.yaml")) -> None:
+def params_show(
+    params: ParamsOption = Path("params.yaml"),
+    profile: Annotated[list[Path] | None, typer.Option(
+        "--profile", help="Show the params with this profile applied (repeatable; nothing is written).")] = None,
+) -> None:
     """Print the validated params, defaults filled in."""
-    import dataclasses
-
-    cfg = load_params(params)
-    typer.echo(yaml.safe_dump(_plain(dataclasses.asdict(cfg)), sort_keys=False), nl=False)
+    cfg = parse_params(_with_profiles(params, profile or []), src=str(params))
+    typer.echo(yaml.safe_dump(to_plain(cfg), sort_keys=False), nl=False)
 
 
 @params_app.command("apply")
 @user_errors
-def params_apply(
-    profile: Annotated[Path, typer.Argument(help="A partial params file, e.g. profiles/paper.yaml.")],
-    params: ParamsOption = Path("params.yaml"),
-) -> None:
-    """Merge a profile into params.yaml (validated first; the file stays plain YAML)."""
-    merged = apply_overlay(read_yaml(params), read_yaml(profile))
-    parse_params(merged, src=f"{params} + {profile}")
+def params_apply(profiles: ProfilesArgument, params: ParamsOption = Path("params.yaml")) -> None:
+    """Apply profiles to params.yaml (validated first; the file stays plain YAML)."""
+    merged = _with_profiles(params, profiles)
     from reach.io.atomic import atomic_file
 
     with atomic_file(params, "w") as fh:
         yaml.safe_dump(merged, fh, sort_keys=False)
-    typer.echo(f"applied {profile} to {params}")
+    typer.echo(f"applied {', '.join(map(str, profiles))} to {params}")
 
 
 @params_app.command("set-args")
 @user_errors
-def params_set_args(
-    profile: Annotated[Path, typer.Argument(help="A partial params file, e.g. profiles/paper.yaml.")],
-) -> None:
-    """Print a profile as `-S key=value` arguments for `dvc exp run`."""
-    overlay = read_yaml(profile)
-    parse_params(overlay, src=str(profile))
-    args = [f"-S {key}={yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...').strip()}"
-            for key, value in flatten(overlay).items()]
-    typer.echo(" ".join(args))
+def params_set_args(profiles: ProfilesArgument, params: ParamsOption = Path("params.yaml")) -> None:
+    """Print profiles as `-S key=value` arguments for `dvc exp run` (the keys of every section they name)."""
+    merged = _with_profiles(params, profiles)
+    owned = {name: merged[name] for profile in profiles for name in read_yaml(profile)}
+    current = read_yaml(params)
+    for name, section in owned.items():  # -S sets keys; it cannot remove an entry of a mapping section
+        extra = sorted(set(current.get(name) or {}) - set(section or {})) if name in MAPPING_SECTIONS else []
+        if extra:
+            raise ParamsError(f"{params}: {name}.{extra[0]}: not in the profile, and `dvc exp run -S` cannot remove "
+                              f"it; use `reach params apply` instead")
+    stated = flatten(current)
+    typer.echo(" ".join(f"-S {'' if key in stated else '++'}{key}={_override_value(value)}"
+                        for key, value in flatten(owned).items()))
+
+
+def _override_value(value) -> str:
+    """A params value in the override grammar of `dvc exp run -S` (Hydra's), with no spaces, so
+    that `$(reach params set-args …)` splits into whole arguments."""
+    import re
+
+    if value is None or isinstance(value, bool):
+        return {None: "null", True: "true", False: "false"}[value]
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_override_value(v) for v in value) + "]"
+    if re.fullmatch(r"[A-Za-z_/][\w./-]*", value) and value not in ("null", "true", "false"):
+        return value
+    if any(c.isspace() for c in value):
+        raise ParamsError(f"{value!r}: a value with white space cannot pass through `$(reach params set-args …)`; "
+                          "use `reach params apply` instead")
+    return "'" + value.replace("\\", "\\\\").replace("'", "\\'") + "'"
 
 
 @app.command("check-capture")
@@ -304,7 +338,7 @@ def annotation_accuracy(
     a = cfg.annotation_accuracy
     takes = find_captures(captures)
     subjects = [load_capture(t).subject.subject_id for t in takes]
-    splits = assign_splits(subjects, cfg.split.n_val, cfg.split.n_test)
+    splits = assign_splits(subjects, cfg.split.n_val, cfg.split.n_test, method=cfg.split.method, seed=cfg.base.seed)
     res = run(takes, truth, sync_dir, chest_dir, tri_dir, ann_dir, training_subjects=set(subjects_in(splits, "train")),
               seed=cfg.base.seed, n_manual=a.n_manual,
               click_noise_px=a.click_noise_px, click_reference_width_px=a.click_reference_width_px,
@@ -341,7 +375,8 @@ def tokens(
     labels_dir = labels_dir or (paths.ANNOTATIONS if t.labels == "annotations" else paths.TRUTH)
     m = run_tokens(find_captures(captures), sync_dir, body2d_dir, labels_dir, out, body.body, regressor,
                    TokenOptions(stride=t.stride, labels=t.labels, conf_min=t.conf_min, crop_px=t.crop_px),
-                   n_val=cfg.split.n_val, n_test=cfg.split.n_test)
+                   n_val=cfg.split.n_val, n_test=cfg.split.n_test, split_method=cfg.split.method,
+                   seed=cfg.base.seed)
     parts = ", ".join(f"{k} {v['rows']} rows ({v['views_ok']} with a person)" for k, v in m["parts"].items())
     typer.echo(f"tokens ({m['labels']} labels): {parts}; {m['seconds']:.1f} s")
 
@@ -616,15 +651,6 @@ def report(
                      occluded_px=occluded_px)
     typer.echo(f"report: {len(r['tables'])} table files under {tables}, {len(r['figures'])} figures under {figures}, "
                f"{readme}" + (f"; {len(r['warnings'])} missing inputs (listed in {readme})" if r["warnings"] else ""))
-
-
-def _plain(obj):
-    """Dataclass dicts hold tuples and mapping proxies; YAML wants lists and dicts."""
-    if isinstance(obj, (tuple, list)):
-        return [_plain(v) for v in obj]
-    if hasattr(obj, "items"):
-        return {k: _plain(v) for k, v in obj.items()}
-    return obj
 
 
 def main() -> None:  # pragma: no cover - console entry point

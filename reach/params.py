@@ -7,13 +7,17 @@ one-line :class:`ParamsError` naming the dotted key, e.g.
 ``params.yaml: synth.fps: expected a number >= 1, got 0``.
 
 ``params.yaml`` stays plain YAML (no interpolation) so that ``dvc exp run -S key=value`` can
-rewrite it. Profiles (``profiles/*.yaml``) are partial overlays of the same schema;
-:func:`apply_overlay` merges one into a params mapping, and ``reach params`` exposes it.
+rewrite it. A profile (``profiles/*.yaml``) is a set of whole sections of the same schema:
+:func:`apply_profile` replaces each section the profile names, and every section a profile
+names must state every one of its keys (:func:`check_profile`), so no value of ``params.yaml``
+survives inside a section the profile owns. Sections the profile does not name are kept.
+``reach params`` exposes it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -91,11 +95,15 @@ class SynthArcticParams:
 
 @dataclass(frozen=True)
 class SplitParams:
-    """Subject split (``reach.split``): the last ``n_test`` subjects (sorted by id) are the test
-    split, the ``n_val`` before them validation, the rest training (paper: 40/5/5)."""
+    """Subject split (:func:`reach.split.assign_splits`): ``n_val`` validation and ``n_test``
+    test subjects, the rest training (paper: 40/5/5). ``method``: ``random`` draws them from
+    ``base.seed`` (the paper: "randomly split"); ``last`` takes the last ``n_test`` subjects by
+    id for test and the ``n_val`` before them for validation (the demo: the twin's subjects
+    alternate between its two rooms, so consecutive subjects put both rooms in every split)."""
 
     n_val: int = _bounded(2, ge=0, le=1000)
     n_test: int = _bounded(2, ge=0, le=1000)
+    method: Literal["last", "random"] = "last"
 
 
 @dataclass(frozen=True)
@@ -108,9 +116,14 @@ class PerceptionParams:
     ``sample_stride``-th frame of the training subjects; ``*_steps`` are AdamW steps of ``batch``
     samples at peak learning rate ``lr`` (one-cycle; the hand regressor: ``hand_regressor_batch``,
     ``hand_regressor_lr``, warm-up + cosine); ``hand_feature_dim`` is the width of the
-    hand feature the tokens use (paper: 1024); ``threads``: torch CPU threads.
+    hand feature the tokens use (paper: 1024); ``threads``: torch CPU threads. ``scale``: the
+    stand-ins' input sizes and widths — ``demo`` (96×72 person crops, 64² hand crops, small
+    networks) or ``paper`` (ViTPose's 256×192 person crops with a 256-channel ResNet-layer-3-wide
+    body feature map, HaMeR's 256² hand crops into a ViT of HaMeR's MANO-head size):
+    :func:`reach.perception.run.training_settings`.
     """
 
+    scale: Literal["demo", "paper"] = "demo"
     body: Literal["reach"] = "reach"
     hand_detector: Literal["reach", "mediapipe"] = "reach"
     hand_regressor: Literal["reach"] = "reach"
@@ -174,9 +187,10 @@ class TriangulateParams:
 @dataclass(frozen=True)
 class AnnotateParams:
     """``reach annotate-hands``: detector ``score_min`` for a hand to count as seen, ``box_scale``
-    FoV factor of the virtual crop over the box (paper: 1; 1.25 is what the hand regressor was
-    trained with, recorded in its checkpoint), ``neighbour_weight`` of the ±1 frame
-    estimates in the fusion."""
+    FoV factor of the virtual crop over the box's longer side (paper: 1, the box as detected;
+    the demo's 1.25 keeps the fingertips of a loose box in the crop) — the hand regressor is
+    trained on crops of the same factor (``reach train-perception`` reads it too);
+    ``neighbour_weight`` of the ±1 frame estimates in the fusion (0: each frame's own)."""
 
     score_min: float = _bounded(0.3, ge=0.0, le=1.0)
     box_scale: float = _bounded(1.25, gt=0.1, le=4.0)
@@ -256,8 +270,8 @@ class TrainParams:
     ``frames`` frames per step (paper: 8 × 4), AdamW ``lr`` / ``weight_decay`` (paper: 2e-5 /
     1e-4 for both stages; the demo trains 0.25 % of the paper's steps with half its batch on six
     takes, so it uses a larger rate, 3e-4 then 1e-4 in stage 2, stronger weight decay and dropout
-    against overfitting), gradient clipping, validation and checkpoint intervals; ``s1`` / ``s2`` the two
-    stages (paper: N = 4, then 2)."""
+    against overfitting), gradient clipping, validation and checkpoint intervals; ``s1`` / ``s2``
+    the two stages (paper: N = 4, then 2; a stage's ``lr`` overrides ``lr``)."""
 
     sequences: int = _bounded(8, ge=1, le=4096)
     frames: int = _bounded(4, ge=1, le=256)
@@ -296,8 +310,9 @@ class CrossRoomParams:
 @dataclass(frozen=True)
 class BaselinesParams:
     """``reach train-baseline NAME``: the baselines train single-view for ``steps`` (None: as many
-    as REACH-Net's stage 2, as the paper fine-tunes them) at AdamW rate ``lr`` (they start from
-    pretrained backbones but with new heads: REACH-Net's from-scratch stage-1 rate)."""
+    as REACH-Net's stage 2, as the paper fine-tunes them) at AdamW rate ``lr``. The paper states
+    no rate for the baselines: its profile fine-tunes them at REACH-Net's 2e-5; the demo's
+    3e-4 is REACH-Net's demo stage-1 rate, since in the demo their heads start from scratch."""
 
     names: tuple[Literal["hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"], ...] = _tuple(
         ("hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"), min_len=1)
@@ -307,8 +322,10 @@ class BaselinesParams:
 
 @dataclass(frozen=True)
 class EvaluateParams:
-    """``reach evaluate``: multiview models see the first ``n_cameras`` cameras (by id) of each
-    test take; per-clip means over ``clip_s`` windows feed the significance tests."""
+    """``reach evaluate``: multiview models see ``n_cameras`` cameras of each test take, those
+    whose views hold the person most often (:func:`reach.evaluate.eval_cameras`; the paper says
+    only that 2 to 4 of the 16 are used); per-clip means over ``clip_s`` windows feed the
+    significance tests."""
 
     n_cameras: int = _bounded(2, ge=1, le=16)
     clip_s: float = _bounded(1.0, gt=0.0, le=3600.0)
@@ -360,6 +377,10 @@ class Params:
     baselines: BaselinesParams = field(default_factory=BaselinesParams)
     cross_room: CrossRoomParams = field(default_factory=CrossRoomParams)
     arctic: ArcticParams = field(default_factory=ArcticParams)
+
+
+#: the sections that map names to entries (``ablations``) rather than keys to values
+MAPPING_SECTIONS = frozenset(name for name, tp in typing.get_type_hints(Params).items() if typing.get_origin(tp) is dict)
 
 
 # --------------------------------------------------------------------------------------------
@@ -462,13 +483,22 @@ def parse_params(raw: Any, src: str = "params.yaml") -> Params:
     return _build(Params, raw, "", src)
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, which also reads YAML 1.2's exponent floats without a dot (``2e-05``):
+    ``dvc exp run -S train.lr=2e-5`` writes them so, and YAML 1.1 would read a string."""
+
+
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+                              list("-+0123456789"))
+
+
 def read_yaml(path: Path) -> dict:
     """Read a plain-YAML mapping, with errors that name the file."""
     path = Path(path)
     if not path.is_file():
         raise ParamsError(f"{path}: file not found")
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.load(path.read_text(), Loader=_Loader)  # a SafeLoader: no Python objects
     except yaml.YAMLError as exc:
         raise ParamsError(f"{path}: not valid YAML ({exc.__class__.__name__}: {str(exc).splitlines()[0]})") from None
     if raw is None:
@@ -484,15 +514,61 @@ def load_params(path: Path | str = "params.yaml") -> Params:
     return parse_params(read_yaml(path), src=str(path))
 
 
-def apply_overlay(base: Mapping[str, Any], overlay: Mapping[str, Any]) -> dict:
-    """Recursively merge ``overlay`` into ``base`` (a profile onto params); lists are replaced."""
-    merged = dict(base)
-    for key, value in overlay.items():
-        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
-            merged[key] = apply_overlay(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
+def _missing_keys(cls: type, raw: Any, prefix: str = "") -> list[str]:
+    """The dotted keys of dataclass ``cls`` that the mapping ``raw`` does not state, recursively
+    through nested sections and the entries of mapping sections such as ``ablations``."""
+    if not isinstance(raw, Mapping):
+        return []  # a type error, reported by parse_params
+    hints = typing.get_type_hints(cls)
+    missing = []
+    for f in dataclasses.fields(cls):
+        key, tp = f"{prefix}{f.name}", hints[f.name]
+        if f.name not in raw:
+            missing.append(key)
+        elif dataclasses.is_dataclass(tp):
+            missing += _missing_keys(tp, raw[f.name], key + ".")
+        elif typing.get_origin(tp) is dict and isinstance(raw[f.name], Mapping):
+            entry = typing.get_args(tp)[1]
+            for name, value in raw[f.name].items():
+                missing += _missing_keys(entry, value, f"{key}.{name}.")
+    return missing
+
+
+def check_profile(profile: Mapping[str, Any], src: str) -> None:
+    """Refuse (:class:`ParamsError`) a profile that names a section without stating every one of
+    its keys: a profile owns whole sections, so that no value of ``params.yaml`` can survive in
+    a section it names (the demo's stage-2 rate once outlived the paper profile's ``train.lr``)."""
+    sections = sorted(f.name for f in dataclasses.fields(Params))
+    unknown = sorted(set(profile) - set(sections))
+    if unknown:
+        raise ParamsError(f"{src}: {unknown[0]}: unknown key (known: {', '.join(sections)})")
+    missing = [k for k in _missing_keys(Params, profile) if "." in k]  # keys of the sections it names
+    if missing:
+        section = missing[0].split(".")[0]
+        mine = [k for k in missing if k.split(".")[0] == section]
+        shown = ", ".join(mine[:6]) + (f" and {len(mine) - 6} more" if len(mine) > 6 else "")
+        raise ParamsError(f"{src}: {section}: a profile states every key of each section it names; missing {shown}")
+
+
+def apply_profile(base: Mapping[str, Any], profile: Mapping[str, Any], src: str = "profile") -> dict:
+    """``base`` (a params mapping) with each section that ``profile`` names replaced whole.
+
+    The profile is checked first (:func:`check_profile`); validate the result with
+    :func:`parse_params`."""
+    check_profile(profile, src)
+    return {**base, **profile}
+
+
+def to_plain(cfg: Any) -> Any:
+    """A validated :class:`Params` (or any part of it) as plain YAML-ready values: dataclasses
+    and mapping proxies become dicts, tuples lists — what :func:`parse_params` reads back."""
+    if dataclasses.is_dataclass(cfg):
+        return {f.name: to_plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
+    if isinstance(cfg, Mapping):
+        return {str(k): to_plain(v) for k, v in cfg.items()}
+    if isinstance(cfg, (tuple, list)):
+        return [to_plain(v) for v in cfg]
+    return cfg
 
 
 def flatten(raw: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

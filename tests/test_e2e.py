@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from reach.params import apply_overlay, load_params
+from reach.params import apply_profile, load_params, read_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -39,8 +39,7 @@ def micro_repo(tmp_path_factory) -> Path:
         shutil.copy2(ROOT / rel, dst)
     for stale in ("dvc.lock",):
         (repo / stale).unlink(missing_ok=True)
-    params = apply_overlay(yaml.safe_load((repo / "params.yaml").read_text()),
-                           yaml.safe_load((repo / "profiles" / "micro.yaml").read_text()))
+    params = apply_profile(read_yaml(repo / "params.yaml"), read_yaml(repo / "profiles" / "micro.yaml"))
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", "DVC_NO_ANALYTICS": "1"}
     for cmd in (["git", "init", "-q"], [str(BIN / "dvc"), "repro"]):

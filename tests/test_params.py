@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from reach.params import Params, ParamsError, apply_overlay, flatten, load_params, parse_params
+from reach.params import (Params, ParamsError, apply_profile, check_profile, flatten, load_params, parse_params,
+                          read_yaml, to_plain)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -14,8 +15,7 @@ def test_repository_params_and_profiles_validate():
     cfg = load_params(ROOT / "params.yaml")
     assert isinstance(cfg, Params)
     for profile in sorted((ROOT / "profiles").glob("*.yaml")):
-        raw = apply_overlay(yaml.safe_load((ROOT / "params.yaml").read_text()), yaml.safe_load(profile.read_text()))
-        parse_params(raw, src=str(profile))
+        parse_params(apply_profile(read_yaml(ROOT / "params.yaml"), read_yaml(profile), str(profile)), src=str(profile))
 
 
 def test_defaults_fill_missing_sections():
@@ -55,7 +55,48 @@ def test_load_params_errors_name_the_file(tmp_path):
         load_params(bad)
 
 
-def test_overlay_and_flatten():
-    merged = apply_overlay({"a": {"b": 1, "c": 2}, "d": [1]}, {"a": {"b": 5}, "d": [2, 3]})
-    assert merged == {"a": {"b": 5, "c": 2}, "d": [2, 3]}
-    assert flatten(merged) == {"a.b": 5, "a.c": 2, "d": [2, 3]}
+def test_params_yaml_states_every_tunable():
+    """Every key of the schema is in params.yaml, so that `dvc params diff` sees each one."""
+    check_profile(read_yaml(ROOT / "params.yaml"), "params.yaml")  # every section it names is whole
+    assert set(read_yaml(ROOT / "params.yaml")) == set(to_plain(Params()))
+
+
+def test_profile_replaces_whole_sections():
+    base = to_plain(Params())
+    section = dict(base["train"], lr=2e-5)
+    merged = apply_profile(base, {"train": section}, "p.yaml")
+    assert merged["train"] == section and merged["synth"] == base["synth"]
+    assert parse_params(merged).train.s2.lr == base["train"]["s2"]["lr"]  # stated by the profile, not kept
+
+
+@pytest.mark.parametrize("profile, message", [
+    ({"train": {"lr": 2e-5}}, "train: a profile states every key of each section it names; missing train.sequences"),
+    ({"train": {**to_plain(Params())["train"], "s2": {"steps": 5, "cameras": 2}}}, "missing train.s2.lr"),
+    ({"ablations": {"no_body": {"use_body": False}}}, "missing ablations.no_body.cameras"),
+    ({"bogus": {}}, "bogus: unknown key"),
+])
+def test_partial_profile_is_refused(profile, message):
+    """The demo's stage-2 rate once outlived the paper profile's train.lr through a recursive merge."""
+    with pytest.raises(ParamsError, match="^p.yaml: ") as err:
+        check_profile(profile, "p.yaml")
+    assert message in str(err.value)
+
+
+def test_to_plain_round_trips():
+    cfg = load_params(ROOT / "params.yaml")
+    plain = to_plain(cfg)
+    assert yaml.safe_load(yaml.safe_dump(plain)) == plain
+    assert parse_params(plain) == cfg
+
+
+def test_dvc_exponent_floats_read_as_numbers(tmp_path):
+    """`dvc exp run -S train.lr=2e-5` writes `2e-05`, which plain YAML 1.1 reads as a string."""
+    path = tmp_path / "params.yaml"
+    path.write_text("train:\n  lr: 2e-05\n  weight_decay: 1E+2\n  steps: 10\n")
+    raw = read_yaml(path)
+    assert raw["train"] == {"lr": 2e-05, "weight_decay": 100.0, "steps": 10}
+    assert isinstance(raw["train"]["steps"], int)
+
+
+def test_flatten():
+    assert flatten({"a": {"b": 5, "c": 2}, "d": [2, 3]}) == {"a.b": 5, "a.c": 2, "d": [2, 3]}

@@ -94,8 +94,9 @@ class ReachNetConfig:
     @classmethod
     def paper(cls, **overrides) -> ReachNetConfig:
         """Appendix D: Pose Encoder 6 layers × 8 heads × 256; encoder–decoder 6 layers, 4 heads,
-        width 1024; hand features 1024 (HaMeR); body features 1024 (ResNet layer 3)."""
-        base = dict(body_dim=1024, hand_dim=1024, pose_dim=256, pose_layers=6, pose_heads=8, dim=1024, layers=6,
+        width 1024; hand features 1024 per hand (HaMeR); ROI-aligned body features 256 (ResNet
+        layer 3), so that a view's token is 2304 = 256 + 1024 + 1024 wide."""
+        base = dict(body_dim=256, hand_dim=1024, pose_dim=256, pose_layers=6, pose_heads=8, dim=1024, layers=6,
                     heads=4, mlp_ratio=4.0)
         return cls(**{**base, **overrides})
 

@@ -48,8 +48,9 @@ class BodyNetConfig:
 
     @classmethod
     def paper(cls) -> BodyNetConfig:
-        """ViTPose-like input (256×192) with a ResNet-layer3-wide body feature (1024)."""
-        return cls(crop_hw=(256, 192), widths=(64, 128, 256, 512), feature_channels=1024)
+        """ViTPose's input (256×192 person crops) and the paper's 256-d body features ("256-dimensional
+        visual features ... from the third block of ImageNet-pretrained ResNet": e = 256 + 1024 + 1024)."""
+        return cls(crop_hw=(256, 192), widths=(64, 128, 256, 512), feature_channels=256)
 
 
 class BodyNet(nn.Module):

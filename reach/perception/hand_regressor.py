@@ -105,10 +105,11 @@ class HandRegressorConfig:
                              f"got {self.mlp_ratio}, {self.dropout}")
 
     @classmethod
-    def paper(cls) -> HandRegressorConfig:
-        """The paper's scale: 256² crops, patch 16 (256 tokens), and a transformer the size of
-        HaMeR's MANO head (6 blocks of width 1024, 8 heads, MLP 1024) with 1024-d hand features."""
-        return cls(input_size=256, patch=16, dim=1024, depth=6, heads=8, mlp_ratio=1.0, feature_dim=1024)
+    def paper(cls, feature_dim: int = 1024) -> HandRegressorConfig:
+        """The paper's scale: HaMeR's 256² crops, patch 16 (256 tokens), and a transformer the size
+        of HaMeR's MANO head (6 blocks of width 1024, 8 heads, MLP 1024) with ``feature_dim``-d
+        hand features (the paper's 1024: e = 256 + 1024 + 1024)."""
+        return cls(input_size=256, patch=16, dim=1024, depth=6, heads=8, mlp_ratio=1.0, feature_dim=feature_dim)
 
 
 class HandRegressor(nn.Module):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +40,7 @@ class PerceptionTraining:
     seed: int = 0
     n_val: int = 2
     n_test: int = 2
+    split_method: str = "last"
     sample_stride: int = 1
     val_stride: int = 2
     person_detector_steps: int = 400
@@ -59,6 +60,7 @@ class PerceptionTraining:
     hand_regressor_lr: float = 1e-3
     hand_regressor_batch: int = 64
     hand_regressor: hr.HandRegressorConfig | None = None  # None: the demo config at hand_feature_dim
+    hand_view_scale: float = 1.25  # FoV factor of the training crops over the box (annotate.box_scale)
 
     def __post_init__(self) -> None:
         if self.hand_regressor is None:
@@ -66,14 +68,25 @@ class PerceptionTraining:
 
 
 def training_settings(params) -> PerceptionTraining:
-    """The :class:`PerceptionTraining` of a validated :class:`reach.params.Params`."""
+    """The :class:`PerceptionTraining` of a validated :class:`reach.params.Params`.
+
+    ``perception.scale`` picks the networks' sizes: ``demo`` the dataclass defaults, ``paper``
+    :meth:`BodyNetConfig.paper <reach.perception.body_model.BodyNetConfig.paper>` and
+    :meth:`HandRegressorConfig.paper <reach.perception.hand_regressor.HandRegressorConfig.paper>`
+    (at ``perception.hand_feature_dim``). The hand crops are cut at ``annotate.box_scale``, the
+    factor the annotation will crop with."""
     p = params.perception
+    paper = p.scale == "paper"
     return PerceptionTraining(seed=params.base.seed, n_val=params.split.n_val, n_test=params.split.n_test,
+                              split_method=params.split.method,
                               sample_stride=p.sample_stride, person_detector_steps=p.person_detector_steps,
                               body_steps=p.body_steps, hand_detector_steps=p.hand_detector_steps,
                               hand_regressor_steps=p.hand_regressor_steps, batch=p.batch, lr=p.lr, threads=p.threads,
                               hand_regressor_batch=p.hand_regressor_batch, hand_regressor_lr=p.hand_regressor_lr,
-                              score_min=params.body2d.person_score_min, hand_feature_dim=p.hand_feature_dim)
+                              score_min=params.body2d.person_score_min, hand_feature_dim=p.hand_feature_dim,
+                              body=bm.BodyNetConfig.paper() if paper else bm.BodyNetConfig(),
+                              hand_regressor=hr.HandRegressorConfig.paper(feature_dim=p.hand_feature_dim) if paper else None,
+                              hand_view_scale=params.annotate.box_scale)
 
 
 def _takes(captures: Path, truth: Path):
@@ -87,7 +100,7 @@ def _takes(captures: Path, truth: Path):
 def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metrics: Path, cfg: PerceptionTraining) -> dict:
     """Train and validate every default perception model; returns the metrics written."""
     dirs, subjects = _takes(captures, truth)
-    splits = assign_splits(subjects.values(), cfg.n_val, cfg.n_test)
+    splits = assign_splits(subjects.values(), cfg.n_val, cfg.n_test, method=cfg.split_method, seed=cfg.seed)
     pick = lambda split: [(d, truth / d.name) for d in dirs if splits[subjects[d.name]] == split]  # noqa: E731
     train, val = pick("train"), pick("val")
     if not val:
@@ -182,10 +195,10 @@ def _train_hand_regressor(train, val, splits, cfg: PerceptionTraining, out: Path
     """The HaMeR stand-in on chest-view virtual crops and room-view crops of the training subjects."""
     from reach.perception import hand_data as hd
 
-    data_cfg = hd.HandDataConfig(crop_size=cfg.hand_regressor.input_size)  # boxes: joint extent + margin, FoV × 1.25
+    # boxes: the joints' extent + margin, the crop's FoV that × hand_view_scale (as annotate-hands crops)
+    data_cfg = hd.HandDataConfig(crop_size=cfg.hand_regressor.input_size, view_scale=cfg.hand_view_scale)
     tr = hd.build_hand_samples(train, splits, ("train",), data_cfg, cfg.seed)
-    va = hd.build_hand_samples(val, splits, ("val",), hd.HandDataConfig(crop_size=cfg.hand_regressor.input_size,
-                                                                         jitter_center=0.0, jitter_scale=0.0), cfg.seed)
+    va = hd.build_hand_samples(val, splits, ("val",), replace(data_cfg, jitter_center=0.0, jitter_scale=0.0), cfg.seed)
     logger = Curves(curves / "hand_regressor")
     model, _ = hr.train_hand_regressor(tr, va, cfg.hand_regressor, steps=cfg.hand_regressor_steps,
                                        batch=cfg.hand_regressor_batch, lr=cfg.hand_regressor_lr, seed=cfg.seed,

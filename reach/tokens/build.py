@@ -310,6 +310,7 @@ def take_tokens(capture_dir: Path, sync_dir: Path, body2d: dict, labels_dir: Pat
 
 def run_tokens(captures: list[Path], sync_dir: Path, body2d_dir: Path | None, labels_dir: Path, out: Path,
                body: bm.BodyNet, regressor: hr.HandRegressor, opts: TokenOptions, *, n_val: int, n_test: int,
+               split_method: str = "last", seed: int = 0,
                body2d: dict[str, np.ndarray] | None = None) -> dict:
     """Tokenise every take into ``out`` (rewritten atomically); returns the manifest written.
 
@@ -320,7 +321,7 @@ def run_tokens(captures: list[Path], sync_dir: Path, body2d_dir: Path | None, la
         raise FileNotFoundError("tokens: no takes given")
     t0 = time.perf_counter()
     caps = [load_capture(c) for c in captures]
-    splits = assign_splits([c.take.subject_id for c in caps], n_val, n_test)
+    splits = assign_splits([c.take.subject_id for c in caps], n_val, n_test, method=split_method, seed=seed)
     if body2d is None:
         body2d = read_arrays(body2d_dir, columns=["take", "camera", "frame", "keypoints", "region", "left_hand_px",
                                                   "right_hand_px"])
