@@ -91,6 +91,7 @@ stages:
       - pipeline/sync
       - pipeline/body2d
       - reach/annotate/triangulate.py
+      - reach/artifacts
       - reach/geometry
     params:
       - base.seed
@@ -98,14 +99,17 @@ stages:
     outs:
       - pipeline/triangulate
   annotate_hands:
-    cmd: reach annotate-hands --captures pipeline/captures --sync pipeline/sync --chest-pose pipeline/chest_pose --triangulate pipeline/triangulate --perception pipeline/perception --out pipeline/annotations
+    cmd: reach annotate-hands --captures pipeline/captures --sync pipeline/sync --chest-pose pipeline/chest_pose --triangulate pipeline/triangulate --body2d pipeline/body2d --perception pipeline/perception --out pipeline/annotations
     deps:
       - pipeline/captures
       - pipeline/sync
       - pipeline/chest_pose
       - pipeline/triangulate
+      - pipeline/body2d
       - pipeline/perception
       - reach/annotate/annotate_hands.py
+      - reach/annotate/hand_keypoint.py
+      - reach/artifacts
       - reach/perception
     params:
       - perception.hand_detector
@@ -122,6 +126,8 @@ stages:
       - pipeline/triangulate
       - pipeline/annotations
       - reach/annotate/accuracy.py
+      - reach/annotate/hand_keypoint.py
+      - reach/split.py
     params:
       - base.seed
       - split
@@ -144,9 +150,11 @@ stages:
       - pipeline/annotations
       - pipeline/truth
       - reach/tokens/build.py
+      - reach/annotate/hand_keypoint.py
       - reach/perception
       - reach/split.py
     params:
+      - base.seed
       - split
       - perception.body
       - perception.hand_regressor
@@ -226,12 +234,12 @@ stages:
         - reports/metrics/${key}.json:
             cache: false
   evaluate_mean_pose:
-    cmd: reach evaluate mean_pose --mean-pose --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --triangulate pipeline/triangulate --out pipeline/eval/mean_pose --metrics reports/metrics/mean_pose.json
+    cmd: reach evaluate mean_pose --mean-pose --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --annotations pipeline/annotations --out pipeline/eval/mean_pose --metrics reports/metrics/mean_pose.json
     deps:
       - pipeline/tokens
       - pipeline/truth
       - pipeline/sync
-      - pipeline/triangulate
+      - pipeline/annotations
       - reach/evaluate.py
       - reach/metrics.py
       - reach/tokens/dataset.py
@@ -428,6 +436,8 @@ stages:
       - reach/report
       - reach/stats.py
       - reach/annotate/accuracy.py
+      - reach/annotate/hand_keypoint.py
+      - reach/split.py
     params:
       - cross_room.test_room
     outs:

@@ -268,22 +268,17 @@ def triangulate(
     captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
     sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
     body2d_dir: Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")] = paths.BODY2D,
-    out: Annotated[Path, typer.Option(help="Per take: joints/ shard + hand_ratio.json.")] = paths.TRIANGULATE,
+    out: Annotated[Path, typer.Option(help="Per take: joints/ shard.")] = paths.TRIANGULATE,
 ) -> None:
-    """3D body keypoints with camera selection, and the hand keypoints on the forearm."""
+    """3D body keypoints from the room views, with camera selection."""
     from reach.annotate.triangulate import TriangulateOptions, run_triangulate
     from reach.io.capture import find_captures
-    from reach.io.shards import read_manifest
 
     cfg = load_params(params)
     t = cfg.triangulate
     opts = TriangulateOptions(method=t.method, tau_m=t.tau_m, accept_m=t.accept_m, conf_min=t.conf_min,
                               min_views=t.min_views, rolling_shutter=t.rolling_shutter)
-    seg = read_manifest(body2d_dir).column("seg").shape
-    from reach.perception.body_model import SEG_STRIDE
-
-    s = run_triangulate(find_captures(captures), sync_dir, body2d_dir, out, opts,
-                        crop_hw=(seg[0] * SEG_STRIDE, seg[1] * SEG_STRIDE), seed=cfg.base.seed)
+    s = run_triangulate(find_captures(captures), sync_dir, body2d_dir, out, opts)
     typer.echo(f"triangulate: {len(s)} takes, joints triangulated in "
                f"{100 * sum(x['joint_ok_share'] for x in s) / len(s):.1f} % of frames")
 
@@ -296,10 +291,12 @@ def annotate_hands(
     sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
     chest_dir: Annotated[Path, typer.Option("--chest-pose", help="Output of reach chest-pose.")] = paths.CHEST_POSE,
     tri_dir: Annotated[Path, typer.Option("--triangulate", help="Output of reach triangulate.")] = paths.TRIANGULATE,
+    body2d_dir: Annotated[Path, typer.Option("--body2d", help="Output of reach body2d (the hand silhouettes).")]
+    = paths.BODY2D,
     perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
-    out: Annotated[Path, typer.Option(help="Per take: hands/ shard (the labels).")] = paths.ANNOTATIONS,
+    out: Annotated[Path, typer.Option(help="Per take: hands/ shard (the labels) + hand_ratio.json.")] = paths.ANNOTATIONS,
 ) -> None:
-    """MANO hands in world coordinates from the chest views, placed at the hand keypoints."""
+    """MANO hands in world coordinates from the chest views, placed at the hand keypoints on the forearms."""
     from reach.annotate.annotate_hands import AnnotateOptions, run_annotate_hands
     from reach.io.capture import find_captures
     from reach.perception.backends import load_backend
@@ -308,7 +305,7 @@ def annotate_hands(
     a = cfg.annotate
     detector = load_backend("hand_detector", cfg.perception.hand_detector, perception)
     regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
-    s = run_annotate_hands(find_captures(captures), sync_dir, chest_dir, tri_dir, out, detector, regressor,
+    s = run_annotate_hands(find_captures(captures), sync_dir, chest_dir, tri_dir, body2d_dir, out, detector, regressor,
                            AnnotateOptions(score_min=a.score_min, box_scale=a.box_scale,
                                            neighbour_weight=a.neighbour_weight))
     cov = {side: sum(x[f"{side}_coverage"] for x in s) / len(s) for side in ("left", "right")}
@@ -453,8 +450,8 @@ def evaluate(
     captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
     truth: Annotated[Path, typer.Option(help="The twin's truth.")] = paths.TRUTH,
     sync_dir: Annotated[Path, typer.Option("--sync")] = paths.SYNC,
-    tri_dir: Annotated[Path, typer.Option("--triangulate", help="Hand keypoints (mean_pose places its hands there).")]
-    = paths.TRIANGULATE,
+    ann_dir: Annotated[Path, typer.Option("--annotations", help="Hand keypoints (mean_pose places its hands there).")]
+    = paths.ANNOTATIONS,
     split: Annotated[str, typer.Option(help="Split to score (default: test).")] = "test",
     room: Annotated[list[str] | None, typer.Option(help="Score these rooms only (repeatable; default: all).")] = None,
     out: Annotated[Path | None, typer.Option(help="Per-frame/per-clip results (default: pipeline/eval/<name>).")] = None,
@@ -477,7 +474,7 @@ def evaluate(
             mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
         except ValueError as err:
             raise CaptureError(tokens_dir / "train", str(err)) from None
-        preds = [[E.predict_mean_pose(mean, t, tri_dir, cfg.evaluate.n_cameras)] for t in takes]
+        preds = [[E.predict_mean_pose(mean, t, ann_dir, cfg.evaluate.n_cameras)] for t in takes]
     s = E.evaluate_predictions(name, preds, takes, truth, sync_dir, captures, cfg.evaluate.clip_s,
                                out or paths.EVAL / name, metrics or paths.METRICS / f"{name}.json")
     typer.echo(f"evaluate {name}: PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg, "

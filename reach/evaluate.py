@@ -132,16 +132,16 @@ def mean_pose_model(train: list[TakeTokens]) -> dict[str, np.ndarray]:
     return {"hand_pose": pose.numpy(), "betas": betas.numpy(), "O_world": O.numpy()}
 
 
-def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, tri_dir: Path, n_cameras: int) -> Predictions:
-    """The mean pose placed at the triangulated hand keypoints of the take (``reach triangulate``).
+def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, ann_dir: Path, n_cameras: int) -> Predictions:
+    """The mean pose placed at the hand keypoints of the take (``reach annotate-hands``).
     It looks at no camera; its distance bins are those of the ``n_cameras`` the other models are
     scored from (:func:`eval_cameras`), so that every model's bins hold the same samples."""
-    J = read_arrays(tri_dir / take.take / "joints")
+    J = read_arrays(ann_dir / take.take / "hands", columns=["ref_frame", "left_hand_keypoint", "right_hand_keypoint"])
     lookup = {int(k): i for i, k in enumerate(J["ref_frame"])}
     rows = np.array([lookup.get(int(k), -1) for k in take.ref_frame])
     wrist = np.full((take.n_frames, 2, 3), np.nan)
     for h, s in enumerate(SIDES):
-        wrist[rows >= 0, h] = J[f"{s}_hand"][rows[rows >= 0]]
+        wrist[rows >= 0, h] = J[f"{s}_hand_keypoint"][rows[rows >= 0]]
     F = take.n_frames
     return Predictions(hand_pose=np.broadcast_to(mean["hand_pose"], (F, 2, 45)).copy(),
                        betas=np.broadcast_to(mean["betas"], (F, *mean["betas"].shape)).copy(),

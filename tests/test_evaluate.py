@@ -54,13 +54,13 @@ def test_mean_pose_predictor(tokenised):
     assert np.allclose(mean["hand_pose"][1], lab["label_hand_pose"][:, 1].double().mean(0).numpy(), atol=1e-6)
     R = mean["O_world"]
     assert np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(3), atol=1e-6)
-    # placed at the triangulated hands; binned by the cameras the other models are scored from
+    # placed at the annotation's hand keypoints; binned by the cameras the other models are scored from
     take = load_tokens(out, ("test",))[0]
-    tri = tmp / "tri_for_mean_pose" / take.take / "joints"
+    ann = tmp / "ann_for_mean_pose" / take.take / "hands"
     hands = np.random.default_rng(0).normal(size=(take.n_frames, 2, 3))
-    with ShardWriter(tri) as w:
-        w.write({"ref_frame": take.ref_frame, "left_hand": hands[:, 0], "right_hand": hands[:, 1]})
-    pred = E.predict_mean_pose(mean, take, tmp / "tri_for_mean_pose", n_cameras=2)
+    with ShardWriter(ann) as w:
+        w.write({"ref_frame": take.ref_frame, "left_hand_keypoint": hands[:, 0], "right_hand_keypoint": hands[:, 1]})
+    pred = E.predict_mean_pose(mean, take, tmp / "ann_for_mean_pose", n_cameras=2)
     assert pred.cameras == E.eval_cameras(take, 2).tolist()
     assert np.allclose(pred.wrist, hands)
 

@@ -37,6 +37,7 @@ from reach import metrics as M
 from reach.annotate.chest_pose import trajectory_errors
 from reach.annotate.sync import read_time_model, sync_errors_ms
 from reach.geometry.rotations import axis_angle_to_matrix
+from reach.annotate.hand_keypoint import WRIST
 from reach.geometry.triangulate import triangulate_rays_dlt
 from reach.io.atomic import atomic_file, write_json_atomic
 from reach.io.capture import load_capture, read_json
@@ -44,7 +45,6 @@ from reach.io.shards import read_arrays
 from reach.synth.truth import interp_at, reference_to_true_time
 
 SIDES = ("left", "right")
-WRIST = {"left": 9, "right": 10}
 
 
 def angular_velocity_deg(pose: np.ndarray) -> np.ndarray:
@@ -96,7 +96,7 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
     for s in SIDES:
         gt_j = interp_at(hands["time"], hands[f"{s}_joints"], t_true)
         gt_pose = interp_at(hands["time"], hands[f"{s}_hand_pose"], t_true)
-        out["hand_kp_mm"] += list(1000 * np.linalg.norm(J[f"{s}_hand"] - gt_j[:, 0], axis=-1))
+        out["hand_kp_mm"] += list(1000 * np.linalg.norm(A[f"{s}_hand_keypoint"] - gt_j[:, 0], axis=-1))
         valid = A[f"{s}_valid"]
         out["coverage"][s] = float(valid.mean())
         if valid.any():

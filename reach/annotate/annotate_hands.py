@@ -11,9 +11,11 @@ the orientation in the world is ``O^W = R_cwᵀ · R^Cᵀ · O`` with the chest 
 Per reference frame (``pipeline/sync``) and side, the estimates of both chest cameras in the
 frames nearest to it and their neighbours (±1 frame, half weight) are fused, weighted by the
 detector score: orientations and per-joint rotations by the weighted chordal mean, β by the
-weighted mean. The hand is placed with its wrist at the triangulated hand keypoint
-(``pipeline/triangulate``) and sized to the subject's measured hand (the built-in hand model at
-``hand_length_m`` / ``hand_width_m``; β0, the overall size, is set to 0).
+weighted mean. The hand is sized to the subject's measured hand (the built-in hand model at
+``hand_length_m`` / ``hand_width_m``; β0, the overall size, is set to 0) and placed with its
+wrist at the hand keypoint on the triangulated forearm (``pipeline/triangulate``), at the ratio
+whose annotated meshes best cover the room views' hand silhouettes (``pipeline/body2d``;
+:mod:`reach.annotate.hand_keypoint`).
 
 Output ``<out>/<take>/hands/``, one row per reference frame::
 
@@ -21,9 +23,11 @@ Output ``<out>/<take>/hands/``, one row per reference frame::
     {side}_valid bool, {side}_reason str (ok | no_hand_keypoint | not_detected | no_chest_pose)
     {side}_global_orient (3,) axis-angle world; {side}_hand_pose (45,) flat-hand-mean axis-angle
     {side}_betas (10,); {side}_transl (3,) wrist (m, world); {side}_joints (21, 3) (m, world)
+    {side}_hand_keypoint (3,) (m, world; NaN where the elbow or wrist was not triangulated)
     {side}_views int64 (chest estimates fused); {side}_score float64 (their mean detector score)
 
-(metadata: ``flat_hand_mean: true``, ``joint_order: canonical21``).
+(metadata: ``flat_hand_mean: true``, ``joint_order: canonical21``), and
+``<out>/<take>/hand_ratio.json`` (per side: the chosen ratio and every candidate's mean IoU).
 """
 
 from __future__ import annotations
@@ -35,13 +39,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from reach.annotate.hand_keypoint import ELBOW, WRIST, HandKeypointOptions, choose_ratio, room_silhouettes
 from reach.annotate.sync import frame_times_ref, read_time_model
+from reach.artifacts.body2d import rows_by_camera
+from reach.artifacts.sync import camera_frames
 from reach.body.hand import HandLayer, build_reach_hand
 from reach.geometry.rotations import axis_angle_to_matrix, chordal_l2_mean, matrix_to_axis_angle
-from reach.io.atomic import atomic_dir
+from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import load_capture
 from reach.io.shards import ShardWriter, read_arrays
 from reach.io.video import iter_frames
+from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.crops import chest_hand_view, crop_to_camera_rotation, make_crops
 
@@ -52,12 +60,15 @@ SIDES = ("left", "right")
 class AnnotateOptions:
     """``score_min``: detector score for a hand to count as seen; ``box_scale``: FoV factor of
     the crop over the box's longer side (the paper: 1); ``neighbour_weight``: weight of the
-    estimates one frame before/after the nearest one; ``batch``: frames per detector batch."""
+    estimates one frame before/after the nearest one; ``batch``: frames per detector batch;
+    ``hand_keypoint``: the ratio search. The defaults are ``params.yaml``'s
+    (:class:`reach.params.AnnotateParams`)."""
 
     score_min: float = 0.3
     box_scale: float = 1.25
     neighbour_weight: float = 0.5
     batch: int = 32
+    hand_keypoint: HandKeypointOptions = HandKeypointOptions()
 
 
 def chest_estimates(cap, side_cam: str, poses: dict, detector, regressor: hr.HandRegressor,
@@ -122,9 +133,11 @@ def fuse(Os: np.ndarray, poses: np.ndarray, betas: np.ndarray, weights: np.ndarr
     return O, pose, (weights[:, None] * betas).sum(0) / weights.sum()
 
 
-def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: Path, detector, regressor,
-                  opts: AnnotateOptions) -> dict[str, np.ndarray]:
-    """The annotation rows of one take (columns as in the module docstring)."""
+def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: Path, body2d: dict, detector,
+                  regressor, opts: AnnotateOptions) -> tuple[dict[str, np.ndarray], dict]:
+    """The annotation rows of one take (columns as in the module docstring) and its
+    ``hand_ratio.json``. ``body2d``: the body2d columns (``take``, ``camera``, ``frame``,
+    ``region``, ``seg``) of every take."""
     cap = load_capture(capture_dir)
     take = cap.take.take_id
     model = read_time_model(sync_dir, take)
@@ -145,16 +158,24 @@ def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: P
         est[side_cam] = e
     layers = {s: HandLayer(build_reach_hand(s, cap.subject.hand_length_m, cap.subject.hand_width_m),
                            flat_hand_mean=True, dtype=torch.float64) for s in SIDES}
+    # the room views' hand silhouettes, for the hand keypoint's ratio
+    table = read_arrays(sync_dir / take / "frames")
+    room = {c: cap.room_camera(c) for c in cap.room_camera_ids if model["cameras"].get(c, {}).get("status") == "ok"}
+    room_frames = {c: camera_frames(table, c, tri["ref_frame"]) for c in room}
+    by_cam = rows_by_camera(body2d, take)
+    crop_hw = tuple(int(n) * bm.SEG_STRIDE for n in body2d["seg"].shape[1:3])
     n = len(t_ref)
     cols: dict[str, object] = {"ref_frame": tri["ref_frame"], "time_ref": t_ref}
+    ratios = {}
     for h, side in enumerate(SIDES):
+        elbow, wrist = tri["joints"][:, ELBOW[side]], tri["joints"][:, WRIST[side]]
+        has_keypoint = np.isfinite(elbow).all(1) & np.isfinite(wrist).all(1)
         valid = np.zeros(n, bool)
         reason = np.full(n, "not_detected", dtype=object)
         O_w, pose, betas = np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 45)), np.zeros((n, 10))
         views, score = np.zeros(n, np.int64), np.zeros(n)
-        transl = tri[f"{side}_hand"]
         for k, t in enumerate(t_ref):
-            if not np.isfinite(transl[k]).all():
+            if not has_keypoint[k]:
                 reason[k] = "no_hand_keypoint"
                 continue
             items, any_posed = [], False
@@ -163,7 +184,7 @@ def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: P
                 if abs(e["time"][i] - t) > period:
                     continue
                 for j, w in ((i, 1.0), (i - 1, opts.neighbour_weight), (i + 1, opts.neighbour_weight)):
-                    if 0 <= j < len(e["frame"]):
+                    if 0 <= j < len(e["frame"]) and w > 0:
                         any_posed |= bool(e["posed"][j])
                         if e["score"][j, h] > 0:
                             items.append((e["O"][j, h], e["pose"][j, h], e["betas"][j, h], w * e["score"][j, h]))
@@ -174,31 +195,42 @@ def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: P
             O_w[k], pose[k], betas[k] = fuse(Os, ps, bs, ws)
             valid[k], reason[k], views[k], score[k] = True, "ok", len(items), float(np.mean(ws))
         betas[:, 0] = 0.0  # the size is the subject's measured hand, not β0
-        with torch.no_grad():
-            out = layers[side](matrix_to_axis_angle(torch.as_tensor(O_w)), torch.as_tensor(pose), torch.as_tensor(betas),
-                               torch.as_tensor(np.nan_to_num(transl)))
-        joints = out.joints.numpy()
+        with torch.no_grad():  # the annotated hand with its wrist at the origin
+            out = layers[side](matrix_to_axis_angle(torch.as_tensor(O_w)), torch.as_tensor(pose), torch.as_tensor(betas))
+        mesh, joints = out.vertices.numpy(), out.joints.numpy()
+        usable = np.flatnonzero(valid)
+        pick = np.unique(usable[np.linspace(0, len(usable) - 1, min(len(usable), opts.hand_keypoint.ratio_frames))
+                                .round().astype(int)]) if len(usable) else usable
+        silhouettes = [room_silhouettes(side, room, {c: int(f[k]) for c, f in room_frames.items()}, by_cam, crop_hw)
+                       for k in pick]
+        ratios[side] = choose_ratio(elbow[pick], wrist[pick], mesh[pick], silhouettes, opts.hand_keypoint.ratios)
+        keypoint = elbow + ratios[side]["ratio"] * (wrist - elbow)  # NaN where either end failed
+        joints = joints + np.nan_to_num(keypoint)[:, None]
         joints[~valid] = np.nan
         cols.update({f"{side}_valid": valid, f"{side}_reason": reason.astype(str),
                      f"{side}_global_orient": matrix_to_axis_angle(torch.as_tensor(O_w)).numpy(),
-                     f"{side}_hand_pose": pose, f"{side}_betas": betas, f"{side}_transl": np.nan_to_num(transl, nan=0.0),
-                     f"{side}_joints": np.nan_to_num(joints, nan=0.0), f"{side}_views": views, f"{side}_score": score})
-    return cols
+                     f"{side}_hand_pose": pose, f"{side}_betas": betas, f"{side}_transl": np.nan_to_num(keypoint, nan=0.0),
+                     f"{side}_joints": np.nan_to_num(joints, nan=0.0), f"{side}_hand_keypoint": keypoint,
+                     f"{side}_views": views, f"{side}_score": score})
+    return cols, ratios
 
 
-def run_annotate_hands(captures: list[Path], sync_dir: Path, chest_dir: Path, tri_dir: Path, out: Path, detector,
-                       regressor, opts: AnnotateOptions) -> list[dict]:
+def run_annotate_hands(captures: list[Path], sync_dir: Path, chest_dir: Path, tri_dir: Path, body2d_dir: Path,
+                       out: Path, detector, regressor, opts: AnnotateOptions) -> list[dict]:
     """Annotate every take into ``out`` (rewritten atomically); one summary per take."""
     from tqdm.auto import tqdm
 
+    body2d = read_arrays(body2d_dir, columns=["take", "camera", "frame", "region", "seg"])
     summaries = []
     with atomic_dir(out) as tmp:
         for cap_dir in tqdm(captures, desc="annotate-hands", unit="take"):
             t0 = time.perf_counter()
-            cols = annotate_take(cap_dir, sync_dir, chest_dir, tri_dir, detector, regressor, opts)
+            cols, ratios = annotate_take(cap_dir, sync_dir, chest_dir, tri_dir, body2d, detector, regressor, opts)
             with ShardWriter(tmp / cap_dir.name / "hands", metadata={"flat_hand_mean": True, "joint_order": "canonical21",
                                                                       "frame": "world"}) as w:
                 w.write(cols)
+            write_json_atomic(tmp / cap_dir.name / "hand_ratio.json", ratios)
             summaries.append({"take_id": cap_dir.name, "seconds": time.perf_counter() - t0,
-                              **{f"{s}_coverage": float(np.mean(cols[f"{s}_valid"])) for s in SIDES}})
+                              **{f"{s}_coverage": float(np.mean(cols[f"{s}_valid"])) for s in SIDES},
+                              **{f"{s}_ratio": ratios[s]["ratio"] for s in SIDES}})
     return summaries

@@ -49,7 +49,7 @@ import torch
 import torch.nn.functional as F
 
 from reach.annotate.sync import read_time_model
-from reach.annotate.triangulate import ELBOW, WRIST
+from reach.annotate.hand_keypoint import ELBOW, WRIST
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import CaptureError, load_capture, read_json
 from reach.io.shards import ShardWriter, read_arrays

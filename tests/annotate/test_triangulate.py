@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from reach.annotate.sync import run_sync
-from reach.annotate.triangulate import (TriangulateOptions, _forearm_frame, hand_proxy_vertices,
-                                        interpolate_keypoints, triangulate_take)
+from reach.annotate.triangulate import TriangulateOptions, interpolate_keypoints, triangulate_take
 from reach.io.capture import load_capture
 from reach.io.errors import CaptureError
 from reach.io.shards import read_arrays
@@ -33,15 +32,6 @@ def test_interpolate_keypoints_matches_a_naive_loop_with_rolling_shutter():
             w = (q - t[i0]) / (t[i1] - t[i0])
             np.testing.assert_allclose(row[j, :2], (1 - w) * kp[i0, j, :2] + w * kp[i1, j, :2])
             assert row[j, 2] == min(kp[i0, j, 2], kp[i1, j, 2])
-
-
-def test_hand_proxy_is_a_proper_rotation_of_the_hand_with_fingers_along_x():
-    for side in ("left", "right"):
-        v = hand_proxy_vertices(side, 0.18, 0.085)
-        assert v[:, 0].max() > 0.15 and v[:, 0].min() > -0.04  # fingers along +x from the wrist
-    R = _forearm_frame(np.zeros((1, 3)), np.array([[0.3, 0.0, -0.1]]))[0]
-    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
-    assert np.linalg.det(R) == pytest.approx(1.0) and R[2, 2] > 0.9
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +87,7 @@ def test_triangulation_recovers_the_truth_joints(synced, noise_px, outliers, med
     take = sorted((root / "captures").iterdir())[0].name
     body2d = _oracle_body2d(root, take, outliers, np.random.default_rng(1), noise_px)
     opts = TriangulateOptions(rolling_shutter=False, min_views=2)  # the twin renders frames at one instant
-    cols, ratios = triangulate_take(root / "captures" / take, sync_dir, body2d, (8, 6), opts)
-    assert ratios["left"]["ratio"] == 1.0 and ratios["left"]["views"] == 0  # no silhouettes: the wrist itself
+    cols = triangulate_take(root / "captures" / take, sync_dir, body2d, opts)
     truth = _truth_at_reference_times(root, sync_dir, take, cols["time_ref"])
     ok = cols["joint_ok"]
     err = np.linalg.norm(cols["joints"] - truth, axis=-1)[ok]
@@ -120,13 +109,10 @@ def test_min_views_rejects_joints_seen_by_two_cameras_only(synced):
     hidden = np.isin(body2d["camera"], cams[2:])
     body2d["keypoints"][hidden, 9] = [np.nan, np.nan, 0.0]  # the left wrist: only cameras 0 and 1 see it
     cap_dir = root / "captures" / take
-    run = lambda **kw: triangulate_take(cap_dir, sync_dir, body2d, (8, 6),  # noqa: E731
-                                        TriangulateOptions(rolling_shutter=False, **kw))[0]
-    strict, loose = run(), run(min_views=2)
+    strict, loose = (triangulate_take(cap_dir, sync_dir, body2d, TriangulateOptions(min_views=n)) for n in (3, 2))
     assert not strict["joint_ok"][:, 9].any()
     assert loose["joint_ok"][:, 9].mean() > 0.9 and (loose["joint_views"][loose["joint_ok"][:, 9], 9] == 2).all()
     assert strict["joint_ok"][:, 10].mean() > 0.9  # the right wrist is still seen by every camera
-    assert np.isnan(strict["left_hand"]).all() and np.isfinite(strict["right_hand"]).all(-1).mean() > 0.9
 
 
 def test_more_min_views_than_synchronised_cameras_is_a_clear_error(synced):
@@ -134,8 +120,7 @@ def test_more_min_views_than_synchronised_cameras_is_a_clear_error(synced):
     take = sorted((root / "captures").iterdir())[0].name
     body2d = _oracle_body2d(root, take, 0.0, np.random.default_rng(3), 0.0)
     with pytest.raises(CaptureError, match=r"time_model\.json.*needs 4 \(triangulate\.min_views\)"):
-        triangulate_take(root / "captures" / take, sync_dir, body2d, (8, 6),
-                         TriangulateOptions(rolling_shutter=False, min_views=4))
+        triangulate_take(root / "captures" / take, sync_dir, body2d, TriangulateOptions(min_views=4))
 
 
 @pytest.mark.parametrize("bad", [1, 0, 2.5, True])
