@@ -15,7 +15,8 @@ origin/direction is non-finite or zero-length. Two selection rules share one sig
     final error check rejects the point (see FACTS.md and the tests' measured numbers).
 ``"consensus"`` — over all pair hypotheses, take the pair point whose consensus set (cameras whose
     ray passes within ``tau_m`` of it) is largest (ties: smaller mean squared ray distance of the
-    set); weighted DLT on that set; then ``refine_iters`` rounds of IRLS: re-evaluate the inlier
+    set; hypotheses whose scores differ by less than ``TIE`` count as tied, and the first camera
+    pair in lexicographic order wins, so float noise never decides); weighted DLT on that set; then ``refine_iters`` rounds of IRLS: re-evaluate the inlier
     set (all cameras within ``tau_m`` of the current point) and re-solve the DLT with Cauchy
     weights ``w / (1 + (d / (tau_m / 2))^2)``; accept if the error is below ``accept_m`` and the
     choice was unambiguous: no other hypothesis with as many supporting cameras lies more than
@@ -51,6 +52,9 @@ METHODS = ("paper", "consensus")
 DEFAULT_TAU_M = 0.15
 DEFAULT_ACCEPT_M = 0.10
 _MAX_CHUNK_ELEMENTS = 1 << 20  # points per chunk x pairs x cameras
+#: hypothesis scores (count - mean d^2 / tau^2) closer than this are a tie (the first pair wins):
+#: 1e-6 tau^2 is 2e-8 m^2 at the default tau, far below any physical difference, far above float noise
+TIE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -209,7 +213,7 @@ def _solve(O, D, W, valid, pairs, method, tau, refine_iters):
     # tie-break: smaller mean squared distance of the supporting rays (< tau^2, so count dominates)
     mean_d2 = (dist2 * support).sum(-1) / count.clamp(min=1)
     key = torch.where(count >= 2, count.to(O.dtype) - mean_d2 / tau**2, torch.full_like(mean_d2, -float("inf")))
-    best = key.argmax(-1)
+    best = (key >= key.max(-1, keepdim=True).values - TIE).to(torch.uint8).argmax(-1)  # the first of the tied
     rows = torch.arange(n, device=O.device)
     found = torch.isfinite(key[rows, best])
     sel = support[rows, best] & found[:, None]

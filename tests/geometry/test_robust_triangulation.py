@@ -120,10 +120,8 @@ def naive(O, D, W, method, tau, accept, min_views=2, iters=3):
                     scored.append((key, len(sup), Xh, sup))
             if not scored:
                 continue
-            best = scored[0]
-            for s in scored[1:]:
-                if s[0] > best[0]:
-                    best = s
+            top = max(s[0] for s in scored)
+            best = next(s for s in scored if s[0] >= top - rt.TIE)  # the first pair of the tied
             unambiguous = not any(n == best[1] and np.linalg.norm(Xh - best[2]) > 2 * tau for _, n, Xh, _ in scored)
             sel = best[3]
             X = _dlt(O[p], D[p], w, sel)
@@ -287,3 +285,21 @@ def test_bad_input_raises():
                      ((O, D, W), {"refine_iters": -1})]:
         with pytest.raises(ValueError):
             triangulate_robust(*args, **kw)
+
+
+def test_tied_hypotheses_go_to_the_first_camera_pair_in_both_paths():
+    """Two pairs of exact rays meet at two points 3 m apart: their scores tie up to float noise, which
+    once let the vectorised and the naive path pick different pairs on another CPU. The first pair
+    wins, in both, whichever way the noise falls (the tie leaves the point ambiguous, not ok)."""
+    X, Y = np.array([0.0, 0.0, 1.0]), np.array([3.0, 0.0, 1.0])
+    for order in ((0, 1, 2, 3), (2, 3, 0, 1)):
+        eyes = np.array([[-3.0, -3, 2.5], [-3, 3, 2.8], [6, -2, 3.0], [6, 3.5, 2.6]])[list(order)]
+        targets = np.array([X, X, Y, Y])[list(order)]
+        O, D, W = eyes[None], (targets - eyes)[None], np.ones((1, 4))
+        for jitter in (0.0, 1e-13, -1e-13):  # noise far below TIE must not move the choice
+            Dj = D + jitter * np.array([[[1.0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]]])
+            r = triangulate_robust(O, Dj, W, method="consensus")
+            _, inl, _, ok = naive(O, Dj, W, "consensus", DEFAULT_TAU_M, DEFAULT_ACCEPT_M)
+            np.testing.assert_array_equal(r.inliers, inl)
+            np.testing.assert_array_equal(r.inliers[0], [True, True, False, False])  # the pair (0, 1)
+            assert not r.ok[0] and not ok[0]
