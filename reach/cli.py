@@ -294,7 +294,7 @@ def annotate_hands(
     body2d_dir: Annotated[Path, typer.Option("--body2d", help="Output of reach body2d (the hand silhouettes).")]
     = paths.BODY2D,
     perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
-    out: Annotated[Path, typer.Option(help="Per take: hands/ shard (the labels) + hand_ratio.json.")] = paths.ANNOTATIONS,
+    out: Annotated[Path, typer.Option(help="Per take: hands/ shard (the labels); hand_ratio.json.")] = paths.ANNOTATIONS,
 ) -> None:
     """MANO hands in world coordinates from the chest views, placed at the hand keypoints on the forearms."""
     from reach.annotate.annotate_hands import AnnotateOptions, run_annotate_hands
@@ -309,7 +309,8 @@ def annotate_hands(
                            AnnotateOptions(score_min=a.score_min, box_scale=a.box_scale,
                                            neighbour_weight=a.neighbour_weight))
     cov = {side: sum(x[f"{side}_coverage"] for x in s) / len(s) for side in ("left", "right")}
-    typer.echo(f"annotate-hands: {len(s)} takes, coverage left {100 * cov['left']:.1f} %, right {100 * cov['right']:.1f} %")
+    typer.echo(f"annotate-hands: {len(s)} takes, coverage left {100 * cov['left']:.1f} %, right {100 * cov['right']:.1f} %, "
+               f"hand keypoint at {s[0]['ratio']:.2f} of the forearm")
 
 
 @app.command("annotation-accuracy")

@@ -13,9 +13,10 @@ frames nearest to it and their neighbours (±1 frame, half weight) are fused, we
 detector score: orientations and per-joint rotations by the weighted chordal mean, β by the
 weighted mean. The hand is sized to the subject's measured hand (the built-in hand model at
 ``hand_length_m`` / ``hand_width_m``; β0, the overall size, is set to 0) and placed with its
-wrist at the hand keypoint on the triangulated forearm (``pipeline/triangulate``), at the ratio
-whose annotated meshes best cover the room views' hand silhouettes (``pipeline/body2d``;
-:mod:`reach.annotate.hand_keypoint`).
+wrist at the hand keypoint on the triangulated forearm (``pipeline/triangulate``), at the one
+ratio whose annotated meshes, over every take, best cover the room views' hand silhouettes
+(``pipeline/body2d``; :mod:`reach.annotate.hand_keypoint`). So every take is fused first, the
+ratio chosen from all of them, and then the hands are placed.
 
 Output ``<out>/<take>/hands/``, one row per reference frame::
 
@@ -26,8 +27,8 @@ Output ``<out>/<take>/hands/``, one row per reference frame::
     {side}_hand_keypoint (3,) (m, world; NaN where the elbow or wrist was not triangulated)
     {side}_views int64 (chest estimates fused); {side}_score float64 (their mean detector score)
 
-(metadata: ``flat_hand_mean: true``, ``joint_order: canonical21``), and
-``<out>/<take>/hand_ratio.json`` (per side: the chosen ratio and every candidate's mean IoU).
+(metadata: ``flat_hand_mean: true``, ``joint_order: canonical21``), and ``<out>/hand_ratio.json``:
+the chosen ratio, every candidate's mean IoU, and the same per take and hand.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from reach.annotate.hand_keypoint import ELBOW, WRIST, HandKeypointOptions, choose_ratio, room_silhouettes
+from reach.annotate.hand_keypoint import (ELBOW, WRIST, HandKeypointOptions, choose_ratio, room_silhouettes,
+                                         silhouette_ious)
 from reach.annotate.sync import frame_times_ref, read_time_model
 from reach.artifacts.body2d import rows_by_camera
 from reach.artifacts.sync import camera_frames
@@ -133,11 +135,25 @@ def fuse(Os: np.ndarray, poses: np.ndarray, betas: np.ndarray, weights: np.ndarr
     return O, pose, (weights[:, None] * betas).sum(0) / weights.sum()
 
 
-def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: Path, body2d: dict, detector,
-                  regressor, opts: AnnotateOptions) -> tuple[dict[str, np.ndarray], dict]:
-    """The annotation rows of one take (columns as in the module docstring) and its
-    ``hand_ratio.json``. ``body2d``: the body2d columns (``take``, ``camera``, ``frame``,
-    ``region``, ``seg``) of every take."""
+@dataclass
+class FusedTake:
+    """One take's fused chest-view estimates, before the hands are placed: the columns that do
+    not depend on the hand keypoint, per side the wrist-origin joints ``(n, 21, 3)``, the
+    triangulated elbow and wrist ``(n, 3)``, and the candidate ratios' silhouette IoUs ``(R, M)``."""
+
+    take_id: str
+    cols: dict[str, np.ndarray]
+    joints: dict[str, np.ndarray]
+    elbow: dict[str, np.ndarray]
+    wrist: dict[str, np.ndarray]
+    ious: dict[str, np.ndarray]
+
+
+def fuse_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: Path, body2d: dict, detector, regressor,
+              opts: AnnotateOptions) -> FusedTake:
+    """Fuse one take's chest-view estimates per reference frame and hand, and score the candidate
+    hand-keypoint ratios on its room views. ``body2d``: the body2d columns (``take``, ``camera``,
+    ``frame``, ``region``, ``seg``) of every take."""
     cap = load_capture(capture_dir)
     take = cap.take.take_id
     model = read_time_model(sync_dir, take)
@@ -165,8 +181,7 @@ def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: P
     by_cam = rows_by_camera(body2d, take)
     crop_hw = tuple(int(n) * bm.SEG_STRIDE for n in body2d["seg"].shape[1:3])
     n = len(t_ref)
-    cols: dict[str, object] = {"ref_frame": tri["ref_frame"], "time_ref": t_ref}
-    ratios = {}
+    fused = FusedTake(take, {"ref_frame": tri["ref_frame"], "time_ref": t_ref}, {}, {}, {}, {})
     for h, side in enumerate(SIDES):
         elbow, wrist = tri["joints"][:, ELBOW[side]], tri["joints"][:, WRIST[side]]
         has_keypoint = np.isfinite(elbow).all(1) & np.isfinite(wrist).all(1)
@@ -197,22 +212,32 @@ def annotate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: P
         betas[:, 0] = 0.0  # the size is the subject's measured hand, not β0
         with torch.no_grad():  # the annotated hand with its wrist at the origin
             out = layers[side](matrix_to_axis_angle(torch.as_tensor(O_w)), torch.as_tensor(pose), torch.as_tensor(betas))
-        mesh, joints = out.vertices.numpy(), out.joints.numpy()
+        mesh = out.vertices.numpy()
         usable = np.flatnonzero(valid)
         pick = np.unique(usable[np.linspace(0, len(usable) - 1, min(len(usable), opts.hand_keypoint.ratio_frames))
                                 .round().astype(int)]) if len(usable) else usable
         silhouettes = [room_silhouettes(side, room, {c: int(f[k]) for c, f in room_frames.items()}, by_cam, crop_hw)
                        for k in pick]
-        ratios[side] = choose_ratio(elbow[pick], wrist[pick], mesh[pick], silhouettes, opts.hand_keypoint.ratios)
-        keypoint = elbow + ratios[side]["ratio"] * (wrist - elbow)  # NaN where either end failed
-        joints = joints + np.nan_to_num(keypoint)[:, None]
-        joints[~valid] = np.nan
-        cols.update({f"{side}_valid": valid, f"{side}_reason": reason.astype(str),
-                     f"{side}_global_orient": matrix_to_axis_angle(torch.as_tensor(O_w)).numpy(),
-                     f"{side}_hand_pose": pose, f"{side}_betas": betas, f"{side}_transl": np.nan_to_num(keypoint, nan=0.0),
-                     f"{side}_joints": np.nan_to_num(joints, nan=0.0), f"{side}_hand_keypoint": keypoint,
-                     f"{side}_views": views, f"{side}_score": score})
-    return cols, ratios
+        fused.ious[side] = silhouette_ious(elbow[pick], wrist[pick], mesh[pick], silhouettes, opts.hand_keypoint.ratios)
+        fused.joints[side], fused.elbow[side], fused.wrist[side] = out.joints.numpy(), elbow, wrist
+        fused.cols.update({f"{side}_valid": valid, f"{side}_reason": reason.astype(str),
+                           f"{side}_global_orient": matrix_to_axis_angle(torch.as_tensor(O_w)).numpy(),
+                           f"{side}_hand_pose": pose, f"{side}_betas": betas, f"{side}_views": views,
+                           f"{side}_score": score})
+    return fused
+
+
+def place_hands(fused: FusedTake, ratio: float) -> dict[str, np.ndarray]:
+    """The annotation rows of one take (columns as in the module docstring): its fused hands with
+    their wrists at the hand keypoints of ``ratio``."""
+    cols = dict(fused.cols)
+    for side in SIDES:
+        keypoint = fused.elbow[side] + ratio * (fused.wrist[side] - fused.elbow[side])  # NaN where either end failed
+        joints = fused.joints[side] + np.nan_to_num(keypoint)[:, None]
+        joints[~cols[f"{side}_valid"]] = np.nan
+        cols.update({f"{side}_transl": np.nan_to_num(keypoint, nan=0.0), f"{side}_joints": np.nan_to_num(joints, nan=0.0),
+                     f"{side}_hand_keypoint": keypoint})
+    return cols
 
 
 def run_annotate_hands(captures: list[Path], sync_dir: Path, chest_dir: Path, tri_dir: Path, body2d_dir: Path,
@@ -220,17 +245,25 @@ def run_annotate_hands(captures: list[Path], sync_dir: Path, chest_dir: Path, tr
     """Annotate every take into ``out`` (rewritten atomically); one summary per take."""
     from tqdm.auto import tqdm
 
+    if not captures:
+        raise FileNotFoundError("annotate-hands: no takes given")
     body2d = read_arrays(body2d_dir, columns=["take", "camera", "frame", "region", "seg"])
+    fused, seconds = [], []
+    for cap_dir in tqdm(captures, desc="annotate-hands", unit="take"):
+        t0 = time.perf_counter()
+        fused.append(fuse_take(cap_dir, sync_dir, chest_dir, tri_dir, body2d, detector, regressor, opts))
+        seconds.append(time.perf_counter() - t0)
+    ratios = opts.hand_keypoint.ratios
+    chosen = choose_ratio(np.concatenate([f.ious[s] for f in fused for s in SIDES], axis=1), ratios)
+    chosen["takes"] = {f.take_id: {s: choose_ratio(f.ious[s], ratios) for s in SIDES} for f in fused}
     summaries = []
     with atomic_dir(out) as tmp:
-        for cap_dir in tqdm(captures, desc="annotate-hands", unit="take"):
-            t0 = time.perf_counter()
-            cols, ratios = annotate_take(cap_dir, sync_dir, chest_dir, tri_dir, body2d, detector, regressor, opts)
-            with ShardWriter(tmp / cap_dir.name / "hands", metadata={"flat_hand_mean": True, "joint_order": "canonical21",
-                                                                      "frame": "world"}) as w:
+        for f, sec in zip(fused, seconds):
+            cols = place_hands(f, chosen["ratio"])
+            with ShardWriter(tmp / f.take_id / "hands", metadata={"flat_hand_mean": True, "joint_order": "canonical21",
+                                                                   "frame": "world"}) as w:
                 w.write(cols)
-            write_json_atomic(tmp / cap_dir.name / "hand_ratio.json", ratios)
-            summaries.append({"take_id": cap_dir.name, "seconds": time.perf_counter() - t0,
-                              **{f"{s}_coverage": float(np.mean(cols[f"{s}_valid"])) for s in SIDES},
-                              **{f"{s}_ratio": ratios[s]["ratio"] for s in SIDES}})
+            summaries.append({"take_id": f.take_id, "seconds": sec, "ratio": chosen["ratio"],
+                              **{f"{s}_coverage": float(np.mean(cols[f"{s}_valid"])) for s in SIDES}})
+        write_json_atomic(tmp / "hand_ratio.json", chosen)
     return summaries

@@ -2,14 +2,18 @@
 "Wrist Triangulation from Wall Cameras").
 
 The hand keypoint is an interior point of the triangulated elbow → wrist segment,
-``h = elbow + r · (wrist − elbow)`` (COCO-17 keypoints, metres, world). Per take and side the
-division ratio ``r`` is the one whose **annotated hand mesh** — the MANO hand of the chest-view
-estimate (world orientation, θ, β, at the subject's size) with its wrist at ``h`` — best matches
-the hand silhouettes of the room views: the paper renders the annotated mesh into the fixed
-cameras, compares it with the hand region SAM2 segments, and keeps the ratio that maximises
+``h = elbow + r · (wrist − elbow)`` (COCO-17 keypoints, metres, world). The division ratio ``r``
+is the one whose **annotated hand meshes** — the MANO hand of the chest-view estimate (world
+orientation, θ, β, at the subject's size) with its wrist at ``h`` — best match the hand
+silhouettes of the room views: the paper renders the annotated mesh into the fixed cameras,
+compares it with the hand region SAM2 segments, and keeps "the division ratio" that maximises
 their intersection. Here the silhouette is the ``body`` backend's hand class on its person crop
 (``pipeline/body2d``), the rendering the convex hull of the projected mesh on the same grid,
-and the score the mean IoU over up to ``ratio_frames`` frames × views.
+and the score the mean IoU over up to ``ratio_frames`` frames × views per take and hand,
+pooled over every take and both hands: one ratio for the capture, as the paper names one.
+The ratio is a property of the body keypoint model (where it puts "the wrist"), not of a
+take, and a per-take choice from a handful of silhouettes was noise: on the demo twin one test
+hand, scored in 2 views, took 0.6 and moved its keypoints 155 → 260 mm from the truth.
 """
 
 from __future__ import annotations
@@ -66,28 +70,39 @@ def silhouette_iou(vertices_world: np.ndarray, view: Silhouette) -> float:
     return float((rendered & view.mask).sum() / union) if union else np.nan
 
 
-def choose_ratio(elbow: np.ndarray, wrist: np.ndarray, meshes: np.ndarray, views: Sequence[Sequence[Silhouette]],
-                 ratios: Sequence[float]) -> dict:
-    """The ratio whose hand keypoints put the annotated meshes best on the silhouettes.
+def silhouette_ious(elbow: np.ndarray, wrist: np.ndarray, meshes: np.ndarray,
+                    views: Sequence[Sequence[Silhouette]], ratios: Sequence[float]) -> np.ndarray:
+    """The IoU of every candidate ratio on every sampled frame × view of one hand.
 
     Args:
         elbow, wrist: ``(S, 3)`` triangulated keypoints of the ``S`` sampled frames (m, world).
         meshes: ``(S, V, 3)`` the annotated hand's vertices in the world's orientation with the
             wrist at the origin (m).
         views: per sampled frame, the room views' silhouettes of this hand.
-        ratios: candidate ratios.
+        ratios: the ``R`` candidate ratios.
 
-    Returns ``{"ratio", "ratios", "iou": mean IoU per candidate (None: no view), "views": frame
-    × view pairs scored}``; the ratio is 1.0, the wrist itself, when no silhouette exists.
+    Returns ``(R, M)`` IoUs over the ``M`` frame × view pairs (NaN where the mesh does not
+    project).
     """
     if not (elbow.shape == wrist.shape == (len(meshes), 3) and meshes.ndim == 3 and len(views) == len(meshes)):
-        raise ValueError(f"choose_ratio: expected elbow, wrist (S, 3), meshes (S, V, 3) and S view lists, got "
+        raise ValueError(f"silhouette_ious: expected elbow, wrist (S, 3), meshes (S, V, 3) and S view lists, got "
                          f"{elbow.shape}, {wrist.shape}, {meshes.shape}, {len(views)}")
     pairs = [(k, v) for k in range(len(meshes)) for v in views[k]]
     ious = np.full((len(ratios), len(pairs)), np.nan)
     for r, ratio in enumerate(ratios):
         for p, (k, view) in enumerate(pairs):
             ious[r, p] = silhouette_iou(meshes[k] + elbow[k] + ratio * (wrist[k] - elbow[k]), view)
+    return ious
+
+
+def choose_ratio(ious: np.ndarray, ratios: Sequence[float]) -> dict:
+    """The ratio of the highest mean IoU over the pairs ``ious (R, M)`` (:func:`silhouette_ious`,
+    concatenated over hands and takes) that any candidate scored.
+
+    Returns ``{"ratio", "ratios", "iou": mean IoU per candidate (None: no pair), "views": pairs
+    scored}``; the ratio is 1.0, the wrist itself, when no silhouette was scored.
+    """
+    ious = np.asarray(ious, float).reshape(len(ratios), -1)
     scored = np.isfinite(ious).any(0)
     mean = np.array([np.nanmean(row[scored]) if scored.any() else np.nan for row in ious])
     ratio = float(ratios[int(np.nanargmax(mean))]) if np.isfinite(mean).any() else 1.0

@@ -9,7 +9,8 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from reach.annotate.hand_keypoint import SEG_CLASS, Silhouette, choose_ratio, room_silhouettes, silhouette_iou
+from reach.annotate.hand_keypoint import (SEG_CLASS, Silhouette, choose_ratio, room_silhouettes, silhouette_iou,
+                                         silhouette_ious)
 from reach.body.hand import HandLayer, build_reach_hand
 from reach.geometry.cameras import PinholeCamera
 from reach.perception import body_model as bm
@@ -63,7 +64,9 @@ def test_the_ratio_that_puts_the_annotated_mesh_on_the_silhouettes_is_found(true
         cams = [_look_at(np.array([2.0 * np.cos(a), 2.0 * np.sin(a), 2.2]), at.mean(0)) for a in (0.3, 2.2, 4.1)]
         elbows.append(elbow), wrists.append(wrist), meshes.append(mesh)
         views.append([_opencv_silhouette(c, at) for c in cams])
-    res = choose_ratio(np.array(elbows), np.array(wrists), np.array(meshes), views, ratios)
+    ious = silhouette_ious(np.array(elbows), np.array(wrists), np.array(meshes), views, ratios)
+    assert ious.shape == (len(ratios), 12)
+    res = choose_ratio(ious, ratios)
     assert res["ratio"] == pytest.approx(true_ratio)
     assert res["views"] == 12 and max(res["iou"]) > 0.95
     best = int(np.argmax(res["iou"]))
@@ -71,15 +74,29 @@ def test_the_ratio_that_puts_the_annotated_mesh_on_the_silhouettes_is_found(true
 
 
 def test_without_silhouettes_the_keypoint_is_the_wrist():
-    res = choose_ratio(np.zeros((2, 3)), np.ones((2, 3)), np.zeros((2, 5, 3)), [[], []], (0.5, 0.75, 1.0))
-    assert res == {"ratio": 1.0, "ratios": [0.5, 0.75, 1.0], "iou": [None, None, None], "views": 0}
-    res = choose_ratio(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 5, 3)), [], (0.5, 1.0))
-    assert res["ratio"] == 1.0
+    ious = silhouette_ious(np.zeros((2, 3)), np.ones((2, 3)), np.zeros((2, 5, 3)), [[], []], (0.5, 0.75, 1.0))
+    assert ious.shape == (3, 0)
+    assert choose_ratio(ious, (0.5, 0.75, 1.0)) == {"ratio": 1.0, "ratios": [0.5, 0.75, 1.0],
+                                                    "iou": [None, None, None], "views": 0}
+    empty = silhouette_ious(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 5, 3)), [], (0.5, 1.0))
+    assert choose_ratio(empty, (0.5, 1.0))["ratio"] == 1.0
+
+
+def test_the_ratio_pools_every_pair_it_is_given():
+    """Pooled over hands and takes, each scored frame × view weighs the same: a hand scored in 2
+    views cannot outvote one scored in 20."""
+    few = np.array([[0.9, 0.9], [0.1, 0.1]])  # 2 pairs favour 0.6
+    many = np.tile([[0.3], [0.5]], (1, 20))  # 20 pairs favour 1.0
+    res = choose_ratio(np.concatenate([few, many], axis=1), (0.6, 1.0))
+    assert res["ratio"] == 1.0 and res["views"] == 22
+    assert res["iou"] == pytest.approx([(2 * 0.9 + 20 * 0.3) / 22, (2 * 0.1 + 20 * 0.5) / 22])
+    with_nan = np.array([[np.nan, 0.4], [np.nan, 0.2]])  # a pair no candidate scored does not count
+    assert choose_ratio(with_nan, (0.6, 1.0))["views"] == 1
 
 
 def test_shapes_are_checked():
-    with pytest.raises(ValueError, match="choose_ratio: expected elbow, wrist"):
-        choose_ratio(np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((2, 5, 3)), [[], []], (1.0,))
+    with pytest.raises(ValueError, match="silhouette_ious: expected elbow, wrist"):
+        silhouette_ious(np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((2, 5, 3)), [[], []], (1.0,))
 
 
 def test_a_mesh_behind_the_camera_scores_nan():
