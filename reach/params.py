@@ -27,6 +27,9 @@ from typing import Any, Literal
 
 import yaml
 
+from reach.io.identifiers import RULE as IDENTIFIER_RULE
+from reach.io.identifiers import is_identifier
+
 
 class ParamsError(ValueError):
     """A params file has an unknown key, a wrong type or an out-of-range value."""
@@ -63,7 +66,7 @@ class SynthParams:
     beginning (:func:`reach.synth.activities.simulate_take`).
     """
 
-    rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1)
+    rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1, ident=True)
     n_subjects: int = _bounded(10, ge=1, le=200)
     takes_per_subject: int = _bounded(1, ge=1, le=20)
     activities_per_take: int = _bounded(1, ge=1, le=12)
@@ -303,8 +306,8 @@ class CrossRoomParams:
     """The cross-room experiment: REACH-Net trained (both stages) on ``train_room`` only and
     tested on ``test_room``'s test takes."""
 
-    train_room: str = "living_a"
-    test_room: str = "living_b"
+    train_room: str = _bounded("living_a", ident=True)
+    test_room: str = _bounded("living_b", ident=True)
 
 
 @dataclass(frozen=True)
@@ -425,7 +428,8 @@ def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) 
         (inner, _ellipsis) = typing.get_args(tp)
         if len(value) < bounds.get("min_len", 0):
             raise ParamsError(f"{src}: {key}: expected at least {bounds['min_len']} item(s), got {len(value)}")
-        items = tuple(_coerce(v, inner, {}, f"{key}[{i}]", src) for i, v in enumerate(value))
+        items = tuple(_coerce(v, inner, {k: b for k, b in bounds.items() if k == "ident"}, f"{key}[{i}]", src)
+                      for i, v in enumerate(value))
         if len(set(items)) != len(items):
             raise ParamsError(f"{src}: {key}: items must be unique, got {list(value)}")
         return items
@@ -433,6 +437,9 @@ def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) 
         if not isinstance(value, Mapping):
             raise ParamsError(f"{src}: {key}: expected a mapping, got {value!r}")
         _k, inner = typing.get_args(tp)
+        bad = [k for k in value if not is_identifier(k)]
+        if bad:  # the names become dvc stage names, paths and words of shell commands
+            raise ParamsError(f"{src}: {key}: {bad[0]!r} is not a name ({IDENTIFIER_RULE})")
         return types.MappingProxyType({str(k): _coerce(v, inner, {}, f"{key}.{k}", src) for k, v in value.items()})
     if tp is bool:
         if not isinstance(value, bool):
@@ -455,6 +462,8 @@ def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) 
             raise ParamsError(f"{src}: {key}: expected a non-empty string, got {value!r}")
         if "choices" in bounds and value not in bounds["choices"]:
             raise ParamsError(f"{src}: {key}: expected one of {list(bounds['choices'])}, got {value!r}")
+        if bounds.get("ident") and not is_identifier(value):
+            raise ParamsError(f"{src}: {key}: {value!r} is not a name ({IDENTIFIER_RULE})")
         return value
     raise TypeError(f"unsupported params annotation {tp!r} at {key}")  # programming error
 

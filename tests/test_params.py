@@ -1,5 +1,6 @@
 """params.yaml → typed config: defaults, validation errors that name the key, overlays."""
 
+import re
 from pathlib import Path
 
 import pytest
@@ -100,3 +101,17 @@ def test_dvc_exponent_floats_read_as_numbers(tmp_path):
 
 def test_flatten():
     assert flatten({"a": {"b": 5, "c": 2}, "d": [2, 3]}) == {"a.b": 5, "a.c": 2, "d": [2, 3]}
+
+
+@pytest.mark.parametrize("raw, key", [
+    ({"ablations": {"x; rm -rf ~": {}}}, "ablations"),
+    ({"ablations": {"../escape": {}}}, "ablations"),
+    ({"ablations": {"no_body\n": {}}}, "ablations"),
+    ({"cross_room": {"train_room": "$(id)"}}, "cross_room.train_room"),
+    ({"synth": {"rooms": ["living_a", "living b"]}}, "synth.rooms[1]"),
+])
+def test_names_that_reach_shell_commands_and_paths_are_identifiers(raw, key):
+    """Variant names become dvc stage names, `${key}` words of shell commands and paths under
+    pipeline/; rooms become paths and --room arguments."""
+    with pytest.raises(ParamsError, match=rf"^params.yaml: {re.escape(key)}: .* is not a name"):
+        parse_params(raw)

@@ -81,6 +81,8 @@ import numpy as np
 
 from reach.io.atomic import write_json_atomic
 from reach.io.errors import CaptureError, FileFieldError
+from reach.io.identifiers import RULE as IDENTIFIER_RULE
+from reach.io.identifiers import is_identifier
 from reach.io.video import VideoInfo, probe_video
 
 __all__ = [
@@ -122,7 +124,6 @@ MAX_ROOM_EXTENT_M = 100.0
 """camera centres and marker corners farther than this from the world origin mean 'not metres'."""
 MARKER_SQUARE_REL_TOL = 0.05
 
-_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _MARKER_ID_RE = re.compile(r"^(0|[1-9][0-9]*)$")
 _SEXES = ("female", "male", "other")
 
@@ -224,8 +225,8 @@ def _integer(value: Any, field: str, lo: int, hi: int | None = None) -> int:
 
 
 def _ident(value: Any, field: str) -> str:
-    if not isinstance(value, str) or not _ID_RE.match(value):
-        _problem(field, f"expected an id matching [A-Za-z0-9][A-Za-z0-9_.-]*, got {_describe(value)}")
+    if not is_identifier(value):
+        _problem(field, f"expected an id ({IDENTIFIER_RULE}), got {_describe(value)}")
     return value
 
 
@@ -865,7 +866,8 @@ def load_capture(
 ) -> Capture:
     """Load and validate a take directory.
 
-    Always: the three JSON files (schemas above), ``take.subject_id == subject.subject_id``, one
+    Always: the three JSON files (schemas above), ``take.subject_id == subject.subject_id``,
+    ``take.take_id`` = the folder's name (of its resolved path, for a link), one
     ``room/<id>.mp4`` per calibrated room camera and no uncalibrated ones, both chest videos.
     With ``check_videos``: every video opens and decodes to its last frame (:func:`probe_video`),
     its size equals the calibrated ``image_size``, its fps the nominal fps within 1 %, and the room
@@ -884,6 +886,9 @@ def load_capture(
     if take.subject_id != subject.subject_id:
         raise CaptureError(root / SUBJECT_FILE, f"'{subject.subject_id}' differs from take.json subject_id "
                                                 f"'{take.subject_id}'", "subject_id")
+    if take.take_id != root.resolve().name:
+        raise CaptureError(root / TAKE_FILE, f"'{take.take_id}' differs from the take's folder name "
+                                             f"'{root.resolve().name}' (stages name their outputs by take_id)", "take_id")
 
     room_videos = {cid: room_video_path(root, cid) for cid in calibration.room_cameras}
     chest_videos = {side: chest_video_path(root, side) for side in CHEST_SIDES}

@@ -438,3 +438,26 @@ def test_read_json_nested_duplicate(tmp_path: Path):
         read_json(p)
     p.write_text('{"a": [{"b": 1}, {"c": {"d": 1, "e": 2}}]}')
     assert read_json(p) == {"a": [{"b": 1}, {"c": {"d": 1, "e": 2}}]}
+
+
+# ---------------------------------------------------------------------------------- identity
+
+
+def test_take_id_must_name_its_folder(take_dir: Path):
+    """Stages name their outputs by take_id: a take whose id is not its folder's name would write
+    where another take's outputs go."""
+    moved = take_dir.rename(take_dir.parent / "other_name")
+    expect_error(moved, "take.json", "take_id", r"'t000' differs from the take's folder name 'other_name'",
+                 check_videos=False)
+
+
+def test_a_linked_take_is_named_by_its_target(take_dir: Path):
+    link = take_dir.parent / "link_to_t000"
+    link.symlink_to(take_dir, target_is_directory=True)
+    assert load_capture(link, check_videos=False).take.take_id == "t000"
+
+
+@pytest.mark.parametrize("bad", ["t000\n", "t 000", "../t000", "t/000", "", ".hidden", "t;rm", "x" * 65])
+def test_ids_match_in_full(take_dir: Path, bad: str):
+    edit_json(take_dir / "take.json", lambda d: d.update(take_id=bad))
+    expect_error(take_dir, "take.json", "take_id", "expected an id", check_videos=False)
