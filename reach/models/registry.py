@@ -12,7 +12,7 @@ from torch import nn
 from reach.io.errors import CheckpointError
 from reach.models.baselines import BASELINES
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
-from reach.perception.checkpoint import config_from_dict, load_checkpoint
+from reach.perception.checkpoint import build_from_checkpoint, config_from_dict, load_checkpoint
 
 #: name → (config class, model class)
 MODELS = {MODEL_NAME: (ReachNetConfig, ReachNet), **BASELINES}
@@ -56,13 +56,9 @@ def load_model(path: str | Path) -> tuple[nn.Module, str, dict]:
     name = meta.get("model", MODEL_NAME)
     if name not in MODELS:
         raise CheckpointError(Path(path), f"holds an unknown model {name!r}")
-    cfg, state, meta = load_checkpoint(path, name, MODELS[name][0])
-    model = build_model(name, cfg)
-    try:
-        model.load_state_dict(state)
-    except RuntimeError as err:
-        raise CheckpointError(Path(path), f"weights do not fit the stored config: {err}") from None
-    return model.eval(), name, meta
+    config_cls, module_cls = MODELS[name]
+    model, _, meta = build_from_checkpoint(path, name, module_cls, config_cls)
+    return model, name, meta
 
 
 def config_for(name: str, stored: dict):

@@ -30,7 +30,7 @@ import torch
 from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception.body_data import BOX_GROWTH
-from reach.perception.checkpoint import load_checkpoint
+from reach.perception.checkpoint import build_from_checkpoint
 from reach.perception.nets import to_tensor
 
 #: checkpoint file names in the perception directory, by model
@@ -166,10 +166,7 @@ class MediaPipeHandDetector:
 
 
 def _load(directory: Path, model: str, cls, config_cls):
-    cfg, state, meta = load_checkpoint(directory / CHECKPOINTS[model], None, config_cls)
-    net = cls(cfg)
-    net.load_state_dict(state)
-    return net.eval()
+    return build_from_checkpoint(directory / CHECKPOINTS[model], None, cls, config_cls)[0]
 
 
 def load_backend(role: str, name: str, directory: str | Path, **options):

@@ -44,9 +44,8 @@ from tqdm import tqdm
 
 from reach.body.hand import HandLayer, build_reach_hand, mirror_pose
 from reach.geometry.rotations import chordal_l2_mean, matrix_to_6d, matrix_to_axis_angle, mirror_rotation, sixd_to_matrix
-from reach.io.errors import CheckpointError
 from reach.metrics import global_orientation_error, mpjpe_root_relative, pa_mpjpe, to_mm
-from reach.perception.checkpoint import load_checkpoint, save_checkpoint
+from reach.perception.checkpoint import build_from_checkpoint, save_checkpoint
 from reach.perception.hand_data import SOURCES
 
 __all__ = [
@@ -249,13 +248,8 @@ def save_hand_regressor(path: str | PathLike[str], model: HandRegressor, meta: d
 def load_hand_regressor(path: str | PathLike[str]) -> tuple[HandRegressor, dict]:
     """``(model in eval mode, meta)`` from a checkpoint written by :func:`save_hand_regressor`
     (``CheckpointError`` naming the file when it is not one)."""
-    cfg, state, meta = load_checkpoint(path, MODEL_NAME, HandRegressorConfig)
-    model = HandRegressor(cfg)
-    try:
-        model.load_state_dict(state)
-    except RuntimeError as err:
-        raise CheckpointError(Path(path), f"weights do not fit the stored config: {err}") from None
-    return model.eval(), meta
+    model, _, meta = build_from_checkpoint(path, MODEL_NAME, HandRegressor, HandRegressorConfig)
+    return model, meta
 
 
 def predict(model: HandRegressor, crops: np.ndarray, is_left: np.ndarray, batch_size: int = 256) -> dict[str, np.ndarray]:
