@@ -7,14 +7,17 @@ VENV   := .venv
 # (e.g. TORCH_SPEC="torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu").
 TORCH_SPEC ?= torch==2.13.0
 STAMP  := $(VENV)/.installed
+# requirements.lock pins every installed version (pip constraints), so that versions are not a
+# source of drift between machines; `make lock` rewrites it from the current .venv.
+LOCK   := requirements.lock
 
-.PHONY: setup repro test bench clean-venv
+.PHONY: setup repro test bench lock clean-venv
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install -q --upgrade pip
-	$(VENV)/bin/python -m pip install -q $(TORCH_SPEC)
-	$(VENV)/bin/python -m pip install -q -e '.[test]'
+	$(VENV)/bin/python -m pip install -q -c $(LOCK) $(TORCH_SPEC)
+	$(VENV)/bin/python -m pip install -q -c $(LOCK) -e '.[test]'
 	touch $@
 
 setup: $(STAMP)
@@ -27,6 +30,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/python -m bench
+
+lock: $(STAMP)
+	{ sed -n '1,3p' $(LOCK); $(VENV)/bin/python -m pip freeze --exclude-editable; } > $(LOCK).new && mv $(LOCK).new $(LOCK)
 
 clean-venv:
 	rm -rf $(VENV)
