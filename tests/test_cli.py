@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 
 REACH = [sys.executable, "-m", "reach.cli"]
@@ -55,10 +56,44 @@ def test_check_capture_names_the_missing_file(tmp_path):
     assert "calibration.json" in proc.stderr and str(take) in proc.stderr
 
 
-def test_params_set_args_round_trip(tmp_path):
-    proc = _run(["params", "set-args", str(ROOT / "profiles" / "micro.yaml")], ROOT)
-    assert proc.returncode == 0
-    assert "-S synth.n_subjects=3" in proc.stdout
+@pytest.mark.parametrize("profiles", [[], ["micro"], ["paper"], ["paper", "paper-improved"], ["paper", "paper-smoke"]])
+def test_params_show_on_the_repository_params_and_every_profile(profiles):
+    args = [a for p in profiles for a in ("--profile", str(ROOT / "profiles" / f"{p}.yaml"))]
+    proc = _run(["params", "show", *args], ROOT)
+    assert proc.returncode == 0, proc.stderr
+    shown = yaml.safe_load(proc.stdout)
+    assert shown["ablations"]["no_body"]["use_body"] is False  # the mapping section that once crashed it
+    if profiles[:1] == ["paper"]:
+        assert shown["train"]["s2"]["lr"] is None and shown["train"]["lr"] == pytest.approx(2e-5)
+
+
+def test_params_show_refuses_a_partial_profile(tmp_path):
+    (tmp_path / "p.yaml").write_text("train:\n  lr: 0.00002\n")
+    proc = _run(["params", "show", "--profile", str(tmp_path / "p.yaml")], ROOT)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "p.yaml: train: a profile states every key" in proc.stderr
+
+
+@pytest.mark.parametrize("profiles", [["micro"], ["paper", "paper-smoke"]])
+def test_params_set_args_round_trip_through_dvcs_own_override_parser(tmp_path, profiles):
+    """`dvc exp run $(reach params set-args …)`: word-split as a shell would, applied by dvc's own
+    Hydra override code to a copy of params.yaml, the result is the profiles applied."""
+    from dvc.utils.hydra import apply_overrides
+
+    from reach.params import apply_profile, parse_params, read_yaml
+
+    paths = [str(ROOT / "profiles" / f"{p}.yaml") for p in profiles]
+    proc = _run(["params", "set-args", *paths], ROOT)
+    assert proc.returncode == 0, proc.stderr
+    words = proc.stdout.split()
+    assert words[::2] == ["-S"] * (len(words) // 2) and "-S synth.n_subjects=" in proc.stdout
+    target = tmp_path / "params.yaml"
+    target.write_text((ROOT / "params.yaml").read_text())
+    apply_overrides(target, words[1::2])
+    expected = read_yaml(ROOT / "params.yaml")
+    for p in paths:
+        expected = apply_profile(expected, read_yaml(Path(p)), p)
+    assert parse_params(read_yaml(target)) == parse_params(expected)
 
 
 def test_sigterm_leaves_no_partial_output(tmp_path):
