@@ -66,13 +66,12 @@ ProfilesArgument = Annotated[list[Path], typer.Argument(
     help="Profiles applied in order, each replacing the sections it names, e.g. profiles/paper.yaml.")]
 
 
-def _with_profiles(params: Path, profiles: list[Path]) -> dict:
-    """``params`` with each profile applied in turn, validated as a whole."""
+def _with_profiles(params: Path, profiles: list[Path]):
+    """``(mapping, validated Params)``: ``params`` with each profile applied in turn."""
     merged = read_yaml(params)
     for profile in profiles:
         merged = apply_profile(merged, read_yaml(profile), src=str(profile))
-    parse_params(merged, src=" + ".join(map(str, [params, *profiles])))
-    return merged
+    return merged, parse_params(merged, src=" + ".join(map(str, [params, *profiles])))
 
 
 @params_app.command("show")
@@ -83,7 +82,7 @@ def params_show(
         "--profile", help="Show the params with this profile applied (repeatable; nothing is written).")] = None,
 ) -> None:
     """Print the validated params, defaults filled in."""
-    cfg = parse_params(_with_profiles(params, profile or []), src=str(params))
+    _, cfg = _with_profiles(params, profile or [])
     typer.echo(yaml.safe_dump(to_plain(cfg), sort_keys=False), nl=False)
 
 
@@ -91,7 +90,7 @@ def params_show(
 @user_errors
 def params_apply(profiles: ProfilesArgument, params: ParamsOption = Path("params.yaml")) -> None:
     """Apply profiles to params.yaml (validated first; the file stays plain YAML)."""
-    merged = _with_profiles(params, profiles)
+    merged, _ = _with_profiles(params, profiles)
     from reach.io.atomic import atomic_file
 
     with atomic_file(params, "w") as fh:
@@ -103,7 +102,7 @@ def params_apply(profiles: ProfilesArgument, params: ParamsOption = Path("params
 @user_errors
 def params_set_args(profiles: ProfilesArgument, params: ParamsOption = Path("params.yaml")) -> None:
     """Print profiles as `-S key=value` arguments for `dvc exp run` (the keys of every section they name)."""
-    merged = _with_profiles(params, profiles)
+    merged, _ = _with_profiles(params, profiles)
     owned = {name: merged[name] for profile in profiles for name in read_yaml(profile)}
     current = read_yaml(params)
     for name, section in owned.items():  # -S sets keys; it cannot remove an entry of a mapping section
@@ -112,13 +111,13 @@ def params_set_args(profiles: ProfilesArgument, params: ParamsOption = Path("par
             raise ParamsError(f"{params}: {name}.{extra[0]}: not in the profile, and `dvc exp run -S` cannot remove "
                               f"it; use `reach params apply` instead")
     stated = flatten(current)
-    typer.echo(" ".join(f"-S {'' if key in stated else '++'}{key}={_override_value(value)}"
+    typer.echo(" ".join(f"-S {'' if key in stated else '++'}{key}={_override_value(value, key)}"
                         for key, value in flatten(owned).items()))
 
 
-def _override_value(value) -> str:
+def _override_value(value, key: str) -> str:
     """A params value in the override grammar of `dvc exp run -S` (Hydra's), with no spaces, so
-    that `$(reach params set-args …)` splits into whole arguments."""
+    that `$(reach params set-args …)` splits into whole arguments (``key``: for the error)."""
     import re
 
     if value is None or isinstance(value, bool):
@@ -126,12 +125,12 @@ def _override_value(value) -> str:
     if isinstance(value, (int, float)):
         return repr(value)
     if isinstance(value, (list, tuple)):
-        return "[" + ",".join(_override_value(v) for v in value) + "]"
+        return "[" + ",".join(_override_value(v, key) for v in value) + "]"
     if re.fullmatch(r"[A-Za-z_/][\w./-]*", value) and value not in ("null", "true", "false"):
         return value
     if any(c.isspace() for c in value):
-        raise ParamsError(f"{value!r}: a value with white space cannot pass through `$(reach params set-args …)`; "
-                          "use `reach params apply` instead")
+        raise ParamsError(f"{key}: {value!r} holds white space, which cannot pass through `$(reach params set-args …)`;"
+                          " use `reach params apply` instead")
     return "'" + value.replace("\\", "\\\\").replace("'", "\\'") + "'"
 
 
