@@ -47,17 +47,33 @@ def main(captures: Path, truth: Path | None, takes: int | None, write: bool) -> 
         cap = load_capture(d)
         for side in CHEST_SIDES:
             t0 = time.perf_counter()
-            tr = estimate_chest_trajectory(cap.chest_videos[side], cap.calibration.chest_cameras[side],
-                                           cap.calibration.markers, None, cap.take.nominal_chest_fps, opts)
+            tr = estimate_chest_trajectory(
+                cap.chest_videos[side],
+                cap.calibration.chest_cameras[side],
+                cap.calibration.markers,
+                None,
+                cap.take.nominal_chest_fps,
+                opts,
+            )
             dt = time.perf_counter() - t0
             n = len(tr.source)
-            row = {"take": cap.take.take_id, "camera": side, "frames": n, "seconds": round(dt, 2),
-                   "cpu_seconds": round(tr.summary["seconds"]["cpu"], 2),
-                   "sources": tr.summary["sources"], "sfm_models": len(tr.summary["sfm"]["models"])}
+            row = {
+                "take": cap.take.take_id,
+                "camera": side,
+                "frames": n,
+                "seconds": round(dt, 2),
+                "cpu_seconds": round(tr.summary["seconds"]["cpu"], 2),
+                "sources": tr.summary["sources"],
+                "sfm_models": len(tr.summary["sfm"]["models"]),
+            }
             if truth is not None:
                 e = trajectory_errors(tr.cam_from_world, truth_poses(truth, cap.take.take_id, side, n))
-                row.update(ate_mm=round(e["ate_mm"], 1), rot_deg_median=round(e["rot_deg_median"], 2),
-                           rot_deg_mean=round(e["rot_deg_mean"], 2), posed_frac=round(e["n"] / n, 3))
+                row.update(
+                    ate_mm=round(e["ate_mm"], 1),
+                    rot_deg_median=round(e["rot_deg_median"], 2),
+                    rot_deg_mean=round(e["rot_deg_mean"], 2),
+                    posed_frac=round(e["n"] / n, 3),
+                )
             per_video.append(row)
             print(json.dumps(row), flush=True)
             frames += n
@@ -77,7 +93,7 @@ def main(captures: Path, truth: Path | None, takes: int | None, write: bool) -> 
         f"estimated_stage_seconds_{WORKERS}_idle_cores": round(t_cpu / WORKERS, 1),
         "options": opts.__dict__,
         "timing": "one pass, one thread per video, on a shared machine: wall times are noisy; the CPU time "
-                  "of the single-threaded work is what an idle core would take",
+        "of the single-threaded work is what an idle core would take",
         "per_video": per_video,
     }
     if truth is not None:

@@ -51,12 +51,14 @@ def main() -> dict:
     paper = hr.HandRegressor(hr.HandRegressorConfig.paper()).eval()
     crops_paper = rng.integers(0, 255, (8, 256, 256, 3), np.uint8)
     left = np.zeros(64, bool)
-    out = {"threads": torch.get_num_threads(),
-           "person_detector_frames_per_s": rate(lambda: det.detect(person, room), len(room)),
-           "body_backend_frames_per_s": rate(lambda: body(room), len(room)),
-           "hand_detector_frames_per_s": rate(lambda: det.detect(hand_det, chest), len(chest)),
-           "hand_regressor_crops_per_s": rate(lambda: hr.predict(reg, crops, left), len(crops)),
-           "hand_regressor_paper_crops_per_s": rate(lambda: hr.predict(paper, crops_paper, left[:8]), 8, repeats=1)}
+    out = {
+        "threads": torch.get_num_threads(),
+        "person_detector_frames_per_s": rate(lambda: det.detect(person, room), len(room)),
+        "body_backend_frames_per_s": rate(lambda: body(room), len(room)),
+        "hand_detector_frames_per_s": rate(lambda: det.detect(hand_det, chest), len(chest)),
+        "hand_regressor_crops_per_s": rate(lambda: hr.predict(reg, crops, left), len(crops)),
+        "hand_regressor_paper_crops_per_s": rate(lambda: hr.predict(paper, crops_paper, left[:8]), 8, repeats=1),
+    }
     return {k: round(v, 1) if isinstance(v, float) else v for k, v in out.items()}
 
 

@@ -22,11 +22,11 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from fake_tokens import take_rows, write_tokens  # noqa: E402
+from fake_tokens import take_rows, write_tokens
 
-from reach.models.losses import hand_layers, reach_losses  # noqa: E402
-from reach.models.reach_net import ReachNet, ReachNetConfig  # noqa: E402
-from reach.tokens.dataset import WindowSampler, dense_take, load_tokens, take_batch  # noqa: E402
+from reach.models.losses import hand_layers, reach_losses
+from reach.models.reach_net import ReachNet, ReachNetConfig
+from reach.tokens.dataset import WindowSampler, dense_take, load_tokens, take_batch
 
 
 def _to(batch: dict, device: str) -> dict:
@@ -75,7 +75,10 @@ def infer_rate(cfg: ReachNetConfig, take, device: str) -> float:
 
 def main(device: str = "cpu") -> dict:
     torch.manual_seed(0)
-    out: dict = {"device": torch.cuda.get_device_name() if device == "cuda" else "cpu", "threads": torch.get_num_threads()}
+    out: dict = {
+        "device": torch.cuda.get_device_name() if device == "cuda" else "cpu",
+        "threads": torch.get_num_threads(),
+    }
     with tempfile.TemporaryDirectory() as tmp:
         takes = {f"t{i}": ("train", "room_a" if i % 2 else "room_b") for i in range(10)}
         root = write_tokens(Path(tmp), takes, n_frames=91, body_dim=256, hand_dim=256)
@@ -95,11 +98,12 @@ def main(device: str = "cpu") -> dict:
         seq = dense_take(take_rows("inf", n_frames=64, n_cams=2, body_dim=256, hand_dim=256), "inf")
         out["infer_demo_frames_per_s"] = infer_rate(demo, seq, device)
         paper = ReachNetConfig.paper()
-        big = [dense_take(take_rows(f"p{i}", n_frames=8, n_cams=2, body_dim=256,
-                                                           hand_dim=1024, seed=i), f"p{i}") for i in range(2)]
+        big = [
+            dense_take(take_rows(f"p{i}", n_frames=8, n_cams=2, body_dim=256, hand_dim=1024, seed=i), f"p{i}")
+            for i in range(2)
+        ]
         out["train_paper_n2_steps_per_s"] = train_rate(paper, big, 2, 8, device, 2 if device == "cpu" else 10)
-        seq_p = dense_take(take_rows("pinf", n_frames=64, n_cams=2, body_dim=256,
-                                                            hand_dim=1024), "pinf")
+        seq_p = dense_take(take_rows("pinf", n_frames=64, n_cams=2, body_dim=256, hand_dim=1024), "pinf")
         out["infer_paper_frames_per_s"] = infer_rate(paper, seq_p, device)
     return {k: round(v, 2) if isinstance(v, float) else v for k, v in out.items()}
 

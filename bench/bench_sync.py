@@ -27,8 +27,9 @@ DEMO_FRAMES = 10 * 6 * 89  # 10 takes x 6 videos x ~89 frames, all counted at 64
 def write_video(path: Path) -> None:
     """Textured background, a scrolling band (motion), sensor noise, strobe row gains."""
     rng = np.random.default_rng(0)
-    clock = CameraClock(start_s=-0.2, drift_ppm=20.0, fps=FPS, n_frames=FRAMES, readout_s=0.8 / FPS,
-                        exposure_s=0.2 / FPS)
+    clock = CameraClock(
+        start_s=-0.2, drift_ppm=20.0, fps=FPS, n_frames=FRAMES, readout_s=0.8 / FPS, exposure_s=0.2 / FPS
+    )
     strobe = Strobe.bracketing(5.6, 0.8)
     gains = strobe.row_gains(clock, clock.frame_times(), HEIGHT)
     y, x = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float32)

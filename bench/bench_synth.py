@@ -14,9 +14,8 @@ import tempfile
 import time
 from pathlib import Path
 
-import torch
-
 import numpy as np
+import torch
 
 from reach.params import load_params
 from reach.synth.activities import ACTIVITIES, simulate_take
@@ -37,8 +36,9 @@ def main(out: Path) -> dict:
         summary = write_take(plan, cfg, room, subject, Path(tmp) / "captures", Path(tmp) / "truth")
         total = time.perf_counter() - t0
     t0 = time.perf_counter()  # the motion alone: a 60 s take of every activity at 30 FPS (target: < 2 s)
-    simulate_take(make_room(1, 0), make_subjects(2, 9)[0], list(ACTIVITIES), fps=30, duration_s=60.0,
-                  rng=np.random.default_rng(0))
+    simulate_take(
+        make_room(1, 0), make_subjects(2, 9)[0], list(ACTIVITIES), fps=30, duration_s=60.0, rng=np.random.default_rng(0)
+    )
     simulate_60s = time.perf_counter() - t0
     room_f = sum(n for c, (n, _) in summary["timings"].items() if not c.startswith("chest"))
     room_s = sum(s for c, (_, s) in summary["timings"].items() if not c.startswith("chest"))

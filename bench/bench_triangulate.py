@@ -46,15 +46,20 @@ def wall_rig(rng: np.random.Generator, n_cams: int, f: float = 350.0) -> list[Pi
     cams = []
     for i in range(n_cams):
         s, z = rng.uniform(0.1, 0.9), rng.uniform(1.8, 2.5)
-        c = [np.array([s * ROOM[0], 0.05, z]), np.array([ROOM[0] - 0.05, s * ROOM[1], z]),
-             np.array([s * ROOM[0], ROOM[1] - 0.05, z]), np.array([0.05, s * ROOM[1], z])][i % 4]
+        c = [
+            np.array([s * ROOM[0], 0.05, z]),
+            np.array([ROOM[0] - 0.05, s * ROOM[1], z]),
+            np.array([s * ROOM[0], ROOM[1] - 0.05, z]),
+            np.array([0.05, s * ROOM[1], z]),
+        ][i % 4]
         target = np.array([ROOM[0] / 2, ROOM[1] / 2, 0.9]) + rng.normal(0, 0.4, 3)
         cams.append(PinholeCamera(640, 480, K, np.zeros(5), *look_at(c, target)))
     return cams
 
 
-def synthetic_rays(rng: np.random.Generator, cams: list[PinholeCamera], n_points: int, noise_px: float = 2.0,
-                   outlier_frac: float = 0.2) -> dict:
+def synthetic_rays(
+    rng: np.random.Generator, cams: list[PinholeCamera], n_points: int, noise_px: float = 2.0, outlier_frac: float = 0.2
+) -> dict:
     """Rays of random room points: origins/dirs (P, C, 3), weights (P, C) (0 = not in the image),
     truth X (P, 3) and outlier (P, C) bool (``epipolar`` (P, C) marks the epipolar kind)."""
     X = rng.uniform([0.5, 0.5, 0.3], ROOM - [0.5, 0.5, 0.6], (n_points, 3))
@@ -90,13 +95,15 @@ def accuracy(res, data) -> dict:
     err = np.linalg.norm(res.points - data["X"], axis=-1)[res.ok] * 1e3
     good = (data["weights"] > 0) & ~data["outlier"]
     inl = res.inliers[res.ok]
-    return {"accept_rate": float(res.ok.mean()),
-            "median_err_mm": float(np.median(err)) if len(err) else float("nan"),
-            "p90_err_mm": float(np.percentile(err, 90)) if len(err) else float("nan"),
-            "gross_20cm_frac_of_accepted": float((err > 200).mean()) if len(err) else float("nan"),
-            "within_5cm_of_all": float((np.linalg.norm(res.points - data["X"], axis=-1) < 0.05).mean()),
-            "inlier_precision": float((inl & good[res.ok]).sum() / max(1, inl.sum())),
-            "inlier_recall": float((inl & good[res.ok]).sum() / max(1, good[res.ok].sum()))}
+    return {
+        "accept_rate": float(res.ok.mean()),
+        "median_err_mm": float(np.median(err)) if len(err) else float("nan"),
+        "p90_err_mm": float(np.percentile(err, 90)) if len(err) else float("nan"),
+        "gross_20cm_frac_of_accepted": float((err > 200).mean()) if len(err) else float("nan"),
+        "within_5cm_of_all": float((np.linalg.norm(res.points - data["X"], axis=-1) < 0.05).mean()),
+        "inlier_precision": float((inl & good[res.ok]).sum() / max(1, inl.sum())),
+        "inlier_recall": float((inl & good[res.ok]).sum() / max(1, good[res.ok].sum())),
+    }
 
 
 def _time(fn, reps: int) -> float:
@@ -111,8 +118,14 @@ def _time(fn, reps: int) -> float:
 
 
 def main(n_points: int = 2000, write: bool = False) -> dict:
-    res: dict = {"n_points": n_points, "tau_m": DEFAULT_TAU_M, "accept_m": DEFAULT_ACCEPT_M, "noise_px": 2.0,
-                 "outlier_frac": 0.2, "timing": "best of 3 after a warm-up (the machine is shared)"}
+    res: dict = {
+        "n_points": n_points,
+        "tau_m": DEFAULT_TAU_M,
+        "accept_m": DEFAULT_ACCEPT_M,
+        "noise_px": 2.0,
+        "outlier_frac": 0.2,
+        "timing": "best of 3 after a warm-up (the machine is shared)",
+    }
     for n_cams in (4, 16):
         rng = np.random.default_rng(n_cams)
         data = synthetic_rays(rng, wall_rig(rng, n_cams), n_points)

@@ -89,9 +89,14 @@ def predict_reach_net(model: ReachNet, take: TakeTokens, cameras: np.ndarray) ->
     wrist = world_wrists(out, batch)
     ok = batch["view_ok"][0][..., None]  # (F, N, 1)
     conf = (torch.sigmoid(out["conf_logit"][0]) * ok).sum(1) / ok.sum(1).clamp_min(1)
-    return Predictions(hand_pose=out["hand_pose"][0].double().numpy(), betas=out["betas"][0].double().numpy(),
-                       O_world=out["O_world"][0].double().numpy(), wrist=wrist[0].double().numpy(),
-                       cameras=[int(c) for c in cameras], confidence=conf.double().numpy())
+    return Predictions(
+        hand_pose=out["hand_pose"][0].double().numpy(),
+        betas=out["betas"][0].double().numpy(),
+        O_world=out["O_world"][0].double().numpy(),
+        wrist=wrist[0].double().numpy(),
+        cameras=[int(c) for c in cameras],
+        confidence=conf.double().numpy(),
+    )
 
 
 def predict_views(model, take: TakeTokens, cameras: np.ndarray, single_view: bool) -> list[Predictions]:
@@ -113,11 +118,21 @@ def checkpoint_predictions(checkpoint: Path, takes: list[TakeTokens], n_cameras:
     return [predict_views(net, t, eval_cameras(t, n_cameras), single) for t in takes]
 
 
-def evaluate_predictions(name: str, preds: list[list[Predictions]], takes: list[TakeTokens], truth_dir: Path,
-                         sync_dir: Path, captures_dir: Path, clip_s: float, eval_dir: Path, metrics_path: Path) -> dict:
+def evaluate_predictions(
+    name: str,
+    preds: list[list[Predictions]],
+    takes: list[TakeTokens],
+    truth_dir: Path,
+    sync_dir: Path,
+    captures_dir: Path,
+    clip_s: float,
+    eval_dir: Path,
+    metrics_path: Path,
+) -> dict:
     """Score every take's predictions and write ``eval_dir`` and the metrics (:func:`write_evaluation`)."""
-    frames = pd.concat([score_views(p, t, truth_dir, sync_dir, captures_dir) for p, t in zip(preds, takes)],
-                       ignore_index=True)
+    frames = pd.concat(
+        [score_views(p, t, truth_dir, sync_dir, captures_dir) for p, t in zip(preds, takes)], ignore_index=True
+    )
     records = {t.take: prediction_record(p, t, truth_dir, sync_dir, captures_dir) for p, t in zip(preds, takes)}
     return write_evaluation(name, frames, clip_s, eval_dir, metrics_path, records)
 
@@ -143,17 +158,23 @@ def predict_mean_pose(mean: dict[str, np.ndarray], take: TakeTokens, ann_dir: Pa
     for h, s in enumerate(SIDES):
         wrist[rows >= 0, h] = J[f"{s}_hand_keypoint"][rows[rows >= 0]]
     F = take.n_frames
-    return Predictions(hand_pose=np.broadcast_to(mean["hand_pose"], (F, 2, 45)).copy(),
-                       betas=np.broadcast_to(mean["betas"], (F, *mean["betas"].shape)).copy(),
-                       O_world=np.broadcast_to(mean["O_world"], (F, 2, 3, 3)).copy(), wrist=wrist,
-                       cameras=eval_cameras(take, n_cameras).tolist())
+    return Predictions(
+        hand_pose=np.broadcast_to(mean["hand_pose"], (F, 2, 45)).copy(),
+        betas=np.broadcast_to(mean["betas"], (F, *mean["betas"].shape)).copy(),
+        O_world=np.broadcast_to(mean["O_world"], (F, 2, 3, 3)).copy(),
+        wrist=wrist,
+        cameras=eval_cameras(take, n_cameras).tolist(),
+    )
 
 
 def root_relative_joints(layer: HandLayer, O_world: np.ndarray, pose: np.ndarray, betas: np.ndarray) -> np.ndarray:
     """Root-relative joints ``(F, 21, 3)`` with the world orientation ``O_world (F, 3, 3)``."""
     with torch.no_grad():
-        j = layer(matrix_to_axis_angle(torch.as_tensor(O_world)), torch.as_tensor(pose),
-                  torch.as_tensor(betas[:, :layer.num_betas])).joints.numpy()
+        j = layer(
+            matrix_to_axis_angle(torch.as_tensor(O_world)),
+            torch.as_tensor(pose),
+            torch.as_tensor(betas[:, : layer.num_betas]),
+        ).joints.numpy()
     return j - j[:, :1]
 
 
@@ -162,18 +183,30 @@ def subject_hand_layers(captures_dir: Path, take: str) -> tuple[HandLayer, HandL
     """The (left, right) hand layers of the take's subject (float64, flat-hand-mean), from its
     ``subject.json`` hand size (the videos are not probed); cached per take."""
     subject = load_capture(captures_dir / take, check_videos=False).subject
-    return tuple(HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
-                           dtype=torch.float64) for side in SIDES)
+    return tuple(
+        HandLayer(
+            build_reach_hand(side, subject.hand_length_m, subject.hand_width_m),
+            flat_hand_mean=True,
+            dtype=torch.float64,
+        )
+        for side in SIDES
+    )
 
 
-def score_take(pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path) -> pd.DataFrame:
+def score_take(
+    pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path
+) -> pd.DataFrame:
     """Per (reference frame, hand) metrics of one take (columns: take, subject, room, ref_frame,
     time_ref, hand, distance_m, bin, and :data:`METRICS`)."""
     reference = read_time_model(sync_dir, take.take)["reference"]
     gt = labels_from_truth(truth_dir, take.take, reference, take.time_ref)
     layers = subject_hand_layers(captures_dir, take.take)
-    centres = np.stack([-(take.views["cam_R"][0, c].double().numpy().T @ take.views["cam_t"][0, c].double().numpy())
-                        for c in pred.cameras])
+    centres = np.stack(
+        [
+            -(take.views["cam_R"][0, c].double().numpy().T @ take.views["cam_t"][0, c].double().numpy())
+            for c in pred.cameras
+        ]
+    )
     fps = 1.0 / np.median(np.diff(take.time_ref)) if take.n_frames > 1 else None
     rows = []
     for h, (side, layer) in enumerate(zip(SIDES, layers)):
@@ -185,21 +218,32 @@ def score_take(pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: P
         if take.n_frames >= 3:
             accel[1:-1] = 1000 * M.acceleration_error(p_rel, gt_rel, fps=fps)
         dist = np.linalg.norm(gt_J[:, None, 0] - centres[None], axis=-1).mean(1)
-        rows.append(pd.DataFrame({
-            "take": take.take, "subject": take.subject, "room": take.room, "ref_frame": take.ref_frame,
-            "time_ref": take.time_ref, "hand": side, "distance_m": dist,
-            "bin": distance_bins(dist),
-            "pa_mpjpe_mm": 1000 * M.pa_mpjpe(p_rel, gt_rel),
-            "joint_angle_deg": M.joint_angle_error(pred.hand_pose[:, h], gt["label_hand_pose"][:, h]),
-            "mpjpe_mm": 1000 * M.mpjpe(p_rel, gt_rel),
-            "global_orient_deg": M.global_orientation_error(pred.O_world[:, h], gt_O),
-            "wrist_mm": 1000 * np.linalg.norm(pred.wrist[:, h] - gt_J[:, 0], axis=-1),
-            "accel_mm_s2": accel}))
+        rows.append(
+            pd.DataFrame(
+                {
+                    "take": take.take,
+                    "subject": take.subject,
+                    "room": take.room,
+                    "ref_frame": take.ref_frame,
+                    "time_ref": take.time_ref,
+                    "hand": side,
+                    "distance_m": dist,
+                    "bin": distance_bins(dist),
+                    "pa_mpjpe_mm": 1000 * M.pa_mpjpe(p_rel, gt_rel),
+                    "joint_angle_deg": M.joint_angle_error(pred.hand_pose[:, h], gt["label_hand_pose"][:, h]),
+                    "mpjpe_mm": 1000 * M.mpjpe(p_rel, gt_rel),
+                    "global_orient_deg": M.global_orientation_error(pred.O_world[:, h], gt_O),
+                    "wrist_mm": 1000 * np.linalg.norm(pred.wrist[:, h] - gt_J[:, 0], axis=-1),
+                    "accel_mm_s2": accel,
+                }
+            )
+        )
     return pd.concat(rows, ignore_index=True)
 
 
-def score_views(preds: list[Predictions], take: TakeTokens, truth_dir: Path, sync_dir: Path,
-                captures_dir: Path) -> pd.DataFrame:
+def score_views(
+    preds: list[Predictions], take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path
+) -> pd.DataFrame:
     """:func:`score_take` of each prediction, averaged per (reference frame, hand) over the views
     (one prediction: unchanged); the distance is then the mean over all the views' cameras."""
     parts = [score_take(p, take, truth_dir, sync_dir, captures_dir) for p in preds]
@@ -213,12 +257,14 @@ def score_views(preds: list[Predictions], take: TakeTokens, truth_dir: Path, syn
 
 def distance_bins(dist: np.ndarray) -> np.ndarray:
     """The :data:`DISTANCE_BINS` name of each distance (m)."""
-    return pd.cut(dist, [b[1] for b in DISTANCE_BINS] + [np.inf], labels=[b[0] for b in DISTANCE_BINS],
-                  right=False).astype(str)
+    return pd.cut(
+        dist, [b[1] for b in DISTANCE_BINS] + [np.inf], labels=[b[0] for b in DISTANCE_BINS], right=False
+    ).astype(str)
 
 
-def prediction_record(preds: list[Predictions], take: TakeTokens, truth_dir: Path, sync_dir: Path,
-                      captures_dir: Path) -> dict[str, np.ndarray]:
+def prediction_record(
+    preds: list[Predictions], take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path
+) -> dict[str, np.ndarray]:
     """The arrays of ``predictions/<take>.npz``: ``ref_frame (F,)``, ``time_ref (F,)``,
     ``camera_names (C,)``, ``video_frame (F, C)``, ``views (V, n)`` camera indices of each
     prediction, ``joints`` / ``joints_rel (V, F, 2, 21, 3)`` world m (NaN where no wrist),
@@ -230,10 +276,18 @@ def prediction_record(preds: list[Predictions], take: TakeTokens, truth_dir: Pat
         for v, p in enumerate(preds):
             rel[v, :, h] = root_relative_joints(layer, p.O_world[:, h], p.hand_pose[:, h], p.betas[:, h])
     wrist = np.stack([p.wrist for p in preds])  # (V, F, 2, 3)
-    return {"ref_frame": take.ref_frame, "time_ref": take.time_ref, "camera_names": np.array(take.cameras),
-            "video_frame": take.frames, "views": np.array([p.cameras for p in preds], np.int64),
-            "joints": rel + wrist[..., None, :], "joints_rel": rel, "gt_joints": gt["label_joints"],
-            "view_ok": take.views["view_ok"].numpy(), "hand_seg_px": take.views["hand_seg_px"].numpy()}
+    return {
+        "ref_frame": take.ref_frame,
+        "time_ref": take.time_ref,
+        "camera_names": np.array(take.cameras),
+        "video_frame": take.frames,
+        "views": np.array([p.cameras for p in preds], np.int64),
+        "joints": rel + wrist[..., None, :],
+        "joints_rel": rel,
+        "gt_joints": gt["label_joints"],
+        "view_ok": take.views["view_ok"].numpy(),
+        "hand_seg_px": take.views["hand_seg_px"].numpy(),
+    }
 
 
 def per_clip(frames: pd.DataFrame, clip_s: float = 1.0) -> pd.DataFrame:
@@ -251,13 +305,16 @@ def per_clip(frames: pd.DataFrame, clip_s: float = 1.0) -> pd.DataFrame:
 
 def summarize(frames: pd.DataFrame, clips: pd.DataFrame) -> dict[str, float | int]:
     """The flat metrics dict every model's metrics file holds (see the module docstring)."""
+
     def stat(v: np.ndarray, fn) -> float | None:  # None (JSON null) where there is nothing to average
         v = v[np.isfinite(v)]
         return float(fn(v)) if len(v) else None
 
-    out: dict[str, float | int | None] = {"n_samples": int(len(frames)), "n_clips": int(len(clips)),
-                                          "wrist_share": float(np.isfinite(frames["wrist_mm"].to_numpy(float)).mean())
-                                          if len(frames) else None}
+    out: dict[str, float | int | None] = {
+        "n_samples": int(len(frames)),
+        "n_clips": int(len(clips)),
+        "wrist_share": float(np.isfinite(frames["wrist_mm"].to_numpy(float)).mean()) if len(frames) else None,
+    }
     for m in METRICS:
         v = frames[m].to_numpy(float)
         out[m], out[f"{m}_std"] = stat(v, np.mean), stat(v, np.std)
@@ -269,8 +326,14 @@ def summarize(frames: pd.DataFrame, clips: pd.DataFrame) -> dict[str, float | in
     return out
 
 
-def write_evaluation(name: str, frames: pd.DataFrame, clip_s: float, eval_dir: Path, metrics_path: Path,
-                     records: dict[str, dict[str, np.ndarray]] | None = None) -> dict:
+def write_evaluation(
+    name: str,
+    frames: pd.DataFrame,
+    clip_s: float,
+    eval_dir: Path,
+    metrics_path: Path,
+    records: dict[str, dict[str, np.ndarray]] | None = None,
+) -> dict:
     """Write ``eval_dir`` (per_frame / per_clip Parquet, ``predictions/<take>.npz`` from
     ``records``; atomically) and the metrics JSON."""
     clips = per_clip(frames, clip_s)

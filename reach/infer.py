@@ -70,14 +70,23 @@ def synchronised_table(cap, capture_dir: Path, work: Path, assume: bool) -> tupl
     fps = cap.take.fps
     model = {"reference": cams[0], "fps": fps, "cameras": {c: {"status": "ok"} for c in cams}}
     k = np.arange(n)
-    table = {"camera": np.repeat(np.array(cams), n), "ref_frame": np.tile(k, len(cams)), "frame": np.tile(k, len(cams)),
-             "time_ref": np.tile(k / fps, len(cams))}
+    table = {
+        "camera": np.repeat(np.array(cams), n),
+        "ref_frame": np.tile(k, len(cams)),
+        "frame": np.tile(k, len(cams)),
+        "time_ref": np.tile(k / fps, len(cams)),
+    }
     return model, table
 
 
 def _no_labels(n: int) -> dict[str, np.ndarray]:
-    shapes = {"label_valid": (2,), "label_global_orient": (2, 3), "label_hand_pose": (2, 45), "label_betas": (2, 10),
-              "label_joints": (2, 21, 3)}
+    shapes = {
+        "label_valid": (2,),
+        "label_global_orient": (2, 3),
+        "label_hand_pose": (2, 45),
+        "label_betas": (2, 10),
+        "label_joints": (2, 21, 3),
+    }
     return {k: np.zeros((n, *shapes[k]), bool if k == "label_valid" else np.float64) for k in LABEL_KEYS}
 
 
@@ -91,16 +100,23 @@ def draw_hands(image: np.ndarray, camera, joints: dict[str, np.ndarray]) -> np.n
         uv = np.asarray(uv)
         for j, p in enumerate(PARENTS):
             if p >= 0 and ok[j] and ok[p]:
-                cv2.line(out, tuple(np.round(uv[p]).astype(int)), tuple(np.round(uv[j]).astype(int)), COLOURS[side], 1,
-                         cv2.LINE_AA)
+                cv2.line(
+                    out,
+                    tuple(np.round(uv[p]).astype(int)),
+                    tuple(np.round(uv[j]).astype(int)),
+                    COLOURS[side],
+                    1,
+                    cv2.LINE_AA,
+                )
         for j in np.flatnonzero(ok):
             cv2.circle(out, tuple(np.round(uv[j]).astype(int)), 1, COLOURS[side], -1, cv2.LINE_AA)
     return out
 
 
 @torch.no_grad()
-def infer_take(capture_dir: Path, net: ReachNet, body_backend, regressor, out: Path, opts: InferOptions,
-               body2d: dict | None = None) -> dict:
+def infer_take(
+    capture_dir: Path, net: ReachNet, body_backend, regressor, out: Path, opts: InferOptions, body2d: dict | None = None
+) -> dict:
     """Run the model over one take; writes ``out/<take>/`` (atomically) and returns its summary.
 
     ``body2d``: the take's body2d columns when already computed (else the ``body`` backend runs).
@@ -129,30 +145,57 @@ def infer_take(capture_dir: Path, net: ReachNet, body_backend, regressor, out: P
         tokens = dense_take(rows, take)
         dims = (tokens.views["body_roi"].shape[-1], tokens.views["hand_feat"].shape[-1])
         if dims != (net.cfg.body_dim, net.cfg.hand_dim):
-            raise CaptureError(capture_dir, f"the perception backends give body/hand features of {dims}, the model "
-                                            f"was trained on {(net.cfg.body_dim, net.cfg.hand_dim)}")
+            raise CaptureError(
+                capture_dir,
+                f"the perception backends give body/hand features of {dims}, the model "
+                f"was trained on {(net.cfg.body_dim, net.cfg.hand_dim)}",
+            )
         pred = predict_reach_net(net, tokens, np.arange(len(tokens.cameras)))
-        cols: dict[str, np.ndarray] = {"ref_frame": tokens.ref_frame.astype(np.int64), "time_ref": tokens.time_ref,
-                                       "views": tokens.views["view_ok"].sum(1).numpy().astype(np.int64)}
+        cols: dict[str, np.ndarray] = {
+            "ref_frame": tokens.ref_frame.astype(np.int64),
+            "time_ref": tokens.time_ref,
+            "views": tokens.views["view_ok"].sum(1).numpy().astype(np.int64),
+        }
         joints = {}
         for h, side in enumerate(SIDES):
-            layer = HandLayer(build_reach_hand(side, cap.subject.hand_length_m, cap.subject.hand_width_m),
-                              flat_hand_mean=True, dtype=torch.float64)
+            layer = HandLayer(
+                build_reach_hand(side, cap.subject.hand_length_m, cap.subject.hand_width_m),
+                flat_hand_mean=True,
+                dtype=torch.float64,
+            )
             J = root_relative_joints(layer, pred.O_world[:, h], pred.hand_pose[:, h], pred.betas[:, h])
             J = J + pred.wrist[:, h, None]
             joints[side] = J
             aa = matrix_to_axis_angle(torch.as_tensor(pred.O_world[:, h]))
-            cols.update({f"{side}_global_orient": aa.numpy(), f"{side}_hand_pose": pred.hand_pose[:, h],
-                         f"{side}_betas": pred.betas[:, h], f"{side}_wrist": pred.wrist[:, h], f"{side}_joints": J,
-                         f"{side}_confidence": pred.confidence[:, h]})
-        with ShardWriter(tmp / "hands", metadata={"flat_hand_mean": True, "joint_order": "canonical21",
-                                                  "frame": "world", "cameras": tokens.cameras}) as w:
+            cols.update(
+                {
+                    f"{side}_global_orient": aa.numpy(),
+                    f"{side}_hand_pose": pred.hand_pose[:, h],
+                    f"{side}_betas": pred.betas[:, h],
+                    f"{side}_wrist": pred.wrist[:, h],
+                    f"{side}_joints": J,
+                    f"{side}_confidence": pred.confidence[:, h],
+                }
+            )
+        with ShardWriter(
+            tmp / "hands",
+            metadata={
+                "flat_hand_mean": True,
+                "joint_order": "canonical21",
+                "frame": "world",
+                "cameras": tokens.cameras,
+            },
+        ) as w:
             w.write(cols)
         if opts.overlay:
             write_overlays(cap, tokens, joints, tmp)
-        summary = {"take_id": take, "cameras": tokens.cameras, "frames": int(tokens.n_frames),
-                   "person_seen_share": float(tokens.views["view_ok"].float().mean()),
-                   "seconds": round(time.perf_counter() - t0, 2)}
+        summary = {
+            "take_id": take,
+            "cameras": tokens.cameras,
+            "frames": int(tokens.n_frames),
+            "person_seen_share": float(tokens.views["view_ok"].float().mean()),
+            "seconds": round(time.perf_counter() - t0, 2),
+        }
         summary["frames_per_s"] = round(tokens.n_frames / summary["seconds"], 2)
         write_json_atomic(tmp / "summary.json", summary)
     return summary

@@ -113,9 +113,7 @@ def align_procrustes(
     ok = _sample_ok(p, g, valid)
     out = np.full_like(p, np.nan)
     if ok.any():
-        sim = umeyama(
-            p[ok], g[ok], with_scale=True, allow_reflection=allow_reflection, on_degenerate="nan"
-        )
+        sim = umeyama(p[ok], g[ok], with_scale=True, allow_reflection=allow_reflection, on_degenerate="nan")
         out[ok] = sim.apply(p[ok])
     return out
 
@@ -140,9 +138,7 @@ def mpjpe(pred: ArrayLike, gt: ArrayLike, valid: ArrayLike | None = None) -> np.
     return joint_errors(pred, gt, valid).mean(axis=-1)
 
 
-def mpjpe_root_relative(
-    pred: ArrayLike, gt: ArrayLike, root: int = 0, valid: ArrayLike | None = None
-) -> np.ndarray:
+def mpjpe_root_relative(pred: ArrayLike, gt: ArrayLike, root: int = 0, valid: ArrayLike | None = None) -> np.ndarray:
     """Root-relative MPJPE: subtract joint ``root`` (0 = wrist) from both, then :func:`mpjpe`.
 
     (..., J, 3) x2 -> (...,), metres.
@@ -181,9 +177,7 @@ def arctic_mpjpe_ra(
     pl, gl = _pair(pred_l, gt_l, "pred_l", "gt_l")
     pr, gr = _pair(pred_r, gt_r, "pred_r", "gt_r")
     if pl.shape[:-2] != pr.shape[:-2]:
-        raise ValueError(
-            f"pred_l and pred_r must share the frame dims, got {pl.shape} and {pr.shape}"
-        )
+        raise ValueError(f"pred_l and pred_r must share the frame dims, got {pl.shape} and {pr.shape}")
     e_l = mpjpe_root_relative(pl, gl, root, _valid_mask(valid_l, pl.shape[:-2], "valid_l"))
     e_r = mpjpe_root_relative(pr, gr, root, _valid_mask(valid_r, pr.shape[:-2], "valid_r"))
     return _nanmean(np.stack([e_l, e_r], axis=-1), axis=-1)
@@ -223,9 +217,7 @@ def _thresholds(thresholds: ArrayLike, name: str = "thresholds") -> np.ndarray:
     return th
 
 
-def pck(
-    pred: ArrayLike, gt: ArrayLike, thresholds: ArrayLike, valid: ArrayLike | None = None
-) -> np.ndarray:
+def pck(pred: ArrayLike, gt: ArrayLike, thresholds: ArrayLike, valid: ArrayLike | None = None) -> np.ndarray:
     """Fraction of a sample's joints with L2 error <= threshold (metres).
 
     pred, gt: (..., J, 3); thresholds: scalar or (K,). Returns (...,) for a scalar threshold,
@@ -313,9 +305,7 @@ def _angle_deg(R1: np.ndarray, R2: np.ndarray) -> np.ndarray:
     return np.where(finite, np.degrees(ang), np.nan)
 
 
-def joint_angle_error(
-    pred_local_rot: ArrayLike, gt_local_rot: ArrayLike, valid: ArrayLike | None = None
-) -> np.ndarray:
+def joint_angle_error(pred_local_rot: ArrayLike, gt_local_rot: ArrayLike, valid: ArrayLike | None = None) -> np.ndarray:
     """Mean joint-angle error of the 15 finger joints, per sample, degrees.
 
     Inputs: local (parent-relative) rotations of the 15 MANO finger joints, each as
@@ -359,9 +349,7 @@ def global_orientation_error(
             _check_rotmats(a, name)
         mats.append(a)
     if mats[0].shape != mats[1].shape:
-        raise ValueError(
-            f"pred_R and gt_R must have the same shape, got {np.shape(pred_R)} and {np.shape(gt_R)}"
-        )
+        raise ValueError(f"pred_R and gt_R must have the same shape, got {np.shape(pred_R)} and {np.shape(gt_R)}")
     err = _angle_deg(*mats)
     return np.where(_valid_mask(valid, err.shape), err, np.nan)
 

@@ -318,7 +318,8 @@ class BaselinesParams:
     3e-4 is REACH-Net's demo stage-1 rate, since in the demo their heads start from scratch."""
 
     names: tuple[Literal["hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"], ...] = _tuple(
-        ("hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"), min_len=1)
+        ("hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"), min_len=1
+    )
     steps: int | None = _bounded(None, ge=1, le=10_000_000)
     lr: float = _bounded(3e-4, gt=0.0, le=1.0)
 
@@ -373,17 +374,23 @@ class Params:
     reach_net: ReachNetParams = field(default_factory=ReachNetParams)
     train: TrainParams = field(default_factory=TrainParams)
     evaluate: EvaluateParams = field(default_factory=EvaluateParams)
-    ablations: dict[str, AblationParams] = field(default_factory=lambda: {
-        "no_multiview": AblationParams(cameras=1), "no_body": AblationParams(use_body=False),
-        "no_autoregressive": AblationParams(autoregressive=False),
-        "no_ray_embedding": AblationParams(ray_after_first=False)})
+    ablations: dict[str, AblationParams] = field(
+        default_factory=lambda: {
+            "no_multiview": AblationParams(cameras=1),
+            "no_body": AblationParams(use_body=False),
+            "no_autoregressive": AblationParams(autoregressive=False),
+            "no_ray_embedding": AblationParams(ray_after_first=False),
+        }
+    )
     baselines: BaselinesParams = field(default_factory=BaselinesParams)
     cross_room: CrossRoomParams = field(default_factory=CrossRoomParams)
     arctic: ArcticParams = field(default_factory=ArcticParams)
 
 
 #: the sections that map names to entries (``ablations``) rather than keys to values
-MAPPING_SECTIONS = frozenset(name for name, tp in typing.get_type_hints(Params).items() if typing.get_origin(tp) is dict)
+MAPPING_SECTIONS = frozenset(
+    name for name, tp in typing.get_type_hints(Params).items() if typing.get_origin(tp) is dict
+)
 
 
 # --------------------------------------------------------------------------------------------
@@ -428,8 +435,10 @@ def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) 
         (inner, _ellipsis) = typing.get_args(tp)
         if len(value) < bounds.get("min_len", 0):
             raise ParamsError(f"{src}: {key}: expected at least {bounds['min_len']} item(s), got {len(value)}")
-        items = tuple(_coerce(v, inner, {k: b for k, b in bounds.items() if k == "ident"}, f"{key}[{i}]", src)
-                      for i, v in enumerate(value))
+        items = tuple(
+            _coerce(v, inner, {k: b for k, b in bounds.items() if k == "ident"}, f"{key}[{i}]", src)
+            for i, v in enumerate(value)
+        )
         if len(set(items)) != len(items):
             raise ParamsError(f"{src}: {key}: items must be unique, got {list(value)}")
         return items
@@ -497,8 +506,9 @@ class _Loader(yaml.SafeLoader):
     ``dvc exp run -S train.lr=2e-5`` writes them so, and YAML 1.1 would read a string."""
 
 
-_Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-                              list("-+0123456789"))
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789")
+)
 
 
 def read_yaml(path: Path) -> dict:

@@ -27,4 +27,3 @@ FIGURES = REPORTS / "figures"
 METRICS = REPORTS / "metrics"
 TABLES = REPORTS / "tables"
 TRAIN_CURVES = REPORTS / "train"
-

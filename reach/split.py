@@ -29,8 +29,9 @@ METHODS = ("last", "random")
 _SPLIT_STREAM = 5  # the seed's sub-stream for the split, apart from the other seeded draws
 
 
-def assign_splits(subject_ids: Iterable[str], n_val: int, n_test: int, *, method: str = "last",
-                  seed: int = 0) -> dict[str, str]:
+def assign_splits(
+    subject_ids: Iterable[str], n_val: int, n_test: int, *, method: str = "last", seed: int = 0
+) -> dict[str, str]:
     """``{subject_id: "train" | "val" | "test"}`` by ``method`` (module docstring; ``seed`` is
     used by ``random`` only); at least one training subject must remain."""
     if method not in METHODS:
@@ -39,8 +40,10 @@ def assign_splits(subject_ids: Iterable[str], n_val: int, n_test: int, *, method
     if n_val < 0 or n_test < 0:
         raise SplitError(f"split: n_val and n_test must be >= 0, got {n_val}, {n_test}")
     if len(ids) - n_val - n_test < 1:
-        raise SplitError(f"split: {len(ids)} subjects cannot hold {n_val} validation + {n_test} test subjects "
-                         "and still leave one to train on")
+        raise SplitError(
+            f"split: {len(ids)} subjects cannot hold {n_val} validation + {n_test} test subjects "
+            "and still leave one to train on"
+        )
     if method == "random":
         order = [ids[i] for i in np.random.default_rng([seed, _SPLIT_STREAM]).permutation(len(ids))]
     else:
@@ -61,5 +64,7 @@ def require_split(splits: Mapping[str, str], subject_id: str, allowed: Iterable[
     allowed = tuple(allowed)
     got = splits.get(subject_id)
     if got not in allowed:
-        raise SplitError(f"{purpose}: subject {subject_id} is in the {got or 'unknown'} split; "
-                         f"only {'/'.join(allowed)} subjects may be used")
+        raise SplitError(
+            f"{purpose}: subject {subject_id} is in the {got or 'unknown'} split; "
+            f"only {'/'.join(allowed)} subjects may be used"
+        )

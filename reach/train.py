@@ -26,9 +26,9 @@ from __future__ import annotations
 import os
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -78,9 +78,17 @@ class TrainSettings:
 def model_config(p) -> ReachNetConfig:
     """:class:`ReachNetConfig` from ``params.reach_net`` (input widths are set from the tokens)."""
     r = p.reach_net
-    return ReachNetConfig(pose_dim=r.pose_dim, pose_layers=r.pose_layers, pose_heads=r.pose_heads, dim=r.dim,
-                          layers=r.layers, heads=r.heads, mlp_ratio=r.mlp_ratio, ray_freqs=r.ray_freqs,
-                          dropout=r.dropout)
+    return ReachNetConfig(
+        pose_dim=r.pose_dim,
+        pose_layers=r.pose_layers,
+        pose_heads=r.pose_heads,
+        dim=r.dim,
+        layers=r.layers,
+        heads=r.heads,
+        mlp_ratio=r.mlp_ratio,
+        ray_freqs=r.ray_freqs,
+        dropout=r.dropout,
+    )
 
 
 def stage_settings(p, stage: int, rooms: tuple[str, ...] | None = None) -> TrainSettings:
@@ -88,11 +96,22 @@ def stage_settings(p, stage: int, rooms: tuple[str, ...] | None = None) -> Train
     t = p.train
     st = t.s1 if stage == 1 else t.s2
     lw = t.loss
-    return TrainSettings(stage=stage, steps=st.steps, sequences=t.sequences, frames=t.frames, cameras=st.cameras,
-                         lr=t.lr if st.lr is None else st.lr, weight_decay=t.weight_decay, grad_clip=t.grad_clip, seed=p.base.seed,
-                         threads=t.threads, val_every=t.val_every, ckpt_every=t.ckpt_every,
-                         weights=LossWeights(R=lw.R, T=lw.T, beta=lw.beta, theta=lw.theta, J=lw.J, C=lw.C),
-                         rooms=rooms)
+    return TrainSettings(
+        stage=stage,
+        steps=st.steps,
+        sequences=t.sequences,
+        frames=t.frames,
+        cameras=st.cameras,
+        lr=t.lr if st.lr is None else st.lr,
+        weight_decay=t.weight_decay,
+        grad_clip=t.grad_clip,
+        seed=p.base.seed,
+        threads=t.threads,
+        val_every=t.val_every,
+        ckpt_every=t.ckpt_every,
+        weights=LossWeights(R=lw.R, T=lw.T, beta=lw.beta, theta=lw.theta, J=lw.J, C=lw.C),
+        rooms=rooms,
+    )
 
 
 def ablation(p, name: str | None, cfg: ReachNetConfig, s: TrainSettings) -> tuple[ReachNetConfig, TrainSettings]:
@@ -120,8 +139,9 @@ def baseline_setup(p, name: str, regressor=None, body=None):
     cfg = cls()
     if name in ("hamer", "wilor") and regressor is not None:
         r = regressor.cfg
-        cfg = replace(cfg, crop_px=r.input_size, patch=r.patch, dim=r.dim, depth=r.depth, heads=r.heads,
-                      mlp_ratio=r.mlp_ratio)
+        cfg = replace(
+            cfg, crop_px=r.input_size, patch=r.patch, dim=r.dim, depth=r.depth, heads=r.heads, mlp_ratio=r.mlp_ratio
+        )
     if name.startswith("arcticnet") and body is not None:
         cfg = replace(cfg, widths=tuple(body.cfg.widths))
     s = stage_settings(p, 2)
@@ -130,9 +150,19 @@ def baseline_setup(p, name: str, regressor=None, body=None):
     return cfg, s
 
 
-def train_stage(p, stage: int, tokens_dir: Path, out: Path, curves: Path, *, ablation_name: str | None = None,
-                rooms: tuple[str, ...] | None = None, init: Path | None = None, resume: bool = False,
-                progress: bool = True) -> dict:
+def train_stage(
+    p,
+    stage: int,
+    tokens_dir: Path,
+    out: Path,
+    curves: Path,
+    *,
+    ablation_name: str | None = None,
+    rooms: tuple[str, ...] | None = None,
+    init: Path | None = None,
+    resume: bool = False,
+    progress: bool = True,
+) -> dict:
     """One REACH-Net stage as the params say (optionally an ablation, or some rooms only); stage
     2 starts from ``s1/model.pt`` beside ``out`` unless ``init`` or ``resume`` is given."""
     cfg, s = ablation(p, ablation_name, model_config(p), stage_settings(p, stage, rooms))
@@ -141,8 +171,17 @@ def train_stage(p, stage: int, tokens_dir: Path, out: Path, curves: Path, *, abl
     return train(tokens_dir, out, curves, cfg, s, init=init, resume=resume, progress=progress)
 
 
-def train_baseline(p, name: str, tokens_dir: Path, perception_dir: Path, out: Path, curves: Path, *,
-                   resume: bool = False, progress: bool = True) -> dict:
+def train_baseline(
+    p,
+    name: str,
+    tokens_dir: Path,
+    perception_dir: Path,
+    out: Path,
+    curves: Path,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+) -> dict:
     """Train the baseline ``name`` from the pretrained perception stand-in it starts from."""
     from reach.perception.backends import load_backend
 
@@ -152,8 +191,17 @@ def train_baseline(p, name: str, tokens_dir: Path, perception_dir: Path, out: Pa
     elif name.startswith("arcticnet"):
         body = load_backend("body", p.perception.body, perception_dir).body
     cfg, s = baseline_setup(p, name, regressor, body)
-    return train(tokens_dir, out, curves, cfg, s, resume=resume, progress=progress, model_name=name,
-                 pretrained=lambda m: m.load_pretrained(regressor=regressor, body=body))
+    return train(
+        tokens_dir,
+        out,
+        curves,
+        cfg,
+        s,
+        resume=resume,
+        progress=progress,
+        model_name=name,
+        pretrained=lambda m: m.load_pretrained(regressor=regressor, body=body),
+    )
 
 
 def _dist() -> tuple[int, int]:
@@ -176,8 +224,12 @@ def val_windows(takes: list[TakeTokens], s: TrainSettings, n_batches: int = 4) -
     labels (none: no validation loss)."""
     if not takes or not any(bool(t.labels["label_valid"].any()) for t in takes):
         return []
-    sampler = WindowSampler(takes, s.frames, min(s.cameras, min(len(t.cameras) for t in takes)),
-                            torch.Generator().manual_seed(10_000 + s.seed))
+    sampler = WindowSampler(
+        takes,
+        s.frames,
+        min(s.cameras, min(len(t.cameras) for t in takes)),
+        torch.Generator().manual_seed(10_000 + s.seed),
+    )
     return [sampler(s.sequences) for _ in range(n_batches)]
 
 
@@ -191,14 +243,18 @@ def val_scores(model: ReachNet, takes: list[TakeTokens], windows: list, layers, 
     model.eval()
     out = {}
     if windows:
-        out["val_loss"] = float(np.mean([float(reach_losses(model(w)[0], w, layers, s.weights)["total"]) for w in windows]))
+        out["val_loss"] = float(
+            np.mean([float(reach_losses(model(w)[0], w, layers, s.weights)["total"]) for w in windows])
+        )
     pa, ang = [], []
     for t in takes:
         v = t.labels["label_valid"].numpy()
         if not v.any():
             continue
         p = predict_reach_net(model, t, eval_cameras(t, s.cameras))
-        Jp = local_joints(layers, torch.as_tensor(p.hand_pose, dtype=torch.float32), torch.as_tensor(p.betas, dtype=torch.float32))
+        Jp = local_joints(
+            layers, torch.as_tensor(p.hand_pose, dtype=torch.float32), torch.as_tensor(p.betas, dtype=torch.float32)
+        )
         Jg = local_joints(layers, t.labels["label_hand_pose"], t.labels["label_betas"])
         pa.append(1000 * M.pa_mpjpe(Jp.numpy()[v], Jg.numpy()[v]))
         ang.append(M.joint_angle_error(p.hand_pose[v], t.labels["label_hand_pose"].numpy()[v]))
@@ -209,11 +265,19 @@ def val_scores(model: ReachNet, takes: list[TakeTokens], windows: list, layers, 
     return out
 
 
-def _save_state(path: Path, model: torch.nn.Module, name: str, opt, step: int, gen: torch.Generator, cfg,
-                s: TrainSettings) -> None:
-    payload = {"format": "reach-train-state", "model_name": name, "config": asdict(cfg),
-               "settings": to_jsonable(asdict(s)), "model": model.state_dict(), "optimizer": opt.state_dict(),
-               "step": step, "generator": gen.get_state()}
+def _save_state(
+    path: Path, model: torch.nn.Module, name: str, opt, step: int, gen: torch.Generator, cfg, s: TrainSettings
+) -> None:
+    payload = {
+        "format": "reach-train-state",
+        "model_name": name,
+        "config": asdict(cfg),
+        "settings": to_jsonable(asdict(s)),
+        "model": model.state_dict(),
+        "optimizer": opt.state_dict(),
+        "step": step,
+        "generator": gen.get_state(),
+    }
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
 
@@ -237,9 +301,19 @@ def load_reach_net(path: str | Path) -> tuple[ReachNet, dict]:
     return model, meta
 
 
-def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg, s: TrainSettings, *, init: Path | None = None,
-          resume: bool = False, progress: bool = True, model_name: str = MODEL_NAME,
-          pretrained: Callable[[torch.nn.Module], list[str]] | None = None) -> dict:
+def train(
+    tokens_dir: Path,
+    out: Path,
+    curves_dir: Path,
+    cfg,
+    s: TrainSettings,
+    *,
+    init: Path | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    model_name: str = MODEL_NAME,
+    pretrained: Callable[[torch.nn.Module], list[str]] | None = None,
+) -> dict:
     """Run one training stage of ``model_name`` (config ``cfg``); returns its summary (also
     ``out/summary.json``).
 
@@ -327,16 +401,33 @@ def train(tokens_dir: Path, out: Path, curves_dir: Path, cfg, s: TrainSettings, 
             curves(done, val)
         if rank == 0 and (done % s.ckpt_every == 0 or done == s.steps):
             _save_state(out / STATE_FILE, model, model_name, opt, done, gen, cfg, s)
-    summary = {"model": model_name, "pretrained": copied, "stage": s.stage, "steps": s.steps, "world_size": world,
-               "seconds": round(time.perf_counter() - t0, 2), "train_takes": len(train_takes),
-               "val_takes": len(val_takes), **last}
+    summary = {
+        "model": model_name,
+        "pretrained": copied,
+        "stage": s.stage,
+        "steps": s.steps,
+        "world_size": world,
+        "seconds": round(time.perf_counter() - t0, 2),
+        "train_takes": len(train_takes),
+        "val_takes": len(val_takes),
+        **last,
+    }
     if rank == 0:
         summary.update(val)  # the last step is always validated
         curves.close()
-        save_checkpoint(out / MODEL_FILE, model_name, cfg, model.state_dict(),
-                        meta={"model": model_name, "stage": s.stage, "settings": to_jsonable(asdict(s)), "train_subjects":
-                              sorted({t.subject for t in train_takes}), **{k: v for k, v in summary.items()
-                                                                              if isinstance(v, (int, float))}})
+        save_checkpoint(
+            out / MODEL_FILE,
+            model_name,
+            cfg,
+            model.state_dict(),
+            meta={
+                "model": model_name,
+                "stage": s.stage,
+                "settings": to_jsonable(asdict(s)),
+                "train_subjects": sorted({t.subject for t in train_takes}),
+                **{k: v for k, v in summary.items() if isinstance(v, (int, float))},
+            },
+        )
         write_json_atomic(out / "summary.json", summary)
     if world > 1:
         dist.barrier()

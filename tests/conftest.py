@@ -14,11 +14,20 @@ from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import box_from_keypoints
 from reach.synth.truth import interp_at
-from reach.tokens.build import TokenOptions, run_tokens
 from reach.synth.twin import synthesize
+from reach.tokens.build import TokenOptions, run_tokens
 
-TINY_TWIN = {"n_subjects": 3, "activities_per_take": 1, "duration_s": 0.8, "fps": 10.0, "room_width": 192,
-             "room_height": 144, "chest_size": 160, "strobe_lead_s": 0.5, "n_room_cameras": 3}
+TINY_TWIN = {
+    "n_subjects": 3,
+    "activities_per_take": 1,
+    "duration_s": 0.8,
+    "fps": 10.0,
+    "room_width": 192,
+    "room_height": 144,
+    "chest_size": 160,
+    "strobe_lead_s": 0.5,
+    "n_room_cameras": 3,
+}
 
 
 @pytest.fixture(scope="session")
@@ -40,11 +49,24 @@ def tokenised(tiny_twin, tmp_path_factory):
     run_sync(caps, tmp / "sync", workers=1)
     torch.manual_seed(0)
     body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
-    reg = hr.HandRegressor(hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6)).eval()
+    reg = hr.HandRegressor(
+        hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6)
+    ).eval()
     body2d = _oracle_body2d(root, caps, body.cfg)
     out = tmp / "tokens"
-    manifest = run_tokens(caps, tmp / "sync", None, root / "truth", out, body, reg, TokenOptions(labels="truth"),
-                          n_val=1, n_test=1, body2d=body2d)
+    manifest = run_tokens(
+        caps,
+        tmp / "sync",
+        None,
+        root / "truth",
+        out,
+        body,
+        reg,
+        TokenOptions(labels="truth"),
+        n_val=1,
+        n_test=1,
+        body2d=body2d,
+    )
     return root, tmp, out, manifest, body2d
 
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from reach.body.hand import HandLayer, build_reach_hand
 from reach.arctic import reader as A
+from reach.body.hand import HandLayer, build_reach_hand
 from reach.io.errors import CaptureError
 from reach.synth import arctic as S
 
@@ -78,9 +78,12 @@ def test_gt_joints_are_the_joints_the_twin_rendered(twin):
         m = motion[side]
         layer = HandLayer(build_reach_hand(side, 0.18, 0.085), flat_hand_mean=True, dtype=torch.float64)
         with torch.no_grad():
-            J = layer(torch.as_tensor(m["rot"]), torch.as_tensor(m["pose"]),
-                      torch.as_tensor(np.broadcast_to(m["shape"], (N_FRAMES, 10)).copy()),
-                      torch.as_tensor(m["trans"])).joints.numpy()
+            J = layer(
+                torch.as_tensor(m["rot"]),
+                torch.as_tensor(m["pose"]),
+                torch.as_tensor(np.broadcast_to(m["shape"], (N_FRAMES, 10)).copy()),
+                torch.as_tensor(m["trans"]),
+            ).joints.numpy()
         # the file holds float32: the joints agree to a few micrometres
         assert np.abs(labels["label_joints"][:, h] - J).max() < 2e-5
         assert np.abs(labels["label_hand_pose"][:, h] - m["pose"]).max() < 1e-5  # flat-hand-mean labels
@@ -149,6 +152,7 @@ def test_3x3_world2cam(copy):
 def test_nan_in_intrinsics(copy):
     def nan(s):
         s["intris_mat"][2][0][0] = float("nan")
+
     _edit_misc(copy, nan)
     _misc_error(copy, r"s01.intris_mat.*non-finite.*\[2, 0, 0\]")
 

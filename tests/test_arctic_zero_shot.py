@@ -13,14 +13,15 @@ import pandas as pd
 import pytest
 import torch
 import yaml
+from fake_tokens import write_tokens
 from typer.testing import CliRunner
 
+from reach.arctic import reader as A
 from reach.arctic import zero_shot as R
 from reach.body.hand import HandLayer, build_reach_hand
 from reach.cli import app
 from reach.evaluate import mean_pose_model, predict_reach_net
 from reach.geometry.rotations import matrix_to_axis_angle
-from reach.arctic import reader as A
 from reach.io.errors import CheckpointError
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
 from reach.perception import body_model as bm
@@ -32,17 +33,24 @@ from reach.synth.arctic import write_arctic_twin
 from reach.tokens.dataset import load_tokens
 from reach.train import MODEL_FILE, load_reach_net
 
-from fake_tokens import write_tokens
-
 VIEWS = (1, 5)
-KEYS = {"mpjpe_ra_mm", "mpjpe_ra_mm_std", "pa_mpjpe_mm", "mean_pose_mpjpe_ra_mm", "n_frames", "n_sequences", "n_views",
-        "person_share"}
+KEYS = {
+    "mpjpe_ra_mm",
+    "mpjpe_ra_mm_std",
+    "pa_mpjpe_mm",
+    "mean_pose_mpjpe_ra_mm",
+    "n_frames",
+    "n_sequences",
+    "n_views",
+    "person_share",
+}
 
 
 def _net(path: Path, body_dim: int, hand_dim: int) -> Path:
     torch.manual_seed(1)
-    cfg = ReachNetConfig(body_dim=body_dim, hand_dim=hand_dim, pose_dim=16, pose_layers=1, pose_heads=2, dim=32,
-                         layers=1, heads=4)
+    cfg = ReachNetConfig(
+        body_dim=body_dim, hand_dim=hand_dim, pose_dim=16, pose_layers=1, pose_heads=2, dim=32, layers=1, heads=4
+    )
     net = ReachNet(cfg)
     with torch.no_grad():  # the heads start at zero: make the untrained model's outputs depend on its inputs
         for head in (net.hand_head, net.view_head):
@@ -66,27 +74,47 @@ def setup(tmp_path_factory):
     for name, model in (("person_detector", detector), ("body", body), ("hand_regressor", reg)):
         save_checkpoint(perception / CHECKPOINTS[name], name, model.cfg, model.state_dict(), {})
     ckpt = _net(tmp / "net" / MODEL_FILE, 12, 6)
-    tokens = write_tokens(tmp / "tokens", {"t0": ("train", "room_a"), "t1": ("train", "room_b"),
-                                           "t2": ("test", "room_a")})
+    tokens = write_tokens(
+        tmp / "tokens", {"t0": ("train", "room_a"), "t1": ("train", "room_b"), "t2": ("test", "room_a")}
+    )
     params = tmp / "params.yaml"
     params.write_text(yaml.safe_dump({"arctic": {"root": str(root), "views": list(VIEWS)}}))
-    args = ["arctic", "--params", str(params), "--checkpoint", str(ckpt), "--perception", str(perception),
-            "--tokens", str(tokens), "--out", str(tmp / "out"), "--metrics", str(tmp / "metrics.json")]
+    args = [
+        "arctic",
+        "--params",
+        str(params),
+        "--checkpoint",
+        str(ckpt),
+        "--perception",
+        str(perception),
+        "--tokens",
+        str(tokens),
+        "--out",
+        str(tmp / "out"),
+        "--metrics",
+        str(tmp / "metrics.json"),
+    ]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output + repr(res.exception)
     return tmp, root, perception, ckpt, tokens, res
 
 
 def test_outputs_and_metric_keys(setup):
-    tmp, root, *_ , res = setup
+    tmp, root, *_, res = setup
     m = json.loads((tmp / "metrics.json").read_text())
     assert set(m) == KEYS
     assert m["n_sequences"] == 2 and m["n_views"] == 2 and m["n_frames"] == 6
     assert m["person_share"] == 1.0  # the stand-in detector fires everywhere
     assert 0 < m["pa_mpjpe_mm"] < m["mpjpe_ra_mm"] < 500 and m["mean_pose_mpjpe_ra_mm"] > 0
     frames = pd.read_parquet(tmp / "out" / "per_frame.parquet")
-    assert list(frames.columns[:6]) == ["subject", "sequence", "frame", "mpjpe_ra_mm", "pa_mpjpe_mm",
-                                        "mean_pose_mpjpe_ra_mm"]
+    assert list(frames.columns[:6]) == [
+        "subject",
+        "sequence",
+        "frame",
+        "mpjpe_ra_mm",
+        "pa_mpjpe_mm",
+        "mean_pose_mpjpe_ra_mm",
+    ]
     assert len(frames) == 6 and set(frames["sequence"]) == {"box_grab_01", "box_grab_02"}
     assert (frames["views_ok"] == 2).all()
     seqs = pd.read_parquet(tmp / "out" / "per_sequence.parquet")
@@ -106,10 +134,20 @@ def _naive_ra(pred, hands_pose, betas, mano) -> np.ndarray:
             flat = HandLayer(data[side], flat_hand_mean=True, dtype=torch.float64)
             gt_layer = HandLayer(data[side], flat_hand_mean=False, dtype=torch.float64)  # the file's convention
             with torch.no_grad():
-                p = flat(matrix_to_axis_angle(torch.as_tensor(pred[k, h]))[None], torch.as_tensor(hands_pose[k, h])[None],
-                         torch.as_tensor(betas[k, h])[None]).joints[0].numpy()
-                g = gt_layer(*(torch.as_tensor(mano[side][x][k])[None] for x in ("rot", "pose", "shape", "trans"))
-                             ).joints[0].numpy()
+                p = (
+                    flat(
+                        matrix_to_axis_angle(torch.as_tensor(pred[k, h]))[None],
+                        torch.as_tensor(hands_pose[k, h])[None],
+                        torch.as_tensor(betas[k, h])[None],
+                    )
+                    .joints[0]
+                    .numpy()
+                )
+                g = (
+                    gt_layer(*(torch.as_tensor(mano[side][x][k])[None] for x in ("rot", "pose", "shape", "trans")))
+                    .joints[0]
+                    .numpy()
+                )
             p, g = p - p[0], g - g[0]
             errs.append(np.mean([np.linalg.norm(p[j] - g[j]) for j in range(21)]))
         out.append(1000 * sum(errs) / len(errs))
@@ -127,8 +165,9 @@ def test_the_metric_equals_a_naive_recomputation(setup):
     mean = mean_pose_model(load_tokens(tokens, ("train",)))
     for q in ("box_grab_01", "box_grab_02"):
         mano = A.read_mano(root, "s01", q)
-        take, _ = R.sequence_tokens(root, "s01", q, misc["s01"], VIEWS, A.gt_labels(mano, hands), body, reg,
-                                    conf_min=0.3, crop_px=32)
+        take, _ = R.sequence_tokens(
+            root, "s01", q, misc["s01"], VIEWS, A.gt_labels(mano, hands), body, reg, conf_min=0.3, crop_px=32
+        )
         p = predict_reach_net(net, take, np.arange(2))
         got = frames[frames["sequence"] == q].sort_values("frame")
         assert np.allclose(got["mpjpe_ra_mm"], _naive_ra(p.O_world, p.hand_pose, p.betas, mano), atol=1e-3)
@@ -176,9 +215,24 @@ def test_cli_malformed_misc_is_one_line_exit_1(setup, tmp_path):
     shutil.copytree(setup[1], root)
     (root / "meta" / "misc.json").write_text('{"s01": ')
     (tmp_path / "params.yaml").write_text("{}\n")
-    proc = subprocess.run([sys.executable, "-m", "reach.cli", "arctic", "--root", str(root), "--out",
-                           str(tmp_path / "out"), "--metrics", str(tmp_path / "m.json")],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "reach.cli",
+            "arctic",
+            "--root",
+            str(root),
+            "--out",
+            str(tmp_path / "out"),
+            "--metrics",
+            str(tmp_path / "m.json"),
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 1
     assert proc.stderr.strip().count("\n") == 0
     assert proc.stderr.startswith("reach arctic: error: ") and "misc.json: invalid JSON" in proc.stderr

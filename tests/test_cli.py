@@ -100,8 +100,13 @@ def test_sigterm_leaves_no_partial_output(tmp_path):
     params = yaml.safe_load((ROOT / "params.yaml").read_text())
     params["synth"].update(n_subjects=3, duration_s=3.0, fps=10.0, room_width=160, room_height=120, chest_size=128)
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
-    proc = subprocess.Popen(REACH + ["synth", "--captures", "out/c", "--truth", "out/t", "--workers", "1"],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        REACH + ["synth", "--captures", "out/c", "--truth", "out/t", "--workers", "1"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     # interrupt mid-write: once the staging directories hold a first file, with takes still to go
     deadline = time.monotonic() + 120
     while proc.poll() is None and time.monotonic() < deadline:

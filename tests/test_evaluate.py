@@ -16,9 +16,13 @@ from reach.tokens.dataset import load_tokens
 
 def _truth_predictions(take) -> E.Predictions:
     lab = take.labels
-    return E.Predictions(hand_pose=lab["label_hand_pose"].double().numpy(), betas=lab["label_betas"].double().numpy(),
-                         O_world=axis_angle_to_matrix(lab["label_global_orient"].double()).numpy(),
-                         wrist=lab["label_joints"][:, :, 0].double().numpy(), cameras=[0, 1])
+    return E.Predictions(
+        hand_pose=lab["label_hand_pose"].double().numpy(),
+        betas=lab["label_betas"].double().numpy(),
+        O_world=axis_angle_to_matrix(lab["label_global_orient"].double()).numpy(),
+        wrist=lab["label_joints"][:, :, 0].double().numpy(),
+        cameras=[0, 1],
+    )
 
 
 def test_the_truth_scores_zero(tokenised):
@@ -28,8 +32,14 @@ def test_the_truth_scores_zero(tokenised):
     assert len(df) == 2 * take.n_frames and set(df["hand"]) == {"left", "right"}
     # the labels are the truth's parameters interpolated at the frame times (float32), the truth's
     # joints are interpolated joints: the two differ by a fraction of a millimetre between samples
-    for m, tol in (("pa_mpjpe_mm", 0.5), ("mpjpe_mm", 0.5), ("wrist_mm", 0.05), ("joint_angle_deg", 0.01),
-                   ("global_orient_deg", 0.05), ("accel_mm_s2", 100.0)):
+    for m, tol in (
+        ("pa_mpjpe_mm", 0.5),
+        ("mpjpe_mm", 0.5),
+        ("wrist_mm", 0.05),
+        ("joint_angle_deg", 0.01),
+        ("global_orient_deg", 0.05),
+        ("accel_mm_s2", 100.0),
+    ):
         v = df[m].to_numpy(float)
         assert np.nanmax(v) < tol, m
     assert set(df["bin"]) <= {"near", "medium", "distant"}
@@ -71,8 +81,15 @@ def test_per_clip_means_match_a_naive_loop():
     for take in ("a", "b"):
         for f in range(31):
             for hand in ("left", "right"):
-                rows.append({"take": take, "time_ref": 10.0 + f / 15, "hand": hand, "distance_m": 3 + rng.random(),
-                             **{m: rng.random() for m in E.METRICS}})
+                rows.append(
+                    {
+                        "take": take,
+                        "time_ref": 10.0 + f / 15,
+                        "hand": hand,
+                        "distance_m": 3 + rng.random(),
+                        **{m: rng.random() for m in E.METRICS},
+                    }
+                )
     df = pd.DataFrame(rows)
     clips = E.per_clip(df, 1.0)
     for (take, clip), g in clips.groupby(["take", "clip"]):
@@ -84,9 +101,18 @@ def test_per_clip_means_match_a_naive_loop():
 
 
 def test_summary_has_the_same_flat_keys_for_every_model(tmp_path):
-    df = pd.DataFrame({"take": "a", "time_ref": np.arange(8) / 4, "hand": "left", "distance_m": [2, 3, 5, 6, 7, 9, 9, 9],
-                       **{m: np.arange(8, dtype=float) for m in E.METRICS}})
-    df["bin"] = pd.cut(df["distance_m"], [0, 4, 8, np.inf], labels=["near", "medium", "distant"], right=False).astype(str)
+    df = pd.DataFrame(
+        {
+            "take": "a",
+            "time_ref": np.arange(8) / 4,
+            "hand": "left",
+            "distance_m": [2, 3, 5, 6, 7, 9, 9, 9],
+            **{m: np.arange(8, dtype=float) for m in E.METRICS},
+        }
+    )
+    df["bin"] = pd.cut(df["distance_m"], [0, 4, 8, np.inf], labels=["near", "medium", "distant"], right=False).astype(
+        str
+    )
     s = E.write_evaluation("x", df, 1.0, tmp_path / "eval", tmp_path / "x.json")
     saved = json.loads((tmp_path / "x.json").read_text())
     assert "model" not in saved and saved["n_samples"] == 8 and saved["n_clips"] == 2 and saved["wrist_share"] == 1.0

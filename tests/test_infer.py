@@ -26,11 +26,19 @@ def trained(tokenised, tmp_path_factory):
     _, _, tokens, manifest, body2d = tokenised
     out = tmp_path_factory.mktemp("net")
     cfg = ReachNetConfig(pose_dim=16, pose_layers=1, pose_heads=2, dim=32, layers=1, heads=4)
-    train(tokens, out, out / "curves", cfg, TrainSettings(steps=3, sequences=2, frames=2, cameras=2, threads=1),
-          progress=False)
+    train(
+        tokens,
+        out,
+        out / "curves",
+        cfg,
+        TrainSettings(steps=3, sequences=2, frames=2, cameras=2, threads=1),
+        progress=False,
+    )
     torch.manual_seed(0)  # the backbones the tokens were made with (same seed, same architecture)
     body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
-    reg = hr.HandRegressor(hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6)).eval()
+    reg = hr.HandRegressor(
+        hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6)
+    ).eval()
     return load_reach_net(out / MODEL_FILE)[0], SimpleNamespace(body=body), reg, body2d, manifest
 
 
@@ -38,8 +46,11 @@ def trained(tokenised, tmp_path_factory):
 def test_infer_on_an_unseen_take(tokenised, trained, tmp_path, n_cameras):
     root = tokenised[0]
     net, body, reg, body2d, manifest = trained
-    take = next(t for t in sorted((root / "captures").iterdir())
-                if manifest["splits"][load_capture(t).take.subject_id] == "test")
+    take = next(
+        t
+        for t in sorted((root / "captures").iterdir())
+        if manifest["splits"][load_capture(t).take.subject_id] == "test"
+    )
     local = tmp_path / "captures" / take.name  # the capture alone: no truth, no annotations beside it
     shutil.copytree(take, local)
     cams = load_capture(local).room_camera_ids[:n_cameras]
@@ -82,9 +93,13 @@ def test_body2d_of_the_selected_cameras_only(tiny_twin):
 
         def __call__(self, frames):
             B = len(frames)
-            return RoomBody(person_box=np.full((B, 4), np.nan), person_score=np.zeros(B),
-                            keypoints=np.zeros((B, 17, 3)), seg=np.zeros((B, 48, 36), np.uint8),
-                            regions=np.full((B, 4), np.nan))
+            return RoomBody(
+                person_box=np.full((B, 4), np.nan),
+                person_score=np.zeros(B),
+                keypoints=np.zeros((B, 17, 3)),
+                seg=np.zeros((B, 48, 36), np.uint8),
+                regions=np.full((B, 4), np.nan),
+            )
 
     take = sorted((tiny_twin[0] / "captures").iterdir())[0]
     cams = load_capture(take).room_camera_ids

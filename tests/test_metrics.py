@@ -122,8 +122,7 @@ def test_joint_angle_error_matches_loop():
         if not valid[i] or not np.all(np.isfinite(pred[i])):
             continue
         angles = [
-            (Rotation.from_matrix(pred[i, j]).inv() * Rotation.from_matrix(gt[i, j])).magnitude()
-            for j in range(15)
+            (Rotation.from_matrix(pred[i, j]).inv() * Rotation.from_matrix(gt[i, j])).magnitude() for j in range(15)
         ]
         ref[i] = np.degrees(sum(angles) / 15)
     got = M.joint_angle_error(pred, gt, valid)
@@ -165,7 +164,9 @@ def test_acceleration_error_matches_loop():
     got = M.acceleration_error(pred, gt, valid=valid)
     np.testing.assert_allclose(got, ref, rtol=1e-12, equal_nan=True)
     assert np.isnan(got[0, 2:5]).all() and np.isnan(got[1, 0]) and np.isfinite(got[1, 1])
-    np.testing.assert_allclose(M.acceleration_error(pred, gt, fps=30.0, valid=valid), ref * 900.0, rtol=1e-12, equal_nan=True)
+    np.testing.assert_allclose(
+        M.acceleration_error(pred, gt, fps=30.0, valid=valid), ref * 900.0, rtol=1e-12, equal_nan=True
+    )
 
 
 def test_pck_matches_loop():

@@ -6,8 +6,17 @@ from pathlib import Path
 import pytest
 import yaml
 
-from reach.params import (Params, ParamsError, apply_profile, check_profile, flatten, load_params, parse_params,
-                          read_yaml, to_plain)
+from reach.params import (
+    Params,
+    ParamsError,
+    apply_profile,
+    check_profile,
+    flatten,
+    load_params,
+    parse_params,
+    read_yaml,
+    to_plain,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -70,12 +79,18 @@ def test_profile_replaces_whole_sections():
     assert parse_params(merged).train.s2.lr == base["train"]["s2"]["lr"]  # stated by the profile, not kept
 
 
-@pytest.mark.parametrize("profile, message", [
-    ({"train": {"lr": 2e-5}}, "train: a profile states every key of each section it names; missing train.sequences"),
-    ({"train": {**to_plain(Params())["train"], "s2": {"steps": 5, "cameras": 2}}}, "missing train.s2.lr"),
-    ({"ablations": {"no_body": {"use_body": False}}}, "missing ablations.no_body.cameras"),
-    ({"bogus": {}}, "bogus: unknown key"),
-])
+@pytest.mark.parametrize(
+    "profile, message",
+    [
+        (
+            {"train": {"lr": 2e-5}},
+            "train: a profile states every key of each section it names; missing train.sequences",
+        ),
+        ({"train": {**to_plain(Params())["train"], "s2": {"steps": 5, "cameras": 2}}}, "missing train.s2.lr"),
+        ({"ablations": {"no_body": {"use_body": False}}}, "missing ablations.no_body.cameras"),
+        ({"bogus": {}}, "bogus: unknown key"),
+    ],
+)
 def test_partial_profile_is_refused(profile, message):
     """The demo's stage-2 rate once outlived the paper profile's train.lr through a recursive merge."""
     with pytest.raises(ParamsError, match="^p.yaml: ") as err:
@@ -103,13 +118,16 @@ def test_flatten():
     assert flatten({"a": {"b": 5, "c": 2}, "d": [2, 3]}) == {"a.b": 5, "a.c": 2, "d": [2, 3]}
 
 
-@pytest.mark.parametrize("raw, key", [
-    ({"ablations": {"x; rm -rf ~": {}}}, "ablations"),
-    ({"ablations": {"../escape": {}}}, "ablations"),
-    ({"ablations": {"no_body\n": {}}}, "ablations"),
-    ({"cross_room": {"train_room": "$(id)"}}, "cross_room.train_room"),
-    ({"synth": {"rooms": ["living_a", "living b"]}}, "synth.rooms[1]"),
-])
+@pytest.mark.parametrize(
+    "raw, key",
+    [
+        ({"ablations": {"x; rm -rf ~": {}}}, "ablations"),
+        ({"ablations": {"../escape": {}}}, "ablations"),
+        ({"ablations": {"no_body\n": {}}}, "ablations"),
+        ({"cross_room": {"train_room": "$(id)"}}, "cross_room.train_room"),
+        ({"synth": {"rooms": ["living_a", "living b"]}}, "synth.rooms[1]"),
+    ],
+)
 def test_names_that_reach_shell_commands_and_paths_are_identifiers(raw, key):
     """Variant names become dvc stage names, `${key}` words of shell commands and paths under
     pipeline/; rooms become paths and --room arguments."""

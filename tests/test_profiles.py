@@ -77,10 +77,12 @@ PAPER = [
 IMPROVED = {"triangulate.method": "consensus", "triangulate.min_views": 3, "chest_pose.pose_graph": True}
 
 #: keys profiles/paper-smoke.yaml may change: counts, sizes, durations, steps, and one label source
-SMOKE_MAY_CHANGE = re.compile(r"synth\.(n_subjects|takes_per_subject|activities_per_take|duration_s|n_room_cameras|"
-                              r"room_width|room_height|chest_size|max_start_offset_s)|synth_arctic\..*|split\.n_(val|test)|"
-                              r"perception\.(\w+_steps|batch|hand_regressor_batch)|annotation_accuracy\.n_manual|"
-                              r"train\.(sequences|val_every|ckpt_every|s[12]\.steps)|tokens\.labels")
+SMOKE_MAY_CHANGE = re.compile(
+    r"synth\.(n_subjects|takes_per_subject|activities_per_take|duration_s|n_room_cameras|"
+    r"room_width|room_height|chest_size|max_start_offset_s)|synth_arctic\..*|split\.n_(val|test)|"
+    r"perception\.(\w+_steps|batch|hand_regressor_batch)|annotation_accuracy\.n_manual|"
+    r"train\.(sequences|val_every|ckpt_every|s[12]\.steps)|tokens\.labels"
+)
 
 
 def _merged(*names: str) -> dict:
@@ -140,17 +142,23 @@ def test_the_papers_split_is_40_5_5_at_random():
     splits = assign_splits(ids, 5, 5, method="random", seed=0)
     assert sorted(splits.values()).count("train") == 40 and list(splits.values()).count("test") == 5
     test = sorted(s for s, v in splits.items() if v == "test")
-    assert test != ids[-5:] and test == sorted(s for s, v in assign_splits(ids[::-1], 5, 5, method="random",
-                                                                            seed=0).items() if v == "test")
+    assert test != ids[-5:] and test == sorted(
+        s for s, v in assign_splits(ids[::-1], 5, 5, method="random", seed=0).items() if v == "test"
+    )
     assert test != sorted(s for s, v in assign_splits(ids, 5, 5, method="random", seed=1).items() if v == "test")
 
 
 def test_docs_print_the_paper_profile_as_reach_params_show_does():
     """docs/paper-profile.md carries the output of `reach params show --profile profiles/paper.yaml`."""
-    shown = subprocess.run([sys.executable, "-m", "reach.cli", "params", "show", "--profile", "profiles/paper.yaml"],
-                           cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    shown = subprocess.run(
+        [sys.executable, "-m", "reach.cli", "params", "show", "--profile", "profiles/paper.yaml"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     doc = (ROOT / "docs" / "paper-profile.md").read_text()
     block = re.search(r"<!-- params show -->\n```yaml\n(.*?)```", doc, re.S)
     assert block is not None and block.group(1) == shown
-    for key, _, where in PAPER:
+    for key, _, _where in PAPER:
         assert f"`{key}`" in doc, key

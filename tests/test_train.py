@@ -20,8 +20,9 @@ TAKES = {"a": ("train", "room_a"), "b": ("train", "room_b"), "c": ("train", "roo
 
 
 def _settings(**kw):
-    base = dict(stage=1, steps=6, sequences=4, frames=3, cameras=3, lr=3e-3, threads=1, val_every=3, ckpt_every=3,
-                log_every=1)
+    base = dict(
+        stage=1, steps=6, sequences=4, frames=3, cameras=3, lr=3e-3, threads=1, val_every=3, ckpt_every=3, log_every=1
+    )
     return TrainSettings(**{**base, **kw})
 
 
@@ -70,19 +71,34 @@ def test_resume_continues_bit_for_bit(tokens, tmp_path):
 def test_stage_two_starts_from_stage_one(tokens, tmp_path):
     train(tokens, tmp_path / "s1", tmp_path / "c1", CFG, _settings(steps=3), progress=False)
     other = ReachNetConfig(dim=64, heads=4)  # ignored: stage 2 keeps stage 1's architecture
-    s = train(tokens, tmp_path / "s2", tmp_path / "c2", other, _settings(stage=2, steps=2, cameras=2),
-              init=tmp_path / "s1" / MODEL_FILE, progress=False)
+    s = train(
+        tokens,
+        tmp_path / "s2",
+        tmp_path / "c2",
+        other,
+        _settings(stage=2, steps=2, cameras=2),
+        init=tmp_path / "s1" / MODEL_FILE,
+        progress=False,
+    )
     model, meta = load_reach_net(tmp_path / "s2" / MODEL_FILE)
     assert model.cfg.dim == 32 and meta["stage"] == 2 and s["stage"] == 2
     (tmp_path / "bad.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="bad.pt"):
-        train(tokens, tmp_path / "s2b", tmp_path / "c3", CFG, _settings(stage=2), init=tmp_path / "bad.pt",
-              progress=False)
+        train(
+            tokens, tmp_path / "s2b", tmp_path / "c3", CFG, _settings(stage=2), init=tmp_path / "bad.pt", progress=False
+        )
 
 
 def _ddp_worker(rank, world, port, tokens, out):
-    os.environ.update({"MASTER_ADDR": "127.0.0.1", "MASTER_PORT": str(port), "RANK": str(rank),
-                       "WORLD_SIZE": str(world), "LOCAL_RANK": str(rank)})
+    os.environ.update(
+        {
+            "MASTER_ADDR": "127.0.0.1",
+            "MASTER_PORT": str(port),
+            "RANK": str(rank),
+            "WORLD_SIZE": str(world),
+            "LOCAL_RANK": str(rank),
+        }
+    )
     try:
         train(tokens, out, out.parent / "ddp_curves", CFG, _settings(steps=3, val_every=100), progress=False)
     finally:
@@ -94,8 +110,9 @@ def test_ddp_on_two_cpu_processes_matches_one_process(tokens_all_ok, tmp_path):
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
     mp.spawn(_ddp_worker, args=(2, port, tokens_all_ok, tmp_path / "ddp"), nprocs=2, join=True)
-    single = train(tokens_all_ok, tmp_path / "one", tmp_path / "c1", CFG, _settings(steps=3, val_every=100),
-                   progress=False)
+    single = train(
+        tokens_all_ok, tmp_path / "one", tmp_path / "c1", CFG, _settings(steps=3, val_every=100), progress=False
+    )
     ddp = json.loads((tmp_path / "ddp" / "summary.json").read_text())
     assert ddp["world_size"] == 2 and single["world_size"] == 1
     assert ddp["loss_total"] == pytest.approx(single["loss_total"], rel=1e-4)
@@ -112,13 +129,17 @@ def test_cli_errors_name_the_file(tokens, tmp_path):
     from reach.cli import app
 
     runner = CliRunner()
-    res = runner.invoke(app, ["train", "--tokens", str(tmp_path / "none"), "--out", str(tmp_path / "o"),
-                              "--curves", str(tmp_path / "c")])
+    res = runner.invoke(
+        app,
+        ["train", "--tokens", str(tmp_path / "none"), "--out", str(tmp_path / "o"), "--curves", str(tmp_path / "c")],
+    )
     assert res.exit_code == 1 and "no tokens" in res.output and str(tmp_path / "none") in res.output
     train(tokens, tmp_path / "s1", tmp_path / "c1", CFG, _settings(steps=1), progress=False)
     other = write_tokens(tmp_path / "wide", TAKES, body_dim=24)
-    res = runner.invoke(app, ["evaluate", "x", "--checkpoint", str(tmp_path / "s1" / MODEL_FILE), "--tokens",
-                              str(other), "--split", "val"])
+    res = runner.invoke(
+        app,
+        ["evaluate", "x", "--checkpoint", str(tmp_path / "s1" / MODEL_FILE), "--tokens", str(other), "--split", "val"],
+    )
     assert res.exit_code == 1 and "model.pt" in res.output and "body_dim 16 vs 24" in res.output
 
 

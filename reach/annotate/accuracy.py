@@ -35,9 +35,9 @@ import numpy as np
 
 from reach import metrics as M
 from reach.annotate.chest_pose import trajectory_errors
+from reach.annotate.hand_keypoint import WRIST
 from reach.annotate.sync import read_time_model, sync_errors_ms
 from reach.geometry.rotations import axis_angle_to_matrix
-from reach.annotate.hand_keypoint import WRIST
 from reach.geometry.triangulate import triangulate_rays_dlt
 from reach.io.atomic import atomic_file, write_json_atomic
 from reach.io.capture import load_capture, read_json
@@ -56,15 +56,29 @@ def angular_velocity_deg(pose: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(cos)).mean(-1)
 
 
-def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, ann: Path, rng, n_manual: int,
-               click_noise_px: float, click_reference_width_px: int, clear_px: int) -> dict:
+def _take_rows(
+    cap_dir: Path,
+    truth: Path,
+    sync: Path,
+    chest: Path,
+    tri: Path,
+    ann: Path,
+    rng,
+    n_manual: int,
+    click_noise_px: float,
+    click_reference_width_px: int,
+    clear_px: int,
+) -> dict:
     cap = load_capture(cap_dir)
     take = cap.take.take_id
     model = read_time_model(sync, take)
     clocks = read_json(truth / take / "clocks.json")
-    out: dict = {"sync_ms": [v for v in sync_errors_ms(model, clocks).values() if np.isfinite(v)],
-                 "subject": cap.subject.subject_id, "hand_size": (cap.subject.hand_length_m, cap.subject.hand_width_m),
-                 "reference": {}}
+    out: dict = {
+        "sync_ms": [v for v in sync_errors_ms(model, clocks).values() if np.isfinite(v)],
+        "subject": cap.subject.subject_id,
+        "hand_size": (cap.subject.hand_length_m, cap.subject.hand_width_m),
+        "reference": {},
+    }
     # chest trajectories
     tf = read_arrays(truth / take / "frames")
     poses = read_arrays(chest / take / "poses")
@@ -104,8 +118,12 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
             out["pa"] += list(1000 * M.pa_mpjpe(A[f"{s}_joints"][valid], gt_j[valid]))
             out["angle"] += list(M.joint_angle_error(A[f"{s}_hand_pose"][valid], gt_pose[valid]))
         # what the training labels' mean pose needs on the same frames (see _mean_pose_errors)
-        out["reference"][s] = {"pose": A[f"{s}_hand_pose"][valid], "betas": A[f"{s}_betas"][valid],
-                               "truth_joints": gt_j[valid], "truth_pose": gt_pose[valid]}
+        out["reference"][s] = {
+            "pose": A[f"{s}_hand_pose"][valid],
+            "betas": A[f"{s}_betas"][valid],
+            "truth_joints": gt_j[valid],
+            "truth_pose": gt_pose[valid],
+        }
         run = valid[1:] & valid[:-1]
         if run.any():
             out["vel_ann"] += list(angular_velocity_deg(A[f"{s}_hand_pose"])[run])
@@ -118,7 +136,7 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
         cams = {c: cap.room_camera(c) for c in cap.room_camera_ids}
         for i in pick:
             s, k = manual_pool[i]
-            gt = interp_at(hands["time"], hands[f"{s}_joints"], t_true[k:k + 1])[0]
+            gt = interp_at(hands["time"], hands[f"{s}_joints"], t_true[k : k + 1])[0]
             origins, dirs = [], []
             for cam_id, cam in cams.items():
                 f = _nearest_truth_frame(tf, cam_id, t_true[k])
@@ -136,8 +154,9 @@ def _take_rows(cap_dir: Path, truth: Path, sync: Path, chest: Path, tri: Path, a
     return out
 
 
-def simulated_clicks(camera, joints: np.ndarray, rng: np.random.Generator, noise_px: float,
-                     reference_width_px: int) -> np.ndarray:
+def simulated_clicks(
+    camera, joints: np.ndarray, rng: np.random.Generator, noise_px: float, reference_width_px: int
+) -> np.ndarray:
     """A person's clicks on ``joints (J, 3)`` (m, world) in one view: their projections ``(J, 2)``
     px plus Gaussian noise of ``noise_px`` at an image ``reference_width_px`` wide, scaled to
     ``camera.width`` (the same share of the hand at any resolution)."""
@@ -153,9 +172,18 @@ def _nearest_truth_frame(tf: dict, camera: str, t: float) -> int | None:
     return int(i)
 
 
-HELD_OUT_KEYS = ("annotation_mpjpe_mm", "annotation_pa_mpjpe_mm", "annotation_joint_angle_deg",
-                 "mean_pose_pa_mpjpe_mm", "mean_pose_joint_angle_deg", "manual_frames", "manual_mpjpe_mm",
-                 "manual_pa_mpjpe_mm", "coverage_left", "coverage_right")
+HELD_OUT_KEYS = (
+    "annotation_mpjpe_mm",
+    "annotation_pa_mpjpe_mm",
+    "annotation_joint_angle_deg",
+    "mean_pose_pa_mpjpe_mm",
+    "mean_pose_joint_angle_deg",
+    "manual_frames",
+    "manual_mpjpe_mm",
+    "manual_pa_mpjpe_mm",
+    "coverage_left",
+    "coverage_right",
+)
 """The metrics also reported over the held-out subjects only, with the suffix ``_heldout``."""
 
 
@@ -186,9 +214,12 @@ def _mean_pose_errors(p: dict, mean_pose: dict[str, np.ndarray]) -> tuple[list[f
         layer = HandLayer(build_reach_hand(s, *p["hand_size"]), flat_hand_mean=True, dtype=torch.float64)
         theta = np.broadcast_to(mean_pose[s], (n, 45))
         with torch.no_grad():
-            joints = layer(torch.zeros(n, 3, dtype=torch.float64), torch.as_tensor(theta.copy()),
-                           torch.as_tensor(ref["betas"], dtype=torch.float64),
-                           torch.zeros(n, 3, dtype=torch.float64)).joints.numpy()
+            joints = layer(
+                torch.zeros(n, 3, dtype=torch.float64),
+                torch.as_tensor(theta.copy()),
+                torch.as_tensor(ref["betas"], dtype=torch.float64),
+                torch.zeros(n, 3, dtype=torch.float64),
+            ).joints.numpy()
         pa += list(1000 * M.pa_mpjpe(joints, ref["truth_joints"]))
         angle += list(M.joint_angle_error(theta, ref["truth_pose"]))
     return pa, angle
@@ -200,26 +231,46 @@ def _summary(per: list[dict]) -> dict:
     cat = lambda k: np.asarray([v for p in per for v in p[k]], float)  # noqa: E731
     med = lambda k: float(np.nanmedian(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
     mean = lambda k: float(np.nanmean(cat(k))) if len(cat(k)) else float("nan")  # noqa: E731
-    res = {"sync_error_ms_median": med("sync_ms"),
-           "sync_error_ms_max": float(np.max(cat("sync_ms"))) if len(cat("sync_ms")) else float("nan"),
-           "chest_ate_mm": mean("ate_mm"), "chest_rot_deg": mean("rot_deg"),
-           "chest_cameras_not_posed": int(cat("not_posed").sum()),
-           "wrist_error_mm_consensus": med("wrist_mm_consensus"), "wrist_error_mm_paper": med("wrist_mm_paper"),
-           "hand_keypoint_error_mm": med("hand_kp_mm"),
-           "annotation_mpjpe_mm": mean("mpjpe"), "annotation_pa_mpjpe_mm": mean("pa"),
-           "annotation_joint_angle_deg": mean("angle"),
-           "mean_pose_pa_mpjpe_mm": mean("ref_pa"), "mean_pose_joint_angle_deg": mean("ref_angle"),
-           "annotation_velocity_deg_per_frame": mean("vel_ann"), "truth_velocity_deg_per_frame": mean("vel_truth"),
-           "manual_frames": int(len(cat("manual_mpjpe"))),
-           "manual_mpjpe_mm": mean("manual_mpjpe"), "manual_pa_mpjpe_mm": mean("manual_pa")}
+    res = {
+        "sync_error_ms_median": med("sync_ms"),
+        "sync_error_ms_max": float(np.max(cat("sync_ms"))) if len(cat("sync_ms")) else float("nan"),
+        "chest_ate_mm": mean("ate_mm"),
+        "chest_rot_deg": mean("rot_deg"),
+        "chest_cameras_not_posed": int(cat("not_posed").sum()),
+        "wrist_error_mm_consensus": med("wrist_mm_consensus"),
+        "wrist_error_mm_paper": med("wrist_mm_paper"),
+        "hand_keypoint_error_mm": med("hand_kp_mm"),
+        "annotation_mpjpe_mm": mean("mpjpe"),
+        "annotation_pa_mpjpe_mm": mean("pa"),
+        "annotation_joint_angle_deg": mean("angle"),
+        "mean_pose_pa_mpjpe_mm": mean("ref_pa"),
+        "mean_pose_joint_angle_deg": mean("ref_angle"),
+        "annotation_velocity_deg_per_frame": mean("vel_ann"),
+        "truth_velocity_deg_per_frame": mean("vel_truth"),
+        "manual_frames": int(len(cat("manual_mpjpe"))),
+        "manual_mpjpe_mm": mean("manual_mpjpe"),
+        "manual_pa_mpjpe_mm": mean("manual_pa"),
+    }
     for s in SIDES:
         res[f"coverage_{s}"] = float(np.mean([p["coverage"][s] for p in per])) if per else float("nan")
     return res
 
 
-def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Path, tri: Path, ann: Path, *,
-                        training_subjects: set[str], seed: int = 0, n_manual: int = 100, click_noise_px: float = 2.0,
-                        click_reference_width_px: int = 2704, clear_px: int = 30) -> dict:
+def annotation_accuracy(
+    captures: list[Path],
+    truth: Path,
+    sync: Path,
+    chest: Path,
+    tri: Path,
+    ann: Path,
+    *,
+    training_subjects: set[str],
+    seed: int = 0,
+    n_manual: int = 100,
+    click_noise_px: float = 2.0,
+    click_reference_width_px: int = 2704,
+    clear_px: int = 30,
+) -> dict:
     """The flat metrics dict over all ``captures`` (module docstring), plus :data:`HELD_OUT_KEYS`
     over the takes of subjects outside ``training_subjects`` (suffix ``_heldout``; NaN when every
     take is a training subject's).
@@ -229,9 +280,22 @@ def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Pa
     subjects' figures are what a new capture gets. ``mean_pose_*`` is the trivial reference on the
     same annotated frames: the training takes' mean annotated θ (:func:`_mean_pose_reference`)."""
     rng = np.random.default_rng([seed, 31])
-    per = [_take_rows(c, truth, sync, chest, tri, ann, rng, max(1, n_manual // len(captures)), click_noise_px,
-                      click_reference_width_px, clear_px)
-           for c in captures]
+    per = [
+        _take_rows(
+            c,
+            truth,
+            sync,
+            chest,
+            tri,
+            ann,
+            rng,
+            max(1, n_manual // len(captures)),
+            click_noise_px,
+            click_reference_width_px,
+            clear_px,
+        )
+        for c in captures
+    ]
     training = [p["subject"] in training_subjects for p in per]
     mean_pose = _mean_pose_reference(per, training)
     for p in per:
@@ -244,25 +308,41 @@ def annotation_accuracy(captures: list[Path], truth: Path, sync: Path, chest: Pa
 
 TABLE_ROWS = [
     ("Sync error (ms, median / max over cameras)", "sync_error_ms_median", "sync_error_ms_max"),
-    ("Chest camera ATE (mm)", "chest_ate_mm", None), ("Chest camera rotation error (deg)", "chest_rot_deg", None),
+    ("Chest camera ATE (mm)", "chest_ate_mm", None),
+    ("Chest camera rotation error (deg)", "chest_rot_deg", None),
     ("Chest cameras not posed (no markers seen)", "chest_cameras_not_posed", None),
     ("Wrist triangulation, consensus / paper rule (mm)", "wrist_error_mm_consensus", "wrist_error_mm_paper"),
     ("Hand keypoint vs MANO wrist (mm)", "hand_keypoint_error_mm", None),
     ("Annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm", "annotation_pa_mpjpe_mm"),
     ("Annotation joint-angle error (deg)", "annotation_joint_angle_deg", None),
-    ("Training labels' mean pose on the annotated frames, PA-MPJPE (mm) / joint angles (deg)",
-     "mean_pose_pa_mpjpe_mm", "mean_pose_joint_angle_deg"),
-    ("Joint-angle velocity, annotation / truth (deg/frame)", "annotation_velocity_deg_per_frame",
-     "truth_velocity_deg_per_frame"),
+    (
+        "Training labels' mean pose on the annotated frames, PA-MPJPE (mm) / joint angles (deg)",
+        "mean_pose_pa_mpjpe_mm",
+        "mean_pose_joint_angle_deg",
+    ),
+    (
+        "Joint-angle velocity, annotation / truth (deg/frame)",
+        "annotation_velocity_deg_per_frame",
+        "truth_velocity_deg_per_frame",
+    ),
     ("Manual protocol MPJPE / PA-MPJPE (mm; paper 30.60 / 11.30)", "manual_mpjpe_mm", "manual_pa_mpjpe_mm"),
     ("Coverage, left / right hand (share of frames)", "coverage_left", "coverage_right"),
-    ("Held-out subjects: annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm_heldout",
-     "annotation_pa_mpjpe_mm_heldout"),
+    (
+        "Held-out subjects: annotation MPJPE / PA-MPJPE vs truth (mm)",
+        "annotation_mpjpe_mm_heldout",
+        "annotation_pa_mpjpe_mm_heldout",
+    ),
     ("Held-out subjects: annotation joint-angle error (deg)", "annotation_joint_angle_deg_heldout", None),
-    ("Held-out subjects: training labels' mean pose, PA-MPJPE (mm) / joint angles (deg)",
-     "mean_pose_pa_mpjpe_mm_heldout", "mean_pose_joint_angle_deg_heldout"),
-    ("Held-out subjects: manual protocol MPJPE / PA-MPJPE (mm)", "manual_mpjpe_mm_heldout",
-     "manual_pa_mpjpe_mm_heldout"),
+    (
+        "Held-out subjects: training labels' mean pose, PA-MPJPE (mm) / joint angles (deg)",
+        "mean_pose_pa_mpjpe_mm_heldout",
+        "mean_pose_joint_angle_deg_heldout",
+    ),
+    (
+        "Held-out subjects: manual protocol MPJPE / PA-MPJPE (mm)",
+        "manual_mpjpe_mm_heldout",
+        "manual_pa_mpjpe_mm_heldout",
+    ),
     ("Held-out subjects: coverage, left / right hand", "coverage_left_heldout", "coverage_right_heldout"),
 ]
 
@@ -278,7 +358,9 @@ def markdown_table(res: dict) -> str:
 
 
 def write_accuracy(res: dict, metrics: Path, table: Path) -> None:
-    write_json_atomic(metrics, {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in res.items()})
+    write_json_atomic(
+        metrics, {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in res.items()}
+    )
     with atomic_file(table, "w") as fh:
         fh.write(markdown_table(res))
 

@@ -40,8 +40,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from reach.annotate.hand_keypoint import (ELBOW, WRIST, HandKeypointOptions, choose_ratio, room_silhouettes,
-                                         silhouette_ious)
+from reach.annotate.hand_keypoint import (
+    ELBOW,
+    WRIST,
+    HandKeypointOptions,
+    choose_ratio,
+    room_silhouettes,
+    silhouette_ious,
+)
 from reach.annotate.sync import frame_times_ref, read_time_model
 from reach.artifacts.body2d import rows_by_camera
 from reach.artifacts.sync import camera_frames
@@ -73,8 +79,9 @@ class AnnotateOptions:
     hand_keypoint: HandKeypointOptions = HandKeypointOptions()
 
 
-def chest_estimates(cap, side_cam: str, poses: dict, detector, regressor: hr.HandRegressor,
-                    opts: AnnotateOptions) -> dict[str, np.ndarray]:
+def chest_estimates(
+    cap, side_cam: str, poses: dict, detector, regressor: hr.HandRegressor, opts: AnnotateOptions
+) -> dict[str, np.ndarray]:
     """Per frame of one chest camera (``"left"``/``"right"``) and hand: the world orientation,
     pose, betas and detector score. Returns arrays over frames ``(F, 2, ...)`` (hand axis in
     :data:`SIDES` order) with NaN / score 0 where the hand was not seen or the frame not posed.
@@ -87,7 +94,12 @@ def chest_estimates(cap, side_cam: str, poses: dict, detector, regressor: hr.Han
     def flush():
         boxes, scores = detector(np.stack(buf_img))
         for i, f in enumerate(buf_idx):
-            row_O, row_p, row_b, row_s = np.full((2, 3, 3), np.nan), np.full((2, 45), np.nan), np.full((2, 10), np.nan), np.zeros(2)
+            row_O, row_p, row_b, row_s = (
+                np.full((2, 3, 3), np.nan),
+                np.full((2, 45), np.nan),
+                np.full((2, 10), np.nan),
+                np.zeros(2),
+            )
             T = poses.get(f)
             if T is not None and np.isfinite(T).all():
                 views, hands = [], []
@@ -120,8 +132,13 @@ def chest_estimates(cap, side_cam: str, poses: dict, detector, regressor: hr.Han
             flush()
     if buf_img:
         flush()
-    return {"frame": np.asarray(frames_out, np.int64), "O": np.stack(O), "pose": np.stack(pose), "betas": np.stack(betas),
-            "score": np.stack(score)}
+    return {
+        "frame": np.asarray(frames_out, np.int64),
+        "O": np.stack(O),
+        "pose": np.stack(pose),
+        "betas": np.stack(betas),
+        "score": np.stack(score),
+    }
 
 
 def fuse(Os: np.ndarray, poses: np.ndarray, betas: np.ndarray, weights: np.ndarray):
@@ -149,8 +166,16 @@ class FusedTake:
     ious: dict[str, np.ndarray]
 
 
-def fuse_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: Path, body2d: dict, detector, regressor,
-              opts: AnnotateOptions) -> FusedTake:
+def fuse_take(
+    capture_dir: Path,
+    sync_dir: Path,
+    chest_dir: Path,
+    tri_dir: Path,
+    body2d: dict,
+    detector,
+    regressor,
+    opts: AnnotateOptions,
+) -> FusedTake:
     """Fuse one take's chest-view estimates per reference frame and hand, and score the candidate
     hand-keypoint ratios on its room views. ``body2d``: the body2d columns (``take``, ``camera``,
     ``frame``, ``region``, ``seg``) of every take."""
@@ -172,8 +197,14 @@ def fuse_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: Path,
         e["time"] = frame_times_ref(model, cam_id, e["frame"])
         e["posed"] = np.array([int(f) in poses and np.isfinite(poses[int(f)]).all() for f in e["frame"]])
         est[side_cam] = e
-    layers = {s: HandLayer(build_reach_hand(s, cap.subject.hand_length_m, cap.subject.hand_width_m),
-                           flat_hand_mean=True, dtype=torch.float64) for s in SIDES}
+    layers = {
+        s: HandLayer(
+            build_reach_hand(s, cap.subject.hand_length_m, cap.subject.hand_width_m),
+            flat_hand_mean=True,
+            dtype=torch.float64,
+        )
+        for s in SIDES
+    }
     # the room views' hand silhouettes, for the hand keypoint's ratio
     table = read_arrays(sync_dir / take / "frames")
     room = {c: cap.room_camera(c) for c in cap.room_camera_ids if model["cameras"].get(c, {}).get("status") == "ok"}
@@ -211,19 +242,38 @@ def fuse_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, tri_dir: Path,
             valid[k], reason[k], views[k], score[k] = True, "ok", len(items), float(np.mean(ws))
         betas[:, 0] = 0.0  # the size is the subject's measured hand, not β0
         with torch.no_grad():  # the annotated hand with its wrist at the origin
-            out = layers[side](matrix_to_axis_angle(torch.as_tensor(O_w)), torch.as_tensor(pose), torch.as_tensor(betas))
+            out = layers[side](
+                matrix_to_axis_angle(torch.as_tensor(O_w)), torch.as_tensor(pose), torch.as_tensor(betas)
+            )
         mesh = out.vertices.numpy()
         usable = np.flatnonzero(valid)
-        pick = np.unique(usable[np.linspace(0, len(usable) - 1, min(len(usable), opts.hand_keypoint.ratio_frames))
-                                .round().astype(int)]) if len(usable) else usable
-        silhouettes = [room_silhouettes(side, room, {c: int(f[k]) for c, f in room_frames.items()}, by_cam, crop_hw)
-                       for k in pick]
+        pick = (
+            np.unique(
+                usable[
+                    np.linspace(0, len(usable) - 1, min(len(usable), opts.hand_keypoint.ratio_frames))
+                    .round()
+                    .astype(int)
+                ]
+            )
+            if len(usable)
+            else usable
+        )
+        silhouettes = [
+            room_silhouettes(side, room, {c: int(f[k]) for c, f in room_frames.items()}, by_cam, crop_hw) for k in pick
+        ]
         fused.ious[side] = silhouette_ious(elbow[pick], wrist[pick], mesh[pick], silhouettes, opts.hand_keypoint.ratios)
         fused.joints[side], fused.elbow[side], fused.wrist[side] = out.joints.numpy(), elbow, wrist
-        fused.cols.update({f"{side}_valid": valid, f"{side}_reason": reason.astype(str),
-                           f"{side}_global_orient": matrix_to_axis_angle(torch.as_tensor(O_w)).numpy(),
-                           f"{side}_hand_pose": pose, f"{side}_betas": betas, f"{side}_views": views,
-                           f"{side}_score": score})
+        fused.cols.update(
+            {
+                f"{side}_valid": valid,
+                f"{side}_reason": reason.astype(str),
+                f"{side}_global_orient": matrix_to_axis_angle(torch.as_tensor(O_w)).numpy(),
+                f"{side}_hand_pose": pose,
+                f"{side}_betas": betas,
+                f"{side}_views": views,
+                f"{side}_score": score,
+            }
+        )
     return fused
 
 
@@ -235,13 +285,27 @@ def place_hands(fused: FusedTake, ratio: float) -> dict[str, np.ndarray]:
         keypoint = fused.elbow[side] + ratio * (fused.wrist[side] - fused.elbow[side])  # NaN where either end failed
         joints = fused.joints[side] + np.nan_to_num(keypoint)[:, None]
         joints[~cols[f"{side}_valid"]] = np.nan
-        cols.update({f"{side}_transl": np.nan_to_num(keypoint, nan=0.0), f"{side}_joints": np.nan_to_num(joints, nan=0.0),
-                     f"{side}_hand_keypoint": keypoint})
+        cols.update(
+            {
+                f"{side}_transl": np.nan_to_num(keypoint, nan=0.0),
+                f"{side}_joints": np.nan_to_num(joints, nan=0.0),
+                f"{side}_hand_keypoint": keypoint,
+            }
+        )
     return cols
 
 
-def run_annotate_hands(captures: list[Path], sync_dir: Path, chest_dir: Path, tri_dir: Path, body2d_dir: Path,
-                       out: Path, detector, regressor, opts: AnnotateOptions) -> list[dict]:
+def run_annotate_hands(
+    captures: list[Path],
+    sync_dir: Path,
+    chest_dir: Path,
+    tri_dir: Path,
+    body2d_dir: Path,
+    out: Path,
+    detector,
+    regressor,
+    opts: AnnotateOptions,
+) -> list[dict]:
     """Annotate every take into ``out`` (rewritten atomically); one summary per take."""
     from tqdm.auto import tqdm
 
@@ -260,10 +324,18 @@ def run_annotate_hands(captures: list[Path], sync_dir: Path, chest_dir: Path, tr
     with atomic_dir(out) as tmp:
         for f, sec in zip(fused, seconds):
             cols = place_hands(f, chosen["ratio"])
-            with ShardWriter(tmp / f.take_id / "hands", metadata={"flat_hand_mean": True, "joint_order": "canonical21",
-                                                                   "frame": "world"}) as w:
+            with ShardWriter(
+                tmp / f.take_id / "hands",
+                metadata={"flat_hand_mean": True, "joint_order": "canonical21", "frame": "world"},
+            ) as w:
                 w.write(cols)
-            summaries.append({"take_id": f.take_id, "seconds": sec, "ratio": chosen["ratio"],
-                              **{f"{s}_coverage": float(np.mean(cols[f"{s}_valid"])) for s in SIDES}})
+            summaries.append(
+                {
+                    "take_id": f.take_id,
+                    "seconds": sec,
+                    "ratio": chosen["ratio"],
+                    **{f"{s}_coverage": float(np.mean(cols[f"{s}_valid"])) for s in SIDES},
+                }
+            )
         write_json_atomic(tmp / "hand_ratio.json", chosen)
     return summaries

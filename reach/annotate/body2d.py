@@ -31,7 +31,9 @@ from reach.perception.background import room_backgrounds
 BATCH = 32
 
 
-def hand_boxes(seg: np.ndarray, regions: np.ndarray, crop_hw: tuple[int, int], cls: int) -> tuple[np.ndarray, np.ndarray]:
+def hand_boxes(
+    seg: np.ndarray, regions: np.ndarray, crop_hw: tuple[int, int], cls: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Per crop, the image-px box ``(N, 4)`` and area ``(N,)`` of class ``cls`` in ``seg (N, h, w)``
     over ``regions (N, 4)`` (a seg cell is ``SEG_STRIDE`` crop px; NaN box where the class is absent)."""
     boxes, area = np.full((len(seg), 4), np.nan), np.zeros(len(seg))
@@ -48,8 +50,13 @@ def hand_boxes(seg: np.ndarray, regions: np.ndarray, crop_hw: tuple[int, int], c
     return boxes, area
 
 
-def body2d_take(capture_dir: Path, backend, frame_stride: int, cameras: list[str] | None = None,
-                backgrounds: Mapping[tuple[str, str], np.ndarray] | None = None) -> dict[str, np.ndarray]:
+def body2d_take(
+    capture_dir: Path,
+    backend,
+    frame_stride: int,
+    cameras: list[str] | None = None,
+    backgrounds: Mapping[tuple[str, str], np.ndarray] | None = None,
+) -> dict[str, np.ndarray]:
     """All rows of one take (columns as in the module docstring), of ``cameras`` (default all).
 
     ``backgrounds`` ``{(take_id, camera_id): (H, W, 3)}``: the cameras' empty rooms for a backend
@@ -63,30 +70,37 @@ def body2d_take(capture_dir: Path, backend, frame_stride: int, cameras: list[str
         backgrounds = room_backgrounds([capture_dir])
     cols: dict[str, list] = {}
     crop_hw = backend.body.cfg.crop_hw
-    for cam in cap.room_camera_ids if cameras is None else [c for c in cap.room_camera_ids if c in cameras]:
-        idx, frames = [], []
+
+    def flush(cam: str, idx: list[int], frames: list[np.ndarray]) -> None:
         extra = {"background": backgrounds[(take_id, cam)]} if needs_background else {}
+        res = backend(np.stack(frames), **extra)
+        rows = {
+            "take": [take_id] * len(idx),
+            "camera": [cam] * len(idx),
+            "frame": list(idx),
+            "keypoints": res.keypoints.astype(np.float32),
+            "person_box": res.person_box,
+            "person_score": res.person_score.astype(np.float32),
+            "region": res.regions,
+            "seg": res.seg,
+        }
+        for side, cls in (("left", 2), ("right", 3)):
+            b, a = hand_boxes(res.seg, res.regions, crop_hw, cls)
+            rows[f"{side}_hand_box"], rows[f"{side}_hand_px"] = b, a.astype(np.float32)
+        for k, v in rows.items():
+            cols.setdefault(k, []).extend(list(v))
 
-        def flush():
-            res = backend(np.stack(frames), **extra)
-            rows = {"take": [take_id] * len(idx), "camera": [cam] * len(idx), "frame": list(idx),
-                    "keypoints": res.keypoints.astype(np.float32), "person_box": res.person_box,
-                    "person_score": res.person_score.astype(np.float32), "region": res.regions, "seg": res.seg}
-            for side, cls in (("left", 2), ("right", 3)):
-                b, a = hand_boxes(res.seg, res.regions, crop_hw, cls)
-                rows[f"{side}_hand_box"], rows[f"{side}_hand_px"] = b, a.astype(np.float32)
-            for k, v in rows.items():
-                cols.setdefault(k, []).extend(list(v))
-            idx.clear()
-            frames.clear()
-
+    for cam in cap.room_camera_ids if cameras is None else [c for c in cap.room_camera_ids if c in cameras]:
+        idx: list[int] = []
+        frames: list[np.ndarray] = []
         for i, frame in iter_frames(cap.room_videos[cam], stride=frame_stride):
             idx.append(i)
             frames.append(frame)
             if len(frames) == BATCH:
-                flush()
+                flush(cam, idx, frames)
+                idx, frames = [], []
         if frames:
-            flush()
+            flush(cam, idx, frames)
     return {k: np.asarray(v) if not isinstance(v[0], np.ndarray) else np.stack(v) for k, v in cols.items()}
 
 
@@ -100,8 +114,9 @@ def run_body2d(captures: list[Path], backend, out: Path, *, frame_stride: int) -
     t0, n, found = time.perf_counter(), 0, 0
     # one background per physical camera, from every take it recorded (reach.perception.background)
     backgrounds = room_backgrounds(captures) if getattr(backend, "needs_background", False) else None
-    with ShardWriter(out, metadata={"frame_stride": frame_stride, "keypoints": "COCO-17",
-                                    "seg_classes": list(bm.SEG_CLASSES)}) as writer:
+    with ShardWriter(
+        out, metadata={"frame_stride": frame_stride, "keypoints": "COCO-17", "seg_classes": list(bm.SEG_CLASSES)}
+    ) as writer:
         for take in tqdm(captures, desc="body2d", unit="take"):
             rows = body2d_take(take, backend, frame_stride, backgrounds=backgrounds)
             writer.write(rows)

@@ -155,12 +155,12 @@ class ChestPoseOptions:
             "overlap": 1 <= self.overlap <= 100,
             "init_min_tri_angle_deg": 0.1 <= self.init_min_tri_angle_deg <= 60.0,
             "lens_margin_deg": 0.0 <= self.lens_margin_deg <= 45.0,
-            "min_align_frames": 2 <= self.min_align_frames,
-            "max_model_disagreement_m": 0.0 < self.max_model_disagreement_m,
+            "min_align_frames": self.min_align_frames >= 2,
+            "max_model_disagreement_m": self.max_model_disagreement_m > 0.0,
             "ray_sigma_deg": 0.0 < self.ray_sigma_deg <= 10.0,
             "graph_rot_sigma_deg": 0.0 < self.graph_rot_sigma_deg <= 10.0,
             "graph_trans_sigma_m": 0.0 < self.graph_trans_sigma_m <= 1.0,
-            "max_interp_gap": 1 <= self.max_interp_gap,
+            "max_interp_gap": self.max_interp_gap >= 1,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -318,8 +318,13 @@ def trajectory_errors(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
     ang = np.degrees(geodesic_angle(E[:, :3, :3], T[:, :3, :3]))
     sim = umeyama(ce, ct, on_degenerate="nan") if ce.shape[0] >= 3 else None
     ate_sim3 = nan if sim is None or not np.isfinite(sim.s) else float(ate_rmse(sim.apply(ce), ct)) * 1000
-    return {"ate_mm": float(ate_rmse(ce, ct)) * 1000, "rot_deg_median": float(np.median(ang)),
-            "rot_deg_mean": float(np.mean(ang)), "ate_sim3_mm": ate_sim3, "n": int(ok.sum())}
+    return {
+        "ate_mm": float(ate_rmse(ce, ct)) * 1000,
+        "rot_deg_median": float(np.median(ang)),
+        "rot_deg_mean": float(np.mean(ang)),
+        "ate_sim3_mm": ate_sim3,
+        "n": int(ok.sum()),
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -379,7 +384,7 @@ def sfm_trajectories(
     cam = calib.to_camera()
     v, u = np.mgrid[0:h, 0:w]
     z = cam.pixel_rays_cam(np.stack([u, v], -1).astype(np.float64))[..., 2]
-    mask = (np.nan_to_num(z, nan=-2.0) >= math.cos(cam.max_theta - math.radians(opts.lens_margin_deg)))
+    mask = np.nan_to_num(z, nan=-2.0) >= math.cos(cam.max_theta - math.radians(opts.lens_margin_deg))
     with tempfile.TemporaryDirectory(prefix="reach-sfm-") as tmp, _quiet_colmap():
         root = Path(tmp)
         images = root / "images"
@@ -399,8 +404,14 @@ def sfm_trajectories(
         extraction.sift.max_num_features = opts.max_features
         extraction.sift.first_octave = 0  # no 2x upsampling: 2x faster, same registration on 384 px frames
         db = root / "database.db"
-        pycolmap.extract_features(db, images, camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
-                                  extraction_options=extraction, device=pycolmap.Device.cpu)
+        pycolmap.extract_features(
+            db,
+            images,
+            camera_mode=pycolmap.CameraMode.SINGLE,
+            reader_options=reader,
+            extraction_options=extraction,
+            device=pycolmap.Device.cpu,
+        )
         matching = pycolmap.FeatureMatchingOptions()
         matching.num_threads = 1
         pairing = pycolmap.SequentialPairingOptions()
@@ -412,8 +423,13 @@ def sfm_trajectories(
         # (bending over a table), which then never registers; the wearer's own body is rejected by
         # RANSAC instead
         verify.ransac.random_seed = opts.seed
-        pycolmap.match_sequential(db, matching_options=matching, pairing_options=pairing,
-                                  verification_options=verify, device=pycolmap.Device.cpu)
+        pycolmap.match_sequential(
+            db,
+            matching_options=matching,
+            pairing_options=pairing,
+            verification_options=verify,
+            device=pycolmap.Device.cpu,
+        )
         mapping = pycolmap.IncrementalPipelineOptions()
         mapping.num_threads = 1
         mapping.random_seed = opts.seed
@@ -453,8 +469,9 @@ def sfm_trajectories(
 # alignment
 
 
-def _ray_residuals(x: np.ndarray, R0: np.ndarray, Rs: np.ndarray, cs: np.ndarray, rays: np.ndarray,
-                   world: np.ndarray) -> np.ndarray:
+def _ray_residuals(
+    x: np.ndarray, R0: np.ndarray, Rs: np.ndarray, cs: np.ndarray, rays: np.ndarray, world: np.ndarray
+) -> np.ndarray:
     """Residuals (unit predicted ray - read ray) of every corner; x = (rotvec delta, log s, t)."""
     R = Rotation.from_rotvec(x[:3]).as_matrix() @ R0
     s, t = math.exp(x[3]), x[4:7]
@@ -487,8 +504,11 @@ def align_model(
     frames = np.array(sorted(sfm), dtype=np.int64)
     S = np.stack([sfm[int(f)] for f in frames])
     Rs, cs = S[:, :3, :3], _centres(S)
-    seeds = [i for i, f in enumerate(frames)
-             if marker_poses[f] is not None and marker_poses[f].n_markers >= opts.min_pnp_markers]
+    seeds = [
+        i
+        for i, f in enumerate(frames)
+        if marker_poses[f] is not None and marker_poses[f].n_markers >= opts.min_pnp_markers
+    ]
     if len(seeds) < opts.min_align_frames:
         return None
     M = np.stack([marker_poses[frames[i]].cam_from_world for i in seeds])
@@ -526,8 +546,14 @@ def align_model(
     scale = math.radians(opts.max_marker_err_deg) / 2
     use = np.ones(len(rf), bool)
     for _ in range(2):
-        fit = least_squares(_ray_residuals, x, loss="soft_l1", f_scale=scale, x_scale="jac",
-                            args=(R0, Rs[fi[use]], cs[fi[use]], rays[use], world[use]))
+        fit = least_squares(
+            _ray_residuals,
+            x,
+            loss="soft_l1",
+            f_scale=scale,
+            x_scale="jac",
+            args=(R0, Rs[fi[use]], cs[fi[use]], rays[use], world[use]),
+        )
         x = fit.x
         r = _ray_residuals(x, R0, Rs[fi], cs[fi], rays, world).reshape(-1, 4, 3)
         err = np.degrees(np.sqrt((np.linalg.norm(r, axis=-1) ** 2).mean(-1)))  # per read, ~angle
@@ -608,20 +634,22 @@ def refine_pose_graph(
     J = lil_matrix((6 * (n_kf - 1) + 12 * len(rf), n_par), dtype=np.int8)
     for k in range(n_kf - 1):
         for block in (slice(3 * k, 3 * k + 3), slice(3 * (n_kf - 1) + 3 * k, 3 * (n_kf - 1) + 3 * k + 3)):
-            J[block, 6 * k:6 * k + 12] = 1
-        J[3 * (n_kf - 1) + 3 * k:3 * (n_kf - 1) + 3 * k + 3, n_par - 1] = 1
+            J[block, 6 * k : 6 * k + 12] = 1
+        J[3 * (n_kf - 1) + 3 * k : 3 * (n_kf - 1) + 3 * k + 3, n_par - 1] = 1
     base = 6 * (n_kf - 1)
     for i, k in enumerate(ki):
-        J[base + 12 * i:base + 12 * i + 12, 6 * k:6 * k + 6] = 1
+        J[base + 12 * i : base + 12 * i + 12, 6 * k : 6 * k + 6] = 1
     fit = least_squares(residuals, np.zeros(n_par), jac_sparsity=J, loss="soft_l1", f_scale=3.0, x_scale="jac")
     P = fit.x[:-1].reshape(n_kf, 6)
     Rwc = Rotation.from_rotvec(P[:, :3]).as_matrix() @ Rwc0
     poses = _compose(Rwc, c0 + P[:, 3:])
     r = fit.fun[base:].reshape(-1, 4, 3) * s_ray
-    stats = {"marker_rms_deg": float(np.degrees(np.sqrt((np.linalg.norm(r, axis=-1) ** 2).mean()))),
-             "max_rot_change_deg": float(np.degrees(np.linalg.norm(P[:, :3], axis=1).max())),
-             "max_pos_change_mm": float(np.linalg.norm(P[:, 3:], axis=1).max() * 1000),
-             "scale_change": float(math.exp(fit.x[-1]))}
+    stats = {
+        "marker_rms_deg": float(np.degrees(np.sqrt((np.linalg.norm(r, axis=-1) ** 2).mean()))),
+        "max_rot_change_deg": float(np.degrees(np.linalg.norm(P[:, :3], axis=1).max())),
+        "max_pos_change_mm": float(np.linalg.norm(P[:, 3:], axis=1).max() * 1000),
+        "scale_change": float(math.exp(fit.x[-1])),
+    }
     return {int(f): T for f, T in zip(kf, poses)}, stats
 
 
@@ -729,8 +757,10 @@ def estimate_chest_trajectory(
         times = np.arange(n) / fps
     times = np.asarray(times, np.float64)
     if times.shape != (n,) or not np.isfinite(times).all() or (n > 1 and not (np.diff(times) > 0).all()):
-        raise CaptureError(video, f"frame_times: expected {n} strictly increasing finite times (one per frame), "
-                                  f"got shape {times.shape}")
+        raise CaptureError(
+            video,
+            f"frame_times: expected {n} strictly increasing finite times (one per frame), got shape {times.shape}",
+        )
     camera = calib.to_camera()
     dictionary = board.aruco_dictionary()
     detector, refiner = make_detector(dictionary), make_detector(dictionary, refine=True)
@@ -741,8 +771,11 @@ def estimate_chest_trajectory(
         marker_poses.append(p)
     n_markers = np.array([len(r) for r in reads], np.int64)
     if not n_markers.any():
-        raise CameraNotPosed(video, f"no ceiling markers seen in {video} (dictionary {board.dictionary}, "
-                                  f"{len(board.corners)} calibrated markers)")
+        raise CameraNotPosed(
+            video,
+            f"no ceiling markers seen in {video} (dictionary {board.dictionary}, "
+            f"{len(board.corners)} calibrated markers)",
+        )
     t_markers = time.perf_counter()
 
     keyframes = keyframe_indices(n, opts.keyframe_stride)
@@ -758,7 +791,7 @@ def estimate_chest_trajectory(
             second = sfm_trajectories(frames, dense, calib, opts)
             if len(np.intersect1d(keyframes, [f for m in second for f in m])) > keyframes.size - missing.size:
                 models, keyframes, passes = second, dense, 2
-    except Exception as err:  # pycolmap raises plain RuntimeErrors; fall back to markers (flagged)
+    except Exception as err:  # noqa: BLE001 — pycolmap raises plain RuntimeErrors; fall back to markers (flagged)
         models, sfm_error = [], f"{type(err).__name__}: {err}"
     if not models and sfm_error is None:
         sfm_error = "incremental mapping found no model"
@@ -769,8 +802,15 @@ def estimate_chest_trajectory(
         al = align_model(poses, reads, marker_poses, board.corners, opts)
         info = {"registered": len(poses), "aligned": al is not None}
         if al is not None:
-            info.update(scale=al.s, R=al.R, t_paper=al.t / al.s, n_align_frames=al.n_frames, n_marker_reads=al.n_reads,
-                        marker_rms_deg=al.rms_deg, centre_rms_vs_pnp_mm=al.centre_rms_m * 1000)
+            info.update(
+                scale=al.s,
+                R=al.R,
+                t_paper=al.t / al.s,
+                n_align_frames=al.n_frames,
+                n_marker_reads=al.n_reads,
+                marker_rms_deg=al.rms_deg,
+                centre_rms_vs_pnp_mm=al.centre_rms_m * 1000,
+            )
             if opts.pose_graph:
                 world, info["pose_graph"] = refine_pose_graph(poses, al, reads, board.corners, opts)
             else:
@@ -784,20 +824,36 @@ def estimate_chest_trajectory(
 
     poses, source, sfm_model = fuse_trajectory(times, aligned, marker_poses, opts.min_pnp_markers, opts.max_interp_gap)
     if (source == "none").all():
-        raise CameraNotPosed(video, f"no frame could be posed: markers read in {int((n_markers > 0).sum())} of {n} "
-                                  f"frames, none with {opts.min_pnp_markers}+ markers, and no aligned SfM model"
-                                  + (f" ({sfm_error})" if sfm_error else ""))
+        raise CameraNotPosed(
+            video,
+            f"no frame could be posed: markers read in {int((n_markers > 0).sum())} of {n} "
+            f"frames, none with {opts.min_pnp_markers}+ markers, and no aligned SfM model"
+            + (f" ({sfm_error})" if sfm_error else ""),
+        )
     errs = np.array([_marker_errors(T, r, board.corners, camera) for T, r in zip(poses, reads)]).reshape(n, 2)
     summary = {
         "n_frames": n,
         "sources": {s: int((source == s).sum()) for s in SOURCES},
-        "markers": {"frames_with_reads": int((n_markers > 0).sum()), "mean_reads": float(n_markers.mean()),
-                    "frames_with_pnp": int(sum(p is not None for p in marker_poses))},
-        "sfm": {"ok": sfm_error is None, "error": sfm_error, "keyframes": int(keyframes.size), "passes": passes,
-                "registered": int(sum(len(m) for m in models)), "models": model_info},
+        "markers": {
+            "frames_with_reads": int((n_markers > 0).sum()),
+            "mean_reads": float(n_markers.mean()),
+            "frames_with_pnp": int(sum(p is not None for p in marker_poses)),
+        },
+        "sfm": {
+            "ok": sfm_error is None,
+            "error": sfm_error,
+            "keyframes": int(keyframes.size),
+            "passes": passes,
+            "registered": int(sum(len(m) for m in models)),
+            "models": model_info,
+        },
         "marker_err_deg_median": float(np.nanmedian(errs[:, 1])) if np.isfinite(errs[:, 1]).any() else None,
-        "seconds": {"markers": t_markers - t_start, "sfm": t_sfm - t_markers, "total": time.perf_counter() - t_start,
-                    "cpu": time.process_time() - cpu_start},  # one thread: cpu ~ wall time on an idle core
+        "seconds": {
+            "markers": t_markers - t_start,
+            "sfm": t_sfm - t_markers,
+            "total": time.perf_counter() - t_start,
+            "cpu": time.process_time() - cpu_start,
+        },  # one thread: cpu ~ wall time on an idle core
     }
     if sfm_error:
         log.warning("%s: SfM fell back to marker poses: %s", video, sfm_error)
@@ -813,34 +869,57 @@ def _one_camera(job: tuple) -> tuple[str, str, ChestTrajectory]:
     cap = load_capture(take_dir)
     calib = cap.calibration
     try:
-        traj = estimate_chest_trajectory(cap.chest_videos[side], calib.chest_cameras[side], calib.markers, times,
-                                         cap.take.nominal_chest_fps, opts)
+        traj = estimate_chest_trajectory(
+            cap.chest_videos[side], calib.chest_cameras[side], calib.markers, times, cap.take.nominal_chest_fps, opts
+        )
     except CameraNotPosed as err:
         n = cap.chest_video_info[side].frame_count
         logging.getLogger(__name__).warning("chest-pose: %s", err)
-        traj = ChestTrajectory(cam_from_world=np.full((n, 4, 4), np.nan), source=np.full(n, "none", dtype=object),
-                               sfm_model=np.full(n, -1, np.int64), n_markers=np.zeros(n, np.int64),
-                               reproj_err_px=np.full(n, np.nan), marker_err_deg=np.full(n, np.nan),
-                               summary={"status": "failed", "reason": str(err)})
+        traj = ChestTrajectory(
+            cam_from_world=np.full((n, 4, 4), np.nan),
+            source=np.full(n, "none", dtype=object),
+            sfm_model=np.full(n, -1, np.int64),
+            n_markers=np.zeros(n, np.int64),
+            reproj_err_px=np.full(n, np.nan),
+            marker_err_deg=np.full(n, np.nan),
+            summary={"status": "failed", "reason": str(err)},
+        )
     else:
         traj.summary["status"] = "ok"
     return cap.take.take_id, side, traj
 
 
-def _write_take(out: Path, take_id: str, trajs: Mapping[str, ChestTrajectory], times: Mapping[str, np.ndarray],
-                opts: ChestPoseOptions) -> Path:
+def _write_take(
+    out: Path,
+    take_id: str,
+    trajs: Mapping[str, ChestTrajectory],
+    times: Mapping[str, np.ndarray],
+    opts: ChestPoseOptions,
+) -> Path:
     with atomic_dir(out / take_id) as tmp:
-        with ShardWriter(tmp / "poses", schema=POSE_COLUMNS, metadata={"take_id": take_id, "frame": "cam_from_world",
-                                                                       "units": "m"}) as w:
+        with ShardWriter(
+            tmp / "poses", schema=POSE_COLUMNS, metadata={"take_id": take_id, "frame": "cam_from_world", "units": "m"}
+        ) as w:
             for side in CHEST_SIDES:
                 tr = trajs[side]
                 n = tr.source.shape[0]
-                w.write({"camera": np.full(n, side, dtype=object), "frame": np.arange(n, dtype=np.int64),
-                         "time": times[side], "cam_from_world": tr.cam_from_world, "source": tr.source.astype(object),
-                         "sfm_model": tr.sfm_model, "n_markers": tr.n_markers, "reproj_err_px": tr.reproj_err_px,
-                         "marker_err_deg": tr.marker_err_deg})
-        write_json_atomic(tmp / "summary.json", {"take_id": take_id, "options": opts.__dict__,
-                                                 "cameras": {s: trajs[s].summary for s in CHEST_SIDES}})
+                w.write(
+                    {
+                        "camera": np.full(n, side, dtype=object),
+                        "frame": np.arange(n, dtype=np.int64),
+                        "time": times[side],
+                        "cam_from_world": tr.cam_from_world,
+                        "source": tr.source.astype(object),
+                        "sfm_model": tr.sfm_model,
+                        "n_markers": tr.n_markers,
+                        "reproj_err_px": tr.reproj_err_px,
+                        "marker_err_deg": tr.marker_err_deg,
+                    }
+                )
+        write_json_atomic(
+            tmp / "summary.json",
+            {"take_id": take_id, "options": opts.__dict__, "cameras": {s: trajs[s].summary for s in CHEST_SIDES}},
+        )
     return out / take_id
 
 
@@ -882,11 +961,17 @@ def run_chest_pose(
     for take_dir in captures:
         cap = load_capture(take_dir)
         ft = (frame_times or {}).get(cap.take.take_id, {})
-        takes[cap.take.take_id] = (Path(take_dir), {s: ft.get(s) for s in CHEST_SIDES},
-                                   {s: cap.chest_video_info[s].frame_count for s in CHEST_SIDES},
-                                   cap.take.nominal_chest_fps)
-    jobs = [(d, s, None if t[s] is None else np.asarray(t[s], np.float64), opts) for d, t, _, _ in takes.values()
-            for s in CHEST_SIDES]
+        takes[cap.take.take_id] = (
+            Path(take_dir),
+            {s: ft.get(s) for s in CHEST_SIDES},
+            {s: cap.chest_video_info[s].frame_count for s in CHEST_SIDES},
+            cap.take.nominal_chest_fps,
+        )
+    jobs = [
+        (d, s, None if t[s] is None else np.asarray(t[s], np.float64), opts)
+        for d, t, _, _ in takes.values()
+        for s in CHEST_SIDES
+    ]
     results: dict[str, dict[str, ChestTrajectory]] = {tid: {} for tid in takes}
     written = []
     with tqdm(total=len(jobs), desc="chest-pose", unit="video") as bar:
@@ -904,8 +989,10 @@ def run_chest_pose(
                 bar.update()
                 if len(results[take_id]) == len(CHEST_SIDES):
                     _, t, counts, fps = takes[take_id]
-                    times = {s: np.arange(counts[s]) / fps if t[s] is None else np.asarray(t[s], np.float64)
-                             for s in CHEST_SIDES}
+                    times = {
+                        s: np.arange(counts[s]) / fps if t[s] is None else np.asarray(t[s], np.float64)
+                        for s in CHEST_SIDES
+                    }
                     written.append(_write_take(out, take_id, results.pop(take_id), times, opts))
         finally:
             if pool is not None:

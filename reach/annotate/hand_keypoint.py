@@ -70,8 +70,13 @@ def silhouette_iou(vertices_world: np.ndarray, view: Silhouette) -> float:
     return float((rendered & view.mask).sum() / union) if union else np.nan
 
 
-def silhouette_ious(elbow: np.ndarray, wrist: np.ndarray, meshes: np.ndarray,
-                    views: Sequence[Sequence[Silhouette]], ratios: Sequence[float]) -> np.ndarray:
+def silhouette_ious(
+    elbow: np.ndarray,
+    wrist: np.ndarray,
+    meshes: np.ndarray,
+    views: Sequence[Sequence[Silhouette]],
+    ratios: Sequence[float],
+) -> np.ndarray:
     """The IoU of every candidate ratio on every sampled frame × view of one hand.
 
     Args:
@@ -85,8 +90,10 @@ def silhouette_ious(elbow: np.ndarray, wrist: np.ndarray, meshes: np.ndarray,
     project).
     """
     if not (elbow.shape == wrist.shape == (len(meshes), 3) and meshes.ndim == 3 and len(views) == len(meshes)):
-        raise ValueError(f"silhouette_ious: expected elbow, wrist (S, 3), meshes (S, V, 3) and S view lists, got "
-                         f"{elbow.shape}, {wrist.shape}, {meshes.shape}, {len(views)}")
+        raise ValueError(
+            f"silhouette_ious: expected elbow, wrist (S, 3), meshes (S, V, 3) and S view lists, got "
+            f"{elbow.shape}, {wrist.shape}, {meshes.shape}, {len(views)}"
+        )
     pairs = [(k, v) for k in range(len(meshes)) for v in views[k]]
     ious = np.full((len(ratios), len(pairs)), np.nan)
     for r, ratio in enumerate(ratios):
@@ -106,12 +113,21 @@ def choose_ratio(ious: np.ndarray, ratios: Sequence[float]) -> dict:
     scored = np.isfinite(ious).any(0)
     mean = np.array([np.nanmean(row[scored]) if scored.any() else np.nan for row in ious])
     ratio = float(ratios[int(np.nanargmax(mean))]) if np.isfinite(mean).any() else 1.0
-    return {"ratio": ratio, "ratios": [float(r) for r in ratios],
-            "iou": [None if not np.isfinite(m) else float(m) for m in mean], "views": int(scored.sum())}
+    return {
+        "ratio": ratio,
+        "ratios": [float(r) for r in ratios],
+        "iou": [None if not np.isfinite(m) else float(m) for m in mean],
+        "views": int(scored.sum()),
+    }
 
 
-def room_silhouettes(side: str, cameras: Mapping[str, object], frames: Mapping[str, int],
-                     body2d: Mapping[str, Mapping[str, np.ndarray]], crop_hw: tuple[int, int]) -> list[Silhouette]:
+def room_silhouettes(
+    side: str,
+    cameras: Mapping[str, object],
+    frames: Mapping[str, int],
+    body2d: Mapping[str, Mapping[str, np.ndarray]],
+    crop_hw: tuple[int, int],
+) -> list[Silhouette]:
     """The silhouettes of one hand at one reference frame: for each room camera, its frame
     ``frames[camera]`` (−1: none) looked up in its body2d rows (``body2d[camera]``: sorted
     ``frame``, ``seg``, ``region``); views without a person crop or hand pixels are left out."""

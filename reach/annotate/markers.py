@@ -146,7 +146,8 @@ def crop_view(gray: np.ndarray, camera: FisheyeCamera, view: virtual.VirtualView
     yv = (np.arange(n) - view.K[1, 2]) / view.K[1, 1]
     # cos of each view ray's angle off the real camera's axis: (R^T x)_z / |x|
     z = (view.R[0, 2] * xu[None, :] + view.R[1, 2] * yv[:, None] + view.R[2, 2]) / np.sqrt(
-        xu[None, :] ** 2 + yv[:, None] ** 2 + 1.0)
+        xu[None, :] ** 2 + yv[:, None] ** 2 + 1.0
+    )
     outside = z <= np.cos(camera.max_theta)
     mx[outside] = -1.0
     my[outside] = -1.0

@@ -67,8 +67,8 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import time
-from concurrent.futures import ProcessPoolExecutor
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -155,22 +155,27 @@ class SyncOptions:
 
     def __post_init__(self) -> None:
         checks = {
-            "min_rise": 0 < self.min_rise < 10, "min_peak": 0 < self.min_peak < 100,
+            "min_rise": 0 < self.min_rise < 10,
+            "min_peak": 0 < self.min_peak < 100,
             "noise_k": 0 <= self.noise_k <= 100,
-            "baseline_frames": isinstance(self.baseline_frames, int) and self.baseline_frames >= 3
+            "baseline_frames": isinstance(self.baseline_frames, int)
+            and self.baseline_frames >= 3
             and self.baseline_frames % 2 == 1,
             "dup_level": isinstance(self.dup_level, int) and 0 <= self.dup_level < 255,
             "dup_ratio": 0 <= self.dup_ratio < 1,
             "dup_min_motion_px": isinstance(self.dup_min_motion_px, int) and self.dup_min_motion_px >= 1,
-            "outlier_ms": self.outlier_ms > 0, "match_tol": 0 < self.match_tol < 0.5,
+            "outlier_ms": self.outlier_ms > 0,
+            "match_tol": 0 < self.match_tol < 0.5,
             "max_drift_ppm": 0 < self.max_drift_ppm <= 1e5,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
-            raise ValueError(f"SyncOptions: invalid {bad[0]}={getattr(self, bad[0])!r} "
-                             "(min_rise, min_peak > 0; baseline_frames odd >= 3; dup_level 0-254; "
-                             "dup_ratio in [0, 1); dup_min_motion_px >= 1; outlier_ms > 0; match_tol in (0, 0.5); "
-                             "max_drift_ppm in (0, 1e5])")
+            raise ValueError(
+                f"SyncOptions: invalid {bad[0]}={getattr(self, bad[0])!r} "
+                "(min_rise, min_peak > 0; baseline_frames odd >= 3; dup_level 0-254; "
+                "dup_ratio in [0, 1); dup_min_motion_px >= 1; outlier_ms > 0; match_tol in (0, 0.5); "
+                "max_drift_ppm in (0, 1e5])"
+            )
 
 
 # --------------------------------------------------------------------------------------------
@@ -250,8 +255,11 @@ def _measure(path: Path, dup_level: int) -> tuple[np.ndarray, np.ndarray, np.nda
         gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
         h, w = gray.shape
         small = cv2.resize(gray, (max(w // COLUMN_BOX, 1), h), interpolation=cv2.INTER_AREA)
-        changed.append(0 if prev is None else
-                       cv2.countNonZero(cv2.threshold(cv2.absdiff(gray, prev), dup_level, 255, cv2.THRESH_BINARY)[1]))
+        changed.append(
+            0
+            if prev is None
+            else cv2.countNonZero(cv2.threshold(cv2.absdiff(gray, prev), dup_level, 255, cv2.THRESH_BINARY)[1])
+        )
         prev = gray
         if mask is None:
             pending.append(small)
@@ -289,7 +297,7 @@ def _band(ratio: np.ndarray, blind: np.ndarray, lo: int, hi: int, threshold: flo
     rows, or None when no run of lit rows qualifies (at least ``MIN_BAND_ROWS`` lit rows, one
     brightened by ``min_peak``).
     """
-    seg, dark = ratio[lo:hi + 1], blind[lo:hi + 1]
+    seg, dark = ratio[lo : hi + 1], blind[lo : hi + 1]
     lit = seg > threshold
     if not lit.any():
         return None
@@ -297,11 +305,11 @@ def _band(ratio: np.ndarray, blind: np.ndarray, lo: int, hi: int, threshold: flo
     starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
     best, best_mass = None, 0.0
     for s, e in zip(starts, ends):
-        on = lit[s:e + 1]
+        on = lit[s : e + 1]
         if on.sum() < MIN_BAND_ROWS:
             continue
-        peak = float(seg[s:e + 1][on].max())
-        mass = float((seg[s:e + 1][on] - 1.0).sum())
+        peak = float(seg[s : e + 1][on].max())
+        mass = float((seg[s : e + 1][on] - 1.0).sum())
         if peak >= 1.0 + min_peak and mass > best_mass:
             best, best_mass = (s, e, peak), mass
     if best is None:
@@ -331,7 +339,7 @@ def find_dropped(changed: np.ndarray, lit: Sequence[int], options: SyncOptions =
     if changed.ndim != 1:
         raise ValueError(f"changed: expected shape (K,), got {changed.shape}")
     n = len(changed)
-    lit_set = set(int(k) for k in lit)
+    lit_set = {int(k) for k in lit}
     clean = np.array([j not in lit_set and j - 1 not in lit_set for j in range(n)])
     clean[:1] = False
     out = []
@@ -360,7 +368,7 @@ def scan_video(path: str | PathLike[str], options: SyncOptions = SyncOptions()) 
     rows = np.flatnonzero(valid_rows)
     lo, hi = int(rows[0]), int(rows[-1])
     ratio, base = _brightness_ratio(stats, valid_rows, options.baseline_frames)
-    sigma = 1.4826 * float(np.median(np.abs(ratio[:, lo:hi + 1] - 1.0)))
+    sigma = 1.4826 * float(np.median(np.abs(ratio[:, lo : hi + 1] - 1.0)))
     threshold = 1.0 + max(options.min_rise, options.noise_k * sigma)
     blind = base * threshold >= SATURATED
     bands = [_band(ratio[k], blind[k], lo, hi, threshold, options.min_peak) for k in range(n)]
@@ -516,15 +524,18 @@ def _split_bursts(cam: _Cam, strobe: StrobeInfo, tol: float) -> list[list[tuple[
     cut = np.flatnonzero(np.diff(times) > (max(sizes) - 0.5) * period)
     groups = np.split(np.arange(len(events)), cut + 1)
     if len(groups) < len(sizes):
-        raise _Failed(f"all {len(events)} flashes fall into one burst but take.json strobe has two "
-                      "(drift cannot be measured)")
-    groups = [groups[0], groups[-1]][:len(sizes)]
+        raise _Failed(
+            f"all {len(events)} flashes fall into one burst but take.json strobe has two (drift cannot be measured)"
+        )
+    groups = [groups[0], groups[-1]][: len(sizes)]
     bursts = []
     for name, g, size in zip(("start", "end"), groups, sizes):
         keep, idx = _number_burst(times[g], period, size, tol)
         if len(keep) == 0:
-            raise _Failed(f"the {name} burst's flash spacing {np.round(np.diff(times[g]), 3).tolist()} s does not "
-                          f"fit {size} flashes {period} s apart")
+            raise _Failed(
+                f"the {name} burst's flash spacing {np.round(np.diff(times[g]), 3).tolist()} s does not "
+                f"fit {size} flashes {period} s apart"
+            )
         bursts.append([(events[g[p]], int(i)) for p, i in zip(keep, idx)])
     return bursts
 
@@ -567,8 +578,10 @@ def _align_indices(cam: _Cam, ref: _Cam, sensors, strobe: StrobeInfo, tol: float
     else:
         fits = [(s0, s1) for s0, o0 in options[0] for s1, o1 in options[1] if abs(o0 - o1) <= tol * period]
     if len(fits) != 1:
-        raise _Failed("cannot number its flashes consistently with the reference camera "
-                      f"({'no' if not fits else len(fits)} consistent alignments)")
+        raise _Failed(
+            "cannot number its flashes consistently with the reference camera "
+            f"({'no' if not fits else len(fits)} consistent alignments)"
+        )
     cam.bursts = [[(e, i + s) for e, i in burst] for burst, s in zip(cam.bursts, fits[0])]
 
 
@@ -633,14 +646,18 @@ def _joint_fit(cams: list[_Cam], ref: _Cam, strobe: StrobeInfo, outlier_s: float
         worst = int(np.argmax(np.abs(res)))
         if abs(res[worst]) > outlier_s:
             cam = tags[worst][0]
-            cands = sorted(((abs(r), key) for r, (c, key) in zip(res, tags) if c is cam and abs(r) > outlier_s),
-                           reverse=True)[:4]
+            cands = sorted(
+                ((abs(r), key) for r, (c, key) in zip(res, tags) if c is cam and abs(r) > outlier_s), reverse=True
+            )[:4]
             scores = [score(live, cam, key) for _, key in cands]
             best = int(np.argmin([s[0] * 1e9 + s[1] for s in scores]))
             cam.dropped_edges.add(cands[best][1])
             if scores[best][0] == 2:
-                fail(cam, f"flash events inconsistent with the other cameras (residual "
-                          f"{1e3 * abs(res[worst]):.1f} ms > {1e3 * outlier_s:g} ms)")
+                fail(
+                    cam,
+                    f"flash events inconsistent with the other cameras (residual "
+                    f"{1e3 * abs(res[worst]):.1f} ms > {1e3 * outlier_s:g} ms)",
+                )
             continue
         drifting = [c for c in live if abs(sol.get(("alpha", c.cam_id), 0.0)) > max_drift]
         if drifting:
@@ -648,14 +665,18 @@ def _joint_fit(cams: list[_Cam], ref: _Cam, strobe: StrobeInfo, outlier_s: float
                 fail(c, f"clock drift {1e6 * sol[('alpha', c.cam_id)]:.0f} ppm exceeds {1e6 * max_drift:g} ppm")
             continue
         sensors = {g: (sol[("rho", g)], sol.get(("w", g), float("nan"))) for g in sorted({c.group for c in live})}
-        implausible = [g for g, (rho, _) in sensors.items()
-                       if not 0 < rho <= 1.05 * next(c.period for c in live if c.group == g)]
+        implausible = [
+            g for g, (rho, _) in sensors.items() if not 0 < rho <= 1.05 * next(c.period for c in live if c.group == g)
+        ]
         if implausible:
             g = implausible[0]
             for c in live:
                 if c.group == g:
-                    fail(c, f"estimated rolling-shutter readout {1e3 * sensors[g][0]:.2f} ms of '{g}' "
-                            "cameras is implausible")
+                    fail(
+                        c,
+                        f"estimated rolling-shutter readout {1e3 * sensors[g][0]:.2f} ms of '{g}' "
+                        "cameras is implausible",
+                    )
             continue
         models, resid, used = {}, {}, {}
         for c in live:
@@ -709,26 +730,50 @@ def solve_time_models(
                     _align_indices(c, ref, sensors, strobe, tol)
                 except _Failed as err:
                     c.reason = str(err)
-        models, sensors, resid, used = _joint_fit(cams, ref, strobe, 1e-3 * options.outlier_ms,
-                                                   1e-6 * options.max_drift_ppm)
+        models, sensors, resid, used = _joint_fit(
+            cams, ref, strobe, 1e-3 * options.outlier_ms, 1e-6 * options.max_drift_ppm
+        )
     except _Failed as err:
-        raise CaptureError(ref.scan.path,
-                           f"reference camera '{reference}': {err}; cannot synchronise the take") from None
+        raise CaptureError(
+            ref.scan.path, f"reference camera '{reference}': {err}; cannot synchronise the take"
+        ) from None
     cameras = {}
     for c in cams:
-        entry = {"status": "ok" if c.reason is None else "failed", "reason": c.reason, "fps": c.fps,
-                 "A": None, "B": None, "n_events": len(c.scan.events), "rms_residual_ms": None,
-                 "flash_frames": list(c.scan.lit_frames), "dropped_frames": list(c.scan.dropped_frames)}
+        entry = {
+            "status": "ok" if c.reason is None else "failed",
+            "reason": c.reason,
+            "fps": c.fps,
+            "A": None,
+            "B": None,
+            "n_events": len(c.scan.events),
+            "rms_residual_ms": None,
+            "flash_frames": list(c.scan.lit_frames),
+            "dropped_frames": list(c.scan.dropped_frames),
+        }
         if c.reason is None:
-            entry.update(A=models[c.cam_id][0], B=models[c.cam_id][1], n_events=used[c.cam_id],
-                         rms_residual_ms=float(1e3 * np.sqrt(np.mean(resid[c.cam_id] ** 2))))
+            entry.update(
+                A=models[c.cam_id][0],
+                B=models[c.cam_id][1],
+                n_events=used[c.cam_id],
+                rms_residual_ms=float(1e3 * np.sqrt(np.mean(resid[c.cam_id] ** 2))),
+            )
         cameras[c.cam_id] = entry
-    sensor_out = {g: {"readout_s": rho, "band_s": None if np.isnan(w) else w,
-                      "cameras": sorted(c.cam_id for c in cams if c.group == g and c.reason is None)}
-                  for g, (rho, w) in sensors.items()}
-    return {"reference": reference, "fps": ref.fps, "cameras": cameras, "sensors": sensor_out,
-            "model": "t_ref = A * (k / fps) + B: seconds on the reference camera's clock at which frame k "
-                     "(of that camera, nominal rate fps) starts exposing its first row"}
+    sensor_out = {
+        g: {
+            "readout_s": rho,
+            "band_s": None if np.isnan(w) else w,
+            "cameras": sorted(c.cam_id for c in cams if c.group == g and c.reason is None),
+        }
+        for g, (rho, w) in sensors.items()
+    }
+    return {
+        "reference": reference,
+        "fps": ref.fps,
+        "cameras": cameras,
+        "sensors": sensor_out,
+        "model": "t_ref = A * (k / fps) + B: seconds on the reference camera's clock at which frame k "
+        "(of that camera, nominal rate fps) starts exposing its first row",
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -815,7 +860,7 @@ def sync_errors_ms(time_model: Mapping, clocks_truth: Mapping) -> dict[str, floa
         k = np.arange(c["n_frames"])
         t_true = (c["start_s"] + k * (1.0 + c["drift_ppm"] * 1e-6) / c["fps"] - b_ref) / a_ref
         err = frame_times_ref(time_model, cam, k) - t_true
-        out[cam] = float(1e3 * np.sqrt(np.mean(err ** 2)))
+        out[cam] = float(1e3 * np.sqrt(np.mean(err**2)))
     return out
 
 
@@ -867,20 +912,32 @@ def write_sync(result: SyncResult, take_out: str | PathLike[str]) -> None:
     take_out = Path(take_out)
     take_out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(take_out / "time_model.json", result.time_model)
-    schema = {"ref_frame": ("int64", ()), "time_ref": ("float64", ()), "camera": ("str", ()),
-              "frame": ("int64", ()), "dt_s": ("float64", ())}
-    with ShardWriter(take_out / "frames", schema=schema,
-                     metadata={"reference": result.time_model["reference"], "fps": result.time_model["fps"]}) as w:
+    schema = {
+        "ref_frame": ("int64", ()),
+        "time_ref": ("float64", ()),
+        "camera": ("str", ()),
+        "frame": ("int64", ()),
+        "dt_s": ("float64", ()),
+    }
+    with ShardWriter(
+        take_out / "frames",
+        schema=schema,
+        metadata={"reference": result.time_model["reference"], "fps": result.time_model["fps"]},
+    ) as w:
         w.write(result.frames)
 
 
 def _summary(result: SyncResult) -> dict:
     cams = result.time_model["cameras"]
     rms = [c["rms_residual_ms"] for c in cams.values() if c["status"] == "ok"]
-    return {"take_id": result.take_id, "reference": result.time_model["reference"],
-            "ok": sorted(c for c, e in cams.items() if e["status"] == "ok"),
-            "failed": {c: e["reason"] for c, e in cams.items() if e["status"] != "ok"},
-            "max_rms_residual_ms": max(rms), "seconds": round(result.seconds, 2)}
+    return {
+        "take_id": result.take_id,
+        "reference": result.time_model["reference"],
+        "ok": sorted(c for c, e in cams.items() if e["status"] == "ok"),
+        "failed": {c: e["reason"] for c, e in cams.items() if e["status"] != "ok"},
+        "max_rms_residual_ms": max(rms),
+        "seconds": round(result.seconds, 2),
+    }
 
 
 def _sync_one(args) -> SyncResult:
@@ -916,8 +973,18 @@ def run_sync(
     """
     from tqdm import tqdm
 
-    options = SyncOptions(min_rise, min_peak, noise_k, baseline_frames, dup_level, dup_ratio,
-                          dup_min_motion_px, outlier_ms, match_tol, max_drift_ppm)
+    options = SyncOptions(
+        min_rise,
+        min_peak,
+        noise_k,
+        baseline_frames,
+        dup_level,
+        dup_ratio,
+        dup_min_motion_px,
+        outlier_ms,
+        match_tol,
+        max_drift_ppm,
+    )
     if workers < 1:
         raise ValueError(f"workers: expected >= 1, got {workers}")
     dirs = [Path(c) for c in captures]
@@ -936,8 +1003,11 @@ def run_sync(
             stream = pool.map(_sync_one, jobs)
         for capture_dir, result in zip(dirs, stream):
             if any(r["take_id"] == result.take_id for r in results):
-                raise CaptureError(capture_dir / "take.json", f"take_id '{result.take_id}' is also the take_id of "
-                                                              "another capture", "take_id")
+                raise CaptureError(
+                    capture_dir / "take.json",
+                    f"take_id '{result.take_id}' is also the take_id of another capture",
+                    "take_id",
+                )
             write_sync(result, tmp / result.take_id)
             results.append(_summary(result))
             bar.update()

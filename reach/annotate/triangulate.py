@@ -62,8 +62,15 @@ class TriangulateOptions:
             raise ValueError(f"min_views: expected an int >= 2, got {self.min_views!r}")
 
 
-def interpolate_keypoints(frames: np.ndarray, kp: np.ndarray, t_frame: np.ndarray, dropped: set[int], query: np.ndarray,
-                          height: int, readout_s: float) -> np.ndarray:
+def interpolate_keypoints(
+    frames: np.ndarray,
+    kp: np.ndarray,
+    t_frame: np.ndarray,
+    dropped: set[int],
+    query: np.ndarray,
+    height: int,
+    readout_s: float,
+) -> np.ndarray:
     """One camera's 2D keypoints at the reference times ``query (Q,)``.
 
     ``frames (F,)`` sorted frame indices with keypoints ``kp (F, K, 3)`` (x, y, conf) and start
@@ -108,9 +115,11 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: Tria
     readout = {c: s["readout_s"] for s in model["sensors"].values() for c in s["cameras"]}
     cams = {c: cap.room_camera(c) for c in cap.room_camera_ids if model["cameras"].get(c, {}).get("status") == "ok"}
     if len(cams) < opts.min_views:
-        raise CaptureError(sync_dir / take_id / "time_model.json",
-                           f"only {len(cams)} room cameras are synchronised; triangulation needs {opts.min_views} "
-                           "(triangulate.min_views)")
+        raise CaptureError(
+            sync_dir / take_id / "time_model.json",
+            f"only {len(cams)} room cameras are synchronised; triangulation needs {opts.min_views} "
+            "(triangulate.min_views)",
+        )
     if not opts.rolling_shutter:
         readout = dict.fromkeys(readout, 0.0)
     query = t_ref + 0.5 * readout[ref]  # the middle row of each reference frame
@@ -120,8 +129,15 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: Tria
         if rows is None:
             raise CaptureError(Path("body2d"), f"no rows for take {take_id}, camera {cam_id}")
         t_frame = frame_times_ref(model, cam_id, rows["frame"])
-        kp = interpolate_keypoints(rows["frame"], rows["keypoints"].astype(float), t_frame,
-                                   set(model["cameras"][cam_id]["dropped_frames"]), query, cam.height, readout[cam_id])
+        kp = interpolate_keypoints(
+            rows["frame"],
+            rows["keypoints"].astype(float),
+            t_frame,
+            set(model["cameras"][cam_id]["dropped_frames"]),
+            query,
+            cam.height,
+            readout[cam_id],
+        )
         kps.append(kp)
         o, d = cam.pixel_rays_world(np.nan_to_num(kp[..., :2]))
         origins.append(np.broadcast_to(o, d.shape))
@@ -131,8 +147,12 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: Tria
     weights = np.where(kp[..., 2] >= opts.conf_min, kp[..., 2], 0.0).reshape(Q * K, C)
     O = np.stack(origins, 2).reshape(Q * K, C, 3)
     D = np.stack(dirs, 2).reshape(Q * K, C, 3)
-    results = {m: triangulate_robust(O, D, weights, method=m, tau_m=opts.tau_m, accept_m=opts.accept_m,
-                                     min_views=opts.min_views) for m in METHODS}
+    results = {
+        m: triangulate_robust(
+            O, D, weights, method=m, tau_m=opts.tau_m, accept_m=opts.accept_m, min_views=opts.min_views
+        )
+        for m in METHODS
+    }
     cols = {"ref_frame": ref_frames.astype(np.int64), "time_ref": t_ref}
     for m, r in results.items():
         cols[f"joints_{m}"] = np.where(r.ok[:, None], r.points, np.nan).reshape(Q, K, 3)
@@ -144,8 +164,9 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: Tria
     return cols
 
 
-def run_triangulate(captures: list[Path], sync_dir: Path, body2d_dir: Path, out: Path,
-                    opts: TriangulateOptions) -> list[dict]:
+def run_triangulate(
+    captures: list[Path], sync_dir: Path, body2d_dir: Path, out: Path, opts: TriangulateOptions
+) -> list[dict]:
     """Triangulate every take into ``out`` (rewritten atomically); one summary per take."""
     from tqdm.auto import tqdm
 
@@ -158,6 +179,7 @@ def run_triangulate(captures: list[Path], sync_dir: Path, body2d_dir: Path, out:
             take = cap_dir.name
             with ShardWriter(tmp / take / "joints", metadata={"method": opts.method, "keypoints": "COCO-17"}) as w:
                 w.write(cols)
-            summaries.append({"take_id": take, "seconds": time.perf_counter() - t0,
-                              "joint_ok_share": float(cols["joint_ok"].mean())})
+            summaries.append(
+                {"take_id": take, "seconds": time.perf_counter() - t0, "joint_ok_share": float(cols["joint_ok"].mean())}
+            )
     return summaries

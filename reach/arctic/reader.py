@@ -147,23 +147,35 @@ def _subject(sid: str, d: Any, path: Path) -> ArcticSubject:
         R = w2c[v, :3, :3]
         err = float(np.abs(R.T @ R - np.eye(3)).max())
         if err > ROTATION_TOL or np.linalg.det(R) < 0:
-            raise CaptureError(path, f"rotation part is not a rotation (max |R^T R - I| = {err:.3g}, "
-                                     f"det = {np.linalg.det(R):.4f})", f)
+            raise CaptureError(
+                path, f"rotation part is not a rotation (max |R^T R - I| = {err:.3g}, det = {np.linalg.det(R):.4f})", f
+            )
     K = _matrices(d["intris_mat"], path, f"{sid}.intris_mat", (_N_ALLO, 3, 3))
     for v in range(_N_ALLO):
         k = K[v]
         if not (k[0, 0] > 0 and k[1, 1] > 0) or np.any(k[2] != [0, 0, 1]) or k[1, 0] != 0:
-            raise CaptureError(path, f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got "
-                                     f"{k.tolist()}", f"{sid}.intris_mat[{v}]")
+            raise CaptureError(
+                path,
+                f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {k.tolist()}",
+                f"{sid}.intris_mat[{v}]",
+            )
     off = d["ioi_offset"]
     if isinstance(off, bool) or not isinstance(off, int) or off < 0:
         raise CaptureError(path, f"expected an integer >= 0, got {off!r}", f"{sid}.ioi_offset")
     sizes = d["image_size"]
-    if (not isinstance(sizes, list) or len(sizes) != _N_ALLO + 1
-            or not all(isinstance(s, list) and len(s) == 2 and all(isinstance(x, int) and not isinstance(x, bool)
-                                                                   and 0 < x <= 65536 for x in s) for s in sizes)):
-        raise CaptureError(path, f"expected {_N_ALLO + 1} pairs [w, h] of positive integers (views 0–8)",
-                           f"{sid}.image_size")
+    if (
+        not isinstance(sizes, list)
+        or len(sizes) != _N_ALLO + 1
+        or not all(
+            isinstance(s, list)
+            and len(s) == 2
+            and all(isinstance(x, int) and not isinstance(x, bool) and 0 < x <= 65536 for x in s)
+            for s in sizes
+        )
+    ):
+        raise CaptureError(
+            path, f"expected {_N_ALLO + 1} pairs [w, h] of positive integers (views 0–8)", f"{sid}.image_size"
+        )
     return ArcticSubject(world2cam=w2c, K=K, ioi_offset=int(off), image_size=[list(s) for s in sizes])
 
 
@@ -199,8 +211,9 @@ def list_sequences(root: str | PathLike[str], subjects: Sequence[str] | None = N
     base = Path(root) / "raw_seqs"
     if not base.is_dir():
         raise CaptureError(base, "directory missing (is arctic.root the ARCTIC data root?)")
-    found = sorted((d.name, f.name[: -len(".mano.npy")]) for d in base.iterdir() if d.is_dir()
-                   for f in d.glob("*.mano.npy"))
+    found = sorted(
+        (d.name, f.name[: -len(".mano.npy")]) for d in base.iterdir() if d.is_dir() for f in d.glob("*.mano.npy")
+    )
     if subjects is not None:
         missing = sorted(set(subjects) - {s for s, _ in found})
         if missing:
@@ -226,8 +239,9 @@ def _load_pickled_npy(path: Path) -> Any:
         except (ValueError, OSError, EOFError) as err:
             raise CaptureError(path, f"not a .npy file ({err})") from None
         if dtype != np.dtype(object):
-            raise CaptureError(path, f"expected a pickled dict (dtype object), got an array of dtype {dtype} "
-                                     f"shape {shape}")
+            raise CaptureError(
+                path, f"expected a pickled dict (dtype object), got an array of dtype {dtype} shape {shape}"
+            )
         try:
             obj = RestrictedUnpickler(fh, encoding="latin1").load()
         except UnsafePickleError as err:
@@ -268,9 +282,12 @@ def read_mano(root: str | PathLike[str], subject: str, seq: str) -> dict[str, di
                 raise CaptureError(path, "missing required field", f"{side}.{key}")
             a = d[key]
             if not isinstance(a, np.ndarray) or a.dtype.kind not in "iuf":
-                raise CaptureError(path, f"expected a numeric array, got {type(a).__name__}"
-                                         + (f" of dtype {a.dtype}" if isinstance(a, np.ndarray) else ""),
-                                   f"{side}.{key}")
+                raise CaptureError(
+                    path,
+                    f"expected a numeric array, got {type(a).__name__}"
+                    + (f" of dtype {a.dtype}" if isinstance(a, np.ndarray) else ""),
+                    f"{side}.{key}",
+                )
             hand[key] = np.asarray(a, np.float64)
         T = len(hand["rot"]) if T is None else T
         if hand["shape"].shape == (10,):
@@ -282,8 +299,12 @@ def read_mano(root: str | PathLike[str], subject: str, seq: str) -> dict[str, di
             raise CaptureError(path, f"expected shape ({T},), got {hand['fitting_err'].shape}", f"{side}.fitting_err")
         for key, a in hand.items():
             if not np.isfinite(a).all():
-                raise CaptureError(path, f"contains non-finite values (NaN or inf), first at frame "
-                                         f"{int(np.argwhere(~np.isfinite(a))[0][0])}", f"{side}.{key}")
+                raise CaptureError(
+                    path,
+                    f"contains non-finite values (NaN or inf), first at frame "
+                    f"{int(np.argwhere(~np.isfinite(a))[0][0])}",
+                    f"{side}.{key}",
+                )
         out[side] = hand
     if T == 0:
         raise CaptureError(path, "holds no frames")
@@ -300,8 +321,9 @@ def image_path(root: str | PathLike[str], subject: str, seq: str, view: int, fra
     return Path(root) / "images" / subject / seq / str(int(view)) / f"{int(frame) + misc.ioi_offset:05d}.jpg"
 
 
-def read_frames(root: str | PathLike[str], subject: str, seq: str, view: int, frames: Sequence[int],
-                misc: ArcticSubject) -> np.ndarray:
+def read_frames(
+    root: str | PathLike[str], subject: str, seq: str, view: int, frames: Sequence[int], misc: ArcticSubject
+) -> np.ndarray:
     """``(B, H, W, 3)`` BGR uint8 images of allocentric ``view`` at the MANO ``frames``.
 
     Raises:
@@ -313,14 +335,16 @@ def read_frames(root: str | PathLike[str], subject: str, seq: str, view: int, fr
     for i, f in enumerate(frames):
         path = image_path(root, subject, seq, view, f, misc)
         if not path.is_file():
-            raise CaptureError(path, f"image missing (frame {int(f)} of {subject}/{seq}, view {view}, "
-                                     f"ioi_offset {misc.ioi_offset})")
+            raise CaptureError(
+                path, f"image missing (frame {int(f)} of {subject}/{seq}, view {view}, ioi_offset {misc.ioi_offset})"
+            )
         img = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if img is None:
             raise CaptureError(path, "could not be decoded (not a JPEG, truncated or corrupt)")
         if img.shape[:2] != (h, w):
-            raise CaptureError(path, f"image is {img.shape[1]}x{img.shape[0]} px, meta/misc.json says {w}x{h} "
-                                     f"for view {view}")
+            raise CaptureError(
+                path, f"image is {img.shape[1]}x{img.shape[0]} px, meta/misc.json says {w}x{h} for view {view}"
+            )
         out[i] = img
     return out
 
@@ -334,8 +358,11 @@ def arctic_cameras(misc: ArcticSubject):
     for v in ALLOCENTRIC_VIEWS:
         w, h = misc.size(v)
         T = misc.world2cam[v - 1]
-        cams.append(PinholeCamera(width=w, height=h, K=misc.K[v - 1].copy(), dist=np.zeros(5), R=T[:3, :3].copy(),
-                                  t=T[:3, 3].copy()))
+        cams.append(
+            PinholeCamera(
+                width=w, height=h, K=misc.K[v - 1].copy(), dist=np.zeros(5), R=T[:3, :3].copy(), t=T[:3, 3].copy()
+            )
+        )
     return cams
 
 
@@ -369,7 +396,9 @@ def hand_models(mano_dir: str | PathLike[str] | None = None) -> dict[str, HandMo
     return out
 
 
-def gt_labels(mano: Mapping[str, Mapping[str, np.ndarray]], hands: Mapping[str, HandModelData]) -> dict[str, np.ndarray]:
+def gt_labels(
+    mano: Mapping[str, Mapping[str, np.ndarray]], hands: Mapping[str, HandModelData]
+) -> dict[str, np.ndarray]:
     """REACH label columns ``(T, 2, …)`` (hand 0 left, 1 right) from one sequence's MANO params.
 
     ``label_hand_pose`` is **flat-hand-mean** (``θ_file + hands_mean`` of the side's model, the
@@ -379,20 +408,28 @@ def gt_labels(mano: Mapping[str, Mapping[str, np.ndarray]], hands: Mapping[str, 
     (:func:`read_mano` rejects non-finite values).
     """
     T = len(mano[SIDES[0]]["rot"])
-    cols = {"label_valid": np.ones((T, 2), bool), "label_global_orient": np.zeros((T, 2, 3)),
-            "label_hand_pose": np.zeros((T, 2, 45)), "label_betas": np.zeros((T, 2, 10)),
-            "label_joints": np.zeros((T, 2, 21, 3))}
+    cols = {
+        "label_valid": np.ones((T, 2), bool),
+        "label_global_orient": np.zeros((T, 2, 3)),
+        "label_hand_pose": np.zeros((T, 2, 45)),
+        "label_betas": np.zeros((T, 2, 10)),
+        "label_joints": np.zeros((T, 2, 21, 3)),
+    }
     for h, side in enumerate(SIDES):
         m, data = mano[side], hands[side]
         flat = to_flat(np.asarray(m["pose"], np.float64), data.hands_mean)
         layer = HandLayer(data, flat_hand_mean=True, dtype=torch.float64)
-        betas = np.asarray(m["shape"], np.float64)[:, :layer.num_betas]
+        betas = np.asarray(m["shape"], np.float64)[:, : layer.num_betas]
         with torch.no_grad():
-            j = layer(torch.as_tensor(m["rot"], dtype=torch.float64), torch.as_tensor(flat),
-                      torch.as_tensor(betas), torch.as_tensor(m["trans"], dtype=torch.float64)).joints.numpy()
+            j = layer(
+                torch.as_tensor(m["rot"], dtype=torch.float64),
+                torch.as_tensor(flat),
+                torch.as_tensor(betas),
+                torch.as_tensor(m["trans"], dtype=torch.float64),
+            ).joints.numpy()
         cols["label_global_orient"][:, h] = m["rot"]
         cols["label_hand_pose"][:, h] = flat
-        cols["label_betas"][:, h, :betas.shape[1]] = betas
+        cols["label_betas"][:, h, : betas.shape[1]] = betas
         cols["label_joints"][:, h] = j
     return cols
 

@@ -53,9 +53,9 @@ import pandas as pd
 import torch
 
 from reach import metrics as M
+from reach.arctic import reader as A
 from reach.body.hand import HandLayer, HandModelData
 from reach.evaluate import mean_pose_model, predict_reach_net, root_relative_joints
-from reach.arctic import reader as A
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.errors import CaptureError
 from reach.models.registry import check_input_dims
@@ -70,8 +70,16 @@ CROP_M = 0.85
 CHUNK = 32
 """frames decoded and run through the backbones at once (ARCTIC's images are 2800 × 2000)."""
 ARCTIC_FPS = 30.0
-METRIC_KEYS = ("mpjpe_ra_mm", "mpjpe_ra_mm_std", "pa_mpjpe_mm", "mean_pose_mpjpe_ra_mm", "n_frames", "n_sequences",
-               "n_views", "person_share")
+METRIC_KEYS = (
+    "mpjpe_ra_mm",
+    "mpjpe_ra_mm_std",
+    "pa_mpjpe_mm",
+    "mean_pose_mpjpe_ra_mm",
+    "n_frames",
+    "n_sequences",
+    "n_views",
+    "person_share",
+)
 
 
 def hand_boxes(joints: np.ndarray, camera, crop_m: float = CROP_M) -> np.ndarray:
@@ -92,9 +100,21 @@ def _body(body_backend, frames: np.ndarray, background: np.ndarray | None) -> tu
     return res.keypoints, res.regions, np.isfinite(res.person_box).all(1)
 
 
-def sequence_tokens(root: Path, subject: str, seq: str, misc: A.ArcticSubject, views: Sequence[int],
-                    labels: Mapping[str, np.ndarray], body_backend, regressor, *, conf_min: float, crop_px: int,
-                    crop_m: float = CROP_M, chunk: int = CHUNK) -> tuple[TakeTokens, np.ndarray]:
+def sequence_tokens(
+    root: Path,
+    subject: str,
+    seq: str,
+    misc: A.ArcticSubject,
+    views: Sequence[int],
+    labels: Mapping[str, np.ndarray],
+    body_backend,
+    regressor,
+    *,
+    conf_min: float,
+    crop_px: int,
+    crop_m: float = CROP_M,
+    chunk: int = CHUNK,
+) -> tuple[TakeTokens, np.ndarray]:
     """One sequence as REACH-Net input: a :class:`TakeTokens` with ``cameras = views`` (in the
     given order) and the per-(frame, view) person flags ``(T, C)`` of the body backend."""
     cams = A.arctic_cameras(misc)
@@ -113,26 +133,48 @@ def sequence_tokens(root: Path, subject: str, seq: str, misc: A.ArcticSubject, v
             frames = A.read_frames(root, subject, seq, v, idx, misc)
             kp, regions, found = _body(body_backend, frames, background)
             person[idx, c] = found
-            parts.append(view_inputs(frames, kp, regions, cam, body_backend.body, regressor, conf_min, crop_px,
-                                     hand_boxes=boxes[idx]))
+            parts.append(
+                view_inputs(
+                    frames, kp, regions, cam, body_backend.body, regressor, conf_min, crop_px, hand_boxes=boxes[idx]
+                )
+            )
         cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
         centre = cam.center
-        cols.update({"cam_R": np.broadcast_to(np.asarray(cam.R, float), (T, 3, 3)).copy(),
-                     "cam_t": np.broadcast_to(np.asarray(cam.t, float), (T, 3)).copy(),
-                     "distance_m": np.linalg.norm(labels["label_joints"][:, :, 0] - centre, axis=-1),
-                     "hand_seg_px": np.zeros((T, 2), np.float32)})
+        cols.update(
+            {
+                "cam_R": np.broadcast_to(np.asarray(cam.R, float), (T, 3, 3)).copy(),
+                "cam_t": np.broadcast_to(np.asarray(cam.t, float), (T, 3)).copy(),
+                "distance_m": np.linalg.norm(labels["label_joints"][:, :, 0] - centre, axis=-1),
+                "hand_seg_px": np.zeros((T, 2), np.float32),
+            }
+        )
         per_view.append(cols)
     tensors = {}
     for k in VIEW_KEYS:
         a = np.stack([pv[k] for pv in per_view], 1)  # (T, C, ...)
-        tensors[k] = torch.from_numpy(a) if a.dtype in (bool, np.uint8) else torch.from_numpy(
-            np.nan_to_num(a).astype(np.float32))
-    lab = {k: torch.from_numpy(labels[k]) if labels[k].dtype == bool else
-           torch.from_numpy(np.nan_to_num(labels[k]).astype(np.float32)) for k in LABEL_KEYS}
+        tensors[k] = (
+            torch.from_numpy(a)
+            if a.dtype in (bool, np.uint8)
+            else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
+        )
+    lab = {
+        k: torch.from_numpy(labels[k])
+        if labels[k].dtype == bool
+        else torch.from_numpy(np.nan_to_num(labels[k]).astype(np.float32))
+        for k in LABEL_KEYS
+    }
     frames = np.broadcast_to(np.arange(T)[:, None] + misc.ioi_offset, (T, len(views))).copy()
-    take = TakeTokens(take=f"{subject}/{seq}", subject=subject, room="arctic", cameras=[str(v) for v in views],
-                      ref_frame=np.arange(T, dtype=np.int64), time_ref=np.arange(T) / ARCTIC_FPS, views=tensors,
-                      labels=lab, frames=frames)
+    take = TakeTokens(
+        take=f"{subject}/{seq}",
+        subject=subject,
+        room="arctic",
+        cameras=[str(v) for v in views],
+        ref_frame=np.arange(T, dtype=np.int64),
+        time_ref=np.arange(T) / ARCTIC_FPS,
+        views=tensors,
+        labels=lab,
+        frames=frames,
+    )
     return take, person
 
 
@@ -141,8 +183,13 @@ def flat_layers(hands: Mapping[str, HandModelData]) -> list[HandLayer]:
     return [HandLayer(hands[s], flat_hand_mean=True, dtype=torch.float64) for s in A.SIDES]
 
 
-def frame_errors(O_world: np.ndarray, hand_pose: np.ndarray, betas: np.ndarray, labels: Mapping[str, np.ndarray],
-                 layers: Sequence[HandLayer]) -> tuple[np.ndarray, np.ndarray]:
+def frame_errors(
+    O_world: np.ndarray,
+    hand_pose: np.ndarray,
+    betas: np.ndarray,
+    labels: Mapping[str, np.ndarray],
+    layers: Sequence[HandLayer],
+) -> tuple[np.ndarray, np.ndarray]:
     """Per frame ``(T,)`` mm: ARCTIC's ``mpjpe.ra`` and PA-MPJPE (mean over the valid hands) of
     predictions ``O_world (T,2,3,3)``, ``hand_pose (T,2,45)`` flat-hand-mean, ``betas (T,2,k)``
     against the labels' joints."""
@@ -172,21 +219,41 @@ def training_mean_pose(tokens_dir: str | Path) -> dict[str, np.ndarray]:
 
 def summarize(per_frame: pd.DataFrame, n_sequences: int, n_views: int, person_share: float | None) -> dict:
     """The flat metrics (module docstring); None (JSON null) where nothing is defined."""
+
     def stat(col: str, fn) -> float | None:
         v = per_frame[col].to_numpy(float)
         v = v[np.isfinite(v)]
         return float(fn(v)) if len(v) else None
 
-    return {"mpjpe_ra_mm": stat("mpjpe_ra_mm", np.mean), "mpjpe_ra_mm_std": stat("mpjpe_ra_mm", np.std),
-            "pa_mpjpe_mm": stat("pa_mpjpe_mm", np.mean), "mean_pose_mpjpe_ra_mm": stat("mean_pose_mpjpe_ra_mm", np.mean),
-            "n_frames": int(np.isfinite(per_frame["mpjpe_ra_mm"].to_numpy(float)).sum()), "n_sequences": int(n_sequences),
-            "n_views": int(n_views), "person_share": None if person_share is None else float(person_share)}
+    return {
+        "mpjpe_ra_mm": stat("mpjpe_ra_mm", np.mean),
+        "mpjpe_ra_mm_std": stat("mpjpe_ra_mm", np.std),
+        "pa_mpjpe_mm": stat("pa_mpjpe_mm", np.mean),
+        "mean_pose_mpjpe_ra_mm": stat("mean_pose_mpjpe_ra_mm", np.mean),
+        "n_frames": int(np.isfinite(per_frame["mpjpe_ra_mm"].to_numpy(float)).sum()),
+        "n_sequences": int(n_sequences),
+        "n_views": int(n_views),
+        "person_share": None if person_share is None else float(person_share),
+    }
 
 
-def run_arctic(root: str | Path, net, body_backend, regressor, mean_pose: Mapping[str, np.ndarray], out: Path,
-               metrics_path: Path, *, views: Sequence[int] = (1, 5), hands: Mapping[str, HandModelData] | None = None,
-               subjects: Sequence[str] | None = None, conf_min: float = 0.3, crop_px: int = 32,
-               checkpoint: str | Path = "model.pt", progress: bool = True) -> dict:
+def run_arctic(
+    root: str | Path,
+    net,
+    body_backend,
+    regressor,
+    mean_pose: Mapping[str, np.ndarray],
+    out: Path,
+    metrics_path: Path,
+    *,
+    views: Sequence[int] = (1, 5),
+    hands: Mapping[str, HandModelData] | None = None,
+    subjects: Sequence[str] | None = None,
+    conf_min: float = 0.3,
+    crop_px: int = 32,
+    checkpoint: str | Path = "model.pt",
+    progress: bool = True,
+) -> dict:
     """Evaluate ``net`` zero-shot on every sequence under ``root`` (of ``subjects``); writes
     ``out`` (rewritten atomically) and ``metrics_path``; returns the metrics plus ``seconds``.
 
@@ -205,8 +272,12 @@ def run_arctic(root: str | Path, net, body_backend, regressor, mean_pose: Mappin
     for v in views:
         if v not in A.ALLOCENTRIC_VIEWS:
             raise ValueError(f"views: expected allocentric view ids 1–8, got {views}")
-    check_input_dims(net.cfg, {"body_dim": body_backend.body.cfg.feature_channels, "hand_dim": regressor.cfg.feature_dim},
-                     checkpoint, "use the perception checkpoints the model's tokens were made with")
+    check_input_dims(
+        net.cfg,
+        {"body_dim": body_backend.body.cfg.feature_channels, "hand_dim": regressor.cfg.feature_dim},
+        checkpoint,
+        "use the perception checkpoints the model's tokens were made with",
+    )
     misc = A.read_misc(root)
     seqs = A.list_sequences(root, subjects)
     unknown = sorted({s for s, _ in seqs} - set(misc))
@@ -219,8 +290,19 @@ def run_arctic(root: str | Path, net, body_backend, regressor, mean_pose: Mappin
     rows, n_person, n_view_frames = [], 0, 0
     for subject, seq in tqdm(seqs, desc="arctic", unit="seq", disable=not progress):
         labels = A.gt_labels(A.read_mano(root, subject, seq), hands)
-        take, person = sequence_tokens(root, subject, seq, misc[subject], views, labels, body_backend, regressor,
-                                       conf_min=conf_min, crop_px=crop_px, crop_m=net.cfg.nominal_half_height_m)
+        take, person = sequence_tokens(
+            root,
+            subject,
+            seq,
+            misc[subject],
+            views,
+            labels,
+            body_backend,
+            regressor,
+            conf_min=conf_min,
+            crop_px=crop_px,
+            crop_m=net.cfg.nominal_half_height_m,
+        )
         pred = predict_reach_net(net, take, np.arange(len(views)))
         ra, pa = frame_errors(pred.O_world, pred.hand_pose, pred.betas, labels, layers)
         T = len(ra)
@@ -228,10 +310,20 @@ def run_arctic(root: str | Path, net, body_backend, regressor, mean_pose: Mappin
         mean_ra, _ = frame_errors(mp["O_world"], mp["hand_pose"], mp["betas"], labels, layers)
         n_person += int(person.sum())
         n_view_frames += person.size
-        rows.append(pd.DataFrame({"subject": subject, "sequence": seq, "frame": np.arange(T, dtype=np.int64),
-                                  "mpjpe_ra_mm": ra, "pa_mpjpe_mm": pa, "mean_pose_mpjpe_ra_mm": mean_ra,
-                                  "views_ok": take.views["view_ok"].sum(1).numpy().astype(np.int64),
-                                  "person_views": person.sum(1).astype(np.int64)}))
+        rows.append(
+            pd.DataFrame(
+                {
+                    "subject": subject,
+                    "sequence": seq,
+                    "frame": np.arange(T, dtype=np.int64),
+                    "mpjpe_ra_mm": ra,
+                    "pa_mpjpe_mm": pa,
+                    "mean_pose_mpjpe_ra_mm": mean_ra,
+                    "views_ok": take.views["view_ok"].sum(1).numpy().astype(np.int64),
+                    "person_views": person.sum(1).astype(np.int64),
+                }
+            )
+        )
     frames = pd.concat(rows, ignore_index=True)
     g = frames.groupby(["subject", "sequence"], sort=True)
     per_seq = g[["mpjpe_ra_mm", "pa_mpjpe_mm", "mean_pose_mpjpe_ra_mm"]].mean()

@@ -45,7 +45,12 @@ import torch
 from torch import nn
 
 from reach.body.joints import FINGERS, MANO_PARENTS, NUM_MANO_JOINTS, to_flat, to_hands_mean
-from reach.geometry.rotations import axis_angle_to_matrix, euler_xyz_to_matrix, matrix_to_axis_angle, matrix_to_euler_xyz
+from reach.geometry.rotations import (
+    axis_angle_to_matrix,
+    euler_xyz_to_matrix,
+    matrix_to_axis_angle,
+    matrix_to_euler_xyz,
+)
 
 if TYPE_CHECKING:
     import trimesh
@@ -163,9 +168,7 @@ class HandModelData:
         has_reg = self.joint_regressor is not None
         has_tpl = self.joint_template is not None or self.joint_shapedirs is not None
         if has_reg == has_tpl:
-            raise ValueError(
-                "HandModelData: give either 'joint_regressor' or ('joint_template', 'joint_shapedirs')"
-            )
+            raise ValueError("HandModelData: give either 'joint_regressor' or ('joint_template', 'joint_shapedirs')")
         if has_reg:
             arr("joint_regressor", (NUM_MANO_JOINTS, n_v))
         else:
@@ -631,9 +634,7 @@ def _section_axes(d: np.ndarray, nail: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 _THUMB_NAIL = np.cos(np.radians(50)) * _U + np.sin(np.radians(50)) * _R
-_SEG_AXES = {
-    f: [_section_axes(d, _THUMB_NAIL if f == "thumb" else _U) for d in _SEG_DIR[f]] for f in _CHAINS
-}
+_SEG_AXES = {f: [_section_axes(d, _THUMB_NAIL if f == "thumb" else _U) for d in _SEG_DIR[f]] for f in _CHAINS}
 
 # Proportions. Lengths in units of hand length L (wrist joint -> middle fingertip), lateral
 # positions and widths in units of hand breadth W (across the MCPs 2-5).
@@ -982,9 +983,9 @@ def build_reach_hand(side: str, hand_length_m: float = 0.18, hand_width_m: float
 
     # Faces: one closed tube per component; orient each outward.
     faces, offset = [], 0
-    comps = [(len(_PALM_S) + 2 * len(_PALM_CAP), _N_PALM)] + [
-        (len(_CHAIN_RINGS) + len(_CAP_DEG), _N_AROUND)
-    ] * len(_CHAINS)
+    comps = [(len(_PALM_S) + 2 * len(_PALM_CAP), _N_PALM)] + [(len(_CHAIN_RINGS) + len(_CAP_DEG), _N_AROUND)] * len(
+        _CHAINS
+    )
     tips = {}
     for ci, (n_rings, n) in enumerate(comps):
         f = _tube_faces(n_rings, n, offset)
@@ -1012,4 +1013,3 @@ def build_reach_hand(side: str, hand_length_m: float = 0.18, hand_width_m: float
         joint_shapedirs=np.stack(dj, axis=2),
     )
     return right if side == "right" else mirror_model_data(right)
-

@@ -73,9 +73,7 @@ JOINT_NAMES: tuple[str, ...] = (
 )  # fmt: skip
 
 #: Parent of each canonical joint (-1 for the wrist). Tips hang off the last finger joint.
-PARENTS = np.array(
-    [-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14, 15, 3, 6, 12, 9], dtype=np.int64
-)
+PARENTS = np.array([-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14, 15, 3, 6, 12, 9], dtype=np.int64)
 PARENTS.setflags(write=False)
 
 #: MANO's kinematic tree (first row of ``kintree_table``, root as -1).
@@ -118,9 +116,7 @@ def _ro(a: np.ndarray) -> np.ndarray:
 
 
 #: ``openpose = canonical[..., CANONICAL_TO_OPENPOSE, :]``
-CANONICAL_TO_OPENPOSE = _ro(
-    np.array([JOINT_NAMES.index(n) for n in OPENPOSE_JOINT_NAMES], dtype=np.int64)
-)
+CANONICAL_TO_OPENPOSE = _ro(np.array([JOINT_NAMES.index(n) for n in OPENPOSE_JOINT_NAMES], dtype=np.int64))
 #: ``canonical = openpose[..., OPENPOSE_TO_CANONICAL, :]``
 OPENPOSE_TO_CANONICAL = _ro(np.argsort(CANONICAL_TO_OPENPOSE).astype(np.int64))
 #: ARCTIC's 21-joint order is the canonical order (see module docstring): identity.

@@ -287,7 +287,8 @@ def load_mano(
     parents[0] = -1  # the root's parent is stored as 2**32 - 1
     if not np.array_equal(kintree[1], np.arange(NUM_MANO_JOINTS)) or not np.array_equal(parents, MANO_PARENTS):
         raise FileFieldError(
-            p, f"kinematic tree {kintree.tolist()} is not MANO's (expected parents {MANO_PARENTS.tolist()})",
+            p,
+            f"kinematic tree {kintree.tolist()} is not MANO's (expected parents {MANO_PARENTS.tolist()})",
             "kintree_table",
         )
     if side == "left" and fix_left_shapedirs:

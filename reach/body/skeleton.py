@@ -114,7 +114,7 @@ def _topological_order() -> np.ndarray:
     while frontier:
         j = frontier.pop(0)
         order.append(j)
-        frontier.extend(int(c) for c in np.flatnonzero(PARENTS == j))
+        frontier.extend(int(c) for c in np.flatnonzero(j == PARENTS))
     return np.array(order, dtype=np.int64)
 
 
@@ -268,9 +268,14 @@ class Skeleton:
         return hip_drop + 0.997 * self.leg_length + self.ankle_height + 0.002
 
 
-def make_skeleton(height_m: float, build: str = "average", sex: str = "female",
-                  cam_pitch_deg: float = 15.0, cam_lateral_m: float = 0.09,
-                  cam_toe_out_deg: float = 8.0) -> Skeleton:
+def make_skeleton(
+    height_m: float,
+    build: str = "average",
+    sex: str = "female",
+    cam_pitch_deg: float = 15.0,
+    cam_lateral_m: float = 0.09,
+    cam_toe_out_deg: float = 8.0,
+) -> Skeleton:
     """Skeleton of a person of ``height_m`` (1.2-2.2 m), ``build`` in :data:`BUILDS`,
     ``sex`` in {'female', 'male'}.
 
@@ -327,20 +332,22 @@ def make_skeleton(height_m: float, build: str = "average", sex: str = "female",
             (f"{s}_forearm", f"{s}_elbow", (0, 0, 0), f"{s}_wrist", (0, 0, 0), 0.019 * H * rb),
             (f"{s}_thigh", f"{s}_hip", (0, 0, 0), f"{s}_knee", (0, 0, 0), 0.036 * H * rb),
             (f"{s}_shank", f"{s}_knee", (0, 0, 0), f"{s}_ankle", (0, 0, 0), knee_r * 0.9),
-            (f"{s}_foot", f"{s}_ankle", (-0.030 * H, 0, -(ankle_h - foot_r)),
-             f"{s}_ankle", (0.095 * H, 0.004 * H * ys, -(ankle_h - foot_r)), foot_r),
-            (f"{s}_shoulder_girdle", f"{s}_collar", (0, 0, 0), f"{s}_shoulder", (0, 0, 0),
-             0.028 * H * rb),
+            (
+                f"{s}_foot",
+                f"{s}_ankle",
+                (-0.030 * H, 0, -(ankle_h - foot_r)),
+                f"{s}_ankle",
+                (0.095 * H, 0.004 * H * ys, -(ankle_h - foot_r)),
+                foot_r,
+            ),
+            (f"{s}_shoulder_girdle", f"{s}_collar", (0, 0, 0), f"{s}_shoulder", (0, 0, 0), 0.028 * H * rb),
         ]
     caps.append(("neck", "neck", (0, 0, -0.01 * H), "head", (0.0, 0, -0.045 * H), 0.030 * H * np.sqrt(rb)))
     ell = [
         ("head", "head", (0.006 * H, 0.0, 0.012 * H), (0.058 * H, 0.046 * H, 0.066 * H)),
-        ("chest", "chest", (0.008 * H, 0.0, 0.012 * H),
-         (0.068 * H * rb, 0.100 * H * rb * sh_w, 0.095 * H)),
-        ("abdomen", "spine", (0.004 * H, 0.0, 0.010 * H),
-         (0.064 * H * rb, 0.085 * H * rb, 0.075 * H)),
-        ("pelvis", "pelvis", (-0.004 * H, 0.0, -0.005 * H),
-         (0.066 * H * rb, 0.096 * H * rb * hip_w, 0.065 * H)),
+        ("chest", "chest", (0.008 * H, 0.0, 0.012 * H), (0.068 * H * rb, 0.100 * H * rb * sh_w, 0.095 * H)),
+        ("abdomen", "spine", (0.004 * H, 0.0, 0.010 * H), (0.064 * H * rb, 0.085 * H * rb, 0.075 * H)),
+        ("pelvis", "pelvis", (-0.004 * H, 0.0, -0.005 * H), (0.066 * H * rb, 0.096 * H * rb * hip_w, 0.065 * H)),
     ]
 
     c_centre = np.array(ell[1][2])
@@ -368,9 +375,17 @@ def make_skeleton(height_m: float, build: str = "average", sex: str = "female",
         return a
 
     return Skeleton(
-        height=H, build=build, sex=sex, offsets=off,
-        upper_arm=0.186 * H, forearm=0.146 * H, thigh=0.245 * H, shank=0.246 * H,
-        ankle_height=ankle_h, foot_radius=foot_r, knee_radius=knee_r,
+        height=H,
+        build=build,
+        sex=sex,
+        offsets=off,
+        upper_arm=0.186 * H,
+        forearm=0.146 * H,
+        thigh=0.245 * H,
+        shank=0.246 * H,
+        ankle_height=ankle_h,
+        foot_radius=foot_r,
+        knee_radius=knee_r,
         capsule_names=tuple(c[0] for c in caps),
         capsule_joints=arr([[J[c[1]], J[c[3]]] for c in caps], np.int64),
         capsule_local_a=arr([c[2] for c in caps]),
@@ -380,7 +395,8 @@ def make_skeleton(height_m: float, build: str = "average", sex: str = "female",
         ellipsoid_joints=arr([J[e[1]] for e in ell], np.int64),
         ellipsoid_local_centres=arr([e[2] for e in ell]),
         ellipsoid_radii=arr([e[3] for e in ell]),
-        chest_from_cam_left=cams[0], chest_from_cam_right=cams[1],
+        chest_from_cam_left=cams[0],
+        chest_from_cam_right=cams[1],
     )
 
 
@@ -439,8 +455,16 @@ def forward_kinematics(skel: Skeleton, root_R, root_t, local_R) -> tuple[np.ndar
 # --------------------------------------------------------------------------------------------
 
 
-def two_bone_ik(root, target, l1: float, l2: float, pole, upper_x_sign: float = 1.0,
-                max_flex: float = np.pi - 1e-3, min_flex: float = 0.0) -> dict:
+def two_bone_ik(
+    root,
+    target,
+    l1: float,
+    l2: float,
+    pole,
+    upper_x_sign: float = 1.0,
+    max_flex: float = np.pi - 1e-3,
+    min_flex: float = 0.0,
+) -> dict:
     """Analytic two-bone IK (shoulder-elbow-wrist, hip-knee-ankle).
 
     ``root (T, 3)`` start joint, ``target (T, 3)`` desired end-joint position, bone lengths
@@ -464,12 +488,12 @@ def two_bone_ik(root, target, l1: float, l2: float, pole, upper_x_sign: float = 
     d_raw = np.linalg.norm(v, axis=-1)
     fallback = np.array([1.0, 0.0, 0.0])
     u = np.where(d_raw[:, None] > 1e-9, v / np.maximum(d_raw, 1e-12)[:, None], fallback)
-    d_min = np.sqrt(l1 ** 2 + l2 ** 2 - 2 * l1 * l2 * np.cos(np.pi - max_flex))
-    d_max = np.sqrt(l1 ** 2 + l2 ** 2 - 2 * l1 * l2 * np.cos(np.pi - min_flex))
+    d_min = np.sqrt(l1**2 + l2**2 - 2 * l1 * l2 * np.cos(np.pi - max_flex))
+    d_max = np.sqrt(l1**2 + l2**2 - 2 * l1 * l2 * np.cos(np.pi - min_flex))
     d = np.clip(d_raw, d_min, d_max)
     reached = (d_raw >= d_min - 1e-9) & (d_raw <= d_max + 1e-9)
-    a = (l1 ** 2 - l2 ** 2 + d ** 2) / (2 * d)
-    r = np.sqrt(np.maximum(l1 ** 2 - a ** 2, 0.0))
+    a = (l1**2 - l2**2 + d**2) / (2 * d)
+    r = np.sqrt(np.maximum(l1**2 - a**2, 0.0))
     e = pole - np.sum(pole * u, -1, keepdims=True) * u
     en = np.linalg.norm(e, axis=-1)
     # degenerate pole: any perpendicular
@@ -488,8 +512,7 @@ def two_bone_ik(root, target, l1: float, l2: float, pole, upper_x_sign: float = 
     x_l = np.cross(y_u, z_l)
     lower_R = np.stack([x_l, y_u, z_l], axis=-1)
     flex = np.arccos(np.clip(np.sum(up_dir * low_dir, -1), -1.0, 1.0))
-    return {"mid": mid, "end": end, "flex": flex, "reached": reached,
-            "upper_R": upper_R, "lower_R": lower_R}
+    return {"mid": mid, "end": end, "flex": flex, "reached": reached, "upper_R": upper_R, "lower_R": lower_R}
 
 
 def _elbow_pole(u: np.ndarray, chest_R: np.ndarray, side: str, swivel: np.ndarray) -> np.ndarray:
@@ -512,9 +535,11 @@ def _shoulder_violation(up_dir: np.ndarray, chest_R: np.ndarray, side: str) -> n
     loc = np.einsum("...ji,...j->...i", chest_R, up_dir)  # chest-frame coordinates
     lat = loc[..., 1] * (1.0 if side == "left" else -1.0)
     L = ARM_LIMITS
-    return (np.maximum(-lat - L["upper_arm_medial_max"], 0)
-            + np.maximum(-loc[..., 0] - L["upper_arm_back_max"], 0)
-            + np.maximum(loc[..., 2] - L["upper_arm_up_max"], 0))
+    return (
+        np.maximum(-lat - L["upper_arm_medial_max"], 0)
+        + np.maximum(-loc[..., 0] - L["upper_arm_back_max"], 0)
+        + np.maximum(loc[..., 2] - L["upper_arm_up_max"], 0)
+    )
 
 
 def arm_ik(skel: Skeleton, shoulder, chest_R, side: str, wrist_target, swivel) -> dict:
@@ -542,11 +567,11 @@ def arm_ik(skel: Skeleton, shoulder, chest_R, side: str, wrist_target, swivel) -
     l1, l2 = skel.upper_arm, skel.forearm
     v = wrist_target - shoulder
     u = _unit(v)
-    d_min = np.sqrt(l1 ** 2 + l2 ** 2 - 2 * l1 * l2 * np.cos(np.pi - L["elbow_flex_max"]))
-    d_max = np.sqrt(l1 ** 2 + l2 ** 2 - 2 * l1 * l2 * np.cos(np.pi - L["elbow_flex_min"]))
+    d_min = np.sqrt(l1**2 + l2**2 - 2 * l1 * l2 * np.cos(np.pi - L["elbow_flex_max"]))
+    d_max = np.sqrt(l1**2 + l2**2 - 2 * l1 * l2 * np.cos(np.pi - L["elbow_flex_min"]))
     d = np.clip(np.linalg.norm(v, axis=-1), d_min, d_max)
-    a = (l1 ** 2 - l2 ** 2 + d ** 2) / (2 * d)
-    r = np.sqrt(np.maximum(l1 ** 2 - a ** 2, 0.0))
+    a = (l1**2 - l2**2 + d**2) / (2 * d)
+    r = np.sqrt(np.maximum(l1**2 - a**2, 0.0))
     want = np.clip(swivel, L["swivel_min"], L["swivel_max"])
     grid = np.linspace(L["swivel_min"], L["swivel_max"], 29)
     cand = np.concatenate([want[:, None], np.broadcast_to(grid, (T, grid.size))], axis=1)
@@ -571,8 +596,16 @@ def arm_ik(skel: Skeleton, shoulder, chest_R, side: str, wrist_target, swivel) -
             hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
         sw = np.where(refine, hi, sw)
     pole = _elbow_pole(u, chest_R, side, sw)
-    out = two_bone_ik(shoulder, wrist_target, l1, l2, pole, upper_x_sign=1.0,
-                      max_flex=L["elbow_flex_max"], min_flex=L["elbow_flex_min"])
+    out = two_bone_ik(
+        shoulder,
+        wrist_target,
+        l1,
+        l2,
+        pole,
+        upper_x_sign=1.0,
+        max_flex=L["elbow_flex_max"],
+        min_flex=L["elbow_flex_min"],
+    )
     out["swivel"] = sw
     up_used = (a[:, None] * u + r[:, None] * pole) / l1
     out["violation"] = _shoulder_violation(up_used, chest_R, side)
@@ -599,9 +632,14 @@ def posture_stand(skel: Skeleton) -> np.ndarray:
     """Upright standing, feet below the hips (root point between the feet)."""
     H, y = skel.height, _feet_y(skel)
     az = skel.ankle_height + 0.002
-    return _posture(skel, pelvis_z=skel.standing_pelvis_z, l_ankle=(0.0, y, az),
-                    r_ankle=(0.0, -y, az), l_knee=(0.3 * H, y, 0.29 * H),
-                    r_knee=(0.3 * H, -y, 0.29 * H))
+    return _posture(
+        skel,
+        pelvis_z=skel.standing_pelvis_z,
+        l_ankle=(0.0, y, az),
+        r_ankle=(0.0, -y, az),
+        l_knee=(0.3 * H, y, 0.29 * H),
+        r_knee=(0.3 * H, -y, 0.29 * H),
+    )
 
 
 def posture_bend(skel: Skeleton, depth: float) -> np.ndarray:
@@ -612,7 +650,7 @@ def posture_bend(skel: Skeleton, depth: float) -> np.ndarray:
     H = skel.height
     p = posture_stand(skel)
     p[POSTURE_FIELDS["trunk_pitch"]] = 1.5 * depth
-    p[POSTURE_FIELDS["pelvis_z"]] -= 0.12 * H * depth ** 1.5
+    p[POSTURE_FIELDS["pelvis_z"]] -= 0.12 * H * depth**1.5
     p[POSTURE_FIELDS["pelvis_dx"]] = -0.09 * H * depth
     p[POSTURE_FIELDS["head_pitch"]] = -0.5 * depth
     return p
@@ -624,9 +662,16 @@ def posture_sit(skel: Skeleton, pelvis_z: float, lean: float = -0.05) -> np.ndar
     H = skel.height
     y = _feet_y(skel) + 0.01 * H
     az = skel.ankle_height + 0.002
-    return _posture(skel, pelvis_z=pelvis_z, pelvis_dx=-0.96 * skel.thigh, trunk_pitch=lean,
-                    l_ankle=(0.03 * H, y, az), r_ankle=(0.03 * H, -y, az),
-                    l_knee=(0.1 * H, y, pelvis_z + 0.3 * H), r_knee=(0.1 * H, -y, pelvis_z + 0.3 * H))
+    return _posture(
+        skel,
+        pelvis_z=pelvis_z,
+        pelvis_dx=-0.96 * skel.thigh,
+        trunk_pitch=lean,
+        l_ankle=(0.03 * H, y, az),
+        r_ankle=(0.03 * H, -y, az),
+        l_knee=(0.1 * H, y, pelvis_z + 0.3 * H),
+        r_knee=(0.1 * H, -y, pelvis_z + 0.3 * H),
+    )
 
 
 def posture_kneel(skel: Skeleton, trunk_pitch: float = 1.35, sit_back: float = 0.5) -> np.ndarray:
@@ -642,12 +687,19 @@ def posture_kneel(skel: Skeleton, trunk_pitch: float = 1.35, sit_back: float = 0
     kx = skel.thigh * np.sin(thigh_tilt)
     pitch = np.pi / 2
     az = 0.105 * H + skel.foot_radius + 0.004
-    ax = kx - np.sqrt(max(skel.shank ** 2 - (az - knee_z) ** 2, 1e-6))
-    return _posture(skel, pelvis_z=pz, trunk_pitch=trunk_pitch, head_pitch=-0.35,
-                    l_ankle=(ax, y, az), r_ankle=(ax, -y, az),
-                    l_knee=(kx + 0.05 * H, y, knee_z - 0.05 * H),
-                    r_knee=(kx + 0.05 * H, -y, knee_z - 0.05 * H),
-                    l_foot_pitch=pitch, r_foot_pitch=pitch)
+    ax = kx - np.sqrt(max(skel.shank**2 - (az - knee_z) ** 2, 1e-6))
+    return _posture(
+        skel,
+        pelvis_z=pz,
+        trunk_pitch=trunk_pitch,
+        head_pitch=-0.35,
+        l_ankle=(ax, y, az),
+        r_ankle=(ax, -y, az),
+        l_knee=(kx + 0.05 * H, y, knee_z - 0.05 * H),
+        r_knee=(kx + 0.05 * H, -y, knee_z - 0.05 * H),
+        l_foot_pitch=pitch,
+        r_foot_pitch=pitch,
+    )
 
 
 def posture_crouch(skel: Skeleton, depth: float = 0.7) -> np.ndarray:
@@ -732,22 +784,26 @@ def pose_trunk(skel: Skeleton, root_xy, yaw, posture, gait_phase=None, gait_amp=
         ank = base + np.einsum("tij,tj->ti", Rh, ank_h * [1, 1, 0])
         ank[:, 2] = ank_h[:, 2]
         foot_R = Rh @ rot_y(F[f"{s}_foot_pitch"][:, 0])
-        pts = np.stack([skel.capsule_local_a[skel.capsule_names.index(f"{s}_foot")],
-                        skel.capsule_local_b[skel.capsule_names.index(f"{s}_foot")],
-                        skel.offsets[J[f"{s}_toe"]]])
+        pts = np.stack(
+            [
+                skel.capsule_local_a[skel.capsule_names.index(f"{s}_foot")],
+                skel.capsule_local_b[skel.capsule_names.index(f"{s}_foot")],
+                skel.offsets[J[f"{s}_toe"]],
+            ]
+        )
         low = np.einsum("tij,pj->tpi", foot_R, pts)[..., 2]
         low[:, :2] -= skel.foot_radius
         ank[:, 2] = np.maximum(ank[:, 2], -low.min(axis=1) + 0.002)
         knee_pt = base + np.einsum("tij,tj->ti", Rh, F[f"{s}_knee"] * [1, 1, 0])
         knee_pt[:, 2] = F[f"{s}_knee"][:, 2]
-        ik = two_bone_ik(hip, ank, skel.thigh, skel.shank, knee_pt - hip, upper_x_sign=-1.0,
-                         max_flex=2.8, min_flex=0.0)
+        ik = two_bone_ik(hip, ank, skel.thigh, skel.shank, knee_pt - hip, upper_x_sign=-1.0, max_flex=2.8, min_flex=0.0)
         local[:, J[f"{s}_hip"]] = np.swapaxes(R[:, J["pelvis"]], -1, -2) @ ik["upper_R"]
         local[:, J[f"{s}_knee"]] = np.swapaxes(ik["upper_R"], -1, -2) @ ik["lower_R"]
         local[:, J[f"{s}_ankle"]] = np.swapaxes(ik["lower_R"], -1, -2) @ foot_R
     P, R = forward_kinematics(skel, root_R, root_t, local)
-    return BodyState(skeleton=skel, joints=P, rotations=R, local=local, root_R=root_R,
-                     root_t=root_t, heading=yaw.copy())
+    return BodyState(
+        skeleton=skel, joints=P, rotations=R, local=local, root_R=root_R, root_t=root_t, heading=yaw.copy()
+    )
 
 
 def solve_arms(state: BodyState, wrist_targets: dict, swivels: dict) -> BodyState:
@@ -810,9 +866,16 @@ def body_geometry(state: BodyState) -> BodyGeometry:
     je = s.ellipsoid_joints
     Re = state.rotations[:, je]
     C = state.joints[:, je] + np.einsum("tnij,nj->tni", Re, s.ellipsoid_local_centres)
-    return BodyGeometry(capsules_a=A, capsules_b=B, radii=s.capsule_radii.copy(),
-                        capsule_names=s.capsule_names, ellipsoid_centres=C, ellipsoid_axes=Re,
-                        ellipsoid_radii=s.ellipsoid_radii.copy(), ellipsoid_names=s.ellipsoid_names)
+    return BodyGeometry(
+        capsules_a=A,
+        capsules_b=B,
+        radii=s.capsule_radii.copy(),
+        capsule_names=s.capsule_names,
+        ellipsoid_centres=C,
+        ellipsoid_axes=Re,
+        ellipsoid_radii=s.ellipsoid_radii.copy(),
+        ellipsoid_names=s.ellipsoid_names,
+    )
 
 
 def chest_rig(skel: Skeleton) -> np.ndarray:

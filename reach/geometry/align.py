@@ -155,7 +155,9 @@ def umeyama(
         try:
             W = torch.broadcast_to(W, S.shape[:-1])
         except RuntimeError:
-            raise ValueError(f"weights: expected shape broadcastable to {tuple(S.shape[:-1])}, got {tuple(W.shape)}") from None
+            raise ValueError(
+                f"weights: expected shape broadcastable to {tuple(S.shape[:-1])}, got {tuple(W.shape)}"
+            ) from None
         if bool((W < 0).any()) or bool(torch.isnan(W).any()):
             raise ValueError("weights: must be non-negative and not NaN")
     use = W > 0

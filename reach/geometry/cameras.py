@@ -432,7 +432,9 @@ def _as_f64(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"field '{name}': expected a numeric array of shape {shape}, got {type(value).__name__}") from None
+        raise ValueError(
+            f"field '{name}': expected a numeric array of shape {shape}, got {type(value).__name__}"
+        ) from None
     if arr.shape != shape:
         raise ValueError(f"field '{name}': expected shape {shape}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -568,7 +570,12 @@ class _CameraBase:
         """``(...)`` bool: pixel ``(..., 2)`` lies in ``[-0.5, W-0.5] x [-0.5, H-0.5]`` (False for NaN)."""
         _check_shape(uv, "uv", (2,))
         (p,), is_np = _to_torch(uv)
-        ok = (p[..., 0] >= -0.5) & (p[..., 0] <= self.width - 0.5) & (p[..., 1] >= -0.5) & (p[..., 1] <= self.height - 0.5)
+        ok = (
+            (p[..., 0] >= -0.5)
+            & (p[..., 0] <= self.width - 0.5)
+            & (p[..., 1] >= -0.5)
+            & (p[..., 1] <= self.height - 0.5)
+        )
         return _restore(ok, is_np)
 
     def pixel_rays_cam(self, uv, return_valid: bool = False):

@@ -77,9 +77,17 @@ class TriangulationResult:
     n_views: Any
 
 
-def triangulate_robust(origins, dirs, weights=None, *, method: str = "consensus", tau_m: float = DEFAULT_TAU_M,
-                       accept_m: float = DEFAULT_ACCEPT_M, min_views: int = 2,
-                       refine_iters: int = 3) -> TriangulationResult:
+def triangulate_robust(
+    origins,
+    dirs,
+    weights=None,
+    *,
+    method: str = "consensus",
+    tau_m: float = DEFAULT_TAU_M,
+    accept_m: float = DEFAULT_ACCEPT_M,
+    min_views: int = 2,
+    refine_iters: int = 3,
+) -> TriangulationResult:
     """Triangulate P points from C rays each, selecting the reliable cameras per point.
 
     Args:
@@ -112,8 +120,9 @@ def triangulate_robust(origins, dirs, weights=None, *, method: str = "consensus"
     try:
         O = torch.broadcast_to(O, D.shape)
     except RuntimeError:
-        raise ValueError(f"origins: expected shape (P, C, 3) or (C, 3) matching dirs {ds}, "
-                         f"got {tuple(O.shape)}") from None
+        raise ValueError(
+            f"origins: expected shape (P, C, 3) or (C, 3) matching dirs {ds}, got {tuple(O.shape)}"
+        ) from None
     if W is None:
         W = torch.ones(D.shape[:2], dtype=D.dtype, device=D.device)
     try:
@@ -122,8 +131,13 @@ def triangulate_robust(origins, dirs, weights=None, *, method: str = "consensus"
         raise ValueError(f"weights: expected shape (P, C) = {ds[:2]}, got {tuple(W.shape)}") from None
     if bool((W < 0).any()):
         raise ValueError("weights: must be non-negative (0 or NaN = view missing)")
-    valid = (torch.isfinite(O).all(-1) & torch.isfinite(D).all(-1) & (torch.linalg.norm(D, dim=-1) > 0)
-             & torch.isfinite(W) & (W > 0))
+    valid = (
+        torch.isfinite(O).all(-1)
+        & torch.isfinite(D).all(-1)
+        & (torch.linalg.norm(D, dim=-1) > 0)
+        & torch.isfinite(W)
+        & (W > 0)
+    )
     O = torch.where(valid[..., None], O, torch.zeros_like(O))
     D = torch.where(valid[..., None], D, torch.zeros_like(D))
     D = D / torch.linalg.norm(D, dim=-1, keepdim=True).clamp(min=torch.finfo(D.dtype).tiny)
@@ -132,10 +146,24 @@ def triangulate_robust(origins, dirs, weights=None, *, method: str = "consensus"
     P, C = ds[0], ds[1]
     pairs = torch.combinations(torch.arange(C, device=D.device), 2)  # (K, 2), lexicographic
     chunk = max(1, _MAX_CHUNK_ELEMENTS // max(1, len(pairs) * C))
-    outs = [_solve(O[s:s + chunk], D[s:s + chunk], W[s:s + chunk], valid[s:s + chunk], pairs, method, tau_m,
-                   refine_iters) for s in range(0, P, chunk)]
-    X, sel, err, unambiguous = (torch.cat(parts) for parts in zip(*outs)) if outs else (
-        D.new_zeros((0, 3)), valid.clone(), D.new_zeros((0,)), torch.zeros(0, dtype=torch.bool, device=D.device))
+    outs = [
+        _solve(
+            O[s : s + chunk],
+            D[s : s + chunk],
+            W[s : s + chunk],
+            valid[s : s + chunk],
+            pairs,
+            method,
+            tau_m,
+            refine_iters,
+        )
+        for s in range(0, P, chunk)
+    ]
+    X, sel, err, unambiguous = (
+        (torch.cat(parts) for parts in zip(*outs))
+        if outs
+        else (D.new_zeros((0, 3)), valid.clone(), D.new_zeros((0,)), torch.zeros(0, dtype=torch.bool, device=D.device))
+    )
     n_views = sel.sum(-1)
     ok = (n_views >= min_views) & (err < accept_m) & torch.isfinite(X).all(-1) & unambiguous
     return TriangulationResult(*(_restore(v, is_np) for v in (X, sel, err, ok, n_views)))
@@ -195,8 +223,12 @@ def _solve(O, D, W, valid, pairs, method, tau, refine_iters):
     """
     n, C = valid.shape
     if len(pairs) == 0:  # a single camera: nothing to triangulate
-        return (O.new_full((n, 3), float("nan")), torch.zeros_like(valid), O.new_full((n,), float("nan")),
-                torch.zeros(n, dtype=torch.bool, device=O.device))
+        return (
+            O.new_full((n, 3), float("nan")),
+            torch.zeros_like(valid),
+            O.new_full((n,), float("nan")),
+            torch.zeros(n, dtype=torch.bool, device=O.device),
+        )
     Xp, pair_err, pair_ok = _pair_midpoints(O, D, valid, pairs)  # (n, K, 3), (n, K), (n, K)
     if method == "paper":
         reliable = pair_ok & (pair_err < tau)

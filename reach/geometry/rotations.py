@@ -141,12 +141,15 @@ def _matrix_to_quat_t(R: torch.Tensor) -> torch.Tensor:
     r = R.reshape(*R.shape[:-2], 9)
     m00, m01, m02, m10, m11, m12, m20, m21, m22 = r.unbind(-1)
     tr = m00 + m11 + m22
-    cand = torch.stack([
-        torch.stack([1 + 2 * m00 - tr, m01 + m10, m02 + m20, m21 - m12], -1),
-        torch.stack([m01 + m10, 1 + 2 * m11 - tr, m12 + m21, m02 - m20], -1),
-        torch.stack([m02 + m20, m12 + m21, 1 + 2 * m22 - tr, m10 - m01], -1),
-        torch.stack([m21 - m12, m02 - m20, m10 - m01, 1 + tr], -1),
-    ], -2)  # (..., 4, 4): candidate k has pivot cand[..., k, k]
+    cand = torch.stack(
+        [
+            torch.stack([1 + 2 * m00 - tr, m01 + m10, m02 + m20, m21 - m12], -1),
+            torch.stack([m01 + m10, 1 + 2 * m11 - tr, m12 + m21, m02 - m20], -1),
+            torch.stack([m02 + m20, m12 + m21, 1 + 2 * m22 - tr, m10 - m01], -1),
+            torch.stack([m21 - m12, m02 - m20, m10 - m01, 1 + tr], -1),
+        ],
+        -2,
+    )  # (..., 4, 4): candidate k has pivot cand[..., k, k]
     best = torch.stack([m00, m11, m22, tr], -1).argmax(-1)
     q = torch.take_along_dim(cand, best[..., None, None].expand(*best.shape, 1, 4), dim=-2)[..., 0, :]
     q = torch.where(q[..., 3:4] < 0, -q, q)
@@ -156,11 +159,20 @@ def _matrix_to_quat_t(R: torch.Tensor) -> torch.Tensor:
 def _quat_to_matrix_t(q: torch.Tensor) -> torch.Tensor:
     """Unit XYZW quaternion -> rotation matrix."""
     x, y, z, w = q.unbind(-1)
-    return torch.stack([
-        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-    ], -1).reshape(*q.shape[:-1], 3, 3)
+    return torch.stack(
+        [
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - z * w),
+            2 * (x * z + y * w),
+            2 * (x * y + z * w),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - x * w),
+            2 * (x * z - y * w),
+            2 * (y * z + x * w),
+            1 - 2 * (x * x + y * y),
+        ],
+        -1,
+    ).reshape(*q.shape[:-1], 3, 3)
 
 
 def _matrix_to_axis_angle_t(R: torch.Tensor) -> torch.Tensor:
@@ -213,11 +225,20 @@ def euler_xyz_to_matrix(angles):
     (t,), is_np = _to_torch(angles)
     ca, cb, cc = torch.cos(t).unbind(-1)
     sa, sb, sc = torch.sin(t).unbind(-1)
-    R = torch.stack([
-        cb * cc, -cb * sc, sb,
-        ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb,
-        sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb,
-    ], -1).reshape(*t.shape[:-1], 3, 3)
+    R = torch.stack(
+        [
+            cb * cc,
+            -cb * sc,
+            sb,
+            ca * sc + sa * sb * cc,
+            ca * cc - sa * sb * sc,
+            -sa * cb,
+            sa * sc - ca * sb * cc,
+            sa * cc + ca * sb * sc,
+            ca * cb,
+        ],
+        -1,
+    ).reshape(*t.shape[:-1], 3, 3)
     return _restore(R, is_np)
 
 

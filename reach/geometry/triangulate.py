@@ -25,7 +25,9 @@ def _view_weights(w, shape, dtype, device, finite: torch.Tensor) -> torch.Tensor
         try:
             w = torch.broadcast_to(w, shape)
         except RuntimeError:
-            raise ValueError(f"weights: expected shape broadcastable to {tuple(shape)} (..., V), got {tuple(w.shape)}") from None
+            raise ValueError(
+                f"weights: expected shape broadcastable to {tuple(shape)} (..., V), got {tuple(w.shape)}"
+            ) from None
         if bool((w < 0).any()):
             raise ValueError("weights: must be non-negative")
     ok = finite & (w > 0) & torch.isfinite(w)

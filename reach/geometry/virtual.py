@@ -32,8 +32,14 @@ class VirtualView:
         uv = np.asarray(uv, float)
         if uv.shape[-1:] != (2,):
             raise ValueError(f"uv: expected shape (..., 2), got {uv.shape}")
-        x = np.stack([(uv[..., 0] - self.K[0, 2]) / self.K[0, 0], (uv[..., 1] - self.K[1, 2]) / self.K[1, 1],
-                      np.ones(uv.shape[:-1])], axis=-1)
+        x = np.stack(
+            [
+                (uv[..., 0] - self.K[0, 2]) / self.K[0, 0],
+                (uv[..., 1] - self.K[1, 2]) / self.K[1, 1],
+                np.ones(uv.shape[:-1]),
+            ],
+            axis=-1,
+        )
         d = x @ self.R  # R^T x for row vectors
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
@@ -41,8 +47,13 @@ class VirtualView:
         """Points ``(..., 3)`` in the real camera's frame → crop pixels ``(..., 2)`` (NaN behind)."""
         v = np.asarray(X_cam, float) @ self.R.T
         with np.errstate(divide="ignore", invalid="ignore"):
-            uv = np.stack([self.K[0, 0] * v[..., 0] / v[..., 2] + self.K[0, 2],
-                           self.K[1, 1] * v[..., 1] / v[..., 2] + self.K[1, 2]], axis=-1)
+            uv = np.stack(
+                [
+                    self.K[0, 0] * v[..., 0] / v[..., 2] + self.K[0, 2],
+                    self.K[1, 1] * v[..., 1] / v[..., 2] + self.K[1, 2],
+                ],
+                axis=-1,
+            )
         return np.where(v[..., 2:3] > 0, uv, np.nan)
 
 
@@ -71,7 +82,7 @@ def crop(image: np.ndarray, camera, view: VirtualView, interpolation: int = cv2.
 
     Pixels whose ray the real camera cannot see are black.
     """
-    v, u = np.mgrid[0:view.size, 0:view.size].astype(float)
+    v, u = np.mgrid[0 : view.size, 0 : view.size].astype(float)
     rays = view.rays_cam(np.stack([u, v], axis=-1))
     uv = camera.project_cam(rays)
     maps = np.nan_to_num(uv, nan=-1.0).astype(np.float32)

@@ -146,9 +146,7 @@ def to_jsonable(obj: Any, *, allow_nan: bool = False, _where: str = "") -> Any:
             raise TypeError(f"key '{where}': cannot write a numpy array of dtype {obj.dtype} as JSON")
         if not allow_nan and obj.dtype.kind == "f" and not np.isfinite(obj).all():
             bad = tuple(int(i) for i in np.argwhere(~np.isfinite(obj))[0])
-            raise ValueError(
-                f"key '{where}': array element {list(bad)} is {obj[bad]}; JSON output must be finite"
-            )
+            raise ValueError(f"key '{where}': array element {list(bad)} is {obj[bad]}; JSON output must be finite")
         return obj.tolist()
     if isinstance(obj, PathLike):
         return os.fspath(obj)

@@ -388,15 +388,26 @@ class RoomCameraCalib:
         return cls(camera_id, w, h, d["K"], d["dist"], d["R"], d["t"])
 
     def to_dict(self) -> dict[str, Any]:
-        return {"image_size": [self.width, self.height], "K": _arr_list(self.K), "dist": _arr_list(self.dist),
-                "R": _arr_list(self.R), "t": _arr_list(self.t)}
+        return {
+            "image_size": [self.width, self.height],
+            "K": _arr_list(self.K),
+            "dist": _arr_list(self.dist),
+            "R": _arr_list(self.R),
+            "t": _arr_list(self.t),
+        }
 
     def to_camera(self):
         """This camera as a ``reach.geometry.cameras.PinholeCamera``."""
         from reach.geometry.cameras import PinholeCamera
 
-        return PinholeCamera(width=self.width, height=self.height, K=self.K.copy(), dist=self.dist.copy(),
-                             R=self.R.copy(), t=self.t.copy())
+        return PinholeCamera(
+            width=self.width,
+            height=self.height,
+            K=self.K.copy(),
+            dist=self.dist.copy(),
+            R=self.R.copy(),
+            t=self.t.copy(),
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -433,8 +444,12 @@ class ChestCameraCalib:
         return cls(side, w, h, d["K"], d["D"], d.get("fov_deg", 175.0))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"image_size": [self.width, self.height], "K": _arr_list(self.K), "D": _arr_list(self.D),
-                "fov_deg": self.fov_deg}
+        return {
+            "image_size": [self.width, self.height],
+            "K": _arr_list(self.K),
+            "D": _arr_list(self.D),
+            "fov_deg": self.fov_deg,
+        }
 
     def to_camera(self, R: np.ndarray | None = None, t: np.ndarray | None = None):
         """This camera as a ``reach.geometry.cameras.FisheyeCamera`` with pose cam_from_world
@@ -443,8 +458,15 @@ class ChestCameraCalib:
 
         R = np.eye(3) if R is None else np.asarray(R, dtype=np.float64)
         t = np.zeros(3) if t is None else np.asarray(t, dtype=np.float64)
-        return FisheyeCamera(width=self.width, height=self.height, K=self.K.copy(), D=self.D.copy(), R=R, t=t,
-                             max_theta=float(np.radians(self.fov_deg / 2)))
+        return FisheyeCamera(
+            width=self.width,
+            height=self.height,
+            K=self.K.copy(),
+            D=self.D.copy(),
+            R=R,
+            t=t,
+            max_theta=float(np.radians(self.fov_deg / 2)),
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -460,7 +482,9 @@ class ChestRig:
         _set(self, "t", _array(self.t, "right_from_left.t", (3,)))
         baseline = float(np.linalg.norm(self.t))
         if not 0.0 < baseline <= 1.0:
-            _problem("right_from_left.t", f"baseline |t| = {baseline:.4g} m; expected 0 < |t| <= 1 m (units must be metres)")
+            _problem(
+                "right_from_left.t", f"baseline |t| = {baseline:.4g} m; expected 0 < |t| <= 1 m (units must be metres)"
+            )
 
     def right_from_world(self, R_left: np.ndarray, t_left: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Right camera pose (cam_from_world, (3,3) and (3,)) from the left camera's pose."""
@@ -483,8 +507,11 @@ class ChestRig:
 def _aruco_dictionary_size(name: Any, field: str) -> int:
     valid = sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_") and isinstance(getattr(cv2.aruco, n), int))
     if not isinstance(name, str) or name not in valid:
-        _problem(field, f"unknown ArUco dictionary {_describe(name)}; expected a cv2.aruco predefined name "
-                        f"such as DICT_4X4_50, DICT_6X6_250, DICT_ARUCO_ORIGINAL")
+        _problem(
+            field,
+            f"unknown ArUco dictionary {_describe(name)}; expected a cv2.aruco predefined name "
+            f"such as DICT_4X4_50, DICT_6X6_250, DICT_ARUCO_ORIGINAL",
+        )
     return int(cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name)).bytesList.shape[0])
 
 
@@ -524,10 +551,16 @@ class MarkerBoard:
             tol = MARKER_SQUARE_REL_TOL * s
             normal = np.cross(c[1] - c[0], c[0] - c[3])
             off_plane = abs(float(np.dot(c[2] - c[0], normal / max(np.linalg.norm(normal), 1e-12))))
-            if (np.abs(sides - s).max() > tol or np.abs(diags - s * math.sqrt(2)).max() > tol * math.sqrt(2)
-                    or off_plane > tol):
-                _problem(fld, f"corners do not form a {s} m square in the order TL, TR, BR, BL "
-                              f"(side lengths {np.round(sides, 4).tolist()}, diagonals {np.round(diags, 4).tolist()})")
+            if (
+                np.abs(sides - s).max() > tol
+                or np.abs(diags - s * math.sqrt(2)).max() > tol * math.sqrt(2)
+                or off_plane > tol
+            ):
+                _problem(
+                    fld,
+                    f"corners do not form a {s} m square in the order TL, TR, BR, BL "
+                    f"(side lengths {np.round(sides, 4).tolist()}, diagonals {np.round(diags, 4).tolist()})",
+                )
             out[mid] = c
         _set(self, "corners", out)
 
@@ -565,8 +598,11 @@ class MarkerBoard:
         return cls(d["dictionary"], d["marker_size"], parsed)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"dictionary": self.dictionary, "marker_size": self.marker_size,
-                "corners": {str(k): _arr_list(v) for k, v in self.corners.items()}}
+        return {
+            "dictionary": self.dictionary,
+            "marker_size": self.marker_size,
+            "corners": {str(k): _arr_list(v) for k, v in self.corners.items()},
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -582,7 +618,7 @@ class Calibration:
 
     def __post_init__(self) -> None:
         if self.units != "m":
-            _problem("units", f"expected \"m\" (metres), got {_describe(self.units)}")
+            _problem("units", f'expected "m" (metres), got {_describe(self.units)}')
         if not isinstance(self.room_cameras, Mapping) or len(self.room_cameras) == 0:
             _problem("room_cameras", "expected at least one room camera")
         for key, cam in self.room_cameras.items():
@@ -606,7 +642,7 @@ class Calibration:
         """Build from the parsed JSON; raises ``_FieldProblem`` (a ValueError) with the field path."""
         d = _keys(d, "", ("units", "room_cameras", "chest_cameras", "chest_rig", "markers"))
         if d["units"] != "m":
-            _problem("units", f"expected \"m\" (metres), got {_describe(d['units'])}")
+            _problem("units", f'expected "m" (metres), got {_describe(d["units"])}')
         rooms = d["room_cameras"]
         if not isinstance(rooms, Mapping):
             _problem("room_cameras", f"expected an object mapping camera id to calibration, got {_describe(rooms)}")
@@ -626,10 +662,13 @@ class Calibration:
         return cls(room, chest, rig, markers, d["units"])
 
     def to_dict(self) -> dict[str, Any]:
-        return {"units": self.units,
-                "room_cameras": {k: v.to_dict() for k, v in self.room_cameras.items()},
-                "chest_cameras": {k: v.to_dict() for k, v in self.chest_cameras.items()},
-                "chest_rig": self.chest_rig.to_dict(), "markers": self.markers.to_dict()}
+        return {
+            "units": self.units,
+            "room_cameras": {k: v.to_dict() for k, v in self.room_cameras.items()},
+            "chest_cameras": {k: v.to_dict() for k, v in self.chest_cameras.items()},
+            "chest_rig": self.chest_rig.to_dict(),
+            "markers": self.markers.to_dict(),
+        }
 
     @classmethod
     def from_json(cls, path: str | PathLike[str]) -> Calibration:
@@ -675,8 +714,12 @@ class StrobeInfo:
         return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"n_flashes_start": self.n_flashes_start, "n_flashes_end": self.n_flashes_end,
-                "flash_duration_s": self.flash_duration_s, "flash_period_s": self.flash_period_s}
+        return {
+            "n_flashes_start": self.n_flashes_start,
+            "n_flashes_end": self.n_flashes_end,
+            "flash_duration_s": self.flash_duration_s,
+            "flash_period_s": self.flash_period_s,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -716,12 +759,26 @@ class TakeInfo:
         with _within("strobe"):
             strobe = StrobeInfo.from_dict(d["strobe"])
         activities = d.get("activities")
-        return cls(d["take_id"], d["room_id"], d["subject_id"], d["fps"], strobe,
-                   () if activities is None else activities, d.get("chest_fps"), d.get("notes") or "")
+        return cls(
+            d["take_id"],
+            d["room_id"],
+            d["subject_id"],
+            d["fps"],
+            strobe,
+            () if activities is None else activities,
+            d.get("chest_fps"),
+            d.get("notes") or "",
+        )
 
     def to_dict(self) -> dict[str, Any]:
-        out = {"take_id": self.take_id, "room_id": self.room_id, "subject_id": self.subject_id, "fps": self.fps,
-               "strobe": self.strobe.to_dict(), "activities": list(self.activities)}
+        out = {
+            "take_id": self.take_id,
+            "room_id": self.room_id,
+            "subject_id": self.subject_id,
+            "fps": self.fps,
+            "strobe": self.strobe.to_dict(),
+            "activities": list(self.activities),
+        }
         if self.chest_fps is not None:
             out["chest_fps"] = self.chest_fps
         if self.notes:
@@ -775,8 +832,12 @@ class SubjectInfo:
         return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:
-        out = {"subject_id": self.subject_id, "height_m": self.height_m, "hand_length_m": self.hand_length_m,
-               "hand_width_m": self.hand_width_m}
+        out = {
+            "subject_id": self.subject_id,
+            "height_m": self.height_m,
+            "hand_length_m": self.hand_length_m,
+            "hand_width_m": self.hand_width_m,
+        }
         if self.sex is not None:
             out["sex"] = self.sex
         if self.build is not None:
@@ -850,13 +911,22 @@ class Capture:
         return self.calibration.chest_cameras[side].to_camera(R, t)
 
 
-def _check_video(info: VideoInfo, width: int, height: int, nominal_fps: float, calib_field: str, fps_field: str) -> None:
+def _check_video(
+    info: VideoInfo, width: int, height: int, nominal_fps: float, calib_field: str, fps_field: str
+) -> None:
     if (info.width, info.height) != (width, height):
-        raise CaptureError(info.path, f"video is {info.width}x{info.height} but calibration.json "
-                                      f"{calib_field}.image_size is [{width}, {height}]", "image_size")
+        raise CaptureError(
+            info.path,
+            f"video is {info.width}x{info.height} but calibration.json {calib_field}.image_size is [{width}, {height}]",
+            "image_size",
+        )
     if abs(info.fps - nominal_fps) > FPS_REL_TOL * nominal_fps:
-        raise CaptureError(info.path, f"video runs at {info.fps:g} fps but take.json {fps_field} is {nominal_fps:g} "
-                                      f"(must agree within {100 * FPS_REL_TOL:g} %)", "fps")
+        raise CaptureError(
+            info.path,
+            f"video runs at {info.fps:g} fps but take.json {fps_field} is {nominal_fps:g} "
+            f"(must agree within {100 * FPS_REL_TOL:g} %)",
+            "fps",
+        )
 
 
 def load_capture(
@@ -884,11 +954,18 @@ def load_capture(
     take = TakeInfo.from_json(root / TAKE_FILE)
     subject = SubjectInfo.from_json(root / SUBJECT_FILE)
     if take.subject_id != subject.subject_id:
-        raise CaptureError(root / SUBJECT_FILE, f"'{subject.subject_id}' differs from take.json subject_id "
-                                                f"'{take.subject_id}'", "subject_id")
+        raise CaptureError(
+            root / SUBJECT_FILE,
+            f"'{subject.subject_id}' differs from take.json subject_id '{take.subject_id}'",
+            "subject_id",
+        )
     if take.take_id != root.resolve().name:
-        raise CaptureError(root / TAKE_FILE, f"'{take.take_id}' differs from the take's folder name "
-                                             f"'{root.resolve().name}' (stages name their outputs by take_id)", "take_id")
+        raise CaptureError(
+            root / TAKE_FILE,
+            f"'{take.take_id}' differs from the take's folder name "
+            f"'{root.resolve().name}' (stages name their outputs by take_id)",
+            "take_id",
+        )
 
     room_videos = {cid: room_video_path(root, cid) for cid in calibration.room_cameras}
     chest_videos = {side: chest_video_path(root, side) for side in CHEST_SIDES}
@@ -897,10 +974,14 @@ def load_capture(
             raise CaptureError(p, f"video file missing for room camera '{cid}' (calibration.json room_cameras.{cid})")
     for side, p in chest_videos.items():
         if not p.is_file():
-            raise CaptureError(p, f"video file missing for chest camera '{side}' (calibration.json chest_cameras.{side})")
+            raise CaptureError(
+                p, f"video file missing for chest camera '{side}' (calibration.json chest_cameras.{side})"
+            )
     extra = sorted(p for p in (root / "room").glob("*.mp4") if p.stem not in room_videos)
     if extra:
-        raise CaptureError(extra[0], f"video has no calibration: calibration.json room_cameras has no '{extra[0].stem}'")
+        raise CaptureError(
+            extra[0], f"video has no calibration: calibration.json room_cameras has no '{extra[0].stem}'"
+        )
 
     room_info = chest_info = None
     if check_videos:
@@ -914,19 +995,40 @@ def load_capture(
         for side, p in chest_videos.items():
             info = probe_video(p)
             cam = calibration.chest_cameras[side]
-            _check_video(info, cam.width, cam.height, take.nominal_chest_fps, f"chest_cameras.{side}",
-                         "chest_fps" if take.chest_fps is not None else "fps")
+            _check_video(
+                info,
+                cam.width,
+                cam.height,
+                take.nominal_chest_fps,
+                f"chest_cameras.{side}",
+                "chest_fps" if take.chest_fps is not None else "fps",
+            )
             chest_info[side] = info
-        spread_max = (round(DEFAULT_MAX_START_SPREAD_S * take.fps) if max_frame_count_spread is None
-                      else int(max_frame_count_spread))
+        spread_max = (
+            round(DEFAULT_MAX_START_SPREAD_S * take.fps)
+            if max_frame_count_spread is None
+            else int(max_frame_count_spread)
+        )
         counts = {cid: info.frame_count for cid, info in room_info.items()}
         spread = max(counts.values()) - min(counts.values())
         if spread > spread_max:
             listing = ", ".join(f"{cid}: {n}" for cid, n in counts.items())
-            raise CaptureError(root / "room", f"room videos' frame counts differ by {spread} frames ({listing}), "
-                                              f"more than max_frame_count_spread={spread_max}", "frame_count")
-    return Capture(root=root, calibration=calibration, take=take, subject=subject, room_videos=room_videos,
-                   chest_videos=chest_videos, room_video_info=room_info, chest_video_info=chest_info)
+            raise CaptureError(
+                root / "room",
+                f"room videos' frame counts differ by {spread} frames ({listing}), "
+                f"more than max_frame_count_spread={spread_max}",
+                "frame_count",
+            )
+    return Capture(
+        root=root,
+        calibration=calibration,
+        take=take,
+        subject=subject,
+        room_videos=room_videos,
+        chest_videos=chest_videos,
+        room_video_info=room_info,
+        chest_video_info=chest_info,
+    )
 
 
 def find_captures(root: str | PathLike[str]) -> list[Path]:

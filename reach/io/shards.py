@@ -77,7 +77,9 @@ class ColumnSpec:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"name: expected a non-empty column name, got {self.name!r}")
         if self.dtype not in _DTYPES:
-            raise ValueError(f"column '{self.name}': dtype {self.dtype!r} not supported (use one of {', '.join(_DTYPES)})")
+            raise ValueError(
+                f"column '{self.name}': dtype {self.dtype!r} not supported (use one of {', '.join(_DTYPES)})"
+            )
         shape = tuple(int(s) for s in self.shape)
         if any(s < 1 for s in shape):
             raise ValueError(f"column '{self.name}': every dimension of shape must be >= 1, got {shape}")
@@ -121,8 +123,11 @@ class ShardManifest:
         for spec in self.columns:
             if spec.name == name:
                 return spec
-        raise ShardError(self.directory / MANIFEST_FILE,
-                         f"no column '{name}' (have {', '.join(c.name for c in self.columns)})", "columns")
+        raise ShardError(
+            self.directory / MANIFEST_FILE,
+            f"no column '{name}' (have {', '.join(c.name for c in self.columns)})",
+            "columns",
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -143,7 +148,9 @@ def _column_to_numpy(name: str, values: Any) -> np.ndarray:
             raise ValueError(f"column '{name}': mixes strings with other values (nulls are not supported)")
         return np.asarray(seq, dtype=object)
     try:
-        return np.stack([np.asarray(v) for v in seq]) if isinstance(first, (np.ndarray, list, tuple)) else np.asarray(seq)
+        return (
+            np.stack([np.asarray(v) for v in seq]) if isinstance(first, (np.ndarray, list, tuple)) else np.asarray(seq)
+        )
     except ValueError as err:
         raise ValueError(f"column '{name}': rows have different shapes ({err})") from None
 
@@ -377,8 +384,11 @@ def read_manifest(directory: str | PathLike[str]) -> ShardManifest:
         if key not in m:
             _fail(mpath, "missing required field", key)
     if m["format"] != _FORMAT or m["version"] not in (1, _VERSION):
-        _fail(mpath, f"expected format '{_FORMAT}' version 1 or {_VERSION}, got {m['format']!r} version {m['version']!r}",
-              "format")
+        _fail(
+            mpath,
+            f"expected format '{_FORMAT}' version 1 or {_VERSION}, got {m['format']!r} version {m['version']!r}",
+            "format",
+        )
     if not isinstance(m["columns"], list):
         _fail(mpath, "expected a list", "columns")
     specs = []
@@ -393,17 +403,23 @@ def read_manifest(directory: str | PathLike[str]) -> ShardManifest:
         _fail(mpath, "expected a list", "shards")
     shards = []
     for i, s in enumerate(m["shards"]):
-        if (not isinstance(s, dict) or not isinstance(s.get("file"), str) or "/" in s["file"]
-                or not isinstance(s.get("rows"), int) or s["rows"] < 1):
-            _fail(mpath, "expected {\"file\": name, \"rows\": int >= 1}", f"shards[{i}]")
+        if (
+            not isinstance(s, dict)
+            or not isinstance(s.get("file"), str)
+            or "/" in s["file"]
+            or not isinstance(s.get("rows"), int)
+            or s["rows"] < 1
+        ):
+            _fail(mpath, 'expected {"file": name, "rows": int >= 1}', f"shards[{i}]")
         shards.append((s["file"], s["rows"]))
     total = sum(r for _, r in shards)
     if m["total_rows"] != total:
         _fail(mpath, f"says {m['total_rows']} but the shards hold {total} rows", "total_rows")
     if not isinstance(m["metadata"], dict):
         _fail(mpath, "expected a JSON object", "metadata")
-    expected = pa.schema([pa.field(s.name, s.arrow_type if m["version"] == _VERSION else s.arrow_type_v1, nullable=False)
-                          for s in specs])
+    expected = pa.schema(
+        [pa.field(s.name, s.arrow_type if m["version"] == _VERSION else s.arrow_type_v1, nullable=False) for s in specs]
+    )
     for name, rows in shards:
         spath = directory / name
         if not spath.is_file():
@@ -418,8 +434,11 @@ def read_manifest(directory: str | PathLike[str]) -> ShardManifest:
         got = {f.name: f.type for f in schema}
         for field in expected:
             if got.get(field.name) != field.type:
-                _fail(spath, f"manifest.json says {field.type}, the file holds {got.get(field.name, 'no such column')}",
-                      f"columns.{field.name}")
+                _fail(
+                    spath,
+                    f"manifest.json says {field.type}, the file holds {got.get(field.name, 'no such column')}",
+                    f"columns.{field.name}",
+                )
         extra = sorted(set(got) - set(expected.names))
         if extra:
             _fail(spath, f"columns {extra} are not in manifest.json", "columns")
@@ -443,7 +462,7 @@ def _arrow_to_numpy(spec: ColumnSpec, col: pa.ChunkedArray | pa.Array) -> np.nda
         if pa.types.is_fixed_size_list(col.type):  # version 1
             return np.asarray(col.flatten().to_numpy(zero_copy_only=False), dtype=dtype).reshape(n, *spec.shape)
         width = col.type.byte_width
-        buf = np.frombuffer(col.buffers()[1], np.uint8)[col.offset * width:(col.offset + n) * width]
+        buf = np.frombuffer(col.buffers()[1], np.uint8)[col.offset * width : (col.offset + n) * width]
         return buf.view(spec.numpy_dtype).astype(dtype, copy=True).reshape(n, *spec.shape)
     return np.asarray(col.to_numpy(zero_copy_only=False), dtype=dtype)
 

@@ -72,9 +72,7 @@ def _count_by_grabbing(cap: cv2.VideoCapture) -> int:
     return n
 
 
-def probe_video(
-    path: str | PathLike[str], verify: Literal["last", "count", "header"] = "last"
-) -> VideoInfo:
+def probe_video(path: str | PathLike[str], verify: Literal["last", "count", "header"] = "last") -> VideoInfo:
     """Open ``path`` and return its :class:`VideoInfo`.
 
     Args:
@@ -105,8 +103,7 @@ def probe_video(
             if header_count > 0 and count < header_count:
                 raise CaptureError(
                     path,
-                    f"only {count} of the {header_count} frames in the header decode "
-                    "(file truncated or corrupt)",
+                    f"only {count} of the {header_count} frames in the header decode (file truncated or corrupt)",
                 )
         else:
             count = header_count
@@ -144,7 +141,9 @@ def iter_frames(
             decode (names the frame index).
     """
     if start < 0 or (stop is not None and stop < 0) or stride < 1:
-        raise ValueError(f"start/stop/stride: expected start >= 0, stop >= 0, stride >= 1, got {start}, {stop}, {stride}")
+        raise ValueError(
+            f"start/stop/stride: expected start >= 0, stop >= 0, stride >= 1, got {start}, {stop}, {stride}"
+        )
     path = Path(path)
     cap = _open(path)
     try:

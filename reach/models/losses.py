@@ -82,8 +82,12 @@ def _image_plane(X: torch.Tensor, ray_own: torch.Tensor, crop_angle: torch.Tenso
     return ((uv - c) / side[..., None, None]).clamp(-CROP_LIMIT, CROP_LIMIT)
 
 
-def reach_losses(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], layers: dict[str, HandLayer],
-                 weights: LossWeights = LossWeights()) -> dict[str, torch.Tensor]:
+def reach_losses(
+    out: dict[str, torch.Tensor],
+    batch: dict[str, torch.Tensor],
+    layers: dict[str, HandLayer],
+    weights: LossWeights = LossWeights(),
+) -> dict[str, torch.Tensor]:
     """Every term and ``total`` for REACH-Net outputs ``out`` (:class:`ReachNet`) on ``batch``."""
     R = batch["cam_R"]  # (B, T, N, 3, 3)
     R1 = R[:, :, 0]
@@ -99,7 +103,7 @@ def reach_losses(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], l
     terms = {
         "R": _mean((matrix_to_6d(out["O_ref"]) - matrix_to_6d(O_ref)) ** 2, lab_any),
         "T": _mean((out["T_view"] - T_gt).abs(), lab_view),
-        "beta": _mean((out["betas"] - batch["label_betas"][..., :out["betas"].shape[-1]]) ** 2, lab),
+        "beta": _mean((out["betas"] - batch["label_betas"][..., : out["betas"].shape[-1]]) ** 2, lab),
         "theta": _mean((out["hand_pose"] - batch["label_hand_pose"]) ** 2, lab),
     }
     J_pred = local_joints(layers, out["hand_pose"], out["betas"])  # (B, T, 2, 21, 3)
@@ -110,8 +114,10 @@ def reach_losses(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], l
     angle = batch["crop_angle"][..., None].expand_as(lab_view)
     uv_p, uv_g = _image_plane(X_pred, ray_own, angle), _image_plane(X_gt, ray_own, angle)
     terms["J"] = _mean((uv_p - uv_g) ** 2, lab_view)
-    terms["C"] = _mean(F.binary_cross_entropy_with_logits(out["conf_logit"], batch["wrist_conf"].clamp(0, 1),
-                                                          reduction="none"), ok[..., None].expand_as(lab_view))
+    terms["C"] = _mean(
+        F.binary_cross_entropy_with_logits(out["conf_logit"], batch["wrist_conf"].clamp(0, 1), reduction="none"),
+        ok[..., None].expand_as(lab_view),
+    )
     w = {"R": weights.R, "T": weights.T, "beta": weights.beta, "theta": weights.theta, "J": weights.J, "C": weights.C}
     terms["total"] = sum(w[k] * terms[k] for k in w)
     return terms

@@ -80,14 +80,26 @@ class ReachNetConfig:
     ray_after_first: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("body_dim", "hand_dim", "pose_dim", "pose_layers", "pose_heads", "dim", "layers", "heads",
-                     "ray_freqs", "num_betas"):
+        for name in (
+            "body_dim",
+            "hand_dim",
+            "pose_dim",
+            "pose_layers",
+            "pose_heads",
+            "dim",
+            "layers",
+            "heads",
+            "ray_freqs",
+            "num_betas",
+        ):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"ReachNetConfig.{name}: expected a positive integer, got {v!r}")
         if self.dim % self.heads or self.pose_dim % self.pose_heads:
-            raise ValueError(f"ReachNetConfig: dim {self.dim} / pose_dim {self.pose_dim} must be divisible by "
-                             f"heads {self.heads} / pose_heads {self.pose_heads}")
+            raise ValueError(
+                f"ReachNetConfig: dim {self.dim} / pose_dim {self.pose_dim} must be divisible by "
+                f"heads {self.heads} / pose_heads {self.pose_heads}"
+            )
         if not (self.mlp_ratio > 0 and 0 <= self.dropout < 1 and self.nominal_half_height_m > 0):
             raise ValueError("ReachNetConfig: expected mlp_ratio > 0, 0 <= dropout < 1, nominal_half_height_m > 0")
 
@@ -96,8 +108,17 @@ class ReachNetConfig:
         """Appendix D: Pose Encoder 6 layers × 8 heads × 256; encoder–decoder 6 layers, 4 heads,
         width 1024; hand features 1024 per hand (HaMeR); ROI-aligned body features 256 (ResNet
         layer 3), so that a view's token is 2304 = 256 + 1024 + 1024 wide."""
-        base = dict(body_dim=256, hand_dim=1024, pose_dim=256, pose_layers=6, pose_heads=8, dim=1024, layers=6,
-                    heads=4, mlp_ratio=4.0)
+        base = dict(
+            body_dim=256,
+            hand_dim=1024,
+            pose_dim=256,
+            pose_layers=6,
+            pose_heads=8,
+            dim=1024,
+            layers=6,
+            heads=4,
+            mlp_ratio=4.0,
+        )
         return cls(**{**base, **overrides})
 
 
@@ -110,8 +131,9 @@ def _mlp(d_in: int, d_hidden: int, d_out: int, zero_last: bool = False) -> nn.Se
 
 
 def _encoder(dim: int, layers: int, heads: int, mlp_ratio: float, dropout: float) -> nn.TransformerEncoder:
-    layer = nn.TransformerEncoderLayer(dim, heads, int(dim * mlp_ratio), dropout, activation="gelu",
-                                       batch_first=True, norm_first=True)
+    layer = nn.TransformerEncoderLayer(
+        dim, heads, int(dim * mlp_ratio), dropout, activation="gelu", batch_first=True, norm_first=True
+    )
     return nn.TransformerEncoder(layer, layers, norm=nn.LayerNorm(dim), enable_nested_tensor=False)
 
 
@@ -144,8 +166,9 @@ class RayEmbedding(nn.Module):
         self.mlp = _mlp(n_in, cfg.dim, cfg.dim)
 
     def forward(self, ray_ref: torch.Tensor, ray_own: torch.Tensor, crop_angle: torch.Tensor) -> torch.Tensor:
-        x = torch.cat([ray_ref.flatten(-2), ray_own.flatten(-2), torch.log(crop_angle.clamp_min(1e-4))[..., None] / 4],
-                      -1)
+        x = torch.cat(
+            [ray_ref.flatten(-2), ray_own.flatten(-2), torch.log(crop_angle.clamp_min(1e-4))[..., None] / 4], -1
+        )
         xf = x[..., None] * self.freqs
         return self.mlp(torch.cat([x, torch.sin(xf).flatten(-2), torch.cos(xf).flatten(-2)], -1))
 
@@ -176,8 +199,9 @@ class ReachNet(nn.Module):
         self.cls_query = nn.Parameter(torch.randn(1, 1, d) * 0.02)
         self.cam_query = nn.Parameter(torch.randn(1, 1, d) * 0.02)
         self.encoder = _encoder(d, cfg.layers, cfg.heads, cfg.mlp_ratio, cfg.dropout)
-        dec = nn.TransformerDecoderLayer(d, cfg.heads, int(d * cfg.mlp_ratio), cfg.dropout, activation="gelu",
-                                         batch_first=True, norm_first=True)
+        dec = nn.TransformerDecoderLayer(
+            d, cfg.heads, int(d * cfg.mlp_ratio), cfg.dropout, activation="gelu", batch_first=True, norm_first=True
+        )
         self.decoder = nn.TransformerDecoder(dec, cfg.layers, norm=nn.LayerNorm(d))
         self.hand_head = _mlp(d, d, 2 * (cfg.num_betas + N_POSE), zero_last=True)
         self.view_head = _mlp(d, d, 2 * (6 + 3 + 1), zero_last=True)
@@ -190,7 +214,7 @@ class ReachNet(nn.Module):
     def set_label_means(self, hand_pose: torch.Tensor, betas: torch.Tensor) -> None:
         """Set the means ``(2, 45)`` / ``(2, num_betas)`` that θ / β are predicted relative to."""
         self.pose_mean.copy_(hand_pose)
-        self.betas_mean.copy_(betas[..., :self.cfg.num_betas])
+        self.betas_mean.copy_(betas[..., : self.cfg.num_betas])
 
     # ------------------------------------------------------------------ one frame
     def frame_geometry(self, x: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -199,8 +223,12 @@ class ReachNet(nn.Module):
         R = x["cam_R"]
         R1 = R[:, 0]
         ray = x["ray"]
-        return {"R1": R1, "R_rel": R @ R1.transpose(-1, -2)[:, None],
-                "ray_ref": torch.einsum("bij,bnhj->bnhi", R1, ray), "ray_own": torch.einsum("bnij,bnhj->bnhi", R, ray)}
+        return {
+            "R1": R1,
+            "R_rel": R @ R1.transpose(-1, -2)[:, None],
+            "ray_ref": torch.einsum("bij,bnhj->bnhi", R1, ray),
+            "ray_own": torch.einsum("bnij,bnhj->bnhi", R, ray),
+        }
 
     def encode(self, x: dict[str, torch.Tensor], use_ray: torch.Tensor) -> dict:
         """The part of a frame that does not depend on the queries, for a batch of frames
@@ -254,9 +282,16 @@ class ReachNet(nn.Module):
         conf = v[..., 9]
         R_rel = geo["R_rel"]
         O_ref = multiview_unification(O_view, R_rel, conf, ok)
-        return {"O_view": O_view, "conf_logit": conf, "T_view": T_view, "O_ref": O_ref,
-                "O_cam": R_rel[:, :, None] @ O_ref[:, None], "O_world": geo["R1"].transpose(-1, -2)[:, None] @ O_ref,
-                "hand_pose": self.pose_mean + h[..., cfg.num_betas:], "betas": self.betas_mean + h[..., :cfg.num_betas]}
+        return {
+            "O_view": O_view,
+            "conf_logit": conf,
+            "T_view": T_view,
+            "O_ref": O_ref,
+            "O_cam": R_rel[:, :, None] @ O_ref[:, None],
+            "O_world": geo["R1"].transpose(-1, -2)[:, None] @ O_ref,
+            "hand_pose": self.pose_mean + h[..., cfg.num_betas :],
+            "betas": self.betas_mean + h[..., : cfg.num_betas],
+        }
 
     # ------------------------------------------------------------------ a window
     def forward(self, batch: dict[str, torch.Tensor], queries: torch.Tensor | None = None):
@@ -279,8 +314,9 @@ class ReachNet(nn.Module):
         return {k: v.unflatten(0, (B, T)) for k, v in heads.items()}, queries
 
 
-def multiview_unification(O_view: torch.Tensor, R_rel: torch.Tensor, conf_logit: torch.Tensor,
-                          view_ok: torch.Tensor) -> torch.Tensor:
+def multiview_unification(
+    O_view: torch.Tensor, R_rel: torch.Tensor, conf_logit: torch.Tensor, view_ok: torch.Tensor
+) -> torch.Tensor:
     """MVU (paper Eq.): ``Õ = G⁻¹(Σ_n σ(c_n) G(R^F_nᵀ O_n) / Σ_n σ(c_n))`` over the views that see
     the person.
 

@@ -39,8 +39,12 @@ def check_input_dims(cfg, dims: dict[str, int], path: str | Path, hint: str = ""
     disagree on a width (only the fields ``cfg`` has count)."""
     bad = {k: (getattr(cfg, k), v) for k, v in dims.items() if hasattr(cfg, k) and getattr(cfg, k) != v}
     if bad:
-        raise CheckpointError(Path(path), "model and inputs disagree on the input widths " + ", ".join(
-            f"{k} {m} vs {t}" for k, (m, t) in bad.items()) + (f": {hint}" if hint else ""))
+        raise CheckpointError(
+            Path(path),
+            "model and inputs disagree on the input widths "
+            + ", ".join(f"{k} {m} vs {t}" for k, (m, t) in bad.items())
+            + (f": {hint}" if hint else ""),
+        )
 
 
 def build_model(name: str, cfg) -> nn.Module:

@@ -34,8 +34,12 @@ from reach.perception.checkpoint import build_from_checkpoint
 from reach.perception.nets import to_tensor
 
 #: checkpoint file names in the perception directory, by model
-CHECKPOINTS = {"person_detector": "person_detector.pt", "body": "body.pt", "hand_detector": "hand_detector.pt",
-               "hand_regressor": "hand_regressor.pt"}
+CHECKPOINTS = {
+    "person_detector": "person_detector.pt",
+    "body": "body.pt",
+    "hand_detector": "hand_detector.pt",
+    "hand_regressor": "hand_regressor.pt",
+}
 
 
 @dataclass(frozen=True)
@@ -69,8 +73,9 @@ def box_from_keypoints(keypoints: np.ndarray, conf_min: float, width: int, heigh
 class ReachBody:
     """The default ``body`` backend: person detector → body model → body model on the refined box."""
 
-    def __init__(self, detector: det.CenterDetector, body: bm.BodyNet, *, score_min: float = 0.3,
-                 refine_conf: float = 0.3):
+    def __init__(
+        self, detector: det.CenterDetector, body: bm.BodyNet, *, score_min: float = 0.3, refine_conf: float = 0.3
+    ):
         self.detector, self.body = detector, body
         self.score_min, self.refine_conf = score_min, refine_conf
 
@@ -113,7 +118,7 @@ class ReachBody:
         cfg = self.body.cfg
         regions = bm.crop_box(cfg, boxes)
         crops = np.concatenate([bm.person_crops(f, r[None], cfg.crop_hw) for f, r in zip(frames, regions)])
-        outs = [self.body(to_tensor(crops[i:i + 64])) for i in range(0, len(crops), 64)]
+        outs = [self.body(to_tensor(crops[i : i + 64])) for i in range(0, len(crops), 64)]
         out = {k: torch.cat([o[k] for o in outs]) for k in outs[0]}
         return bm.decode(cfg, out, regions, features)
 
@@ -141,10 +146,13 @@ class MediaPipeHandDetector:
         try:
             import mediapipe as mp
         except ImportError:
-            raise ImportError("hand_detector backend 'mediapipe' needs the optional extra: "
-                              "pip install 'reach[mediapipe]' (mediapipe 0.10.x)") from None
-        self._hands = mp.solutions.hands.Hands(static_image_mode=True, max_num_hands=2,
-                                               min_detection_confidence=min_detection_confidence)
+            raise ImportError(
+                "hand_detector backend 'mediapipe' needs the optional extra: "
+                "pip install 'reach[mediapipe]' (mediapipe 0.10.x)"
+            ) from None
+        self._hands = mp.solutions.hands.Hands(
+            static_image_mode=True, max_num_hands=2, min_detection_confidence=min_detection_confidence
+        )
 
     def __call__(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         frames = np.asarray(frames)
@@ -173,11 +181,19 @@ def load_backend(role: str, name: str, directory: str | Path, **options):
     """Build the backend ``name`` for ``role`` from the checkpoints in ``directory``."""
     directory = Path(directory)
     makers: dict[str, dict[str, Callable]] = {
-        "body": {"reach": lambda: ReachBody(_load(directory, "person_detector", det.CenterDetector, det.DetectorConfig),
-                                            _load(directory, "body", bm.BodyNet, bm.BodyNetConfig), **options)},
-        "hand_detector": {"reach": lambda: ReachHandDetector(_load(directory, "hand_detector", det.CenterDetector,
-                                                                   det.DetectorConfig)),
-                          "mediapipe": lambda: MediaPipeHandDetector(**options)},
+        "body": {
+            "reach": lambda: ReachBody(
+                _load(directory, "person_detector", det.CenterDetector, det.DetectorConfig),
+                _load(directory, "body", bm.BodyNet, bm.BodyNetConfig),
+                **options,
+            )
+        },
+        "hand_detector": {
+            "reach": lambda: ReachHandDetector(
+                _load(directory, "hand_detector", det.CenterDetector, det.DetectorConfig)
+            ),
+            "mediapipe": lambda: MediaPipeHandDetector(**options),
+        },
         "hand_regressor": {"reach": lambda: _load_hand_regressor(directory)},
     }
     if role not in makers:

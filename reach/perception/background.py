@@ -37,7 +37,10 @@ FRAMES_PER_TAKE = 8
 def camera_key(calib: RoomCameraCalib) -> str:
     """Identity of a physical room camera: its id, image size and calibration (rounded to 1e-6)."""
     parts = [calib.camera_id, f"{calib.width}x{calib.height}"]
-    parts += [np.array2string(np.round(a, 6).ravel(), precision=6, separator=",") for a in (calib.K, calib.dist, calib.R, calib.t)]
+    parts += [
+        np.array2string(np.round(a, 6).ravel(), precision=6, separator=",")
+        for a in (calib.K, calib.dist, calib.R, calib.t)
+    ]
     return hashlib.sha1("|".join(parts).encode()).hexdigest()
 
 
@@ -49,8 +52,9 @@ def median_background(frames: np.ndarray) -> np.ndarray:
     return np.median(frames, axis=0).round().astype(np.uint8)
 
 
-def room_backgrounds(captures: Sequence[str | PathLike[str]], frames_per_take: int = FRAMES_PER_TAKE
-                     ) -> dict[tuple[str, str], np.ndarray]:
+def room_backgrounds(
+    captures: Sequence[str | PathLike[str]], frames_per_take: int = FRAMES_PER_TAKE
+) -> dict[tuple[str, str], np.ndarray]:
     """``{(take_id, camera_id): background (H, W, 3) uint8}`` for every room camera of ``captures``
     (take directories), each the median over all takes that share the camera (:func:`camera_key`).
 
@@ -82,6 +86,7 @@ def foreground(images: np.ndarray, background: np.ndarray) -> np.ndarray:
     if images.ndim != 4 or images.shape[-1] != 3 or images.dtype != np.uint8:
         raise ValueError(f"images: expected uint8 (B, H, W, 3), got {images.dtype} {images.shape}")
     if background.shape != images.shape[1:] or background.dtype != np.uint8:
-        raise ValueError(f"background: expected uint8 {images.shape[1:]} like the frames, got "
-                         f"{background.dtype} {background.shape}")
+        raise ValueError(
+            f"background: expected uint8 {images.shape[1:]} like the frames, got {background.dtype} {background.shape}"
+        )
     return np.abs(images.astype(np.int16) - background.astype(np.int16)).max(-1).astype(np.uint8)

@@ -87,17 +87,39 @@ def _jitter(box: np.ndarray, rng: np.random.Generator, shift: float = 0.06, scal
     return np.concatenate([c - wh / 2, c + wh / 2])
 
 
-def room_samples(takes: list[tuple[Path, Path]], splits: dict, allowed: tuple[str, ...], body_cfg: bm.BodyNetConfig,
-                 det_cfg: det.DetectorConfig, *, stride: int, seed: int, jitter: bool,
-                 backgrounds: Mapping[tuple[str, str], np.ndarray] | None = None) -> RoomSamples:
+def room_samples(
+    takes: list[tuple[Path, Path]],
+    splits: dict,
+    allowed: tuple[str, ...],
+    body_cfg: bm.BodyNetConfig,
+    det_cfg: det.DetectorConfig,
+    *,
+    stride: int,
+    seed: int,
+    jitter: bool,
+    backgrounds: Mapping[tuple[str, str], np.ndarray] | None = None,
+) -> RoomSamples:
     """Room-view samples of ``takes`` (``(capture_dir, truth_dir)`` pairs) at a frame ``stride``;
     ``backgrounds`` ``{(take_id, camera_id): (H, W, 3)}`` (:func:`reach.perception.background.room_backgrounds`)
     when the detector takes them (``det_cfg.background``): ``frames`` then hold the difference channel."""
     if det_cfg.background and backgrounds is None:
         raise ValueError("room_samples: the detector takes backgrounds (DetectorConfig.background); none given")
     rng = np.random.default_rng([seed, 11])
-    cols: dict[str, list] = {k: [] for k in ("frames", "person_box", "subject", "crops", "keypoints", "keypoints_image",
-                                             "seg", "crop_regions", "crop_person_box", "crop_subject")}
+    cols: dict[str, list] = {
+        k: []
+        for k in (
+            "frames",
+            "person_box",
+            "subject",
+            "crops",
+            "keypoints",
+            "keypoints_image",
+            "seg",
+            "crop_regions",
+            "crop_person_box",
+            "crop_subject",
+        )
+    }
     seg_hw = (body_cfg.crop_hw[0] // bm.SEG_STRIDE, body_cfg.crop_hw[1] // bm.SEG_STRIDE)
     for cap_dir, truth_dir in takes:
         cap = load_capture(cap_dir)
@@ -141,8 +163,15 @@ def room_samples(takes: list[tuple[Path, Path]], splits: dict, allowed: tuple[st
     return RoomSamples(**{k: np.stack(v) if v else np.zeros((0,)) for k, v in cols.items()})
 
 
-def chest_samples(takes: list[tuple[Path, Path]], splits: dict, allowed: tuple[str, ...], det_cfg: det.DetectorConfig,
-                  *, stride: int, min_hand_px: int) -> ChestSamples:
+def chest_samples(
+    takes: list[tuple[Path, Path]],
+    splits: dict,
+    allowed: tuple[str, ...],
+    det_cfg: det.DetectorConfig,
+    *,
+    stride: int,
+    min_hand_px: int,
+) -> ChestSamples:
     """Chest-view detector samples of ``takes`` at a frame ``stride``."""
     cols: dict[str, list] = {k: [] for k in ("frames", "boxes", "visible_px", "subject")}
     for cap_dir, truth_dir in takes:
@@ -160,8 +189,11 @@ def chest_samples(takes: list[tuple[Path, Path]], splits: dict, allowed: tuple[s
                     for cls in (2, 3):
                         ys, xs = np.nonzero(lab == cls)
                         row_v.append(len(xs))
-                        row_b.append([xs.min() - 0.5, ys.min() - 0.5, xs.max() + 0.5, ys.max() + 0.5]
-                                     if len(xs) >= min_hand_px else [np.nan] * 4)
+                        row_b.append(
+                            [xs.min() - 0.5, ys.min() - 0.5, xs.max() + 0.5, ys.max() + 0.5]
+                            if len(xs) >= min_hand_px
+                            else [np.nan] * 4
+                        )
                     boxes.append(row_b)
                     vis.append(row_v)
             images = read_frames(cap.chest_videos[side], idx)

@@ -59,8 +59,11 @@ class BodyNet(nn.Module):
         self.cfg = cfg
         c2, c4, c8, c16 = cfg.widths
         self.encoder = Encoder(cfg.widths)
-        self.project = nn.Sequential(nn.Conv2d(c16, cfg.feature_channels, 1, bias=False),
-                                     nn.BatchNorm2d(cfg.feature_channels), nn.ReLU(inplace=True))
+        self.project = nn.Sequential(
+            nn.Conv2d(c16, cfg.feature_channels, 1, bias=False),
+            nn.BatchNorm2d(cfg.feature_channels),
+            nn.ReLU(inplace=True),
+        )
         self.up8 = UpBlock(c16, c8, c8)
         self.up4 = UpBlock(c8, c4, c4)
         self.head = ConvBlock(c4, c4)
@@ -111,11 +114,23 @@ def crop_to_image(region: np.ndarray, out_hw: tuple[int, int], xy: np.ndarray) -
     return (np.asarray(xy, float) - A[:, 2]) / np.diag(A[:, :2])
 
 
-def person_crops(image: np.ndarray, regions: np.ndarray, out_hw: tuple[int, int],
-                 interpolation: int = cv2.INTER_LINEAR) -> np.ndarray:
+def person_crops(
+    image: np.ndarray, regions: np.ndarray, out_hw: tuple[int, int], interpolation: int = cv2.INTER_LINEAR
+) -> np.ndarray:
     """Crops ``(N, Hc, Wc, ...)`` of ``image`` for ``regions (N, 4)`` (outside the image: black)."""
-    return np.stack([cv2.warpAffine(image, crop_affine(r, out_hw), (out_hw[1], out_hw[0]), flags=interpolation,
-                                    borderMode=cv2.BORDER_CONSTANT, borderValue=0) for r in np.atleast_2d(regions)])
+    return np.stack(
+        [
+            cv2.warpAffine(
+                image,
+                crop_affine(r, out_hw),
+                (out_hw[1], out_hw[0]),
+                flags=interpolation,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
+            for r in np.atleast_2d(regions)
+        ]
+    )
 
 
 def targets(cfg: BodyNetConfig, keypoints_crop: np.ndarray, seg: np.ndarray) -> dict[str, torch.Tensor]:
@@ -123,12 +138,16 @@ def targets(cfg: BodyNetConfig, keypoints_crop: np.ndarray, seg: np.ndarray) -> 
     ``(N, Hc/2, Wc/2)`` uint8 classes."""
     h, w = cfg.crop_hw[0] // HEAT_STRIDE, cfg.crop_hw[1] // HEAT_STRIDE
     cells = (np.asarray(keypoints_crop, float) + 0.5) / HEAT_STRIDE - 0.5
-    return {"heat": torch.from_numpy(gaussian_heatmaps(cells, (h, w), cfg.sigma_cells)),
-            "labelled": torch.from_numpy(np.isfinite(cells).all(-1)),
-            "seg": torch.from_numpy(np.asarray(seg, np.int64))}
+    return {
+        "heat": torch.from_numpy(gaussian_heatmaps(cells, (h, w), cfg.sigma_cells)),
+        "labelled": torch.from_numpy(np.isfinite(cells).all(-1)),
+        "seg": torch.from_numpy(np.asarray(seg, np.int64)),
+    }
 
 
-def loss(cfg: BodyNetConfig, out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+def loss(
+    cfg: BodyNetConfig, out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]
+) -> tuple[torch.Tensor, dict[str, float]]:
     """Heatmap MSE (×100, over labelled keypoints) + class-weighted segmentation CE."""
     m = tgt["labelled"][..., None, None].float()
     heat = 100.0 * ((out["heat"] - tgt["heat"]) ** 2 * m).sum() / (m.sum() * out["heat"][0, 0].numel()).clamp_min(1.0)
@@ -160,11 +179,17 @@ def predict(model: BodyNet, image: np.ndarray, person_boxes: np.ndarray, *, feat
     return decode(cfg, out, regions, features)
 
 
-def decode(cfg: BodyNetConfig, out: dict[str, torch.Tensor], regions: np.ndarray, features: bool = False) -> BodyPrediction:
+def decode(
+    cfg: BodyNetConfig, out: dict[str, torch.Tensor], regions: np.ndarray, features: bool = False
+) -> BodyPrediction:
     """Network outputs of crops over ``regions (N, 4)`` → :class:`BodyPrediction` in image px."""
     xy, value = heatmap_peaks(out["heat"])
     crop_xy = HEAT_STRIDE * (xy.numpy() + 0.5) - 0.5
     img_xy = np.stack([crop_to_image(r, cfg.crop_hw, p) for r, p in zip(regions, crop_xy)])
     conf = value.clamp(0, 1).numpy()[..., None]
-    return BodyPrediction(keypoints=np.concatenate([img_xy, conf], -1), seg=out["seg"].argmax(1).numpy().astype(np.uint8),
-                          regions=np.asarray(regions, float), features=out["features"].numpy() if features else None)
+    return BodyPrediction(
+        keypoints=np.concatenate([img_xy, conf], -1),
+        seg=out["seg"].argmax(1).numpy().astype(np.uint8),
+        regions=np.asarray(regions, float),
+        features=out["features"].numpy() if features else None,
+    )

@@ -30,12 +30,20 @@ _FORMAT, _VERSION = "reach-checkpoint", 1
 MAX_PARAMETERS = 2_000_000_000
 
 
-def save_checkpoint(path: str | PathLike[str], model: str, config: Any, state_dict: dict, meta: dict | None = None) -> Path:
+def save_checkpoint(
+    path: str | PathLike[str], model: str, config: Any, state_dict: dict, meta: dict | None = None
+) -> Path:
     """Write a checkpoint atomically. ``config`` is a dataclass instance (stored as a dict)."""
     if not dataclasses.is_dataclass(config):
         raise TypeError(f"config: expected a dataclass instance, got {type(config).__name__}")
-    payload = {"format": _FORMAT, "version": _VERSION, "model": model, "config": dataclasses.asdict(config),
-               "state_dict": {k: v.detach().cpu().clone() for k, v in state_dict.items()}, "meta": dict(meta or {})}
+    payload = {
+        "format": _FORMAT,
+        "version": _VERSION,
+        "model": model,
+        "config": dataclasses.asdict(config),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in state_dict.items()},
+        "meta": dict(meta or {}),
+    }
     path = Path(path)
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
@@ -58,14 +66,21 @@ def load_checkpoint(path: str | PathLike[str], model: str | None = None, config_
     if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
         raise CheckpointError(path, "not a REACH checkpoint (no 'format: reach-checkpoint')")
     if payload.get("version") != _VERSION:
-        raise CheckpointError(path, f"checkpoint version {payload.get('version')} is not supported (expected {_VERSION})")
+        raise CheckpointError(
+            path, f"checkpoint version {payload.get('version')} is not supported (expected {_VERSION})"
+        )
     if model is not None and payload["model"] != model:
         raise CheckpointError(path, f"holds a '{payload['model']}' model, expected '{model}'")
     config, state, meta = payload.get("config"), payload.get("state_dict"), payload.get("meta", {})
-    if not isinstance(config, dict) or not isinstance(state, dict) or not isinstance(meta, dict) or not all(
-            isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()):
-        raise CheckpointError(path, "malformed checkpoint: expected a config mapping, a state_dict of tensors and a "
-                                    "meta mapping")
+    if (
+        not isinstance(config, dict)
+        or not isinstance(state, dict)
+        or not isinstance(meta, dict)
+        or not all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items())
+    ):
+        raise CheckpointError(
+            path, "malformed checkpoint: expected a config mapping, a state_dict of tensors and a meta mapping"
+        )
     if config_cls is not None:
         try:
             config = config_from_dict(config_cls, config)
@@ -91,8 +106,11 @@ def build_from_checkpoint(path: str | PathLike[str], model: str | None, module_c
     missing, unexpected = sorted(set(probe) - set(state)), sorted(set(state) - set(probe))
     wrong = sorted(k for k in set(probe) & set(state) if tuple(probe[k].shape) != tuple(state[k].shape))
     if missing or unexpected or wrong:
-        parts = [f"{what} {', '.join(keys[:3])}{' …' if len(keys) > 3 else ''}" for what, keys in
-                 (("missing", missing), ("unexpected", unexpected), ("wrong shape", wrong)) if keys]
+        parts = [
+            f"{what} {', '.join(keys[:3])}{' …' if len(keys) > 3 else ''}"
+            for what, keys in (("missing", missing), ("unexpected", unexpected), ("wrong shape", wrong))
+            if keys
+        ]
         raise CheckpointError(path, "weights do not fit the stored config: " + "; ".join(parts))
     net = module_cls(cfg)
     net.load_state_dict(state)

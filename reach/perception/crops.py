@@ -52,7 +52,9 @@ def _box_view(camera, box_xyxy, size: int, scale: float) -> VirtualView:
         ends = [[cx, box[1]], [cx, box[3]]]
     rays = np.asarray(camera.pixel_rays_cam(np.array([[cx, cy], *ends])), float)
     if not np.all(np.isfinite(rays[0])):
-        raise ValueError(f"box_xyxy: the box centre ({cx:.1f}, {cy:.1f}) px is outside the camera's valid field of view")
+        raise ValueError(
+            f"box_xyxy: the box centre ({cx:.1f}, {cy:.1f}) px is outside the camera's valid field of view"
+        )
     half = [_angle(rays[0], r) for r in rays[1:] if np.all(np.isfinite(r))]
     if not half:
         raise ValueError(f"box_xyxy: both ends of the box {box.tolist()} are outside the camera's valid field of view")
@@ -100,8 +102,9 @@ def room_hand_view(pinhole_cam, center_px, side_px: float, size: int) -> Virtual
     return _box_view(pinhole_cam, (c[0] - h, c[1] - h, c[0] + h, c[1] + h), size, 1.0)
 
 
-def make_crops(image: np.ndarray, camera, views: Sequence[VirtualView],
-               interpolation: int = cv2.INTER_LINEAR) -> np.ndarray:
+def make_crops(
+    image: np.ndarray, camera, views: Sequence[VirtualView], interpolation: int = cv2.INTER_LINEAR
+) -> np.ndarray:
     """Resample one image into several virtual views of the same size.
 
     Args:
@@ -116,7 +119,9 @@ def make_crops(image: np.ndarray, camera, views: Sequence[VirtualView],
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise ValueError(f"image: expected (H, W, 3) uint8, got {img.shape} {img.dtype}")
     if (img.shape[1], img.shape[0]) != (camera.width, camera.height):
-        raise ValueError(f"image: {img.shape[1]}x{img.shape[0]} does not match the camera's {camera.width}x{camera.height}")
+        raise ValueError(
+            f"image: {img.shape[1]}x{img.shape[0]} does not match the camera's {camera.width}x{camera.height}"
+        )
     views = list(views)
     if not views:
         return np.zeros((0, 0, 0, 3), np.uint8)
@@ -130,8 +135,9 @@ def make_crops(image: np.ndarray, camera, views: Sequence[VirtualView],
     maps = np.nan_to_num(np.asarray(camera.project_cam(rays)), nan=-1.0).astype(np.float32)
     out = np.empty((len(views), s, s, 3), np.uint8)
     for i in range(len(views)):
-        out[i] = cv2.remap(img, maps[i, ..., 0], maps[i, ..., 1], interpolation, borderMode=cv2.BORDER_CONSTANT,
-                           borderValue=0)
+        out[i] = cv2.remap(
+            img, maps[i, ..., 0], maps[i, ..., 1], interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        )
     return out
 
 

@@ -75,7 +75,7 @@ class CenterDetector(nn.Module):
         box = self.box(y)
         B, _, h, w = box.shape
         n = len(self.cfg.classes)
-        return {"heat": self.heat(y), "size": box[:, : 2 * n].reshape(B, n, 2, h, w), "offset": box[:, 2 * n:]}
+        return {"heat": self.heat(y), "size": box[:, : 2 * n].reshape(B, n, 2, h, w), "offset": box[:, 2 * n :]}
 
 
 def resize_for(cfg: DetectorConfig, images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -85,14 +85,15 @@ def resize_for(cfg: DetectorConfig, images: np.ndarray) -> tuple[np.ndarray, np.
         raise ValueError(f"images: expected (B, H, W, 3), got {images.shape}")
     H, W = images.shape[1:3]
     h, w = cfg.input_hw
-    if (H, W) == (h, w):
+    if (h, w) == (H, W):
         return images, np.ones(2)
     out = np.stack([cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) for im in images])
     return out, np.array([w / W, h / H])
 
 
-def prepare(cfg: DetectorConfig, images: np.ndarray, background: np.ndarray | None = None
-            ) -> tuple[np.ndarray, np.ndarray]:
+def prepare(
+    cfg: DetectorConfig, images: np.ndarray, background: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Network-size input ``(B, h, w, in_channels)`` uint8 of frames ``(B, H, W, 3)`` BGR uint8 and
     the per-axis scale (input / image). With ``cfg.background`` the last channel is the frames'
     difference from ``background (H, W, 3)`` uint8, their camera's empty room (required then)."""
@@ -100,11 +101,15 @@ def prepare(cfg: DetectorConfig, images: np.ndarray, background: np.ndarray | No
     if not cfg.background:
         return small, scale
     if background is None:
-        raise ValueError("this detector takes the camera's background as an input (DetectorConfig.background); "
-                         "none was given (reach.perception.background.room_backgrounds)")
+        raise ValueError(
+            "this detector takes the camera's background as an input (DetectorConfig.background); "
+            "none was given (reach.perception.background.room_backgrounds)"
+        )
     background = np.asarray(background)
     if background.shape != np.asarray(images).shape[1:]:
-        raise ValueError(f"background: expected the frames' shape {np.asarray(images).shape[1:]}, got {background.shape}")
+        raise ValueError(
+            f"background: expected the frames' shape {np.asarray(images).shape[1:]}, got {background.shape}"
+        )
     bg_small = resize_for(cfg, background[None])[0]
     return np.concatenate([small, foreground(small, bg_small[0])[..., None]], -1), scale
 
@@ -129,13 +134,18 @@ def targets(cfg: DetectorConfig, boxes: np.ndarray, scale: np.ndarray) -> dict[s
     u = (centre + 0.5) / STRIDE - 0.5  # (B, C, 2) cells
     cell = np.round(u)
     h, w = cfg.heat_hw
-    present = np.isfinite(u).all(-1) & (cell[..., 0] >= 0) & (cell[..., 0] < w) & (cell[..., 1] >= 0) & (cell[..., 1] < h)
+    present = (
+        np.isfinite(u).all(-1) & (cell[..., 0] >= 0) & (cell[..., 0] < w) & (cell[..., 1] >= 0) & (cell[..., 1] < h)
+    )
     heat = gaussian_heatmaps(np.where(present[..., None], cell, np.nan), (h, w), cfg.sigma_cells)
     size = np.log(np.clip(boxes[..., 2:] - boxes[..., :2], 1.0, None))
-    return {"heat": torch.from_numpy(heat), "present": torch.from_numpy(present),
-            "cell": torch.from_numpy(np.nan_to_num(cell).astype(np.int64)),
-            "size": torch.from_numpy(np.nan_to_num(size).astype(np.float32)),
-            "offset": torch.from_numpy(np.nan_to_num(u - cell).astype(np.float32))}
+    return {
+        "heat": torch.from_numpy(heat),
+        "present": torch.from_numpy(present),
+        "cell": torch.from_numpy(np.nan_to_num(cell).astype(np.int64)),
+        "size": torch.from_numpy(np.nan_to_num(size).astype(np.float32)),
+        "offset": torch.from_numpy(np.nan_to_num(u - cell).astype(np.float32)),
+    }
 
 
 def loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
@@ -152,8 +162,9 @@ def loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> tuple[to
     return total, {"heat": float(heat.detach()), "size": float(size.detach()), "offset": float(offset.detach())}
 
 
-def detect(model: CenterDetector, images: np.ndarray, background: np.ndarray | None = None, batch: int = 32
-           ) -> tuple[np.ndarray, np.ndarray]:
+def detect(
+    model: CenterDetector, images: np.ndarray, background: np.ndarray | None = None, batch: int = 32
+) -> tuple[np.ndarray, np.ndarray]:
     """Frames ``(B, H, W, 3)`` BGR uint8 (and, for a ``background`` detector, their camera's
     background ``(H, W, 3)``) → ``boxes (B, C, 4)`` xyxy image px and ``scores (B, C)`` in [0, 1]
     (the strongest peak per class; threshold the score to decide presence)."""
@@ -161,13 +172,14 @@ def detect(model: CenterDetector, images: np.ndarray, background: np.ndarray | N
 
 
 @torch.no_grad()
-def detect_prepared(model: CenterDetector, small: np.ndarray, scale: np.ndarray, batch: int = 32
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def detect_prepared(
+    model: CenterDetector, small: np.ndarray, scale: np.ndarray, batch: int = 32
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`detect` on inputs made by :func:`prepare` (``scale``: input / image per axis)."""
     model.eval()
     boxes, scores = [], []
     for i in range(0, len(small), batch):
-        out = model(input_tensor(small[i:i + batch]))
+        out = model(input_tensor(small[i : i + batch]))
         heat = torch.sigmoid(out["heat"])
         B, C, h, w = heat.shape
         value, idx = heat.reshape(B, C, -1).max(-1)

@@ -51,8 +51,15 @@ from reach.perception.crops import camera_to_crop_rotation, chest_hand_view, mak
 from reach.split import require_split
 from reach.synth.truth import interp_at
 
-__all__ = ["SOURCES", "HandDataConfig", "HandSamples", "build_hand_samples", "hand_box", "jitter_box",
-           "weak_perspective_cam"]
+__all__ = [
+    "SOURCES",
+    "HandDataConfig",
+    "HandSamples",
+    "build_hand_samples",
+    "hand_box",
+    "jitter_box",
+    "weak_perspective_cam",
+]
 
 log = logging.getLogger(__name__)
 
@@ -124,7 +131,9 @@ class HandSamples:
         n = len(self.crops)
         for f in fields(self):
             if len(getattr(self, f.name)) != n:
-                raise ValueError(f"HandSamples.{f.name}: expected {n} rows like crops, got {len(getattr(self, f.name))}")
+                raise ValueError(
+                    f"HandSamples.{f.name}: expected {n} rows like crops, got {len(getattr(self, f.name))}"
+                )
 
     def __len__(self) -> int:
         return len(self.crops)
@@ -137,7 +146,9 @@ class HandSamples:
     def concat(parts: Sequence[HandSamples], crop_size: int) -> HandSamples:
         """Concatenate ``parts`` (an empty set of ``crop_size`` crops if there are none)."""
         if parts:
-            return HandSamples(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(HandSamples)})
+            return HandSamples(
+                **{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(HandSamples)}
+            )
         return _from_rows([], crop_size)
 
 
@@ -207,10 +218,12 @@ class _Take:
 
     def hand_at(self, side: str, time_s: float) -> dict:
         h, g = self.hands, self.hands["time"]
-        return {"joints": interp_at(g, h[f"{side}_joints"], time_s),
-                "orient": _nearest_rotation(interp_at(g, self.orient[side], time_s)),
-                "pose": interp_at(g, h[f"{side}_hand_pose"], time_s),
-                "betas": interp_at(g, h[f"{side}_betas"], time_s)}
+        return {
+            "joints": interp_at(g, h[f"{side}_joints"], time_s),
+            "orient": _nearest_rotation(interp_at(g, self.orient[side], time_s)),
+            "pose": interp_at(g, h[f"{side}_hand_pose"], time_s),
+            "betas": interp_at(g, h[f"{side}_betas"], time_s),
+        }
 
 
 def _target_row(hand: dict, cam, view, size: int) -> dict:
@@ -219,10 +232,14 @@ def _target_row(hand: dict, cam, view, size: int) -> dict:
     J_crop = J_cam @ view.R.T
     uv = view.project_cam(J_cam)
     c = (size - 1) / 2
-    return {"global_orient": camera_to_crop_rotation(view, cam.R @ hand["orient"]), "hand_pose": hand["pose"],
-            "betas": hand["betas"], "joints": J_crop - J_crop[0],
-            "cam": weak_perspective_cam(J_crop[:1], np.array([view.K[0, 0]]), size)[0],
-            "keypoints_2d": (uv - c) / (size / 2)}
+    return {
+        "global_orient": camera_to_crop_rotation(view, cam.R @ hand["orient"]),
+        "hand_pose": hand["pose"],
+        "betas": hand["betas"],
+        "joints": J_crop - J_crop[0],
+        "cam": weak_perspective_cam(J_crop[:1], np.array([view.K[0, 0]]), size)[0],
+        "keypoints_2d": (uv - c) / (size / 2),
+    }
 
 
 def _chest_items(take: _Take, cfg: HandDataConfig, rng: np.random.Generator) -> list[tuple]:
@@ -248,9 +265,21 @@ def _chest_items(take: _Take, cfg: HandDataConfig, rng: np.random.Generator) -> 
                     view = chest_hand_view(cam, box, cfg.crop_size, cfg.view_scale)
                 except ValueError:  # the jittered box centre left the lens
                     continue
-                items.append((take.cap.chest_videos[cam_side], int(f["frame"][i]), cam, view,
-                              {"is_left": side == "left", "source": 0, "camera": name, "frame": int(f["frame"][i]),
-                               **_target_row(hand, cam, view, cfg.crop_size)}))
+                items.append(
+                    (
+                        take.cap.chest_videos[cam_side],
+                        int(f["frame"][i]),
+                        cam,
+                        view,
+                        {
+                            "is_left": side == "left",
+                            "source": 0,
+                            "camera": name,
+                            "frame": int(f["frame"][i]),
+                            **_target_row(hand, cam, view, cfg.crop_size),
+                        },
+                    )
+                )
     return items
 
 
@@ -276,9 +305,21 @@ def _room_items(take: _Take, cfg: HandDataConfig, rng: np.random.Generator) -> l
                 h2 = side_px / 2
                 box = jitter_box(np.r_[centre - h2, centre + h2], rng, cfg.jitter_center, cfg.jitter_scale)
                 view = room_hand_view(cam, (box[:2] + box[2:]) / 2, float(box[2] - box[0]), cfg.crop_size)
-                items.append((take.cap.room_videos[name], int(f["frame"][i]), cam, view,
-                              {"is_left": side == "left", "source": 1, "camera": name, "frame": int(f["frame"][i]),
-                               **_target_row(hand, cam, view, cfg.crop_size)}))
+                items.append(
+                    (
+                        take.cap.room_videos[name],
+                        int(f["frame"][i]),
+                        cam,
+                        view,
+                        {
+                            "is_left": side == "left",
+                            "source": 1,
+                            "camera": name,
+                            "frame": int(f["frame"][i]),
+                            **_target_row(hand, cam, view, cfg.crop_size),
+                        },
+                    )
+                )
     return items
 
 
@@ -311,18 +352,33 @@ def _from_rows(rows: list[dict], crop_size: int) -> HandSamples:
         return np.asarray([r[name] for r in rows], dtype=dtype)
 
     s = crop_size
-    return HandSamples(crops=col("crop", np.uint8, (s, s, 3)), is_left=col("is_left", bool), source=col("source", np.uint8),
-                       global_orient=col("global_orient", np.float32, (3, 3)), hand_pose=col("hand_pose", np.float32, (45,)),
-                       betas=col("betas", np.float32, (10,)), joints=col("joints", np.float32, (21, 3)),
-                       cam=col("cam", np.float32, (3,)), keypoints_2d=col("keypoints_2d", np.float32, (21, 2)),
-                       hand_length_m=col("hand_length_m", np.float32), hand_width_m=col("hand_width_m", np.float32),
-                       subject=col("subject", object), take=col("take", object), camera=col("camera", object),
-                       frame=col("frame", np.int64))
+    return HandSamples(
+        crops=col("crop", np.uint8, (s, s, 3)),
+        is_left=col("is_left", bool),
+        source=col("source", np.uint8),
+        global_orient=col("global_orient", np.float32, (3, 3)),
+        hand_pose=col("hand_pose", np.float32, (45,)),
+        betas=col("betas", np.float32, (10,)),
+        joints=col("joints", np.float32, (21, 3)),
+        cam=col("cam", np.float32, (3,)),
+        keypoints_2d=col("keypoints_2d", np.float32, (21, 2)),
+        hand_length_m=col("hand_length_m", np.float32),
+        hand_width_m=col("hand_width_m", np.float32),
+        subject=col("subject", object),
+        take=col("take", object),
+        camera=col("camera", object),
+        frame=col("frame", np.int64),
+    )
 
 
-def build_hand_samples(takes: Sequence[tuple[str | PathLike[str], str | PathLike[str]]], splits: Mapping[str, str],
-                       allowed: Sequence[str], cfg: HandDataConfig, seed: int,
-                       purpose: str = "hand regressor samples") -> HandSamples:
+def build_hand_samples(
+    takes: Sequence[tuple[str | PathLike[str], str | PathLike[str]]],
+    splits: Mapping[str, str],
+    allowed: Sequence[str],
+    cfg: HandDataConfig,
+    seed: int,
+    purpose: str = "hand regressor samples",
+) -> HandSamples:
     """Samples of the takes ``[(capture_dir, truth_dir), ...]`` (module docstring).
 
     Every take's subject (subject.json) must be in one of the ``allowed`` splits of ``splits``
@@ -347,11 +403,25 @@ def build_hand_samples(takes: Sequence[tuple[str | PathLike[str], str | PathLike
             items += _room_items(take, cfg, rng)
         rows = []
         for item, crop in zip(items, _crop_items(items)):
-            rows.append({**item[4], "crop": crop, "subject": subject.subject_id, "take": take_id,
-                         "hand_length_m": subject.hand_length_m, "hand_width_m": subject.hand_width_m})
+            rows.append(
+                {
+                    **item[4],
+                    "crop": crop,
+                    "subject": subject.subject_id,
+                    "take": take_id,
+                    "hand_length_m": subject.hand_length_m,
+                    "hand_width_m": subject.hand_width_m,
+                }
+            )
         parts.append(_from_rows(rows, cfg.crop_size))
     out = HandSamples.concat(parts, cfg.crop_size)
     n_chest = int((out.source == 0).sum())
-    log.info("%s: %d chest + %d room crops from %d takes in %.1f s", purpose, n_chest, len(out) - n_chest, len(takes),
-             time.perf_counter() - t0)
+    log.info(
+        "%s: %d chest + %d room crops from %d takes in %.1f s",
+        purpose,
+        n_chest,
+        len(out) - n_chest,
+        len(takes),
+        time.perf_counter() - t0,
+    )
     return out

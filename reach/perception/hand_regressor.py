@@ -43,7 +43,13 @@ from torch import nn
 from tqdm import tqdm
 
 from reach.body.hand import HandLayer, build_reach_hand, mirror_pose
-from reach.geometry.rotations import chordal_l2_mean, matrix_to_6d, matrix_to_axis_angle, mirror_rotation, sixd_to_matrix
+from reach.geometry.rotations import (
+    chordal_l2_mean,
+    matrix_to_6d,
+    matrix_to_axis_angle,
+    mirror_rotation,
+    sixd_to_matrix,
+)
 from reach.metrics import global_orientation_error, mpjpe_root_relative, pa_mpjpe, to_mm
 from reach.perception.checkpoint import build_from_checkpoint, save_checkpoint
 from reach.perception.hand_data import SOURCES
@@ -96,12 +102,16 @@ class HandRegressorConfig:
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"HandRegressorConfig.{name}: expected a positive integer, got {v!r}")
         if self.input_size % self.patch:
-            raise ValueError(f"HandRegressorConfig: input_size {self.input_size} is not divisible by patch {self.patch}")
+            raise ValueError(
+                f"HandRegressorConfig: input_size {self.input_size} is not divisible by patch {self.patch}"
+            )
         if self.dim % self.heads:
             raise ValueError(f"HandRegressorConfig: dim {self.dim} is not divisible by heads {self.heads}")
         if not (self.mlp_ratio > 0 and 0 <= self.dropout < 1):
-            raise ValueError(f"HandRegressorConfig: expected mlp_ratio > 0 and 0 <= dropout < 1, "
-                             f"got {self.mlp_ratio}, {self.dropout}")
+            raise ValueError(
+                f"HandRegressorConfig: expected mlp_ratio > 0 and 0 <= dropout < 1, "
+                f"got {self.mlp_ratio}, {self.dropout}"
+            )
 
     @classmethod
     def paper(cls, feature_dim: int = 1024) -> HandRegressorConfig:
@@ -128,9 +138,17 @@ class HandRegressor(nn.Module):
         self.cls_token = nn.Parameter(torch.zeros(1, 1, cfg.dim))
         self.pos_embed = nn.Parameter(torch.randn(1, n + 1, cfg.dim) * 0.02)
         self.blocks = nn.ModuleList(
-            nn.TransformerEncoderLayer(cfg.dim, cfg.heads, int(round(cfg.mlp_ratio * cfg.dim)), cfg.dropout,
-                                       activation="gelu", batch_first=True, norm_first=True)
-            for _ in range(cfg.depth))
+            nn.TransformerEncoderLayer(
+                cfg.dim,
+                cfg.heads,
+                int(round(cfg.mlp_ratio * cfg.dim)),
+                cfg.dropout,
+                activation="gelu",
+                batch_first=True,
+                norm_first=True,
+            )
+            for _ in range(cfg.depth)
+        )
         self.norm = nn.LayerNorm(cfg.dim)
         self.feature = nn.Sequential(nn.Linear(cfg.dim, cfg.feature_dim), nn.GELU())
         self.head = nn.Linear(cfg.feature_dim, 6 + _NUM_POSE + cfg.num_betas + 3)
@@ -156,10 +174,14 @@ class HandRegressor(nn.Module):
         out = self.head(feat)
         nb = self.cfg.num_betas
         rot6d = out[:, :6] + self.mean_rot6d
-        return {"rot6d": rot6d, "global_orient": sixd_to_matrix(rot6d),
-                "hand_pose": out[:, 6:6 + _NUM_POSE] + self.mean_pose,
-                "betas": out[:, 6 + _NUM_POSE:6 + _NUM_POSE + nb] + self.mean_betas,
-                "cam": out[:, 6 + _NUM_POSE + nb:] + self.mean_cam, "features": feat}
+        return {
+            "rot6d": rot6d,
+            "global_orient": sixd_to_matrix(rot6d),
+            "hand_pose": out[:, 6 : 6 + _NUM_POSE] + self.mean_pose,
+            "betas": out[:, 6 + _NUM_POSE : 6 + _NUM_POSE + nb] + self.mean_betas,
+            "cam": out[:, 6 + _NUM_POSE + nb :] + self.mean_cam,
+            "features": feat,
+        }
 
 
 # --------------------------------------------------------------------------------------------
@@ -202,9 +224,13 @@ def mirror_targets(is_left: np.ndarray, **params: np.ndarray) -> dict[str, np.nd
     left = np.asarray(is_left)
     if left.ndim != 1 or left.dtype != np.bool_:
         raise ValueError(f"is_left: expected an (N,) bool array, got shape {left.shape} dtype {left.dtype}")
-    flips = {"global_orient": lambda a: np.asarray(mirror_rotation(a)), "hand_pose": mirror_pose,
-             "betas": lambda a: a, "cam": lambda a: a * np.array([1.0, -1.0, 1.0]),
-             "keypoints_2d": lambda a: a * np.array([-1.0, 1.0])}
+    flips = {
+        "global_orient": lambda a: np.asarray(mirror_rotation(a)),
+        "hand_pose": mirror_pose,
+        "betas": lambda a: a,
+        "cam": lambda a: a * np.array([1.0, -1.0, 1.0]),
+        "keypoints_2d": lambda a: a * np.array([-1.0, 1.0]),
+    }
     out = {}
     for name, value in params.items():
         if name not in flips:
@@ -223,8 +249,9 @@ def weak_perspective_project(joints_rel, cam):
     """Root-relative joints ``(N, J, 3)`` [m] and cameras ``(N, 3)`` → crop-normalised 2D
     ``(N, J, 2)``: ``s · (X + tx, Y + ty)``. numpy or torch (differentiable)."""
     if tuple(joints_rel.shape[-1:]) != (3,) or joints_rel.ndim != 3 or tuple(cam.shape) != (joints_rel.shape[0], 3):
-        raise ValueError(f"joints_rel, cam: expected (N, J, 3) and (N, 3), got {tuple(joints_rel.shape)} "
-                         f"and {tuple(cam.shape)}")
+        raise ValueError(
+            f"joints_rel, cam: expected (N, J, 3) and (N, 3), got {tuple(joints_rel.shape)} and {tuple(cam.shape)}"
+        )
     return cam[:, None, :1] * (joints_rel[..., :2] + cam[:, None, 1:])
 
 
@@ -252,7 +279,9 @@ def load_hand_regressor(path: str | PathLike[str]) -> tuple[HandRegressor, dict]
     return model, meta
 
 
-def predict(model: HandRegressor, crops: np.ndarray, is_left: np.ndarray, batch_size: int = 256) -> dict[str, np.ndarray]:
+def predict(
+    model: HandRegressor, crops: np.ndarray, is_left: np.ndarray, batch_size: int = 256
+) -> dict[str, np.ndarray]:
     """Hand parameters of crops of either side (deterministic, batched, no grad, float32).
 
     Args:
@@ -272,14 +301,18 @@ def predict(model: HandRegressor, crops: np.ndarray, is_left: np.ndarray, batch_
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("global_orient", "hand_pose", "betas", "cam", "features")}
     with torch.no_grad():
         for i in range(0, len(x), batch_size):
-            out = model(crops_to_input(x[i:i + batch_size]))
+            out = model(crops_to_input(x[i : i + batch_size]))
             for k in parts:
                 parts[k].append(out[k].float().numpy())
     if not parts["features"]:  # no crops: empty outputs of the right shapes
         F, B = model.cfg.feature_dim, model.cfg.num_betas
-        return {"global_orient": np.zeros((0, 3, 3), np.float32), "hand_pose": np.zeros((0, 45), np.float32),
-                "betas": np.zeros((0, B), np.float32), "cam": np.zeros((0, 3), np.float32),
-                "features": np.zeros((0, F), np.float32)}
+        return {
+            "global_orient": np.zeros((0, 3, 3), np.float32),
+            "hand_pose": np.zeros((0, 45), np.float32),
+            "betas": np.zeros((0, B), np.float32),
+            "cam": np.zeros((0, 3), np.float32),
+            "features": np.zeros((0, F), np.float32),
+        }
     res = {k: np.concatenate(v) for k, v in parts.items()}
     feats = res.pop("features")
     res = {k: v.astype(np.float32) for k, v in mirror_targets(left, **res).items()}
@@ -317,17 +350,36 @@ def _colour_jitter(x: torch.Tensor, gen: torch.Generator, strength: float) -> to
 
 def _right_handed_arrays(samples) -> dict[str, np.ndarray]:
     """The samples as the network sees them: left crops flipped, their targets mirrored."""
-    m = mirror_targets(samples.is_left, global_orient=samples.global_orient, hand_pose=samples.hand_pose,
-                       betas=samples.betas, cam=samples.cam, keypoints_2d=samples.keypoints_2d)
+    m = mirror_targets(
+        samples.is_left,
+        global_orient=samples.global_orient,
+        hand_pose=samples.hand_pose,
+        betas=samples.betas,
+        cam=samples.cam,
+        keypoints_2d=samples.keypoints_2d,
+    )
     m["crops"] = mirror_crops(samples.crops, samples.is_left)
     return m
 
 
-def train_hand_regressor(train_samples, val_samples, cfg: HandRegressorConfig, *, steps: int, batch: int, lr: float,
-                         seed: int, room_fraction: float = 0.25, weight_decay: float = 1e-4, warmup_steps: int = 20,
-                         colour_jitter: float = 0.2, loss_weights: dict[str, float] | None = None,
-                         eval_every: int = 50, threads: int = 1,
-                         log: Callable[[int, dict], None] | None = None) -> tuple[HandRegressor, list[dict]]:
+def train_hand_regressor(
+    train_samples,
+    val_samples,
+    cfg: HandRegressorConfig,
+    *,
+    steps: int,
+    batch: int,
+    lr: float,
+    seed: int,
+    room_fraction: float = 0.25,
+    weight_decay: float = 1e-4,
+    warmup_steps: int = 20,
+    colour_jitter: float = 0.2,
+    loss_weights: dict[str, float] | None = None,
+    eval_every: int = 50,
+    threads: int = 1,
+    log: Callable[[int, dict], None] | None = None,
+) -> tuple[HandRegressor, list[dict]]:
     """Train a :class:`HandRegressor` on :class:`reach.perception.hand_data.HandSamples`.
 
     Seeded and deterministic on CPU (``torch.manual_seed``, deterministic algorithms, ``threads``
@@ -352,12 +404,16 @@ def train_hand_regressor(train_samples, val_samples, cfg: HandRegressorConfig, *
     if len(train_samples) == 0:
         raise ValueError("train_samples: no training samples")
     if not (steps >= 1 and batch >= 1 and lr > 0 and threads >= 1 and eval_every >= 1):
-        raise ValueError(f"steps, batch, lr, threads, eval_every: expected positive values, got "
-                         f"{steps}, {batch}, {lr}, {threads}, {eval_every}")
+        raise ValueError(
+            f"steps, batch, lr, threads, eval_every: expected positive values, got "
+            f"{steps}, {batch}, {lr}, {threads}, {eval_every}"
+        )
     if not 0 <= room_fraction <= 1:
         raise ValueError(f"room_fraction: expected a fraction in [0, 1], got {room_fraction}")
     if train_samples.crops.shape[1] != cfg.input_size:
-        raise ValueError(f"train_samples: crops are {train_samples.crops.shape[1]} px, the model takes {cfg.input_size}")
+        raise ValueError(
+            f"train_samples: crops are {train_samples.crops.shape[1]} px, the model takes {cfg.input_size}"
+        )
     weights = dict(LOSS_WEIGHTS) if loss_weights is None else {**LOSS_WEIGHTS, **loss_weights}
     unknown = set(weights) - set(LOSS_WEIGHTS)
     if unknown:
@@ -384,8 +440,10 @@ def train_hand_regressor(train_samples, val_samples, cfg: HandRegressorConfig, *
             t["joints_model"] = _model_joints(hand, t["global_orient"], t["hand_pose"], t["betas"])
         x_all = crops_to_input(d["crops"])
         opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay)
-        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / max(warmup_steps, 1)) * 0.5 * (
-            1 + math.cos(math.pi * min(s, steps) / steps)))
+        sched = torch.optim.lr_scheduler.LambdaLR(
+            opt,
+            lambda s: min(1.0, (s + 1) / max(warmup_steps, 1)) * 0.5 * (1 + math.cos(math.pi * min(s, steps) / steps)),
+        )
         draw = _BatchSampler(train_samples.source, batch, room_fraction, gen)
         t0 = time.perf_counter()
         for step in tqdm(range(1, steps + 1), desc="hand regressor", unit="step", leave=False):
@@ -400,24 +458,37 @@ def train_hand_regressor(train_samples, val_samples, cfg: HandRegressorConfig, *
             opt.step()
             sched.step()
             if step == 1 or step % 10 == 0 or step == steps:
-                record(step, {"loss": float(loss.detach()), **{f"loss_{k}": float(v.detach()) for k, v in terms.items()},
-                              "lr": sched.get_last_lr()[0], "seconds": time.perf_counter() - t0})
+                record(
+                    step,
+                    {
+                        "loss": float(loss.detach()),
+                        **{f"loss_{k}": float(v.detach()) for k, v in terms.items()},
+                        "lr": sched.get_last_lr()[0],
+                        "seconds": time.perf_counter() - t0,
+                    },
+                )
             if val_samples is not None and len(val_samples) and (step % eval_every == 0 or step == steps):
                 record(step, {f"val_{k}": v for k, v in evaluate_hand_regressor(model, val_samples).items()})
     model.eval()
     return model, history
 
 
-def joints_layer(side: str, hand_length_m: float = 0.18, hand_width_m: float = 0.085,
-                 dtype: torch.dtype = torch.float32) -> HandLayer:
+def joints_layer(
+    side: str, hand_length_m: float = 0.18, hand_width_m: float = 0.085, dtype: torch.dtype = torch.float32
+) -> HandLayer:
     """The built-in hand's :class:`HandLayer` (``flat_hand_mean=True``) reduced to the vertices its
     joints need (the five fingertips): the same 21 joints as the full model, without skinning the
     mesh."""
     data = build_reach_hand(side, hand_length_m, hand_width_m)
     tips = data.tip_vertex_ids
-    data = dataclasses.replace(data, v_template=data.v_template[tips], faces=np.zeros((0, 3), np.int64),
-                               weights=data.weights[tips], shapedirs=data.shapedirs[tips],
-                               tip_vertex_ids=np.arange(len(tips)))
+    data = dataclasses.replace(
+        data,
+        v_template=data.v_template[tips],
+        faces=np.zeros((0, 3), np.int64),
+        weights=data.weights[tips],
+        shapedirs=data.shapedirs[tips],
+        tip_vertex_ids=np.arange(len(tips)),
+    )
     return HandLayer(data, flat_hand_mean=True, dtype=dtype)
 
 
@@ -442,7 +513,7 @@ class _BatchSampler:
                 if pos == len(order):
                     order, pos = pool[torch.randperm(len(pool), generator=self.gen)], 0
                 m = min(k, len(order) - pos)
-                take.append(order[pos:pos + m])
+                take.append(order[pos : pos + m])
                 pos, k = pos + m, k - m
             self.state[j] = (order, pos)
             out += take
@@ -463,12 +534,14 @@ def _loss_terms(out: dict, tgt: dict, hand: HandLayer, weights: dict) -> dict[st
     cm = 0.01
     joints = _model_joints(hand, out["global_orient"], out["hand_pose"], out["betas"])
     local = _model_joints(hand, tgt["global_orient"], out["hand_pose"], out["betas"])
-    terms = {"pose": ((out["hand_pose"] - tgt["hand_pose"]) ** 2).mean(),
-             "betas": ((out["betas"] - tgt["betas"]) ** 2).mean(),
-             "orient": ((out["global_orient"] - tgt["global_orient"]) ** 2).mean(),
-             "joints": (((joints - tgt["joints_model"]) / cm) ** 2).sum(-1).mean(),
-             "joints_local": (((local - tgt["joints_model"]) / cm) ** 2).sum(-1).mean(),
-             "kp2d": ((weak_perspective_project(joints, out["cam"]) - tgt["keypoints_2d"]) ** 2).sum(-1).mean()}
+    terms = {
+        "pose": ((out["hand_pose"] - tgt["hand_pose"]) ** 2).mean(),
+        "betas": ((out["betas"] - tgt["betas"]) ** 2).mean(),
+        "orient": ((out["global_orient"] - tgt["global_orient"]) ** 2).mean(),
+        "joints": (((joints - tgt["joints_model"]) / cm) ** 2).sum(-1).mean(),
+        "joints_local": (((local - tgt["joints_model"]) / cm) ** 2).sum(-1).mean(),
+        "kp2d": ((weak_perspective_project(joints, out["cam"]) - tgt["keypoints_2d"]) ** 2).sum(-1).mean(),
+    }
     return {k: weights[k] * v for k, v in terms.items() if weights.get(k, 0) > 0}
 
 
@@ -477,8 +550,14 @@ def _loss_terms(out: dict, tgt: dict, hand: HandLayer, weights: dict) -> dict[st
 # --------------------------------------------------------------------------------------------
 
 
-def _posed_joints(O: np.ndarray, pose: np.ndarray, betas: np.ndarray, is_left: np.ndarray, hand_length: np.ndarray,
-                  hand_width: np.ndarray) -> np.ndarray:
+def _posed_joints(
+    O: np.ndarray,
+    pose: np.ndarray,
+    betas: np.ndarray,
+    is_left: np.ndarray,
+    hand_length: np.ndarray,
+    hand_width: np.ndarray,
+) -> np.ndarray:
     """Root-relative joints ``(N, 21, 3)`` [m] of each sample's own side and measured hand size."""
     out = np.zeros((len(O), 21, 3))
     keys = np.stack([is_left.astype(float), hand_length, hand_width], axis=1)
@@ -486,9 +565,12 @@ def _posed_joints(O: np.ndarray, pose: np.ndarray, betas: np.ndarray, is_left: n
         m = np.all(keys == key, axis=1)
         layer = joints_layer("left" if key[0] else "right", float(key[1]), float(key[2]), torch.float64)
         with torch.no_grad():
-            out[m] = _model_joints(layer, torch.as_tensor(O[m], dtype=torch.float64),
-                                   torch.as_tensor(pose[m], dtype=torch.float64),
-                                   torch.as_tensor(betas[m], dtype=torch.float64)).numpy()
+            out[m] = _model_joints(
+                layer,
+                torch.as_tensor(O[m], dtype=torch.float64),
+                torch.as_tensor(pose[m], dtype=torch.float64),
+                torch.as_tensor(betas[m], dtype=torch.float64),
+            ).numpy()
     return out
 
 
@@ -510,8 +592,11 @@ def evaluate_hand_regressor(model: HandRegressor, samples, batch_size: int = 256
     args = (samples.is_left, samples.hand_length_m, samples.hand_width_m)
     joints = _posed_joints(O, pred["hand_pose"].astype(np.float64), pred["betas"].astype(np.float64), *args)
     n = len(samples)
-    prior = mirror_targets(samples.is_left, hand_pose=np.broadcast_to(model.mean_pose.numpy(), (n, _NUM_POSE)),
-                           betas=np.broadcast_to(model.mean_betas.numpy(), (n, model.cfg.num_betas)))
+    prior = mirror_targets(
+        samples.is_left,
+        hand_pose=np.broadcast_to(model.mean_pose.numpy(), (n, _NUM_POSE)),
+        betas=np.broadcast_to(model.mean_betas.numpy(), (n, model.cfg.num_betas)),
+    )
     joints_prior = _posed_joints(O, prior["hand_pose"], prior["betas"], *args)
     out: dict[str, float] = {}
     for code, src in enumerate(SOURCES):

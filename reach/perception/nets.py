@@ -31,8 +31,11 @@ class ConvBlock(nn.Sequential):
     def __init__(self, c_in: int, c_out: int, stride: int = 1, depth: int = 1):
         layers: list[nn.Module] = []
         for i in range(depth):
-            layers += [nn.Conv2d(c_in if i == 0 else c_out, c_out, 3, stride if i == 0 else 1, 1, bias=False),
-                       nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)]
+            layers += [
+                nn.Conv2d(c_in if i == 0 else c_out, c_out, 3, stride if i == 0 else 1, 1, bias=False),
+                nn.BatchNorm2d(c_out),
+                nn.ReLU(inplace=True),
+            ]
         super().__init__(*layers)
 
 
@@ -102,7 +105,9 @@ def heatmap_peaks(heat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return xy, value
 
 
-def focal_heatmap_loss(logits: torch.Tensor, target: torch.Tensor, alpha: float = 2.0, beta: float = 4.0) -> torch.Tensor:
+def focal_heatmap_loss(
+    logits: torch.Tensor, target: torch.Tensor, alpha: float = 2.0, beta: float = 4.0
+) -> torch.Tensor:
     """CenterNet's penalty-reduced focal loss; ``target`` holds unit-peak Gaussians."""
     p = torch.sigmoid(logits).clamp(1e-4, 1 - 1e-4)
     pos = target.ge(0.999).float()
@@ -129,9 +134,18 @@ def deterministic(seed: int, threads: int | None = None) -> Iterator[None]:
 LogFn = Callable[[int, dict[str, float]], None]
 
 
-def fit(model: nn.Module, batch_loss: Callable[[np.random.Generator], tuple[torch.Tensor, dict[str, float]]], *,
-        steps: int, lr: float, weight_decay: float, seed: int, log: LogFn | None = None, log_every: int = 10,
-        desc: str = "train") -> list[dict[str, float]]:
+def fit(
+    model: nn.Module,
+    batch_loss: Callable[[np.random.Generator], tuple[torch.Tensor, dict[str, float]]],
+    *,
+    steps: int,
+    lr: float,
+    weight_decay: float,
+    seed: int,
+    log: LogFn | None = None,
+    log_every: int = 10,
+    desc: str = "train",
+) -> list[dict[str, float]]:
     """AdamW with a one-cycle schedule over ``steps``; ``batch_loss(rng)`` draws a batch and returns
     ``(loss, scalars)``. Returns the logged history (one dict per ``log_every`` steps, with ``step``)."""
     from tqdm.auto import tqdm

@@ -77,16 +77,27 @@ def training_settings(params) -> PerceptionTraining:
     factor the annotation will crop with."""
     p = params.perception
     paper = p.scale == "paper"
-    return PerceptionTraining(seed=params.base.seed, n_val=params.split.n_val, n_test=params.split.n_test,
-                              split_method=params.split.method,
-                              sample_stride=p.sample_stride, person_detector_steps=p.person_detector_steps,
-                              body_steps=p.body_steps, hand_detector_steps=p.hand_detector_steps,
-                              hand_regressor_steps=p.hand_regressor_steps, batch=p.batch, lr=p.lr, threads=p.threads,
-                              hand_regressor_batch=p.hand_regressor_batch, hand_regressor_lr=p.hand_regressor_lr,
-                              score_min=params.body2d.person_score_min, hand_feature_dim=p.hand_feature_dim,
-                              body=bm.BodyNetConfig.paper() if paper else bm.BodyNetConfig(),
-                              hand_regressor=hr.HandRegressorConfig.paper(feature_dim=p.hand_feature_dim) if paper else None,
-                              hand_view_scale=params.annotate.box_scale)
+    return PerceptionTraining(
+        seed=params.base.seed,
+        n_val=params.split.n_val,
+        n_test=params.split.n_test,
+        split_method=params.split.method,
+        sample_stride=p.sample_stride,
+        person_detector_steps=p.person_detector_steps,
+        body_steps=p.body_steps,
+        hand_detector_steps=p.hand_detector_steps,
+        hand_regressor_steps=p.hand_regressor_steps,
+        batch=p.batch,
+        lr=p.lr,
+        threads=p.threads,
+        hand_regressor_batch=p.hand_regressor_batch,
+        hand_regressor_lr=p.hand_regressor_lr,
+        score_min=params.body2d.person_score_min,
+        hand_feature_dim=p.hand_feature_dim,
+        body=bm.BodyNetConfig.paper() if paper else bm.BodyNetConfig(),
+        hand_regressor=hr.HandRegressorConfig.paper(feature_dim=p.hand_feature_dim) if paper else None,
+        hand_view_scale=params.annotate.box_scale,
+    )
 
 
 def _takes(captures: Path, truth: Path):
@@ -97,7 +108,9 @@ def _takes(captures: Path, truth: Path):
     return dirs, subjects
 
 
-def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metrics: Path, cfg: PerceptionTraining) -> dict:
+def train_perception(
+    captures: Path, truth: Path, out: Path, curves: Path, metrics: Path, cfg: PerceptionTraining
+) -> dict:
     """Train and validate every default perception model; returns the metrics written."""
     dirs, subjects = _takes(captures, truth)
     splits = assign_splits(subjects.values(), cfg.n_val, cfg.n_test, method=cfg.split_method, seed=cfg.seed)
@@ -110,75 +123,163 @@ def train_perception(captures: Path, truth: Path, out: Path, curves: Path, metri
     t0 = time.perf_counter()
     # the cameras' empty rooms, from the frames of every take (images only; see reach.perception.background)
     backgrounds = room_backgrounds(dirs) if cfg.person_detector.background else None
-    room_tr = bd.room_samples(train, splits, ("train",), cfg.body, cfg.person_detector, stride=cfg.sample_stride,
-                              seed=cfg.seed, jitter=True, backgrounds=backgrounds)
-    room_va = bd.room_samples(val, splits, ("val",), cfg.body, cfg.person_detector, stride=cfg.val_stride,
-                              seed=cfg.seed, jitter=False, backgrounds=backgrounds)
-    chest_tr = bd.chest_samples(train, splits, ("train",), cfg.hand_detector, stride=cfg.sample_stride,
-                                min_hand_px=cfg.min_hand_px)
-    chest_va = bd.chest_samples(val, splits, ("val",), cfg.hand_detector, stride=cfg.val_stride,
-                                min_hand_px=cfg.min_hand_px)
+    room_tr = bd.room_samples(
+        train,
+        splits,
+        ("train",),
+        cfg.body,
+        cfg.person_detector,
+        stride=cfg.sample_stride,
+        seed=cfg.seed,
+        jitter=True,
+        backgrounds=backgrounds,
+    )
+    room_va = bd.room_samples(
+        val,
+        splits,
+        ("val",),
+        cfg.body,
+        cfg.person_detector,
+        stride=cfg.val_stride,
+        seed=cfg.seed,
+        jitter=False,
+        backgrounds=backgrounds,
+    )
+    chest_tr = bd.chest_samples(
+        train, splits, ("train",), cfg.hand_detector, stride=cfg.sample_stride, min_hand_px=cfg.min_hand_px
+    )
+    chest_va = bd.chest_samples(
+        val, splits, ("val",), cfg.hand_detector, stride=cfg.val_stride, min_hand_px=cfg.min_hand_px
+    )
     timings["prepare_s"] = time.perf_counter() - t0
-    log.info("samples: %d room frames, %d person crops, %d chest frames (%.0f s)", len(room_tr.frames), len(room_tr.crops),
-             len(chest_tr.frames), timings["prepare_s"])
-    meta = {"seed": cfg.seed, "train_subjects": sorted(s for s, v in splits.items() if v == "train"),
-            "val_subjects": sorted(s for s, v in splits.items() if v == "val")}
+    log.info(
+        "samples: %d room frames, %d person crops, %d chest frames (%.0f s)",
+        len(room_tr.frames),
+        len(room_tr.crops),
+        len(chest_tr.frames),
+        timings["prepare_s"],
+    )
+    meta = {
+        "seed": cfg.seed,
+        "train_subjects": sorted(s for s, v in splits.items() if v == "train"),
+        "val_subjects": sorted(s for s, v in splits.items() if v == "val"),
+    }
     with atomic_dir(out) as tmp, atomic_dir(curves) as tmp_curves:
         # person detector (room frames at detector size; boxes scaled into those pixels)
         t = time.perf_counter()
         calib = load_capture(dirs[0]).calibration
         scale = _input_scale(cfg.person_detector, next(iter(calib.room_cameras.values())))
         logger = Curves(tmp_curves / "person_detector")
-        model, _ = train_detector(room_tr.frames, room_tr.person_box[:, None] * np.tile(scale, 2), cfg.person_detector,
-                                  steps=cfg.person_detector_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
-                                  threads=cfg.threads, log=logger, desc="person detector", flip_perm=(0,))
+        model, _ = train_detector(
+            room_tr.frames,
+            room_tr.person_box[:, None] * np.tile(scale, 2),
+            cfg.person_detector,
+            steps=cfg.person_detector_steps,
+            batch=cfg.batch,
+            lr=cfg.lr,
+            seed=cfg.seed,
+            threads=cfg.threads,
+            log=logger,
+            desc="person detector",
+            flip_perm=(0,),
+        )
         logger.close()
         boxes, scores = det.detect_prepared(model, room_va.frames, np.ones(2))
         m = detector_recall(boxes, scores, room_va.person_box[:, None] * np.tile(scale, 2), score_min=cfg.score_min)
         result.update({f"person_detector_{k}": v for k, v in m.items()})
-        save_checkpoint(tmp / CHECKPOINTS["person_detector"], "person_detector", cfg.person_detector, model.state_dict(),
-                        {**meta, "steps": cfg.person_detector_steps, "val": m, "input": "room frame resized to input_hw"
-                         + (", + its difference from the camera's background" if cfg.person_detector.background else "")})
+        save_checkpoint(
+            tmp / CHECKPOINTS["person_detector"],
+            "person_detector",
+            cfg.person_detector,
+            model.state_dict(),
+            {
+                **meta,
+                "steps": cfg.person_detector_steps,
+                "val": m,
+                "input": "room frame resized to input_hw"
+                + (", + its difference from the camera's background" if cfg.person_detector.background else ""),
+            },
+        )
         timings["person_detector_s"] = time.perf_counter() - t
-        log.info("%s: %.0f s, %s", "person_detector", timings["person_detector_s"],
-                 {k: round(v, 3) for k, v in result.items() if k.startswith("person_detector")})
+        log.info(
+            "%s: %.0f s, %s",
+            "person_detector",
+            timings["person_detector_s"],
+            {k: round(v, 3) for k, v in result.items() if k.startswith("person_detector")},
+        )
         # body model
         t = time.perf_counter()
         logger = Curves(tmp_curves / "body")
-        model, _ = train_body(room_tr, cfg.body, steps=cfg.body_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
-                              threads=cfg.threads, log=logger)
+        model, _ = train_body(
+            room_tr,
+            cfg.body,
+            steps=cfg.body_steps,
+            batch=cfg.batch,
+            lr=cfg.lr,
+            seed=cfg.seed,
+            threads=cfg.threads,
+            log=logger,
+        )
         logger.close()
         m = body_metrics(model, room_va)
         result.update({f"body_{k}": v for k, v in m.items()})
-        save_checkpoint(tmp / CHECKPOINTS["body"], "body", cfg.body, model.state_dict(),
-                        {**meta, "steps": cfg.body_steps, "val": m})
+        save_checkpoint(
+            tmp / CHECKPOINTS["body"], "body", cfg.body, model.state_dict(), {**meta, "steps": cfg.body_steps, "val": m}
+        )
         timings["body_s"] = time.perf_counter() - t
-        log.info("%s: %.0f s, %s", "body", timings["body_s"],
-                 {k: round(v, 3) for k, v in result.items() if k.startswith("body")})
+        log.info(
+            "%s: %.0f s, %s",
+            "body",
+            timings["body_s"],
+            {k: round(v, 3) for k, v in result.items() if k.startswith("body")},
+        )
         # chest hand detector
         t = time.perf_counter()
         hscale = _input_scale(cfg.hand_detector, calib.chest_cameras["left"])
         logger = Curves(tmp_curves / "hand_detector")
-        model, _ = train_detector(chest_tr.frames, chest_tr.boxes * np.tile(hscale, 2), cfg.hand_detector,
-                                  steps=cfg.hand_detector_steps, batch=cfg.batch, lr=cfg.lr, seed=cfg.seed,
-                                  threads=cfg.threads, log=logger, desc="hand detector", flip_perm=(1, 0))
+        model, _ = train_detector(
+            chest_tr.frames,
+            chest_tr.boxes * np.tile(hscale, 2),
+            cfg.hand_detector,
+            steps=cfg.hand_detector_steps,
+            batch=cfg.batch,
+            lr=cfg.lr,
+            seed=cfg.seed,
+            threads=cfg.threads,
+            log=logger,
+            desc="hand detector",
+            flip_perm=(1, 0),
+        )
         logger.close()
         boxes, scores = det.detect(model, chest_va.frames)
         visible = chest_va.visible_px >= cfg.visible_hand_px
         truth_boxes = np.where(visible[..., None], chest_va.boxes * np.tile(hscale, 2), np.nan)
         m = detector_recall(boxes, scores, truth_boxes, score_min=cfg.score_min)
         result.update({f"hand_detector_{k}": v for k, v in m.items()})
-        save_checkpoint(tmp / CHECKPOINTS["hand_detector"], "hand_detector", cfg.hand_detector, model.state_dict(),
-                        {**meta, "steps": cfg.hand_detector_steps, "val": m, "input": "chest frame resized to input_hw"})
+        save_checkpoint(
+            tmp / CHECKPOINTS["hand_detector"],
+            "hand_detector",
+            cfg.hand_detector,
+            model.state_dict(),
+            {**meta, "steps": cfg.hand_detector_steps, "val": m, "input": "chest frame resized to input_hw"},
+        )
         timings["hand_detector_s"] = time.perf_counter() - t
-        log.info("%s: %.0f s, %s", "hand_detector", timings["hand_detector_s"],
-                 {k: round(v, 3) for k, v in result.items() if k.startswith("hand_detector")})
+        log.info(
+            "%s: %.0f s, %s",
+            "hand_detector",
+            timings["hand_detector_s"],
+            {k: round(v, 3) for k, v in result.items() if k.startswith("hand_detector")},
+        )
         # hand regressor (HaMeR stand-in)
         t = time.perf_counter()
         result.update(_train_hand_regressor(train, val, splits, cfg, tmp, tmp_curves, meta))
         timings["hand_regressor_s"] = time.perf_counter() - t
-        log.info("%s: %.0f s, %s", "hand_regressor", timings["hand_regressor_s"],
-                 {k: round(v, 3) for k, v in result.items() if k.startswith("hand_regressor")})
+        log.info(
+            "%s: %.0f s, %s",
+            "hand_regressor",
+            timings["hand_regressor_s"],
+            {k: round(v, 3) for k, v in result.items() if k.startswith("hand_regressor")},
+        )
     result.update({f"time_{k}": v for k, v in timings.items()})
     # a metric without samples (e.g. a validation split where no hand is visible) is null, not NaN
     result = {k: (v if np.isfinite(v) else None) for k, v in result.items()}
@@ -200,13 +301,29 @@ def _train_hand_regressor(train, val, splits, cfg: PerceptionTraining, out: Path
     tr = hd.build_hand_samples(train, splits, ("train",), data_cfg, cfg.seed)
     va = hd.build_hand_samples(val, splits, ("val",), replace(data_cfg, jitter_center=0.0, jitter_scale=0.0), cfg.seed)
     logger = Curves(curves / "hand_regressor")
-    model, _ = hr.train_hand_regressor(tr, va, cfg.hand_regressor, steps=cfg.hand_regressor_steps,
-                                       batch=cfg.hand_regressor_batch, lr=cfg.hand_regressor_lr, seed=cfg.seed,
-                                       threads=cfg.threads, log=logger,
-                                       eval_every=max(cfg.hand_regressor_steps // 4, 1))
+    model, _ = hr.train_hand_regressor(
+        tr,
+        va,
+        cfg.hand_regressor,
+        steps=cfg.hand_regressor_steps,
+        batch=cfg.hand_regressor_batch,
+        lr=cfg.hand_regressor_lr,
+        seed=cfg.seed,
+        threads=cfg.threads,
+        log=logger,
+        eval_every=max(cfg.hand_regressor_steps // 4, 1),
+    )
     logger.close()
     m = hr.evaluate_hand_regressor(model, va)
-    hr.save_hand_regressor(out / CHECKPOINTS["hand_regressor"], model,
-                           {**meta, "steps": cfg.hand_regressor_steps, "val": m, "train_samples": len(tr.crops),
-                            "view_scale": data_cfg.view_scale})
+    hr.save_hand_regressor(
+        out / CHECKPOINTS["hand_regressor"],
+        model,
+        {
+            **meta,
+            "steps": cfg.hand_regressor_steps,
+            "val": m,
+            "train_samples": len(tr.crops),
+            "view_scale": data_cfg.view_scale,
+        },
+    )
     return {f"hand_regressor_{k}": v for k, v in m.items()}

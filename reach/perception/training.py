@@ -26,7 +26,9 @@ def photometric(images: np.ndarray, rng: np.random.Generator, augment: bool = Tr
     if not augment:
         return x
     B = x.shape[0]
-    gain = torch.from_numpy((rng.uniform(0.6, 1.6, (B, 1, 1, 1)) * rng.uniform(0.75, 1.3, (B, 3, 1, 1))).astype(np.float32))
+    gain = torch.from_numpy(
+        (rng.uniform(0.6, 1.6, (B, 1, 1, 1)) * rng.uniform(0.75, 1.3, (B, 3, 1, 1))).astype(np.float32)
+    )
     offset = torch.from_numpy(rng.uniform(-0.08, 0.08, (B, 1, 1, 1)).astype(np.float32))
     sigma = torch.from_numpy(rng.uniform(0.0, 0.03, (B, 1, 1, 1)).astype(np.float32))
     noise = torch.from_numpy(rng.standard_normal(x.shape).astype(np.float32))
@@ -39,8 +41,9 @@ def detector_input(small: np.ndarray, rng: np.random.Generator, augment: bool = 
     return det.input_tensor(small, photometric(np.ascontiguousarray(small[..., :3]), rng, augment))
 
 
-def shift(x: torch.Tensor, tgt: dict[str, torch.Tensor], rng: np.random.Generator,
-          max_cells: int = 4) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def shift(
+    x: torch.Tensor, tgt: dict[str, torch.Tensor], rng: np.random.Generator, max_cells: int = 4
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Translate a batch by a whole number of heatmap cells (≤ ``max_cells``, zero fill), moving
     the detector targets with it; objects shifted out of the map are dropped."""
     dx, dy = (int(v) for v in rng.integers(-max_cells, max_cells + 1, 2))
@@ -51,11 +54,11 @@ def shift(x: torch.Tensor, tgt: dict[str, torch.Tensor], rng: np.random.Generato
     if dy > 0:
         x[:, :, : dy * s] = 0
     elif dy < 0:
-        x[:, :, dy * s:] = 0
+        x[:, :, dy * s :] = 0
     if dx > 0:
         x[..., : dx * s] = 0
     elif dx < 0:
-        x[..., dx * s:] = 0
+        x[..., dx * s :] = 0
     heat = torch.roll(tgt["heat"], (dy, dx), (2, 3))
     h, w = heat.shape[-2:]
     if dy > 0:
@@ -77,9 +80,21 @@ def flip_boxes(boxes: np.ndarray, width: int, class_perm: tuple[int, ...]) -> np
     return np.stack([width - 1 - b[..., 2], b[..., 1], width - 1 - b[..., 0], b[..., 3]], -1)
 
 
-def train_detector(frames: np.ndarray, boxes: np.ndarray, cfg: det.DetectorConfig, *, steps: int, batch: int, lr: float,
-                   seed: int, threads: int | None = None, log: LogFn | None = None, desc: str = "detector",
-                   flip_perm: tuple[int, ...] | None = None, augment: bool = True):
+def train_detector(
+    frames: np.ndarray,
+    boxes: np.ndarray,
+    cfg: det.DetectorConfig,
+    *,
+    steps: int,
+    batch: int,
+    lr: float,
+    seed: int,
+    threads: int | None = None,
+    log: LogFn | None = None,
+    desc: str = "detector",
+    flip_perm: tuple[int, ...] | None = None,
+    augment: bool = True,
+):
     """Train a :class:`~reach.perception.detector.CenterDetector` on detector inputs ``frames (N, h, w, 3 | 4)``
     (:func:`reach.perception.detector.prepare`, as ``cfg.in_channels`` says)
     with ``boxes (N, C, 4)`` in the *same* (detector-input) pixels (NaN: absent). ``flip_perm``:
@@ -109,8 +124,18 @@ def train_detector(frames: np.ndarray, boxes: np.ndarray, cfg: det.DetectorConfi
     return model, history
 
 
-def train_body(samples: RoomSamples, cfg: bm.BodyNetConfig, *, steps: int, batch: int, lr: float, seed: int,
-               threads: int | None = None, log: LogFn | None = None, augment: bool = True):
+def train_body(
+    samples: RoomSamples,
+    cfg: bm.BodyNetConfig,
+    *,
+    steps: int,
+    batch: int,
+    lr: float,
+    seed: int,
+    threads: int | None = None,
+    log: LogFn | None = None,
+    augment: bool = True,
+):
     """Train the :class:`~reach.perception.body_model.BodyNet` on person crops (``augment``:
     photometric jitter and mirrored crops)."""
     if len(samples.crops) == 0:
@@ -133,17 +158,20 @@ def train_body(samples: RoomSamples, cfg: bm.BodyNetConfig, *, steps: int, batch
     return model, history
 
 
-def detector_recall(pred_boxes: np.ndarray, scores: np.ndarray, true_boxes: np.ndarray, *, score_min: float,
-                    iou_min: float = 0.5) -> dict[str, float]:
+def detector_recall(
+    pred_boxes: np.ndarray, scores: np.ndarray, true_boxes: np.ndarray, *, score_min: float, iou_min: float = 0.5
+) -> dict[str, float]:
     """Recall (share of present objects found with IoU ≥ ``iou_min`` and score ≥ ``score_min``),
     precision of the detections, and mean IoU of the found objects, over ``(N, C, 4)`` boxes."""
     present = np.isfinite(true_boxes).all(-1)
     iou = det.box_iou(pred_boxes, np.where(present[..., None], true_boxes, 0.0))
     fired = scores >= score_min
     hit = present & fired & (iou >= iou_min)
-    return {"recall_iou50": float(hit.sum() / max(present.sum(), 1)),
-            "precision_iou50": float(hit.sum() / max(fired.sum(), 1)),
-            "mean_iou": float(iou[hit].mean()) if hit.any() else 0.0}
+    return {
+        "recall_iou50": float(hit.sum() / max(present.sum(), 1)),
+        "precision_iou50": float(hit.sum() / max(fired.sum(), 1)),
+        "mean_iou": float(iou[hit].mean()) if hit.any() else 0.0,
+    }
 
 
 def body_metrics(model: bm.BodyNet, samples: RoomSamples) -> dict[str, float]:
@@ -154,11 +182,11 @@ def body_metrics(model: bm.BodyNet, samples: RoomSamples) -> dict[str, float]:
     pred_kp, ious = [], {c: [0, 0] for c in (1, 2, 3)}
     with torch.no_grad():
         for i in range(0, len(samples.crops), 64):
-            out = model(to_tensor(samples.crops[i:i + 64]))
-            p = bm.decode(cfg, out, samples.crop_regions[i:i + 64])
+            out = model(to_tensor(samples.crops[i : i + 64]))
+            p = bm.decode(cfg, out, samples.crop_regions[i : i + 64])
             pred_kp.append(p.keypoints)
             for c in ious:
-                a, b = p.seg == c, samples.seg[i:i + 64] == c
+                a, b = p.seg == c, samples.seg[i : i + 64] == c
                 ious[c][0] += int((a & b).sum())
                 ious[c][1] += int((a | b).sum())
     kp = np.concatenate(pred_kp)
@@ -167,6 +195,10 @@ def body_metrics(model: bm.BodyNet, samples: RoomSamples) -> dict[str, float]:
     side = np.maximum(box[:, 2] - box[:, 0], box[:, 3] - box[:, 1])
     err = np.linalg.norm(kp[..., :2] - samples.keypoints_image, axis=-1)
     ok = err[labelled] < 0.1 * np.broadcast_to(side[:, None], err.shape)[labelled]
-    return {"keypoint_pck10": float(ok.mean()), "keypoint_median_px": float(np.median(err[labelled])),
-            "seg_iou_body": ious[1][0] / max(ious[1][1], 1), "seg_iou_left_hand": ious[2][0] / max(ious[2][1], 1),
-            "seg_iou_right_hand": ious[3][0] / max(ious[3][1], 1)}
+    return {
+        "keypoint_pck10": float(ok.mean()),
+        "keypoint_median_px": float(np.median(err[labelled])),
+        "seg_iou_body": ious[1][0] / max(ious[1][1], 1),
+        "seg_iou_left_hand": ious[2][0] / max(ious[2][1], 1),
+        "seg_iou_right_hand": ious[3][0] / max(ious[3][1], 1),
+    }

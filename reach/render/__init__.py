@@ -6,12 +6,36 @@ Works on world-frame rays from any exact camera model; see :mod:`reach.render.ra
 from .post import add_sensor_noise, blend_subframes, downsample, supersample_pixels, to_uint8_bgr, vignette
 from .raycast import RenderResult, StaticLayer, render, render_dynamic, render_static, z_depth
 from .scene import Boxes, Capsules, DirectionalLight, Ellipsoids, Label, PointLight, Quads, Scene, Spheres
-from .textures import (Checker, ImageTexture, Texture, Tiles, ValueNoise, Wood, aruco_marker_texture,
-                       poster_texture)
+from .textures import Checker, ImageTexture, Texture, Tiles, ValueNoise, Wood, aruco_marker_texture, poster_texture
 
 __all__ = [
-    "Boxes", "Capsules", "Checker", "DirectionalLight", "Ellipsoids", "ImageTexture", "Label", "PointLight",
-    "Quads", "RenderResult", "Scene", "Spheres", "StaticLayer", "Texture", "Tiles", "ValueNoise", "Wood",
-    "add_sensor_noise", "aruco_marker_texture", "blend_subframes", "downsample", "poster_texture", "render",
-    "render_dynamic", "render_static", "supersample_pixels", "to_uint8_bgr", "vignette", "z_depth",
+    "Boxes",
+    "Capsules",
+    "Checker",
+    "DirectionalLight",
+    "Ellipsoids",
+    "ImageTexture",
+    "Label",
+    "PointLight",
+    "Quads",
+    "RenderResult",
+    "Scene",
+    "Spheres",
+    "StaticLayer",
+    "Texture",
+    "Tiles",
+    "ValueNoise",
+    "Wood",
+    "add_sensor_noise",
+    "aruco_marker_texture",
+    "blend_subframes",
+    "downsample",
+    "poster_texture",
+    "render",
+    "render_dynamic",
+    "render_static",
+    "supersample_pixels",
+    "to_uint8_bgr",
+    "vignette",
+    "z_depth",
 ]

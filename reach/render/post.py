@@ -7,7 +7,7 @@ Order of a typical camera: supersampled render -> :func:`downsample` -> (optiona
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -62,7 +62,10 @@ def downsample(result: RenderResult, factor: int) -> RenderResult:
     h, w = hh // f, ww // f
     color = c.reshape(h, f, w, f, 3).mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
     k = f // 2
-    pick = lambda a: np.ascontiguousarray(a[k::f, k::f])
+
+    def pick(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a[k::f, k::f])
+
     return RenderResult(color, pick(result.t), pick(result.label), pick(result.instance), pick(result.normal))
 
 
@@ -84,8 +87,9 @@ def blend_subframes(frames: Sequence[np.ndarray], weights=None) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def vignette(image: np.ndarray, strength: float = 0.4, power: float = 2.0, center=None,
-             radius: float | None = None) -> np.ndarray:
+def vignette(
+    image: np.ndarray, strength: float = 0.4, power: float = 2.0, center=None, radius: float | None = None
+) -> np.ndarray:
     """Multiply by ``max(0, 1 - strength * (r / radius) ** power)``; r = distance (px) to
     ``center`` (x, y) (default image centre), radius default = half the image diagonal.
     For a fisheye, pass the image-circle centre and radius."""
@@ -102,8 +106,9 @@ def vignette(image: np.ndarray, strength: float = 0.4, power: float = 2.0, cente
     return (img * fac[..., None]).astype(np.float32)
 
 
-def add_sensor_noise(image: np.ndarray, rng: np.random.Generator, *, photons: float = 800.0,
-                     read_sigma: float = 0.004) -> np.ndarray:
+def add_sensor_noise(
+    image: np.ndarray, rng: np.random.Generator, *, photons: float = 800.0, read_sigma: float = 0.004
+) -> np.ndarray:
     """Shot + read noise on a linear image (H, W, 3).
 
     Shot noise is the Gaussian approximation of Poisson with ``photons`` electrons at value 1.0
@@ -121,8 +126,9 @@ def add_sensor_noise(image: np.ndarray, rng: np.random.Generator, *, photons: fl
     return x + shot + read
 
 
-def to_uint8_bgr(image: np.ndarray, *, exposure: float = 1.0, gamma: float | str = "srgb",
-                 tonemap: str = "clip") -> np.ndarray:
+def to_uint8_bgr(
+    image: np.ndarray, *, exposure: float = 1.0, gamma: float | str = "srgb", tonemap: str = "clip"
+) -> np.ndarray:
     """Linear RGB (H, W, 3) -> uint8 BGR (OpenCV order).
 
     exposure: linear gain; tonemap: "clip" (clip to 0..1) or "reinhard" (x / (1 + x));

@@ -124,12 +124,33 @@ def _pack(scene: Scene) -> _Packed:
                     ti[i] = tex_pos[id(t)]
             texi.append(ti)
     if lo:
-        cat = lambda xs, dt: torch.from_numpy(np.ascontiguousarray(np.concatenate(xs, 0), dtype=dt))
-        return _Packed(params, offsets, cat(bs, np.float32).T.contiguous(), cat(color, np.float32),
-                       cat(label, np.int16), cat(inst, np.int32), cat(texi, np.int64), textures, lo)
+
+        def cat(xs: list, dt: type) -> torch.Tensor:
+            return torch.from_numpy(np.ascontiguousarray(np.concatenate(xs, 0), dtype=dt))
+
+        return _Packed(
+            params,
+            offsets,
+            cat(bs, np.float32).T.contiguous(),
+            cat(color, np.float32),
+            cat(label, np.int16),
+            cat(inst, np.int32),
+            cat(texi, np.int64),
+            textures,
+            lo,
+        )
     z = torch.zeros
-    return _Packed(params, offsets, z(4, 0), z(0, 3), z(0, dtype=torch.int16), z(0, dtype=torch.int32),
-                   z(0, dtype=torch.int64), textures, 0)
+    return _Packed(
+        params,
+        offsets,
+        z(4, 0),
+        z(0, 3),
+        z(0, dtype=torch.int16),
+        z(0, dtype=torch.int32),
+        z(0, dtype=torch.int64),
+        textures,
+        0,
+    )
 
 
 # ----------------------------------------------------------------------------- rays and tiles
@@ -206,8 +227,9 @@ def _as_rays(origins, dirs, tile: int) -> _Rays:
         sx = np.where(slot_np >= 0, slot_np % w, -1).reshape(t, r)
         sy = np.where(slot_np >= 0, slot_np // w, -1).reshape(t, r)
         big = np.iinfo(np.int64).max
-        box = torch.from_numpy(np.stack([np.where(sx >= 0, sx, big).min(1), np.where(sy >= 0, sy, big).min(1),
-                                         sx.max(1), sy.max(1)]))
+        box = torch.from_numpy(
+            np.stack([np.where(sx >= 0, sx, big).min(1), np.where(sy >= 0, sy, big).min(1), sx.max(1), sy.max(1)])
+        )
     return _Rays(o_t, d_t, valid_t, slot, shape, axis, half, apex, apex_r, box, o.shape == (3,))
 
 
@@ -354,8 +376,13 @@ def _k_capsules(p, o, d, t_min):
     return torch.where(t > t_min, t, torch.inf)
 
 
-_KERNELS = {"quads": _k_quads, "boxes": _k_boxes, "spheres": _k_spheres, "ellipsoids": _k_ellipsoids,
-            "capsules": _k_capsules}
+_KERNELS = {
+    "quads": _k_quads,
+    "boxes": _k_boxes,
+    "spheres": _k_spheres,
+    "ellipsoids": _k_ellipsoids,
+    "capsules": _k_capsules,
+}
 
 
 def _nearest(pk: _Packed, rays: _Rays, tiles: torch.Tensor, t_min: float, chunk: int) -> torch.Tensor:
@@ -373,7 +400,7 @@ def _nearest(pk: _Packed, rays: _Rays, tiles: torch.Tensor, t_min: float, chunk:
         pt, pp = mask[:, lo:hi].nonzero(as_tuple=True)
         params = pk.params[kind]
         for s in range(0, pt.numel(), per):
-            ct, cp = pt[s:s + per], pp[s:s + per]
+            ct, cp = pt[s : s + per], pp[s : s + per]
             gt = tiles[ct]
             d = rays.d[:, gt]
             o = rays.o if rays.shared_origin else rays.o[:, gt]
@@ -551,8 +578,13 @@ def _blank(rays: _Rays, scene: Scene) -> dict:
     valid[sp[rays.valid.reshape(-1).numpy()]] = True
     color = np.zeros(s + (3,), np.float32)
     color.reshape(-1, 3)[valid] = bg
-    return dict(color=color, t=np.full(s, np.inf, np.float32), label=np.zeros(s, np.int16),
-                instance=np.full(s, -1, np.int32), normal=np.zeros(s + (3,), np.float32))
+    return dict(
+        color=color,
+        t=np.full(s, np.inf, np.float32),
+        label=np.zeros(s, np.int16),
+        instance=np.full(s, -1, np.int32),
+        normal=np.zeros(s + (3,), np.float32),
+    )
 
 
 def _write(buf: dict, rays: _Rays, pk: _Packed, h: dict, extra: dict | None = None) -> None:
@@ -579,14 +611,16 @@ def _cast(scene: Scene, origins, dirs, shadows: bool, tile: int, chunk: int, t_m
         key = _nearest(pk, rays, tiles, t_min, chunk)
         buf = _blank(rays, scene)
         s = rays.shape
-        extra = (dict(albedo=np.zeros(s + (3,), np.float32), point=np.zeros(s + (3,), np.float32))
-                 if keep_surface else None)
+        extra = (
+            dict(albedo=np.zeros(s + (3,), np.float32), point=np.zeros(s + (3,), np.float32)) if keep_surface else None
+        )
         _write(buf, rays, pk, _hits(pk, scene, rays, tiles, key, [pk], t_min, chunk, shadows), extra)
     return buf, extra, rays, pk, key
 
 
-def render(scene: Scene, origins, dirs, *, shadows: bool = False, tile: int = 16, chunk: int = 1 << 20,
-           t_min: float = 1e-4) -> RenderResult:
+def render(
+    scene: Scene, origins, dirs, *, shadows: bool = False, tile: int = 16, chunk: int = 1 << 20, t_min: float = 1e-4
+) -> RenderResult:
     """Render ``scene`` for rays (world frame, metres).
 
     origins: (3,) shared or same shape as dirs; dirs: (H, W, 3) or (N, 3) unit (non-finite =
@@ -614,14 +648,16 @@ class StaticLayer:
     _t_slots: torch.Tensor  # (T, R) static hit distance per slot
 
 
-def render_static(scene: Scene, origins, dirs, *, shadows: bool = False, tile: int = 16, chunk: int = 1 << 20,
-                  t_min: float = 1e-4) -> StaticLayer:
+def render_static(
+    scene: Scene, origins, dirs, *, shadows: bool = False, tile: int = 16, chunk: int = 1 << 20, t_min: float = 1e-4
+) -> StaticLayer:
     """Render the static ``scene`` once for a fixed ray set and keep everything needed to add
     dynamic primitives per frame (arguments as :func:`render`)."""
     buf, extra, rays, pk, key = _cast(scene, origins, dirs, shadows, tile, chunk, t_min, keep_surface=True)
     t_slots, _ = _unpack(key)
-    return StaticLayer(scene, RenderResult(**buf), extra["albedo"], extra["point"], shadows, t_min, chunk,
-                       rays, pk, t_slots)
+    return StaticLayer(
+        scene, RenderResult(**buf), extra["albedo"], extra["point"], shadows, t_min, chunk, rays, pk, t_slots
+    )
 
 
 def _roi_tiles(rays: _Rays, roi):

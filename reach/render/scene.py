@@ -31,9 +31,10 @@ latitude times radius; capsules: angle around the axis times mean radius, distan
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import ClassVar, Sequence
+from typing import ClassVar
 
 import numpy as np
 
@@ -152,8 +153,9 @@ class Quads(Primitives):
 
     kind = "quads"
 
-    def __init__(self, center, u, v, *, label=Label.ROOM, color=(0.7, 0.7, 0.7), texture=None,
-                 group: str = "", instance=None) -> None:
+    def __init__(
+        self, center, u, v, *, label=Label.ROOM, color=(0.7, 0.7, 0.7), texture=None, group: str = "", instance=None
+    ) -> None:
         self.center = _vec3(center, "center")
         n = self.center.shape[0]
         self.u = _vec3(u, "u", n)
@@ -185,8 +187,18 @@ class Boxes(Primitives):
 
     kind = "boxes"
 
-    def __init__(self, center, half_size, rotation=None, *, label=Label.FURNITURE, color=(0.6, 0.5, 0.4),
-                 texture=None, group: str = "", instance=None) -> None:
+    def __init__(
+        self,
+        center,
+        half_size,
+        rotation=None,
+        *,
+        label=Label.FURNITURE,
+        color=(0.6, 0.5, 0.4),
+        texture=None,
+        group: str = "",
+        instance=None,
+    ) -> None:
         self.center = _vec3(center, "center")
         n = self.center.shape[0]
         self.half_size = _vec3(half_size, "half_size", n)
@@ -209,8 +221,9 @@ class Spheres(Primitives):
 
     kind = "spheres"
 
-    def __init__(self, center, radius, *, label=Label.ROOM, color=(0.7, 0.7, 0.7), texture=None,
-                 group: str = "", instance=None) -> None:
+    def __init__(
+        self, center, radius, *, label=Label.ROOM, color=(0.7, 0.7, 0.7), texture=None, group: str = "", instance=None
+    ) -> None:
         self.center = _vec3(center, "center")
         n = self.center.shape[0]
         self.radius = _per_prim(radius, "radius", n, np.float32)
@@ -231,8 +244,18 @@ class Ellipsoids(Primitives):
 
     kind = "ellipsoids"
 
-    def __init__(self, center, radii, rotation=None, *, label=Label.BODY, color=(0.7, 0.7, 0.7),
-                 texture=None, group: str = "", instance=None) -> None:
+    def __init__(
+        self,
+        center,
+        radii,
+        rotation=None,
+        *,
+        label=Label.BODY,
+        color=(0.7, 0.7, 0.7),
+        texture=None,
+        group: str = "",
+        instance=None,
+    ) -> None:
         self.center = _vec3(center, "center")
         n = self.center.shape[0]
         self.radii = _vec3(radii, "radii", n)
@@ -255,8 +278,19 @@ class Capsules(Primitives):
 
     kind = "capsules"
 
-    def __init__(self, a, b, radius, radius_b=None, *, label=Label.BODY, color=(0.7, 0.7, 0.7),
-                 texture=None, group: str = "", instance=None) -> None:
+    def __init__(
+        self,
+        a,
+        b,
+        radius,
+        radius_b=None,
+        *,
+        label=Label.BODY,
+        color=(0.7, 0.7, 0.7),
+        texture=None,
+        group: str = "",
+        instance=None,
+    ) -> None:
         self.a = _vec3(a, "a")
         n = self.a.shape[0]
         self.b = _vec3(b, "b", n)

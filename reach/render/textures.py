@@ -184,7 +184,9 @@ class Tiles(Texture):
 
     def __post_init__(self):
         if len(self.size) != 2 or min(self.size) <= 0 or not 0 <= self.grout < min(self.size):
-            raise ValueError(f"size: expected two positive sizes larger than grout, got size={self.size}, grout={self.grout}")
+            raise ValueError(
+                f"size: expected two positive sizes larger than grout, got size={self.size}, grout={self.grout}"
+            )
         object.__setattr__(self, "_fbm", _Fbm(self.seed + 1, 2, 0.5, 2.0))
 
     def __call__(self, uv):
@@ -235,7 +237,7 @@ class Wood(Texture):
         warp = self.warp * (self._warp((u + off_u) / 0.3, lv / 0.05) - 0.5)
         r = torch.abs(lv - 0.5 * self.plank_width + off_v + warp)
         ring = torch.remainder(r / self.ring_period, 1.0)
-        ring = ring ** 3
+        ring = ring**3
         fine = self._fine((u + off_u) / 0.004, lv / 0.0008)
         w = (0.65 * ring + 0.35 * fine).clamp(0, 1)
         col = _lerp(_rgb(self.color_light, "color_light"), _rgb(self.color_dark, "color_dark"), w)
@@ -330,8 +332,15 @@ def poster_texture(rng: np.random.Generator, size=(0.6, 0.8), pixels: int = 256,
     return ImageTexture(np.clip(img, 0, 1), (float(size[0]), float(size[1])), filter="bilinear")
 
 
-def aruco_marker_texture(dictionary_name: str, marker_id: int, pixels: int, *, marker_size: float = 0.15,
-                         quiet_zone: float = 0.25, filter: str = "nearest") -> ImageTexture:
+def aruco_marker_texture(
+    dictionary_name: str,
+    marker_id: int,
+    pixels: int,
+    *,
+    marker_size: float = 0.15,
+    quiet_zone: float = 0.25,
+    filter: str = "nearest",
+) -> ImageTexture:
     """ArUco marker image texture with a white quiet zone.
 
     dictionary_name: e.g. "DICT_4X4_50" (a ``cv2.aruco`` constant name); marker_id: id in it;

@@ -65,8 +65,14 @@ def placeholder_png(title: str, message: str) -> bytes:
 # frame choice and projection
 
 
-def choose_frames(gt_joints: np.ndarray, hand_seg_px: np.ndarray, view_ok: np.ndarray, video_frame: np.ndarray,
-                  cams: Sequence[int], k: int = 3) -> list[int]:
+def choose_frames(
+    gt_joints: np.ndarray,
+    hand_seg_px: np.ndarray,
+    view_ok: np.ndarray,
+    video_frame: np.ndarray,
+    cams: Sequence[int],
+    k: int = 3,
+) -> list[int]:
     """Up to ``k`` reference-frame indices to show: frames with ground truth for both hands (or,
     if there is none, for one) and a video frame in every camera of ``cams``, ordered by how
     occluded a hand is in some view (smallest visible hand area, 0 where the person was not
@@ -82,8 +88,10 @@ def choose_frames(gt_joints: np.ndarray, hand_seg_px: np.ndarray, view_ok: np.nd
     """
     F = gt_joints.shape[0]
     if gt_joints.shape[1:] != (2, 21, 3) or hand_seg_px.shape[::2] != (F, 2) or view_ok.shape[0] != F:
-        raise ValueError(f"choose_frames: shapes gt {gt_joints.shape}, seg {hand_seg_px.shape}, view_ok "
-                         f"{view_ok.shape} do not agree on (F, 2, 21, 3), (F, C, 2), (F, C)")
+        raise ValueError(
+            f"choose_frames: shapes gt {gt_joints.shape}, seg {hand_seg_px.shape}, view_ok "
+            f"{view_ok.shape} do not agree on (F, 2, 21, 3), (F, C, 2), (F, C)"
+        )
     cams = np.asarray(cams, int)
     has = np.isfinite(gt_joints).all(axis=(2, 3))  # (F, 2)
     have_video = (video_frame[:, cams] >= 0).all(1)
@@ -139,8 +147,7 @@ def _draw_skeleton(ax, uv: np.ndarray, colour: str, dashed: bool = False, lw: fl
     for j in range(1, uv.shape[0]):
         a, b = uv[j], uv[PARENTS[j]]
         if np.isfinite(a).all() and np.isfinite(b).all():
-            ax.plot([a[0], b[0]], [a[1], b[1]], color=colour, lw=lw, ls="--" if dashed else "-",
-                    solid_capstyle="round")
+            ax.plot([a[0], b[0]], [a[1], b[1]], color=colour, lw=lw, ls="--" if dashed else "-", solid_capstyle="round")
     if np.isfinite(uv[0]).all():
         ax.plot([uv[0, 0]], [uv[0, 1]], "o", color=colour, ms=2.5)
 
@@ -161,9 +168,15 @@ def _rect(box):
     return Rectangle((box[0], box[1]), box[2] - box[0], box[3] - box[1], fill=False, ec="white", lw=0.8, ls=":")
 
 
-def qualitative_png(images: Sequence[Sequence[np.ndarray | None]], cameras: Sequence, camera_names: Sequence[str],
-                    estimates: Mapping[str, tuple[np.ndarray, np.ndarray]], truth: np.ndarray,
-                    row_titles: Sequence[str], dpi: int = 80) -> bytes:
+def qualitative_png(
+    images: Sequence[Sequence[np.ndarray | None]],
+    cameras: Sequence,
+    camera_names: Sequence[str],
+    estimates: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    truth: np.ndarray,
+    row_titles: Sequence[str],
+    dpi: int = 80,
+) -> bytes:
     """The qualitative grid: the input views cropped around the hands with some context (the
     first view marks the zoomed region), then per method and for the truth a close-up of that
     region of the first view with the hands drawn.
@@ -181,8 +194,10 @@ def qualitative_png(images: Sequence[Sequence[np.ndarray | None]], cameras: Sequ
     R, n = len(images), len(cameras)
     truth = np.asarray(truth, float)
     if truth.shape != (R, 2, 21, 3) or len(row_titles) != R or any(len(r) != n for r in images):
-        raise ValueError(f"qualitative_png: expected {R} rows of {n} images, truth ({R}, 2, 21, 3) and {R} titles; "
-                         f"got truth {truth.shape}, {len(row_titles)} titles")
+        raise ValueError(
+            f"qualitative_png: expected {R} rows of {n} images, truth ({R}, 2, 21, 3) and {R} titles; "
+            f"got truth {truth.shape}, {len(row_titles)} titles"
+        )
     titles = [f"Input: {c}" for c in camera_names] + list(estimates) + ["Ground truth"]
     ncol = len(titles)
     fig = _figure(1.55 * ncol, 1.6 * R + 0.35)
@@ -195,7 +210,7 @@ def qualitative_png(images: Sequence[Sequence[np.ndarray | None]], cameras: Sequ
             _show(axes[r, c], images[r][c], cameras[c], boxes[c])
         if n and all(np.isfinite(zoom)):
             axes[r, 0].add_patch(_rect(zoom))
-        for k, (label, (joints, dashed)) in enumerate(estimates.items()):
+        for k, (_label, (joints, dashed)) in enumerate(estimates.items()):
             ax = axes[r, n + k]
             _show(ax, images[r][0], cameras[0], zoom)
             uv = project_hands(cameras[0], np.asarray(joints, float)[r])
@@ -248,27 +263,45 @@ def pick_occlusion(occluded: np.ndarray, valid: np.ndarray) -> tuple[int, int, i
     return best
 
 
-def trajectory_png(time: np.ndarray, tracks: Mapping[str, np.ndarray], truth: np.ndarray, occluded: np.ndarray,
-                   title: str, dpi: int = 90) -> bytes:
+def trajectory_png(
+    time: np.ndarray,
+    tracks: Mapping[str, np.ndarray],
+    truth: np.ndarray,
+    occluded: np.ndarray,
+    title: str,
+    dpi: int = 90,
+) -> bytes:
     """x, y, z [m] of one wrist vs time [s]: ``tracks`` label -> ``(F, 3)`` (NaN gaps allowed),
     ``truth (F, 3)`` in black, frames where ``occluded (F,)`` shaded grey."""
     t = np.asarray(time, float)
     F = t.shape[0]
     if np.asarray(truth).shape != (F, 3) or np.asarray(occluded).shape != (F,):
-        raise ValueError(f"trajectory_png: expected truth ({F}, 3) and occluded ({F},), got "
-                         f"{np.asarray(truth).shape}, {np.asarray(occluded).shape}")
+        raise ValueError(
+            f"trajectory_png: expected truth ({F}, 3) and occluded ({F},), got "
+            f"{np.asarray(truth).shape}, {np.asarray(occluded).shape}"
+        )
     dt = float(np.median(np.diff(t))) if F > 1 else 1.0
     fig = _figure(6.4, 4.6)
     axes = fig.subplots(3, 1, sharex=True)
     spans = runs(occluded)
     for a, ax in enumerate(axes):
         for i, (s, e) in enumerate(spans):
-            ax.axvspan(t[s] - dt / 2, t[e - 1] + dt / 2, color="0.85", lw=0,
-                       label="not visible in any input view" if a == 0 and i == 0 else None)
+            ax.axvspan(
+                t[s] - dt / 2,
+                t[e - 1] + dt / 2,
+                color="0.85",
+                lw=0,
+                label="not visible in any input view" if a == 0 and i == 0 else None,
+            )
         ax.plot(t, np.asarray(truth)[:, a], label="ground truth" if a == 0 else None, **TRUTH_STYLE)
         for k, (label, xyz) in enumerate(tracks.items()):
-            ax.plot(t, np.asarray(xyz, float)[:, a], color=_METHOD_COLOURS[k % len(_METHOD_COLOURS)], lw=1.1,
-                    label=label if a == 0 else None)
+            ax.plot(
+                t,
+                np.asarray(xyz, float)[:, a],
+                color=_METHOD_COLOURS[k % len(_METHOD_COLOURS)],
+                lw=1.1,
+                label=label if a == 0 else None,
+            )
         ax.set_ylabel(f"{'xyz'[a]} (m)", fontsize=8)
         ax.tick_params(labelsize=7)
     axes[-1].set_xlabel("time (s)", fontsize=8)
@@ -284,8 +317,11 @@ def trajectory_png(time: np.ndarray, tracks: Mapping[str, np.ndarray], truth: np
 _VAL_PREFERRED = ("val_loss", "val_pa_mpjpe_mm", "val_joint_angle_deg")
 
 
-def curves_png(groups: Mapping[str, Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]]],
-               max_val_panels: int = 3, dpi: int = 80) -> bytes:
+def curves_png(
+    groups: Mapping[str, Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]]],
+    max_val_panels: int = 3,
+    dpi: int = 80,
+) -> bytes:
     """Training curves, one row per group of runs (e.g. REACH-Net, baselines, ablations): columns
     ``loss_total`` vs step, then up to ``max_val_panels`` ``val_*`` curves (``val_loss``,
     ``val_pa_mpjpe_mm``, ``val_joint_angle_deg`` first), one line per run. ``groups``: group
@@ -293,8 +329,9 @@ def curves_png(groups: Mapping[str, Mapping[str, Mapping[str, tuple[np.ndarray, 
     when their positive values span more than a factor 20."""
     groups = {g: runs_ for g, runs_ in groups.items() if runs_}
     names = {k for runs_ in groups.values() for curves in runs_.values() for k in curves}
-    val = [k for k in _VAL_PREFERRED if k in names] + sorted(k for k in names if k.startswith("val_")
-                                                             and k not in _VAL_PREFERRED)
+    val = [k for k in _VAL_PREFERRED if k in names] + sorted(
+        k for k in names if k.startswith("val_") and k not in _VAL_PREFERRED
+    )
     panels = (["loss_total"] if "loss_total" in names else []) + val[:max_val_panels]
     if not panels:
         return placeholder_png("Training curves", "no loss_total or val_* curves in the runs found")
@@ -309,8 +346,16 @@ def curves_png(groups: Mapping[str, Mapping[str, Mapping[str, tuple[np.ndarray, 
                     continue
                 steps, values = (np.asarray(v, float) for v in curves[key])
                 lo, hi = min(lo, float(np.nanmin(values))), max(hi, float(np.nanmax(values)))
-                ax.plot(steps, values, color=colours[k % 10], lw=1.0, ls="-" if k < 10 else "--",
-                        marker="o" if len(steps) < 8 else None, ms=3, label=run)
+                ax.plot(
+                    steps,
+                    values,
+                    color=colours[k % 10],
+                    lw=1.0,
+                    ls="-" if k < 10 else "--",
+                    marker="o" if len(steps) < 8 else None,
+                    ms=3,
+                    label=run,
+                )
             if "loss" in key and lo > 0 and hi / lo > 20:
                 ax.set_yscale("log")
             ax.set_title(f"{group}: {key}", fontsize=8)

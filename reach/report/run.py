@@ -78,7 +78,7 @@ def read_parquet_or_none(path: Path, columns: Sequence[str], shows: str = "its p
         return None
     try:
         df = pd.read_parquet(path)
-    except Exception as err:  # pyarrow raises several types for a corrupt file
+    except Exception as err:  # noqa: BLE001 — pyarrow raises several types for a corrupt file
         raise ReportInputError(path, f"cannot read Parquet: {err}") from None
     lacking = [c for c in columns if c not in df.columns]
     if lacking:
@@ -147,20 +147,35 @@ def load_predictions(path: Path) -> TakePredictions:
     F, C = d["ref_frame"].shape[0], d["camera_names"].shape[0]
     views = np.asarray(d["views"])
     V = views.shape[0] if views.ndim == 2 else -1
-    want = {"ref_frame": (F,), "time_ref": (F,), "camera_names": (C,), "video_frame": (F, C), "views": views.shape,
-            "joints": (V, F, 2, 21, 3), "joints_rel": (V, F, 2, 21, 3), "gt_joints": (F, 2, 21, 3),
-            "view_ok": (F, C), "hand_seg_px": (F, C, 2)}
+    want = {
+        "ref_frame": (F,),
+        "time_ref": (F,),
+        "camera_names": (C,),
+        "video_frame": (F, C),
+        "views": views.shape,
+        "joints": (V, F, 2, 21, 3),
+        "joints_rel": (V, F, 2, 21, 3),
+        "gt_joints": (F, 2, 21, 3),
+        "view_ok": (F, C),
+        "hand_seg_px": (F, C, 2),
+    }
     for k, shape in want.items():
         if d[k].shape != shape or (k == "views" and (views.ndim != 2 or V < 1)):
             raise ReportInputError(path, f"expected shape {shape if k != 'views' else '(V, n)'}, got {d[k].shape}", k)
     if views.size and (views.min() < 0 or views.max() >= C):
         raise ReportInputError(path, f"camera indices must lie in [0, {C})", "views")
-    return TakePredictions(ref_frame=d["ref_frame"].astype(np.int64), time_ref=d["time_ref"].astype(float),
-                           camera_names=tuple(str(c) for c in d["camera_names"]),
-                           video_frame=d["video_frame"].astype(np.int64), views=views.astype(np.int64),
-                           joints=d["joints"].astype(float), joints_rel=d["joints_rel"].astype(float),
-                           gt_joints=d["gt_joints"].astype(float), view_ok=d["view_ok"].astype(bool),
-                           hand_seg_px=d["hand_seg_px"].astype(float))
+    return TakePredictions(
+        ref_frame=d["ref_frame"].astype(np.int64),
+        time_ref=d["time_ref"].astype(float),
+        camera_names=tuple(str(c) for c in d["camera_names"]),
+        video_frame=d["video_frame"].astype(np.int64),
+        views=views.astype(np.int64),
+        joints=d["joints"].astype(float),
+        joints_rel=d["joints_rel"].astype(float),
+        gt_joints=d["gt_joints"].astype(float),
+        view_ok=d["view_ok"].astype(bool),
+        hand_seg_px=d["hand_seg_px"].astype(float),
+    )
 
 
 def capture_summary(captures: Path) -> dict | None:
@@ -172,8 +187,9 @@ def capture_summary(captures: Path) -> dict | None:
 
     takes = find_captures(captures) if captures.is_dir() else []
     if not takes:
-        log.warning("missing input %s: no takes, the dataset table's camera and duration rows show %s",
-                    captures, T.MISSING)
+        log.warning(
+            "missing input %s: no takes, the dataset table's camera and duration rows show %s", captures, T.MISSING
+        )
         return None
     cams, duration, activities = [], 0.0, {}
     for take_dir in takes:
@@ -207,8 +223,9 @@ def _pick_take(eval_dir: Path, captures: Path, take: str | None) -> str | None:
     return (with_capture or [None])[0]
 
 
-def _aligned(pred: TakePredictions, ref_frames: np.ndarray, camera: str, rel_anchor: np.ndarray | None
-             ) -> tuple[np.ndarray, np.ndarray]:
+def _aligned(
+    pred: TakePredictions, ref_frames: np.ndarray, camera: str, rel_anchor: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
     """World joints ``(R, 2, 21, 3)`` of the set that saw ``camera`` at ``ref_frames`` (with
     ``rel_anchor (R, 2, 3)``: the root-relative joints placed there), and an ``(R, 2)`` mask of
     estimates to draw dashed (none)."""
@@ -241,8 +258,11 @@ def qualitative_figure(eval_dir: Path, captures: Path, take: str | None, n_frame
 
     take = _pick_take(eval_dir, captures, take)
     if take is None:
-        log.warning("missing input %s: no REACH-Net predictions with a capture; the qualitative and trajectory "
-                    "figures are placeholders", eval_dir / T.FULL_MODEL / "predictions")
+        log.warning(
+            "missing input %s: no REACH-Net predictions with a capture; the qualitative and trajectory "
+            "figures are placeholders",
+            eval_dir / T.FULL_MODEL / "predictions",
+        )
         return FG.placeholder_png("Qualitative results", "no REACH-Net predictions found"), {}
     preds = _predictions_for(eval_dir, take, [n for n, _, _ in T.BASELINES] + [T.FULL_MODEL])
     if T.FULL_MODEL not in preds or not (captures / take).is_dir():
@@ -259,9 +279,11 @@ def qualitative_figure(eval_dir: Path, captures: Path, take: str | None, n_frame
     cap = load_capture(captures / take, check_videos=False)
     unknown = [n for n in names if n not in cap.room_camera_ids]
     if unknown:
-        raise ReportInputError(eval_dir / T.FULL_MODEL / "predictions" / f"{take}.npz",
-                               f"cameras {unknown} are not in {captures / take} (has {cap.room_camera_ids})",
-                               "camera_names")
+        raise ReportInputError(
+            eval_dir / T.FULL_MODEL / "predictions" / f"{take}.npz",
+            f"cameras {unknown} are not in {captures / take} (has {cap.room_camera_ids})",
+            "camera_names",
+        )
     cameras = [cap.room_camera(n) for n in names]
     images: list[list[np.ndarray | None]] = [[None] * len(cams) for _ in rows]
     for c, (ci, name) in enumerate(zip(cams, names)):
@@ -277,8 +299,13 @@ def qualitative_figure(eval_dir: Path, captures: Path, take: str | None, n_frame
     estimates = {T.LABELS[m]: _aligned(preds[m], ref, names[0], truth[:, :, 0]) for m in methods}
     titles = [f"frame {int(full.ref_frame[f])} (t = {full.time_ref[f]:.2f} s)" for f in rows]
     png = FG.qualitative_png(images, cameras, names, estimates, truth, titles)
-    return png, {"take": take, "frames": [int(x) for x in ref], "camera": names[0], "cameras": names,
-                 "methods": [T.LABELS[m] for m in methods]}
+    return png, {
+        "take": take,
+        "frames": [int(x) for x in ref],
+        "camera": names[0],
+        "cameras": names,
+        "methods": [T.LABELS[m] for m in methods],
+    }
 
 
 def _wrist_error_mm(pred: np.ndarray, truth: np.ndarray, sel: np.ndarray) -> float | None:
@@ -287,8 +314,9 @@ def _wrist_error_mm(pred: np.ndarray, truth: np.ndarray, sel: np.ndarray) -> flo
     return float(1000 * e.mean()) if e.size else None
 
 
-def trajectory_figure(eval_dir: Path, captures: Path, take: str | None, metrics: Mapping[str, Mapping | None],
-                      min_px: float) -> tuple[bytes, dict]:
+def trajectory_figure(
+    eval_dir: Path, captures: Path, take: str | None, metrics: Mapping[str, Mapping | None], min_px: float
+) -> tuple[bytes, dict]:
     """Wrist trajectory PNG of one hand across its longest occlusion (REACH-Net, the baseline with
     the lowest PA-MPJPE among those whose predictions place world wrists, the truth) and what it
     shows."""
@@ -332,11 +360,17 @@ def trajectory_figure(eval_dir: Path, captures: Path, take: str | None, metrics:
         tracks[label] = w[lo:hi]
         errors[name] = _wrist_error_mm(w, wrist_gt[:, h], sel & valid[:, h]) if e > s else None
     side = FG.HAND_NAMES[h]
-    title = f"{take}: {side} wrist" + (f" ({note})" if note else
-                                       f", occluded t = {full.time_ref[s]:.2f}–{full.time_ref[e - 1]:.2f} s")
+    title = f"{take}: {side} wrist" + (
+        f" ({note})" if note else f", occluded t = {full.time_ref[s]:.2f}–{full.time_ref[e - 1]:.2f} s"
+    )
     png = FG.trajectory_png(full.time_ref[lo:hi], tracks, wrist_gt[lo:hi, h], occ[lo:hi, h] & valid[lo:hi, h], title)
-    return png, {"take": take, "hand": side, "occluded_s": (float(full.time_ref[s]), float(full.time_ref[e - 1]))
-                 if e > s else None, "baseline": T.LABELS[best] if best else None, "errors_mm": errors}
+    return png, {
+        "take": take,
+        "hand": side,
+        "occluded_s": (float(full.time_ref[s]), float(full.time_ref[e - 1])) if e > s else None,
+        "baseline": T.LABELS[best] if best else None,
+        "errors_mm": errors,
+    }
 
 
 def _curve_group(run: str) -> str:
@@ -354,8 +388,11 @@ def curves_figure(curves_root: Path) -> tuple[bytes, dict]:
     """Training-curves PNG of the runs under ``curves_root`` (every ``<run>/plots/metrics``: s1, s2
     first, then the rest by name; grouped into rows REACH-Net / Baselines / Ablations / Other) and
     ``{"runs": [labels], "last": {run: last loss_total}}``."""
-    found = sorted(p.name for p in curves_root.iterdir() if (p / "plots" / "metrics").is_dir()) \
-        if curves_root.is_dir() else []
+    found = (
+        sorted(p.name for p in curves_root.iterdir() if (p / "plots" / "metrics").is_dir())
+        if curves_root.is_dir()
+        else []
+    )
     order = [r for r in CURVE_RUNS if r in found] + [r for r in found if r not in CURVE_RUNS]
     runs = {}
     for name in order:
@@ -381,37 +418,50 @@ def _f(x: Any, unit: str = "") -> str:
     return s if s == T.MISSING else f"{s}{unit}"
 
 
-def _sentences(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any], gen: T.Table, room: str
-               ) -> dict[str, str]:
+def _sentences(
+    metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any], gen: T.Table, room: str
+) -> dict[str, str]:
     m = lambda name, key: T.metric(metrics.get(name), key)  # noqa: E731
     full = T.FULL_MODEL
     base = [(m(n, "pa_mpjpe_mm"), i, n, lab) for i, (n, lab, _) in enumerate(T.BASELINES) if n != "mean_pose"]
     base = [b for b in base if b[0] is not None]
     if base:
         _, _, bn, bl = min(base)
-        best = (f"the best baseline, {bl}, {_f(m(bn, 'pa_mpjpe_mm'), ' mm')} / {_f(m(bn, 'joint_angle_deg'), '°')} "
-                f"(Welch one-tailed p = {T.fmt_p(T.welch_p(per_clip, bn, 'pa_mpjpe_mm'))} on PA-MPJPE)")
+        best = (
+            f"the best baseline, {bl}, {_f(m(bn, 'pa_mpjpe_mm'), ' mm')} / {_f(m(bn, 'joint_angle_deg'), '°')} "
+            f"(Welch one-tailed p = {T.fmt_p(T.welch_p(per_clip, bn, 'pa_mpjpe_mm'))} on PA-MPJPE)"
+        )
     else:
         best = "no baseline has been evaluated yet"
     n_s, n_c = m(full, "n_samples"), m(full, "n_clips")
-    out = {"baselines": (
-        f"REACH-Net reaches {_f(m(full, 'pa_mpjpe_mm'), ' mm')} PA-MPJPE and {_f(m(full, 'joint_angle_deg'), '°')} "
-        f"joint-angle error on the test split ({T.MISSING if n_s is None else int(n_s)} (frame, hand) samples in "
-        f"{T.MISSING if n_c is None else int(n_c)} one-second clips); {best}; the trivial mean-pose predictor "
-        f"{_f(m('mean_pose', 'pa_mpjpe_mm'), ' mm')} / {_f(m('mean_pose', 'joint_angle_deg'), '°')}.")}
-    bins = ", ".join(f"{lab.split(' ')[0]} {_f(m(full, f'pa_mpjpe_mm_{b}'), ' mm')} "
-                     f"(n = {T.MISSING if m(full, f'n_{b}') is None else int(m(full, f'n_{b}'))})"
-                     for b, lab in T.BINS)
+    out = {
+        "baselines": (
+            f"REACH-Net reaches {_f(m(full, 'pa_mpjpe_mm'), ' mm')} PA-MPJPE and {_f(m(full, 'joint_angle_deg'), '°')} "
+            f"joint-angle error on the test split ({T.MISSING if n_s is None else int(n_s)} (frame, hand) samples in "
+            f"{T.MISSING if n_c is None else int(n_c)} one-second clips); {best}; the trivial mean-pose predictor "
+            f"{_f(m('mean_pose', 'pa_mpjpe_mm'), ' mm')} / {_f(m('mean_pose', 'joint_angle_deg'), '°')}."
+        )
+    }
+    bins = ", ".join(
+        f"{lab.split(' ')[0]} {_f(m(full, f'pa_mpjpe_mm_{b}'), ' mm')} "
+        f"(n = {T.MISSING if m(full, f'n_{b}') is None else int(m(full, f'n_{b}'))})"
+        for b, lab in T.BINS
+    )
     out["distance"] = f"PA-MPJPE by hand-to-camera distance; REACH-Net: {bins}."
-    abl = "; ".join(f"{lab} {_f(m(n, 'pa_mpjpe_mm'), ' mm')} (p = {T.fmt_p(T.welch_p(per_clip, n, 'pa_mpjpe_mm'))})"
-                    for n, lab in T.ABLATIONS)
-    out["ablations"] = (f"The full model's PA-MPJPE is {_f(m(full, 'pa_mpjpe_mm'))} ± {_f(m(full, 'pa_mpjpe_mm_std'))} "
-                        f"mm; with a component removed: {abl}.")
+    abl = "; ".join(
+        f"{lab} {_f(m(n, 'pa_mpjpe_mm'), ' mm')} (p = {T.fmt_p(T.welch_p(per_clip, n, 'pa_mpjpe_mm'))})"
+        for n, lab in T.ABLATIONS
+    )
+    out["ablations"] = (
+        f"The full model's PA-MPJPE is {_f(m(full, 'pa_mpjpe_mm'))} ± {_f(m(full, 'pa_mpjpe_mm_std'))} "
+        f"mm; with a component removed: {abl}."
+    )
     g = gen.rows
     out["generalisation"] = (
         f"On {room}, REACH-Net trained on all rooms reaches {_f(g[0]['pa'], ' mm')} / {_f(g[0]['ja'], '°')} and "
         f"trained without {room} {_f(g[1]['pa'], ' mm')} / {_f(g[1]['ja'], '°')}; on ARCTIC without fine-tuning "
-        f"its MPJPE-RA is {_f(g[2]['ra'], ' mm')} (mean pose {_f(g[3]['ra'], ' mm')}).")
+        f"its MPJPE-RA is {_f(g[2]['ra'], ' mm')} (mean pose {_f(g[3]['ra'], ' mm')})."
+    )
     a = lambda key: T.metric(metrics.get("annotation"), key)  # noqa: E731
     out["annotation_accuracy"] = (
         f"The automatic annotation is {_f(a('annotation_mpjpe_mm'), ' mm')} MPJPE / "
@@ -421,31 +471,48 @@ def _sentences(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any
         f"was trained on, {_f(a('annotation_pa_mpjpe_mm_heldout'), ' mm')} / "
         f"{_f(a('annotation_joint_angle_deg_heldout'), '°')} against {_f(a('mean_pose_pa_mpjpe_mm_heldout'), ' mm')} / "
         f"{_f(a('mean_pose_joint_angle_deg_heldout'), '°')}; the paper's manual protocol gives "
-        f"{_f(a('manual_mpjpe_mm'), ' mm')} / {_f(a('manual_pa_mpjpe_mm'), ' mm')} here (paper: 30.60 / 11.30 mm).")
+        f"{_f(a('manual_mpjpe_mm'), ' mm')} / {_f(a('manual_pa_mpjpe_mm'), ' mm')} here (paper: 30.60 / 11.30 mm)."
+    )
     return out
 
 
-_TABLE_TITLES = {"baselines": "Comparison with the baselines", "per_take": "Per test take",
-                 "distance": "Accuracy by distance",
-                 "ablations": "Ablations", "generalisation": "Generalisation (new room, ARCTIC)",
-                 "annotation_accuracy": "Annotation accuracy", "dataset": "Dataset"}
+_TABLE_TITLES = {
+    "baselines": "Comparison with the baselines",
+    "per_take": "Per test take",
+    "distance": "Accuracy by distance",
+    "ablations": "Ablations",
+    "generalisation": "Generalisation (new room, ARCTIC)",
+    "annotation_accuracy": "Annotation accuracy",
+    "dataset": "Dataset",
+}
 
 
 def _rel(path: Path, start: Path) -> str:
     return Path(os.path.relpath(path, start)).as_posix()
 
 
-def readme_text(tables: Sequence[T.Table], sentences: Mapping[str, str], figs: Mapping[str, dict],
-                tables_dir: Path, figures_dir: Path, readme: Path, warnings: Sequence[str]) -> str:
+def readme_text(
+    tables: Sequence[T.Table],
+    sentences: Mapping[str, str],
+    figs: Mapping[str, dict],
+    tables_dir: Path,
+    figures_dir: Path,
+    readme: Path,
+    warnings: Sequence[str],
+) -> str:
     """The README: every table (Markdown embedded, links to .tex/.csv) and figure with a sentence."""
     base = readme.parent
-    lines = ["# REACH report", "",
-             "Written by `reach report` from the evaluation outputs; do not edit (it is rewritten on every run).",
-             "Numbers are measured on the pipeline's data (by default the synthetic twin at demo scale); the "
-             "paper's own values (REACH-Net 14.47 mm PA-MPJPE / 14.48° on the real REACH data) are not comparable.",
-             f"`{T.MISSING}`: input missing (model not evaluated yet, or no sample in that range); empty: not "
-             "applicable. Bold: the best value in a column. p: Welch's one-tailed t-test on per-clip (1 s) means, "
-             "H1 = the full model's error is lower.", ""]
+    lines = [
+        "# REACH report",
+        "",
+        "Written by `reach report` from the evaluation outputs; do not edit (it is rewritten on every run).",
+        "Numbers are measured on the pipeline's data (by default the synthetic twin at demo scale); the "
+        "paper's own values (REACH-Net 14.47 mm PA-MPJPE / 14.48° on the real REACH data) are not comparable.",
+        f"`{T.MISSING}`: input missing (model not evaluated yet, or no sample in that range); empty: not "
+        "applicable. Bold: the best value in a column. p: Welch's one-tailed t-test on per-clip (1 s) means, "
+        "H1 = the full model's error is lower.",
+        "",
+    ]
     for t in tables:
         links = ", ".join(f"[{ext}]({_rel(tables_dir / f'{t.name}.{ext}', base)})" for ext in ("tex", "csv"))
         lines += [f"## {_TABLE_TITLES.get(t.name, t.name)}", ""]
@@ -455,36 +522,52 @@ def readme_text(tables: Sequence[T.Table], sentences: Mapping[str, str], figs: M
     q, tr, cu = figs.get("qualitative", {}), figs.get("trajectory", {}), figs.get("curves", {})
     lines += ["## Figures", ""]
     if q:
-        lines.append(f"![qualitative]({_rel(figures_dir / 'qualitative.png', base)})  \n"
-                     f"Qualitative results on test take {q['take']}, reference frames "
-                     f"{', '.join(str(f) for f in q['frames'])} (chosen where a hand is least visible in an input "
-                     f"view): the input views {', '.join(q['cameras'])} cropped around the hands, then "
-                     f"{', '.join(q['methods'])} and the ground truth projected onto {q['camera']} "
-                     "(left hand red, right hand blue; each estimate's pose and world orientation drawn at the true "
-                     "wrist, so the panels compare hand poses; the wrist positions are in the trajectory figure).")
+        lines.append(
+            f"![qualitative]({_rel(figures_dir / 'qualitative.png', base)})  \n"
+            f"Qualitative results on test take {q['take']}, reference frames "
+            f"{', '.join(str(f) for f in q['frames'])} (chosen where a hand is least visible in an input "
+            f"view): the input views {', '.join(q['cameras'])} cropped around the hands, then "
+            f"{', '.join(q['methods'])} and the ground truth projected onto {q['camera']} "
+            "(left hand red, right hand blue; each estimate's pose and world orientation drawn at the true "
+            "wrist, so the panels compare hand poses; the wrist positions are in the trajectory figure)."
+        )
     else:
-        lines.append(f"![qualitative]({_rel(figures_dir / 'qualitative.png', base)})  \n"
-                     "Qualitative results: not drawn (no REACH-Net predictions with a capture yet).")
+        lines.append(
+            f"![qualitative]({_rel(figures_dir / 'qualitative.png', base)})  \n"
+            "Qualitative results: not drawn (no REACH-Net predictions with a capture yet)."
+        )
     lines.append("")
     if tr:
         err = tr["errors_mm"]
         occ = tr["occluded_s"]
-        span = f"while it is not visible in any input view ({occ[0]:.2f}–{occ[1]:.2f} s, shaded)" if occ else \
-            "(no occlusion with visible frames around it was found)"
+        span = (
+            f"while it is not visible in any input view ({occ[0]:.2f}–{occ[1]:.2f} s, shaded)"
+            if occ
+            else "(no occlusion with visible frames around it was found)"
+        )
         errs = ", ".join(f"{T.LABELS[n]} {_f(v, ' mm')}" for n, v in err.items())
-        lines.append(f"![trajectory]({_rel(figures_dir / 'trajectory.png', base)})  \n"
-                     f"World trajectory (x, y, z over time) of the {tr['hand']} wrist in take {tr['take']} "
-                     f"{span}: REACH-Net, {tr['baseline'] or 'no baseline'} and the ground truth"
-                     + (f"; mean wrist error over the occluded frames: {errs}." if occ else "."))
+        lines.append(
+            f"![trajectory]({_rel(figures_dir / 'trajectory.png', base)})  \n"
+            f"World trajectory (x, y, z over time) of the {tr['hand']} wrist in take {tr['take']} "
+            f"{span}: REACH-Net, {tr['baseline'] or 'no baseline'} and the ground truth"
+            + (f"; mean wrist error over the occluded frames: {errs}." if occ else ".")
+        )
     else:
-        lines.append(f"![trajectory]({_rel(figures_dir / 'trajectory.png', base)})  \n"
-                     "Wrist trajectory: not drawn (no REACH-Net predictions yet).")
+        lines.append(
+            f"![trajectory]({_rel(figures_dir / 'trajectory.png', base)})  \n"
+            "Wrist trajectory: not drawn (no REACH-Net predictions yet)."
+        )
     lines.append("")
     last = ", ".join(f"{run} {v:.4g}" for run, v in cu.get("last", {}).items())
-    lines.append(f"![curves]({_rel(figures_dir / 'curves.png', base)})  \n"
-                 + (f"Training curves (total loss and validation curves vs step) of {', '.join(cu['runs'])}; "
-                    f"final total loss: {last or T.MISSING}." if cu.get("runs") else
-                    "Training curves: no runs found yet."))
+    lines.append(
+        f"![curves]({_rel(figures_dir / 'curves.png', base)})  \n"
+        + (
+            f"Training curves (total loss and validation curves vs step) of {', '.join(cu['runs'])}; "
+            f"final total loss: {last or T.MISSING}."
+            if cu.get("runs")
+            else "Training curves: no runs found yet."
+        )
+    )
     lines.append("")
     if warnings:
         lines += ["## Missing inputs", ""] + [f"- {w}" for w in warnings] + [""]
@@ -504,10 +587,22 @@ class _Collect(logging.Handler):
         self.messages.append(record.getMessage())
 
 
-def write_report(metrics_dir: Path, eval_dir: Path, captures: Path, curves: Path, twin_stats: Path,
-                 tokens_manifest: Path, tables_dir: Path, figures_dir: Path, readme: Path, *,
-                 cross_room_test_room: str = "living_b", take: str | None = None, n_frames: int = 3,
-                 occluded_px: float = 1.0) -> dict:
+def write_report(
+    metrics_dir: Path,
+    eval_dir: Path,
+    captures: Path,
+    curves: Path,
+    twin_stats: Path,
+    tokens_manifest: Path,
+    tables_dir: Path,
+    figures_dir: Path,
+    readme: Path,
+    *,
+    cross_room_test_room: str = "living_b",
+    take: str | None = None,
+    n_frames: int = 3,
+    occluded_px: float = 1.0,
+) -> dict:
     """Build the report and write it.
 
     Args:
@@ -540,17 +635,24 @@ def write_report(metrics_dir: Path, eval_dir: Path, captures: Path, curves: Path
         metrics = {n: read_json_or_none(metrics_dir / f"{n}.json") for n in models}
         arctic = read_json_or_none(metrics_dir / "arctic.json")
         metrics["annotation"] = annotation = read_json_or_none(metrics_dir / "annotation.json")
-        per_clip = {n: read_parquet_or_none(eval_dir / n / "per_clip.parquet", METRIC_COLUMNS)
-                    for n in models if n != T.CROSS_ROOM}
-        per_frame = {n: read_parquet_or_none(eval_dir / n / "per_frame.parquet", PER_FRAME_COLUMNS + METRIC_COLUMNS,
-                                             "its per-take row shows")
-                     for n, _, _ in T.BASELINES + ((T.FULL_MODEL, T.FULL_LABEL, 3),)}
+        per_clip = {
+            n: read_parquet_or_none(eval_dir / n / "per_clip.parquet", METRIC_COLUMNS)
+            for n in models
+            if n != T.CROSS_ROOM
+        }
+        per_frame = {
+            n: read_parquet_or_none(
+                eval_dir / n / "per_frame.parquet", PER_FRAME_COLUMNS + METRIC_COLUMNS, "its per-take row shows"
+            )
+            for n, _, _ in T.BASELINES + ((T.FULL_MODEL, T.FULL_LABEL, 3),)
+        }
         full_frame = per_frame[T.FULL_MODEL]
         twin = read_json_or_none(twin_stats)
         manifest = read_json_or_none(tokens_manifest)
         caps = capture_summary(captures)
-        tables = T.all_tables(metrics, per_clip, full_frame, arctic, annotation, twin, manifest, caps,
-                              cross_room_test_room, per_frame)
+        tables = T.all_tables(
+            metrics, per_clip, full_frame, arctic, annotation, twin, manifest, caps, cross_room_test_room, per_frame
+        )
         gen = next(t for t in tables if t.name == "generalisation")
         sentences = _sentences(metrics, per_clip, gen, cross_room_test_room)
         q_png, q_info = qualitative_figure(eval_dir, captures, take, n_frames)
@@ -571,7 +673,18 @@ def write_report(metrics_dir: Path, eval_dir: Path, captures: Path, curves: Path
     for path, data in outputs.items():
         with atomic_file(path, "wb") as fh:
             fh.write(data)
-    log.info("report: %d tables under %s, %d figures under %s, %s (%d missing inputs)", len(tables), tables_dir,
-             len(FIGURES), figures_dir, readme, len(warnings))
-    return {"tables": [p for p in outputs if p.parent == tables_dir and p != readme],
-            "figures": [figures_dir / f"{n}.png" for n in FIGURES], "readme": readme, "warnings": warnings}
+    log.info(
+        "report: %d tables under %s, %d figures under %s, %s (%d missing inputs)",
+        len(tables),
+        tables_dir,
+        len(FIGURES),
+        figures_dir,
+        readme,
+        len(warnings),
+    )
+    return {
+        "tables": [p for p in outputs if p.parent == tables_dir and p != readme],
+        "figures": [figures_dir / f"{n}.png" for n in FIGURES],
+        "readme": readme,
+        "warnings": warnings,
+    }

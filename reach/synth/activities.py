@@ -39,15 +39,14 @@ orientation: ``global_orient`` is the world rotation of MANO's canonical hand fr
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from reach.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from reach.body.skeleton import (
     JOINT_NAMES,
     POSTURE_FIELDS,
@@ -66,6 +65,7 @@ from reach.body.skeleton import (
     rot_z,
     solve_arms,
 )
+from reach.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from reach.synth import grasps as G
 from reach.synth.people import Subject
 from reach.synth.rooms import Room, box_contains, yaw_matrix
@@ -91,7 +91,7 @@ SIDES = ("left", "right")
 def min_jerk(s) -> np.ndarray:
     """Minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` of ``s`` clipped to [0, 1]."""
     s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
-    return s ** 3 * (10 - 15 * s + 6 * s * s)
+    return s**3 * (10 - 15 * s + 6 * s * s)
 
 
 def _window(tau, D, f0, f1) -> np.ndarray:
@@ -149,7 +149,7 @@ class PathPlanner:
         ys = (np.arange(self.ny) + 0.5) * res
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         self.centres = np.stack([X, Y], -1)
-        free = (X > clearance) & (X < sx - clearance) & (Y > clearance) & (Y < sy - clearance)
+        free = (clearance < X) & (sx - clearance > X) & (clearance < Y) & (sy - clearance > Y)
         self.boxes = [b for b in room.boxes if b.centre[2] - b.size[2] / 2 < 1.2]
         pts = np.concatenate([self.centres, np.full(X.shape + (1,), 0.5)], -1)
         for b in self.boxes:
@@ -160,8 +160,8 @@ class PathPlanner:
         idx = np.arange(self.nx * self.ny).reshape(self.nx, self.ny)
         rows, cols, w = [], [], []
         for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
-            a = idx[max(0, -dx): self.nx - max(0, dx), max(0, -dy): self.ny - max(0, dy)]
-            b = idx[max(0, dx): self.nx - max(0, -dx) or None, max(0, dy): self.ny - max(0, -dy) or None]
+            a = idx[max(0, -dx) : self.nx - max(0, dx), max(0, -dy) : self.ny - max(0, dy)]
+            b = idx[max(0, dx) : self.nx - max(0, -dx) or None, max(0, dy) : self.ny - max(0, -dy) or None]
             fa = free.reshape(-1)[a.reshape(-1)]
             fb = free.reshape(-1)[b.reshape(-1)]
             ok = fa & fb
@@ -188,10 +188,7 @@ class PathPlanner:
 
     def _visible(self, a, b) -> bool:
         n = int(np.ceil(np.linalg.norm(b - a) / (self.res * 0.5))) + 1
-        for s in np.linspace(0, 1, n):
-            if not self.free[self._cell(a + s * (b - a))]:
-                return False
-        return True
+        return all(self.free[self._cell(a + s * (b - a))] for s in np.linspace(0, 1, n))
 
     def path(self, start, goal) -> np.ndarray:
         """Waypoints ``(N, 2)`` from ``start (2,)`` to ``goal (2,)`` (m)."""
@@ -434,8 +431,13 @@ class _Builder:
 
     # ---------------------------------------------------------------- root trajectories
     def _root_const(self, n):
-        return (np.repeat(self.xy[None], n, 0), np.full(n, self.yaw),
-                np.repeat(self.posture[None], n, 0), np.full(n, self.gait), np.zeros(n))
+        return (
+            np.repeat(self.xy[None], n, 0),
+            np.full(n, self.yaw),
+            np.repeat(self.posture[None], n, 0),
+            np.full(n, self.gait),
+            np.zeros(n),
+        )
 
     def _root_blend(self, n, posture=None, yaw=None, xy=None, f=(0.0, 1.0), step=0.0):
         s = (np.arange(n) + 1) / n
@@ -456,8 +458,19 @@ class _Builder:
         return rxy, ryaw, rp, gp, amp
 
     # ---------------------------------------------------------------- phases
-    def phase(self, activity, name, duration, root=None, hands=None, hand_blend=None, grasps=None,
-              grasp_blend=None, grasp_mod=None, contact=None):
+    def phase(
+        self,
+        activity,
+        name,
+        duration,
+        root=None,
+        hands=None,
+        hand_blend=None,
+        grasps=None,
+        grasp_blend=None,
+        grasp_mod=None,
+        contact=None,
+    ):
         n = self._n(duration)
         if root is None:
             root = self._root_const(n)
@@ -471,9 +484,23 @@ class _Builder:
         gb = {s: (grasp_blend or {}).get(s, (0.0, 0.6)) for s in SIDES}
         gm = {s: (grasp_mod or {}).get(s) for s in SIDES}
         con = {s: (contact or {}).get(s, self.contact[s]) for s in SIDES}
-        ph = _Phase(activity=activity, name=name, n=n, root_xy=root[0], yaw=root[1], posture=root[2],
-                    gait_phase=root[3], gait_amp=root[4], hands=new_hands, hand_blend=hb,
-                    grasp=new_grasp, grasp_blend=gb, grasp_mod=gm, contact=con, objects=dict(self.obj))
+        ph = _Phase(
+            activity=activity,
+            name=name,
+            n=n,
+            root_xy=root[0],
+            yaw=root[1],
+            posture=root[2],
+            gait_phase=root[3],
+            gait_amp=root[4],
+            hands=new_hands,
+            hand_blend=hb,
+            grasp=new_grasp,
+            grasp_blend=gb,
+            grasp_mod=gm,
+            contact=con,
+            objects=dict(self.obj),
+        )
         self.phases.append(ph)
         self.n_total += n
         self.hand, self.grasp, self.contact = new_hands, new_grasp, con
@@ -485,19 +512,24 @@ class _Builder:
 
     def world(self, side, grip, R, grasp, diameter=None, swivel=0.3, contact=True):
         off = G.hand_to_world(R, side, G.grip_offset(grasp, self.L, diameter))
-        return _HandSpec("world", wrist=np.asarray(grip, float) - off, R=R, swivel=swivel,
-                         contact_point=np.asarray(grip, float) if contact else None)
+        return _HandSpec(
+            "world",
+            wrist=np.asarray(grip, float) - off,
+            R=R,
+            swivel=swivel,
+            contact_point=np.asarray(grip, float) if contact else None,
+        )
 
     def anchor(self, side, local, distal, volar, anchor="pelvis", swivel=0.3, fn=None):
         R_local = G.hand_rotation(side, np.asarray(distal, float), np.asarray(volar, float))
-        return _HandSpec("anchor", wrist=np.asarray(local, float), R=R_local, anchor=anchor, swivel=swivel,
-                         fn=fn)
+        return _HandSpec("anchor", wrist=np.asarray(local, float), R=R_local, anchor=anchor, swivel=swivel, fn=fn)
 
     def carry(self, side, height=0.10, fwd=0.17, lat=0.10, swivel=0.25):
         s = 1.0 if side == "left" else -1.0
         H = self.H
-        return self.anchor(side, (fwd * H, s * lat * H, height * H), (1.0, -s * 0.25, 0.15), (0, -s, 0.0),
-                           swivel=swivel)
+        return self.anchor(
+            side, (fwd * H, s * lat * H, height * H), (1.0, -s * 0.25, 0.15), (0, -s, 0.0), swivel=swivel
+        )
 
     def on_object(self, side, obj, grip_obj, distal_obj, volar_obj, grasp, diameter=None, swivel=0.3):
         R = G.hand_rotation(side, np.asarray(distal_obj, float), np.asarray(volar_obj, float))
@@ -546,10 +578,12 @@ class _Builder:
             o = st.joint(spec.anchor)[0]
             Rh = rot_z(np.array(yaw))
             w0 = o + Rh @ spec.wrist
-            R, w = self.comfort(side, Rh @ spec.R, w0, w0, Rh @ np.asarray(axis, float), limit, xy, yaw,
-                                posture, spec.swivel)
-            return _HandSpec("anchor", wrist=Rh.T @ (w - o), R=Rh.T @ R, anchor=spec.anchor,
-                             swivel=spec.swivel, fn=spec.fn)
+            R, w = self.comfort(
+                side, Rh @ spec.R, w0, w0, Rh @ np.asarray(axis, float), limit, xy, yaw, posture, spec.swivel
+            )
+            return _HandSpec(
+                "anchor", wrist=Rh.T @ (w - o), R=Rh.T @ R, anchor=spec.anchor, swivel=spec.swivel, fn=spec.fn
+            )
         raise ValueError(spec.mode)
 
     def comfort_path(self, fn, side, axis, limit, xy, yaw, posture, swivel):
@@ -627,8 +661,13 @@ class _Builder:
         Tw = T_place @ _inv(self.obj[name].T_wrist_obj)
         grasp, param = self.grasp[side]
         off = G.grip_offset(grasp, self.L, param if grasp == "power" else None)
-        return _HandSpec("world", wrist=Tw[:3, 3], R=Tw[:3, :3], swivel=swivel,
-                         contact_point=Tw[:3, 3] + G.hand_to_world(Tw[:3, :3], side, off))
+        return _HandSpec(
+            "world",
+            wrist=Tw[:3, 3],
+            R=Tw[:3, :3],
+            swivel=swivel,
+            contact_point=Tw[:3, 3] + G.hand_to_world(Tw[:3, :3], side, off),
+        )
 
     # ---------------------------------------------------------------- body queries
     def trunk_at(self, xy, yaw, postures) -> BodyState:
@@ -642,8 +681,18 @@ class _Builder:
             out |= box_contains(b, pts, 0.04)
         return out
 
-    def solve_reach(self, base_xy, yaw, reqs, kind="bend", shifts=(0.0,), lateral=0.0,
-                    pitch_range=(0.0, 1.0), reach=None, front=None):
+    def solve_reach(
+        self,
+        base_xy,
+        yaw,
+        reqs,
+        kind="bend",
+        shifts=(0.0,),
+        lateral=0.0,
+        pitch_range=(0.0, 1.0),
+        reach=None,
+        front=None,
+    ):
         """Choose root position and posture so that every ``(side, wrist_target)`` in ``reqs``
         is within ``reach`` (default REACH) x arm length of its shoulder and the
         pelvis/chest/head stay out of the furniture. ``shifts``: candidate offsets (m) along the
@@ -657,8 +706,13 @@ class _Builder:
         if kind == "bend":
             Ps = np.stack([posture_bend(self.skel, c) for c in cands])
         elif kind == "kneel":
-            Ps = np.stack([posture_kneel(self.skel, c, sb) for sb in (0.2, 0.45, 0.7, 0.95)
-                           for c in np.linspace(pitch_range[0], pitch_range[1], 8)])
+            Ps = np.stack(
+                [
+                    posture_kneel(self.skel, c, sb)
+                    for sb in (0.2, 0.45, 0.7, 0.95)
+                    for c in np.linspace(pitch_range[0], pitch_range[1], 8)
+                ]
+            )
         elif kind == "stand":
             Ps = posture_stand(self.skel)[None]
         else:
@@ -699,22 +753,25 @@ class _Builder:
         p = posture.copy()
         tp = p[POSTURE_FIELDS["trunk_pitch"]][0]
         p[POSTURE_FIELDS["head_pitch"]] = np.clip(gaze_pitch - tp, -0.6, 0.8)
-        p[POSTURE_FIELDS["head_yaw"]] = np.clip(_wrap(gaze_yaw - yaw - p[POSTURE_FIELDS["trunk_yaw"]][0]),
-                                                -1.0, 1.0)
+        p[POSTURE_FIELDS["head_yaw"]] = np.clip(_wrap(gaze_yaw - yaw - p[POSTURE_FIELDS["trunk_yaw"]][0]), -1.0, 1.0)
         return p
 
     # ---------------------------------------------------------------- locomotion
     def walk_to(self, activity, goal_xy, goal_yaw):
         goal_xy = np.asarray(goal_xy, float)
         for s in SIDES:  # a hand fixed in the world cannot come along
-            if self.hand[s].mode in ("world", "path", "object") and self.obj_carried_by(s) is None:
-                if self.hand[s].mode != "object":
-                    self.phase(activity, "release", self.dur(0.4), hands={s: self.relaxed()},
-                               grasps={s: ("relaxed", None)}, contact={s: False})
+            if self.hand[s].mode in ("world", "path") and self.obj_carried_by(s) is None:
+                self.phase(
+                    activity,
+                    "release",
+                    self.dur(0.4),
+                    hands={s: self.relaxed()},
+                    grasps={s: ("relaxed", None)},
+                    contact={s: False},
+                )
         stand = posture_stand(self.skel)
         if np.abs(self.posture - stand).max() > 1e-6:
-            self.phase(activity, "straighten", self.dur(0.8),
-                       root=lambda n: self._root_blend(n, posture=stand))
+            self.phase(activity, "straighten", self.dur(0.8), root=lambda n: self._root_blend(n, posture=stand))
         P = self.planner.path(self.xy, goal_xy)
         P = _chaikin(P, 2)
         seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
@@ -762,9 +819,16 @@ class _Builder:
         gp = self.gait + 2 * np.pi * s / step
         amp = np.clip(prof, 0, 1)
         post = np.repeat(self.posture[None], n, 0)
-        self.phase(activity, "walk", Dn, root=(xy, yaw, post, gp, amp),
-                   hands={s_: (self.hand[s_] if self.hand[s_].mode in ("anchor", "object", "relaxed")
-                               else self.relaxed()) for s_ in SIDES})
+        self.phase(
+            activity,
+            "walk",
+            Dn,
+            root=(xy, yaw, post, gp, amp),
+            hands={
+                s_: (self.hand[s_] if self.hand[s_].mode in ("anchor", "object", "relaxed") else self.relaxed())
+                for s_ in SIDES
+            },
+        )
         self.xy, self.yaw, self.gait = xy[-1].copy(), float(_wrap(yaw[-1])), float(gp[-1])
         if late_turn:
             self.turn(activity, goal_yaw)
@@ -772,8 +836,9 @@ class _Builder:
     def turn(self, activity, yaw, xy=None):
         """Turn on the spot (small steps) to heading ``yaw``, optionally shuffling to ``xy``."""
         dy = abs(_wrap(yaw - self.yaw))
-        self.phase(activity, "turn", self.dur(0.35 + dy / 1.8),
-                   root=lambda n: self._root_blend(n, yaw=yaw, xy=xy, step=0.25))
+        self.phase(
+            activity, "turn", self.dur(0.35 + dy / 1.8), root=lambda n: self._root_blend(n, yaw=yaw, xy=xy, step=0.25)
+        )
 
     def obj_carried_by(self, side):
         for k, o in self.obj.items():
@@ -783,12 +848,16 @@ class _Builder:
 
     def settle(self, activity, duration=0.8):
         """Straighten up with both hands relaxed (end of an activity)."""
-        hands = {s: self.relaxed() for s in SIDES if self.obj_carried_by(s) is None
-                 and self.hand[s].mode != "object"}
-        self.phase(activity, "settle", self.dur(duration),
-                   root=lambda n: self._root_blend(n, posture=posture_stand(self.skel)),
-                   hands=hands, grasps={s: ("relaxed", None) for s in hands},
-                   contact={s: False for s in hands})
+        hands = {s: self.relaxed() for s in SIDES if self.obj_carried_by(s) is None and self.hand[s].mode != "object"}
+        self.phase(
+            activity,
+            "settle",
+            self.dur(duration),
+            root=lambda n: self._root_blend(n, posture=posture_stand(self.skel)),
+            hands=hands,
+            grasps={s: ("relaxed", None) for s in hands},
+            contact={s: False for s in hands},
+        )
 
     # ---------------------------------------------------------------- helpers
     def free_prop(self, kind, exclude=()):
@@ -827,20 +896,41 @@ def _act_take_book(b: _Builder) -> bool:
     sgn = 1.0 if dom == "right" else -1.0
     base = cb[:2] + front[:2] * 0.62
     for _ in range(2):  # reach, then turn the hand about the palm normal to suit the forearm
-        xy, post, _ = b.solve_reach(base, yaw, [(dom, spec.wrist)], kind="bend",
-                                    shifts=np.linspace(0, 0.3, 7), lateral=sgn * 0.14)
+        xy, post, _ = b.solve_reach(
+            base, yaw, [(dom, spec.wrist)], kind="bend", shifts=np.linspace(0, 0.3, 7), lateral=sgn * 0.14
+        )
         spec = b.comfort_spec(spec, dom, Rb[:, 0], 0.9, xy, yaw, post)
     post = b.look(post, xy, yaw, grip)
     b.walk_to(A, xy, yaw)
-    b.phase(A, "reach_book", b.dur(1.1), root=lambda n: b._root_blend(n, posture=post, f=(0.0, 0.8)),
-            hands={dom: spec}, grasps={dom: ("open", None)}, grasp_blend={dom: (0.3, 0.9)}, contact={dom: False})
-    b.phase(A, "grasp_book", b.dur(0.5), hands={dom: spec}, hand_blend={dom: (0, 0)},
-            grasps={dom: ("precision", None)}, grasp_blend={dom: (0.0, 0.6)}, contact={dom: True})
+    b.phase(
+        A,
+        "reach_book",
+        b.dur(1.1),
+        root=lambda n: b._root_blend(n, posture=post, f=(0.0, 0.8)),
+        hands={dom: spec},
+        grasps={dom: ("open", None)},
+        grasp_blend={dom: (0.3, 0.9)},
+        contact={dom: False},
+    )
+    b.phase(
+        A,
+        "grasp_book",
+        b.dur(0.5),
+        hands={dom: spec},
+        hand_blend={dom: (0, 0)},
+        grasps={dom: ("precision", None)},
+        grasp_blend={dom: (0.0, 0.6)},
+        contact={dom: True},
+    )
     b.attach(name, dom, spec)
     carry = b.carry(dom, height=0.11, fwd=0.17, lat=0.10)
-    b.phase(A, "pull_book", b.dur(1.0), root=lambda n: b._root_blend(n, posture=posture_stand(b.skel),
-                                                                      f=(0.2, 1.0)),
-            hands={dom: carry})
+    b.phase(
+        A,
+        "pull_book",
+        b.dur(1.0),
+        root=lambda n: b._root_blend(n, posture=posture_stand(b.skel), f=(0.2, 1.0)),
+        hands={dom: carry},
+    )
     # walk to the sofa
     sofa = b.room.of_kind("sofa")[0]
     seats = [t for t in sofa.targets.values() if t.kind == "seat"]
@@ -869,8 +959,9 @@ def _act_take_book(b: _Builder) -> bool:
     Rh_r = rot_z(np.array(b.yaw))
     o_r = st_r.joint("chest")[0]
     cb_w = o_r + Rh_r @ Tb_read[:3, 3]
-    Rw_, ww_ = b.comfort(dom, Rh_r @ read_pose.R, o_r + Rh_r @ read_pose.wrist, cb_w, Rh_r @ xb, 1.0,
-                         b.xy, b.yaw, sit_read, 0.1)
+    Rw_, ww_ = b.comfort(
+        dom, Rh_r @ read_pose.R, o_r + Rh_r @ read_pose.wrist, cb_w, Rh_r @ xb, 1.0, b.xy, b.yaw, sit_read, 0.1
+    )
     read_pose = _HandSpec("anchor", wrist=Rh_r.T @ (ww_ - o_r), R=Rh_r.T @ Rw_, anchor="chest", swivel=0.1)
     bd = size[1]
     grip_o = np.array([0.0, -bd / 2 + 0.025, 0.0])  # the fore-edge, gripped by the other hand
@@ -878,13 +969,30 @@ def _act_take_book(b: _Builder) -> bool:
     T_dom = _T(Rh_r @ read_pose.R, st_r.joint("chest")[0] + Rh_r @ read_pose.wrist)
     T_book = T_dom @ b.obj[name].T_wrist_obj
     Tw = T_book @ other.T_obj_wrist
-    Rn_, wn_ = b.comfort(non, Tw[:3, :3], Tw[:3, 3], T_book[:3, :3] @ grip_o + T_book[:3, 3],
-                         T_book[:3, 1], 1.3, b.xy, b.yaw, sit_read, 0.1)
+    Rn_, wn_ = b.comfort(
+        non,
+        Tw[:3, :3],
+        Tw[:3, 3],
+        T_book[:3, :3] @ grip_o + T_book[:3, 3],
+        T_book[:3, 1],
+        1.3,
+        b.xy,
+        b.yaw,
+        sit_read,
+        0.1,
+    )
     other = _HandSpec("object", obj=name, T_obj_wrist=_inv(T_book) @ _T(Rn_, wn_), swivel=0.1)
-    b.phase(A, "open_book", b.dur(1.2), root=lambda n: b._root_blend(n, posture=sit_read),
-            hands={dom: read_pose, non: other}, hand_blend={non: (0.15, 1.0)},
-            grasps={dom: ("book", None), non: ("book", None)}, grasp_blend={non: (0.4, 1.0), dom: (0.2, 0.8)},
-            contact={non: False})
+    b.phase(
+        A,
+        "open_book",
+        b.dur(1.2),
+        root=lambda n: b._root_blend(n, posture=sit_read),
+        hands={dom: read_pose, non: other},
+        hand_blend={non: (0.15, 1.0)},
+        grasps={dom: ("book", None), non: ("book", None)},
+        grasp_blend={non: (0.4, 1.0), dom: (0.2, 0.8)},
+        contact={non: False},
+    )
     amp = np.array([0.012, 0.01, 0.015]) * H / 1.7
     freq = b.rng.uniform(0.15, 0.3, 3)
     ph0 = b.rng.uniform(0, 2 * np.pi, 3)
@@ -894,13 +1002,26 @@ def _act_take_book(b: _Builder) -> bool:
         return base_local + amp * np.sin(2 * np.pi * freq * tau[:, None] + ph0)
 
     read_sway = _HandSpec("anchor", wrist=base_local, R=read_pose.R, anchor="chest", swivel=0.1, fn=sway)
-    b.phase(A, "read", b.dur(float(b.rng.uniform(5.0, 9.0)), 0.05), hands={dom: read_sway},
-            hand_blend={dom: (0, 0)}, contact={non: True})
+    b.phase(
+        A,
+        "read",
+        b.dur(float(b.rng.uniform(5.0, 9.0)), 0.05),
+        hands={dom: read_sway},
+        hand_blend={dom: (0, 0)},
+        contact={non: True},
+    )
     s_n = 1.0 if non == "left" else -1.0
     lap = b.anchor(non, (0.15 * H, s_n * 0.075 * H, 0.035 * H), (1.0, 0, -0.2), (0, 0, -1.0), swivel=0.1)
     lap = b.comfort_spec(lap, non, (0, 0, -1.0), 1.0, b.xy, b.yaw, sit)
-    b.phase(A, "close_book", b.dur(0.9), hands={non: lap}, grasps={non: ("relaxed", None)},
-            grasp_blend={non: (0.0, 0.5)}, contact={non: False})
+    b.phase(
+        A,
+        "close_book",
+        b.dur(0.9),
+        hands={non: lap},
+        grasps={non: ("relaxed", None)},
+        grasp_blend={non: (0.0, 0.5)},
+        contact={non: False},
+    )
     # put the book on the seat beside, lying flat (cover down), turned to suit the wrist
     side_dir = np.array([-np.sin(seat.yaw), np.cos(seat.yaw)]) * s_d
     lean = sit.copy()
@@ -909,8 +1030,11 @@ def _act_take_book(b: _Builder) -> bool:
     best = None
     spots = [np.r_[seat.position[:2] + side_dir * lat, seat.position[2]] for lat in (0.3, 0.38, 0.46)]
     for bx in sofa.boxes:  # the armrest on the dominant side, if there is one
-        if "_arm_" in bx.name and np.dot(bx.centre[:2] - seat.position[:2], side_dir) > 0 \
-                and np.linalg.norm(bx.centre[:2] - seat.position[:2]) < 0.7:
+        if (
+            "_arm_" in bx.name
+            and np.dot(bx.centre[:2] - seat.position[:2], side_dir) > 0
+            and np.linalg.norm(bx.centre[:2] - seat.position[:2]) < 0.7
+        ):
             spots.append(np.r_[bx.centre[:2] + 0.05 * fwd, bx.centre[2] + bx.size[2] / 2])
     for p0 in spots:
         for flip in (1.0, -1.0):  # book x (cover normal) up or down
@@ -922,13 +1046,31 @@ def _act_take_book(b: _Builder) -> bool:
             if best is None or cost < best[0]:
                 best = (cost, sp, Tp)
     _, place, Tp = best
-    b.phase(A, "place_book", b.dur(1.1), root=lambda n: b._root_blend(n, posture=lean), hands={dom: place},
-            contact={dom: True})
+    b.phase(
+        A,
+        "place_book",
+        b.dur(1.1),
+        root=lambda n: b._root_blend(n, posture=lean),
+        hands={dom: place},
+        contact={dom: True},
+    )
     b.detach(name, Tp)
-    b.phase(A, "release_book", b.dur(0.5), hands={dom: b.relaxed()}, grasps={dom: ("relaxed", None)},
-            contact={dom: False}, root=lambda n: b._root_blend(n, posture=sit))
-    b.phase(A, "stand_up", b.dur(1.5), root=lambda n: b._root_blend(n, posture=posture_stand(b.skel)),
-            hands={non: b.relaxed()})
+    b.phase(
+        A,
+        "release_book",
+        b.dur(0.5),
+        hands={dom: b.relaxed()},
+        grasps={dom: ("relaxed", None)},
+        contact={dom: False},
+        root=lambda n: b._root_blend(n, posture=sit),
+    )
+    b.phase(
+        A,
+        "stand_up",
+        b.dur(1.5),
+        root=lambda n: b._root_blend(n, posture=posture_stand(b.skel)),
+        hands={non: b.relaxed()},
+    )
     return True
 
 
@@ -995,20 +1137,35 @@ def _act_wipe(b: _Builder) -> bool:
     for it in range(2):
         wr, _, _ = wipe_fn(samples)
         reqs = [(dom, w) for w in wr] + [(non, rest.wrist), (dom, grasp_spec.wrist)]
-        xy, post, _ = b.solve_reach(base, yaw, reqs, kind="bend", shifts=np.linspace(0, 0.12, 4),
-                                    pitch_range=(0.0, 0.7))
+        xy, post, _ = b.solve_reach(
+            base, yaw, reqs, kind="bend", shifts=np.linspace(0, 0.12, 4), pitch_range=(0.0, 0.7)
+        )
         if it == 0:  # turn both flat hands about the vertical to suit the forearms
             grasp_spec = b.comfort_spec(grasp_spec, dom, up, 0.8, xy, yaw, post)
             Rflat = grasp_spec.R
             rest = b.comfort_spec(rest, non, up, 0.8, xy, yaw, post)
     post = b.look(post, xy, yaw, centre0)
     b.walk_to(A, xy, yaw)
-    b.phase(A, "reach_cloth", b.dur(1.0), root=lambda n: b._root_blend(n, posture=post, f=(0, 0.8)),
-            hands={dom: grasp_spec, non: rest}, hand_blend={non: (0.2, 1.0)},
-            grasps={dom: ("open", None), non: ("flat", None)}, grasp_blend={dom: (0.3, 0.9), non: (0.4, 1.0)},
-            contact={dom: False, non: False})
-    b.phase(A, "grasp_cloth", b.dur(0.4), hand_blend={dom: (0, 0), non: (0, 0)},
-            grasps={dom: ("flat", None)}, grasp_blend={dom: (0.0, 0.7)}, contact={dom: True, non: True})
+    b.phase(
+        A,
+        "reach_cloth",
+        b.dur(1.0),
+        root=lambda n: b._root_blend(n, posture=post, f=(0, 0.8)),
+        hands={dom: grasp_spec, non: rest},
+        hand_blend={non: (0.2, 1.0)},
+        grasps={dom: ("open", None), non: ("flat", None)},
+        grasp_blend={dom: (0.3, 0.9), non: (0.4, 1.0)},
+        contact={dom: False, non: False},
+    )
+    b.phase(
+        A,
+        "grasp_cloth",
+        b.dur(0.4),
+        hand_blend={dom: (0, 0), non: (0, 0)},
+        grasps={dom: ("flat", None)},
+        grasp_blend={dom: (0.0, 0.7)},
+        contact={dom: True, non: True},
+    )
     b.attach("cloth", dom, grasp_spec)
     wipe = _HandSpec("path", fn=wipe_fn, swivel=0.5)
     b.phase(A, "wipe", duration, hands={dom: wipe}, hand_blend={dom: (0, 0)})
@@ -1016,8 +1173,7 @@ def _act_wipe(b: _Builder) -> bool:
     end_spec = _HandSpec("world", wrist=w_end[0], R=R_end[0])
     b.detach("cloth", b.held_pose("cloth", end_spec))
     lift = _HandSpec("world", wrist=w_end[0] + np.array([0, 0, 0.08]), R=R_end[0], swivel=0.4)
-    b.phase(A, "release_cloth", b.dur(0.6), hands={dom: lift}, grasps={dom: ("relaxed", None)},
-            contact={dom: False})
+    b.phase(A, "release_cloth", b.dur(0.6), hands={dom: lift}, grasps={dom: ("relaxed", None)}, contact={dom: False})
     b.settle(A, 1.0)
     return True
 
@@ -1034,8 +1190,12 @@ def _act_channel(b: _Builder) -> bool:
     # stand at one of the table's four sides, the free one nearest to the person
     Rt = yaw_matrix(table.yaw)
     cands = []
-    for lx, ly, d in ((1, 0, table.size[0] / 2), (-1, 0, table.size[0] / 2), (0, 1, table.size[1] / 2),
-                      (0, -1, table.size[1] / 2)):
+    for lx, ly, d in (
+        (1, 0, table.size[0] / 2),
+        (-1, 0, table.size[0] / 2),
+        (0, 1, table.size[1] / 2),
+        (0, -1, table.size[1] / 2),
+    ):
         n = Rt @ np.array([lx, ly, 0.0])
         p = table.centre[:2] + n[:2] * (d + 0.45)
         if b.planner.is_free(p) or b.planner.is_free(p + n[:2] * 0.15):
@@ -1052,23 +1212,49 @@ def _act_channel(b: _Builder) -> bool:
     grip = cr + np.array([0, 0, 0.011])
     spec = b.world(dom, grip, Rh, "remote", swivel=0.35)
     for it in range(2):
-        xy, post, _ = b.solve_reach(p0, yaw, [(dom, spec.wrist)], kind="bend", shifts=np.linspace(0, 0.4, 9),
-                                    lateral=(0.12 if dom == "right" else -0.12))
+        xy, post, _ = b.solve_reach(
+            p0,
+            yaw,
+            [(dom, spec.wrist)],
+            kind="bend",
+            shifts=np.linspace(0, 0.4, 9),
+            lateral=(0.12 if dom == "right" else -0.12),
+        )
         if it == 0:
             spec = b.comfort_spec(spec, dom, np.array([0, 0, 1.0]), 0.6, xy, yaw, post)
     post = b.look(post, xy, yaw, grip)
     b.walk_to(A, xy, yaw)
-    b.phase(A, "reach_remote", b.dur(1.2), root=lambda n: b._root_blend(n, posture=post, f=(0, 0.85)),
-            hands={dom: spec}, grasps={dom: ("open", None)}, grasp_blend={dom: (0.3, 0.9)}, contact={dom: False})
-    b.phase(A, "grasp_remote", b.dur(0.45), hand_blend={dom: (0, 0)}, grasps={dom: ("remote", 0.0)},
-            grasp_blend={dom: (0.0, 0.6)}, contact={dom: True})
+    b.phase(
+        A,
+        "reach_remote",
+        b.dur(1.2),
+        root=lambda n: b._root_blend(n, posture=post, f=(0, 0.85)),
+        hands={dom: spec},
+        grasps={dom: ("open", None)},
+        grasp_blend={dom: (0.3, 0.9)},
+        contact={dom: False},
+    )
+    b.phase(
+        A,
+        "grasp_remote",
+        b.dur(0.45),
+        hand_blend={dom: (0, 0)},
+        grasps={dom: ("remote", 0.0)},
+        grasp_blend={dom: (0.0, 0.6)},
+        contact={dom: True},
+    )
     b.attach("remote", dom, spec)
     hold = b.carry(dom, height=0.14, fwd=0.16, lat=0.09)
-    b.phase(A, "lift_remote", b.dur(1.0), root=lambda n: b._root_blend(n, posture=posture_stand(b.skel)),
-            hands={dom: hold})
+    b.phase(
+        A, "lift_remote", b.dur(1.0), root=lambda n: b._root_blend(n, posture=posture_stand(b.skel)), hands={dom: hold}
+    )
     tv_yaw = b.heading_to(b.xy, tv.position)
-    b.phase(A, "turn_to_tv", b.dur(0.35 + abs(_wrap(tv_yaw - b.yaw)) / 1.8),
-            root=lambda n: b._root_blend(n, yaw=tv_yaw, step=0.25))
+    b.phase(
+        A,
+        "turn_to_tv",
+        b.dur(0.35 + abs(_wrap(tv_yaw - b.yaw)) / 1.8),
+        root=lambda n: b._root_blend(n, yaw=tv_yaw, step=0.25),
+    )
     st = b.trunk_at(b.xy, b.yaw, b.posture)
     sh = st.joint(f"{dom[0]}_shoulder")[0]
     aim = _unit(tv.position - sh)
@@ -1091,29 +1277,46 @@ def _act_channel(b: _Builder) -> bool:
         return bump[:, None, None] * delta
 
     b.phase(A, "press", per * n_press + b.dur(0.4), hand_blend={dom: (0, 0)}, grasp_mod={dom: press})
-    b.phase(A, "lower_remote", b.dur(0.8), hands={dom: hold},
-            root=lambda n: b._root_blend(n, posture=posture_stand(b.skel)))
+    b.phase(
+        A, "lower_remote", b.dur(0.8), hands={dom: hold}, root=lambda n: b._root_blend(n, posture=posture_stand(b.skel))
+    )
     back_yaw = b.heading_to(b.xy, cr)
-    b.phase(A, "turn_back", b.dur(0.35 + abs(_wrap(back_yaw - b.yaw)) / 1.8),
-            root=lambda n: b._root_blend(n, yaw=back_yaw, step=0.25))
+    b.phase(
+        A,
+        "turn_back",
+        b.dur(0.35 + abs(_wrap(back_yaw - b.yaw)) / 1.8),
+        root=lambda n: b._root_blend(n, yaw=back_yaw, step=0.25),
+    )
     put = b.place_spec("remote", dom, Tr, swivel=0.35)
     _, post2, _ = b.solve_reach(b.xy, b.yaw, [(dom, put.wrist)], kind="bend")
     put, Tr = b.comfort_place("remote", dom, Tr, b.xy, b.yaw, post2, swivel=0.35, limit=0.6)
     _, post2, _ = b.solve_reach(b.xy, b.yaw, [(dom, put.wrist)], kind="bend")
     post2 = b.look(post2, b.xy, b.yaw, cr)
-    b.phase(A, "put_remote", b.dur(1.2), root=lambda n: b._root_blend(n, posture=post2, f=(0, 0.85)),
-            hands={dom: put}, contact={dom: True})
+    b.phase(
+        A,
+        "put_remote",
+        b.dur(1.2),
+        root=lambda n: b._root_blend(n, posture=post2, f=(0, 0.85)),
+        hands={dom: put},
+        contact={dom: True},
+    )
     b.detach("remote", Tr)
-    b.phase(A, "release_remote", b.dur(0.4), grasps={dom: ("open", None)}, grasp_blend={dom: (0, 0.8)},
-            contact={dom: False}, hands={dom: _HandSpec("world", wrist=put.wrist + [0, 0, 0.05], R=put.R,
-                                                         swivel=0.35)})
+    b.phase(
+        A,
+        "release_remote",
+        b.dur(0.4),
+        grasps={dom: ("open", None)},
+        grasp_blend={dom: (0, 0.8)},
+        contact={dom: False},
+        hands={dom: _HandSpec("world", wrist=put.wrist + [0, 0, 0.05], R=put.R, swivel=0.35)},
+    )
     b.settle(A, 1.0)
     return True
 
 
 def _act_fold(b: _Builder) -> bool:
     A = "fold_clothes"
-    bases = [n for n in b.free_prop("garment")]
+    bases = list(b.free_prop("garment"))
     if not bases:
         return False
     name = bases[int(b.rng.integers(len(bases)))]
@@ -1157,6 +1360,7 @@ def _act_fold(b: _Builder) -> bool:
             R = _rot_axis(xg, -0.55 * a) @ R0[side]
             off = G.hand_to_world(R, side, G.grip_offset("pinch", b.L))
             return p - off, R, p
+
         return fn
 
     samples = np.linspace(0, dur_fold, 9)
@@ -1169,22 +1373,40 @@ def _act_fold(b: _Builder) -> bool:
         for s in SIDES:
             w, _, _ = fns[s](samples)
             reqs += [(s, x) for x in w]
-        xy, post, _ = b.solve_reach(base, yaw, reqs, kind="kneel", shifts=np.linspace(-0.1, 0.3, 9),
-                                    pitch_range=(0.7, 1.55), reach=0.97)
+        xy, post, _ = b.solve_reach(
+            base, yaw, reqs, kind="kneel", shifts=np.linspace(-0.1, 0.3, 9), pitch_range=(0.7, 1.55), reach=0.97
+        )
         # the pinching hands may turn about the vertical and pitch about the edge line
-        fns = {s: b.comfort_path(b.comfort_path(raw[s], s, up, 0.7, xy, yaw, post, 0.6), s, xg, 1.2,
-                                 xy, yaw, post, 0.6) for s in SIDES}
+        fns = {
+            s: b.comfort_path(b.comfort_path(raw[s], s, up, 0.7, xy, yaw, post, 0.6), s, xg, 1.2, xy, yaw, post, 0.6)
+            for s in SIDES
+        }
     start = {s: fns[s](np.array([0.0])) for s in SIDES}
-    grab = {s: _HandSpec("world", wrist=start[s][0][0], R=start[s][1][0], swivel=0.6,
-                         contact_point=start[s][2][0]) for s in SIDES}
+    grab = {
+        s: _HandSpec("world", wrist=start[s][0][0], R=start[s][1][0], swivel=0.6, contact_point=start[s][2][0])
+        for s in SIDES
+    }
     post = b.look(post, xy, yaw, fold_c)
     b.walk_to(A, xy, yaw)
     b.phase(A, "kneel_down", b.dur(1.8), root=lambda n: b._root_blend(n, posture=post))
-    b.phase(A, "reach_garment", b.dur(1.0), hands=dict(grab), grasps={s: ("open", None) for s in SIDES},
-            grasp_blend={s: (0.3, 0.9) for s in SIDES}, contact={s: False for s in SIDES})
-    b.phase(A, "pinch_edge", b.dur(0.4), hand_blend={s: (0, 0) for s in SIDES},
-            grasps={s: ("pinch", None) for s in SIDES}, grasp_blend={s: (0, 0.7) for s in SIDES},
-            contact={s: True for s in SIDES})
+    b.phase(
+        A,
+        "reach_garment",
+        b.dur(1.0),
+        hands=dict(grab),
+        grasps={s: ("open", None) for s in SIDES},
+        grasp_blend={s: (0.3, 0.9) for s in SIDES},
+        contact={s: False for s in SIDES},
+    )
+    b.phase(
+        A,
+        "pinch_edge",
+        b.dur(0.4),
+        hand_blend={s: (0, 0) for s in SIDES},
+        grasps={s: ("pinch", None) for s in SIDES},
+        grasp_blend={s: (0, 0.7) for s in SIDES},
+        contact={s: True for s in SIDES},
+    )
     fold_specs = {s: _HandSpec("path", fn=fns[s], swivel=0.6) for s in SIDES}
     b.obj[flap] = _ObjSpec("path", fn=lambda tau: flap_pose(alpha_of(tau)))
     b.phase(A, "fold", dur_fold, hands=fold_specs, hand_blend={s: (0, 0) for s in SIDES})
@@ -1193,8 +1415,21 @@ def _act_fold(b: _Builder) -> bool:
     b.prop_pose[flap] = Tflap_end
     # smooth the folded garment with flat hands
     top_z = fold_c[2] + 1.5 * th + 0.002
-    Rfl = {s: b.comfort(s, G.hand_rotation(s, fwd, [0, 0, -1.0]), fold_c + [0, 0, 0.05], fold_c,
-                        np.array([0, 0, 1.0]), 0.8, b.xy, b.yaw, b.posture, 0.6)[0] for s in SIDES}
+    Rfl = {
+        s: b.comfort(
+            s,
+            G.hand_rotation(s, fwd, [0, 0, -1.0]),
+            fold_c + [0, 0, 0.05],
+            fold_c,
+            np.array([0, 0, 1.0]),
+            0.8,
+            b.xy,
+            b.yaw,
+            b.posture,
+            0.6,
+        )[0]
+        for s in SIDES
+    }
     cen = fold_c + fwd * (Dh / 2)
 
     def smooth_fn(side, sx):
@@ -1205,17 +1440,33 @@ def _act_fold(b: _Builder) -> bool:
             R = np.repeat(Rfl[side][None], len(tau), 0)
             off = G.hand_to_world(R, side, G.grip_offset("flat", b.L))
             return p - off, R, p
+
         return fn
 
     sm = {s: _HandSpec("path", fn=smooth_fn(s, sx), swivel=0.6) for s, sx in ((dom, sx_dom), (non, -sx_dom))}
     smooth_start = {s: sm[s].fn(np.array([0.0])) for s in SIDES}
-    pre = {s: _HandSpec("world", wrist=smooth_start[s][0][0] + [0, 0, 0.03], R=smooth_start[s][1][0],
-                        swivel=0.6) for s in SIDES}
+    pre = {
+        s: _HandSpec("world", wrist=smooth_start[s][0][0] + [0, 0, 0.03], R=smooth_start[s][1][0], swivel=0.6)
+        for s in SIDES
+    }
     b.obj[flap] = _ObjSpec("hold_last")
-    b.phase(A, "release_edge", b.dur(0.6), hands=pre, grasps={s: ("flat", None) for s in SIDES},
-            grasp_blend={s: (0, 0.8) for s in SIDES}, contact={s: False for s in SIDES})
-    b.phase(A, "smooth", b.dur(1.8, 0.05), hands=sm, hand_blend={s: (0, 0.15) for s in SIDES},
-            contact={s: True for s in SIDES})
+    b.phase(
+        A,
+        "release_edge",
+        b.dur(0.6),
+        hands=pre,
+        grasps={s: ("flat", None) for s in SIDES},
+        grasp_blend={s: (0, 0.8) for s in SIDES},
+        contact={s: False for s in SIDES},
+    )
+    b.phase(
+        A,
+        "smooth",
+        b.dur(1.8, 0.05),
+        hands=sm,
+        hand_blend={s: (0, 0.15) for s in SIDES},
+        contact={s: True for s in SIDES},
+    )
     # pick up the folded stack by its near (fold-line) corners
     pick = {}
     for side, sx in ((dom, sx_dom), (non, -sx_dom)):
@@ -1224,8 +1475,15 @@ def _act_fold(b: _Builder) -> bool:
         pk = b.world(side, p, R0[side], "pinch", swivel=0.6)
         pk = b.comfort_spec(pk, side, up, 0.7, b.xy, b.yaw, b.posture)
         pick[side] = b.comfort_spec(pk, side, xg, 1.2, b.xy, b.yaw, b.posture)
-    b.phase(A, "grasp_garment", b.dur(0.8), hands=pick, grasps={s: ("pinch", None) for s in SIDES},
-            grasp_blend={s: (0.3, 1.0) for s in SIDES}, contact={s: False for s in SIDES})
+    b.phase(
+        A,
+        "grasp_garment",
+        b.dur(0.8),
+        hands=pick,
+        grasps={s: ("pinch", None) for s in SIDES},
+        grasp_blend={s: (0.3, 1.0) for s in SIDES},
+        contact={s: False for s in SIDES},
+    )
     b.phase(A, "hold_garment", b.dur(0.3), hand_blend={s: (0, 0) for s in SIDES}, contact={s: True for s in SIDES})
     b.attach(name, dom, pick[dom])
     b.attach(flap, dom, pick[dom])
@@ -1233,8 +1491,14 @@ def _act_fold(b: _Builder) -> bool:
     non_rel = _inv(T_base) @ _T(pick[non].R, pick[non].wrist)
     follow = _HandSpec("object", obj=name, T_obj_wrist=non_rel, swivel=0.4)
     carry = b.anchor(dom, (0.2 * b.H, s_d * 0.08 * b.H, 0.12 * b.H), (1.0, 0.0, -0.6), (0, 0, -1.0), swivel=0.4)
-    b.phase(A, "stand_up", b.dur(1.8), root=lambda n: b._root_blend(n, posture=posture_stand(b.skel)),
-            hands={dom: carry, non: follow}, hand_blend={non: (0, 0)})
+    b.phase(
+        A,
+        "stand_up",
+        b.dur(1.8),
+        root=lambda n: b._root_blend(n, posture=posture_stand(b.skel)),
+        hands={dom: carry, non: follow},
+        hand_blend={non: (0, 0)},
+    )
     # put it into the wardrobe
     ward = b.room.of_kind("wardrobe")[0]
     shelf = ward.targets["shelf"]
@@ -1247,8 +1511,14 @@ def _act_fold(b: _Builder) -> bool:
     T_place_flap = T_place_base @ (_inv(T_base) @ b.prop_pose[flap])
     non_target = T_place_base @ non_rel
     base_xy = shelf.position[:2] + shelf.normal[:2] * 0.55
-    xy2, post2, _ = b.solve_reach(base_xy, wyaw, [(dom, place.wrist), (non, non_target[:3, 3])], kind="bend",
-                                  shifts=np.linspace(0, 0.3, 7), pitch_range=(0.0, 0.5))
+    xy2, post2, _ = b.solve_reach(
+        base_xy,
+        wyaw,
+        [(dom, place.wrist), (non, non_target[:3, 3])],
+        kind="bend",
+        shifts=np.linspace(0, 0.3, 7),
+        pitch_range=(0.0, 0.5),
+    )
     # the supporting hand may turn about the vertical through its pinch point
     nspec = _HandSpec("world", wrist=non_target[:3, 3], R=non_target[:3, :3], swivel=0.4)
     n_grip = nspec.wrist + G.hand_to_world(nspec.R, non, G.grip_offset("pinch", b.L))
@@ -1257,14 +1527,29 @@ def _act_fold(b: _Builder) -> bool:
     follow2 = _HandSpec("object", obj=name, T_obj_wrist=_inv(T_place_base) @ non_target, swivel=0.4)
     post2 = b.look(post2, xy2, wyaw, shelf.position)
     b.walk_to(A, xy2, wyaw)
-    b.phase(A, "place_garment", b.dur(1.3), root=lambda n: b._root_blend(n, posture=post2, f=(0, 0.8)),
-            hands={dom: place, non: follow2}, contact={dom: True})
+    b.phase(
+        A,
+        "place_garment",
+        b.dur(1.3),
+        root=lambda n: b._root_blend(n, posture=post2, f=(0, 0.8)),
+        hands={dom: place, non: follow2},
+        contact={dom: True},
+    )
     b.detach(name, T_place_base)
     b.detach(flap, T_place_flap)
-    up = {dom: _HandSpec("world", wrist=place.wrist + [0, 0, 0.06], R=place.R, swivel=0.4),
-          non: _HandSpec("world", wrist=non_target[:3, 3] + [0, 0, 0.06], R=non_target[:3, :3], swivel=0.4)}
-    b.phase(A, "release_garment", b.dur(0.5), hands=up, hand_blend={s: (0, 1) for s in SIDES},
-            grasps={s: ("open", None) for s in SIDES}, contact={s: False for s in SIDES})
+    up = {
+        dom: _HandSpec("world", wrist=place.wrist + [0, 0, 0.06], R=place.R, swivel=0.4),
+        non: _HandSpec("world", wrist=non_target[:3, 3] + [0, 0, 0.06], R=non_target[:3, :3], swivel=0.4),
+    }
+    b.phase(
+        A,
+        "release_garment",
+        b.dur(0.5),
+        hands=up,
+        hand_blend={s: (0, 1) for s in SIDES},
+        grasps={s: ("open", None) for s in SIDES},
+        contact={s: False for s in SIDES},
+    )
     b.settle(A, 1.0)
     return True
 
@@ -1310,12 +1595,14 @@ def _act_fridge(b: _Builder) -> bool:
 
     def grip_path(p0, R0, diameter, ta, tb, D):
         """Hand holding a door point ``p0`` (closed-door world coords) while it turns."""
+
         def fn(tau):
             th = ta + (tb - ta) * min_jerk(tau / D)
             M = hinge_T(th)
             cp = M[:, :3, :3] @ p0 + M[:, :3, 3]
             R = _rot_axis(axis, th) @ R0
             return cp - G.hand_to_world(R, hand_h, G.grip_offset("power", b.L, diameter)), R, cp
+
         return fn
 
     # 1. stand back a little, pull the handle
@@ -1327,57 +1614,111 @@ def _act_fridge(b: _Builder) -> bool:
     for _ in range(2):
         wr, _, _ = pull(1.0)(np.linspace(0, 1, 7))
         for lat in (0.15, 0.25, 0.05, 0.35):
-            xyA, postA, ok = b.solve_reach(base, yaw, [(hand_h, w) for w in wr], kind="bend",
-                                           shifts=np.linspace(-0.15, 0.3, 10), lateral=lat,
-                                           pitch_range=(0.0, 0.5), front=0.05)
+            xyA, postA, ok = b.solve_reach(
+                base,
+                yaw,
+                [(hand_h, w) for w in wr],
+                kind="bend",
+                shifts=np.linspace(-0.15, 0.3, 10),
+                lateral=lat,
+                pitch_range=(0.0, 0.5),
+                front=0.05,
+            )
             if ok:
                 break
         pull = (lambda xy_, p_: lambda D: b.comfort_path(raw_pull(D), hand_h, up, 1.0, xy_, yaw, p_, 0.35))(xyA, postA)
     w0, R0, c0 = pull(1.0)(np.array([0.0]))
     grasp0 = _HandSpec("world", wrist=w0[0], R=R0[0], swivel=0.35, contact_point=c0[0])
     b.walk_to(A, xyA, yaw)
-    b.phase(A, "reach_handle", b.dur(1.0), root=lambda n: b._root_blend(n, posture=b.look(postA, xyA, yaw, grip0),
-                                                                         f=(0, 0.8)),
-            hands={hand_h: grasp0}, grasps={hand_h: ("open", None)}, grasp_blend={hand_h: (0.3, 0.9)},
-            contact={hand_h: False})
-    b.phase(A, "grasp_handle", b.dur(0.4), hand_blend={hand_h: (0, 0)}, grasps={hand_h: ("power", 0.024)},
-            grasp_blend={hand_h: (0, 0.7)}, contact={hand_h: True})
+    b.phase(
+        A,
+        "reach_handle",
+        b.dur(1.0),
+        root=lambda n: b._root_blend(n, posture=b.look(postA, xyA, yaw, grip0), f=(0, 0.8)),
+        hands={hand_h: grasp0},
+        grasps={hand_h: ("open", None)},
+        grasp_blend={hand_h: (0.3, 0.9)},
+        contact={hand_h: False},
+    )
+    b.phase(
+        A,
+        "grasp_handle",
+        b.dur(0.4),
+        hand_blend={hand_h: (0, 0)},
+        grasps={hand_h: ("power", 0.024)},
+        grasp_blend={hand_h: (0, 0.7)},
+        contact={hand_h: True},
+    )
     dur = b.dur(0.9)
     set_door(lambda T0: door_obj(0.0, th_pull, dur, T0))
-    b.phase(A, "open_door", dur, hands={hand_h: _HandSpec("path", fn=pull(dur), swivel=0.35)},
-            hand_blend={hand_h: (0, 0)})
+    b.phase(
+        A, "open_door", dur, hands={hand_h: _HandSpec("path", fn=pull(dur), swivel=0.35)}, hand_blend={hand_h: (0, 0)}
+    )
     dur = b.dur(0.8)
     set_door(lambda T0: door_obj(th_pull, th_full, dur, T0))
-    b.phase(A, "release_handle", dur, hands={hand_h: b.relaxed()}, grasps={hand_h: ("relaxed", None)},
-            contact={hand_h: False})
+    b.phase(
+        A,
+        "release_handle",
+        dur,
+        hands={hand_h: b.relaxed()},
+        grasps={hand_h: ("relaxed", None)},
+        contact={hand_h: False},
+    )
     set_door(th_full)
     # 2. step in, take a cup
     Tc = b.prop_pose[cup]
     cc = Tc[:3, 3]
-    cup_spec = b.world(hand_c, cc, G.hand_rotation(hand_c, -front, np.cross(-front, up)), "power",
-                       diameter=0.08, swivel=0.3)
+    cup_spec = b.world(
+        hand_c, cc, G.hand_rotation(hand_c, -front, np.cross(-front, up)), "power", diameter=0.08, swivel=0.3
+    )
     edge0 = Td0 @ np.array([door.size[0] / 2 - 0.015, 0.0, 1.05 - Td0[2, 3], 1.0])  # free edge, closed
     Redge = G.hand_rotation(hand_h, -Td0[:3, 0], -Td0[:3, 1])  # fingers round the edge
     raw_close = lambda D: grip_path(edge0[:3], Redge, 0.05, th_full, th_let, D)  # noqa: E731
     baseB = fridge.centre[:2] + front[:2] * (fridge.size[1] / 2 + 0.4)
     for it in range(2):
-        xyB, postB, _ = b.solve_reach(baseB, yaw, [(hand_c, cup_spec.wrist)], kind="bend",
-                                      shifts=np.linspace(-0.1, 0.25, 8), lateral=0.1, pitch_range=(0.0, 0.6))
+        xyB, postB, _ = b.solve_reach(
+            baseB,
+            yaw,
+            [(hand_c, cup_spec.wrist)],
+            kind="bend",
+            shifts=np.linspace(-0.1, 0.25, 8),
+            lateral=0.1,
+            pitch_range=(0.0, 0.6),
+        )
         if it == 0:
             cup_spec = b.comfort_spec(cup_spec, hand_c, up, 1.2, xyB, yaw, postB)
-    b.phase(A, "step_in", b.dur(0.5 + np.linalg.norm(xyB - b.xy) / 0.6),
-            root=lambda n: b._root_blend(n, xy=xyB, posture=b.look(postB, xyB, yaw, cc), step=0.3))
-    b.phase(A, "reach_cup", b.dur(1.0), hands={hand_c: cup_spec}, grasps={hand_c: ("open", None)},
-            grasp_blend={hand_c: (0.3, 0.9)}, contact={hand_c: False})
-    b.phase(A, "take_cup", b.dur(0.45), hand_blend={hand_c: (0, 0)}, grasps={hand_c: ("power", 0.08)},
-            grasp_blend={hand_c: (0, 0.7)}, contact={hand_c: True})
+    b.phase(
+        A,
+        "step_in",
+        b.dur(0.5 + np.linalg.norm(xyB - b.xy) / 0.6),
+        root=lambda n: b._root_blend(n, xy=xyB, posture=b.look(postB, xyB, yaw, cc), step=0.3),
+    )
+    b.phase(
+        A,
+        "reach_cup",
+        b.dur(1.0),
+        hands={hand_c: cup_spec},
+        grasps={hand_c: ("open", None)},
+        grasp_blend={hand_c: (0.3, 0.9)},
+        contact={hand_c: False},
+    )
+    b.phase(
+        A,
+        "take_cup",
+        b.dur(0.45),
+        hand_blend={hand_c: (0, 0)},
+        grasps={hand_c: ("power", 0.08)},
+        grasp_blend={hand_c: (0, 0.7)},
+        contact={hand_c: True},
+    )
     b.attach(cup, hand_c, cup_spec)
     b.phase(A, "retract_cup", b.dur(0.9), hands={hand_c: b.carry(hand_c, height=0.16, fwd=0.17, lat=0.08)})
     # 3. step to the door's free edge, pull it back while stepping aside, let it swing shut
     stand = posture_stand(b.skel)
     we, _, _ = raw_close(1.0)(np.array([0.0, 1.0]))
-    xyD, _, _ = b.solve_reach(baseB, yaw, [(hand_h, we[0])], kind="stand", shifts=np.linspace(-0.2, 0.3, 11),
-                              lateral=-0.1)
+    xyD, _, _ = b.solve_reach(
+        baseB, yaw, [(hand_h, we[0])], kind="stand", shifts=np.linspace(-0.2, 0.3, 11), lateral=-0.1
+    )
     best = None
     for dl in (0.3, 0.45, 0.6):
         for db in (0.2, 0.35, 0.5):
@@ -1387,25 +1728,42 @@ def _act_fridge(b: _Builder) -> bool:
             if best is None or abs(r - 0.75) < best[0]:
                 best = (abs(r - 0.75), xyC)
     xyC = best[1]
-    b.phase(A, "step_to_door", b.dur(0.5 + np.linalg.norm(xyD - b.xy) / 0.6),
-            root=lambda n: b._root_blend(n, xy=xyD, posture=stand, step=0.3))
+    b.phase(
+        A,
+        "step_to_door",
+        b.dur(0.5 + np.linalg.norm(xyD - b.xy) / 0.6),
+        root=lambda n: b._root_blend(n, xy=xyD, posture=stand, step=0.3),
+    )
     close = b.comfort_path(raw_close(1.0), hand_h, up, np.pi, xyD, yaw, stand, 0.35)
     wc, Rc_, cc_ = close(np.array([0.0]))
-    b.phase(A, "reach_door", b.dur(0.9), hands={hand_h: _HandSpec("world", wrist=wc[0], R=Rc_[0], swivel=0.35,
-                                                                   contact_point=cc_[0])},
-            grasps={hand_h: ("power", 0.05)}, grasp_blend={hand_h: (0.5, 1.0)}, contact={hand_h: False})
+    b.phase(
+        A,
+        "reach_door",
+        b.dur(0.9),
+        hands={hand_h: _HandSpec("world", wrist=wc[0], R=Rc_[0], swivel=0.35, contact_point=cc_[0])},
+        grasps={hand_h: ("power", 0.05)},
+        grasp_blend={hand_h: (0.5, 1.0)},
+        contact={hand_h: False},
+    )
     dur = b.dur(1.1)
     set_door(lambda T0: door_obj(th_full, th_let, dur, T0))
     n_c = b._n(dur)
     root_xy = (lambda D_: lambda tau: xyD + min_jerk(tau / D_)[:, None] * (xyC - xyD))(n_c / b.fps)
     closing = b.comfort_path(raw_close(dur), hand_h, up, np.pi, root_xy, yaw, stand, 0.35)
-    b.phase(A, "close_door", dur, root=lambda n: b._root_blend(n, xy=xyC, posture=posture_stand(b.skel), step=0.3),
-            hands={hand_h: _HandSpec("path", fn=closing, swivel=0.35)}, hand_blend={hand_h: (0, 0)},
-            contact={hand_h: True})
+    b.phase(
+        A,
+        "close_door",
+        dur,
+        root=lambda n: b._root_blend(n, xy=xyC, posture=posture_stand(b.skel), step=0.3),
+        hands={hand_h: _HandSpec("path", fn=closing, swivel=0.35)},
+        hand_blend={hand_h: (0, 0)},
+        contact={hand_h: True},
+    )
     dur = b.dur(0.7)
     set_door(lambda T0: door_obj(th_let, 0.0, dur, T0))
-    b.phase(A, "release_door", dur, hands={hand_h: b.relaxed()}, grasps={hand_h: ("relaxed", None)},
-            contact={hand_h: False})
+    b.phase(
+        A, "release_door", dur, hands={hand_h: b.relaxed()}, grasps={hand_h: ("relaxed", None)}, contact={hand_h: False}
+    )
     set_door(0.0)
     # put the cup on the dining table
     table = b.room.of_kind("dining_table")[0]
@@ -1416,18 +1774,31 @@ def _act_fridge(b: _Builder) -> bool:
     base = tgt.position[:2] + tgt.normal[:2] * 0.5
     s_c = 1.0 if hand_c == "left" else -1.0
     for it in range(2):
-        xy2, post2, _ = b.solve_reach(base, tyaw, [(hand_c, place.wrist)], kind="bend",
-                                      shifts=np.linspace(0, 0.25, 6), lateral=-s_c * 0.12)
+        xy2, post2, _ = b.solve_reach(
+            base, tyaw, [(hand_c, place.wrist)], kind="bend", shifts=np.linspace(0, 0.25, 6), lateral=-s_c * 0.12
+        )
         if it == 0:
             place, Tplace = b.comfort_place(cup, hand_c, Tplace, xy2, tyaw, post2)
     post2 = b.look(post2, xy2, tyaw, tgt.position)
     b.walk_to(A, xy2, tyaw)
-    b.phase(A, "place_cup", b.dur(1.0), root=lambda n: b._root_blend(n, posture=post2, f=(0, 0.8)),
-            hands={hand_c: place}, contact={hand_c: True})
+    b.phase(
+        A,
+        "place_cup",
+        b.dur(1.0),
+        root=lambda n: b._root_blend(n, posture=post2, f=(0, 0.8)),
+        hands={hand_c: place},
+        contact={hand_c: True},
+    )
     b.detach(cup, Tplace)
-    b.phase(A, "release_cup", b.dur(0.4), grasps={hand_c: ("open", None)}, grasp_blend={hand_c: (0, 0.8)},
-            contact={hand_c: False},
-            hands={hand_c: _HandSpec("world", wrist=place.wrist + [0, 0, 0.04], R=place.R, swivel=0.3)})
+    b.phase(
+        A,
+        "release_cup",
+        b.dur(0.4),
+        grasps={hand_c: ("open", None)},
+        grasp_blend={hand_c: (0, 0.8)},
+        contact={hand_c: False},
+        hands={hand_c: _HandSpec("world", wrist=place.wrist + [0, 0, 0.04], R=place.R, swivel=0.3)},
+    )
     b.settle(A, 0.9)
     return True
 
@@ -1444,7 +1815,12 @@ def _act_walk(b: _Builder) -> bool:
         look = b.posture.copy()
         look[POSTURE_FIELDS["head_yaw"]] = float(b.rng.uniform(-0.8, 0.8))
         look[POSTURE_FIELDS["head_pitch"]] = float(b.rng.uniform(-0.2, 0.3))
-        b.phase(A, "look_around", b.dur(float(b.rng.uniform(0.6, 1.5))), root=lambda n: b._root_blend(n, posture=look))
+        b.phase(
+            A,
+            "look_around",
+            b.dur(float(b.rng.uniform(0.6, 1.5))),
+            root=lambda n, look=look: b._root_blend(n, posture=look),
+        )
         b.phase(A, "look_around", b.dur(0.5), root=lambda n: b._root_blend(n, posture=posture_stand(b.skel)))
     return True
 
@@ -1610,8 +1986,9 @@ class _Evaluator:
                 if spec.mode in ("relaxed", "anchor"):
                     self.prev[side] = spec
                 else:
-                    self.prev[side] = _HandSpec("world", wrist=self.last_target[side], R=Rs[side][-1],
-                                               swivel=spec.swivel)
+                    self.prev[side] = _HandSpec(
+                        "world", wrist=self.last_target[side], R=Rs[side][-1], swivel=spec.swivel
+                    )
                 self.prev_used[side] = spec
             for name in b.props:
                 P = objs[name]
@@ -1661,9 +2038,16 @@ def _cat(xs):
     return np.concatenate(xs, axis=0)
 
 
-def simulate_take(room: Room, subject: Subject, activity_names, fps: float = 30.0, duration_s: float | None = None,
-                  n_frames: int | None = None, rng: np.random.Generator | None = None,
-                  window: str = "start") -> TakeMotion:
+def simulate_take(
+    room: Room,
+    subject: Subject,
+    activity_names,
+    fps: float = 30.0,
+    duration_s: float | None = None,
+    n_frames: int | None = None,
+    rng: np.random.Generator | None = None,
+    window: str = "start",
+) -> TakeMotion:
     """Simulate one take of ``subject`` in ``room`` performing ``activity_names`` (names from
     :data:`ACTIVITIES`, cycled until the take is long enough) at ``fps``.
 
@@ -1720,13 +2104,19 @@ def simulate_take(room: Room, subject: Subject, activity_names, fps: float = 30.
     if window == "active" and b.n_total > T:
         motion = sum(np.abs(np.diff(_cat(hands[side]["anat"]), axis=0)).sum(axis=(1, 2)) for side in SIDES)
         csum = np.concatenate([[0.0], np.cumsum(motion)])
-        s0 = int(np.argmax(csum[T - 1:] - csum[:len(csum) - T + 1]))  # window [s0, s0 + T) moves the most
+        s0 = int(np.argmax(csum[T - 1 :] - csum[: len(csum) - T + 1]))  # window [s0, s0 + T) moves the most
     sl = slice(s0, s0 + T)
     J = _cat([s.joints for s in states])[sl]
     Rj = _cat([s.rotations for s in states])[sl]
-    full = BodyState(skeleton=b.skel, joints=J, rotations=Rj, local=_cat([s.local for s in states])[sl],
-                     root_R=_cat([s.root_R for s in states])[sl], root_t=_cat([s.root_t for s in states])[sl],
-                     heading=_cat([s.heading for s in states])[sl])
+    full = BodyState(
+        skeleton=b.skel,
+        joints=J,
+        rotations=Rj,
+        local=_cat([s.local for s in states])[sl],
+        root_R=_cat([s.root_R for s in states])[sl],
+        root_t=_cat([s.root_t for s in states])[sl],
+        heading=_cat([s.heading for s in states])[sl],
+    )
     geo = body_geometry(full)
     cl, cr = chest_camera_poses(full)
     # hand articulation: smooth per-take noise, clip to limits
@@ -1741,20 +2131,48 @@ def simulate_take(room: Room, subject: Subject, activity_names, fps: float = 30.
         anat = G.clip_to_limits(anat + noise * np.array([1.0, 0.5, 0.3]))
         R = _cat(hs["R"])[sl]
         tracks[side] = HandTrack(
-            side=side, global_orient=matrix_to_axis_angle(R), hand_pose=G.anatomical_to_hand_pose(anat, side),
-            betas=np.asarray(subject.betas, dtype=np.float64).copy(), wrist=_cat(hs["wrist"])[sl],
-            grasp_label=_cat(hs["label"])[sl], contact=_cat(hs["contact"])[sl],
-            contact_point=_cat(hs["cp"])[sl], target_wrist=_cat(hs["tw"])[sl], hand_length=subject.hand_length_m)
+            side=side,
+            global_orient=matrix_to_axis_angle(R),
+            hand_pose=G.anatomical_to_hand_pose(anat, side),
+            betas=np.asarray(subject.betas, dtype=np.float64).copy(),
+            wrist=_cat(hs["wrist"])[sl],
+            grasp_label=_cat(hs["label"])[sl],
+            contact=_cat(hs["contact"])[sl],
+            contact_point=_cat(hs["cp"])[sl],
+            target_wrist=_cat(hs["tw"])[sl],
+            hand_length=subject.hand_length_m,
+        )
     objects = []
     for name, p in b.props.items():
         pose = _cat(objs_out[name]["pose"])[sl]
-        objects.append(ObjectTrack(name=name, kind=p.kind, shape=p.shape, size=p.size.copy(),
-                                   sizes=np.repeat(p.size[None], T, 0), pose=pose,
-                                   holder=_cat(objs_out[name]["holder"])[sl], material=p.material))
+        objects.append(
+            ObjectTrack(
+                name=name,
+                kind=p.kind,
+                shape=p.shape,
+                size=p.size.copy(),
+                sizes=np.repeat(p.size[None], T, 0),
+                pose=pose,
+                holder=_cat(objs_out[name]["holder"])[sl],
+                material=p.material,
+            )
+        )
     return TakeMotion(
-        fps=float(fps), time=np.arange(T) / float(fps), joint_names=JOINT_NAMES, body_joints=J, body_rotations=Rj,
-        geometry=geo, hands=tracks, activity=_cat(out["act"])[sl], phase=_cat(out["phase"])[sl], objects=objects,
-        cam_from_world_left=cl, cam_from_world_right=cr, right_from_left=chest_rig(b.skel),
-        root_xy=_cat(out["xy"])[sl], heading=_cat(out["yaw"])[sl], subject_id=subject.subject_id,
+        fps=float(fps),
+        time=np.arange(T) / float(fps),
+        joint_names=JOINT_NAMES,
+        body_joints=J,
+        body_rotations=Rj,
+        geometry=geo,
+        hands=tracks,
+        activity=_cat(out["act"])[sl],
+        phase=_cat(out["phase"])[sl],
+        objects=objects,
+        cam_from_world_left=cl,
+        cam_from_world_right=cr,
+        right_from_left=chest_rig(b.skel),
+        root_xy=_cat(out["xy"])[sl],
+        heading=_cat(out["yaw"])[sl],
+        subject_id=subject.subject_id,
         room_name=room.name,
     )

@@ -64,12 +64,27 @@ def _cameras(rng: np.random.Generator, width: int, height: int) -> tuple[np.ndar
 
 
 def _static_scene() -> Scene:
-    table = Boxes([[0.0, 0.0, 0.72]], [[0.6, 0.45, 0.02]], label=Label.FURNITURE, color=(1, 1, 1),
-                  texture=[material_texture("wood_walnut")], group="table")
-    floor = Quads([[0.0, 0.0, 0.0]], [[3.0, 0.0, 0.0]], [[0.0, 3.0, 0.0]], color=(1, 1, 1),
-                  texture=[material_texture("floor_tiles_grey")], group="floor")
-    return Scene([table, floor], lights=[PointLight((0.3, -0.4, 2.2), intensity=1.6),
-                                         PointLight((-0.6, 0.5, 2.0), intensity=1.0)], ambient=0.3)
+    table = Boxes(
+        [[0.0, 0.0, 0.72]],
+        [[0.6, 0.45, 0.02]],
+        label=Label.FURNITURE,
+        color=(1, 1, 1),
+        texture=[material_texture("wood_walnut")],
+        group="table",
+    )
+    floor = Quads(
+        [[0.0, 0.0, 0.0]],
+        [[3.0, 0.0, 0.0]],
+        [[0.0, 3.0, 0.0]],
+        color=(1, 1, 1),
+        texture=[material_texture("floor_tiles_grey")],
+        group="floor",
+    )
+    return Scene(
+        [table, floor],
+        lights=[PointLight((0.3, -0.4, 2.2), intensity=1.6), PointLight((-0.6, 0.5, 2.0), intensity=1.0)],
+        ambient=0.3,
+    )
 
 
 def _sequence(rng: np.random.Generator, n_frames: int) -> dict:
@@ -106,17 +121,31 @@ def _sequence(rng: np.random.Generator, n_frames: int) -> dict:
             orient.append(R)
             ang = G.clip_to_limits((1 - phase[k]) * relaxed + phase[k] * grasp + rng.normal(0, 0.02, grasp.shape))
             poses.append(G.anatomical_to_hand_pose(ang, side))
-        out[side] = {"rot": Rotation.from_matrix(np.stack(orient)).as_rotvec(), "pose": np.stack(poses),
-                     "trans": np.stack(wrist), "shape": rng.normal(0, 0.5, 10) * np.r_[0.0, np.ones(9)]}
+        out[side] = {
+            "rot": Rotation.from_matrix(np.stack(orient)).as_rotvec(),
+            "pose": np.stack(poses),
+            "trans": np.stack(wrist),
+            "shape": rng.normal(0, 0.5, 10) * np.r_[0.0, np.ones(9)],
+        }
     return out
 
 
-def write_arctic_twin(out: Path, *, n_subjects: int = 2, seqs_per_subject: int = 2, n_frames: int = 24,
-                      width: int = 320, height: int = 240, seed: int = 0) -> None:
+def write_arctic_twin(
+    out: Path,
+    *,
+    n_subjects: int = 2,
+    seqs_per_subject: int = 2,
+    n_frames: int = 24,
+    width: int = 320,
+    height: int = 240,
+    seed: int = 0,
+) -> None:
     """Write the ARCTIC-layout twin under ``out`` (fully rewritten, atomically)."""
     rng = np.random.default_rng([seed, 41])
-    layers = {s: HandLayer(build_reach_hand(s, HAND_LENGTH_M, HAND_WIDTH_M), flat_hand_mean=True, dtype=torch.float64)
-              for s in SIDES}
+    layers = {
+        s: HandLayer(build_reach_hand(s, HAND_LENGTH_M, HAND_WIDTH_M), flat_hand_mean=True, dtype=torch.float64)
+        for s in SIDES
+    }
     hands_mean = {s: build_reach_hand(s, HAND_LENGTH_M, HAND_WIDTH_M).hands_mean for s in SIDES}
     static = _static_scene()
     misc = {}
@@ -125,8 +154,12 @@ def write_arctic_twin(out: Path, *, n_subjects: int = 2, seqs_per_subject: int =
             sid = f"s{si + 1:02d}"
             w2c, K = _cameras(rng, width, height)
             offset = int(rng.integers(0, 4))
-            misc[sid] = {"world2cam": w2c.tolist(), "intris_mat": K.tolist(), "ioi_offset": offset,
-                         "image_size": [[width, height]] * (N_VIEWS + 1)}
+            misc[sid] = {
+                "world2cam": w2c.tolist(),
+                "intris_mat": K.tolist(),
+                "ioi_offset": offset,
+                "image_size": [[width, height]] * (N_VIEWS + 1),
+            }
             (root / "raw_seqs" / sid).mkdir(parents=True)
             for q in range(seqs_per_subject):
                 seq = f"box_grab_{q + 1:02d}"
@@ -136,14 +169,20 @@ def write_arctic_twin(out: Path, *, n_subjects: int = 2, seqs_per_subject: int =
                 for side in SIDES:
                     m = motion[side]
                     with torch.no_grad():
-                        res = layers[side](torch.as_tensor(m["rot"]), torch.as_tensor(m["pose"]),
-                                           torch.as_tensor(np.broadcast_to(m["shape"], (n_frames, 10)).copy()),
-                                           torch.as_tensor(m["trans"]))
+                        res = layers[side](
+                            torch.as_tensor(m["rot"]),
+                            torch.as_tensor(m["pose"]),
+                            torch.as_tensor(np.broadcast_to(m["shape"], (n_frames, 10)).copy()),
+                            torch.as_tensor(m["trans"]),
+                        )
                     joints[side] = res.joints.numpy()
-                    mano[side] = {"rot": m["rot"].astype(np.float32),
-                                  "pose": to_hands_mean(m["pose"], hands_mean[side]).astype(np.float32),
-                                  "trans": m["trans"].astype(np.float32), "shape": m["shape"].astype(np.float32),
-                                  "fitting_err": np.zeros(n_frames, np.float32)}
+                    mano[side] = {
+                        "rot": m["rot"].astype(np.float32),
+                        "pose": to_hands_mean(m["pose"], hands_mean[side]).astype(np.float32),
+                        "trans": m["trans"].astype(np.float32),
+                        "shape": m["shape"].astype(np.float32),
+                        "fitting_err": np.zeros(n_frames, np.float32),
+                    }
                 np.save(root / "raw_seqs" / sid / f"{seq}.mano.npy", mano, allow_pickle=True)
                 _render_views(root / "images" / sid / seq, static, motion, joints, w2c, K, width, height, offset, rng)
         (root / "meta").mkdir()
@@ -162,8 +201,16 @@ def _render_views(out: Path, static: Scene, motion: dict, joints: dict, w2c, K, 
         view_dir.mkdir(parents=True)
         for k in range(n_frames):
             T = motion["box_pose"][k]
-            prims = [Boxes(T[None, :3, 3], motion["box_half"][None], T[None, :3, :3], label=Label.HELD_OBJECT,
-                           color=(0.2, 0.45, 0.75), group="box")]
+            prims = [
+                Boxes(
+                    T[None, :3, 3],
+                    motion["box_half"][None],
+                    T[None, :3, :3],
+                    label=Label.HELD_OBJECT,
+                    color=(0.2, 0.45, 0.75),
+                    group="box",
+                )
+            ]
             prims += [hand_primitives(joints[s][k], s, HAND_WIDTH_M, SKIN) for s in SIDES]
             res = render_dynamic(layer, Scene(prims, lights=static.lights, ambient=static.ambient, id_offset=1000))
             img = to_uint8_bgr(res.color + rng.normal(0, 0.01, res.color.shape).astype(np.float32))

@@ -25,7 +25,7 @@ def _seed(name: str) -> int:
     return zlib.crc32(name.encode()) & 0x7FFFFFFF
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def material_texture(name: str):
     """Procedural texture of a material name (``None`` for plain colours), deterministic."""
     base = MATERIAL_COLOURS.get(name, (0.6, 0.6, 0.6))
@@ -33,7 +33,9 @@ def material_texture(name: str):
     light = tuple(min(1.0, 1.25 * c + 0.05) for c in base)
     seed = _seed(name)
     if name.startswith(("floor_oak", "floor_walnut", "wood_")) and "laminate" not in name:
-        return Wood(seed=seed, color_light=light, color_dark=dark, plank_width=0.14 if name.startswith("floor") else 0.4)
+        return Wood(
+            seed=seed, color_light=light, color_dark=dark, plank_width=0.14 if name.startswith("floor") else 0.4
+        )
     if name.startswith("floor_tiles") or name.startswith("rug_wool_geometric"):
         return Tiles(seed=seed, size=(0.4, 0.4), color=base)
     if name.startswith("wall_wallpaper"):
@@ -55,8 +57,15 @@ def _colour(name: str) -> tuple[float, float, float]:
 def _quad_batch(corners: np.ndarray, label: int, colours, textures, group: str) -> Quads:
     """Quads from (N, 4, 3) corners ordered counter-clockwise seen from the lit side."""
     c = np.asarray(corners, float)
-    return Quads(c.mean(axis=1), (c[:, 1] - c[:, 0]) / 2, (c[:, 3] - c[:, 0]) / 2,
-                 label=label, color=colours, texture=textures, group=group)
+    return Quads(
+        c.mean(axis=1),
+        (c[:, 1] - c[:, 0]) / 2,
+        (c[:, 3] - c[:, 0]) / 2,
+        label=label,
+        color=colours,
+        texture=textures,
+        group=group,
+    )
 
 
 def room_scene(room: Room, *, marker_texels: int = 48, posters_per_wall: int = 2) -> Scene:
@@ -68,24 +77,51 @@ def room_scene(room: Room, *, marker_texels: int = 48, posters_per_wall: int = 2
     """
     prims = []
     surf = room.surfaces
-    prims.append(_quad_batch(np.stack([q.corners for q in surf]), Label.ROOM, [_colour(q.material) for q in surf],
-                             [material_texture(q.material) for q in surf], "room"))
+    prims.append(
+        _quad_batch(
+            np.stack([q.corners for q in surf]),
+            Label.ROOM,
+            [_colour(q.material) for q in surf],
+            [material_texture(q.material) for q in surf],
+            "room",
+        )
+    )
     boxes = room.boxes
-    prims.append(Boxes(np.stack([b.centre for b in boxes]), np.stack([b.size for b in boxes]) / 2,
-                       np.stack([b.R for b in boxes]), label=Label.FURNITURE,
-                       color=[_colour(b.material) for b in boxes], texture=[material_texture(b.material) for b in boxes],
-                       group="furniture"))
+    prims.append(
+        Boxes(
+            np.stack([b.centre for b in boxes]),
+            np.stack([b.size for b in boxes]) / 2,
+            np.stack([b.R for b in boxes]),
+            label=Label.FURNITURE,
+            color=[_colour(b.material) for b in boxes],
+            texture=[material_texture(b.material) for b in boxes],
+            group="furniture",
+        )
+    )
     fquads = [q for f in room.furniture for q in f.quads]
     if fquads:
-        prims.append(_quad_batch(np.stack([q.corners for q in fquads]), Label.FURNITURE,
-                                 [_colour(q.material) for q in fquads], [material_texture(q.material) for q in fquads],
-                                 "furniture"))
+        prims.append(
+            _quad_batch(
+                np.stack([q.corners for q in fquads]),
+                Label.FURNITURE,
+                [_colour(q.material) for q in fquads],
+                [material_texture(q.material) for q in fquads],
+                "furniture",
+            )
+        )
     if room.decorations:
         dec = room.decorations
-        prims.append(Ellipsoids(np.stack([d.centre for d in dec]), np.stack([d.radii for d in dec]),
-                                np.stack([d.axes for d in dec]), label=Label.FURNITURE,
-                                color=[_colour(d.material) for d in dec], texture=[material_texture(d.material) for d in dec],
-                                group="decorations"))
+        prims.append(
+            Ellipsoids(
+                np.stack([d.centre for d in dec]),
+                np.stack([d.radii for d in dec]),
+                np.stack([d.axes for d in dec]),
+                label=Label.FURNITURE,
+                color=[_colour(d.material) for d in dec],
+                texture=[material_texture(d.material) for d in dec],
+                group="decorations",
+            )
+        )
     prims.append(_posters(room, posters_per_wall))
     prims.append(marker_quads(room, marker_texels))
     lights = [PointLight(tuple(l.position), tuple(l.colour), float(l.intensity)) for l in room.lights]
@@ -110,8 +146,14 @@ def _posters(room: Room, per_wall: int) -> Quads:
             base = c[0] + along * s + wall.normal * 0.005
             base[2] = z
             up = np.array([0.0, 0.0, 1.0])
-            corners.append([base - along * w / 2 - up * h / 2, base + along * w / 2 - up * h / 2,
-                            base + along * w / 2 + up * h / 2, base - along * w / 2 + up * h / 2])
+            corners.append(
+                [
+                    base - along * w / 2 - up * h / 2,
+                    base + along * w / 2 - up * h / 2,
+                    base + along * w / 2 + up * h / 2,
+                    base - along * w / 2 + up * h / 2,
+                ]
+            )
             textures.append(poster_texture(rng, size=(w, h), pixels=128))
     return _quad_batch(np.asarray(corners), Label.ROOM, (1.0, 1.0, 1.0), textures, "posters")
 
@@ -128,7 +170,9 @@ def marker_quads(room: Room, texels: int = 48) -> Quads:
         y = (m.corners[0] - m.corners[3]) / np.linalg.norm(m.corners[0] - m.corners[3])
         c = m.centre  # the calibrated corners sit a millimetre below the ceiling plane
         # counter-clockwise seen from below (the normal side): BL, BR, TR, TL of the padded square
-        corners.append([c - x * half - y * half, c + x * half - y * half, c + x * half + y * half, c - x * half + y * half])
+        corners.append(
+            [c - x * half - y * half, c + x * half - y * half, c + x * half + y * half, c - x * half + y * half]
+        )
         textures.append(tex)
     return _quad_batch(np.asarray(corners), Label.MARKER, (1.0, 1.0, 1.0), textures, "markers")
 
@@ -159,10 +203,16 @@ def hand_primitives(joints: np.ndarray, side: str, hand_width: float, skin: tupl
             a.append(p + 0.15 * (c - p)), b.append(c), ra.append(0.2 * hand_width), rb.append(finger_r * 1.3)
         else:
             taper = 0.8 if child >= 16 else 0.9
-            a.append(p), b.append(c), ra.append(finger_r if parent != 0 else 0.14 * hand_width), rb.append(finger_r * taper)
+            (
+                a.append(p),
+                b.append(c),
+                ra.append(finger_r if parent != 0 else 0.14 * hand_width),
+                rb.append(finger_r * taper),
+            )
     label = Label.LEFT_HAND if side == "left" else Label.RIGHT_HAND
-    return Capsules(np.asarray(a), np.asarray(b), np.asarray(ra), np.asarray(rb), label=label, color=skin,
-                    group=f"{side}_hand")
+    return Capsules(
+        np.asarray(a), np.asarray(b), np.asarray(ra), np.asarray(rb), label=label, color=skin, group=f"{side}_hand"
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -175,8 +225,13 @@ def room_intrinsics(width: int, height: int, hfov_deg: float = 84.0, rng: np.ran
     barrel distortion (per-camera variation when ``rng`` is given)."""
     f = (width / 2) / np.tan(np.radians(hfov_deg) / 2)
     jitter = rng.uniform(-1, 1, 5) if rng is not None else np.zeros(5)
-    K = np.array([[f * (1 + 0.01 * jitter[0]), 0, (width - 1) / 2 + 2 * jitter[1]],
-                  [0, f * (1 + 0.01 * jitter[0]), (height - 1) / 2 + 2 * jitter[2]], [0, 0, 1]])
+    K = np.array(
+        [
+            [f * (1 + 0.01 * jitter[0]), 0, (width - 1) / 2 + 2 * jitter[1]],
+            [0, f * (1 + 0.01 * jitter[0]), (height - 1) / 2 + 2 * jitter[2]],
+            [0, 0, 1],
+        ]
+    )
     dist = np.array([-0.06 + 0.01 * jitter[3], 0.012, 0.0004 * jitter[4], -0.0003 * jitter[4], 0.0])
     return K, dist
 
@@ -209,9 +264,17 @@ _LEG_PARTS = ("thigh", "shank", "foot", "pelvis")
 _SKIN_PARTS = ("neck", "head")
 
 
-def body_primitives(capsules_a: np.ndarray, capsules_b: np.ndarray, radii: np.ndarray, capsule_names,
-                    ell_centres: np.ndarray, ell_axes: np.ndarray, ell_radii: np.ndarray, ell_names,
-                    subject) -> list:
+def body_primitives(
+    capsules_a: np.ndarray,
+    capsules_b: np.ndarray,
+    radii: np.ndarray,
+    capsule_names,
+    ell_centres: np.ndarray,
+    ell_axes: np.ndarray,
+    ell_radii: np.ndarray,
+    ell_names,
+    subject,
+) -> list:
     """The body of one frame (:class:`reach.body.skeleton.BodyGeometry` arrays of that frame)
     as capsules and ellipsoids, coloured by part: top, trousers, skin (head/neck)."""
 
@@ -222,10 +285,12 @@ def body_primitives(capsules_a: np.ndarray, capsules_b: np.ndarray, radii: np.nd
             return subject.trousers_rgb
         return subject.top_rgb
 
-    caps = Capsules(capsules_a, capsules_b, radii, label=Label.BODY, color=[colour(n) for n in capsule_names],
-                    group="body")
-    ells = Ellipsoids(ell_centres, ell_radii, ell_axes, label=Label.BODY, color=[colour(n) for n in ell_names],
-                      group="body")
+    caps = Capsules(
+        capsules_a, capsules_b, radii, label=Label.BODY, color=[colour(n) for n in capsule_names], group="body"
+    )
+    ells = Ellipsoids(
+        ell_centres, ell_radii, ell_axes, label=Label.BODY, color=[colour(n) for n in ell_names], group="body"
+    )
     return [caps, ells]
 
 
@@ -236,13 +301,29 @@ def object_primitives(shapes, sizes: np.ndarray, poses: np.ndarray, materials) -
     box = [i for i, s in enumerate(shapes) if s == "box"]
     cap = [i for i, s in enumerate(shapes) if s == "capsule"]
     if box:
-        out.append(Boxes(poses[box, :3, 3], sizes[box] / 2, poses[box, :3, :3], label=Label.HELD_OBJECT,
-                         color=[_colour(materials[i]) for i in box], texture=[material_texture(materials[i]) for i in box],
-                         group="props"))
+        out.append(
+            Boxes(
+                poses[box, :3, 3],
+                sizes[box] / 2,
+                poses[box, :3, :3],
+                label=Label.HELD_OBJECT,
+                color=[_colour(materials[i]) for i in box],
+                texture=[material_texture(materials[i]) for i in box],
+                group="props",
+            )
+        )
     if cap:
         r = sizes[cap, 0] / 2
         half = np.maximum(sizes[cap, 2] / 2 - r, 1e-4)[:, None] * poses[cap, :3, 2]
         c = poses[cap, :3, 3]
-        out.append(Capsules(c - half, c + half, r, label=Label.HELD_OBJECT, color=[_colour(materials[i]) for i in cap],
-                            group="props"))
+        out.append(
+            Capsules(
+                c - half,
+                c + half,
+                r,
+                label=Label.HELD_OBJECT,
+                color=[_colour(materials[i]) for i in cap],
+                group="props",
+            )
+        )
     return out

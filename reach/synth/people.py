@@ -17,11 +17,30 @@ __all__ = ["Subject", "make_subject", "make_subjects", "HEIGHT_RANGE", "HAND_LEN
 HEIGHT_RANGE = (1.50, 1.90)
 HAND_LENGTH_RANGE = (0.16, 0.21)
 
-_SKIN = np.array([[0.95, 0.80, 0.69], [0.87, 0.68, 0.55], [0.76, 0.57, 0.42],
-                  [0.62, 0.44, 0.31], [0.45, 0.31, 0.21], [0.33, 0.22, 0.15]])
-_CLOTHES = np.array([[0.15, 0.18, 0.30], [0.35, 0.35, 0.38], [0.55, 0.12, 0.12], [0.12, 0.35, 0.20],
-                     [0.75, 0.72, 0.65], [0.10, 0.10, 0.10], [0.40, 0.28, 0.18], [0.30, 0.45, 0.62],
-                     [0.55, 0.50, 0.20], [0.45, 0.25, 0.45]])
+_SKIN = np.array(
+    [
+        [0.95, 0.80, 0.69],
+        [0.87, 0.68, 0.55],
+        [0.76, 0.57, 0.42],
+        [0.62, 0.44, 0.31],
+        [0.45, 0.31, 0.21],
+        [0.33, 0.22, 0.15],
+    ]
+)
+_CLOTHES = np.array(
+    [
+        [0.15, 0.18, 0.30],
+        [0.35, 0.35, 0.38],
+        [0.55, 0.12, 0.12],
+        [0.12, 0.35, 0.20],
+        [0.75, 0.72, 0.65],
+        [0.10, 0.10, 0.10],
+        [0.40, 0.28, 0.18],
+        [0.30, 0.45, 0.62],
+        [0.55, 0.50, 0.20],
+        [0.45, 0.25, 0.45],
+    ]
+)
 _HAIR = np.array([[0.05, 0.04, 0.03], [0.25, 0.16, 0.09], [0.45, 0.32, 0.18], [0.60, 0.58, 0.55]])
 
 
@@ -86,18 +105,27 @@ def make_subject(index: int, rng: np.random.Generator, sex: str | None = None) -
     h = float(np.clip(rng.normal(mean, sd), *HEIGHT_RANGE))
     build = str(rng.choice(list(BUILDS), p=[0.3, 0.45, 0.25]))
     hl = float(np.clip(0.108 * h + rng.normal(0.0, 0.004), *HAND_LENGTH_RANGE))
-    hw = float(np.clip(hl * rng.normal(0.45 if sex == "male" else 0.44, 0.012)
-                       * (1.0 + 0.04 * (BUILDS[build] - 1.0)), 0.065, 0.105))
+    hw = float(
+        np.clip(
+            hl * rng.normal(0.45 if sex == "male" else 0.44, 0.012) * (1.0 + 0.04 * (BUILDS[build] - 1.0)), 0.065, 0.105
+        )
+    )
     return Subject(
-        subject_id=f"s{index + 1:02d}", sex=sex, age=int(rng.integers(20, 70)), height_m=h,
-        build=build, hand_length_m=hl, hand_width_m=hw,
+        subject_id=f"s{index + 1:02d}",
+        sex=sex,
+        age=int(rng.integers(20, 70)),
+        height_m=h,
+        build=build,
+        hand_length_m=hl,
+        hand_width_m=hw,
         handedness="left" if rng.random() < 0.12 else "right",
         betas=np.clip(rng.normal(0.0, 0.8, 10), -2.5, 2.5),
         skin_rgb=np.clip(_SKIN[rng.integers(len(_SKIN))] * rng.uniform(0.95, 1.05), 0, 1),
         top_rgb=_CLOTHES[rng.integers(len(_CLOTHES))].copy(),
         trousers_rgb=_CLOTHES[rng.integers(len(_CLOTHES))].copy() * 0.8,
         hair_rgb=_HAIR[rng.integers(len(_HAIR))].copy(),
-        tempo=float(rng.uniform(0.85, 1.2)), walk_speed=float(rng.uniform(0.9, 1.3)),
+        tempo=float(rng.uniform(0.85, 1.2)),
+        walk_speed=float(rng.uniform(0.9, 1.3)),
         seed=int(rng.integers(2**31 - 1)),
     )
 

@@ -308,8 +308,14 @@ class _Frame:
 
     def box(self, name, kind, x, y, z, sx, sy, sz, material, extra_yaw: float = 0.0) -> Box:
         """Box whose *local* centre is (x, y, z) and extents (sx, sy, sz)."""
-        return Box(name=name, kind=kind, centre=self.p(x, y, z), size=np.array([sx, sy, sz]),
-                   R=self.R @ yaw_matrix(extra_yaw), material=material)
+        return Box(
+            name=name,
+            kind=kind,
+            centre=self.p(x, y, z),
+            size=np.array([sx, sy, sz]),
+            R=self.R @ yaw_matrix(extra_yaw),
+            material=material,
+        )
 
     def pose(self, x, y, z, R_local=None) -> np.ndarray:
         T = np.eye(4)
@@ -330,13 +336,18 @@ class _Frame:
 
 def _target(name, kind, fr: _Frame, furniture, local_xyz, normal=None, yaw=None, extent=(0, 0, 0)):
     n = fr.front if normal is None else np.asarray(normal, dtype=np.float64)
-    return Target(name=name, kind=kind, furniture=furniture, position=fr.p(*local_xyz),
-                  normal=n / np.linalg.norm(n), yaw=fr.facing_yaw if yaw is None else float(yaw),
-                  extent=np.asarray(extent, dtype=np.float64))
+    return Target(
+        name=name,
+        kind=kind,
+        furniture=furniture,
+        position=fr.p(*local_xyz),
+        normal=n / np.linalg.norm(n),
+        yaw=fr.facing_yaw if yaw is None else float(yaw),
+        extent=np.asarray(extent, dtype=np.float64),
+    )
 
 
-def _cabinet(fr: _Frame, name, kind, width, depth, height, material, shelves, board=0.02,
-             back_material=None):
+def _cabinet(fr: _Frame, name, kind, width, depth, height, material, shelves, board=0.02, back_material=None):
     """Open-front cabinet (sides, back, top, bottom, shelf boards with top faces at
     ``shelves``). Local frame: x width, y depth (front at +depth/2), z up from the floor."""
     b = board
@@ -348,8 +359,7 @@ def _cabinet(fr: _Frame, name, kind, width, depth, height, material, shelves, bo
         fr.box(f"{name}_top", kind, 0, b / 2, height - b / 2, width - 2 * b, depth - b, b, material),
     ]
     for i, top in enumerate(shelves):
-        parts.append(fr.box(f"{name}_shelf{i}", kind, 0, b / 2, top - b / 2, width - 2 * b,
-                            depth - b, b, material))
+        parts.append(fr.box(f"{name}_shelf{i}", kind, 0, b / 2, top - b / 2, width - 2 * b, depth - b, b, material))
     return parts
 
 
@@ -374,9 +384,14 @@ def _bookshelf(name, xy, yaw, rng, width=1.1, depth=0.32, height=1.9, material="
         x = float(rng.uniform(-inner / 2 + 0.25, inner / 2 - 0.25))
         y = depth / 2 - 0.015 - bd / 2
         z = top + bh / 2 + 0.001
-        props[f"book_{k}"] = Prop(name=f"book_{k}", kind="book", shape="box",
-                                  size=np.array([bt, bd, bh]), pose=fr.pose(x, y, z),
-                                  material=covers[k])
+        props[f"book_{k}"] = Prop(
+            name=f"book_{k}",
+            kind="book",
+            shape="box",
+            size=np.array([bt, bd, bh]),
+            pose=fr.pose(x, y, z),
+            material=covers[k],
+        )
         targets[f"book_slot_{k}"] = _target(f"book_slot_{k}", "book_slot", fr, name, (x, y, z))
         # static book blocks either side of the removable book
         gap = 0.012
@@ -386,19 +401,34 @@ def _bookshelf(name, xy, yaw, rng, width=1.1, depth=0.32, height=1.9, material="
             w = w0 * float(rng.uniform(0.55, 0.9))
             cx = x + sgn * (bt / 2 + gap + w / 2)  # block leaning against the removable book
             hh = float(rng.uniform(0.18, 0.27))
-            boxes.append(fr.box(f"{name}_books{k}{side}", "books", cx, y, top + hh / 2, w, bd, hh,
-                                "book_spines_mixed"))
+            boxes.append(fr.box(f"{name}_books{k}{side}", "books", cx, y, top + hh / 2, w, bd, hh, "book_spines_mixed"))
     for lev in (0, 4):  # other shelves: one block each
         top = shelves[lev]
         hh = float(rng.uniform(0.20, 0.28))
         w = float(rng.uniform(0.4, 0.7)) * inner
-        boxes.append(fr.box(f"{name}_books_l{lev}", "books", -inner / 2 + w / 2 + 0.01,
-                            depth / 2 - 0.015 - 0.085, top + hh / 2, w, 0.17, hh,
-                            "book_spines_mixed"))
+        boxes.append(
+            fr.box(
+                f"{name}_books_l{lev}",
+                "books",
+                -inner / 2 + w / 2 + 0.01,
+                depth / 2 - 0.015 - 0.085,
+                top + hh / 2,
+                w,
+                0.17,
+                hh,
+                "book_spines_mixed",
+            )
+        )
     targets["stand"] = _target("stand", "stand", fr, name, (0, depth / 2 + 0.45, 0))
-    f = Furniture(name=name, kind="bookshelf", centre=fr.p(0, 0, 0),
-                  size=np.array([width, depth, height]), yaw=fr.yaw, boxes=tuple(boxes),
-                  targets=targets)
+    f = Furniture(
+        name=name,
+        kind="bookshelf",
+        centre=fr.p(0, 0, 0),
+        size=np.array([width, depth, height]),
+        yaw=fr.yaw,
+        boxes=tuple(boxes),
+        targets=targets,
+    )
     return f, list(props.values())
 
 
@@ -407,22 +437,28 @@ def _sofa(name, xy, yaw, width=2.0, depth=0.9, material="fabric_grey_weave"):
     seat_h, back_h, arm_w = 0.42, 0.86, 0.18
     back_d = 0.24
     boxes = [
-        fr.box(f"{name}_seat", "sofa", 0, back_d / 2, seat_h / 2, width - 2 * arm_w,
-               depth - back_d, seat_h, material),
-        fr.box(f"{name}_back", "sofa", 0, -depth / 2 + back_d / 2, back_h / 2, width, back_d,
-               back_h, material),
-        fr.box(f"{name}_arm_l", "sofa", -width / 2 + arm_w / 2, back_d / 2, 0.31, arm_w,
-               depth - back_d, 0.62, material),
-        fr.box(f"{name}_arm_r", "sofa", width / 2 - arm_w / 2, back_d / 2, 0.31, arm_w,
-               depth - back_d, 0.62, material),
+        fr.box(f"{name}_seat", "sofa", 0, back_d / 2, seat_h / 2, width - 2 * arm_w, depth - back_d, seat_h, material),
+        fr.box(f"{name}_back", "sofa", 0, -depth / 2 + back_d / 2, back_h / 2, width, back_d, back_h, material),
+        fr.box(
+            f"{name}_arm_l", "sofa", -width / 2 + arm_w / 2, back_d / 2, 0.31, arm_w, depth - back_d, 0.62, material
+        ),
+        fr.box(f"{name}_arm_r", "sofa", width / 2 - arm_w / 2, back_d / 2, 0.31, arm_w, depth - back_d, 0.62, material),
     ]
     targets = {}
     for k, x in enumerate((-0.42, 0.42)):
         # seat surface point below the pelvis; the person faces away from the backrest
-        targets[f"seat_{k}"] = _target(f"seat_{k}", "seat", fr, name, (x, 0.07, seat_h),
-                                       yaw=float(np.arctan2(fr.front[1], fr.front[0])))
-    f = Furniture(name=name, kind="sofa", centre=fr.p(0, 0, 0), size=np.array([width, depth, back_h]),
-                  yaw=fr.yaw, boxes=tuple(boxes), targets=targets)
+        targets[f"seat_{k}"] = _target(
+            f"seat_{k}", "seat", fr, name, (x, 0.07, seat_h), yaw=float(np.arctan2(fr.front[1], fr.front[0]))
+        )
+    f = Furniture(
+        name=name,
+        kind="sofa",
+        centre=fr.p(0, 0, 0),
+        size=np.array([width, depth, back_h]),
+        yaw=fr.yaw,
+        boxes=tuple(boxes),
+        targets=targets,
+    )
     return f
 
 
@@ -431,21 +467,46 @@ def _low_table(name, xy, yaw, rng, width=1.1, depth=0.6, height=0.42, material="
     t = 0.04
     boxes = [fr.box(f"{name}_top", "low_table", 0, 0, height - t / 2, width, depth, t, material)]
     for i, (sx, sy) in enumerate(((-1, -1), (1, -1), (1, 1), (-1, 1))):
-        boxes.append(fr.box(f"{name}_leg{i}", "low_table", sx * (width / 2 - 0.05),
-                            sy * (depth / 2 - 0.05), (height - t) / 2, 0.05, 0.05, height - t, material))
+        boxes.append(
+            fr.box(
+                f"{name}_leg{i}",
+                "low_table",
+                sx * (width / 2 - 0.05),
+                sy * (depth / 2 - 0.05),
+                (height - t) / 2,
+                0.05,
+                0.05,
+                height - t,
+                material,
+            )
+        )
     x = float(rng.uniform(-0.25, 0.25))
     y = float(rng.uniform(-0.1, 0.1))
     size = np.array([0.05, 0.17, 0.022])
     ryaw = float(rng.uniform(-0.4, 0.4))
-    remote = Prop(name="remote", kind="remote", shape="box", size=size,
-                  pose=fr.pose(x, y, height + size[2] / 2 + 0.001, yaw_matrix(ryaw)),
-                  material="plastic_black")
-    targets = {"remote_rest": _target("remote_rest", "remote_rest", fr, name,
-                                      (x, y, height + size[2] / 2 + 0.001), normal=(0, 0, 1)),
-               "top": _target("top", "place", fr, name, (0, 0, height), normal=(0, 0, 1),
-                              extent=(width / 2, depth / 2, 0))}
-    f = Furniture(name=name, kind="low_table", centre=fr.p(0, 0, 0),
-                  size=np.array([width, depth, height]), yaw=fr.yaw, boxes=tuple(boxes), targets=targets)
+    remote = Prop(
+        name="remote",
+        kind="remote",
+        shape="box",
+        size=size,
+        pose=fr.pose(x, y, height + size[2] / 2 + 0.001, yaw_matrix(ryaw)),
+        material="plastic_black",
+    )
+    targets = {
+        "remote_rest": _target(
+            "remote_rest", "remote_rest", fr, name, (x, y, height + size[2] / 2 + 0.001), normal=(0, 0, 1)
+        ),
+        "top": _target("top", "place", fr, name, (0, 0, height), normal=(0, 0, 1), extent=(width / 2, depth / 2, 0)),
+    }
+    f = Furniture(
+        name=name,
+        kind="low_table",
+        centre=fr.p(0, 0, 0),
+        size=np.array([width, depth, height]),
+        yaw=fr.yaw,
+        boxes=tuple(boxes),
+        targets=targets,
+    )
     return f, [remote]
 
 
@@ -461,25 +522,58 @@ def _tv(name, xy, yaw, material="wood_white_laminate"):
     ]
     yf = -0.05 + td / 2 + 0.002
     m = 0.02
-    corners = np.stack([fr.p(-tw / 2 + m, yf, z0 + m), fr.p(tw / 2 - m, yf, z0 + m),
-                        fr.p(tw / 2 - m, yf, z0 + th - m), fr.p(-tw / 2 + m, yf, z0 + th - m)])
-    screen = Quad(name=f"{name}_screen", kind="tv_screen", corners=corners, normal=fr.front,
-                  material="tv_screen")
-    targets = {"screen": _target("screen", "screen", fr, name, (0, yf, z0 + th / 2),
-                                 extent=(tw / 2, 0, th / 2))}
-    return Furniture(name=name, kind="tv", centre=fr.p(0, 0, 0), size=np.array([sw, sd, z0 + th]),
-                     yaw=fr.yaw, boxes=tuple(boxes), targets=targets, quads=(screen,))
+    corners = np.stack(
+        [
+            fr.p(-tw / 2 + m, yf, z0 + m),
+            fr.p(tw / 2 - m, yf, z0 + m),
+            fr.p(tw / 2 - m, yf, z0 + th - m),
+            fr.p(-tw / 2 + m, yf, z0 + th - m),
+        ]
+    )
+    screen = Quad(name=f"{name}_screen", kind="tv_screen", corners=corners, normal=fr.front, material="tv_screen")
+    targets = {"screen": _target("screen", "screen", fr, name, (0, yf, z0 + th / 2), extent=(tw / 2, 0, th / 2))}
+    return Furniture(
+        name=name,
+        kind="tv",
+        centre=fr.p(0, 0, 0),
+        size=np.array([sw, sd, z0 + th]),
+        yaw=fr.yaw,
+        boxes=tuple(boxes),
+        targets=targets,
+        quads=(screen,),
+    )
 
 
-def _dining(name, xy, yaw, rng, width=1.6, depth=0.9, height=0.74, chairs=("back", "left", "right"),
-            material="wood_oak", chair_material="wood_walnut"):
+def _dining(
+    name,
+    xy,
+    yaw,
+    rng,
+    width=1.6,
+    depth=0.9,
+    height=0.74,
+    chairs=("back", "left", "right"),
+    material="wood_oak",
+    chair_material="wood_walnut",
+):
     """Dining table; its front (+y local) long side is kept free for wiping."""
     fr = _Frame(xy, yaw)
     t = 0.04
     boxes = [fr.box(f"{name}_top", "dining_table", 0, 0, height - t / 2, width, depth, t, material)]
     for i, (sx, sy) in enumerate(((-1, -1), (1, -1), (1, 1), (-1, 1))):
-        boxes.append(fr.box(f"{name}_leg{i}", "dining_table", sx * (width / 2 - 0.06),
-                            sy * (depth / 2 - 0.06), (height - t) / 2, 0.06, 0.06, height - t, material))
+        boxes.append(
+            fr.box(
+                f"{name}_leg{i}",
+                "dining_table",
+                sx * (width / 2 - 0.06),
+                sy * (depth / 2 - 0.06),
+                (height - t) / 2,
+                0.06,
+                0.06,
+                height - t,
+                material,
+            )
+        )
     cs = 0.44
     spots = []
     if "back" in chairs:
@@ -492,25 +586,51 @@ def _dining(name, xy, yaw, rng, width=1.6, depth=0.9, height=0.74, chairs=("back
         # seat block and backrest; the backrest is on the side away from the table
         R = yaw_matrix(cyaw)
         back_off = R @ np.array([0, -cs / 2 + 0.02, 0])
-        boxes.append(fr.box(f"{name}_chair{i}_seat", "chair", cx, cy, 0.23, cs, cs, 0.46,
-                            chair_material, extra_yaw=cyaw))
+        boxes.append(
+            fr.box(f"{name}_chair{i}_seat", "chair", cx, cy, 0.23, cs, cs, 0.46, chair_material, extra_yaw=cyaw)
+        )
         bo = np.array([cx, cy, 0]) + back_off
-        boxes.append(fr.box(f"{name}_chair{i}_back", "chair", bo[0], bo[1], 0.46 + 0.22, cs, 0.04,
-                            0.44, chair_material, extra_yaw=cyaw))
+        boxes.append(
+            fr.box(
+                f"{name}_chair{i}_back",
+                "chair",
+                bo[0],
+                bo[1],
+                0.46 + 0.22,
+                cs,
+                0.04,
+                0.44,
+                chair_material,
+                extra_yaw=cyaw,
+            )
+        )
     cloth_x = float(rng.uniform(-0.35, 0.05))
-    cloth = Prop(name="cloth", kind="cloth", shape="box", size=np.array([0.26, 0.20, 0.012]),
-                 pose=fr.pose(cloth_x, depth / 2 - 0.22, height + 0.0065, yaw_matrix(rng.uniform(-0.3, 0.3))),
-                 material="cloth_terry_yellow")
+    cloth = Prop(
+        name="cloth",
+        kind="cloth",
+        shape="box",
+        size=np.array([0.26, 0.20, 0.012]),
+        pose=fr.pose(cloth_x, depth / 2 - 0.22, height + 0.0065, yaw_matrix(rng.uniform(-0.3, 0.3))),
+        material="cloth_terry_yellow",
+    )
     targets = {
-        "wipe_area": _target("wipe_area", "wipe_area", fr, name, (0, depth / 2 - 0.24, height),
-                             extent=(width / 2 - 0.15, 0.10, 0)),
-        "cup_place": _target("cup_place", "place", fr, name, (float(rng.uniform(-0.3, 0.3)),
-                                                              depth / 2 - 0.2, height), normal=fr.front),
+        "wipe_area": _target(
+            "wipe_area", "wipe_area", fr, name, (0, depth / 2 - 0.24, height), extent=(width / 2 - 0.15, 0.10, 0)
+        ),
+        "cup_place": _target(
+            "cup_place", "place", fr, name, (float(rng.uniform(-0.3, 0.3)), depth / 2 - 0.2, height), normal=fr.front
+        ),
         "stand": _target("stand", "stand", fr, name, (0, depth / 2 + 0.4, 0)),
     }
-    return Furniture(name=name, kind="dining_table", centre=fr.p(0, 0, 0),
-                     size=np.array([width, depth, height]), yaw=fr.yaw, boxes=tuple(boxes),
-                     targets=targets), [cloth]
+    return Furniture(
+        name=name,
+        kind="dining_table",
+        centre=fr.p(0, 0, 0),
+        size=np.array([width, depth, height]),
+        yaw=fr.yaw,
+        boxes=tuple(boxes),
+        targets=targets,
+    ), [cloth]
 
 
 def _fridge(name, xy, yaw, rng, width=0.7, depth=0.68, height=1.8):
@@ -520,33 +640,63 @@ def _fridge(name, xy, yaw, rng, width=0.7, depth=0.68, height=1.8):
     shelves = [0.06, 0.5, 0.88, 1.26]
     boxes = _cabinet(fr, name, "fridge", width, depth, height, "fridge_white", shelves[:1], board=0.04)
     for i, top in enumerate(shelves[1:]):
-        boxes.append(fr.box(f"{name}_glass{i}", "fridge", 0, 0.02, top - 0.005, width - 0.08,
-                            depth - 0.08, 0.01, "glass_shelf"))
+        boxes.append(
+            fr.box(f"{name}_glass{i}", "fridge", 0, 0.02, top - 0.005, width - 0.08, depth - 0.08, 0.01, "glass_shelf")
+        )
     door_t = 0.05
     hinge = fr.p(-width / 2, depth / 2, 0)
     axis = np.array([0.0, 0.0, 1.0])
-    door = Prop(name=f"{name}_door", kind="door", shape="box", size=np.array([width, door_t, height]),
-                pose=fr.pose(0, depth / 2 + door_t / 2, height / 2), material="fridge_white",
-                hinge_point=hinge, hinge_axis=axis)
+    door = Prop(
+        name=f"{name}_door",
+        kind="door",
+        shape="box",
+        size=np.array([width, door_t, height]),
+        pose=fr.pose(0, depth / 2 + door_t / 2, height / 2),
+        material="fridge_white",
+        hinge_point=hinge,
+        hinge_axis=axis,
+    )
     hz = 1.05
     hx = width / 2 - 0.07
     hy = depth / 2 + door_t + 0.045
-    handle = Prop(name=f"{name}_handle", kind="handle", shape="box", size=np.array([0.024, 0.024, 0.36]),
-                  pose=fr.pose(hx, hy, hz), material="metal_brushed", hinge_point=hinge, hinge_axis=axis)
+    handle = Prop(
+        name=f"{name}_handle",
+        kind="handle",
+        shape="box",
+        size=np.array([0.024, 0.024, 0.36]),
+        pose=fr.pose(hx, hy, hz),
+        material="metal_brushed",
+        hinge_point=hinge,
+        hinge_axis=axis,
+    )
     props = [door, handle]
-    targets = {"handle": _target("handle", "handle", fr, name, (hx, hy, hz),
-                                 extent=(0.012, 0.012, 0.18))}
+    targets = {"handle": _target("handle", "handle", fr, name, (hx, hy, hz), extent=(0.012, 0.012, 0.18))}
     cup_mats = ["ceramic_white", "ceramic_teal"]
     for k in range(2):
         x = (-0.14 if k == 0 else 0.12) + float(rng.uniform(-0.03, 0.03))
         top = shelves[3]
         z = top + 0.05 + 0.001
         y = depth / 2 - 0.13
-        props.append(Prop(name=f"cup_{k}", kind="cup", shape="capsule", size=np.array([0.08, 0.08, 0.10]),
-                          pose=fr.pose(x, y, z), material=cup_mats[k]))
+        props.append(
+            Prop(
+                name=f"cup_{k}",
+                kind="cup",
+                shape="capsule",
+                size=np.array([0.08, 0.08, 0.10]),
+                pose=fr.pose(x, y, z),
+                material=cup_mats[k],
+            )
+        )
         targets[f"cup_slot_{k}"] = _target(f"cup_slot_{k}", "cup_slot", fr, name, (x, y, z))
-    return Furniture(name=name, kind="fridge", centre=fr.p(0, 0, 0), size=np.array([width, depth, height]),
-                     yaw=fr.yaw, boxes=tuple(boxes), targets=targets), props
+    return Furniture(
+        name=name,
+        kind="fridge",
+        centre=fr.p(0, 0, 0),
+        size=np.array([width, depth, height]),
+        yaw=fr.yaw,
+        boxes=tuple(boxes),
+        targets=targets,
+    ), props
 
 
 def _wardrobe(name, xy, yaw, width=1.2, depth=0.58, height=2.0, material="wood_white_laminate"):
@@ -554,43 +704,97 @@ def _wardrobe(name, xy, yaw, width=1.2, depth=0.58, height=2.0, material="wood_w
     shelves = [0.05, 0.42, 1.08, 1.62]
     boxes = _cabinet(fr, name, "wardrobe", width, depth, height, material, shelves)
     boxes.append(fr.box(f"{name}_rail", "wardrobe", 0, 0, 1.52, width - 0.04, 0.02, 0.02, "metal_brushed"))
-    targets = {"shelf": _target("shelf", "shelf", fr, name, (0.0, depth / 2 - 0.22, shelves[2]),
-                                extent=(width / 2 - 0.1, 0.15, 0))}
-    return Furniture(name=name, kind="wardrobe", centre=fr.p(0, 0, 0), size=np.array([width, depth, height]),
-                     yaw=fr.yaw, boxes=tuple(boxes), targets=targets)
+    targets = {
+        "shelf": _target(
+            "shelf", "shelf", fr, name, (0.0, depth / 2 - 0.22, shelves[2]), extent=(width / 2 - 0.1, 0.15, 0)
+        )
+    }
+    return Furniture(
+        name=name,
+        kind="wardrobe",
+        centre=fr.p(0, 0, 0),
+        size=np.array([width, depth, height]),
+        yaw=fr.yaw,
+        boxes=tuple(boxes),
+        targets=targets,
+    )
 
 
 def _desk(name, xy, yaw, width=1.2, depth=0.6, height=0.74, material="wood_oak"):
     fr = _Frame(xy, yaw)
     boxes = [
         fr.box(f"{name}_top", "desk", 0, 0, height - 0.02, width, depth, 0.04, material),
-        fr.box(f"{name}_side_l", "desk", -width / 2 + 0.02, 0, (height - 0.04) / 2, 0.04, depth,
-               height - 0.04, material),
-        fr.box(f"{name}_side_r", "desk", width / 2 - 0.02, 0, (height - 0.04) / 2, 0.04, depth,
-               height - 0.04, material),
-        fr.box(f"{name}_lamp_base", "desk_light", width / 2 - 0.2, -depth / 2 + 0.15, height + 0.015,
-               0.15, 0.15, 0.03, "metal_brushed"),
-        fr.box(f"{name}_lamp_pole", "desk_light", width / 2 - 0.2, -depth / 2 + 0.15, height + 0.23,
-               0.02, 0.02, 0.4, "metal_brushed"),
-        fr.box(f"{name}_lamp_shade", "desk_light", width / 2 - 0.2, -depth / 2 + 0.24, height + 0.44,
-               0.18, 0.14, 0.09, "lamp_shade_paper"),
-        fr.box(f"{name}_papers", "papers", -0.2, 0.05, height + 0.006, 0.21, 0.297, 0.012,
-               "garment_cotton_white"),
+        fr.box(
+            f"{name}_side_l", "desk", -width / 2 + 0.02, 0, (height - 0.04) / 2, 0.04, depth, height - 0.04, material
+        ),
+        fr.box(
+            f"{name}_side_r", "desk", width / 2 - 0.02, 0, (height - 0.04) / 2, 0.04, depth, height - 0.04, material
+        ),
+        fr.box(
+            f"{name}_lamp_base",
+            "desk_light",
+            width / 2 - 0.2,
+            -depth / 2 + 0.15,
+            height + 0.015,
+            0.15,
+            0.15,
+            0.03,
+            "metal_brushed",
+        ),
+        fr.box(
+            f"{name}_lamp_pole",
+            "desk_light",
+            width / 2 - 0.2,
+            -depth / 2 + 0.15,
+            height + 0.23,
+            0.02,
+            0.02,
+            0.4,
+            "metal_brushed",
+        ),
+        fr.box(
+            f"{name}_lamp_shade",
+            "desk_light",
+            width / 2 - 0.2,
+            -depth / 2 + 0.24,
+            height + 0.44,
+            0.18,
+            0.14,
+            0.09,
+            "lamp_shade_paper",
+        ),
+        fr.box(f"{name}_papers", "papers", -0.2, 0.05, height + 0.006, 0.21, 0.297, 0.012, "garment_cotton_white"),
     ]
-    light = Light(name=f"{name}_lamp", kind="desk_light", position=fr.p(width / 2 - 0.2, -depth / 2 + 0.24,
-                                                                        height + 0.38),
-                  intensity=0.25, colour=np.array([1.0, 0.9, 0.75]))
-    return Furniture(name=name, kind="desk", centre=fr.p(0, 0, 0), size=np.array([width, depth, height]),
-                     yaw=fr.yaw, boxes=tuple(boxes), targets={}), light
+    light = Light(
+        name=f"{name}_lamp",
+        kind="desk_light",
+        position=fr.p(width / 2 - 0.2, -depth / 2 + 0.24, height + 0.38),
+        intensity=0.25,
+        colour=np.array([1.0, 0.9, 0.75]),
+    )
+    return Furniture(
+        name=name,
+        kind="desk",
+        centre=fr.p(0, 0, 0),
+        size=np.array([width, depth, height]),
+        yaw=fr.yaw,
+        boxes=tuple(boxes),
+        targets={},
+    ), light
 
 
 def _rug(name, xy, yaw, rng, width=2.2, depth=1.6, material="rug_wool_pattern"):
     fr = _Frame(xy, yaw)
     z = 0.004
-    corners = np.stack([fr.p(-width / 2, -depth / 2, z), fr.p(width / 2, -depth / 2, z),
-                        fr.p(width / 2, depth / 2, z), fr.p(-width / 2, depth / 2, z)])
-    quad = Quad(name=f"{name}_quad", kind="rug", corners=corners, normal=np.array([0, 0, 1.0]),
-                material=material)
+    corners = np.stack(
+        [
+            fr.p(-width / 2, -depth / 2, z),
+            fr.p(width / 2, -depth / 2, z),
+            fr.p(width / 2, depth / 2, z),
+            fr.p(-width / 2, depth / 2, z),
+        ]
+    )
+    quad = Quad(name=f"{name}_quad", kind="rug", corners=corners, normal=np.array([0, 0, 1.0]), material=material)
     props, targets = [], {}
     mats = ["garment_cotton_red", "garment_cotton_blue"]
     for k in range(2):
@@ -603,22 +807,48 @@ def _rug(name, xy, yaw, rng, width=2.2, depth=1.6, material="rug_wool_pattern"):
         Rg = yaw_matrix(gyaw)
         for part, sgn in (("", 1.0), ("_flap", -1.0)):
             c = np.array([x, y, 0.0]) + Rg @ np.array([0.0, sgn * D / 4, 0.0])
-            props.append(Prop(name=f"garment_{k}{part}", kind="garment" + part, shape="box",
-                              size=np.array([W, D / 2, th]),
-                              pose=fr.pose(c[0], c[1], z + th / 2 + 0.001, Rg), material=mats[k]))
-        targets[f"fold_spot_{k}"] = _target(f"fold_spot_{k}", "fold_spot", fr, name, (x, y, z),
-                                            normal=(0, 0, 1))
-    return Furniture(name=name, kind="rug", centre=fr.p(0, 0, 0), size=np.array([width, depth, z]),
-                     yaw=fr.yaw, boxes=(), targets=targets, quads=(quad,)), props
+            props.append(
+                Prop(
+                    name=f"garment_{k}{part}",
+                    kind="garment" + part,
+                    shape="box",
+                    size=np.array([W, D / 2, th]),
+                    pose=fr.pose(c[0], c[1], z + th / 2 + 0.001, Rg),
+                    material=mats[k],
+                )
+            )
+        targets[f"fold_spot_{k}"] = _target(f"fold_spot_{k}", "fold_spot", fr, name, (x, y, z), normal=(0, 0, 1))
+    return Furniture(
+        name=name,
+        kind="rug",
+        centre=fr.p(0, 0, 0),
+        size=np.array([width, depth, z]),
+        yaw=fr.yaw,
+        boxes=(),
+        targets=targets,
+        quads=(quad,),
+    ), props
 
 
 def _plush(name, centre, yaw, scale, material):
     R = yaw_matrix(yaw)
     c = np.asarray(centre, dtype=np.float64)
-    body = Ellipsoid(name=f"{name}_body", kind="stuffed_animal", centre=c + [0, 0, 0.11 * scale], axes=R,
-                     radii=np.array([0.09, 0.10, 0.12]) * scale, material=material)
-    head = Ellipsoid(name=f"{name}_head", kind="stuffed_animal", centre=c + [0, 0, 0.29 * scale], axes=R,
-                     radii=np.array([0.075, 0.08, 0.07]) * scale, material=material)
+    body = Ellipsoid(
+        name=f"{name}_body",
+        kind="stuffed_animal",
+        centre=c + [0, 0, 0.11 * scale],
+        axes=R,
+        radii=np.array([0.09, 0.10, 0.12]) * scale,
+        material=material,
+    )
+    head = Ellipsoid(
+        name=f"{name}_head",
+        kind="stuffed_animal",
+        centre=c + [0, 0, 0.29 * scale],
+        axes=R,
+        radii=np.array([0.075, 0.08, 0.07]) * scale,
+        material=material,
+    )
     return [body, head]
 
 
@@ -630,18 +860,48 @@ def _plush(name, centre, yaw, scale, material):
 def _shell(sx, sy, h, wall_mats, floor_mat, ceil_mat):
     P = lambda x, y, z: np.array([x, y, z], dtype=np.float64)  # noqa: E731
     quads = [
-        Quad("floor", "floor", np.stack([P(0, 0, 0), P(sx, 0, 0), P(sx, sy, 0), P(0, sy, 0)]),
-             np.array([0, 0, 1.0]), floor_mat),
-        Quad("ceiling", "ceiling", np.stack([P(0, 0, h), P(0, sy, h), P(sx, sy, h), P(sx, 0, h)]),
-             np.array([0, 0, -1.0]), ceil_mat),
-        Quad("wall_south", "wall", np.stack([P(0, 0, 0), P(0, 0, h), P(sx, 0, h), P(sx, 0, 0)]),
-             np.array([0, 1.0, 0]), wall_mats[0]),
-        Quad("wall_east", "wall", np.stack([P(sx, 0, 0), P(sx, 0, h), P(sx, sy, h), P(sx, sy, 0)]),
-             np.array([-1.0, 0, 0]), wall_mats[1]),
-        Quad("wall_north", "wall", np.stack([P(sx, sy, 0), P(sx, sy, h), P(0, sy, h), P(0, sy, 0)]),
-             np.array([0, -1.0, 0]), wall_mats[2]),
-        Quad("wall_west", "wall", np.stack([P(0, sy, 0), P(0, sy, h), P(0, 0, h), P(0, 0, 0)]),
-             np.array([1.0, 0, 0]), wall_mats[3]),
+        Quad(
+            "floor",
+            "floor",
+            np.stack([P(0, 0, 0), P(sx, 0, 0), P(sx, sy, 0), P(0, sy, 0)]),
+            np.array([0, 0, 1.0]),
+            floor_mat,
+        ),
+        Quad(
+            "ceiling",
+            "ceiling",
+            np.stack([P(0, 0, h), P(0, sy, h), P(sx, sy, h), P(sx, 0, h)]),
+            np.array([0, 0, -1.0]),
+            ceil_mat,
+        ),
+        Quad(
+            "wall_south",
+            "wall",
+            np.stack([P(0, 0, 0), P(0, 0, h), P(sx, 0, h), P(sx, 0, 0)]),
+            np.array([0, 1.0, 0]),
+            wall_mats[0],
+        ),
+        Quad(
+            "wall_east",
+            "wall",
+            np.stack([P(sx, 0, 0), P(sx, 0, h), P(sx, sy, h), P(sx, sy, 0)]),
+            np.array([-1.0, 0, 0]),
+            wall_mats[1],
+        ),
+        Quad(
+            "wall_north",
+            "wall",
+            np.stack([P(sx, sy, 0), P(sx, sy, h), P(0, sy, h), P(0, sy, 0)]),
+            np.array([0, -1.0, 0]),
+            wall_mats[2],
+        ),
+        Quad(
+            "wall_west",
+            "wall",
+            np.stack([P(0, sy, 0), P(0, sy, h), P(0, 0, h), P(0, 0, 0)]),
+            np.array([1.0, 0, 0]),
+            wall_mats[3],
+        ),
     ]
     return tuple(quads)
 
@@ -671,8 +931,9 @@ def _markers(sx, sy, h, rng, nx, ny, size, lamps, margin=1.3):
             s2 = size / 2
             obj = np.array([[-s2, s2, 0], [s2, s2, 0], [s2, -s2, 0], [-s2, -s2, 0]])
             corners = centre + obj @ R.T
-            out.append(Marker(marker_id=int(ids[k]), size=float(size), centre=centre, corners=corners,
-                              R_world_from_marker=R))
+            out.append(
+                Marker(marker_id=int(ids[k]), size=float(size), centre=centre, corners=corners, R_world_from_marker=R)
+            )
             k += 1
     return tuple(out)
 
@@ -760,8 +1021,7 @@ def select_cameras(room: Room, n: int = 4, names=None) -> tuple[CameraMount, ...
         by = {c.name: c for c in room.cameras}
         missing = [nm for nm in names if nm not in by]
         if missing:
-            raise ValueError(f"names: room {room.name!r} has no camera(s) {missing}; "
-                             f"available {sorted(by)}")
+            raise ValueError(f"names: room {room.name!r} has no camera(s) {missing}; available {sorted(by)}")
         return tuple(by[nm] for nm in names)
     if not 1 <= int(n) <= len(room.cameras):
         raise ValueError(f"n: expected 1..{len(room.cameras)}, got {n}")
@@ -785,50 +1045,105 @@ def _jit(rng, xy, s=0.06):
 
 def _layout_a(rng, sx, sy):
     furn, props, deco, lights = [], [], [], []
-    f, p = _bookshelf("bookshelf", _jit(rng, (0.18, 1.7), 0.0), -np.pi / 2, rng); furn.append(f); props += p  # noqa: E702
+    f, p = _bookshelf("bookshelf", _jit(rng, (0.18, 1.7), 0.0), -np.pi / 2, rng)
+    furn.append(f)
+    props += p
     furn.append(_sofa("sofa", (2.6 + rng.uniform(-0.1, 0.1), sy - 0.47), np.pi))
-    f, p = _low_table("low_table", _jit(rng, (2.6, sy - 1.72)), np.pi, rng); furn.append(f); props += p  # noqa: E702
+    f, p = _low_table("low_table", _jit(rng, (2.6, sy - 1.72)), np.pi, rng)
+    furn.append(f)
+    props += p
     furn.append(_tv("tv", (2.6 + rng.uniform(-0.1, 0.1), 0.23), 0.0))
-    f, p = _dining("dining_table", _jit(rng, (6.1, 4.55)), 0.0, rng); furn.append(f); props += p  # noqa: E702
-    f, p = _fridge("fridge", (sx - 0.36, 1.4 + rng.uniform(-0.1, 0.1)), np.pi / 2, rng); furn.append(f); props += p  # noqa: E702
+    f, p = _dining("dining_table", _jit(rng, (6.1, 4.55)), 0.0, rng)
+    furn.append(f)
+    props += p
+    f, p = _fridge("fridge", (sx - 0.36, 1.4 + rng.uniform(-0.1, 0.1)), np.pi / 2, rng)
+    furn.append(f)
+    props += p
     furn.append(_wardrobe("wardrobe", (5.9 + rng.uniform(-0.1, 0.1), 0.31), 0.0))
-    f, p = _rug("rug", _jit(rng, (4.3, 2.7)), 0.0, rng); furn.append(f); props += p  # noqa: E702
-    f, light = _desk("desk", (sx - 0.32, 6.2), np.pi / 2); furn.append(f); lights.append(light)  # noqa: E702
+    f, p = _rug("rug", _jit(rng, (4.3, 2.7)), 0.0, rng)
+    furn.append(f)
+    props += p
+    f, light = _desk("desk", (sx - 0.32, 6.2), np.pi / 2)
+    furn.append(f)
+    lights.append(light)
     sofa = furn[1]
-    deco += _plush("plush_bear", sofa.centre + yaw_matrix(sofa.yaw) @ np.array([0.72, 0.1, 0.42]),
-                   sofa.yaw + 0.3, 1.0, "plush_brown")
+    deco += _plush(
+        "plush_bear",
+        sofa.centre + yaw_matrix(sofa.yaw) @ np.array([0.72, 0.1, 0.42]),
+        sofa.yaw + 0.3,
+        1.0,
+        "plush_brown",
+    )
     shelf = furn[0]
-    deco += _plush("plush_bunny", shelf.centre + yaw_matrix(shelf.yaw) @ np.array([0.3, 0.0, 1.9]),
-                   shelf.yaw, 0.7, "plush_pink")
+    deco += _plush(
+        "plush_bunny", shelf.centre + yaw_matrix(shelf.yaw) @ np.array([0.3, 0.0, 1.9]), shelf.yaw, 0.7, "plush_pink"
+    )
     lamps = [(2.5, 2.4), (2.5, 5.0), (6.2, 3.3)]
-    return furn, props, deco, lights, lamps, (5, 4, 0.40), (
-        ("wall_plaster_cream", "wall_wallpaper_stripes", "wall_plaster_cream", "wall_plaster_cream"),
-        "floor_oak_planks")
+    return (
+        furn,
+        props,
+        deco,
+        lights,
+        lamps,
+        (5, 4, 0.40),
+        (
+            ("wall_plaster_cream", "wall_wallpaper_stripes", "wall_plaster_cream", "wall_plaster_cream"),
+            "floor_oak_planks",
+        ),
+    )
 
 
 def _layout_b(rng, sx, sy):
     furn, props, deco, lights = [], [], [], []
-    f, p = _fridge("fridge", (0.9 + rng.uniform(-0.1, 0.1), sy - 0.36), np.pi, rng); furn.append(f); props += p  # noqa: E702
-    f, p = _dining("dining_table", _jit(rng, (2.2, 3.0)), -np.pi / 2, rng, width=1.4, depth=0.8,
-                   chairs=("back", "left")); furn.append(f); props += p  # noqa: E702
+    f, p = _fridge("fridge", (0.9 + rng.uniform(-0.1, 0.1), sy - 0.36), np.pi, rng)
+    furn.append(f)
+    props += p
+    f, p = _dining(
+        "dining_table", _jit(rng, (2.2, 3.0)), -np.pi / 2, rng, width=1.4, depth=0.8, chairs=("back", "left")
+    )
+    furn.append(f)
+    props += p
     furn.append(_wardrobe("wardrobe", (3.6 + rng.uniform(-0.1, 0.1), sy - 0.31), np.pi, width=1.0))
     furn.append(_tv("tv", (7.0 + rng.uniform(-0.1, 0.1), sy - 0.23), np.pi))
-    furn.append(_sofa("sofa", (7.0 + rng.uniform(-0.1, 0.1), 0.47), 0.0, width=2.2,
-                      material="fabric_blue_weave"))
-    f, p = _low_table("low_table", _jit(rng, (7.0, 1.75)), 0.0, rng, width=1.0, depth=0.55,
-                      material="wood_white_laminate"); furn.append(f); props += p  # noqa: E702
-    f, p = _bookshelf("bookshelf", (sx - 0.18, 3.7 + rng.uniform(-0.1, 0.1)), np.pi / 2, rng, width=1.2,
-                      material="wood_walnut"); furn.append(f); props += p  # noqa: E702
-    f, p = _rug("rug", _jit(rng, (5.0, 3.0)), 0.1, rng, width=2.0, material="rug_wool_geometric"); furn.append(f); props += p  # noqa: E702
-    f, light = _desk("desk", (0.32, 1.2), -np.pi / 2, material="wood_white_laminate"); furn.append(f); lights.append(light)  # noqa: E702
+    furn.append(_sofa("sofa", (7.0 + rng.uniform(-0.1, 0.1), 0.47), 0.0, width=2.2, material="fabric_blue_weave"))
+    f, p = _low_table(
+        "low_table", _jit(rng, (7.0, 1.75)), 0.0, rng, width=1.0, depth=0.55, material="wood_white_laminate"
+    )
+    furn.append(f)
+    props += p
+    f, p = _bookshelf(
+        "bookshelf", (sx - 0.18, 3.7 + rng.uniform(-0.1, 0.1)), np.pi / 2, rng, width=1.2, material="wood_walnut"
+    )
+    furn.append(f)
+    props += p
+    f, p = _rug("rug", _jit(rng, (5.0, 3.0)), 0.1, rng, width=2.0, material="rug_wool_geometric")
+    furn.append(f)
+    props += p
+    f, light = _desk("desk", (0.32, 1.2), -np.pi / 2, material="wood_white_laminate")
+    furn.append(f)
+    lights.append(light)
     sofa = furn[4]
-    deco += _plush("plush_bear", sofa.centre + yaw_matrix(sofa.yaw) @ np.array([-0.8, 0.1, 0.42]),
-                   sofa.yaw - 0.3, 1.1, "plush_brown")
+    deco += _plush(
+        "plush_bear",
+        sofa.centre + yaw_matrix(sofa.yaw) @ np.array([-0.8, 0.1, 0.42]),
+        sofa.yaw - 0.3,
+        1.1,
+        "plush_brown",
+    )
     deco += _plush("plush_cat", np.array([0.32, 1.6, 0.74]), 0.5, 0.6, "plush_pink")
     lamps = [(2.0, 3.0), (5.0, 3.0), (8.0, 3.0)]
-    return furn, props, deco, lights, lamps, (5, 4, 0.40), (
-        ("wall_plaster_grey", "wall_plaster_grey", "wall_wallpaper_floral", "wall_plaster_grey"),
-        "floor_walnut_parquet")
+    return (
+        furn,
+        props,
+        deco,
+        lights,
+        lamps,
+        (5, 4, 0.40),
+        (
+            ("wall_plaster_grey", "wall_plaster_grey", "wall_wallpaper_floral", "wall_plaster_grey"),
+            "floor_walnut_parquet",
+        ),
+    )
 
 
 def make_room(layout: int = 0, seed: int = 0) -> Room:
@@ -846,11 +1161,28 @@ def make_room(layout: int = 0, seed: int = 0) -> Room:
     boxes = [b for f in furn for b in f.boxes]
     cams = _cameras(sx, sy, h, rng, boxes)
     for i, (x, y) in enumerate(lamps):
-        lights.append(Light(name=f"ceiling_lamp{i}", kind="ceiling_lamp", position=np.array([x, y, h - 0.25]),
-                            intensity=1.0, colour=np.array([1.0, 0.95, 0.88])))
-    return Room(name=name, layout=int(layout), seed=int(seed), size=np.array([sx, sy, h]),
-                surfaces=surfaces, furniture=tuple(furn), decorations=tuple(deco), props=tuple(props),
-                markers=markers, cameras=cams, lights=tuple(lights))
+        lights.append(
+            Light(
+                name=f"ceiling_lamp{i}",
+                kind="ceiling_lamp",
+                position=np.array([x, y, h - 0.25]),
+                intensity=1.0,
+                colour=np.array([1.0, 0.95, 0.88]),
+            )
+        )
+    return Room(
+        name=name,
+        layout=int(layout),
+        seed=int(seed),
+        size=np.array([sx, sy, h]),
+        surfaces=surfaces,
+        furniture=tuple(furn),
+        decorations=tuple(deco),
+        props=tuple(props),
+        markers=markers,
+        cameras=cams,
+        lights=tuple(lights),
+    )
 
 
 def make_rooms(seed: int = 0) -> tuple[Room, ...]:

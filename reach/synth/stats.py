@@ -52,9 +52,16 @@ def twin_stats(take_dirs: list[Path], truth_root: Path) -> dict:
                 spans[name].extend(span[sel].tolist())
             for cam in cap.room_camera_ids:
                 sel = (cams == cam) & (full > 0)
-                occl.setdefault(f"occluded_{side}_cam{slot[cam]}", []).extend((vis[sel] < OCCLUDED_BELOW * full[sel]).tolist())
-    out: dict[str, float] = {"takes": len(takes), "subjects": len(subjects), "rooms": len(rooms),
-                             "room_frames": room_frames, "chest_frames": chest_frames}
+                occl.setdefault(f"occluded_{side}_cam{slot[cam]}", []).extend(
+                    (vis[sel] < OCCLUDED_BELOW * full[sel]).tolist()
+                )
+    out: dict[str, float] = {
+        "takes": len(takes),
+        "subjects": len(subjects),
+        "rooms": len(rooms),
+        "room_frames": room_frames,
+        "chest_frames": chest_frames,
+    }
     for name, values in spans.items():
         v = np.asarray(values)
         out[f"hand_px_{name}_count"] = int(v.size)
@@ -98,14 +105,16 @@ def contact_sheet(take_dir: Path, truth_root: Path, out_png: Path, tile_width: i
         for side in SIDES:
             joints = interp_at(hands["time"], hands[f"{side}_joints"], t)
             _draw_hand(img, cam.project(joints), HAND_BGR[side], scale)
-        cv2.putText(img, f"{name}  frame {frame_idx}", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.putText(
+            img, f"{name}  frame {frame_idx}", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA
+        )
         tiles.append(img)
     h = max(t.shape[0] for t in tiles)
     tiles = [cv2.copyMakeBorder(t, 0, h - t.shape[0], 0, 0, cv2.BORDER_CONSTANT) for t in tiles]
     cols = 3
     while len(tiles) % cols:
         tiles.append(np.zeros_like(tiles[0]))
-    grid = np.vstack([np.hstack(tiles[i:i + cols]) for i in range(0, len(tiles), cols)])
+    grid = np.vstack([np.hstack(tiles[i : i + cols]) for i in range(0, len(tiles), cols)])
     out_png.parent.mkdir(parents=True, exist_ok=True)
     from reach.io.atomic import atomic_path
 

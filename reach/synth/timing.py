@@ -140,8 +140,9 @@ class Strobe:
     gain: float = 20.0
 
     @staticmethod
-    def bracketing(duration_s: float, lead_s: float, n_each: int = 2, period_s: float = 0.25,
-                   flash_duration_s: float = 0.004) -> "Strobe":
+    def bracketing(
+        duration_s: float, lead_s: float, n_each: int = 2, period_s: float = 0.25, flash_duration_s: float = 0.004
+    ) -> Strobe:
         """Bursts of ``n_each`` flashes ``period_s`` apart, centred in the first and in the last
         ``lead_s`` of a take lasting ``duration_s`` — the paper's strobe before and after each
         capture."""

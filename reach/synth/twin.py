@@ -167,16 +167,25 @@ class _Take:
         self.duration = cfg.duration_s + 2 * cfg.strobe_lead_s
         sim_fps = cfg.fps * SIM_OVERSAMPLE
         n = int(np.ceil((self.duration + cfg.max_start_offset_s + 1.0) * sim_fps))
-        self.motion = act.simulate_take(room, subject, plan.activities, fps=sim_fps, n_frames=n,
-                                        rng=np.random.default_rng([plan.seed, 2]), window=cfg.window)
+        self.motion = act.simulate_take(
+            room,
+            subject,
+            plan.activities,
+            fps=sim_fps,
+            n_frames=n,
+            rng=np.random.default_rng([plan.seed, 2]),
+            window=cfg.window,
+        )
         self.grid = np.asarray(self.motion.time, float) - cfg.max_start_offset_s - 0.5
         self.betas = self.hand_betas(subject)
         self.hand_joints = {side: self._pose_hand(side) for side in SIDES}
         self.static = room_scene(room)
         self.strobe = Strobe.bracketing(self.duration, cfg.strobe_lead_s)
         self.object_tracks = [_PoseTrack(o.pose) for o in self.motion.objects]
-        self.chest_tracks = {"left": _PoseTrack(self.motion.cam_from_world_left),
-                             "right": _PoseTrack(self.motion.cam_from_world_right)}
+        self.chest_tracks = {
+            "left": _PoseTrack(self.motion.cam_from_world_left),
+            "right": _PoseTrack(self.motion.cam_from_world_right),
+        }
 
     @staticmethod
     def hand_betas(subject: Subject) -> np.ndarray:
@@ -188,21 +197,36 @@ class _Take:
 
     def _pose_hand(self, side: str) -> np.ndarray:
         h = self.motion.hands[side]
-        layer = HandLayer(build_reach_hand(side, self.subject.hand_length_m, self.subject.hand_width_m),
-                          flat_hand_mean=True, dtype=torch.float64)
+        layer = HandLayer(
+            build_reach_hand(side, self.subject.hand_length_m, self.subject.hand_width_m),
+            flat_hand_mean=True,
+            dtype=torch.float64,
+        )
         T = len(self.grid)
         with torch.no_grad():
-            res = layer(torch.as_tensor(h.global_orient), torch.as_tensor(h.hand_pose),
-                        torch.as_tensor(np.broadcast_to(self.betas, (T, 10)).copy()), torch.as_tensor(h.wrist))
+            res = layer(
+                torch.as_tensor(h.global_orient),
+                torch.as_tensor(h.hand_pose),
+                torch.as_tensor(np.broadcast_to(self.betas, (T, 10)).copy()),
+                torch.as_tensor(h.wrist),
+            )
         return res.joints.numpy()
 
     def state(self, t: float) -> _State:
         (i,), (j,), (w,) = (np.atleast_1d(x) for x in interp_weights(self.grid, t))
         m, g = self.motion, self.motion.geometry
         lerp = lambda arr: (1 - w) * arr[i] + w * arr[j]  # noqa: E731
-        prims = body_primitives(lerp(g.capsules_a), lerp(g.capsules_b), g.radii, g.capsule_names,
-                                         lerp(g.ellipsoid_centres), g.ellipsoid_axes[i if w < 0.5 else j],
-                                         g.ellipsoid_radii, g.ellipsoid_names, self.subject)
+        prims = body_primitives(
+            lerp(g.capsules_a),
+            lerp(g.capsules_b),
+            g.radii,
+            g.capsule_names,
+            lerp(g.ellipsoid_centres),
+            g.ellipsoid_axes[i if w < 0.5 else j],
+            g.ellipsoid_radii,
+            g.ellipsoid_names,
+            self.subject,
+        )
         hand_scene, hand_joints = {}, {}
         for side in SIDES:
             joints = lerp(self.hand_joints[side])
@@ -213,10 +237,13 @@ class _Take:
         objs = m.objects
         if objs:
             poses = np.stack([track.at(i, j, w) for track in self.object_tracks])
-            prims += object_primitives([o.shape for o in objs], np.stack([lerp(o.sizes) for o in objs]),
-                                                poses, [o.material for o in objs])
+            prims += object_primitives(
+                [o.shape for o in objs], np.stack([lerp(o.sizes) for o in objs]), poses, [o.material for o in objs]
+            )
         chest = {side: track.at(i, j, w) for side, track in self.chest_tracks.items()}
-        points = np.concatenate([lerp(g.capsules_a), lerp(g.capsules_b), lerp(g.ellipsoid_centres), *hand_joints.values()])
+        points = np.concatenate(
+            [lerp(g.capsules_a), lerp(g.capsules_b), lerp(g.ellipsoid_centres), *hand_joints.values()]
+        )
         scene = Scene(prims, lights=self.static.lights, ambient=self.static.ambient, id_offset=100_000)
         return _State(scene, points, hand_joints, hand_scene, chest)
 
@@ -266,9 +293,12 @@ DYNAMIC_LABELS[[Label.BODY, Label.LEFT_HAND, Label.RIGHT_HAND, Label.HELD_OBJECT
 
 
 def _label_writer(path: Path, height: int, width: int) -> ShardWriter:
-    return ShardWriter(path, schema={"camera": ("str", ()), "frame": ("int64", ()), "label": ("uint8", (height, width))},
-                       max_rows_per_shard=256, metadata={"classes": ["background", "body", "left_hand", "right_hand",
-                                                                     "held_object"]})
+    return ShardWriter(
+        path,
+        schema={"camera": ("str", ()), "frame": ("int64", ()), "label": ("uint8", (height, width))},
+        max_rows_per_shard=256,
+        metadata={"classes": ["background", "body", "left_hand", "right_hand", "held_object"]},
+    )
 
 
 def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, captures: Path, truth: Path) -> dict:
@@ -286,13 +316,24 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
     # a room's cameras are a fixed installation: each mount's intrinsics are drawn once per room
     # (seeded by the room and the mount), identical in every take recorded there
     mount_index = {c.name: k for k, c in enumerate(room.cameras)}
-    room_cams = {m.name: room_camera(m, cfg.room_width, cfg.room_height,
-                                     np.random.default_rng([room.seed, 7, room.layout, mount_index[m.name]]))
-                 for m in mounts}
+    room_cams = {
+        m.name: room_camera(
+            m, cfg.room_width, cfg.room_height, np.random.default_rng([room.seed, 7, room.layout, mount_index[m.name]])
+        )
+        for m in mounts
+    }
     chest_cams = {side: chest_camera(cfg.chest_size, cfg.chest_fov_deg) for side in SIDES}
-    clocks = {name: sample_clock(rng, fps=cfg.fps, duration_s=take.duration, max_start_offset_s=cfg.max_start_offset_s,
-                                 max_drift_ppm=cfg.max_drift_ppm, drop_rate=cfg.drop_rate)
-              for name in [*room_cams, *(f"chest_{s}" for s in SIDES)]}
+    clocks = {
+        name: sample_clock(
+            rng,
+            fps=cfg.fps,
+            duration_s=take.duration,
+            max_start_offset_s=cfg.max_start_offset_s,
+            max_drift_ppm=cfg.max_drift_ppm,
+            drop_rate=cfg.drop_rate,
+        )
+        for name in [*room_cams, *(f"chest_{s}" for s in SIDES)]
+    }
     frame_rows, timings = [], {}
     with atomic_dir(captures / plan.take_id) as cap_dir, atomic_dir(truth / plan.take_id) as truth_dir:
         (cap_dir / "room").mkdir()
@@ -333,35 +374,66 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
                         pose = st.chest[side]
                         R, tr = pose[:3, :3], pose[:3, 3]
                         dirs = dirs_cam @ R  # (R^T d) for every ray
-                        res = render(Scene([*take.static.primitives, *st.scene.primitives], lights=take.static.lights,
-                                           ambient=take.static.ambient), -R.T @ tr, dirs)
+                        res = render(
+                            Scene(
+                                [*take.static.primitives, *st.scene.primitives],
+                                lights=take.static.lights,
+                                ambient=take.static.ambient,
+                            ),
+                            -R.T @ tr,
+                            dirs,
+                        )
                         image = sensor(res.color, gains[k])
                         label = DYNAMIC_LABELS[res.label]
-                        vis = {s: (int((label == c).sum()), 0, np.nan, float(np.linalg.norm(st.hand_joints[s].mean(0) + R.T @ tr)))
-                               for s, c in (("left", 2), ("right", 3))}
+                        vis = {
+                            s: (
+                                int((label == c).sum()),
+                                0,
+                                np.nan,
+                                float(np.linalg.norm(st.hand_joints[s].mean(0) + R.T @ tr)),
+                            )
+                            for s, c in (("left", 2), ("right", 3))
+                        }
                     video.write(image)
                     chest_labels.write({"camera": [f"chest_{side}"], "frame": [k], "label": label[None]})
                     frame_rows.append(_frame_row(f"chest_{side}", k, t, vis, pose))
             timings[f"chest_{side}"] = (clock.n_frames, time.perf_counter() - t_cam)
         calib = Calibration(
-            room_cameras={n: RoomCameraCalib(n, c.width, c.height, c.K, c.dist, c.R, c.t) for n, c in room_cams.items()},
-            chest_cameras={s: ChestCameraCalib(s, c.width, c.height, c.K, c.D, cfg.chest_fov_deg) for s, c in chest_cams.items()},
+            room_cameras={
+                n: RoomCameraCalib(n, c.width, c.height, c.K, c.dist, c.R, c.t) for n, c in room_cams.items()
+            },
+            chest_cameras={
+                s: ChestCameraCalib(s, c.width, c.height, c.K, c.D, cfg.chest_fov_deg) for s, c in chest_cams.items()
+            },
             chest_rig=ChestRig(take.motion.right_from_left[:3, :3], take.motion.right_from_left[:3, 3]),
-            markers=MarkerBoard(MARKER_DICTIONARY, float(room.markers[0].size),
-                                {int(m.marker_id): m.corners for m in room.markers}),
+            markers=MarkerBoard(
+                MARKER_DICTIONARY, float(room.markers[0].size), {int(m.marker_id): m.corners for m in room.markers}
+            ),
         )
-        info = TakeInfo(plan.take_id, room.name, subject.subject_id, cfg.fps,
-                        StrobeInfo(2, 2, take.strobe.duration_s, 0.25), activities=plan.activities)
+        info = TakeInfo(
+            plan.take_id,
+            room.name,
+            subject.subject_id,
+            cfg.fps,
+            StrobeInfo(2, 2, take.strobe.duration_s, 0.25),
+            activities=plan.activities,
+        )
         write_capture_metadata(cap_dir, calib, info, SubjectInfo(**subject.to_subject_json()))
         room_labels.close()
         chest_labels.close()
-        _write_truth(truth_dir, take, clocks, frame_rows, {**room_cams, **{f"chest_{s}": c for s, c in chest_cams.items()}})
+        _write_truth(
+            truth_dir, take, clocks, frame_rows, {**room_cams, **{f"chest_{s}": c for s, c in chest_cams.items()}}
+        )
     return {"take_id": plan.take_id, "room": room.name, "subject": subject.subject_id, "timings": timings}
 
 
 def _frame_row(camera: str, k: int, t: float, vis: dict | None, pose: np.ndarray | None) -> dict:
-    row = {"camera": camera, "frame": int(k), "time": float(t),
-           "cam_from_world": (pose if pose is not None else np.full((4, 4), np.nan)).astype(np.float64)}
+    row = {
+        "camera": camera,
+        "frame": int(k),
+        "time": float(t),
+        "cam_from_world": (pose if pose is not None else np.full((4, 4), np.nan)).astype(np.float64),
+    }
     for side in SIDES:
         v = vis[side] if vis else (0, 0, np.nan, np.nan)
         row[f"{side}_visible_px"], row[f"{side}_full_px"] = int(v[0]), int(v[1])
@@ -371,8 +443,12 @@ def _frame_row(camera: str, k: int, t: float, vis: dict | None, pose: np.ndarray
 
 def _write_truth(out: Path, take: _Take, clocks: dict, frame_rows: list, cameras: dict) -> None:
     m = take.motion
-    cols = {"time": take.grid, "activity": np.asarray(m.activity, dtype=str), "phase": np.asarray(m.phase, dtype=str),
-            "body_joints": m.body_joints}
+    cols = {
+        "time": take.grid,
+        "activity": np.asarray(m.activity, dtype=str),
+        "phase": np.asarray(m.phase, dtype=str),
+        "body_joints": m.body_joints,
+    }
     for side in SIDES:
         h = m.hands[side]
         cols[f"{side}_global_orient"] = h.global_orient
@@ -389,12 +465,20 @@ def _write_truth(out: Path, take: _Take, clocks: dict, frame_rows: list, cameras
     with ShardWriter(out / "frames") as w:
         w.write({k: np.asarray(v) for k, v in rows.items()})
     height = {name: cam.height for name, cam in cameras.items()}
-    write_json_atomic(out / "clocks.json", {
-        "strobe": {"times_s": list(take.strobe.times_s), "duration_s": take.strobe.duration_s},
-        "cameras": {name: {**dataclasses.asdict(c), "dropped": list(c.dropped),
-                           "flash_frames": take.strobe.frames_touched(c, height[name]).tolist()}
-                    for name, c in clocks.items()},
-    })
+    write_json_atomic(
+        out / "clocks.json",
+        {
+            "strobe": {"times_s": list(take.strobe.times_s), "duration_s": take.strobe.duration_s},
+            "cameras": {
+                name: {
+                    **dataclasses.asdict(c),
+                    "dropped": list(c.dropped),
+                    "flash_frames": take.strobe.frames_touched(c, height[name]).tolist(),
+                }
+                for name, c in clocks.items()
+            },
+        },
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -449,8 +533,9 @@ def synthesize(cfg: SynthParams, seed: int, captures: Path, truth: Path, workers
     return summaries
 
 
-def run_synth(cfg: SynthParams, seed: int, *, captures: Path, truth: Path, stats: Path, figure: Path,
-              workers: int = 1) -> None:
+def run_synth(
+    cfg: SynthParams, seed: int, *, captures: Path, truth: Path, stats: Path, figure: Path, workers: int = 1
+) -> None:
     """The ``synth`` stage: render the twin, then measure it and draw its contact sheet."""
     from reach.synth.stats import contact_sheet, twin_stats
 
@@ -464,5 +549,7 @@ def run_synth(cfg: SynthParams, seed: int, *, captures: Path, truth: Path, stats
     summary["synth_seconds"] = round(elapsed, 1)
     write_json_atomic(stats, summary)
     contact_sheet(takes[0], truth, figure)
-    print(f"synth: {summary['takes']} takes, {summary['room_frames']} room + {summary['chest_frames']} chest frames "
-          f"in {elapsed:.0f} s")
+    print(
+        f"synth: {summary['takes']} takes, {summary['room_frames']} room + {summary['chest_frames']} chest frames "
+        f"in {elapsed:.0f} s"
+    )

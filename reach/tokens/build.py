@@ -48,8 +48,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from reach.annotate.sync import read_time_model
 from reach.annotate.hand_keypoint import ELBOW, WRIST
+from reach.annotate.sync import read_time_model
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import CaptureError, load_capture, read_json
 from reach.io.shards import ShardWriter, read_arrays
@@ -97,8 +97,9 @@ def roi_align(features: torch.Tensor, xy_crop: torch.Tensor, stride: int) -> tor
         ``(B, K, C)``; points outside the map read zeros.
     """
     if features.ndim != 4 or xy_crop.ndim != 3 or xy_crop.shape[-1] != 2 or len(features) != len(xy_crop):
-        raise ValueError(f"roi_align: expected (B, C, h, w) and (B, K, 2), got {tuple(features.shape)}, "
-                         f"{tuple(xy_crop.shape)}")
+        raise ValueError(
+            f"roi_align: expected (B, C, h, w) and (B, K, 2), got {tuple(features.shape)}, {tuple(xy_crop.shape)}"
+        )
     h, w = features.shape[-2:]
     cell = (xy_crop + 0.5) / stride  # in cells, 0 = the map's left/top edge
     offs = torch.tensor([[-0.25, -0.25], [0.25, -0.25], [-0.25, 0.25], [0.25, 0.25]], dtype=cell.dtype)
@@ -113,7 +114,9 @@ def person_height_px(keypoints: np.ndarray, conf_min: float) -> np.ndarray:
     ok = (keypoints[..., 2] >= conf_min) & np.isfinite(keypoints[..., 1])
     y = np.where(ok, keypoints[..., 1], np.nan)
     with np.errstate(invalid="ignore"):
-        h = np.nanmax(np.where(ok.any(1, keepdims=True), y, 0), 1) - np.nanmin(np.where(ok.any(1, keepdims=True), y, 0), 1)
+        h = np.nanmax(np.where(ok.any(1, keepdims=True), y, 0), 1) - np.nanmin(
+            np.where(ok.any(1, keepdims=True), y, 0), 1
+        )
     return np.where(ok.sum(1) >= 4, h, np.nan)
 
 
@@ -127,9 +130,17 @@ def hand_centres(keypoints: np.ndarray) -> np.ndarray:
     return out
 
 
-def view_inputs(frames: np.ndarray, keypoints: np.ndarray, regions: np.ndarray, camera, body: bm.BodyNet,
-                regressor: hr.HandRegressor, conf_min: float, crop_px: int = 64,
-                hand_boxes: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def view_inputs(
+    frames: np.ndarray,
+    keypoints: np.ndarray,
+    regions: np.ndarray,
+    camera,
+    body: bm.BodyNet,
+    regressor: hr.HandRegressor,
+    conf_min: float,
+    crop_px: int = 64,
+    hand_boxes: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
     """The image-derived token columns of one camera's frames.
 
     Args:
@@ -163,13 +174,18 @@ def view_inputs(frames: np.ndarray, keypoints: np.ndarray, regions: np.ndarray, 
         ok = np.isfinite(hb).all((1, 2)) & (sides > 1).all(1)
     ok &= ((centres >= 0) & (centres < [camera.width, camera.height])).all((1, 2))
     F_h = regressor.cfg.feature_dim
-    out = {"view_ok": ok, "body_roi": np.zeros((B, 17, cfg.feature_channels), np.float32),
-           "body_kp": np.zeros((B, 17, 3), np.float32), "hand_feat": np.zeros((B, 2, F_h), np.float32),
-           "hand_crop": np.zeros((B, 2, crop_px, crop_px, 3), np.uint8),
-           "hand_center_px": np.where(ok[:, None, None], centres, np.nan),
-           "crop_side_px": np.where(ok, sides[:, 0], np.nan),
-           "crop_angle": np.full(B, np.nan), "ray": np.full((B, 2, 3), np.nan),
-           "wrist_conf": np.stack([keypoints[:, WRIST[s], 2] for s in SIDES], 1).astype(np.float32)}
+    out = {
+        "view_ok": ok,
+        "body_roi": np.zeros((B, 17, cfg.feature_channels), np.float32),
+        "body_kp": np.zeros((B, 17, 3), np.float32),
+        "hand_feat": np.zeros((B, 2, F_h), np.float32),
+        "hand_crop": np.zeros((B, 2, crop_px, crop_px, 3), np.uint8),
+        "hand_center_px": np.where(ok[:, None, None], centres, np.nan),
+        "crop_side_px": np.where(ok, sides[:, 0], np.nan),
+        "crop_angle": np.full(B, np.nan),
+        "ray": np.full((B, 2, 3), np.nan),
+        "wrist_conf": np.stack([keypoints[:, WRIST[s], 2] for s in SIDES], 1).astype(np.float32),
+    }
     idx = np.flatnonzero(ok)
     if not len(idx):
         return out
@@ -177,7 +193,7 @@ def view_inputs(frames: np.ndarray, keypoints: np.ndarray, regions: np.ndarray, 
     if len(with_body):
         crops = np.concatenate([bm.person_crops(frames[i], regions[i][None], cfg.crop_hw) for i in with_body])
         with torch.no_grad():
-            feats = torch.cat([body(to_tensor(crops[i:i + 64]))["features"] for i in range(0, len(crops), 64)])
+            feats = torch.cat([body(to_tensor(crops[i : i + 64]))["features"] for i in range(0, len(crops), 64)])
         xy_crop = np.stack([bm.image_to_crop(regions[i], cfg.crop_hw, keypoints[i, :, :2]) for i in with_body])
         stride = cfg.crop_hw[0] // feats.shape[-2]
         out["body_roi"][with_body] = roi_align(feats, torch.as_tensor(xy_crop, dtype=torch.float32), stride).numpy()
@@ -192,7 +208,7 @@ def view_inputs(frames: np.ndarray, keypoints: np.ndarray, regions: np.ndarray, 
         for h in range(2):
             views.append(room_hand_view(camera, centres[i, h], sides[i, h], size))
             owner.append((i, h))
-    crops = np.concatenate([make_crops(frames[i], camera, views[2 * k:2 * k + 2]) for k, i in enumerate(idx)])
+    crops = np.concatenate([make_crops(frames[i], camera, views[2 * k : 2 * k + 2]) for k, i in enumerate(idx)])
     is_left = np.array([h == 0 for _, h in owner])
     feat = hr.predict(regressor, crops, is_left)["features"]
     R_wc = np.asarray(camera.R).T
@@ -209,18 +225,24 @@ def labels_from_annotations(ann_dir: Path, take: str, ref_frames: np.ndarray) ->
     """Label columns ``(F, 2, ...)`` at ``ref_frames`` from ``reach annotate-hands``."""
     path = ann_dir / take / "hands"
     if not path.is_dir():
-        raise CaptureError(path, "no annotations for this take: run reach annotate-hands first "
-                                 "(or set tokens.labels: truth)")
+        raise CaptureError(
+            path, "no annotations for this take: run reach annotate-hands first (or set tokens.labels: truth)"
+        )
     A = read_arrays(path)
     lookup = {int(k): i for i, k in enumerate(A["ref_frame"])}
     missing = [int(k) for k in ref_frames if int(k) not in lookup]
     if missing:
-        raise CaptureError(path, f"no annotation rows for reference frames {missing[:5]} of take {take}: rerun "
-                                 "reach annotate-hands")
+        raise CaptureError(
+            path, f"no annotation rows for reference frames {missing[:5]} of take {take}: rerun reach annotate-hands"
+        )
     rows = np.array([lookup[int(k)] for k in ref_frames], np.int64)
-    return {"label_valid": np.stack([A[f"{s}_valid"][rows] for s in SIDES], 1),
-            **{f"label_{k}": np.stack([A[f"{s}_{k}"][rows] for s in SIDES], 1)
-               for k in ("global_orient", "hand_pose", "betas", "joints")}}
+    return {
+        "label_valid": np.stack([A[f"{s}_valid"][rows] for s in SIDES], 1),
+        **{
+            f"label_{k}": np.stack([A[f"{s}_{k}"][rows] for s in SIDES], 1)
+            for k in ("global_orient", "hand_pose", "betas", "joints")
+        },
+    }
 
 
 def labels_from_truth(truth_dir: Path, take: str, reference: str, time_ref: np.ndarray) -> dict[str, np.ndarray]:
@@ -228,8 +250,10 @@ def labels_from_truth(truth_dir: Path, take: str, reference: str, time_ref: np.n
     clocks = read_json(truth_dir / take / "clocks.json")
     hands = read_arrays(truth_dir / take / "hands")
     t = reference_to_true_time(clocks, reference, time_ref)
-    cols = {f"label_{k}": np.stack([interp_at(hands["time"], hands[f"{s}_{k}"], t) for s in SIDES], 1)
-            for k in ("global_orient", "hand_pose", "betas", "joints")}
+    cols = {
+        f"label_{k}": np.stack([interp_at(hands["time"], hands[f"{s}_{k}"], t) for s in SIDES], 1)
+        for k in ("global_orient", "hand_pose", "betas", "joints")
+    }
     # axis-angle does not interpolate linearly across the whole ball; at the twin's motion-grid
     # spacing (far finer than a frame) the error is negligible
     cols["label_valid"] = np.ones((len(t), 2), bool)
@@ -243,9 +267,17 @@ def reference_frames(model: dict, table: dict[str, np.ndarray], stride: int) -> 
     return table["ref_frame"][sel][order][::stride], table["time_ref"][sel][order][::stride]
 
 
-def take_views(cap, model: dict, table: dict[str, np.ndarray], ref_frames: np.ndarray, body2d: dict,
-               body: bm.BodyNet, regressor: hr.HandRegressor, conf_min: float,
-               crop_px: int = 64) -> list[dict[str, np.ndarray]]:
+def take_views(
+    cap,
+    model: dict,
+    table: dict[str, np.ndarray],
+    ref_frames: np.ndarray,
+    body2d: dict,
+    body: bm.BodyNet,
+    regressor: hr.HandRegressor,
+    conf_min: float,
+    crop_px: int = 64,
+) -> list[dict[str, np.ndarray]]:
     """The label-free token columns of one take, one dict per synchronised room camera (rows:
     ``ref_frames``): ids, ``frame``, :func:`view_inputs`, ``cam_R``, ``cam_t``, ``hand_seg_px``."""
     take = cap.take.take_id
@@ -274,16 +306,33 @@ def take_views(cap, model: dict, table: dict[str, np.ndarray], ref_frames: np.nd
             seg_px[have] = np.stack([body2d[f"{sd}_hand_px"][bi] for sd in SIDES], 1)
             images[have] = read_frames(cap.room_videos[cam_id], frames[have])
         v = view_inputs(images, kp, regions, cam, body, regressor, conf_min, crop_px)
-        out.append({"take": np.full(n, take), "subject": np.full(n, cap.take.subject_id),
-                    "room": np.full(n, cap.take.room_id), "camera": np.full(n, cam_id),
-                    "ref_frame": ref_frames.astype(np.int64), "frame": frames, **v,
-                    "cam_R": np.broadcast_to(np.asarray(cam.R, float), (n, 3, 3)).copy(),
-                    "cam_t": np.broadcast_to(np.asarray(cam.t, float), (n, 3)).copy(), "hand_seg_px": seg_px})
+        out.append(
+            {
+                "take": np.full(n, take),
+                "subject": np.full(n, cap.take.subject_id),
+                "room": np.full(n, cap.take.room_id),
+                "camera": np.full(n, cam_id),
+                "ref_frame": ref_frames.astype(np.int64),
+                "frame": frames,
+                **v,
+                "cam_R": np.broadcast_to(np.asarray(cam.R, float), (n, 3, 3)).copy(),
+                "cam_t": np.broadcast_to(np.asarray(cam.t, float), (n, 3)).copy(),
+                "hand_seg_px": seg_px,
+            }
+        )
     return out
 
 
-def take_tokens(capture_dir: Path, sync_dir: Path, body2d: dict, labels_dir: Path, body: bm.BodyNet,
-                regressor: hr.HandRegressor, opts: TokenOptions, split: str) -> dict[str, np.ndarray]:
+def take_tokens(
+    capture_dir: Path,
+    sync_dir: Path,
+    body2d: dict,
+    labels_dir: Path,
+    body: bm.BodyNet,
+    regressor: hr.HandRegressor,
+    opts: TokenOptions,
+    split: str,
+) -> dict[str, np.ndarray]:
     """All token rows of one take (columns as in the module docstring)."""
     cap = load_capture(capture_dir)
     take = cap.take.take_id
@@ -303,15 +352,34 @@ def take_tokens(capture_dir: Path, sync_dir: Path, body2d: dict, labels_dir: Pat
         n = len(v["frame"])
         centre = cap.room_camera(str(v["camera"][0])).center
         dist = np.linalg.norm(wrists - centre, axis=-1)
-        rows.append({**v, "split": np.full(n, split), "time_ref": time_ref,
-                     "distance_m": np.where(labels["label_valid"], dist, np.nan), **labels})
+        rows.append(
+            {
+                **v,
+                "split": np.full(n, split),
+                "time_ref": time_ref,
+                "distance_m": np.where(labels["label_valid"], dist, np.nan),
+                **labels,
+            }
+        )
     return {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
 
 
-def run_tokens(captures: list[Path], sync_dir: Path, body2d_dir: Path | None, labels_dir: Path, out: Path,
-               body: bm.BodyNet, regressor: hr.HandRegressor, opts: TokenOptions, *, n_val: int, n_test: int,
-               split_method: str = "last", seed: int = 0,
-               body2d: dict[str, np.ndarray] | None = None) -> dict:
+def run_tokens(
+    captures: list[Path],
+    sync_dir: Path,
+    body2d_dir: Path | None,
+    labels_dir: Path,
+    out: Path,
+    body: bm.BodyNet,
+    regressor: hr.HandRegressor,
+    opts: TokenOptions,
+    *,
+    n_val: int,
+    n_test: int,
+    split_method: str = "last",
+    seed: int = 0,
+    body2d: dict[str, np.ndarray] | None = None,
+) -> dict:
     """Tokenise every take into ``out`` (rewritten atomically); returns the manifest written.
 
     ``body2d``: the body2d columns already in memory (then ``body2d_dir`` is not read)."""
@@ -323,8 +391,9 @@ def run_tokens(captures: list[Path], sync_dir: Path, body2d_dir: Path | None, la
     caps = [load_capture(c) for c in captures]
     splits = assign_splits([c.take.subject_id for c in caps], n_val, n_test, method=split_method, seed=seed)
     if body2d is None:
-        body2d = read_arrays(body2d_dir, columns=["take", "camera", "frame", "keypoints", "region", "left_hand_px",
-                                                  "right_hand_px"])
+        body2d = read_arrays(
+            body2d_dir, columns=["take", "camera", "frame", "keypoints", "region", "left_hand_px", "right_hand_px"]
+        )
     body.eval()
     writers: dict[tuple[str, str], ShardWriter] = {}
     counts: dict[str, dict[str, int]] = {}
@@ -335,9 +404,10 @@ def run_tokens(captures: list[Path], sync_dir: Path, body2d_dir: Path | None, la
                 cols = take_tokens(cap_dir, sync_dir, body2d, labels_dir, body, regressor, opts, split)
                 key = (split, room)
                 if key not in writers:
-                    writers[key] = ShardWriter(tmp / split / room, metadata={"labels": opts.labels,
-                                                                             "flat_hand_mean": True,
-                                                                             "joint_order": "canonical21"})
+                    writers[key] = ShardWriter(
+                        tmp / split / room,
+                        metadata={"labels": opts.labels, "flat_hand_mean": True, "joint_order": "canonical21"},
+                    )
                 writers[key].write(cols)
                 c = counts.setdefault(f"{split}/{room}", {"takes": 0, "rows": 0, "views_ok": 0})
                 c["takes"] += 1
@@ -349,8 +419,14 @@ def run_tokens(captures: list[Path], sync_dir: Path, body2d_dir: Path | None, la
             for w in writers.values():
                 w.abort(err)
             raise
-        manifest = {"labels": opts.labels, "stride": opts.stride, "body_dim": int(body.cfg.feature_channels),
-                    "hand_dim": int(regressor.cfg.feature_dim), "splits": splits, "parts": counts,
-                    "seconds": round(time.perf_counter() - t0, 2)}
+        manifest = {
+            "labels": opts.labels,
+            "stride": opts.stride,
+            "body_dim": int(body.cfg.feature_channels),
+            "hand_dim": int(regressor.cfg.feature_dim),
+            "splits": splits,
+            "parts": counts,
+            "seconds": round(time.perf_counter() - t0, 2),
+        }
         write_json_atomic(tmp / MANIFEST, manifest)
     return manifest

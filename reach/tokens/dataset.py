@@ -26,8 +26,20 @@ import torch
 from reach.io.capture import CaptureError
 from reach.io.shards import read_arrays
 
-VIEW_KEYS = ("body_roi", "body_kp", "hand_feat", "hand_crop", "ray", "cam_R", "cam_t", "crop_angle", "view_ok", "wrist_conf",
-             "distance_m", "hand_seg_px")
+VIEW_KEYS = (
+    "body_roi",
+    "body_kp",
+    "hand_feat",
+    "hand_crop",
+    "ray",
+    "cam_R",
+    "cam_t",
+    "crop_angle",
+    "view_ok",
+    "wrist_conf",
+    "distance_m",
+    "hand_seg_px",
+)
 LABEL_KEYS = ("label_valid", "label_global_orient", "label_hand_pose", "label_betas", "label_joints")
 
 
@@ -60,22 +72,37 @@ def dense_take(rows: dict[str, np.ndarray], take: str) -> TakeTokens:
     fi = np.searchsorted(frames, rows["ref_frame"])
     ci = np.searchsorted(np.array(cams), rows["camera"])
     if len(rows["camera"]) != Fn * C or len(set(zip(fi.tolist(), ci.tolist()))) != Fn * C:
-        raise CaptureError(Path(take), f"tokens of take {take}: expected one row per (reference frame, camera) "
-                                       f"for {Fn} frames × {C} cameras, got {len(rows['camera'])} rows")
+        raise CaptureError(
+            Path(take),
+            f"tokens of take {take}: expected one row per (reference frame, camera) "
+            f"for {Fn} frames × {C} cameras, got {len(rows['camera'])} rows",
+        )
     order = np.lexsort((ci, fi))
     views = {}
     for k in VIEW_KEYS:
         a = rows[k][order]
         a = a.reshape(Fn, C, *a.shape[1:])
-        views[k] = torch.from_numpy(a) if a.dtype in (bool, np.uint8) else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
+        views[k] = (
+            torch.from_numpy(a)
+            if a.dtype in (bool, np.uint8)
+            else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
+        )
     first = order.reshape(Fn, C)[:, 0]
     labels = {}
     for k in LABEL_KEYS:
         a = rows[k][first]
         labels[k] = torch.from_numpy(a) if a.dtype == bool else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
-    return TakeTokens(take=take, subject=str(rows["subject"][0]), room=str(rows["room"][0]), cameras=cams,
-                      ref_frame=frames, time_ref=rows["time_ref"][first], views=views, labels=labels,
-                      frames=rows["frame"][order].reshape(Fn, C))
+    return TakeTokens(
+        take=take,
+        subject=str(rows["subject"][0]),
+        room=str(rows["room"][0]),
+        cameras=cams,
+        ref_frame=frames,
+        time_ref=rows["time_ref"][first],
+        views=views,
+        labels=labels,
+        frames=rows["frame"][order].reshape(Fn, C),
+    )
 
 
 def load_tokens(root: str | Path, splits: tuple[str, ...], rooms: tuple[str, ...] | None = None) -> list[TakeTokens]:
@@ -85,10 +112,16 @@ def load_tokens(root: str | Path, splits: tuple[str, ...], rooms: tuple[str, ...
         CaptureError: ``root`` holds no tokens of the requested splits/rooms.
     """
     root = Path(root)
-    dirs = [d for s in splits for d in sorted((root / s).glob("*")) if d.is_dir() and (rooms is None or d.name in rooms)]
+    dirs = [
+        d for s in splits for d in sorted((root / s).glob("*")) if d.is_dir() and (rooms is None or d.name in rooms)
+    ]
     if not dirs:
-        raise CaptureError(root, f"no tokens for splits {list(splits)}" + (f", rooms {list(rooms)}" if rooms else "")
-                           + ": run reach tokens (or check split.n_val/n_test and the room names)")
+        raise CaptureError(
+            root,
+            f"no tokens for splits {list(splits)}"
+            + (f", rooms {list(rooms)}" if rooms else "")
+            + ": run reach tokens (or check split.n_val/n_test and the room names)",
+        )
     takes = []
     for d in dirs:
         rows = read_arrays(d)
@@ -109,8 +142,10 @@ def label_means(takes: list[TakeTokens]) -> tuple[torch.Tensor, torch.Tensor]:
         raise ValueError("the training tokens hold no label for one of the hands")
     pose = torch.cat([t.labels["label_hand_pose"] for t in takes]).double()
     betas = torch.cat([t.labels["label_betas"] for t in takes]).double()
-    return (torch.stack([pose[valid[:, h], h].mean(0) for h in range(2)]),
-            torch.stack([betas[valid[:, h], h].mean(0) for h in range(2)]))
+    return (
+        torch.stack([pose[valid[:, h], h].mean(0) for h in range(2)]),
+        torch.stack([betas[valid[:, h], h].mean(0) for h in range(2)]),
+    )
 
 
 def take_batch(t: TakeTokens, frames: np.ndarray, cameras: np.ndarray) -> dict[str, torch.Tensor]:
@@ -156,7 +191,9 @@ class WindowSampler:
             starts.append(s)
         keep = [i for i, s in enumerate(starts) if len(s)]
         if not keep:
-            raise ValueError(f"no take has the {T} frames a window needs" + (" with a label among them" if labelled else ""))
+            raise ValueError(
+                f"no take has the {T} frames a window needs" + (" with a label among them" if labelled else "")
+            )
         self.takes = [takes[i] for i in keep]
         self.starts = [starts[i] for i in keep]
         short = [t.take for t in self.takes if len(t.cameras) < N]
@@ -172,6 +209,6 @@ class WindowSampler:
         for i in picks:
             t, starts = self.takes[i], self.starts[i]
             start = int(starts[int(torch.randint(0, len(starts), (1,), generator=self.gen))])
-            cams = torch.randperm(len(t.cameras), generator=self.gen)[:self.N].numpy()
+            cams = torch.randperm(len(t.cameras), generator=self.gen)[: self.N].numpy()
             parts.append(take_batch(t, np.arange(start, start + self.T), cams))
         return collate(parts)

@@ -32,17 +32,30 @@ def _posed(side, size, pose, betas):
     layer = HandLayer(build_reach_hand(side, *size), flat_hand_mean=True, dtype=torch.float64)
     n = len(pose)
     with torch.no_grad():
-        return layer(torch.as_tensor(np.random.default_rng(1).normal(0, 1, (n, 3))), torch.as_tensor(pose),
-                     torch.as_tensor(betas), torch.as_tensor(np.random.default_rng(2).normal(0, 1, (n, 3)))).joints.numpy()
+        return layer(
+            torch.as_tensor(np.random.default_rng(1).normal(0, 1, (n, 3))),
+            torch.as_tensor(pose),
+            torch.as_tensor(betas),
+            torch.as_tensor(np.random.default_rng(2).normal(0, 1, (n, 3))),
+        ).joints.numpy()
 
 
 def _take(subject, side, pose, truth_pose, size=(0.18, 0.085)):
     """One take's rows as far as the mean-pose reference reads them: annotated θ ``pose``, the
     truth ``truth_pose`` posed on the subject's hand at a random orientation and place."""
     betas = np.random.default_rng(3).normal(0, 0.5, (len(pose), 10))
-    return {"subject": subject, "hand_size": size,
-            "reference": {side: {"pose": pose, "betas": betas, "truth_pose": truth_pose,
-                                 "truth_joints": _posed(side, size, truth_pose, betas)}}}
+    return {
+        "subject": subject,
+        "hand_size": size,
+        "reference": {
+            side: {
+                "pose": pose,
+                "betas": betas,
+                "truth_pose": truth_pose,
+                "truth_joints": _posed(side, size, truth_pose, betas),
+            }
+        },
+    }
 
 
 def test_the_mean_pose_reference_is_the_training_takes_mean_and_scores_like_a_naive_posing():

@@ -6,8 +6,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from reach.annotate.accuracy import angular_velocity_deg, markdown_table
-from reach.synth.truth import reference_to_true_time
 from reach.annotate.annotate_hands import fuse
+from reach.synth.truth import reference_to_true_time
 
 
 def test_fusing_one_estimate_returns_it_and_weights_pull_towards_the_heavier():
@@ -31,8 +31,15 @@ def test_angular_velocity_matches_a_naive_loop():
     pose = rng.normal(0, 0.4, (6, 45))
     v = angular_velocity_deg(pose)
     for t in range(5):
-        angles = [np.degrees((Rotation.from_rotvec(pose[t, 3 * j:3 * j + 3]).inv()
-                              * Rotation.from_rotvec(pose[t + 1, 3 * j:3 * j + 3])).magnitude()) for j in range(15)]
+        angles = [
+            np.degrees(
+                (
+                    Rotation.from_rotvec(pose[t, 3 * j : 3 * j + 3]).inv()
+                    * Rotation.from_rotvec(pose[t + 1, 3 * j : 3 * j + 3])
+                ).magnitude()
+            )
+            for j in range(15)
+        ]
         assert v[t] == np.float64(np.mean(angles)) or abs(v[t] - np.mean(angles)) < 1e-6
 
 

@@ -59,8 +59,9 @@ def ceiling_board(height: float = 2.6, size: float = 0.4) -> dict[int, np.ndarra
     out, h = {}, size / 2
     for k in range(25):
         cx, cy = -1.0 + 1.1 * (k % 5), -1.7 + 1.1 * (k // 5)
-        out[k] = np.array([[cx - h, cy - h, height], [cx + h, cy - h, height], [cx + h, cy + h, height],
-                           [cx - h, cy + h, height]])
+        out[k] = np.array(
+            [[cx - h, cy - h, height], [cx + h, cy - h, height], [cx + h, cy + h, height], [cx - h, cy + h, height]]
+        )
     return out
 
 
@@ -86,8 +87,9 @@ def synthetic_reads(poses: np.ndarray, board: dict, noise_deg: float, rng) -> li
 
 def marker_poses(reads: list[MarkerReads], board: dict) -> list:
     cam = fisheye()
-    return [solve_pnp_rays(r.rays, np.stack([board[int(i)] for i in r.ids]), r.ids, cam) if len(r) else None
-            for r in reads]
+    return [
+        solve_pnp_rays(r.rays, np.stack([board[int(i)] for i in r.ids]), r.ids, cam) if len(r) else None for r in reads
+    ]
 
 
 def to_sfm(poses: np.ndarray, sim: Similarity) -> np.ndarray:
@@ -112,8 +114,9 @@ def errors(est: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def test_pose_at_is_exact_for_constant_rate_motion():
     axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
     times = np.array([0.0, 0.1, 0.25, 0.4])
-    poses = np.stack([compose(Rotation.from_rotvec(axis * 2.0 * t).as_matrix(), np.array([1.0, 2.0, 0.5]) * t)
-                      for t in times])
+    poses = np.stack(
+        [compose(Rotation.from_rotvec(axis * 2.0 * t).as_matrix(), np.array([1.0, 2.0, 0.5]) * t) for t in times]
+    )
     query = np.array([-0.05, 0.0, 0.05, 0.1, 0.2, 0.39, 0.41])
     out = pose_at(poses, times, query)
     for q, T in zip(query, out):
@@ -170,8 +173,9 @@ def test_trajectory_errors_on_known_offsets():
 # alignment and fusion on known synthetic geometry
 
 
-INJECTED = Similarity(0.37, Rotation.from_euler("xyz", [20, -35, 110], degrees=True).as_matrix(),
-                      np.array([1.5, -0.8, 0.3]))
+INJECTED = Similarity(
+    0.37, Rotation.from_euler("xyz", [20, -35, 110], degrees=True).as_matrix(), np.array([1.5, -0.8, 0.3])
+)
 
 
 def test_alignment_recovers_an_injected_similarity():
@@ -198,8 +202,11 @@ def test_alignment_recovers_an_injected_similarity():
         c = al.s * (al.R @ centre(T_s) + t_paper)
         pos, ang = errors(compose(R_wc, c)[None], truth[f][None])
         assert pos[0] < 0.005 and ang[0] < 0.05
-    np.testing.assert_allclose(al.apply(np.stack(list(sfm.values()))), np.stack([compose(
-        al.R @ T[:3, :3].T, al.s * (al.R @ centre(T) + t_paper)) for T in sfm.values()]), atol=1e-12)
+    np.testing.assert_allclose(
+        al.apply(np.stack(list(sfm.values()))),
+        np.stack([compose(al.R @ T[:3, :3].T, al.s * (al.R @ centre(T) + t_paper)) for T in sfm.values()]),
+        atol=1e-12,
+    )
     assert al.rms_deg < 0.3 and al.n_frames <= len(truth) - 3
 
 
@@ -311,8 +318,9 @@ def test_a_camera_without_markers_is_an_error_of_that_camera_only(tmp_path):
 
     take = _capture_copy(tmp_path, blank)
     with pytest.raises(CaptureError, match=r"no ceiling markers seen in .*left\.mp4"):
-        cp.estimate_chest_trajectory(take / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
-                                     ChestPoseOptions())
+        cp.estimate_chest_trajectory(
+            take / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseOptions()
+        )
     # the stage records the camera as failed (NaN poses, the reason in the summary) and poses the other one
     (written,) = run_chest_pose([take], tmp_path / "out")
     summary = json.loads((written / "summary.json").read_text())["cameras"]
@@ -350,8 +358,9 @@ def test_sfm_failure_falls_back_to_markers_and_says_so(monkeypatch):
         raise RuntimeError("mapping exploded")
 
     monkeypatch.setattr(cp, "sfm_trajectories", fail)
-    traj = cp.estimate_chest_trajectory(TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
-                                        ChestPoseOptions())
+    traj = cp.estimate_chest_trajectory(
+        TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseOptions()
+    )
     s = traj.summary["sfm"]
     assert not s["ok"] and "mapping exploded" in s["error"] and s["models"] == []
     assert set(traj.source) <= {"pnp", "interp", "none"} and (traj.source == "pnp").sum() > 40
@@ -360,8 +369,9 @@ def test_sfm_failure_falls_back_to_markers_and_says_so(monkeypatch):
     assert e["ate_mm"] < 150 and e["rot_deg_median"] < 2.0
 
     with pytest.raises(CaptureError, match="no frame could be posed.*mapping exploded"):
-        cp.estimate_chest_trajectory(TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
-                                     ChestPoseOptions(min_pnp_markers=50))
+        cp.estimate_chest_trajectory(
+            TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseOptions(min_pnp_markers=50)
+        )
 
 
 @needs_snapshot
@@ -377,8 +387,9 @@ def test_unregistered_keyframes_trigger_a_dense_second_sfm_pass(monkeypatch):
         return [{int(f): truth[int(f)] for f in keep}]
 
     monkeypatch.setattr(cp, "sfm_trajectories", fake_sfm)
-    traj = cp.estimate_chest_trajectory(TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0,
-                                        ChestPoseOptions(pose_graph=False))
+    traj = cp.estimate_chest_trajectory(
+        TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseOptions(pose_graph=False)
+    )
     first, second = calls
     assert first.tolist() == keyframe_indices(89, 3).tolist()
     assert set(range(48, 89)) <= set(second.tolist()) and set(first.tolist()) <= set(second.tolist())
@@ -395,8 +406,9 @@ LEFT_TIMES = 0.25 + np.arange(89) * 1.0002 / 15.0  # a synchronised time base: t
 @needs_snapshot
 def test_frame_times_of_the_wrong_length_are_a_capture_error():
     with pytest.raises(CaptureError, match=r"left\.mp4: frame_times: expected 89"):
-        cp.estimate_chest_trajectory(TAKE / "chest" / "left.mp4", _calib("left"), _board(), np.arange(80) / 15.0,
-                                     15.0, ChestPoseOptions())
+        cp.estimate_chest_trajectory(
+            TAKE / "chest" / "left.mp4", _calib("left"), _board(), np.arange(80) / 15.0, 15.0, ChestPoseOptions()
+        )
 
 
 @pytest.fixture(scope="module")

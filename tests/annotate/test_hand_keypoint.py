@@ -9,8 +9,14 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from reach.annotate.hand_keypoint import (SEG_CLASS, Silhouette, choose_ratio, room_silhouettes, silhouette_iou,
-                                         silhouette_ious)
+from reach.annotate.hand_keypoint import (
+    SEG_CLASS,
+    Silhouette,
+    choose_ratio,
+    room_silhouettes,
+    silhouette_iou,
+    silhouette_ious,
+)
 from reach.body.hand import HandLayer, build_reach_hand
 from reach.geometry.cameras import PinholeCamera
 from reach.perception import body_model as bm
@@ -76,8 +82,12 @@ def test_the_ratio_that_puts_the_annotated_mesh_on_the_silhouettes_is_found(true
 def test_without_silhouettes_the_keypoint_is_the_wrist():
     ious = silhouette_ious(np.zeros((2, 3)), np.ones((2, 3)), np.zeros((2, 5, 3)), [[], []], (0.5, 0.75, 1.0))
     assert ious.shape == (3, 0)
-    assert choose_ratio(ious, (0.5, 0.75, 1.0)) == {"ratio": 1.0, "ratios": [0.5, 0.75, 1.0],
-                                                    "iou": [None, None, None], "views": 0}
+    assert choose_ratio(ious, (0.5, 0.75, 1.0)) == {
+        "ratio": 1.0,
+        "ratios": [0.5, 0.75, 1.0],
+        "iou": [None, None, None],
+        "views": 0,
+    }
     empty = silhouette_ious(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 5, 3)), [], (0.5, 1.0))
     assert choose_ratio(empty, (0.5, 1.0))["ratio"] == 1.0
 
@@ -109,8 +119,11 @@ def test_room_silhouettes_look_up_each_cameras_frame():
     seg = np.zeros((3, 4, 3), np.uint8)
     seg[0, 1, 1] = SEG_CLASS["right"]
     seg[1, 2, 2] = SEG_CLASS["left"]
-    rows = {"frame": np.array([3, 5, 8]), "seg": seg,
-            "region": np.array([[0.0, 0, 6, 8], [1.0, 1, 7, 9], [np.nan, 0, 6, 8]])}
+    rows = {
+        "frame": np.array([3, 5, 8]),
+        "seg": seg,
+        "region": np.array([[0.0, 0, 6, 8], [1.0, 1, 7, 9], [np.nan, 0, 6, 8]]),
+    }
     cams = {"cam00": "A", "cam01": "B", "cam02": "C", "cam03": "D"}
     body2d = {"cam00": rows, "cam01": rows, "cam02": rows}  # cam03: no rows at all
     frames = {"cam00": 3, "cam01": 5, "cam02": 4, "cam03": 3}

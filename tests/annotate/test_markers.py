@@ -37,8 +37,9 @@ def ceiling_board(height: float = 2.6, size: float = 0.4, n: int = 4, spacing: f
         cx, cy = (k % n - (n - 1) / 2) * spacing + 1.0, (k // n - (n - 1) / 2) * spacing + 2.0
         h = size / 2
         # looking up (normal -z), image x = +x world, image y (down) = +y world when viewed from below
-        out[k] = np.array([[cx - h, cy - h, height], [cx + h, cy - h, height], [cx + h, cy + h, height],
-                           [cx - h, cy + h, height]])
+        out[k] = np.array(
+            [[cx - h, cy - h, height], [cx + h, cy - h, height], [cx + h, cy + h, height], [cx - h, cy + h, height]]
+        )
     return out
 
 
@@ -46,8 +47,11 @@ def chest_pose(yaw_deg: float = 30.0, pitch_deg: float = 10.0, centre=(0.5, 1.0,
     """cam_from_world of a camera looking horizontally (pitched up), like a chest camera."""
     # camera z forward = world +y rotated by yaw about z, then pitched up; camera y down = world -z
     base = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # rows: cam axes in world (x, y=-z, z=+y)
-    R_wc = Rotation.from_euler("z", yaw_deg, degrees=True).as_matrix() @ base.T @ Rotation.from_euler(
-        "x", pitch_deg, degrees=True).as_matrix()
+    R_wc = (
+        Rotation.from_euler("z", yaw_deg, degrees=True).as_matrix()
+        @ base.T
+        @ Rotation.from_euler("x", pitch_deg, degrees=True).as_matrix()
+    )
     T = np.eye(4)
     T[:3, :3] = R_wc.T
     T[:3, 3] = -R_wc.T @ np.asarray(centre)

@@ -47,12 +47,20 @@ SNAPSHOT = Path("/work/twin_snapshot")
 
 
 def clock(start_s: float, drift_ppm: float, dropped=(), n_frames: int = 55) -> CameraClock:
-    return CameraClock(start_s=start_s, drift_ppm=drift_ppm, fps=FPS, n_frames=n_frames, dropped=tuple(dropped),
-                       readout_s=0.8 * PERIOD, exposure_s=0.2 * PERIOD)
+    return CameraClock(
+        start_s=start_s,
+        drift_ppm=drift_ppm,
+        fps=FPS,
+        n_frames=n_frames,
+        dropped=tuple(dropped),
+        readout_s=0.8 * PERIOD,
+        exposure_s=0.2 * PERIOD,
+    )
 
 
-def render_video(path: Path, clk: CameraClock, strobe: Strobe, height: int, seed: int = 0,
-                 fisheye: bool = False) -> None:
+def render_video(
+    path: Path, clk: CameraClock, strobe: Strobe, height: int, seed: int = 0, fisheye: bool = False
+) -> None:
     """A static smooth background and a checkered strip scrolling sideways (the motion that
     betrays a duplicated frame), lit by the strobe's rolling-shutter row gains, with sensor
     noise; a dropped slot repeats the previous image. ``fisheye`` blacks out all but a disc."""
@@ -69,7 +77,7 @@ def render_video(path: Path, clk: CameraClock, strobe: Strobe, height: int, seed
             if k not in dropped:
                 img = background.copy()
                 y0 = height // 2 - 8
-                img[y0:y0 + 16, :] = np.roll(strip, int(round(40.0 * t)), axis=1)  # 2.7 px per frame
+                img[y0 : y0 + 16, :] = np.roll(strip, int(round(40.0 * t)), axis=1)  # 2.7 px per frame
                 img = img * gains[k][:, None] + rng.normal(0, 1.5, img.shape)
                 if fisheye:
                     img[~disc] = 0.0
@@ -84,8 +92,12 @@ def true_model(clocks: dict[str, CameraClock], ref: str) -> dict[str, tuple[floa
 
 
 def clocks_json(clocks: dict[str, CameraClock]) -> dict:
-    return {"cameras": {c: {"start_s": k.start_s, "drift_ppm": k.drift_ppm, "fps": k.fps, "n_frames": k.n_frames}
-                        for c, k in clocks.items()}}
+    return {
+        "cameras": {
+            c: {"start_s": k.start_s, "drift_ppm": k.drift_ppm, "fps": k.fps, "n_frames": k.n_frames}
+            for c, k in clocks.items()
+        }
+    }
 
 
 @pytest.fixture(scope="module")
@@ -156,10 +168,16 @@ def test_camera_without_flash_or_with_one_flash_fails(rig, tmp_path):
     render_video(single, clock(-0.1, 0.0), Strobe(times_s=(0.55,)), 160, seed=8)
     one_burst = tmp_path / "one_burst.mp4"
     render_video(one_burst, clock(-0.1, 0.0), Strobe(times_s=(0.30, 0.55)), 160, seed=9)
-    all_scans = {"cam00": scans["cam00"], "cam01": scans["cam01"], "dark": scan_video(dark),
-                 "single": scan_video(single), "one_burst": scan_video(one_burst)}
-    model = solve_time_models(all_scans, {c: FPS for c in all_scans}, {c: "room" for c in all_scans}, "cam00",
-                              STROBE_INFO)
+    all_scans = {
+        "cam00": scans["cam00"],
+        "cam01": scans["cam01"],
+        "dark": scan_video(dark),
+        "single": scan_video(single),
+        "one_burst": scan_video(one_burst),
+    }
+    model = solve_time_models(
+        all_scans, {c: FPS for c in all_scans}, {c: "room" for c in all_scans}, "cam00", STROBE_INFO
+    )
     cams = model["cameras"]
     assert cams["cam01"]["status"] == "ok"
     for cam, words in (("dark", "no flash"), ("single", "only one flash"), ("one_burst", "one burst")):
@@ -189,23 +207,30 @@ def test_inconsistent_flashes_are_rejected_not_averaged(rig, tmp_path):
     late = tmp_path / "late.mp4"
     late_clock = clock(-0.1, 0.0)
     render_video(late, late_clock, Strobe(times_s=(0.30, 0.55, 2.80, 3.07)), 160, seed=5)
-    all_scans = {"cam00": scans["cam00"], "cam02": scans["cam02"], "shifted": scan_video(shifted),
-                 "late": scan_video(late)}
-    model = solve_time_models(all_scans, {c: FPS for c in all_scans}, {c: "room" for c in all_scans}, "cam00",
-                              STROBE_INFO)
+    all_scans = {
+        "cam00": scans["cam00"],
+        "cam02": scans["cam02"],
+        "shifted": scan_video(shifted),
+        "late": scan_video(late),
+    }
+    model = solve_time_models(
+        all_scans, {c: FPS for c in all_scans}, {c: "room" for c in all_scans}, "cam00", STROBE_INFO
+    )
     cams = model["cameras"]
     assert cams["cam02"]["status"] == "ok"
     assert cams["shifted"]["status"] == "failed" and "consistent" in cams["shifted"]["reason"]
     assert cams["late"]["status"] == "ok" and cams["late"]["n_events"] == 3
-    errors = sync_errors_ms(model, clocks_json({"cam00": clocks["cam00"], "cam02": clocks["cam02"],
-                                                "shifted": late_clock, "late": late_clock}))
+    errors = sync_errors_ms(
+        model,
+        clocks_json({"cam00": clocks["cam00"], "cam02": clocks["cam02"], "shifted": late_clock, "late": late_clock}),
+    )
     assert errors["late"] < 0.5 and np.isnan(errors["shifted"])
 
 
 def test_find_dropped_flags_copies_only_where_the_scene_moves():
     moving = [0, 300, 280, 1, 310, 290, 300]  # frame 3 repeats frame 2
-    flash = [5000, 0, 320, 300, 290]          # frame 7 is lit, frame 8 copies it
-    still = [0] * 10                          # a still scene: copies are undecidable
+    flash = [5000, 0, 320, 300, 290]  # frame 7 is lit, frame 8 copies it
+    still = [0] * 10  # a still scene: copies are undecidable
     changed = np.array(moving + flash + still + [4000, 280, 300])  # frame 22: not lit, no copy
     got = find_dropped(changed, [7], SyncOptions())
     assert got.tolist() == [3, 8]
@@ -214,11 +239,22 @@ def test_find_dropped_flags_copies_only_where_the_scene_moves():
 
 
 def test_frame_table_matches_a_naive_loop():
-    model = {"reference": "a", "fps": 10.0, "cameras": {
-        "a": {"status": "ok", "A": 1.0, "B": 0.0, "fps": 10.0, "dropped_frames": [3]},
-        "b": {"status": "ok", "A": 1.001, "B": -0.234, "fps": 12.0, "dropped_frames": [5]},
-        "c": {"status": "failed", "reason": "no flash found", "A": None, "B": None, "fps": 10.0, "dropped_frames": []},
-    }}
+    model = {
+        "reference": "a",
+        "fps": 10.0,
+        "cameras": {
+            "a": {"status": "ok", "A": 1.0, "B": 0.0, "fps": 10.0, "dropped_frames": [3]},
+            "b": {"status": "ok", "A": 1.001, "B": -0.234, "fps": 12.0, "dropped_frames": [5]},
+            "c": {
+                "status": "failed",
+                "reason": "no flash found",
+                "A": None,
+                "B": None,
+                "fps": 10.0,
+                "dropped_frames": [],
+            },
+        },
+    }
     n = {"a": 20, "b": 22, "c": 20}
     table = frame_table(model, n)
     assert len(table["camera"]) == 60
@@ -251,14 +287,17 @@ def write_capture(root: Path, clocks: dict[str, CameraClock], heights: dict[str,
         x /= np.linalg.norm(x)
         R = np.stack([x, np.cross(z, x), z])
         room[cid] = RoomCameraCalib(cid, W, heights[cid], K(heights[cid]), [0.0] * 5, R, -R @ c)
-    chest = {s: ChestCameraCalib(s, W, heights[f"chest_{s}"], K(heights[f"chest_{s}"]), [0.0] * 4)
-             for s in ("left", "right")}
+    chest = {
+        s: ChestCameraCalib(s, W, heights[f"chest_{s}"], K(heights[f"chest_{s}"]), [0.0] * 4) for s in ("left", "right")
+    }
     h = 0.075
     corners = np.array([[-h, -h, 2.5], [h, -h, 2.5], [h, h, 2.5], [-h, h, 2.5]])
-    calib = Calibration(room, chest, ChestRig(np.eye(3), [-0.12, 0.0, 0.0]),
-                        MarkerBoard("DICT_4X4_50", 0.15, {1: corners}))
-    write_capture_metadata(root, calib, TakeInfo(root.name, "room0", "s01", FPS, STROBE_INFO),
-                           SubjectInfo("s01", 1.7, 0.18, 0.08))
+    calib = Calibration(
+        room, chest, ChestRig(np.eye(3), [-0.12, 0.0, 0.0]), MarkerBoard("DICT_4X4_50", 0.15, {1: corners})
+    )
+    write_capture_metadata(
+        root, calib, TakeInfo(root.name, "room0", "s01", FPS, STROBE_INFO), SubjectInfo("s01", 1.7, 0.18, 0.08)
+    )
     for i, (cam, clk) in enumerate(clocks.items()):
         path = root / "room" / f"{cam}.mp4" if cam.startswith("cam") else root / "chest" / f"{cam[6:]}.mp4"
         render_video(path, clk, STROBE, heights[cam], seed=10 + i, fisheye=cam.startswith("chest"))
@@ -266,8 +305,12 @@ def write_capture(root: Path, clocks: dict[str, CameraClock], heights: dict[str,
 
 
 def test_run_sync_writes_time_model_and_frame_table(tmp_path):
-    clocks = {"cam00": clock(-0.2, 0.0), "cam01": clock(-0.05, 200.0, dropped=(30,)),
-              "chest_left": clock(-0.3, -150.0), "chest_right": clock(-0.1, 60.0, n_frames=53)}
+    clocks = {
+        "cam00": clock(-0.2, 0.0),
+        "cam01": clock(-0.05, 200.0, dropped=(30,)),
+        "chest_left": clock(-0.3, -150.0),
+        "chest_right": clock(-0.1, 60.0, n_frames=53),
+    }
     heights = {"cam00": 160, "cam01": 160, "chest_left": 128, "chest_right": 128}
     take = write_capture(tmp_path / "captures" / "t001", clocks, heights)
     summaries = run_sync([take], tmp_path / "sync")

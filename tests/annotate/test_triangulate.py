@@ -76,8 +76,9 @@ def _truth_at_reference_times(root, sync_dir, take, time_ref):
     return interp_at(hands["time"], hands["body_joints"], t_true)[:, :17]
 
 
-@pytest.mark.parametrize("noise_px, outliers, median_mm, ok_share", [(0.0, 0.0, 2.0, 0.97), (0.0, 0.2, 2.0, 0.7),
-                                                                    (0.25, 0.2, 30.0, 0.7)])
+@pytest.mark.parametrize(
+    "noise_px, outliers, median_mm, ok_share", [(0.0, 0.0, 2.0, 0.97), (0.0, 0.2, 2.0, 0.7), (0.25, 0.2, 30.0, 0.7)]
+)
 def test_triangulation_recovers_the_truth_joints(synced, noise_px, outliers, median_mm, ok_share):
     """Exact 2D keypoints give the truth to < 2 mm (sync, interpolation and rays agree); 20 %
     outlier detections (moved 40-80 px, full confidence) are rejected. The tiny twin's 192 px

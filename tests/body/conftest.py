@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pytest
-
 from mano_fixture import make_mano_arrays, naive_lbs, write_mano_pkl
 
 

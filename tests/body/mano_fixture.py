@@ -23,14 +23,18 @@ MANO_KINTREE = np.array(
 def _fake_chumpy_class() -> type:
     class Ch:  # mimics chumpy.ch.Ch's pickled state (chumpy's __getstate__ drops _parents/_cache)
         def __init__(self, x: np.ndarray | None = None, state: dict | None = None):
-            self._state = state if state is not None else {
-                "x": x,
-                "_dirty_vars": {"x"},
-                "_itr": None,
-                "_depends_on_deps": {},
-                "_make_dense": False,
-                "_make_sparse": False,
-            }
+            self._state = (
+                state
+                if state is not None
+                else {
+                    "x": x,
+                    "_dirty_vars": {"x"},
+                    "_itr": None,
+                    "_depends_on_deps": {},
+                    "_make_dense": False,
+                    "_make_sparse": False,
+                }
+            )
 
         def __getstate__(self) -> dict:
             return self._state

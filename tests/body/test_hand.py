@@ -136,9 +136,7 @@ def test_mesh_is_watertight_outward_and_not_degenerate(side, right, left):
     d = np.linalg.norm(data.v_template[:, None] - data.v_template[None], axis=-1)
     assert (d + np.eye(len(d))).min() > 1e-5
     # a posed mesh stays closed and oriented (same topology) with positive volume
-    out = HandLayer(data, flat_hand_mean=False, dtype=F64)(
-        torch.zeros(1, 3, dtype=F64), torch.zeros(1, 45, dtype=F64)
-    )
+    out = HandLayer(data, flat_hand_mean=False, dtype=F64)(torch.zeros(1, 3, dtype=F64), torch.zeros(1, 45, dtype=F64))
     posed = to_trimesh(out, 0)
     assert posed.is_watertight and posed.volume > 0
 
@@ -278,7 +276,9 @@ def test_clamp_pose_keeps_plausible_poses_and_clips_the_rest(right):
     wild = inside.copy()
     wild[:, 1, 0] = np.radians(150)  # index PIP hyper-flexed
     wild[:, 0, 1] = np.radians(-60)  # index MCP over-adducted
-    got = pose_to_anatomical(clamp_pose(pose_from_anatomical(wild, right.joint_frames), right.joint_frames), right.joint_frames)
+    got = pose_to_anatomical(
+        clamp_pose(pose_from_anatomical(wild, right.joint_frames), right.joint_frames), right.joint_frames
+    )
     np.testing.assert_allclose(got[:, 1, 0], lim.upper[1, 0], atol=1e-10)
     np.testing.assert_allclose(got[:, 0, 1], lim.lower[0, 1], atol=1e-10)
     np.testing.assert_allclose(got[:, 2:], inside[:, 2:], atol=1e-10)

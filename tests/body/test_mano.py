@@ -10,8 +10,8 @@ import sys
 import numpy as np
 import pytest
 import torch
-
 from mano_fixture import write_mano_pkl
+
 from reach.body.hand import HandLayer
 from reach.body.joints import MANO_PARENTS
 from reach.body.mano import MANO_TIP_VERTEX_IDS, UnsafePickleError, load_mano, load_restricted_pickle
@@ -105,7 +105,9 @@ def _evil_payloads(sentinel):
     }
 
 
-@pytest.mark.parametrize("which", ["os.system", "builtins.eval", "builtins.exec", "subprocess.check_call", "builtins.getattr"])
+@pytest.mark.parametrize(
+    "which", ["os.system", "builtins.eval", "builtins.exec", "subprocess.check_call", "builtins.getattr"]
+)
 def test_malicious_pickles_are_refused_without_running_anything(tmp_path, mano_arrays, which):
     sentinel = tmp_path / "pwned"
     evil = _evil_payloads(sentinel)[which]

@@ -22,7 +22,7 @@ def _naive_fk(skel, root_R, root_t, local_R):
             p = pp + Rp @ skel.offsets[j]
             R = Rp @ local_R[j]
         out_p[j], out_R[j] = p, R
-        for c in np.flatnonzero(S.PARENTS == j):
+        for c in np.flatnonzero(j == S.PARENTS):
             visit(int(c), R, p)
 
     visit(int(np.flatnonzero(S.PARENTS < 0)[0]), None, None)
@@ -30,15 +30,34 @@ def _naive_fk(skel, root_R, root_t, local_R):
 
 
 def _rest(skel, T=1):
-    return S.forward_kinematics(skel, np.broadcast_to(np.eye(3), (T, 3, 3)), np.tile([0, 0, skel.standing_pelvis_z],
-                                                                                     (T, 1)),
-                                np.broadcast_to(np.eye(3), (T, S.NUM_JOINTS, 3, 3)))
+    return S.forward_kinematics(
+        skel,
+        np.broadcast_to(np.eye(3), (T, 3, 3)),
+        np.tile([0, 0, skel.standing_pelvis_z], (T, 1)),
+        np.broadcast_to(np.eye(3), (T, S.NUM_JOINTS, 3, 3)),
+    )
 
 
 def test_joint_order_is_coco17_then_extras():
-    assert S.JOINT_NAMES[:17] == ("nose", "l_eye", "r_eye", "l_ear", "r_ear", "l_shoulder", "r_shoulder",
-                                  "l_elbow", "r_elbow", "l_wrist", "r_wrist", "l_hip", "r_hip", "l_knee",
-                                  "r_knee", "l_ankle", "r_ankle")
+    assert S.JOINT_NAMES[:17] == (
+        "nose",
+        "l_eye",
+        "r_eye",
+        "l_ear",
+        "r_ear",
+        "l_shoulder",
+        "r_shoulder",
+        "l_elbow",
+        "r_elbow",
+        "l_wrist",
+        "r_wrist",
+        "l_hip",
+        "r_hip",
+        "l_knee",
+        "r_knee",
+        "l_ankle",
+        "r_ankle",
+    )
     for extra in ("pelvis", "spine", "chest", "neck", "head", "l_collar", "r_collar"):
         assert extra in S.JOINT_NAMES
     assert (S.PARENTS < 0).sum() == 1 and S.PARENTS[S.JOINT_INDEX["pelvis"]] == -1
@@ -92,7 +111,7 @@ def test_fk_matches_naive_recursion():
 @given(st.floats(0.05, 0.99), st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1))
 def test_two_bone_ik_reaches_reachable_targets(frac, a, b, c):
     l1, l2 = 0.31, 0.25
-    d_min = np.sqrt(l1 ** 2 + l2 ** 2 - 2 * l1 * l2 * np.cos(np.pi - 2.5))
+    d_min = np.sqrt(l1**2 + l2**2 - 2 * l1 * l2 * np.cos(np.pi - 2.5))
     d = d_min + frac * (l1 + l2 - d_min)
     v = np.array([a, b, c + 1e-3])
     v = v / np.linalg.norm(v)
@@ -140,8 +159,11 @@ def test_arm_ik_reaches_targets_in_front_within_1mm_and_respects_limits(r, az, e
         lat = 0.3 if side == "left" else -0.3
         d = Rh @ np.array([np.cos(el) * np.cos(az + lat * 0.5), np.cos(el) * np.sin(az + lat * 0.5), np.sin(el)])
         tgt = sh + r * SK.arm_length * d
-        new = S.solve_arms(st_, {side: tgt, ("left" if side == "right" else "right"): tgt * 0 + sh + [0, 0, -0.4]},
-                           {"left": np.array([swivel]), "right": np.array([swivel])})
+        new = S.solve_arms(
+            st_,
+            {side: tgt, ("left" if side == "right" else "right"): tgt * 0 + sh + [0, 0, -0.4]},
+            {"left": np.array([swivel]), "right": np.array([swivel])},
+        )
         info = new.arm_info[side]
         assert np.linalg.norm(new.joint(f"{side[0]}_wrist") - tgt) < 1e-3
         assert S.ARM_LIMITS["elbow_flex_min"] - 1e-9 <= info["flex"][0] <= S.ARM_LIMITS["elbow_flex_max"] + 1e-9
@@ -154,8 +176,11 @@ def test_arm_ik_reaches_targets_in_front_within_1mm_and_respects_limits(r, az, e
 def test_arm_ik_swivel_moves_the_elbow_outwards():
     st_ = _trunk(SK, S.posture_stand(SK), T=2, yaw=0.0)
     tgt = st_.joint("r_shoulder") + np.array([0.4, 0.0, -0.1])
-    new = S.solve_arms(st_, {"right": tgt, "left": st_.joint("l_shoulder") + [0, 0, -0.5]},
-                       {"right": np.array([0.0, 0.9]), "left": np.zeros(2)})
+    new = S.solve_arms(
+        st_,
+        {"right": tgt, "left": st_.joint("l_shoulder") + [0, 0, -0.5]},
+        {"right": np.array([0.0, 0.9]), "left": np.zeros(2)},
+    )
     e = new.joint("r_elbow")
     assert e[1, 1] < e[0, 1] - 0.05  # right arm: outwards is -y
     np.testing.assert_allclose(new.joint("r_wrist"), tgt, atol=1e-6)
@@ -170,9 +195,13 @@ def _foot_min_z(state):
 
 @pytest.mark.parametrize("name", ["stand", "bend", "sit", "kneel", "crouch"])
 def test_postures_keep_feet_on_or_above_the_floor(name):
-    posture = {"stand": S.posture_stand(SK), "bend": S.posture_bend(SK, 1.0),
-               "sit": S.posture_sit(SK, 0.42 + 0.055 * SK.height), "kneel": S.posture_kneel(SK, 1.3, 0.6),
-               "crouch": S.posture_crouch(SK, 0.8)}[name]
+    posture = {
+        "stand": S.posture_stand(SK),
+        "bend": S.posture_bend(SK, 1.0),
+        "sit": S.posture_sit(SK, 0.42 + 0.055 * SK.height),
+        "kneel": S.posture_kneel(SK, 1.3, 0.6),
+        "crouch": S.posture_crouch(SK, 0.8),
+    }[name]
     st_ = _trunk(SK, posture)
     assert _foot_min_z(st_) > -1e-3
     # blending from standing stays above the floor too

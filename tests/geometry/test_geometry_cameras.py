@@ -48,7 +48,13 @@ def random_dist(rng, n):
 def random_pinhole(rng, n_dist=5):
     w, h = 1280, 720
     f = rng.uniform(600, 1100)
-    K = np.array([[f, 0, w / 2 + rng.uniform(-20, 20)], [0, f * rng.uniform(0.98, 1.02), h / 2 + rng.uniform(-20, 20)], [0, 0, 1]])
+    K = np.array(
+        [
+            [f, 0, w / 2 + rng.uniform(-20, 20)],
+            [0, f * rng.uniform(0.98, 1.02), h / 2 + rng.uniform(-20, 20)],
+            [0, 0, 1],
+        ]
+    )
     R = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
     t = rng.normal(size=3)
     return PinholeCamera(w, h, K, random_dist(rng, n_dist), R, t)
@@ -97,7 +103,9 @@ def test_fisheye_matches_cv2_fisheye_projectPoints(seed):
     rng = np.random.default_rng(seed)
     R = Rotation.random(random_state=seed).as_matrix()
     t = rng.normal(size=3)
-    D = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.02, 0.02), rng.uniform(-0.005, 0.005), rng.uniform(-0.001, 0.001)])
+    D = np.array(
+        [rng.uniform(-0.05, 0.05), rng.uniform(-0.02, 0.02), rng.uniform(-0.005, 0.005), rng.uniform(-0.001, 0.001)]
+    )
     K = np.array([[rng.uniform(300, 500), 0, 960], [0, rng.uniform(300, 500), 950], [0, 0, 1]])
     cam = FisheyeCamera(1920, 1920, K, D, R, t, max_theta=np.deg2rad(87.5))
     theta = rng.uniform(0, np.deg2rad(87.5), 500)
@@ -117,7 +125,14 @@ def test_fisheye_unproject_project_identity_full_fov(fov):
     cam = fisheye_cam(fov)
     rng = np.random.default_rng(fov)
     mt = cam.max_theta
-    theta = np.concatenate([np.linspace(0, mt, 4001), rng.uniform(np.deg2rad(85), mt, 2000), rng.uniform(np.deg2rad(87), mt, 500), [0.0, mt]])
+    theta = np.concatenate(
+        [
+            np.linspace(0, mt, 4001),
+            rng.uniform(np.deg2rad(85), mt, 2000),
+            rng.uniform(np.deg2rad(87), mt, 500),
+            [0.0, mt],
+        ]
+    )
     d = dirs_from_angles(theta, rng.uniform(0, 2 * np.pi, theta.size))
     uv, valid = cam.project_cam(d * rng.uniform(0.1, 10, (theta.size, 1)), return_valid=True)
     assert valid.all()
@@ -297,7 +312,11 @@ def test_scaled_intrinsics_follow_cv2_resize_pixel_centres():
 @pytest.mark.parametrize("kind", ["pinhole", "fisheye"])
 def test_torch_matches_numpy_and_keeps_dtype(kind):
     rng = np.random.default_rng(7)
-    cam = random_pinhole(rng) if kind == "pinhole" else fisheye_cam(190, Rotation.random(random_state=1).as_matrix(), rng.normal(size=3))
+    cam = (
+        random_pinhole(rng)
+        if kind == "pinhole"
+        else fisheye_cam(190, Rotation.random(random_state=1).as_matrix(), rng.normal(size=3))
+    )
     Xc = dirs_from_angles(rng.uniform(0, 0.5, (3, 40)), rng.uniform(0, 2 * np.pi, (3, 40))) * 2
     X = cam.cam_to_world(Xc)
     uv = cam.project(X)
@@ -376,7 +395,9 @@ def test_pinhole_validation_names_field(kwargs, field):
         PinholeCamera(**args)
 
 
-@pytest.mark.parametrize("kwargs, field", [(dict(D=np.zeros(5)), "D"), (dict(K=np.ones((3, 2))), "K"), (dict(R=2 * np.eye(3)), "R")])
+@pytest.mark.parametrize(
+    "kwargs, field", [(dict(D=np.zeros(5)), "D"), (dict(K=np.ones((3, 2))), "K"), (dict(R=2 * np.eye(3)), "R")]
+)
 def test_fisheye_validation_names_field(kwargs, field):
     args = dict(width=640, height=480, K=K_OK, D=np.zeros(4), R=np.eye(3), t=np.zeros(3)) | kwargs
     with pytest.raises(ValueError, match=f"'{field}'"):

@@ -105,7 +105,9 @@ def test_axis_angle_float32_and_finite_gradients_at_zero_and_pi():
         np.testing.assert_allclose(x.grad.numpy(), 1.0, atol=1e-6)  # the round trip is the identity
     x = torch.tensor([0.3, -0.2, 0.5], requires_grad=True, dtype=torch.float64)
     assert torch.autograd.gradcheck(lambda v: matrix_to_axis_angle(axis_angle_to_matrix(v)), (x,))
-    assert torch.autograd.gradcheck(axis_angle_to_matrix, (torch.tensor([1e-5, 2e-5, -1e-5], dtype=torch.float64, requires_grad=True),))
+    assert torch.autograd.gradcheck(
+        axis_angle_to_matrix, (torch.tensor([1e-5, 2e-5, -1e-5], dtype=torch.float64, requires_grad=True),)
+    )
 
 
 @SETTINGS

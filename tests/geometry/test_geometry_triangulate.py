@@ -35,7 +35,9 @@ def room_rig(rng, n_cams):
         R, t = look_at(c, rng.normal(scale=0.1, size=3))
         if i % 2:
             Kf = np.array([[300.0, 0, 799.5], [0, 300, 799.5], [0, 0, 1]])
-            cams.append(FisheyeCamera(1600, 1600, Kf, np.array([0.03, -0.004, 0.002, -0.0004]), R, t, max_theta=np.deg2rad(95)))
+            cams.append(
+                FisheyeCamera(1600, 1600, Kf, np.array([0.03, -0.004, 0.002, -0.0004]), R, t, max_theta=np.deg2rad(95))
+            )
         else:
             cams.append(PinholeCamera(1280, 720, K, np.array([-0.2, 0.05, 1e-3, -1e-3, 0.0]), R, t))
     return cams

@@ -33,8 +33,12 @@ def wall_rig(rng, n_cams):
     cams = []
     for i in range(n_cams):
         s, z = rng.uniform(0.1, 0.9), rng.uniform(1.8, 2.5)
-        c = [np.array([s * ROOM[0], 0.05, z]), np.array([ROOM[0] - 0.05, s * ROOM[1], z]),
-             np.array([s * ROOM[0], ROOM[1] - 0.05, z]), np.array([0.05, s * ROOM[1], z])][i % 4]
+        c = [
+            np.array([s * ROOM[0], 0.05, z]),
+            np.array([ROOM[0] - 0.05, s * ROOM[1], z]),
+            np.array([s * ROOM[0], ROOM[1] - 0.05, z]),
+            np.array([0.05, s * ROOM[1], z]),
+        ][i % 4]
         target = ROOM / 2 * [1, 1, 0.7] + rng.normal(0, 0.4, 3)
         cams.append(PinholeCamera(640, 480, K, np.zeros(5), *look_at(c, target)))
     return cams
@@ -70,6 +74,7 @@ def scene(seed, n_cams, n_points, noise_px=0.0, outlier_frac=0.0):
 
 # ---- naive per-point reference (plain Python loops, lstsq DLT, cross-product distances) ----------
 
+
 def _dist(X, o, d):
     return float(np.linalg.norm(np.cross(d / np.linalg.norm(d), X - o)))
 
@@ -93,8 +98,11 @@ def naive(O, D, W, method, tau, accept, min_views=2, iters=3):
     P, C = W.shape
     pts, inl, err, ok = np.full((P, 3), np.nan), np.zeros((P, C), bool), np.full(P, np.nan), np.zeros(P, bool)
     for p in range(P):
-        valid = [c for c in range(C) if np.isfinite(W[p, c]) and W[p, c] > 0 and np.isfinite(D[p, c]).all()
-                 and np.linalg.norm(D[p, c]) > 0]
+        valid = [
+            c
+            for c in range(C)
+            if np.isfinite(W[p, c]) and W[p, c] > 0 and np.isfinite(D[p, c]).all() and np.linalg.norm(D[p, c]) > 0
+        ]
         w = np.nan_to_num(W[p])
         hyps = []
         for i in range(C):
@@ -116,7 +124,7 @@ def naive(O, D, W, method, tau, accept, min_views=2, iters=3):
             for _, _, Xh, _ in hyps:
                 sup = [c for c in valid if _dist(Xh, O[p, c], D[p, c]) < tau]
                 if len(sup) >= 2:
-                    key = len(sup) - np.mean([_dist(Xh, O[p, c], D[p, c]) ** 2 for c in sup]) / tau ** 2
+                    key = len(sup) - np.mean([_dist(Xh, O[p, c], D[p, c]) ** 2 for c in sup]) / tau**2
                     scored.append((key, len(sup), Xh, sup))
             if not scored:
                 continue
@@ -141,6 +149,7 @@ def naive(O, D, W, method, tau, accept, min_views=2, iters=3):
 
 
 # ---- tests ------------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("method", ["paper", "consensus"])
 @pytest.mark.parametrize("n_cams", [4, 16])
@@ -201,7 +210,7 @@ def test_outliers_4_cameras():
     e = np.linalg.norm(cons.points - X, axis=-1)
     three = (cons.n_views >= 3) & cons.ok
     # measured: 78 % accepted by consensus, 60 % by the paper rule
-    assert 0.7 < cons.ok.mean() and paper.ok.mean() < cons.ok.mean() - 0.1
+    assert cons.ok.mean() > 0.7 and paper.ok.mean() < cons.ok.mean() - 0.1
     assert (e[three] < 0.05).mean() > 0.93  # measured 0.95
     # with <= 1 outlier of 4 and >= 3 inliers, outliers are flagged (measured 2.6 % slip through);
     # 2-view points and points with 2+ outliers of 4 cannot always be told apart (measured 27 %)
@@ -240,7 +249,7 @@ def test_vectorised_equals_naive_loop(method):
     np.testing.assert_array_equal(r.ok, ok)
     np.testing.assert_allclose(r.points, pts, atol=1e-8)
     np.testing.assert_allclose(r.error_m, err, atol=1e-8)
-    assert 0.3 < ok.mean() and (~ok).any()  # the comparison covers both outcomes
+    assert ok.mean() > 0.3 and (~ok).any()  # the comparison covers both outcomes
 
 
 @pytest.mark.parametrize("method", ["paper", "consensus"])
@@ -279,10 +288,18 @@ def test_chunking_torch_and_broadcast_origins(monkeypatch):
 
 def test_bad_input_raises():
     O, D, W = np.zeros((5, 3, 3)), np.ones((5, 3, 3)), np.ones((5, 3))
-    for args, kw in [((O, D[..., :2], W), {}), ((O, D[0], W), {}), ((O[:, :2], D, W), {}),
-                     ((O, D, W[:, :2]), {}), ((O, D, -W), {}), ((O, D, W), {"method": "ransac"}),
-                     ((O, D, W), {"tau_m": 0.0}), ((O, D, W), {"accept_m": -1.0}), ((O, D, W), {"min_views": 1}),
-                     ((O, D, W), {"refine_iters": -1})]:
+    for args, kw in [
+        ((O, D[..., :2], W), {}),
+        ((O, D[0], W), {}),
+        ((O[:, :2], D, W), {}),
+        ((O, D, W[:, :2]), {}),
+        ((O, D, -W), {}),
+        ((O, D, W), {"method": "ransac"}),
+        ((O, D, W), {"tau_m": 0.0}),
+        ((O, D, W), {"accept_m": -1.0}),
+        ((O, D, W), {"min_views": 1}),
+        ((O, D, W), {"refine_iters": -1}),
+    ]:
         with pytest.raises(ValueError):
             triangulate_robust(*args, **kw)
 

@@ -60,7 +60,9 @@ def make_metadata(n_room: int = 2):
         room[f"cam{i:02d}"] = RoomCameraCalib(f"cam{i:02d}", W, H, K_SMALL, [0.01, -0.002, 0.0, 0.0, 0.0], R, t)
     chest = {s: ChestCameraCalib(s, W, H, K_SMALL, [0.02, 0.001, 0.0, 0.0]) for s in ("left", "right")}
     ang = 0.2
-    rig = ChestRig([[math.cos(ang), 0, math.sin(ang)], [0, 1, 0], [-math.sin(ang), 0, math.cos(ang)]], [-0.12, 0.0, 0.01])
+    rig = ChestRig(
+        [[math.cos(ang), 0, math.sin(ang)], [0, 1, 0], [-math.sin(ang), 0, math.cos(ang)]], [-0.12, 0.0, 0.01]
+    )
     markers = MarkerBoard("DICT_4X4_50", 0.15, {3: ceiling_marker(0.5, 0.5, 0.15), 5: ceiling_marker(-0.5, 0.2, 0.15)})
     calib = Calibration(room, chest, rig, markers)
     take = TakeInfo("t000", "room0", "s01", FPS, StrobeInfo(3, 3, 0.1, 0.5), ("reach_shelf", "wipe_table"))
@@ -278,12 +280,18 @@ def test_reflection_R(take_dir: Path):
 
 
 def test_chest_rig_R_checked(take_dir: Path):
-    edit_json(take_dir / "calibration.json", lambda d: d["chest_rig"]["right_from_left"].update(R=[[1, 0, 0], [0, 1, 0], [0, 0.1, 1]]))
+    edit_json(
+        take_dir / "calibration.json",
+        lambda d: d["chest_rig"]["right_from_left"].update(R=[[1, 0, 0], [0, 1, 0], [0, 0.1, 1]]),
+    )
     expect_error(take_dir, "calibration.json", "chest_rig.right_from_left.R", "not orthonormal")
 
 
 def test_wrong_K_shape(take_dir: Path):
-    edit_json(take_dir / "calibration.json", lambda d: d["room_cameras"]["cam01"].update(K=[[30, 0, 16, 0], [0, 30, 12, 0], [0, 0, 1, 0]]))
+    edit_json(
+        take_dir / "calibration.json",
+        lambda d: d["room_cameras"]["cam01"].update(K=[[30, 0, 16, 0], [0, 30, 12, 0], [0, 0, 1, 0]]),
+    )
     e = expect_error(take_dir, "calibration.json", "room_cameras.cam01.K", r"expected shape \(3, 3\), got \(3, 4\)")
     assert str(e) == f"{take_dir / 'calibration.json'}: field 'room_cameras.cam01.K': expected shape (3, 3), got (3, 4)"
 
@@ -330,7 +338,9 @@ def test_marker_wrong_corner_order(take_dir: Path):
         c[2], c[3] = c[3], c[2]
 
     edit_json(take_dir / "calibration.json", fn)
-    expect_error(take_dir, "calibration.json", "markers.corners.3", r"do not form a 0\.15 m square in the order TL, TR, BR, BL")
+    expect_error(
+        take_dir, "calibration.json", "markers.corners.3", r"do not form a 0\.15 m square in the order TL, TR, BR, BL"
+    )
 
 
 def test_unknown_aruco_dictionary(take_dir: Path):
@@ -344,7 +354,10 @@ def test_marker_size_range(take_dir: Path):
 
 
 def test_translation_in_millimetres(take_dir: Path):
-    edit_json(take_dir / "calibration.json", lambda d: d["room_cameras"]["cam00"].update(t=[v * 1000 for v in d["room_cameras"]["cam00"]["t"]]))
+    edit_json(
+        take_dir / "calibration.json",
+        lambda d: d["room_cameras"]["cam00"].update(t=[v * 1000 for v in d["room_cameras"]["cam00"]["t"]]),
+    )
     expect_error(take_dir, "calibration.json", "room_cameras.cam00.t", "units must be metres")
 
 
@@ -368,7 +381,12 @@ def test_invalid_json_syntax(take_dir: Path):
 
 def test_image_size_mismatch(take_dir: Path):
     edit_json(take_dir / "calibration.json", lambda d: d["room_cameras"]["cam01"].update(image_size=[W, H + 2]))
-    expect_error(take_dir, "room/cam01.mp4", "image_size", r"video is 32x24 but calibration.json room_cameras.cam01.image_size is \[32, 26\]")
+    expect_error(
+        take_dir,
+        "room/cam01.mp4",
+        "image_size",
+        r"video is 32x24 but calibration.json room_cameras.cam01.image_size is \[32, 26\]",
+    )
 
 
 def test_fps_mismatch(take_dir: Path):
@@ -386,8 +404,13 @@ def test_chest_fps_is_separate(take_dir: Path):
 
 def test_frame_count_spread(take_dir: Path):
     write_video(take_dir / "room" / "cam01.mp4", n=N + 8)
-    e = expect_error(take_dir, "room", "frame_count", r"differ by 8 frames \(cam00: 10, cam01: 18\), more than max_frame_count_spread=5",
-                     max_frame_count_spread=5)
+    e = expect_error(
+        take_dir,
+        "room",
+        "frame_count",
+        r"differ by 8 frames \(cam00: 10, cam01: 18\), more than max_frame_count_spread=5",
+        max_frame_count_spread=5,
+    )
     assert e.field == "frame_count"
     cap = load_capture(take_dir, max_frame_count_spread=8)
     assert cap.room_video_info["cam01"].frame_count == N + 8
@@ -447,8 +470,9 @@ def test_take_id_must_name_its_folder(take_dir: Path):
     """Stages name their outputs by take_id: a take whose id is not its folder's name would write
     where another take's outputs go."""
     moved = take_dir.rename(take_dir.parent / "other_name")
-    expect_error(moved, "take.json", "take_id", r"'t000' differs from the take's folder name 'other_name'",
-                 check_videos=False)
+    expect_error(
+        moved, "take.json", "take_id", r"'t000' differs from the take's folder name 'other_name'", check_videos=False
+    )
 
 
 def test_a_linked_take_is_named_by_its_target(take_dir: Path):

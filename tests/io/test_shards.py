@@ -15,7 +15,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from reach.io.errors import ShardError
-from reach.io.shards import ColumnSpec, ShardWriter, iter_shard_arrays, read_array, read_arrays, read_manifest, read_shards
+from reach.io.shards import (
+    ColumnSpec,
+    ShardWriter,
+    iter_shard_arrays,
+    read_array,
+    read_arrays,
+    read_manifest,
+    read_shards,
+)
 
 DTYPES = ["float32", "float64", "int64", "int32", "uint8", "bool"]
 
@@ -40,22 +48,31 @@ def _random(rng: np.random.Generator, dtype: str, shape) -> np.ndarray:
 def test_round_trip_hypothesis(batches, max_rows, shape, dtype, seed):
     rng = np.random.default_rng(seed)
     parts = [
-        {"i": np.arange(sum(batches[:k]), sum(batches[:k]) + n, dtype=np.int64),
-         "arr": _random(rng, dtype, (n, *shape)),
-         "x": _random(rng, dtype, (n,)),
-         "name": np.array([f"r{sum(batches[:k]) + j}" for j in range(n)], dtype=object)}
+        {
+            "i": np.arange(sum(batches[:k]), sum(batches[:k]) + n, dtype=np.int64),
+            "arr": _random(rng, dtype, (n, *shape)),
+            "x": _random(rng, dtype, (n,)),
+            "name": np.array([f"r{sum(batches[:k]) + j}" for j in range(n)], dtype=object),
+        }
         for k, n in enumerate(batches)
     ]
     total = sum(batches)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "sh"
-        schema = [ColumnSpec("i", "int64"), ColumnSpec("arr", dtype, shape), ColumnSpec("x", dtype), ColumnSpec("name", "str")]
+        schema = [
+            ColumnSpec("i", "int64"),
+            ColumnSpec("arr", dtype, shape),
+            ColumnSpec("x", dtype),
+            ColumnSpec("name", "str"),
+        ]
         with ShardWriter(out, max_rows_per_shard=max_rows, schema=schema, metadata={"seed": seed}) as w:
             for p in parts:
                 w.write(p)
         m = read_manifest(out)
         assert m.total_rows == total
-        assert [r for _, r in m.shards] == [max_rows] * (total // max_rows) + ([total % max_rows] if total % max_rows else [])
+        assert [r for _, r in m.shards] == [max_rows] * (total // max_rows) + (
+            [total % max_rows] if total % max_rows else []
+        )
         assert m.metadata == {"seed": seed}
         arrays = read_arrays(out)
         np.testing.assert_array_equal(arrays["i"], np.arange(total))
@@ -75,15 +92,24 @@ def test_dataframe_input_and_filters(tmp_path: Path):
     rng = np.random.default_rng(0)
     n = 50
     joints = rng.standard_normal((n, 21, 3))
-    df = pd.DataFrame({"frame": np.arange(n), "take": ["a" if k < 20 else "b" for k in range(n)],
-                       "joints": list(joints), "conf": rng.random(n).astype(np.float32)})
+    df = pd.DataFrame(
+        {
+            "frame": np.arange(n),
+            "take": ["a" if k < 20 else "b" for k in range(n)],
+            "joints": list(joints),
+            "conf": rng.random(n).astype(np.float32),
+        }
+    )
     with ShardWriter(tmp_path / "s", max_rows_per_shard=16) as w:
         w.write(df.iloc[:30])
         w.write(df.iloc[30:])
     m = read_manifest(tmp_path / "s")
     assert [c.to_dict() for c in m.columns] == [
-        {"name": "frame", "dtype": "int64", "shape": []}, {"name": "take", "dtype": "str", "shape": []},
-        {"name": "joints", "dtype": "float64", "shape": [21, 3]}, {"name": "conf", "dtype": "float32", "shape": []}]
+        {"name": "frame", "dtype": "int64", "shape": []},
+        {"name": "take", "dtype": "str", "shape": []},
+        {"name": "joints", "dtype": "float64", "shape": [21, 3]},
+        {"name": "conf", "dtype": "float32", "shape": []},
+    ]
     assert [f for f, _ in m.shards] == [f"shard-{k:05d}.parquet" for k in range(4)]
     np.testing.assert_array_equal(read_array(tmp_path / "s", "joints"), joints)
     sel = read_arrays(tmp_path / "s", ["frame", "joints"], filters=[("take", "==", "b")])
@@ -165,7 +191,9 @@ def test_manifest_row_count_mismatch(shard_dir: Path):
     m["shards"][2]["rows"] = 3
     m["total_rows"] = 11
     p.write_text(json.dumps(m))
-    with pytest.raises(ShardError, match=r"shard-00002\.parquet: field 'rows': manifest\.json says 3 rows, the file holds 2"):
+    with pytest.raises(
+        ShardError, match=r"shard-00002\.parquet: field 'rows': manifest\.json says 3 rows, the file holds 2"
+    ):
         read_array(shard_dir, "a")
     m["total_rows"] = 12
     p.write_text(json.dumps(m))

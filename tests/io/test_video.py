@@ -18,7 +18,7 @@ W, H, N = 32, 24, 10
 def _write(path: Path, n: int = N, fps: float = 30.0, seed: int = 0) -> Path:
     rng = np.random.default_rng(seed)
     with VideoWriter(path, fps) as w:
-        for i in range(n):
+        for _i in range(n):
             # blocky content so the codec keeps frames distinguishable
             small = rng.integers(0, 256, (H // 8, W // 8, 3), dtype=np.uint8)
             w.write(cv2.resize(small, (W, H), interpolation=cv2.INTER_NEAREST))
@@ -108,7 +108,9 @@ def test_iter_frames_full_matches_opencv(video: Path):
     assert all(not np.array_equal(ref[i], ref[i + 1]) for i in range(N - 1))
 
 
-@pytest.mark.parametrize("start,stop,stride", [(0, None, 3), (2, 9, 2), (1, 100, 4), (5, 6, 1), (9, None, 5), (3, 3, 1)])
+@pytest.mark.parametrize(
+    "start,stop,stride", [(0, None, 3), (2, 9, 2), (1, 100, 4), (5, 6, 1), (9, None, 5), (3, 3, 1)]
+)
 def test_iter_frames_stride(video: Path, start, stop, stride):
     ref = _decode_all(video)
     got = list(iter_frames(video, start, stop, stride))

@@ -39,10 +39,19 @@ def tokens(tmp_path_factory):
 
 @pytest.mark.parametrize("name", sorted(BASELINES))
 def test_each_baseline_trains_and_its_loss_falls(name, tokens, tmp_path):
-    s = TrainSettings(stage=2, steps=40, sequences=4, frames=3, cameras=1, lr=3e-3, threads=1, val_every=40,
-                      ckpt_every=40, log_every=1)
-    summary = train(tokens, tmp_path / name, tmp_path / "curves", tiny_config(name), s, model_name=name,
-                    progress=False)
+    s = TrainSettings(
+        stage=2,
+        steps=40,
+        sequences=4,
+        frames=3,
+        cameras=1,
+        lr=3e-3,
+        threads=1,
+        val_every=40,
+        ckpt_every=40,
+        log_every=1,
+    )
+    summary = train(tokens, tmp_path / name, tmp_path / "curves", tiny_config(name), s, model_name=name, progress=False)
     lines = (tmp_path / "curves" / "plots" / "metrics" / "loss_total.tsv").read_text().splitlines()[1:]
     loss = [float(x.split("\t")[1]) for x in lines]
     assert np.mean(loss[-5:]) < 0.8 * np.mean(loss[:5]), (name, loss[:5], loss[-5:])

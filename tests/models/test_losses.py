@@ -27,9 +27,15 @@ def _perfect(b):
     wrist = b["label_joints"][..., 0, :]
     T_view = torch.einsum("btnij,bthj->btnhi", R, wrist) + b["cam_t"][:, :, :, None]
     O_cam = R[:, :, :, None] @ O_w[:, :, None]
-    return {"O_ref": O_ref, "O_cam": O_cam, "O_view": O_cam, "T_view": T_view,
-            "hand_pose": b["label_hand_pose"].clone(), "betas": b["label_betas"].clone(),
-            "conf_logit": torch.zeros(b["view_ok"].shape + (2,))}
+    return {
+        "O_ref": O_ref,
+        "O_cam": O_cam,
+        "O_view": O_cam,
+        "T_view": T_view,
+        "hand_pose": b["label_hand_pose"].clone(),
+        "betas": b["label_betas"].clone(),
+        "conf_logit": torch.zeros(b["view_ok"].shape + (2,)),
+    }
 
 
 def test_geometric_terms_vanish_at_the_labels():
@@ -93,4 +99,4 @@ def test_a_hand_at_the_camera_does_not_blow_up_the_joint_loss():
     out = _perfect(b)
     out["T_view"] = out["T_view"] * 0.01  # every hand a few cm in front of its camera
     terms = reach_losses(out, b, LAYERS)
-    assert float(terms["J"]) <= 2 * 4.0 ** 2 and float(terms["J"]) > 0.1
+    assert float(terms["J"]) <= 2 * 4.0**2 and float(terms["J"]) > 0.1

@@ -7,12 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
+from fake_tokens import take_rows
 from scipy.spatial.transform import Rotation
 
 from reach.models.losses import hand_layers, reach_losses
 from reach.models.reach_net import ReachNet, ReachNetConfig, multiview_unification
 from reach.tokens.dataset import dense_take, take_batch
-from fake_tokens import take_rows
 
 SMALL = ReachNetConfig(body_dim=16, hand_dim=8, pose_dim=16, pose_layers=1, pose_heads=2, dim=32, layers=2, heads=4)
 
@@ -72,7 +72,9 @@ def test_invariant_to_a_global_rotation_of_the_world(take):
 
 def test_mvu_with_one_confident_view_returns_its_orientation():
     g = torch.Generator().manual_seed(3)
-    O = torch.as_tensor(Rotation.random(1 * 3 * 2, random_state=3).as_matrix(), dtype=torch.float32).reshape(1, 3, 2, 3, 3)
+    O = torch.as_tensor(Rotation.random(1 * 3 * 2, random_state=3).as_matrix(), dtype=torch.float32).reshape(
+        1, 3, 2, 3, 3
+    )
     R_rel = torch.as_tensor(Rotation.random(3, random_state=4).as_matrix(), dtype=torch.float32)[None]
     logit = torch.full((1, 3, 2), -30.0)
     logit[0, 1] = 30.0

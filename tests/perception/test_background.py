@@ -25,7 +25,7 @@ def test_median_background_removes_a_moving_object():
     bg = _scene(rng)
     frames = np.repeat(bg[None], 7, 0)
     for i in range(7):  # a square in a different place in every frame
-        frames[i, 5:15, 5 + 8 * i:15 + 8 * i] = 255 - frames[i, 5:15, 5 + 8 * i:15 + 8 * i]
+        frames[i, 5:15, 5 + 8 * i : 15 + 8 * i] = 255 - frames[i, 5:15, 5 + 8 * i : 15 + 8 * i]
     assert np.array_equal(median_background(frames), bg)
     with pytest.raises(ValueError, match="uint8"):
         median_background(frames.astype(np.float32))
@@ -81,7 +81,7 @@ def test_room_backgrounds_share_a_camera_across_takes_and_leave_the_person_out(t
                     continue
                 x0, y0, x1, y1 = np.round(box).astype(int)
                 mask = np.zeros(fg.shape[1:], bool)
-                mask[y0:y1 + 1, x0:x1 + 1] = True
+                mask[y0 : y1 + 1, x0 : x1 + 1] = True
                 inside.append(fg[k][mask].mean())
                 outside.append(fg[k][~mask].mean())
     assert len(inside) > 5
@@ -106,7 +106,7 @@ def _objects_of_any_colour(n, rng, bg):
     for i in range(n):
         s = int(rng.integers(8, 14))
         x, y = int(rng.integers(0, 64 - s)), int(rng.integers(0, 48 - s))
-        images[i, y:y + s, x:x + s] = rng.integers(0, 256, 3)
+        images[i, y : y + s, x : x + s] = rng.integers(0, 256, 3)
         boxes[i, 0] = [x - 0.5, y - 0.5, x + s - 0.5, y + s - 0.5]
     return images, boxes
 

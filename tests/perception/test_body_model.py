@@ -51,7 +51,7 @@ def _blob_images(n, rng, hw=(48, 64)):
     boxes = np.full((n, 2, 4), np.nan)
     for i in range(n):
         x, y, s = rng.integers(4, hw[1] - 20), rng.integers(4, hw[0] - 20), rng.integers(8, 14)
-        images[i, y:y + s, x:x + s] = 250
+        images[i, y : y + s, x : x + s] = 250
         boxes[i, 0] = [x - 0.5, y - 0.5, x + s - 0.5, y + s - 0.5]
         if i % 2:
             cx, cy = rng.integers(10, hw[1] - 10), rng.integers(10, hw[0] - 10)
@@ -79,9 +79,18 @@ def test_body_model_overfits_and_inference_is_deterministic_and_checkpoints_roun
     seg[:, :8] = 0
     from reach.perception.body_data import RoomSamples
 
-    s = RoomSamples(frames=np.zeros((0,)), person_box=np.zeros((0,)), subject=np.zeros((0,)), crops=crops, keypoints=kp,
-                    keypoints_image=kp, seg=seg, crop_regions=np.tile([[0.0, 0.0, 48.0, 64.0]], (6, 1)),
-                    crop_person_box=np.tile([[0.0, 0.0, 48.0, 64.0]], (6, 1)), crop_subject=np.array(["s"] * 6))
+    s = RoomSamples(
+        frames=np.zeros((0,)),
+        person_box=np.zeros((0,)),
+        subject=np.zeros((0,)),
+        crops=crops,
+        keypoints=kp,
+        keypoints_image=kp,
+        seg=seg,
+        crop_regions=np.tile([[0.0, 0.0, 48.0, 64.0]], (6, 1)),
+        crop_person_box=np.tile([[0.0, 0.0, 48.0, 64.0]], (6, 1)),
+        crop_subject=np.array(["s"] * 6),
+    )
     model, hist = train_body(s, TINY_BODY, steps=250, batch=6, lr=1e-2, seed=0, threads=1, augment=False)
     assert hist[-1]["loss"] < hist[0]["loss"] / 10
     image = rng.integers(0, 255, (80, 100, 3), np.uint8)

@@ -24,8 +24,9 @@ def _save(path, cfg, state, model=hr.MODEL_NAME):
 
 def test_a_round_trip_builds_the_same_model(tmp_path):
     net = hr.HandRegressor(SMALL)
-    model, cfg, _ = build_from_checkpoint(_save(tmp_path / "ok.pt", SMALL, net.state_dict()), hr.MODEL_NAME,
-                                          hr.HandRegressor, hr.HandRegressorConfig)
+    model, cfg, _ = build_from_checkpoint(
+        _save(tmp_path / "ok.pt", SMALL, net.state_dict()), hr.MODEL_NAME, hr.HandRegressor, hr.HandRegressorConfig
+    )
     assert cfg == SMALL and not model.training
     assert all(torch.equal(a, b) for a, b in zip(model.state_dict().values(), net.state_dict().values()))
 
@@ -40,34 +41,58 @@ def test_a_small_file_cannot_ask_for_a_huge_model(tmp_path):
     assert time.perf_counter() - t0 < 30 and MAX_PARAMETERS < 10**12
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda s: s.pop("head.bias"), r"missing head\.bias"),
-    (lambda s: s.update(extra=torch.zeros(2)), r"unexpected extra"),
-    (lambda s: s.update({"head.bias": torch.zeros(3)}), r"wrong shape head\.bias"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda s: s.pop("head.bias"), r"missing head\.bias"),
+        (lambda s: s.update(extra=torch.zeros(2)), r"unexpected extra"),
+        (lambda s: s.update({"head.bias": torch.zeros(3)}), r"wrong shape head\.bias"),
+    ],
+)
 def test_weights_that_do_not_fit_the_config_are_named(tmp_path, edit, message):
     state = hr.HandRegressor(SMALL).state_dict()
     edit(state)
     with pytest.raises(CheckpointError, match=rf"bad\.pt: weights do not fit the stored config: {message}") as err:
-        build_from_checkpoint(_save(tmp_path / "bad.pt", SMALL, state), hr.MODEL_NAME, hr.HandRegressor,
-                              hr.HandRegressorConfig)
+        build_from_checkpoint(
+            _save(tmp_path / "bad.pt", SMALL, state), hr.MODEL_NAME, hr.HandRegressor, hr.HandRegressorConfig
+        )
     assert "\n" not in str(err.value)
 
 
 def test_a_config_that_does_not_validate_is_refused(tmp_path):
     path = tmp_path / "cfg.pt"
-    torch.save({"format": "reach-checkpoint", "version": 1, "model": hr.MODEL_NAME,
-                "config": {**dataclasses.asdict(SMALL), "patch": 5}, "state_dict": {}, "meta": {}}, path)
+    torch.save(
+        {
+            "format": "reach-checkpoint",
+            "version": 1,
+            "model": hr.MODEL_NAME,
+            "config": {**dataclasses.asdict(SMALL), "patch": 5},
+            "state_dict": {},
+            "meta": {},
+        },
+        path,
+    )
     with pytest.raises(CheckpointError, match=r"cfg\.pt: config does not match HandRegressorConfig: .*divisible"):
         build_from_checkpoint(path, hr.MODEL_NAME, hr.HandRegressor, hr.HandRegressorConfig)
 
 
-@pytest.mark.parametrize("payload", [
-    {"state_dict": [1, 2]}, {"state_dict": {"w": [1.0]}}, {"config": "dim=16"}, {"meta": 3}])
+@pytest.mark.parametrize(
+    "payload", [{"state_dict": [1, 2]}, {"state_dict": {"w": [1.0]}}, {"config": "dim=16"}, {"meta": 3}]
+)
 def test_a_malformed_payload_is_refused(tmp_path, payload):
     path = tmp_path / "malformed.pt"
-    torch.save({"format": "reach-checkpoint", "version": 1, "model": hr.MODEL_NAME,
-                "config": dataclasses.asdict(SMALL), "state_dict": {}, "meta": {}, **payload}, path)
+    torch.save(
+        {
+            "format": "reach-checkpoint",
+            "version": 1,
+            "model": hr.MODEL_NAME,
+            "config": dataclasses.asdict(SMALL),
+            "state_dict": {},
+            "meta": {},
+            **payload,
+        },
+        path,
+    )
     with pytest.raises(CheckpointError, match=r"malformed\.pt: malformed checkpoint"):
         build_from_checkpoint(path, hr.MODEL_NAME, hr.HandRegressor, hr.HandRegressorConfig)
 

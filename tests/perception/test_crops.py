@@ -21,8 +21,9 @@ S = 64
 
 def _fisheye() -> FisheyeCamera:
     K = np.array([[70.0, 0.0, 127.5], [0.0, 70.0, 128.5], [0.0, 0.0, 1.0]])
-    return FisheyeCamera(width=256, height=256, K=K, D=np.array([0.03, -0.01, 0.002, -0.0003]),
-                         max_theta=np.radians(87.5))
+    return FisheyeCamera(
+        width=256, height=256, K=K, D=np.array([0.03, -0.01, 0.002, -0.0003]), max_theta=np.radians(87.5)
+    )
 
 
 def _pinhole() -> PinholeCamera:
@@ -75,7 +76,7 @@ def test_room_crop_equals_opencv_undistortion():
 def _dot_centroid(crop: np.ndarray) -> np.ndarray:
     g = crop[..., 2].astype(float)
     w = np.where(g > 40, g, 0.0)
-    v, u = np.mgrid[0:crop.shape[0], 0:crop.shape[1]]
+    v, u = np.mgrid[0 : crop.shape[0], 0 : crop.shape[1]]
     return np.array([(w * u).sum() / w.sum(), (w * v).sum() / w.sum()])
 
 
@@ -99,7 +100,11 @@ def test_a_known_point_lands_where_project_cam_says(kind):
         image = _draw_dot((cam.height, cam.width, 3), uv)
         # the box is off-centre on the dot, so the dot is not simply at the crop centre
         box = (uv[0] - 14, uv[1] - 20, uv[0] + 26, uv[1] + 16)
-        view = chest_hand_view(cam, box, S) if kind == "fisheye" else room_hand_view(cam, (box[0] + 20, box[1] + 18), 40, S)
+        view = (
+            chest_hand_view(cam, box, S)
+            if kind == "fisheye"
+            else room_hand_view(cam, (box[0] + 20, box[1] + 18), 40, S)
+        )
         crop = make_crops(image, cam, [view])[0]
         expected = view.project_cam(X)
         assert np.linalg.norm(_dot_centroid(crop) - expected) < 0.35

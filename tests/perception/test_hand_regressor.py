@@ -45,8 +45,9 @@ def _pose(side, O, pose, betas, transl=None, length=0.18, width=0.085) -> np.nda
     """Joints (N, 21, 3) of the built-in hand posed with rotations ``O (N, 3, 3)``, float64."""
     t = lambda a: None if a is None else torch.as_tensor(np.asarray(a, np.float64))  # noqa: E731
     with torch.no_grad():
-        return joints_layer(side, length, width, torch.float64)(t(Rotation.from_matrix(np.asarray(O, float)).as_rotvec()),
-                                                                t(pose), t(betas), t(transl)).joints.numpy()
+        return joints_layer(side, length, width, torch.float64)(
+            t(Rotation.from_matrix(np.asarray(O, float)).as_rotvec()), t(pose), t(betas), t(transl)
+        ).joints.numpy()
 
 
 def _crops(n, size, seed=0):
@@ -66,12 +67,23 @@ def _synthetic_samples(n: int, size: int, seed: int = 0) -> HandSamples:
     cam = np.stack([rng.uniform(4, 8, n), rng.normal(0, 0.02, n), rng.normal(0, 0.02, n)], axis=1)
     kp = weak_perspective_project(joints, cam)
     f32 = lambda a: a.astype(np.float32)  # noqa: E731
-    return HandSamples(crops=_crops(n, size, seed), is_left=is_left, source=(np.arange(n) % 4 == 3).astype(np.uint8),
-                       global_orient=f32(O), hand_pose=f32(pose), betas=f32(betas), joints=f32(joints), cam=f32(cam),
-                       keypoints_2d=f32(kp), hand_length_m=np.full(n, 0.18, np.float32),
-                       hand_width_m=np.full(n, 0.085, np.float32), subject=np.array(["s01"] * n, object),
-                       take=np.array(["t"] * n, object), camera=np.array(["chest_left"] * n, object),
-                       frame=np.arange(n, dtype=np.int64))
+    return HandSamples(
+        crops=_crops(n, size, seed),
+        is_left=is_left,
+        source=(np.arange(n) % 4 == 3).astype(np.uint8),
+        global_orient=f32(O),
+        hand_pose=f32(pose),
+        betas=f32(betas),
+        joints=f32(joints),
+        cam=f32(cam),
+        keypoints_2d=f32(kp),
+        hand_length_m=np.full(n, 0.18, np.float32),
+        hand_width_m=np.full(n, 0.085, np.float32),
+        subject=np.array(["s01"] * n, object),
+        take=np.array(["t"] * n, object),
+        camera=np.array(["chest_left"] * n, object),
+        frame=np.arange(n, dtype=np.int64),
+    )
 
 
 def test_left_hands_are_mirrored_in_and_out():
@@ -129,7 +141,9 @@ def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
 
 def test_overfits_sixteen_samples_and_training_is_deterministic():
     samples = _synthetic_samples(16, TINY.input_size)
-    kw = dict(steps=120, batch=16, lr=2e-3, seed=0, room_fraction=0.25, warmup_steps=5, colour_jitter=0.0, eval_every=1000)
+    kw = dict(
+        steps=120, batch=16, lr=2e-3, seed=0, room_fraction=0.25, warmup_steps=5, colour_jitter=0.0, eval_every=1000
+    )
     model, history = train_hand_regressor(samples, None, TINY, **kw)
     losses = [h["loss"] for h in history if "loss" in h]
     assert history[0]["step"] == 1
@@ -170,8 +184,15 @@ def test_targets_in_the_crop_frame_repose_the_true_joints():
     seen from the virtual camera, and the weak-perspective camera reproduces their projections."""
     K = np.array([[110.0, 0.0, 191.5], [0.0, 110.0, 191.5], [0.0, 0.0, 1.0]])
     R = Rotation.from_euler("xyz", [100, 10, -20], degrees=True).as_matrix()
-    cam = FisheyeCamera(width=384, height=384, K=K, D=np.array([0.02, -0.005, 0.001, 0.0]), R=R,
-                        t=np.array([0.1, 1.2, 0.3]), max_theta=np.radians(87.5))
+    cam = FisheyeCamera(
+        width=384,
+        height=384,
+        K=K,
+        D=np.array([0.02, -0.005, 0.001, 0.0]),
+        R=R,
+        t=np.array([0.1, 1.2, 0.3]),
+        max_theta=np.radians(87.5),
+    )
     rng = np.random.default_rng(0)
     for side in ("right", "left"):
         O_world = Rotation.random(random_state=int(rng.integers(100))).as_matrix()
@@ -195,8 +216,9 @@ def test_training_samples_refuse_a_test_subject(tmp_path):
     splits = assign_splits([f"s{i:02d}" for i in range(1, 11)], n_val=2, n_test=2)
     take = tmp_path / "take_s09_00"
     take.mkdir()
-    (take / "subject.json").write_text(json.dumps({"subject_id": "s10", "height_m": 1.7, "hand_length_m": 0.18,
-                                                   "hand_width_m": 0.08}))
+    (take / "subject.json").write_text(
+        json.dumps({"subject_id": "s10", "height_m": 1.7, "hand_length_m": 0.18, "hand_width_m": 0.08})
+    )
     with pytest.raises(SplitError, match="s10 is in the test split"):
         build_hand_samples([(take, tmp_path / "truth")], splits, ("train",), HandDataConfig(), seed=0)
 

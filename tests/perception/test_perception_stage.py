@@ -32,8 +32,16 @@ def test_samples_refuse_test_subjects(tiny_twin):
     root, _ = tiny_twin
     splits = assign_splits([f"s0{i}" for i in range(1, 4)], 1, 1)
     with pytest.raises(SplitError, match="s03 is in the test split"):
-        bd.room_samples(_pairs(root)[-1:], splits, ("train",), bm.BodyNetConfig(), det.DetectorConfig(), stride=2, seed=0,
-                        jitter=False)
+        bd.room_samples(
+            _pairs(root)[-1:],
+            splits,
+            ("train",),
+            bm.BodyNetConfig(),
+            det.DetectorConfig(),
+            stride=2,
+            seed=0,
+            jitter=False,
+        )
 
 
 def test_room_samples_put_keypoints_where_the_camera_projects_them(tiny_twin):
@@ -56,9 +64,18 @@ def test_train_perception_writes_checkpoints_metrics_and_curves_and_body2d_runs(
     import reach.perception.run as run
 
     monkeypatch.setattr(run, "_train_hand_regressor", lambda *a, **k: {"hand_regressor_pa_mpjpe_mm_chest": 0.0})
-    cfg = PerceptionTraining(n_val=1, n_test=1, sample_stride=2, val_stride=2, person_detector_steps=3, body_steps=3,
-                             hand_detector_steps=3, batch=4, threads=1,
-                             body=bm.BodyNetConfig(crop_hw=(48, 36), widths=(8, 8, 16, 16), feature_channels=16))
+    cfg = PerceptionTraining(
+        n_val=1,
+        n_test=1,
+        sample_stride=2,
+        val_stride=2,
+        person_detector_steps=3,
+        body_steps=3,
+        hand_detector_steps=3,
+        batch=4,
+        threads=1,
+        body=bm.BodyNetConfig(crop_hw=(48, 36), widths=(8, 8, 16, 16), feature_channels=16),
+    )
     out, curves, metrics = tmp_path / "perception", tmp_path / "curves", tmp_path / "perception.json"
     res = train_perception(root / "captures", root / "truth", out, curves, metrics, cfg)
     assert json.loads(metrics.read_text()) == pytest.approx(res)

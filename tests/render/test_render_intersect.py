@@ -27,8 +27,9 @@ def mesh_depth(mesh, origin, dirs):
     """First-hit distance (inf for misses) and face normal per ray by trimesh's ray-triangle code."""
     o = np.broadcast_to(origin, dirs.shape).astype(np.float64)
     tri = mesh.triangles
-    face, ray, loc = ray_triangle_id(tri, o, dirs.astype(np.float64), triangles_normal=mesh.face_normals,
-                                     tree=_BoxTree(tri), multiple_hits=False)
+    face, ray, loc = ray_triangle_id(
+        tri, o, dirs.astype(np.float64), triangles_normal=mesh.face_normals, tree=_BoxTree(tri), multiple_hits=False
+    )
     t = np.full(len(dirs), np.inf)
     t[ray] = np.linalg.norm(loc - o[ray], axis=1)
     normal = np.zeros(dirs.shape)
@@ -154,8 +155,12 @@ def test_known_hits_and_entry_only_semantics():
     np.testing.assert_allclose(res.normal[0], [1, 0, 0], atol=1e-5)
     np.testing.assert_allclose(res.normal[1], [0, 0, 1], atol=1e-5)
     # rays starting inside a closed solid do not see it
-    solids = [Spheres(np.zeros((1, 3)), 1.0), Boxes(np.zeros((1, 3)), np.full((1, 3), 0.5)),
-              Ellipsoids(np.zeros((1, 3)), np.array([[1.0, 0.5, 0.3]])), caps]
+    solids = [
+        Spheres(np.zeros((1, 3)), 1.0),
+        Boxes(np.zeros((1, 3)), np.full((1, 3), 0.5)),
+        Ellipsoids(np.zeros((1, 3)), np.array([[1.0, 0.5, 0.3]])),
+        caps,
+    ]
     _, dirs = look_rays([0, 0, 0.0], [1.0, 0.2, 0.1], w=8, h=8)
     for s in solids:
         assert np.all(np.isinf(render(Scene([s]), np.zeros(3, np.float32), dirs).t))
@@ -172,11 +177,13 @@ def test_float32_accuracy_for_a_finger_far_away():
     d = target - eye
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     res = render(Scene([Capsules(a[None], b[None], r), Spheres(b[None] + 0.03, r)]), eye, d.astype(np.float32))
+
     # float64 reference: bisection on the signed distance to the capsule (entry point)
     def sdf(p):
         ab = b - a
         h = np.clip(((p - a) @ ab) / (ab @ ab), 0, 1)
         return np.linalg.norm(p - a - h[..., None] * ab, axis=-1) - r
+
     d64 = d.astype(np.float32).astype(np.float64)
     ts = np.linspace(4.0, 7.0, 6001)
     vals = sdf(ts[None, :, None] * d64[:, None, :])

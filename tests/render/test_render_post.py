@@ -4,8 +4,15 @@ supersampling grid and box downsampling."""
 import numpy as np
 import pytest
 
-from reach.render import (RenderResult, add_sensor_noise, blend_subframes, downsample, supersample_pixels,
-                          to_uint8_bgr, vignette)
+from reach.render import (
+    RenderResult,
+    add_sensor_noise,
+    blend_subframes,
+    downsample,
+    supersample_pixels,
+    to_uint8_bgr,
+    vignette,
+)
 
 
 def test_noise_same_seed_identical_different_seed_different():
@@ -66,16 +73,18 @@ def test_supersample_grid_and_downsample(factor):
     if factor % 2:
         np.testing.assert_array_equal(pix[k::factor, k::factor], np.stack([gx, gy], -1))
     rng = np.random.default_rng(0)
-    big = RenderResult(rng.random((h * factor, w * factor, 3)).astype(np.float32),
-                       rng.random((h * factor, w * factor)).astype(np.float32),
-                       rng.integers(0, 5, (h * factor, w * factor)).astype(np.int16),
-                       rng.integers(0, 50, (h * factor, w * factor)).astype(np.int32),
-                       rng.random((h * factor, w * factor, 3)).astype(np.float32))
+    big = RenderResult(
+        rng.random((h * factor, w * factor, 3)).astype(np.float32),
+        rng.random((h * factor, w * factor)).astype(np.float32),
+        rng.integers(0, 5, (h * factor, w * factor)).astype(np.int16),
+        rng.integers(0, 50, (h * factor, w * factor)).astype(np.int32),
+        rng.random((h * factor, w * factor, 3)).astype(np.float32),
+    )
     small = downsample(big, factor)
     ref = np.zeros((h, w, 3))
     for i in range(h):
         for j in range(w):
-            ref[i, j] = big.color[i * factor:(i + 1) * factor, j * factor:(j + 1) * factor].mean((0, 1))
+            ref[i, j] = big.color[i * factor : (i + 1) * factor, j * factor : (j + 1) * factor].mean((0, 1))
     np.testing.assert_allclose(small.color, ref, atol=1e-6)
     np.testing.assert_array_equal(small.label, big.label[k::factor, k::factor])
     np.testing.assert_array_equal(small.instance, big.instance[k::factor, k::factor])

@@ -4,8 +4,24 @@ fisheye cameras, shading, shadows, static+dynamic compositing, supersampling."""
 import numpy as np
 import pytest
 
-from reach.render import (Boxes, Capsules, DirectionalLight, Ellipsoids, Label, PointLight, Quads, Scene, Spheres,
-                          ValueNoise, downsample, render, render_dynamic, render_static, supersample_pixels, z_depth)
+from reach.render import (
+    Boxes,
+    Capsules,
+    DirectionalLight,
+    Ellipsoids,
+    Label,
+    PointLight,
+    Quads,
+    Scene,
+    Spheres,
+    ValueNoise,
+    downsample,
+    render,
+    render_dynamic,
+    render_static,
+    supersample_pixels,
+    z_depth,
+)
 
 
 def camera(eye, target):
@@ -58,8 +74,12 @@ def test_depth_test_nearer_primitive_wins_and_labels_match():
     R, t = camera([0, -3.0, 1.0], [0, 0, 1.0])
     o, d = pinhole_rays(K, R, t, 320, 240)
     c1, c2, r1, r2 = np.array([-0.1, 0, 1.0]), np.array([0.3, 0.3, 1.1]), 0.4, 0.6
-    scene = Scene([Spheres(np.stack([c1, c2]), [r1, r2], label=[Label.LEFT_HAND, Label.RIGHT_HAND]),
-                   Quads([[0, 2.0, 1.0]], [[3.0, 0, 0]], [[0, 0, 3.0]], label=Label.ROOM)])
+    scene = Scene(
+        [
+            Spheres(np.stack([c1, c2]), [r1, r2], label=[Label.LEFT_HAND, Label.RIGHT_HAND]),
+            Quads([[0, 2.0, 1.0]], [[3.0, 0, 0]], [[0, 0, 3.0]], label=Label.ROOM),
+        ]
+    )
     res = render(scene, o, d)
     d64 = d.astype(np.float64)
     t1, t2 = ray_sphere_t(o, d64, c1, r1), ray_sphere_t(o, d64, c2, r2)
@@ -68,7 +88,7 @@ def test_depth_test_nearer_primitive_wins_and_labels_match():
     expect_label = np.array([Label.LEFT_HAND, Label.RIGHT_HAND, Label.ROOM])[stack.argmin(0)]
     expect_inst = stack.argmin(0)
     srt = np.sort(stack, 0)
-    clear = (srt[1] - srt[0] > 1e-3)  # leave out exact ties at intersection curves
+    clear = srt[1] - srt[0] > 1e-3  # leave out exact ties at intersection curves
     assert clear.mean() > 0.98
     np.testing.assert_array_equal(res.label[clear], expect_label[clear])
     np.testing.assert_array_equal(res.instance[clear], expect_inst[clear])
@@ -140,12 +160,15 @@ def test_lambert_shading_and_shadows_exact():
     d = (pts - o) / np.linalg.norm(pts - o, axis=1, keepdims=True)
     n = np.array([0, 0, 1.0])
     sun_irr = 1.5 * np.array([1.0, 0.9, 0.8]) * (n @ -sun_dir)
-    vis = [(not _blocked(p, lamp_pos - p, np.linalg.norm(lamp_pos - p), c, r), not _blocked(p, -sun_dir, 1e9, c, r))
-           for p in pts]
+    vis = [
+        (not _blocked(p, lamp_pos - p, np.linalg.norm(lamp_pos - p), c, r), not _blocked(p, -sun_dir, 1e9, c, r))
+        for p in pts
+    ]
     assert vis == [(False, True), (True, False), (True, True)]
     for shadows in (False, True):
-        res = render(Scene([floor, ball], lights=[sun, lamp], ambient=ambient), o, d.astype(np.float32),
-                     shadows=shadows)
+        res = render(
+            Scene([floor, ball], lights=[sun, lamp], ambient=ambient), o, d.astype(np.float32), shadows=shadows
+        )
         for i, p in enumerate(pts):
             to_l = lamp_pos - p
             lamp_irr = 2.0 * (n @ to_l / np.linalg.norm(to_l)) / (to_l @ to_l)
@@ -156,19 +179,38 @@ def test_lambert_shading_and_shadows_exact():
 
 
 def _room_and_person(rng):
-    room = [Quads(np.array([[0, 0, 0.0], [0, 2.0, 1.3], [2.0, 0, 1.3]]),
-                  np.array([[2.0, 0, 0], [2.0, 0, 0], [0, 2.0, 0]]), np.array([[0, 2.0, 0], [0, 0, 1.3], [0, 0, 1.3]]),
-                  texture=ValueNoise(seed=1, cell=0.2), group="room"),
-            Boxes(np.array([[0.8, 1.2, 0.4], [-1.0, 1.0, 0.9]]), np.array([[0.4, 0.3, 0.4], [0.3, 0.5, 0.9]]),
-                  label=Label.FURNITURE, group="furniture")]
+    room = [
+        Quads(
+            np.array([[0, 0, 0.0], [0, 2.0, 1.3], [2.0, 0, 1.3]]),
+            np.array([[2.0, 0, 0], [2.0, 0, 0], [0, 2.0, 0]]),
+            np.array([[0, 2.0, 0], [0, 0, 1.3], [0, 0, 1.3]]),
+            texture=ValueNoise(seed=1, cell=0.2),
+            group="room",
+        ),
+        Boxes(
+            np.array([[0.8, 1.2, 0.4], [-1.0, 1.0, 0.9]]),
+            np.array([[0.4, 0.3, 0.4], [0.3, 0.5, 0.9]]),
+            label=Label.FURNITURE,
+            group="furniture",
+        ),
+    ]
     lights = [PointLight((0.0, 0.0, 2.5), intensity=3.0)]
     static = Scene(room, lights=lights, ambient=0.2)
     n_static = sum(p.n for p in room)
     a = rng.uniform([-0.4, 0.0, 0.3], [0.6, 1.0, 1.6], (30, 3))
-    person = [Ellipsoids([[0.1, 0.5, 1.1]], [[0.18, 0.12, 0.3]], label=Label.BODY, group="body"),
-              Capsules(a, a + rng.normal(0, 0.06, (30, 3)), 0.015, 0.01, label=Label.RIGHT_HAND, group="hand",
-                       color=(0.9, 0.7, 0.6)),
-              Spheres([[0.7, 1.0, 0.85]], 0.08, label=Label.HELD_OBJECT, group="cup")]
+    person = [
+        Ellipsoids([[0.1, 0.5, 1.1]], [[0.18, 0.12, 0.3]], label=Label.BODY, group="body"),
+        Capsules(
+            a,
+            a + rng.normal(0, 0.06, (30, 3)),
+            0.015,
+            0.01,
+            label=Label.RIGHT_HAND,
+            group="hand",
+            color=(0.9, 0.7, 0.6),
+        ),
+        Spheres([[0.7, 1.0, 0.85]], 0.08, label=Label.HELD_OBJECT, group="cup"),
+    ]
     return static, Scene(person, id_offset=n_static), Scene(room + person, lights=lights, ambient=0.2)
 
 
@@ -190,18 +232,20 @@ def test_static_plus_dynamic_equals_full_render_of_union():
     for field in ("color", "t", "normal"):
         np.testing.assert_allclose(getattr(dyn, field), getattr(full, field), rtol=0, atol=1e-6)
     inside = np.zeros(full.label.shape, bool)
-    inside[roi[1]:roi[3], roi[0]:roi[2]] = True
+    inside[roi[1] : roi[3], roi[0] : roi[2]] = True
     assert np.any(is_dyn & ~inside)  # the ROI really cuts the person
     for field in ("label", "instance", "color", "t"):
         a, f, s = getattr(dyn_roi, field), getattr(full, field), getattr(layer.result, field)
         np.testing.assert_allclose(a[inside], f[inside], rtol=0, atol=1e-6)
         np.testing.assert_array_equal(a[~inside], s[~inside])
     # re-lighting with the same lights reproduces the cached shading
-    same = render_dynamic(layer, Scene(dynamic.primitives, static.lights, static.ambient, id_offset=dynamic.id_offset),
-                          relight=True)
+    same = render_dynamic(
+        layer, Scene(dynamic.primitives, static.lights, static.ambient, id_offset=dynamic.id_offset), relight=True
+    )
     np.testing.assert_allclose(same.color, dyn.color, atol=1e-5)
-    brighter = render_dynamic(layer, Scene(dynamic.primitives, static.lights, 0.6, id_offset=dynamic.id_offset),
-                              relight=True)
+    brighter = render_dynamic(
+        layer, Scene(dynamic.primitives, static.lights, 0.6, id_offset=dynamic.id_offset), relight=True
+    )
     hit = np.isfinite(full.t)
     assert np.all(brighter.color[hit].sum(-1) > dyn.color[hit].sum(-1))
 
@@ -248,8 +292,11 @@ def test_instance_ids_groups_and_explicit_ids():
         scene.group_of(12)
     # rendered ids are those ids, whatever the internal order of primitive kinds
     o = np.array([[0, 0, 5.0], [3.0, 0, 0]], np.float32)
-    res = render(Scene([Boxes([[0, 0, 0.0]], [[0.5, 0.5, 0.5]]), Spheres([[0, 0, 1.0]], 0.3, instance=[99])],
-                       id_offset=3), o, np.array([[0, 0, -1.0], [-1.0, 0, 0]], np.float32))
+    res = render(
+        Scene([Boxes([[0, 0, 0.0]], [[0.5, 0.5, 0.5]]), Spheres([[0, 0, 1.0]], 0.3, instance=[99])], id_offset=3),
+        o,
+        np.array([[0, 0, -1.0], [-1.0, 0, 0]], np.float32),
+    )
     assert res.instance.tolist() == [99, 3]
     np.testing.assert_allclose(res.t, [3.7, 2.5], atol=1e-6)
 

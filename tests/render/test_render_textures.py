@@ -6,9 +6,27 @@ import numpy as np
 import pytest
 import torch
 
-from reach.render import (Boxes, Capsules, Checker, Ellipsoids, ImageTexture, Label, Quads, Scene, Spheres, Tiles,
-                          Texture, ValueNoise, Wood, aruco_marker_texture, downsample, poster_texture, render,
-                          supersample_pixels, to_uint8_bgr)
+from reach.render import (
+    Boxes,
+    Capsules,
+    Checker,
+    Ellipsoids,
+    ImageTexture,
+    Label,
+    Quads,
+    Scene,
+    Spheres,
+    Texture,
+    Tiles,
+    ValueNoise,
+    Wood,
+    aruco_marker_texture,
+    downsample,
+    poster_texture,
+    render,
+    supersample_pixels,
+    to_uint8_bgr,
+)
 
 
 def uv_grid(n=64, extent=2.0):
@@ -31,8 +49,10 @@ def test_value_noise_is_continuous_and_checker_exact():
     jump = np.abs(tex.sample(uv) - tex.sample(uv + 1e-4)).max()
     assert jump < 0.02
     ch = Checker(cell=0.1, color_a=(0, 0, 0), color_b=(1, 0.5, 0.25))
-    np.testing.assert_array_equal(ch.sample([[0.05, 0.05], [0.15, 0.05], [0.15, 0.15], [-0.05, 0.05]]),
-                                  [[0, 0, 0], [1, 0.5, 0.25], [0, 0, 0], [1, 0.5, 0.25]])
+    np.testing.assert_array_equal(
+        ch.sample([[0.05, 0.05], [0.15, 0.05], [0.15, 0.15], [-0.05, 0.05]]),
+        [[0, 0, 0], [1, 0.5, 0.25], [0, 0, 0], [1, 0.5, 0.25]],
+    )
     t = Tiles(size=(0.3, 0.2), grout=0.01, grout_color=(0.1, 0.2, 0.3))
     np.testing.assert_allclose(t.sample([[0.3, 0.1], [0.15, 0.2], [0.15, 0.399]]), [[0.1, 0.2, 0.3]] * 3, atol=1e-7)
 
@@ -42,8 +62,11 @@ def test_image_texture_orientation_and_filters():
     near = ImageTexture(img, (1.0, 2.0), filter="nearest")
     np.testing.assert_array_equal(near.sample([[0.25, 1.5], [0.75, 1.5], [0.25, 0.5], [0.75, 0.5]]), img.reshape(4, 3))
     bil = ImageTexture(img, (1.0, 2.0), filter="bilinear")
-    np.testing.assert_allclose(bil.sample([[0.25, 1.5], [0.5, 1.0], [0.5, 1.5]]),
-                               [img[0, 0], img.mean((0, 1)), (img[0, 0] + img[0, 1]) / 2], atol=1e-6)
+    np.testing.assert_allclose(
+        bil.sample([[0.25, 1.5], [0.5, 1.0], [0.5, 1.5]]),
+        [img[0, 0], img.mean((0, 1)), (img[0, 0] + img[0, 1]) / 2],
+        atol=1e-6,
+    )
     rep = ImageTexture(img, (1.0, 2.0), filter="nearest", wrap="repeat")
     np.testing.assert_array_equal(rep.sample([[1.25, 3.5]]), [img[0, 0]])
     with pytest.raises(ValueError, match="filter"):
@@ -56,11 +79,13 @@ def test_textures_are_fixed_to_the_surface():
     tex = ValueNoise(seed=5, cell=0.05)
     R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
     R *= np.linalg.det(R)
-    prims = [Quads([[0, 0, 0.0]], [[0.5, 0, 0]], [[0, 0.5, 0]], texture=tex),
-             Boxes([[0, 0, 0.0]], [[0.3, 0.2, 0.4]], R[None], texture=tex),
-             Spheres([[0, 0, 0.0]], 0.4, texture=tex),
-             Ellipsoids([[0, 0, 0.0]], [[0.4, 0.3, 0.2]], R[None], texture=tex),
-             Capsules([[-0.3, 0, 0.0]], [[0.3, 0.1, 0.1]], 0.2, 0.1, texture=tex)]
+    prims = [
+        Quads([[0, 0, 0.0]], [[0.5, 0, 0]], [[0, 0.5, 0]], texture=tex),
+        Boxes([[0, 0, 0.0]], [[0.3, 0.2, 0.4]], R[None], texture=tex),
+        Spheres([[0, 0, 0.0]], 0.4, texture=tex),
+        Ellipsoids([[0, 0, 0.0]], [[0.4, 0.3, 0.2]], R[None], texture=tex),
+        Capsules([[-0.3, 0, 0.0]], [[0.3, 0.1, 0.1]], 0.2, 0.1, texture=tex),
+    ]
     for prim in prims:
         scene = Scene([prim], ambient=1.0)
         # surface points: hits of rays from a first origin
@@ -77,8 +102,9 @@ def test_textures_are_fixed_to_the_surface():
         same_point = np.linalg.norm(o2 + r2.t[:, None] * d2 - p, axis=1) < 1e-4
         assert same_point.sum() > 100, type(prim).__name__
         assert np.std(r1.color[hit][same_point]) > 0.02
-        np.testing.assert_allclose(r2.color[same_point], r1.color[hit][same_point], atol=2e-3,
-                                   err_msg=type(prim).__name__)
+        np.testing.assert_allclose(
+            r2.color[same_point], r1.color[hit][same_point], atol=2e-3, err_msg=type(prim).__name__
+        )
 
 
 class UVColour(Texture):

@@ -16,8 +16,17 @@ import pytest
 from scipy import stats as sps
 
 from reach.geometry.cameras import PinholeCamera
-from reach.io.capture import (Calibration, ChestCameraCalib, ChestRig, MarkerBoard, RoomCameraCalib, StrobeInfo,
-                              SubjectInfo, TakeInfo, write_capture_metadata)
+from reach.io.capture import (
+    Calibration,
+    ChestCameraCalib,
+    ChestRig,
+    MarkerBoard,
+    RoomCameraCalib,
+    StrobeInfo,
+    SubjectInfo,
+    TakeInfo,
+    write_capture_metadata,
+)
 from reach.io.video import VideoWriter
 from reach.report import figures as FG
 from reach.report import tables as T
@@ -28,8 +37,14 @@ K = [[60.0, 0.0, 32.0], [0.0, 60.0, 24.0], [0.0, 0.0, 1.0]]
 METRICS = ("pa_mpjpe_mm", "joint_angle_deg", "mpjpe_mm", "global_orient_deg", "wrist_mm", "accel_mm_s2")
 # name -> (mean PA-MPJPE of its per-clip values, mean joint angle); wilor, arcticnet_sf, body2hands,
 # no_multiview, no_autoregressive, no_ray_embedding are never "evaluated"
-MODELS = {"reach_net": (10.0, 11.0), "hamer": (13.0, 15.0), "arcticnet_lstm": (11.0, 12.5),
-          "mean_pose": (16.0, 20.0), "no_body": (10.6, 11.4), "cross_room": (12.0, 13.0)}
+MODELS = {
+    "reach_net": (10.0, 11.0),
+    "hamer": (13.0, 15.0),
+    "arcticnet_lstm": (11.0, 12.5),
+    "mean_pose": (16.0, 20.0),
+    "no_body": (10.6, 11.4),
+    "cross_room": (12.0, 13.0),
+}
 TAKE = "t000"
 F_FRAMES = 10
 
@@ -55,9 +70,12 @@ def write_capture(root: Path) -> list[RoomCameraCalib]:
     rig = ChestRig(np.eye(3), [-0.12, 0.0, 0.0])
     h = 0.075
     markers = MarkerBoard("DICT_4X4_50", 0.15, {3: [[-h, -h, 2.5], [h, -h, 2.5], [h, h, 2.5], [-h, h, 2.5]]})
-    write_capture_metadata(root, Calibration(room, chest, rig, markers),
-                           TakeInfo(TAKE, "living_b", "s01", FPS, StrobeInfo(3, 3, 0.1, 0.5), ("wipe_table",)),
-                           SubjectInfo("s01", 1.72, 0.185, 0.085))
+    write_capture_metadata(
+        root,
+        Calibration(room, chest, rig, markers),
+        TakeInfo(TAKE, "living_b", "s01", FPS, StrobeInfo(3, 3, 0.1, 0.5), ("wipe_table",)),
+        SubjectInfo("s01", 1.72, 0.185, 0.085),
+    )
     ramp = np.tile(np.linspace(0, 255, W, dtype=np.uint8)[None, :, None], (H, 1, 3))
     for video in [root / "room" / f"{c}.mp4" for c in room] + [root / "chest" / f"{s}.mp4" for s in chest]:
         with VideoWriter(video, FPS) as w:
@@ -83,11 +101,18 @@ def tree(tmp_path_factory):
     clips = {}
     for k, (name, (pa, ja)) in enumerate(MODELS.items()):
         n_clips = 12 + 3 * k  # unequal sizes
-        clip = pd.DataFrame({"take": [f"t{i % 2:03d}" for i in range(n_clips)], "clip": np.arange(n_clips),
-                             "n": 30, "distance_m": rng.uniform(3, 9, n_clips)})
+        clip = pd.DataFrame(
+            {
+                "take": [f"t{i % 2:03d}" for i in range(n_clips)],
+                "clip": np.arange(n_clips),
+                "n": 30,
+                "distance_m": rng.uniform(3, 9, n_clips),
+            }
+        )
         for m in METRICS:
-            clip[m] = rng.normal(pa if m == "pa_mpjpe_mm" else ja if m == "joint_angle_deg" else 50.0,
-                                 1.0 + 0.3 * k, n_clips)
+            clip[m] = rng.normal(
+                pa if m == "pa_mpjpe_mm" else ja if m == "joint_angle_deg" else 50.0, 1.0 + 0.3 * k, n_clips
+            )
         clip.loc[0, "joint_angle_deg"] = np.nan  # NaNs are dropped by the test
         clips[name] = clip
         if name != "cross_room":
@@ -102,58 +127,116 @@ def tree(tmp_path_factory):
                 d[f"{m}_{b}"] = v
             d[f"n_{b}"] = 0 if v is None else 100 + k
         (metrics / f"{name}.json").write_text(json.dumps(d))
-    frames = pd.DataFrame({"take": ["t000"] * 6 + ["t001"] * 4, "subject": "s01",
-                           "room": ["living_b"] * 6 + ["living_a"] * 4, "ref_frame": np.arange(10),
-                           "time_ref": np.arange(10) / FPS, "hand": ["left", "right"] * 5, "distance_m": 5.0,
-                           "bin": "medium"})
+    frames = pd.DataFrame(
+        {
+            "take": ["t000"] * 6 + ["t001"] * 4,
+            "subject": "s01",
+            "room": ["living_b"] * 6 + ["living_a"] * 4,
+            "ref_frame": np.arange(10),
+            "time_ref": np.arange(10) / FPS,
+            "hand": ["left", "right"] * 5,
+            "distance_m": 5.0,
+            "bin": "medium",
+        }
+    )
     for m in METRICS:
         frames[m] = np.arange(10, dtype=float) + (1.0 if m == "pa_mpjpe_mm" else 2.0)
     frames.to_parquet(ev / "reach_net" / "per_frame.parquet")
     frames.assign(pa_mpjpe_mm=frames["pa_mpjpe_mm"] + 0.5).to_parquet(ev / "mean_pose" / "per_frame.parquet")
-    (metrics / "arctic.json").write_text(json.dumps({"mpjpe_ra_mm": 26.4, "mpjpe_ra_mm_std": 3.0, "n_frames": 120,
-                                                     "n_sequences": 2}))
-    (metrics / "annotation.json").write_text(json.dumps({"annotation_mpjpe_mm": 30.6, "annotation_pa_mpjpe_mm": 11.3,
-                                                         "chest_cameras_not_posed": 2, "manual_frames": 33}))
+    (metrics / "arctic.json").write_text(
+        json.dumps({"mpjpe_ra_mm": 26.4, "mpjpe_ra_mm_std": 3.0, "n_frames": 120, "n_sequences": 2})
+    )
+    (metrics / "annotation.json").write_text(
+        json.dumps(
+            {
+                "annotation_mpjpe_mm": 30.6,
+                "annotation_pa_mpjpe_mm": 11.3,
+                "chest_cameras_not_posed": 2,
+                "manual_frames": 33,
+            }
+        )
+    )
     cams = write_capture(root / "captures" / TAKE)
     truth = hands(F_FRAMES, rng)
     seg = np.full((F_FRAMES, 2, 2), 40.0)
     seg[3:6, :, 1] = 0.0  # right hand occluded in both views at frames 3-5
     seg[7, 0, 0] = 0.5  # left hand nearly hidden in one view at frame 7
-    common = dict(ref_frame=np.arange(F_FRAMES), time_ref=np.arange(F_FRAMES) / FPS,
-                  camera_names=np.array([c.camera_id for c in cams]),
-                  video_frame=np.stack([np.arange(F_FRAMES), np.arange(F_FRAMES) + 1], 1), gt_joints=truth,
-                  view_ok=np.ones((F_FRAMES, 2), bool), hand_seg_px=seg)
-    for name, views, noise, world in (("reach_net", [[0, 1]], 0.01, True), ("hamer", [[0], [1]], 0.03, False),
-                                      ("arcticnet_lstm", [[1], [0]], 0.02, True)):
+    common = dict(
+        ref_frame=np.arange(F_FRAMES),
+        time_ref=np.arange(F_FRAMES) / FPS,
+        camera_names=np.array([c.camera_id for c in cams]),
+        video_frame=np.stack([np.arange(F_FRAMES), np.arange(F_FRAMES) + 1], 1),
+        gt_joints=truth,
+        view_ok=np.ones((F_FRAMES, 2), bool),
+        hand_seg_px=seg,
+    )
+    for name, views, noise, world in (
+        ("reach_net", [[0, 1]], 0.01, True),
+        ("hamer", [[0], [1]], 0.03, False),
+        ("arcticnet_lstm", [[1], [0]], 0.02, True),
+    ):
         V = len(views)
         joints = truth[None] + rng.normal(0, noise, (V,) + truth.shape)
         rel = joints - joints[..., :1, :]
         if not world:
             joints[:] = np.nan
         (ev / name / "predictions").mkdir(parents=True)
-        np.savez(ev / name / "predictions" / f"{TAKE}.npz", views=np.array(views), joints=joints, joints_rel=rel,
-                 **common)
+        np.savez(
+            ev / name / "predictions" / f"{TAKE}.npz", views=np.array(views), joints=joints, joints_rel=rel, **common
+        )
     for run, n in (("s1", 5), ("s2", 4), ("no_body_s2", 2)):
         d = root / "train" / run / "plots" / "metrics"
         d.mkdir(parents=True)
-        (d / "loss_total.tsv").write_text("step\tloss_total\n" + "".join(f"{10 * i}\t{2.0 / (i + 1)}\n" for i in range(n)))
+        (d / "loss_total.tsv").write_text(
+            "step\tloss_total\n" + "".join(f"{10 * i}\t{2.0 / (i + 1)}\n" for i in range(n))
+        )
         (d / "val_loss.tsv").write_text("step\tval_loss\n" + "".join(f"{20 * i}\t{1.0 / (i + 1)}\n" for i in range(2)))
-    (root / "twin_stats.json").write_text(json.dumps({"subjects": 3, "takes": 3, "rooms": 2, "room_frames": 240,
-                                                      "chest_frames": 120, "hand_px_near_lt4m_count": 10,
-                                                      "hand_px_near_lt4m_p10": 12.0, "hand_px_near_lt4m_p50": 16.0,
-                                                      "hand_px_near_lt4m_p90": 20.0, "occluded_left_cam0": 0.25,
-                                                      "occluded_right_cam0": 0.5}))
+    (root / "twin_stats.json").write_text(
+        json.dumps(
+            {
+                "subjects": 3,
+                "takes": 3,
+                "rooms": 2,
+                "room_frames": 240,
+                "chest_frames": 120,
+                "hand_px_near_lt4m_count": 10,
+                "hand_px_near_lt4m_p10": 12.0,
+                "hand_px_near_lt4m_p50": 16.0,
+                "hand_px_near_lt4m_p90": 20.0,
+                "occluded_left_cam0": 0.25,
+                "occluded_right_cam0": 0.5,
+            }
+        )
+    )
     (root / "tokens").mkdir()
-    (root / "tokens" / "manifest.json").write_text(json.dumps({
-        "labels": "annotations", "splits": {"s01": "test", "s02": "train", "s03": "val"},
-        "parts": {"test/living_b": {"rows": 20, "takes": 1, "views_ok": 15},
-                  "train/living_a": {"rows": 40, "takes": 1, "views_ok": 40}}}))
+    (root / "tokens" / "manifest.json").write_text(
+        json.dumps(
+            {
+                "labels": "annotations",
+                "splits": {"s01": "test", "s02": "train", "s03": "val"},
+                "parts": {
+                    "test/living_b": {"rows": 20, "takes": 1, "views_ok": 15},
+                    "train/living_a": {"rows": 40, "takes": 1, "views_ok": 40},
+                },
+            }
+        )
+    )
     return root, clips, cams, truth
 
 
 def run(root: Path, out: Path, **kw) -> dict:
-    return write_report(root / "metrics", root / "eval", root / "captures", root / "train", root / "twin_stats.json",
-                        root / "tokens" / "manifest.json", out / "tables", out / "figures", out / "README.md", **kw)
+    return write_report(
+        root / "metrics",
+        root / "eval",
+        root / "captures",
+        root / "train",
+        root / "twin_stats.json",
+        root / "tokens" / "manifest.json",
+        out / "tables",
+        out / "figures",
+        out / "README.md",
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -183,7 +266,7 @@ def test_all_outputs_written(report):
     for f in ("qualitative", "trajectory", "curves"):
         data = (out / "figures" / f"{f}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) < 300_000
-    assert (out / "README.md").is_file() and not [p for p in out.rglob(".*")]  # no temp files left
+    assert (out / "README.md").is_file() and not list(out.rglob(".*"))  # no temp files left
 
 
 def test_baselines_numbers_bold_and_p_values(tree, report):
@@ -225,8 +308,9 @@ def test_distance_and_ablations(tree, report):
     ab = md_row(out / "tables" / "ablations.md", "Full model (ours)")
     assert ab[1] == f"**{full['pa_mpjpe_mm']:.2f}** ± {full['pa_mpjpe_mm_std']:.2f}"
     nb = {r["Variant"]: r for r in read_csv(out / "tables" / "ablations.csv")}["w/o body pose"]
-    ref = sps.ttest_ind(clips["reach_net"]["pa_mpjpe_mm"], clips["no_body"]["pa_mpjpe_mm"], equal_var=False,
-                        alternative="less").pvalue
+    ref = sps.ttest_ind(
+        clips["reach_net"]["pa_mpjpe_mm"], clips["no_body"]["pa_mpjpe_mm"], equal_var=False, alternative="less"
+    ).pvalue
     assert float(nb["p (PA)"]) == pytest.approx(ref, rel=1e-9)
     no_body = json.loads((root / "metrics" / "no_body.json").read_text())
     assert float(nb["PA-MPJPE (mm) std"]) == pytest.approx(no_body["pa_mpjpe_mm_std"], rel=1e-9)
@@ -289,7 +373,7 @@ def test_figures_and_readme_describe_what_they_show(report):
     assert md_row(out / "README.md", "REACH-Net (ours)")  # the baselines table is embedded
     # frames 3-5 hide the right hand in both views; 7 nearly hides the left one in cam00
     m = re.search(r"reference frames ([\d, ]+) \(chosen", readme)
-    assert m and set(int(x) for x in m.group(1).split(", ")) <= {3, 4, 5, 7}
+    assert m and {int(x) for x in m.group(1).split(", ")} <= {3, 4, 5, 7}
     assert "right wrist" in readme and "0.30–0.50 s" in readme
     assert "ArcticNet-LSTM" in readme.split("World trajectory")[1]  # the baseline with world wrists
     assert "final total loss: s1 0.4, s2 0.5, no_body_s2 1." in readme  # s1, s2 first, then by name
@@ -299,7 +383,12 @@ def test_curve_groups():
     from reach.report.run import _curve_group
 
     assert [_curve_group(r) for r in ("s1", "cross_room_s2", "hamer", "no_ray_embedding_s1", "perception")] == [
-        "REACH-Net", "REACH-Net", "Baselines", "Ablations", "Other runs"]
+        "REACH-Net",
+        "REACH-Net",
+        "Baselines",
+        "Ablations",
+        "Other runs",
+    ]
 
 
 def test_rerun_is_byte_identical(tree, report, tmp_path):
@@ -323,11 +412,22 @@ def test_bad_input_writes_nothing(tree, tmp_path):
 
 def test_formatting():
     assert [T.fmt_p(p) for p in (0.0223, 0.5, 0.99999, 1.234e-5, 0.001, None, float("nan"))] == [
-        "0.0223", "0.500", "1.00", "1.23e-05", "0.00100", T.MISSING, T.MISSING]
+        "0.0223",
+        "0.500",
+        "1.00",
+        "1.23e-05",
+        "0.00100",
+        T.MISSING,
+        T.MISSING,
+    ]
     assert T.fmt_num(14.474) == "14.47" and T.fmt_num(None) == T.MISSING
     assert T.tex_escape("a_b & 5% ± c") == r"a\_b \& 5\% $\pm$ c"
-    t = T.Table("x", "c", (T.Column("m", "M", "text"), T.Column("v", "V", best=True), T.Column("p", "p", "p")),
-                ({"m": "a", "v": 2.0, "p": 3e-7}, {"m": "b", "v": 1.0, "p": T.NA}, {"m": "c", "v": None, "p": None}))
+    t = T.Table(
+        "x",
+        "c",
+        (T.Column("m", "M", "text"), T.Column("v", "V", best=True), T.Column("p", "p", "p")),
+        ({"m": "a", "v": 2.0, "p": 3e-7}, {"m": "b", "v": 1.0, "p": T.NA}, {"m": "c", "v": None, "p": None}),
+    )
     assert T.to_markdown(t).splitlines()[2:] == ["| a | 2.00 | 3.00e-07 |", "| b | **1.00** |  |", "| c | — | — |"]
     assert r"$3.00\times10^{-7}$" in T.to_latex(t)
     assert T.to_csv(t).splitlines() == ["M,V,p", "a,2,3e-07", "b,1,", "c,,"]
@@ -359,8 +459,9 @@ def test_qualitative_png_from_plain_arrays(tree):
     cameras = [c.to_camera() for c in cams]
     assert isinstance(cameras[0], PinholeCamera)
     imgs = [[np.full((H, W, 3), 90, np.uint8), None] for _ in range(2)]
-    png = FG.qualitative_png(imgs, cameras, ["cam00", "cam01"], {"A": (truth[:2], np.zeros((2, 2), bool))},
-                             truth[:2], ["f0", "f1"])
+    png = FG.qualitative_png(
+        imgs, cameras, ["cam00", "cam01"], {"A": (truth[:2], np.zeros((2, 2), bool))}, truth[:2], ["f0", "f1"]
+    )
     assert png[:4] == b"\x89PNG"
     uv = FG.project_hands(cameras[0], truth[0])
     assert uv.shape == (2, 21, 2) and np.isfinite(uv).all()
@@ -379,10 +480,31 @@ def test_cli(tree, tmp_path):
     res = runner.invoke(app, ["report", "--help"])
     assert res.exit_code == 0 and "--cross-room-test-room" in res.output
     root, out = tree[0], tmp_path
-    args = ["report", "--metrics", str(root / "metrics"), "--eval", str(root / "eval"), "--captures",
-            str(root / "captures"), "--curves", str(root / "train"), "--twin-stats", str(root / "twin_stats.json"),
-            "--tokens", str(root / "tokens"), "--tables", str(out / "tables"), "--figures", str(out / "figures"),
-            "--readme", str(out / "README.md"), "--take", TAKE, "--frames", "2"]
+    args = [
+        "report",
+        "--metrics",
+        str(root / "metrics"),
+        "--eval",
+        str(root / "eval"),
+        "--captures",
+        str(root / "captures"),
+        "--curves",
+        str(root / "train"),
+        "--twin-stats",
+        str(root / "twin_stats.json"),
+        "--tokens",
+        str(root / "tokens"),
+        "--tables",
+        str(out / "tables"),
+        "--figures",
+        str(out / "figures"),
+        "--readme",
+        str(out / "README.md"),
+        "--take",
+        TAKE,
+        "--frames",
+        "2",
+    ]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
     assert "report: 21 table files" in res.output and (out / "tables" / "baselines.tex").is_file()

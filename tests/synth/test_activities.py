@@ -1,6 +1,5 @@
 """Tests of the scripted activities, the take simulator and the grasp library."""
 
-
 import numpy as np
 import pytest
 
@@ -50,7 +49,7 @@ def test_simulation_is_deterministic_and_seed_dependent():
 
 
 def test_output_shapes(takes):
-    for room, sub, m in takes:
+    for room, _sub, m in takes:
         T, K = m.n_frames, len(m.joint_names)
         assert m.time.shape == (T,) and np.allclose(np.diff(m.time), 1 / 30)
         assert m.body_joints.shape == (T, K, 3) and m.joint_names[:2] == ("nose", "l_eye")
@@ -134,9 +133,15 @@ def test_hand_poses_within_joint_limits(takes, i):
 
 
 EXPECTED = {  # phase -> (hand role, grasp)
-    "press": ("dom", "remote"), "grasp_remote": ("dom", "remote"), "wipe": ("dom", "flat"),
-    "read": ("both", "book"), "fold": ("both", "pinch"), "take_cup": ("left", "power"),
-    "open_door": ("right", "power"), "grasp_book": ("dom", "precision"), "look_around": ("both", "relaxed"),
+    "press": ("dom", "remote"),
+    "grasp_remote": ("dom", "remote"),
+    "wipe": ("dom", "flat"),
+    "read": ("both", "book"),
+    "fold": ("both", "pinch"),
+    "take_cup": ("left", "power"),
+    "open_door": ("right", "power"),
+    "grasp_book": ("dom", "precision"),
+    "look_around": ("both", "relaxed"),
 }
 
 
@@ -186,7 +191,7 @@ def test_hand_articulation_is_nearest_to_the_phase_grasp(takes, i):
 
 
 def test_thumb_presses_while_changing_channel(takes):
-    for room, sub, m in takes:
+    for _room, sub, m in takes:
         k = m.phase == "press"
         a = G.hand_pose_to_anatomical(m.hands[sub.dominant].hand_pose[k], sub.dominant)
         ip = a[:, 14, 0]  # thumb IP flexion
@@ -291,8 +296,11 @@ def _visible_markers(room, cam_from_world, half_fov=np.deg2rad(87.5)):
 def test_chest_cameras_see_ceiling_markers_except_when_bending(takes, i):
     room, sub, m = takes[i]
     rig = m.right_from_left
-    np.testing.assert_allclose(m.cam_from_world_right @ np.linalg.inv(m.cam_from_world_left),
-                               np.broadcast_to(rig, (m.n_frames, 4, 4)), atol=1e-9)
+    np.testing.assert_allclose(
+        m.cam_from_world_right @ np.linalg.inv(m.cam_from_world_left),
+        np.broadcast_to(rig, (m.n_frames, 4, 4)),
+        atol=1e-9,
+    )
     vis = _visible_markers(room, m.cam_from_world_left)
     walk, fold = m.phase == "walk", m.phase == "fold"
     assert vis[walk].mean() > 5
@@ -434,22 +442,26 @@ def test_active_window_records_the_stretch_with_the_most_finger_motion():
     fps, T = 30, 150
     whole = simulate_take(room, sub, ["fold_clothes"], fps=fps, rng=np.random.default_rng(3))
     start = simulate_take(room, sub, ["fold_clothes"], fps=fps, n_frames=T, rng=np.random.default_rng(3))
-    active = simulate_take(room, sub, ["fold_clothes"], fps=fps, n_frames=T, rng=np.random.default_rng(3),
-                           window="active")
+    active = simulate_take(
+        room, sub, ["fold_clothes"], fps=fps, n_frames=T, rng=np.random.default_rng(3), window="active"
+    )
     assert len(whole.time) > 2 * T and len(active.time) == len(start.time) == T
     assert np.array_equal(start.body_joints, whole.body_joints[:T])
     # the active take is one contiguous stretch of the whole simulation
-    err = [np.abs(whole.body_joints[s:s + T] - active.body_joints).max() for s in range(len(whole.time) - T + 1)]
+    err = [np.abs(whole.body_joints[s : s + T] - active.body_joints).max() for s in range(len(whole.time) - T + 1)]
     s0 = int(np.argmin(err))
     assert err[s0] < 1e-9 and s0 > 0
-    assert np.array_equal(active.hands["right"].wrist, whole.hands["right"].wrist[s0:s0 + T])
+    assert np.array_equal(active.hands["right"].wrist, whole.hands["right"].wrist[s0 : s0 + T])
     assert np.allclose(active.time, np.arange(T) / fps)
 
     def motion(m):
         return sum(np.abs(np.diff(m.hands[s].hand_pose, axis=0)).sum() for s in ("left", "right"))
 
     assert motion(active) > 2 * motion(start)
-    busy = lambda m: np.mean(m.hands["right"].grasp_label != "relaxed") + np.mean(m.hands["left"].grasp_label != "relaxed")  # noqa: E731
+
+    def busy(m):
+        return np.mean(m.hands["right"].grasp_label != "relaxed") + np.mean(m.hands["left"].grasp_label != "relaxed")
+
     assert busy(active) > busy(start)
     with pytest.raises(ValueError, match="window"):
         simulate_take(room, sub, ["walk"], fps=fps, n_frames=10, window="middle")

@@ -55,10 +55,15 @@ def test_hands_mean_pose_reproduces_the_rendered_hands(arctic):
     joints = {}
     for side in ("left", "right"):
         h = mano[side]
-        layer = HandLayer(build_reach_hand(side, HAND_LENGTH_M, HAND_WIDTH_M), flat_hand_mean=False, dtype=torch.float64)
-        joints[side] = layer(torch.as_tensor(h["rot"], dtype=torch.float64), torch.as_tensor(h["pose"], dtype=torch.float64),
-                             torch.as_tensor(np.broadcast_to(h["shape"], (5, 10)).copy(), dtype=torch.float64),
-                             torch.as_tensor(h["trans"], dtype=torch.float64)).joints.numpy()
+        layer = HandLayer(
+            build_reach_hand(side, HAND_LENGTH_M, HAND_WIDTH_M), flat_hand_mean=False, dtype=torch.float64
+        )
+        joints[side] = layer(
+            torch.as_tensor(h["rot"], dtype=torch.float64),
+            torch.as_tensor(h["pose"], dtype=torch.float64),
+            torch.as_tensor(np.broadcast_to(h["shape"], (5, 10)).copy(), dtype=torch.float64),
+            torch.as_tensor(h["trans"], dtype=torch.float64),
+        ).joints.numpy()
     covered = []
     for v in range(N_VIEWS):
         T, K = np.asarray(misc["world2cam"][v]), np.asarray(misc["intris_mat"][v])

@@ -54,8 +54,17 @@ def test_furniture_is_inside_the_room_and_has_targets(room):
         assert c[:, 2].min() > -1e-6 and c[:, 2].max() < h, b.name
         assert b.material in R.MATERIAL_COLOURS, b.material
     kinds = {t.kind for t in room.targets()}
-    assert {"book_slot", "seat", "wipe_area", "remote_rest", "screen", "handle", "cup_slot", "shelf",
-            "fold_spot"} <= kinds
+    assert {
+        "book_slot",
+        "seat",
+        "wipe_area",
+        "remote_rest",
+        "screen",
+        "handle",
+        "cup_slot",
+        "shelf",
+        "fold_spot",
+    } <= kinds
     for f in room.furniture:
         for t in f.targets.values():
             assert np.linalg.norm(t.normal) == pytest.approx(1.0)

@@ -61,8 +61,9 @@ def test_bracketing_refuses_bursts_longer_than_the_lead():
 
 
 def test_a_dropped_slot_shows_the_flash_of_the_image_it_repeats():
-    clock = CameraClock(start_s=0.0, drift_ppm=0.0, fps=10.0, n_frames=10, dropped=(3, 6), readout_s=0.08,
-                        exposure_s=0.02)
+    clock = CameraClock(
+        start_s=0.0, drift_ppm=0.0, fps=10.0, n_frames=10, dropped=(3, 6), readout_s=0.08, exposure_s=0.02
+    )
     strobe = Strobe(times_s=(0.205, 0.605), duration_s=0.004)  # during slots 2 and 6
     touched = strobe.frames_touched(clock, height=100)
     # slot 3 repeats slot 2 (flashed); slot 6 was dropped, so its flash was never recorded

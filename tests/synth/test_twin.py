@@ -27,8 +27,16 @@ from reach.synth.people import make_subjects
 from reach.synth.rooms import select_cameras
 from reach.synth.twin import SIDES, _rooms, _Take, plan_takes, write_take
 
-TINY = {"n_subjects": 2, "activities_per_take": 1, "duration_s": 1.0, "fps": 10.0, "room_width": 320,
-        "room_height": 240, "chest_size": 256, "strobe_lead_s": 0.8}
+TINY = {
+    "n_subjects": 2,
+    "activities_per_take": 1,
+    "duration_s": 1.0,
+    "fps": 10.0,
+    "room_width": 320,
+    "room_height": 240,
+    "chest_size": 256,
+    "strobe_lead_s": 0.8,
+}
 
 
 def _cfg(**over):
@@ -91,8 +99,11 @@ def test_truth_hand_joints_are_the_hand_layer_at_the_truth_params(written):
     cfg, plan, room, subject, out = written
     h = read_arrays(out / "truth" / plan.take_id / "hands")
     for side in SIDES:
-        layer = HandLayer(build_reach_hand(side, subject.hand_length_m, subject.hand_width_m), flat_hand_mean=True,
-                          dtype=torch.float64)
+        layer = HandLayer(
+            build_reach_hand(side, subject.hand_length_m, subject.hand_width_m),
+            flat_hand_mean=True,
+            dtype=torch.float64,
+        )
         sel = slice(0, None, 7)
         res = layer(*(torch.tensor(h[f"{side}_{k}"][sel]) for k in ("global_orient", "hand_pose", "betas", "transl")))
         np.testing.assert_allclose(res.joints.numpy(), h[f"{side}_joints"][sel], atol=1e-9)
@@ -137,8 +148,15 @@ def test_chest_pose_from_detected_ceiling_markers(take):
             pose = st.chest[side]
             cam = chest_camera(1024, 175.0, pose[:3, :3], pose[:3, 3])
             o, d = cam.pixel_grid_rays_world()
-            res = render(Scene([*take.static.primitives, *st.scene.primitives], lights=take.static.lights,
-                               ambient=take.static.ambient), o, d)
+            res = render(
+                Scene(
+                    [*take.static.primitives, *st.scene.primitives],
+                    lights=take.static.lights,
+                    ambient=take.static.ambient,
+                ),
+                o,
+                d,
+            )
             gray = cv2.cvtColor(to_uint8_bgr(res.color), cv2.COLOR_BGR2GRAY)
             rays = _marker_rays(gray, cam, det)
             assert set(rays) <= set(corners_world), f"unknown ids {set(rays) - set(corners_world)}"
@@ -155,7 +173,9 @@ def test_chest_pose_from_detected_ceiling_markers(take):
             # geometry); the pose from a few clustered markers is ill-conditioned, so PnP's own
             # error is checked only where five or more markers spread over the ceiling
             true = obj @ pose[:3, :3].T + pose[:3, 3]
-            cos = np.sum(true / np.linalg.norm(true, axis=1, keepdims=True) * r / np.linalg.norm(r, axis=1, keepdims=True), 1)
+            cos = np.sum(
+                true / np.linalg.norm(true, axis=1, keepdims=True) * r / np.linalg.norm(r, axis=1, keepdims=True), 1
+            )
             corner_deg = np.degrees(np.arccos(np.clip(cos, -1, 1)))
             assert np.median(corner_deg) < 0.2 and corner_deg.max() < 1.0, f"t={t:.2f} {side}: corner rays {corner_deg}"
             if len(rays) >= 5:

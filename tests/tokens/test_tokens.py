@@ -14,8 +14,7 @@ from reach.io.shards import read_arrays
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.synth.truth import interp_at
-from reach.tokens.build import (HAND_CENTRE_RATIO, TokenOptions, hand_centres, person_height_px, roi_align,
-                                run_tokens)
+from reach.tokens.build import HAND_CENTRE_RATIO, TokenOptions, hand_centres, person_height_px, roi_align, run_tokens
 from reach.tokens.dataset import WindowSampler, load_tokens, take_batch
 
 
@@ -37,8 +36,10 @@ def test_roi_align_matches_a_naive_bilinear_loop():
     for b in range(2):
         for k in range(3):
             cx, cy = (xy[b, k, 0] + 0.5) / 16 - 0.5, (xy[b, k, 1] + 0.5) / 16 - 0.5
-            ref = sum(bilinear(feats[b], float(cx + dx), float(cy + dy)) for dx in (-0.25, 0.25)
-                      for dy in (-0.25, 0.25)) / 4
+            ref = (
+                sum(bilinear(feats[b], float(cx + dx), float(cy + dy)) for dx in (-0.25, 0.25) for dy in (-0.25, 0.25))
+                / 4
+            )
             assert torch.allclose(out[b, k], ref, atol=1e-5), (b, k)
 
 
@@ -63,7 +64,9 @@ def test_one_row_per_reference_frame_and_camera_split_by_subject(tokenised):
     for take in ("take_s00_00", "take_s01_00", "take_s02_00"):
         sync = read_arrays(tmp / "sync" / take / "frames")
         cap = load_capture(root / "captures" / take)
-        n_ref = int((sync["camera"] == json.loads((tmp / "sync" / take / "time_model.json").read_text())["reference"]).sum())
+        n_ref = int(
+            (sync["camera"] == json.loads((tmp / "sync" / take / "time_model.json").read_text())["reference"]).sum()
+        )
         split = manifest["splits"][cap.take.subject_id]
         rows = read_arrays(out / split / cap.take.room_id)
         mine = rows["take"] == take
@@ -137,8 +140,19 @@ def test_missing_annotations_fail_cleanly_and_write_nothing(tokenised, tmp_path)
     body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
     reg = hr.HandRegressor(hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6))
     with pytest.raises(CaptureError, match="hands"):
-        run_tokens(caps, tmp / "sync", None, tmp_path / "no_annotations", tmp_path / "tok", body, reg,
-                   TokenOptions(labels="annotations"), n_val=1, n_test=1, body2d=body2d)
+        run_tokens(
+            caps,
+            tmp / "sync",
+            None,
+            tmp_path / "no_annotations",
+            tmp_path / "tok",
+            body,
+            reg,
+            TokenOptions(labels="annotations"),
+            n_val=1,
+            n_test=1,
+            body2d=body2d,
+        )
     assert not (tmp_path / "tok").exists()
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(CaptureError, match="no tokens"):
@@ -198,9 +212,8 @@ def test_given_hand_boxes_need_no_person(tokenised):
 
 
 def test_window_sampler_draws_only_windows_with_a_label():
-    from tests.fake_tokens import take_rows
-
     from reach.tokens.dataset import dense_take
+    from tests.fake_tokens import take_rows
 
     part = take_rows("part", n_frames=20, seed=1)
     part["label_valid"][:] = False

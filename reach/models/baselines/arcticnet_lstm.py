@@ -20,8 +20,9 @@ class ArcticNetLSTM(ArcticNetSF):
     def __init__(self, cfg: ArcticConfig):
         super().__init__(cfg)
         self.lstm = nn.LSTM(cfg.widths[-1], cfg.lstm_hidden, batch_first=True)
-        self.regressors = nn.ModuleList(IterativeRegressor(cfg.lstm_hidden, cfg.hidden, n_params(cfg.num_betas),
-                                                           cfg.iterations) for _ in range(2))
+        self.regressors = nn.ModuleList(
+            IterativeRegressor(cfg.lstm_hidden, cfg.hidden, n_params(cfg.num_betas), cfg.iterations) for _ in range(2)
+        )
 
     def estimate(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         f = self.features(batch)  # (B, T, 2, C)

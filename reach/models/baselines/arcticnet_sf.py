@@ -39,8 +39,10 @@ def load_encoder(encoder: Encoder, body) -> list[str]:
     src, dst = body.encoder.state_dict(), encoder.state_dict()
     bad = [k for k in dst if k not in src or src[k].shape != dst[k].shape]
     if bad:
-        raise ValueError(f"the body network's encoder does not match the baseline's widths (e.g. {bad[0]}): set "
-                         "the baseline's widths to the body network's")
+        raise ValueError(
+            f"the body network's encoder does not match the baseline's widths (e.g. {bad[0]}): set "
+            "the baseline's widths to the body network's"
+        )
     encoder.load_state_dict(src)
     return ["encoder"]
 
@@ -65,8 +67,9 @@ class ArcticNetSF(SingleViewBaseline):
         super().__init__(cfg.num_betas)
         self.cfg = cfg
         self.encoder = Encoder(tuple(cfg.widths))
-        self.regressors = nn.ModuleList(IterativeRegressor(self.feature_dim, cfg.hidden, n_params(cfg.num_betas),
-                                                           cfg.iterations) for _ in range(2))
+        self.regressors = nn.ModuleList(
+            IterativeRegressor(self.feature_dim, cfg.hidden, n_params(cfg.num_betas), cfg.iterations) for _ in range(2)
+        )
 
     @property
     def feature_dim(self) -> int:

@@ -43,8 +43,9 @@ def crop_images(batch: dict[str, torch.Tensor], mirror_left: bool) -> torch.Tens
     ordered (b, t, hand); with ``mirror_left`` the left crops (hand 0) are flipped horizontally."""
     c = batch["hand_crop"]
     if c.ndim != 7 or c.shape[2] != 1 or c.shape[3] != 2:
-        raise ValueError(f"hand_crop: expected (B, T, 1, 2, S, S, 3), got {tuple(c.shape)} (single-view models "
-                         "take N = 1)")
+        raise ValueError(
+            f"hand_crop: expected (B, T, 1, 2, S, S, 3), got {tuple(c.shape)} (single-view models take N = 1)"
+        )
     x = c[:, :, 0].float().div(255.0)  # (B, T, 2, S, S, 3)
     if mirror_left:
         x = torch.cat([x[:, :, :1].flip(-2), x[:, :, 1:]], 2)
@@ -57,8 +58,17 @@ def unmirror(p: torch.Tensor, num_betas: int) -> torch.Tensor:
     left = p[:, :, 0]
     R_left = mirror_rotation(sixd_to_matrix(left[..., :6]))
     bx = PARAMS + num_betas + 1
-    left = torch.cat([R_left[..., :, 0], R_left[..., :, 1], mirror_pose(left[..., 6:6 + N_POSE]),
-                      left[..., 6 + N_POSE:bx], -left[..., bx:bx + 1], left[..., bx + 1:]], -1)
+    left = torch.cat(
+        [
+            R_left[..., :, 0],
+            R_left[..., :, 1],
+            mirror_pose(left[..., 6 : 6 + N_POSE]),
+            left[..., 6 + N_POSE : bx],
+            -left[..., bx : bx + 1],
+            left[..., bx + 1 :],
+        ],
+        -1,
+    )
     return torch.stack([left, p[:, :, 1]], 2)
 
 
@@ -95,7 +105,7 @@ class SingleViewBaseline(nn.Module):
     def set_label_means(self, hand_pose: torch.Tensor, betas: torch.Tensor) -> None:
         """Set the means ``(2, 45)`` / ``(2, num_betas)`` that θ / β are predicted relative to."""
         self.pose_mean.copy_(hand_pose)
-        self.betas_mean.copy_(betas[..., :self.num_betas])
+        self.betas_mean.copy_(betas[..., : self.num_betas])
 
     def load_pretrained(self, regressor=None, body=None) -> list[str]:
         """Copy weights from the perception stand-ins (the HaMeR-like hand regressor, the body
@@ -107,8 +117,10 @@ class SingleViewBaseline(nn.Module):
 
     def forward(self, batch: dict[str, torch.Tensor], queries=None):
         if batch["view_ok"].ndim != 3 or batch["view_ok"].shape[2] != 1:
-            raise ValueError(f"{type(self).__name__} is a single-view model: expected view_ok (B, T, 1), got "
-                             f"{tuple(batch['view_ok'].shape)}")
+            raise ValueError(
+                f"{type(self).__name__} is a single-view model: expected view_ok (B, T, 1), got "
+                f"{tuple(batch['view_ok'].shape)}"
+            )
         p = self.estimate(batch)
         p = torch.cat([p[..., :6] + self.sixd_base, p[..., 6:]], -1)
         if self.mirrors:
@@ -116,8 +128,9 @@ class SingleViewBaseline(nn.Module):
         return view_outputs(p, batch, self.pose_mean, self.betas_mean), None
 
 
-def view_outputs(p: torch.Tensor, batch: dict[str, torch.Tensor], pose_mean: torch.Tensor,
-                 betas_mean: torch.Tensor) -> dict[str, torch.Tensor]:
+def view_outputs(
+    p: torch.Tensor, batch: dict[str, torch.Tensor], pose_mean: torch.Tensor, betas_mean: torch.Tensor
+) -> dict[str, torch.Tensor]:
     """Crop-frame parameters ``p (B, T, 2, P)`` of one view (absolute 6D; θ, β residuals on the
     means) → REACH-Net's outputs (:class:`reach.models.reach_net.ReachNet`, ``N = 1``;
     ``conf_logit`` zeros)."""
@@ -128,21 +141,28 @@ def view_outputs(p: torch.Tensor, batch: dict[str, torch.Tensor], pose_mean: tor
     # stays a rotation (such frames carry no label; REACH-Net keeps its estimate there too)
     axis = torch.zeros_like(ray_cam)
     axis[..., 2] = 1.0
-    ray_cam = torch.where(batch["view_ok"][:, :, :1, None].bool() & (ray_cam.norm(dim=-1, keepdim=True) > 0.5),
-                          ray_cam, axis)
+    ray_cam = torch.where(
+        batch["view_ok"][:, :, :1, None].bool() & (ray_cam.norm(dim=-1, keepdim=True) > 0.5), ray_cam, axis
+    )
     R_crop = crop_rotation(ray_cam)  # camera → crop
     O_crop = sixd_to_matrix(p[..., :6])
     O_cam = R_crop.transpose(-1, -2) @ O_crop  # hand → camera
     angle = batch["crop_angle"][:, :, 0].clamp_min(1e-3)  # (B, T)
-    a, b = p[..., PARAMS + nb], p[..., PARAMS + nb + 1:PARAMS + nb + 3]
+    a, b = p[..., PARAMS + nb], p[..., PARAMS + nb + 1 : PARAMS + nb + 3]
     d0 = (NOMINAL_HALF_HEIGHT_M / angle)[..., None]
     T_crop = torch.cat([0.1 * b, (d0 * torch.exp(a.clamp(-3, 3)))[..., None]], -1)
     T_cam = torch.einsum("bthji,bthj->bthi", R_crop, T_crop)  # R_cropᵀ T_crop
     O_view = O_cam[:, :, None]
-    return {"O_view": O_view, "conf_logit": torch.zeros(O_view.shape[:4], dtype=p.dtype, device=p.device),
-            "T_view": T_cam[:, :, None], "O_ref": O_cam, "O_cam": O_view,
-            "O_world": R.transpose(-1, -2)[:, :, None] @ O_cam,
-            "hand_pose": pose_mean + p[..., 6:6 + N_POSE], "betas": betas_mean + p[..., PARAMS:PARAMS + nb]}
+    return {
+        "O_view": O_view,
+        "conf_logit": torch.zeros(O_view.shape[:4], dtype=p.dtype, device=p.device),
+        "T_view": T_cam[:, :, None],
+        "O_ref": O_cam,
+        "O_cam": O_view,
+        "O_world": R.transpose(-1, -2)[:, :, None] @ O_cam,
+        "hand_pose": pose_mean + p[..., 6 : 6 + N_POSE],
+        "betas": betas_mean + p[..., PARAMS : PARAMS + nb],
+    }
 
 
 def mlp(d_in: int, d_hidden: int, d_out: int, zero_last: bool = True) -> nn.Sequential:

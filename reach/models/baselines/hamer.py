@@ -41,8 +41,10 @@ class HamerConfig:
 
     def __post_init__(self) -> None:
         if self.crop_px % self.patch or self.dim % self.heads:
-            raise ValueError(f"{type(self).__name__}: crop_px {self.crop_px} must be divisible by patch {self.patch}, "
-                             f"dim {self.dim} by heads {self.heads}")
+            raise ValueError(
+                f"{type(self).__name__}: crop_px {self.crop_px} must be divisible by patch {self.patch}, "
+                f"dim {self.dim} by heads {self.heads}"
+            )
 
 
 class ViT(nn.Module):
@@ -52,8 +54,17 @@ class ViT(nn.Module):
 
     def __init__(self, cfg: HamerConfig):
         super().__init__()
-        r = HandRegressor(HandRegressorConfig(input_size=cfg.crop_px, patch=cfg.patch, dim=cfg.dim, depth=cfg.depth,
-                                              heads=cfg.heads, mlp_ratio=cfg.mlp_ratio, dropout=cfg.dropout))
+        r = HandRegressor(
+            HandRegressorConfig(
+                input_size=cfg.crop_px,
+                patch=cfg.patch,
+                dim=cfg.dim,
+                depth=cfg.depth,
+                heads=cfg.heads,
+                mlp_ratio=cfg.mlp_ratio,
+                dropout=cfg.dropout,
+            )
+        )
         self.patch_embed, self.cls_token, self.pos_embed = r.patch_embed, r.cls_token, r.pos_embed
         self.blocks, self.norm = r.blocks, r.norm
 
@@ -73,13 +84,18 @@ def load_vit(vit: ViT, regressor) -> list[str]:
     shape is an error naming both."""
     if regressor is None:
         return []
-    src = {k: v for k, v in regressor.state_dict().items() if k.split(".")[0] in
-           ("patch_embed", "cls_token", "pos_embed", "blocks", "norm")}
+    src = {
+        k: v
+        for k, v in regressor.state_dict().items()
+        if k.split(".")[0] in ("patch_embed", "cls_token", "pos_embed", "blocks", "norm")
+    }
     dst = vit.state_dict()
     bad = [k for k in dst if k not in src or src[k].shape != dst[k].shape]
     if bad:
-        raise ValueError(f"the hand regressor's ViT does not match the baseline's (e.g. {bad[0]}): set the "
-                         "baseline's patch/dim/depth to the regressor's and tokens.crop_px to its input size")
+        raise ValueError(
+            f"the hand regressor's ViT does not match the baseline's (e.g. {bad[0]}): set the "
+            "baseline's patch/dim/depth to the regressor's and tokens.crop_px to its input size"
+        )
     vit.load_state_dict({k: src[k] for k in dst})
     return ["vit"]
 
@@ -99,8 +115,15 @@ class Hamer(SingleViewBaseline):
         self.cfg = cfg
         self.vit = ViT(cfg)
         self.query = nn.Parameter(torch.randn(1, 1, cfg.dim) * 0.02)
-        layer = nn.TransformerDecoderLayer(cfg.dim, cfg.heads, int(cfg.dim * cfg.mlp_ratio), cfg.dropout,
-                                           activation="gelu", batch_first=True, norm_first=True)
+        layer = nn.TransformerDecoderLayer(
+            cfg.dim,
+            cfg.heads,
+            int(cfg.dim * cfg.mlp_ratio),
+            cfg.dropout,
+            activation="gelu",
+            batch_first=True,
+            norm_first=True,
+        )
         self.decoder = nn.TransformerDecoder(layer, cfg.head_layers, norm=nn.LayerNorm(cfg.dim))
         self.head = mlp(cfg.dim, cfg.dim, n_params(cfg.num_betas))
 

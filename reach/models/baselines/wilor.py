@@ -37,8 +37,8 @@ class Wilor(Hamer):
         B, T = batch["view_ok"].shape[:2]
         p0, tokens, x = self.first_estimate(batch)
         n, nb = len(p0), cfg.num_betas
-        pose = self.pose_mean[1] + p0[:, 6:6 + N_POSE]  # right-hand-like: the right hand's mean
-        betas = self.betas_mean[1] + p0[:, PARAMS:PARAMS + nb]
+        pose = self.pose_mean[1] + p0[:, 6 : 6 + N_POSE]  # right-hand-like: the right hand's mean
+        betas = self.betas_mean[1] + p0[:, PARAMS : PARAMS + nb]
         J = self.right(torch.zeros(n, 3, dtype=p0.dtype), pose, betas).joints
         J = J - J[:, :1]
         O = sixd_to_matrix(p0[:, :6] + self.sixd_base)
