@@ -15,11 +15,21 @@ ill-conditioned when singular values of the cross-covariance coincide).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, overload
 
 import torch
 
-from reach.geometry.rotations import _check_shape, _geodesic_angle_t, _restore, _shape, _to_torch
+from reach.geometry.rotations import (
+    ArrayInput,
+    ArrayOrTensor,
+    FloatArray,
+    NumpyLike,
+    _check_shape,
+    _geodesic_angle_t,
+    _restore,
+    _shape,
+    _to_torch,
+)
 
 __all__ = [
     "DegenerateAlignmentError",
@@ -51,7 +61,11 @@ class Similarity:
     R: Any
     t: Any
 
-    def apply(self, X):
+    @overload
+    def apply(self, X: torch.Tensor) -> torch.Tensor: ...
+    @overload
+    def apply(self, X: NumpyLike) -> ArrayOrTensor: ...
+    def apply(self, X: ArrayInput) -> ArrayOrTensor:
         """Transform points ``X (..., N, 3)`` (leading dims broadcast with the batch) -> ``(..., N, 3)``."""
         return apply_similarity(self, X)
 
@@ -62,7 +76,7 @@ class Similarity:
         t_inv = -(Rt @ t[..., None])[..., 0] / s[..., None]
         return Similarity(*_restore((1.0 / s, Rt, t_inv), is_np))
 
-    def matrix(self):
+    def matrix(self) -> ArrayOrTensor:
         """Homogeneous ``(..., 4, 4)`` matrix ``[[s R, t], [0, 1]]``."""
         (s, R, t), is_np = _to_torch(self.s, self.R, self.t)
         top = torch.cat([s[..., None, None] * R, t[..., :, None]], dim=-1)
@@ -71,23 +85,28 @@ class Similarity:
         return _restore(torch.cat([top, bottom], dim=-2), is_np)
 
 
-def apply_similarity(sim: Similarity, X):
+@overload
+def apply_similarity(sim: Similarity, X: torch.Tensor) -> torch.Tensor: ...
+@overload
+def apply_similarity(sim: Similarity, X: NumpyLike) -> ArrayOrTensor: ...
+def apply_similarity(sim: Similarity, X: ArrayInput) -> ArrayOrTensor:
     """``s R X + t`` for points ``X (..., N, 3)``; sim batch dims ``(...)`` broadcast with X's."""
     _check_shape(X, "X", (3,))
     if len(_shape(X)) < 2:
         raise ValueError(f"X: expected shape (..., N, 3), got {_shape(X)}")
     (Xt, s, R, t), is_np = _to_torch(X, sim.s, sim.R, sim.t)
-    out = s[..., None, None] * (Xt @ R.transpose(-1, -2)) + t[..., None, :]
+    out: torch.Tensor = s[..., None, None] * (Xt @ R.transpose(-1, -2)) + t[..., None, :]
     return _restore(out, is_np)
 
 
-def paper_translation(sim: Similarity):
+def paper_translation(sim: Similarity) -> ArrayOrTensor:
     """The paper's translation ``t_paper = t / s`` (paper form: ``y = s (R x + t_paper)``), ``(..., 3)``."""
     (s, t), is_np = _to_torch(sim.s, sim.t)
-    return _restore(t / s[..., None], is_np)
+    out: torch.Tensor = t / s[..., None]
+    return _restore(out, is_np)
 
 
-def similarity_from_paper(s, R, t_paper) -> Similarity:
+def similarity_from_paper(s: ArrayInput, R: ArrayInput, t_paper: ArrayInput) -> Similarity:
     """Build ``Similarity(s, R, s * t_paper)`` from the paper's ``y = s (R x + t_paper)``."""
     _check_shape(R, "R", (3, 3))
     _check_shape(t_paper, "t_paper", (3,))
@@ -95,7 +114,9 @@ def similarity_from_paper(s, R, t_paper) -> Similarity:
     return Similarity(*_restore((st, Rt, st[..., None] * tt), is_np))
 
 
-def _spread_flags(P: torch.Tensor, wn: torch.Tensor, rank_tol: float, coincident_tol: float):
+def _spread_flags(
+    P: torch.Tensor, wn: torch.Tensor, rank_tol: float, coincident_tol: float
+) -> tuple[torch.Tensor, torch.Tensor]:
     """(coincident, collinear) masks (...) from the weighted principal spreads of P (..., N, 3)."""
     mu = (wn[..., None] * P).sum(-2)
     C = P - mu[..., None, :]
@@ -108,9 +129,9 @@ def _spread_flags(P: torch.Tensor, wn: torch.Tensor, rank_tol: float, coincident
 
 
 def umeyama(
-    src,
-    dst,
-    weights=None,
+    src: ArrayInput,
+    dst: ArrayInput,
+    weights: ArrayInput | None = None,
     with_scale: bool = True,
     allow_reflection: bool = False,
     on_degenerate: str = "raise",
@@ -145,7 +166,7 @@ def umeyama(
             raise ValueError(f"{name}: expected shape (..., N, 3), got {_shape(a)}")
     (S, D, W), is_np = _to_torch(src, dst, weights)
     try:
-        S, D = torch.broadcast_tensors(S, D)
+        S, D = torch.broadcast_tensors(S, D)  # type: ignore[no-untyped-call]  # unannotated in torch
     except RuntimeError:
         raise ValueError(f"src, dst: shapes {tuple(S.shape)} and {tuple(D.shape)} do not broadcast") from None
     batch, n = S.shape[:-2], S.shape[-2]
@@ -209,7 +230,13 @@ def umeyama(
     return Similarity(*_restore((s, R, t), is_np))
 
 
-def ate_rmse(aligned, ref, mask=None):
+@overload
+def ate_rmse(aligned: NumpyLike, ref: NumpyLike, mask: ArrayInput | None = ...) -> FloatArray: ...
+@overload
+def ate_rmse(aligned: torch.Tensor, ref: ArrayInput, mask: ArrayInput | None = ...) -> torch.Tensor: ...
+@overload
+def ate_rmse(aligned: NumpyLike, ref: torch.Tensor, mask: ArrayInput | None = ...) -> torch.Tensor: ...
+def ate_rmse(aligned: ArrayInput, ref: ArrayInput, mask: ArrayInput | None = None) -> ArrayOrTensor:
     """Absolute trajectory error: ``sqrt(mean_i |aligned_i - ref_i|^2)`` over N positions.
 
     Args:
@@ -247,7 +274,7 @@ class RotationErrorStats:
     median_deg: Any
 
 
-def rotation_errors(R_est, R_ref, R_align=None) -> RotationErrorStats:
+def rotation_errors(R_est: ArrayInput, R_ref: ArrayInput, R_align: ArrayInput | None = None) -> RotationErrorStats:
     """Orientation error of a trajectory after alignment (like evo's APE rotation part).
 
     Args:

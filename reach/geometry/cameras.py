@@ -32,13 +32,25 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any, ClassVar, Literal, Self, cast, overload
 
 import numpy as np
 import torch
 
-from reach.geometry.rotations import _check_shape, _restore, _shape, _to_torch
+from reach.geometry.rotations import (
+    ArrayInput,
+    ArrayOrTensor,
+    BoolArray,
+    FloatArray,
+    NumpyLike,
+    _check_shape,
+    _restore,
+    _shape,
+    _to_torch,
+)
 
 __all__ = [
     "distort_radtan",
@@ -62,13 +74,17 @@ _DIST_LENGTHS = (4, 5, 8)
 # --------------------------------------------------------------------------------------------
 
 
-def _check_dist(dist) -> None:
+def _check_dist(dist: ArrayInput) -> None:
     shape = _shape(dist)
     if len(shape) != 1 or shape[0] not in _DIST_LENGTHS:
         raise ValueError(f"dist: expected shape (4,), (5,) or (8,) (OpenCV k1,k2,p1,p2[,k3[,k4,k5,k6]]), got {shape}")
 
 
-def _dist_coeffs(d: torch.Tensor):
+def _dist_coeffs(
+    d: torch.Tensor,
+) -> tuple[
+    torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor
+]:
     """(k1..k6, p1, p2) as 0-d tensors, missing ones zero."""
     z = torch.zeros((), dtype=d.dtype, device=d.device)
     k1, k2, p1, p2 = d[0], d[1], d[2], d[3]
@@ -77,7 +93,15 @@ def _dist_coeffs(d: torch.Tensor):
     return k1, k2, k3, k4, k5, k6, p1, p2
 
 
-def _radtan_t(xy: torch.Tensor, d: torch.Tensor, jacobian: bool = False):
+@overload
+def _radtan_t(xy: torch.Tensor, d: torch.Tensor, jacobian: Literal[False] = ...) -> torch.Tensor: ...
+@overload
+def _radtan_t(
+    xy: torch.Tensor, d: torch.Tensor, jacobian: Literal[True]
+) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]]: ...
+def _radtan_t(
+    xy: torch.Tensor, d: torch.Tensor, jacobian: bool = False
+) -> torch.Tensor | tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]]:
     k1, k2, k3, k4, k5, k6, p1, p2 = _dist_coeffs(d)
     x, y = xy[..., 0], xy[..., 1]
     r2 = x * x + y * y
@@ -98,7 +122,13 @@ def _radtan_t(xy: torch.Tensor, d: torch.Tensor, jacobian: bool = False):
     return out, (j00, j01, j01, j11)
 
 
-def distort_radtan(xy_norm, dist):
+@overload
+def distort_radtan(xy_norm: NumpyLike, dist: NumpyLike) -> FloatArray: ...
+@overload
+def distort_radtan(xy_norm: torch.Tensor, dist: ArrayInput) -> torch.Tensor: ...
+@overload
+def distort_radtan(xy_norm: NumpyLike, dist: torch.Tensor) -> torch.Tensor: ...
+def distort_radtan(xy_norm: ArrayInput, dist: ArrayInput) -> ArrayOrTensor:
     """Apply OpenCV radial-tangential distortion to normalised coordinates.
 
     Args:
@@ -114,7 +144,7 @@ def distort_radtan(xy_norm, dist):
     return _restore(_radtan_t(xy, d), is_np)
 
 
-def _radtan_max_radius_np(d: np.ndarray) -> float:
+def _radtan_max_radius_np(d: FloatArray) -> float:
     """First normalised radius where r -> r * radial(r) stops increasing (inf if never, up to 89.9 deg)."""
     k = np.zeros(8)
     k[: d.shape[0]] = d
@@ -134,7 +164,7 @@ def _radtan_max_radius_np(d: np.ndarray) -> float:
     return float(r[max(i - 1, 0)])
 
 
-def radtan_max_radius(dist) -> float:
+def radtan_max_radius(dist: ArrayInput) -> float:
     """Largest undistorted normalised radius up to which ``r * radial(r)`` is increasing.
 
     Beyond it the distortion folds back (points outside the field of view land inside the image),
@@ -151,7 +181,7 @@ def _newton_tol(dtype: torch.dtype) -> float:
     return 1e-15 if dtype == torch.float64 else 1e-6
 
 
-def _undistort_radtan_t(xy_d: torch.Tensor, d: torch.Tensor, iters: int):
+def _undistort_radtan_t(xy_d: torch.Tensor, d: torch.Tensor, iters: int) -> tuple[torch.Tensor, torch.Tensor]:
     tol = _newton_tol(xy_d.dtype)
     with torch.no_grad():
         target = xy_d.detach()
@@ -187,7 +217,37 @@ def _undistort_radtan_t(xy_d: torch.Tensor, d: torch.Tensor, iters: int):
     return x, residual
 
 
-def undistort_radtan(uv_norm_distorted, dist, iters: int = 50, return_valid: bool = False):
+@overload
+def undistort_radtan(
+    uv_norm_distorted: NumpyLike, dist: NumpyLike, iters: int = ..., return_valid: Literal[False] = ...
+) -> FloatArray: ...
+@overload
+def undistort_radtan(
+    uv_norm_distorted: NumpyLike, dist: NumpyLike, iters: int = ..., *, return_valid: Literal[True]
+) -> tuple[FloatArray, BoolArray]: ...
+@overload
+def undistort_radtan(
+    uv_norm_distorted: torch.Tensor, dist: ArrayInput, iters: int = ..., return_valid: Literal[False] = ...
+) -> torch.Tensor: ...
+@overload
+def undistort_radtan(
+    uv_norm_distorted: torch.Tensor, dist: ArrayInput, iters: int = ..., *, return_valid: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def undistort_radtan(
+    uv_norm_distorted: NumpyLike, dist: torch.Tensor, iters: int = ..., return_valid: Literal[False] = ...
+) -> torch.Tensor: ...
+@overload
+def undistort_radtan(
+    uv_norm_distorted: NumpyLike, dist: torch.Tensor, iters: int = ..., *, return_valid: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def undistort_radtan(
+    uv_norm_distorted: ArrayInput, dist: ArrayInput, iters: int = ..., return_valid: bool = ...
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+def undistort_radtan(
+    uv_norm_distorted: ArrayInput, dist: ArrayInput, iters: int = 50, return_valid: bool = False
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
     """Invert :func:`distort_radtan` by Newton's method (analytic 2x2 Jacobian).
 
     Args:
@@ -216,13 +276,21 @@ def undistort_radtan(uv_norm_distorted, dist, iters: int = 50, return_valid: boo
 # --------------------------------------------------------------------------------------------
 
 
-def _check_D(D) -> None:
+def _check_D(D: ArrayInput) -> None:
     shape = _shape(D)
     if shape != (4,):
         raise ValueError(f"D: expected shape (4,) (cv2.fisheye k1, k2, k3, k4), got {shape}")
 
 
-def _theta_d_t(theta: torch.Tensor, D: torch.Tensor, derivative: bool = False):
+@overload
+def _theta_d_t(theta: torch.Tensor, D: torch.Tensor, derivative: Literal[False] = ...) -> torch.Tensor: ...
+@overload
+def _theta_d_t(
+    theta: torch.Tensor, D: torch.Tensor, derivative: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+def _theta_d_t(
+    theta: torch.Tensor, D: torch.Tensor, derivative: bool = False
+) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     k1, k2, k3, k4 = D[0], D[1], D[2], D[3]
     t2 = theta * theta
     poly = 1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))
@@ -232,7 +300,13 @@ def _theta_d_t(theta: torch.Tensor, D: torch.Tensor, derivative: bool = False):
     return theta * poly, dpoly
 
 
-def fisheye_theta_d(theta, D):
+@overload
+def fisheye_theta_d(theta: NumpyLike, D: NumpyLike) -> FloatArray: ...
+@overload
+def fisheye_theta_d(theta: torch.Tensor, D: ArrayInput) -> torch.Tensor: ...
+@overload
+def fisheye_theta_d(theta: NumpyLike, D: torch.Tensor) -> torch.Tensor: ...
+def fisheye_theta_d(theta: ArrayInput, D: ArrayInput) -> ArrayOrTensor:
     """Kannala–Brandt forward map ``theta_d = theta (1 + k1 θ² + k2 θ⁴ + k3 θ⁶ + k4 θ⁸)``.
 
     Args: ``theta`` ``(...)`` off-axis angle [rad]; ``D`` ``(4,)``. Returns ``(...)`` theta_d
@@ -243,7 +317,7 @@ def fisheye_theta_d(theta, D):
     return _restore(_theta_d_t(t, d), is_np)
 
 
-def _fisheye_max_theta_np(D: np.ndarray) -> float:
+def _fisheye_max_theta_np(D: FloatArray) -> float:
     k1, k2, k3, k4 = (float(v) for v in D)
     # d theta_d / d theta = 1 + 3k1 s + 5k2 s^2 + 7k3 s^3 + 9k4 s^4,  s = theta^2
     roots = np.roots([9 * k4, 7 * k3, 5 * k2, 3 * k1, 1.0]) if any((k1, k2, k3, k4)) else np.array([])
@@ -252,7 +326,7 @@ def _fisheye_max_theta_np(D: np.ndarray) -> float:
     return min(lim, math.pi)
 
 
-def fisheye_max_theta(D) -> float:
+def fisheye_max_theta(D: ArrayInput) -> float:
     """Largest off-axis angle [rad] (at most pi) up to which ``theta_d(theta)`` is increasing,
     i.e. the largest angle for which the Kannala–Brandt map is invertible. Python float."""
     _check_D(D)
@@ -260,7 +334,9 @@ def fisheye_max_theta(D) -> float:
     return _fisheye_max_theta_np(d)
 
 
-def _fisheye_theta_t(theta_d: torch.Tensor, D: torch.Tensor, theta_max: float, iters: int):
+def _fisheye_theta_t(
+    theta_d: torch.Tensor, D: torch.Tensor, theta_max: float, iters: int
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Safeguarded Newton (bracketed in [0, theta_max]) for theta_d(theta) = theta_d."""
     tol = _newton_tol(theta_d.dtype)
     with torch.no_grad():
@@ -293,7 +369,58 @@ def _fisheye_theta_t(theta_d: torch.Tensor, D: torch.Tensor, theta_max: float, i
     return th, residual
 
 
-def fisheye_theta(theta_d, D, max_theta: float | None = None, iters: int = 100, return_valid: bool = False):
+@overload
+def fisheye_theta(
+    theta_d: NumpyLike,
+    D: NumpyLike,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    return_valid: Literal[False] = ...,
+) -> FloatArray: ...
+@overload
+def fisheye_theta(
+    theta_d: NumpyLike, D: NumpyLike, max_theta: float | None = ..., iters: int = ..., *, return_valid: Literal[True]
+) -> tuple[FloatArray, BoolArray]: ...
+@overload
+def fisheye_theta(
+    theta_d: torch.Tensor,
+    D: ArrayInput,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    return_valid: Literal[False] = ...,
+) -> torch.Tensor: ...
+@overload
+def fisheye_theta(
+    theta_d: torch.Tensor,
+    D: ArrayInput,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    *,
+    return_valid: Literal[True],
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def fisheye_theta(
+    theta_d: NumpyLike,
+    D: torch.Tensor,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    return_valid: Literal[False] = ...,
+) -> torch.Tensor: ...
+@overload
+def fisheye_theta(
+    theta_d: NumpyLike, D: torch.Tensor, max_theta: float | None = ..., iters: int = ..., *, return_valid: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def fisheye_theta(
+    theta_d: ArrayInput, D: ArrayInput, max_theta: float | None = ..., iters: int = ..., return_valid: bool = ...
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+def fisheye_theta(
+    theta_d: ArrayInput,
+    D: ArrayInput,
+    max_theta: float | None = None,
+    iters: int = 100,
+    return_valid: bool = False,
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
     """Invert :func:`fisheye_theta_d` (Newton on θ_d(θ), safeguarded by bisection).
 
     Works up to the lens edge and beyond 90 degrees (no clamping of θ_d to π/2, the cause of
@@ -321,7 +448,7 @@ def fisheye_theta(theta_d, D, max_theta: float | None = None, iters: int = 100, 
     return _restore((th, valid) if return_valid else th, is_np)
 
 
-def _safe_norm2(x: torch.Tensor, y: torch.Tensor):
+def _safe_norm2(x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """sqrt(x^2 + y^2) with finite gradients at 0; returns (r, r_positive_mask)."""
     r2 = x * x + y * y
     pos = r2 > 0
@@ -329,7 +456,7 @@ def _safe_norm2(x: torch.Tensor, y: torch.Tensor):
     return r, pos
 
 
-def _fisheye_distort_t(X: torch.Tensor, D: torch.Tensor):
+def _fisheye_distort_t(X: torch.Tensor, D: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     x, y, z = X[..., 0], X[..., 1], X[..., 2]
     r, pos = _safe_norm2(x, y)
     theta = torch.atan2(r, z)
@@ -344,7 +471,29 @@ def _fisheye_distort_t(X: torch.Tensor, D: torch.Tensor):
     return xy_d, theta
 
 
-def fisheye_distort(X_cam, D, return_theta: bool = False):
+@overload
+def fisheye_distort(X_cam: NumpyLike, D: NumpyLike, return_theta: Literal[False] = ...) -> FloatArray: ...
+@overload
+def fisheye_distort(X_cam: NumpyLike, D: NumpyLike, return_theta: Literal[True]) -> tuple[FloatArray, FloatArray]: ...
+@overload
+def fisheye_distort(X_cam: torch.Tensor, D: ArrayInput, return_theta: Literal[False] = ...) -> torch.Tensor: ...
+@overload
+def fisheye_distort(
+    X_cam: torch.Tensor, D: ArrayInput, return_theta: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def fisheye_distort(X_cam: NumpyLike, D: torch.Tensor, return_theta: Literal[False] = ...) -> torch.Tensor: ...
+@overload
+def fisheye_distort(
+    X_cam: NumpyLike, D: torch.Tensor, return_theta: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def fisheye_distort(
+    X_cam: ArrayInput, D: ArrayInput, return_theta: bool = ...
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+def fisheye_distort(
+    X_cam: ArrayInput, D: ArrayInput, return_theta: bool = False
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
     """Kannala–Brandt projection of camera-frame points/directions to distorted normalised coords.
 
     Args:
@@ -363,7 +512,9 @@ def fisheye_distort(X_cam, D, return_theta: bool = False):
     return _restore((xy_d, theta) if return_theta else xy_d, is_np)
 
 
-def _fisheye_undistort_t(xy_d: torch.Tensor, D: torch.Tensor, max_theta: float, iters: int):
+def _fisheye_undistort_t(
+    xy_d: torch.Tensor, D: torch.Tensor, max_theta: float, iters: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     rd, pos = _safe_norm2(xy_d[..., 0], xy_d[..., 1])
     theta, residual = _fisheye_theta_t(rd, D, max_theta, iters)
     safe_rd = torch.where(pos, rd, torch.ones_like(rd))
@@ -373,7 +524,68 @@ def _fisheye_undistort_t(xy_d: torch.Tensor, D: torch.Tensor, max_theta: float, 
     return dirs, theta, residual
 
 
-def fisheye_undistort(xy_distorted, D, max_theta: float | None = None, iters: int = 100, return_valid: bool = False):
+@overload
+def fisheye_undistort(
+    xy_distorted: NumpyLike,
+    D: NumpyLike,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    return_valid: Literal[False] = ...,
+) -> FloatArray: ...
+@overload
+def fisheye_undistort(
+    xy_distorted: NumpyLike,
+    D: NumpyLike,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    *,
+    return_valid: Literal[True],
+) -> tuple[FloatArray, BoolArray]: ...
+@overload
+def fisheye_undistort(
+    xy_distorted: torch.Tensor,
+    D: ArrayInput,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    return_valid: Literal[False] = ...,
+) -> torch.Tensor: ...
+@overload
+def fisheye_undistort(
+    xy_distorted: torch.Tensor,
+    D: ArrayInput,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    *,
+    return_valid: Literal[True],
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def fisheye_undistort(
+    xy_distorted: NumpyLike,
+    D: torch.Tensor,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    return_valid: Literal[False] = ...,
+) -> torch.Tensor: ...
+@overload
+def fisheye_undistort(
+    xy_distorted: NumpyLike,
+    D: torch.Tensor,
+    max_theta: float | None = ...,
+    iters: int = ...,
+    *,
+    return_valid: Literal[True],
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def fisheye_undistort(
+    xy_distorted: ArrayInput, D: ArrayInput, max_theta: float | None = ..., iters: int = ..., return_valid: bool = ...
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+def fisheye_undistort(
+    xy_distorted: ArrayInput,
+    D: ArrayInput,
+    max_theta: float | None = None,
+    iters: int = 100,
+    return_valid: bool = False,
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
     """Inverse of :func:`fisheye_distort`: distorted normalised coords -> unit camera-frame rays.
 
     Args:
@@ -405,7 +617,13 @@ def fisheye_undistort(xy_distorted, D, max_theta: float | None = None, iters: in
 # --------------------------------------------------------------------------------------------
 
 
-def rays_in_reference(dirs_world, R_ref):
+@overload
+def rays_in_reference(dirs_world: NumpyLike, R_ref: NumpyLike) -> FloatArray: ...
+@overload
+def rays_in_reference(dirs_world: torch.Tensor, R_ref: ArrayInput) -> torch.Tensor: ...
+@overload
+def rays_in_reference(dirs_world: NumpyLike, R_ref: torch.Tensor) -> torch.Tensor: ...
+def rays_in_reference(dirs_world: ArrayInput, R_ref: ArrayInput) -> ArrayOrTensor:
     """Express world-frame ray directions in a reference camera's frame: ``d_ref = R_ref @ d_world``.
 
     Args:
@@ -426,7 +644,7 @@ def rays_in_reference(dirs_world, R_ref):
 # --------------------------------------------------------------------------------------------
 
 
-def _as_f64(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
+def _as_f64(value: Any, name: str, shape: tuple[int, ...]) -> FloatArray:
     if isinstance(value, torch.Tensor):
         value = value.detach().cpu().numpy()
     try:
@@ -443,7 +661,7 @@ def _as_f64(value, name: str, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
-def _param(arr: np.ndarray, like: torch.Tensor) -> torch.Tensor:
+def _param(arr: FloatArray, like: torch.Tensor) -> torch.Tensor:
     """Copy a (read-only) numpy camera parameter to a tensor with ``like``'s dtype/device."""
     return torch.tensor(arr, dtype=like.dtype, device=like.device)
 
@@ -451,11 +669,17 @@ def _param(arr: np.ndarray, like: torch.Tensor) -> torch.Tensor:
 class _CameraBase:
     """Shared pose/intrinsics logic; subclasses define `_normalised_from_cam`/`_cam_from_normalised`."""
 
+    # set by @dataclass on the camera models (lets dataclasses.replace accept `self`)
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
     width: int
     height: int
-    K: np.ndarray
-    R: np.ndarray
-    t: np.ndarray
+    K: FloatArray
+    R: FloatArray
+    t: FloatArray
+    # defined by each camera model: camera-frame points (..., 3) <-> normalised distorted
+    # coordinates (..., 2), each with its (...) validity mask
+    _normalised_from_cam: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+    _cam_from_normalised: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
 
     def _validate_common(self) -> None:
         for name in ("width", "height"):
@@ -478,11 +702,15 @@ class _CameraBase:
 
     # ---- pose ------------------------------------------------------------------------------
     @property
-    def center(self) -> np.ndarray:
+    def center(self) -> FloatArray:
         """Camera centre in world coordinates ``-R^T t``, ``(3,)`` [m]."""
         return -self.R.T @ self.t
 
-    def world_to_cam(self, X):
+    @overload
+    def world_to_cam(self, X: NumpyLike) -> FloatArray: ...
+    @overload
+    def world_to_cam(self, X: torch.Tensor) -> torch.Tensor: ...
+    def world_to_cam(self, X: ArrayInput) -> ArrayOrTensor:
         """World points ``(..., 3)`` -> camera frame ``(..., 3)``: ``R X + t``."""
         _check_shape(X, "X", (3,))
         (Xt,), is_np = _to_torch(X)
@@ -490,7 +718,11 @@ class _CameraBase:
         t = _param(self.t, Xt)
         return _restore(Xt @ R.T + t, is_np)
 
-    def cam_to_world(self, X_cam):
+    @overload
+    def cam_to_world(self, X_cam: NumpyLike) -> FloatArray: ...
+    @overload
+    def cam_to_world(self, X_cam: torch.Tensor) -> torch.Tensor: ...
+    def cam_to_world(self, X_cam: ArrayInput) -> ArrayOrTensor:
         """Camera-frame points ``(..., 3)`` -> world ``(..., 3)``: ``R^T (X - t)``."""
         _check_shape(X_cam, "X_cam", (3,))
         (Xt,), is_np = _to_torch(X_cam)
@@ -498,12 +730,12 @@ class _CameraBase:
         t = _param(self.t, Xt)
         return _restore((Xt - t) @ R, is_np)
 
-    def with_pose(self, R, t):
+    def with_pose(self, R: ArrayInput, t: ArrayInput) -> Self:
         """Same intrinsics, new cam_from_world pose ``R (3, 3)``, ``t (3,)``."""
         return dataclasses.replace(self, R=R, t=t)
 
     # ---- intrinsics ------------------------------------------------------------------------
-    def resized(self, width: int, height: int):
+    def resized(self, width: int, height: int) -> Self:
         """Camera for the same lens imaged at ``width x height`` pixels.
 
         Pixel-centre convention: the continuous coordinate ``u + 0.5`` scales by
@@ -523,7 +755,7 @@ class _CameraBase:
         K[1, 2] = sy * (K[1, 2] + 0.5) - 0.5
         return dataclasses.replace(self, width=int(width), height=int(height), K=K)
 
-    def scaled(self, factor: float):
+    def scaled(self, factor: float) -> Self:
         """:meth:`resized` to ``round(factor * width) x round(factor * height)`` (per-axis exact ratio)."""
         if not factor > 0:
             raise ValueError(f"factor: expected > 0, got {factor}")
@@ -545,7 +777,19 @@ class _CameraBase:
         x = (uv[..., 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
         return torch.stack([x, y], dim=-1)
 
-    def project_cam(self, X_cam, return_valid: bool = False):
+    @overload
+    def project_cam(self, X_cam: NumpyLike, return_valid: Literal[False] = ...) -> FloatArray: ...
+    @overload
+    def project_cam(self, X_cam: NumpyLike, return_valid: Literal[True]) -> tuple[FloatArray, BoolArray]: ...
+    @overload
+    def project_cam(self, X_cam: torch.Tensor, return_valid: Literal[False] = ...) -> torch.Tensor: ...
+    @overload
+    def project_cam(self, X_cam: torch.Tensor, return_valid: Literal[True]) -> tuple[torch.Tensor, torch.Tensor]: ...
+    @overload
+    def project_cam(
+        self, X_cam: ArrayInput, return_valid: bool = ...
+    ) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    def project_cam(self, X_cam: ArrayInput, return_valid: bool = False) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
         """Camera-frame points ``(..., 3)`` [m] -> pixels ``(..., 2)``; NaN where invalid [, valid (...)].
 
         Valid does not mean inside the image; see :meth:`in_image`.
@@ -557,7 +801,19 @@ class _CameraBase:
         uv = torch.where(valid[..., None], uv, torch.full_like(uv, float("nan")))
         return _restore((uv, valid) if return_valid else uv, is_np)
 
-    def project(self, X, return_valid: bool = False):
+    @overload
+    def project(self, X: NumpyLike, return_valid: Literal[False] = ...) -> FloatArray: ...
+    @overload
+    def project(self, X: NumpyLike, return_valid: Literal[True]) -> tuple[FloatArray, BoolArray]: ...
+    @overload
+    def project(self, X: torch.Tensor, return_valid: Literal[False] = ...) -> torch.Tensor: ...
+    @overload
+    def project(self, X: torch.Tensor, return_valid: Literal[True]) -> tuple[torch.Tensor, torch.Tensor]: ...
+    @overload
+    def project(
+        self, X: ArrayInput, return_valid: bool = ...
+    ) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    def project(self, X: ArrayInput, return_valid: bool = False) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
         """World points ``(..., 3)`` [m] -> pixels ``(..., 2)``; NaN where invalid [, valid (...)]."""
         _check_shape(X, "X", (3,))
         (Xt,), is_np = _to_torch(X)
@@ -566,7 +822,11 @@ class _CameraBase:
         out = self.project_cam(Xt @ R.T + t, return_valid=return_valid)
         return _restore(out, is_np)
 
-    def in_image(self, uv):
+    @overload
+    def in_image(self, uv: NumpyLike) -> BoolArray: ...
+    @overload
+    def in_image(self, uv: torch.Tensor) -> torch.Tensor: ...
+    def in_image(self, uv: ArrayInput) -> ArrayOrTensor:
         """``(...)`` bool: pixel ``(..., 2)`` lies in ``[-0.5, W-0.5] x [-0.5, H-0.5]`` (False for NaN)."""
         _check_shape(uv, "uv", (2,))
         (p,), is_np = _to_torch(uv)
@@ -578,7 +838,19 @@ class _CameraBase:
         )
         return _restore(ok, is_np)
 
-    def pixel_rays_cam(self, uv, return_valid: bool = False):
+    @overload
+    def pixel_rays_cam(self, uv: NumpyLike, return_valid: Literal[False] = ...) -> FloatArray: ...
+    @overload
+    def pixel_rays_cam(self, uv: NumpyLike, return_valid: Literal[True]) -> tuple[FloatArray, BoolArray]: ...
+    @overload
+    def pixel_rays_cam(self, uv: torch.Tensor, return_valid: Literal[False] = ...) -> torch.Tensor: ...
+    @overload
+    def pixel_rays_cam(self, uv: torch.Tensor, return_valid: Literal[True]) -> tuple[torch.Tensor, torch.Tensor]: ...
+    @overload
+    def pixel_rays_cam(
+        self, uv: ArrayInput, return_valid: bool = ...
+    ) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    def pixel_rays_cam(self, uv: ArrayInput, return_valid: bool = False) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
         """Pixels ``(..., 2)`` -> unit ray directions ``(..., 3)`` in the camera frame; NaN where invalid."""
         _check_shape(uv, "uv", (2,))
         (p,), is_np = _to_torch(uv)
@@ -586,7 +858,23 @@ class _CameraBase:
         dirs = torch.where(valid[..., None], dirs, torch.full_like(dirs, float("nan")))
         return _restore((dirs, valid) if return_valid else dirs, is_np)
 
-    def pixel_rays_world(self, uv, return_valid: bool = False):
+    @overload
+    def pixel_rays_world(self, uv: NumpyLike, return_valid: Literal[False] = ...) -> tuple[FloatArray, FloatArray]: ...
+    @overload
+    def pixel_rays_world(
+        self, uv: NumpyLike, return_valid: Literal[True]
+    ) -> tuple[FloatArray, FloatArray, BoolArray]: ...
+    @overload
+    def pixel_rays_world(
+        self, uv: torch.Tensor, return_valid: Literal[False] = ...
+    ) -> tuple[torch.Tensor, torch.Tensor]: ...
+    @overload
+    def pixel_rays_world(
+        self, uv: torch.Tensor, return_valid: Literal[True]
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]: ...
+    @overload
+    def pixel_rays_world(self, uv: ArrayInput, return_valid: bool = ...) -> tuple[ArrayOrTensor, ...]: ...
+    def pixel_rays_world(self, uv: ArrayInput, return_valid: bool = False) -> tuple[ArrayOrTensor, ...]:
         """Pixels ``(..., 2)`` -> ``(origin (3,), unit dirs (..., 3))`` in world; NaN dirs where invalid."""
         _check_shape(uv, "uv", (2,))
         (p,), is_np = _to_torch(uv)
@@ -596,7 +884,7 @@ class _CameraBase:
         out = (origin, dirs @ R) + ((valid,) if return_valid else ())
         return _restore(out, is_np)
 
-    def pixel_grid(self, stride: int = 1) -> np.ndarray:
+    def pixel_grid(self, stride: int = 1) -> FloatArray:
         """Pixel-centre coordinates ``(H', W', 2)`` (u = column, v = row) every ``stride`` pixels."""
         if int(stride) != stride or stride < 1:
             raise ValueError(f"stride: expected a positive int, got {stride!r}")
@@ -605,7 +893,17 @@ class _CameraBase:
         uu, vv = np.meshgrid(u, v, indexing="xy")
         return np.stack([uu, vv], axis=-1)
 
-    def pixel_grid_rays_world(self, stride: int = 1, return_valid: bool = False):
+    @overload
+    def pixel_grid_rays_world(
+        self, stride: int = ..., return_valid: Literal[False] = ...
+    ) -> tuple[FloatArray, FloatArray]: ...
+    @overload
+    def pixel_grid_rays_world(
+        self, stride: int = ..., *, return_valid: Literal[True]
+    ) -> tuple[FloatArray, FloatArray, BoolArray]: ...
+    @overload
+    def pixel_grid_rays_world(self, stride: int = ..., return_valid: bool = ...) -> tuple[ArrayOrTensor, ...]: ...
+    def pixel_grid_rays_world(self, stride: int = 1, return_valid: bool = False) -> tuple[ArrayOrTensor, ...]:
         """World rays through :meth:`pixel_grid` pixels: ``(origin (3,), dirs (H', W', 3))`` numpy float64."""
         return self.pixel_rays_world(self.pixel_grid(stride), return_valid=return_valid)
 
@@ -622,12 +920,12 @@ class PinholeCamera(_CameraBase):
 
     width: int
     height: int
-    K: np.ndarray
-    dist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(5))
-    R: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
-    t: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    K: FloatArray
+    dist: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(5))
+    R: FloatArray = dataclasses.field(default_factory=lambda: np.eye(3))
+    t: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(3))
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self._validate_common()
         d = self.dist.detach().cpu().numpy() if isinstance(self.dist, torch.Tensor) else np.asarray(self.dist)
         if d.ndim != 1 or d.shape[0] not in _DIST_LENGTHS:
@@ -639,7 +937,7 @@ class PinholeCamera(_CameraBase):
         """Normalised radius limit of the distortion's monotonic range (see :func:`radtan_max_radius`)."""
         return _radtan_max_radius_np(self.dist)
 
-    def _normalised_from_cam(self, X: torch.Tensor):
+    def _normalised_from_cam(self, X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         z = X[..., 2]
         valid = z > 0
         zs = torch.where(valid, z, torch.ones_like(z))
@@ -648,7 +946,7 @@ class PinholeCamera(_CameraBase):
         valid = valid & (torch.linalg.norm(xy.detach(), dim=-1) <= self.max_radius)
         return _radtan_t(xy, d), valid
 
-    def _cam_from_normalised(self, xy_d: torch.Tensor):
+    def _cam_from_normalised(self, xy_d: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         d = _param(self.dist, xy_d)
         xy, residual = _undistort_radtan_t(xy_d, d, iters=50)
         res_tol = 1e-10 if xy_d.dtype == torch.float64 else 1e-5
@@ -680,13 +978,13 @@ class FisheyeCamera(_CameraBase):
 
     width: int
     height: int
-    K: np.ndarray
-    D: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(4))
-    R: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
-    t: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    K: FloatArray
+    D: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(4))
+    R: FloatArray = dataclasses.field(default_factory=lambda: np.eye(3))
+    t: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(3))
     max_theta: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self._validate_common()
         D = _as_f64(self.D, "D", (4,))
         object.__setattr__(self, "D", D)
@@ -704,18 +1002,19 @@ class FisheyeCamera(_CameraBase):
     @property
     def fov_deg(self) -> float:
         """Full field of view of the lens circle [deg] = 2 * max_theta."""
-        return math.degrees(2 * self.max_theta)
+        return math.degrees(2 * cast(float, self.max_theta))  # a float once __post_init__ has run
 
-    def _normalised_from_cam(self, X: torch.Tensor):
+    def _normalised_from_cam(self, X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         d = _param(self.D, X)
         xy_d, theta = _fisheye_distort_t(X, d)
         norm = torch.linalg.norm(X.detach(), dim=-1)
-        valid = (theta.detach() <= self.max_theta * (1 + 1e-12)) & (norm > 0)
+        valid = (theta.detach() <= cast(float, self.max_theta) * (1 + 1e-12)) & (norm > 0)
         return xy_d, valid
 
-    def _cam_from_normalised(self, xy_d: torch.Tensor):
+    def _cam_from_normalised(self, xy_d: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         d = _param(self.D, xy_d)
-        dirs, theta, residual = _fisheye_undistort_t(xy_d, d, self.max_theta, iters=100)
+        max_theta = cast(float, self.max_theta)  # a float once __post_init__ has run
+        dirs, theta, residual = _fisheye_undistort_t(xy_d, d, max_theta, iters=100)
         res_tol = 1e-10 if xy_d.dtype == torch.float64 else 1e-5
-        valid = (residual < res_tol) & (theta.detach() <= self.max_theta * (1 + 1e-12))
+        valid = (residual < res_tol) & (theta.detach() <= max_theta * (1 + 1e-12))
         return dirs, valid

@@ -43,7 +43,7 @@ from typing import Any
 
 import torch
 
-from reach.geometry.rotations import _restore, _shape, _to_torch
+from reach.geometry.rotations import ArrayInput, _restore, _shape, _to_torch
 from reach.geometry.triangulate import ray_distances, triangulate_rays_dlt
 
 __all__ = ["DEFAULT_ACCEPT_M", "DEFAULT_TAU_M", "METHODS", "TriangulationResult", "triangulate_robust"]
@@ -78,9 +78,9 @@ class TriangulationResult:
 
 
 def triangulate_robust(
-    origins,
-    dirs,
-    weights=None,
+    origins: ArrayInput,
+    dirs: ArrayInput,
+    weights: ArrayInput | None = None,
     *,
     method: str = "consensus",
     tau_m: float = DEFAULT_TAU_M,
@@ -169,20 +169,22 @@ def triangulate_robust(
     return TriangulationResult(*(_restore(v, is_np) for v in (X, sel, err, ok, n_views)))
 
 
-def _fit(O, D, W, sel):
+def _fit(O: torch.Tensor, D: torch.Tensor, W: torch.Tensor, sel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Weighted ray DLT over the selected views -> (X (n, 3), mean distance to selected rays (n,))."""
     X = triangulate_rays_dlt(O, D, W * sel)
     return X, _mean_distance(X, O, D, sel)
 
 
-def _mean_distance(X, O, D, sel):
+def _mean_distance(X: torch.Tensor, O: torch.Tensor, D: torch.Tensor, sel: torch.Tensor) -> torch.Tensor:
     d = ray_distances(X, O, D)
     n = sel.sum(-1)
     s = torch.where(sel, d, torch.zeros_like(d)).sum(-1)
     return torch.where(n > 0, s / n.clamp(min=1), torch.full_like(s, float("nan")))
 
 
-def _pair_midpoints(O, D, valid, pairs):
+def _pair_midpoints(
+    O: torch.Tensor, D: torch.Tensor, valid: torch.Tensor, pairs: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Closest-point midpoints of every camera pair's two rays (= the unweighted 2-ray DLT).
 
     O, D: ``(n, C, 3)`` (D unit or zero); valid ``(n, C)``; pairs ``(K, 2)``.
@@ -202,7 +204,7 @@ def _pair_midpoints(O, D, valid, pairs):
     return X, torch.where(ok, torch.linalg.norm(p1 - p2, dim=-1) / 2, nan), ok
 
 
-def _sq_distances_to_all_rays(X, O, D):
+def _sq_distances_to_all_rays(X: torch.Tensor, O: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
     """Squared distances ``(n, K, C)`` [m^2] of points ``X (n, K, 3)`` to rays ``O, D (n, C, 3)`` (D unit).
 
     ``|v|^2 - (v.d)^2`` with ``v = X - o`` expanded into batched products (no (n, K, C, 3)
@@ -216,7 +218,16 @@ def _sq_distances_to_all_rays(X, O, D):
     return v2 - vd * vd
 
 
-def _solve(O, D, W, valid, pairs, method, tau, refine_iters):
+def _solve(
+    O: torch.Tensor,
+    D: torch.Tensor,
+    W: torch.Tensor,
+    valid: torch.Tensor,
+    pairs: torch.Tensor,
+    method: str,
+    tau: float,
+    refine_iters: int,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One chunk: O, D (n, C, 3) with D unit (zero where invalid); W, valid (n, C).
 
     Returns X (n, 3), selected views (n, C), error (n,), unambiguous (n,).

@@ -23,9 +23,11 @@ This module also hosts the small numpy/torch bridge (`_to_torch`, `_restore`) th
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, TypeAlias, overload
 
 import numpy as np
+import numpy.typing as npt
 import torch
 
 __all__ = [
@@ -49,8 +51,25 @@ __all__ = [
 # numpy/torch bridge shared by reach.geometry
 # --------------------------------------------------------------------------------------------
 
+#: numpy float64 array (what numpy inputs come back as).
+FloatArray: TypeAlias = npt.NDArray[np.float64]
+#: numpy bool array (validity masks of numpy inputs).
+BoolArray: TypeAlias = npt.NDArray[np.bool_]
+#: any input but a torch tensor: converted by ``np.asarray(x, float64)``, the result is numpy.
+NumpyLike: TypeAlias = npt.NDArray[Any] | np.generic | Sequence[Any] | float
+#: what the public functions accept: numpy-convertible values or torch tensors.
+ArrayInput: TypeAlias = NumpyLike | torch.Tensor
+#: a numpy array or a torch tensor, where which one depends on the inputs' kind at runtime.
+ArrayOrTensor: TypeAlias = npt.NDArray[Any] | torch.Tensor
 
-def _to_torch(*arrays: Any) -> tuple[list[torch.Tensor | None], bool]:
+
+@overload
+def _to_torch(*arrays: ArrayInput) -> tuple[list[torch.Tensor], bool]: ...
+# With None among the inputs, the matching outputs are None: `Tensor | Any` (typeshed's "Any trick")
+# keeps the tensors checked as tensors without forcing a None check on the required ones.
+@overload
+def _to_torch(*arrays: ArrayInput | None) -> tuple[list[torch.Tensor | Any], bool]: ...
+def _to_torch(*arrays: ArrayInput | None) -> tuple[list[torch.Tensor | Any], bool]:
     """Convert inputs to torch tensors of one floating dtype/device.
 
     If any input is a torch tensor, the result uses the promoted floating dtype of the torch
@@ -59,6 +78,7 @@ def _to_torch(*arrays: Any) -> tuple[list[torch.Tensor | None], bool]:
     the CPU. ``None`` passes through. Returns ``(tensors, inputs_were_numpy)``.
     """
     torch_inputs = [a for a in arrays if isinstance(a, torch.Tensor)]
+    a: ArrayInput | None
     if torch_inputs:
         dtype = None
         for a in torch_inputs:
@@ -82,6 +102,12 @@ def _to_torch(*arrays: Any) -> tuple[list[torch.Tensor | None], bool]:
     return out, is_numpy
 
 
+@overload
+def _restore(x: ArrayOrTensor, is_numpy: bool) -> ArrayOrTensor: ...
+@overload
+def _restore(x: tuple[ArrayOrTensor, ...], is_numpy: bool) -> tuple[ArrayOrTensor, ...]: ...
+@overload
+def _restore(x: list[ArrayOrTensor], is_numpy: bool) -> list[ArrayOrTensor]: ...
 def _restore(x: Any, is_numpy: bool) -> Any:
     """Return torch results unchanged, or as numpy arrays (recursing into tuples/lists)."""
     if not is_numpy:
@@ -153,7 +179,8 @@ def _matrix_to_quat_t(R: torch.Tensor) -> torch.Tensor:
     best = torch.stack([m00, m11, m22, tr], -1).argmax(-1)
     q = torch.take_along_dim(cand, best[..., None, None].expand(*best.shape, 1, 4), dim=-2)[..., 0, :]
     q = torch.where(q[..., 3:4] < 0, -q, q)
-    return q / torch.linalg.norm(q, dim=-1, keepdim=True)
+    norm: torch.Tensor = torch.linalg.norm(q, dim=-1, keepdim=True)  # (torch.linalg is unannotated)
+    return q / norm
 
 
 def _quat_to_matrix_t(q: torch.Tensor) -> torch.Tensor:
@@ -188,21 +215,33 @@ def _matrix_to_axis_angle_t(R: torch.Tensor) -> torch.Tensor:
     return xyz * scale[..., None]
 
 
-def axis_angle_to_matrix(aa):
+@overload
+def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor: ...
+@overload
+def axis_angle_to_matrix(aa: NumpyLike) -> FloatArray: ...
+def axis_angle_to_matrix(aa: ArrayInput) -> ArrayOrTensor:
     """Axis-angle ``(..., 3)`` [rad] -> rotation matrix ``(..., 3, 3)`` (Rodrigues)."""
     _check_shape(aa, "aa", (3,))
     (t,), is_np = _to_torch(aa)
     return _restore(_axis_angle_to_matrix_t(t), is_np)
 
 
-def matrix_to_axis_angle(R):
+@overload
+def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor: ...
+@overload
+def matrix_to_axis_angle(R: NumpyLike) -> FloatArray: ...
+def matrix_to_axis_angle(R: ArrayInput) -> ArrayOrTensor:
     """Rotation matrix ``(..., 3, 3)`` -> axis-angle ``(..., 3)``, angle in ``[0, pi]`` [rad]."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
     return _restore(_matrix_to_axis_angle_t(t), is_np)
 
 
-def quat_to_matrix(q):
+@overload
+def quat_to_matrix(q: torch.Tensor) -> torch.Tensor: ...
+@overload
+def quat_to_matrix(q: NumpyLike) -> FloatArray: ...
+def quat_to_matrix(q: ArrayInput) -> ArrayOrTensor:
     """Quaternion ``(..., 4)`` in **XYZW** order -> rotation matrix ``(..., 3, 3)``.
 
     The quaternion is normalised first (any non-zero scale is accepted).
@@ -212,14 +251,22 @@ def quat_to_matrix(q):
     return _restore(_quat_to_matrix_t(t / torch.linalg.norm(t, dim=-1, keepdim=True)), is_np)
 
 
-def matrix_to_quat(R):
+@overload
+def matrix_to_quat(R: torch.Tensor) -> torch.Tensor: ...
+@overload
+def matrix_to_quat(R: NumpyLike) -> FloatArray: ...
+def matrix_to_quat(R: ArrayInput) -> ArrayOrTensor:
     """Rotation matrix ``(..., 3, 3)`` -> unit quaternion ``(..., 4)``, **XYZW**, with ``w >= 0``."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
     return _restore(_matrix_to_quat_t(t), is_np)
 
 
-def euler_xyz_to_matrix(angles):
+@overload
+def euler_xyz_to_matrix(angles: torch.Tensor) -> torch.Tensor: ...
+@overload
+def euler_xyz_to_matrix(angles: NumpyLike) -> FloatArray: ...
+def euler_xyz_to_matrix(angles: ArrayInput) -> ArrayOrTensor:
     """Intrinsic XYZ Euler angles ``(..., 3)`` [rad] -> ``Rx(a) Ry(b) Rz(c)`` ``(..., 3, 3)``."""
     _check_shape(angles, "angles", (3,))
     (t,), is_np = _to_torch(angles)
@@ -242,7 +289,11 @@ def euler_xyz_to_matrix(angles):
     return _restore(R, is_np)
 
 
-def matrix_to_euler_xyz(R):
+@overload
+def matrix_to_euler_xyz(R: torch.Tensor) -> torch.Tensor: ...
+@overload
+def matrix_to_euler_xyz(R: NumpyLike) -> FloatArray: ...
+def matrix_to_euler_xyz(R: ArrayInput) -> ArrayOrTensor:
     """Rotation matrix ``(..., 3, 3)`` -> intrinsic XYZ Euler angles ``(..., 3)`` [rad], the
     inverse of :func:`euler_xyz_to_matrix` for ``|b| < pi/2``: ``a, c`` in ``(-pi, pi]``.
 
@@ -259,7 +310,11 @@ def matrix_to_euler_xyz(R):
     return _restore(torch.stack([a, b, c], -1), is_np)
 
 
-def matrix_to_6d(R):
+@overload
+def matrix_to_6d(R: torch.Tensor) -> torch.Tensor: ...
+@overload
+def matrix_to_6d(R: NumpyLike) -> FloatArray: ...
+def matrix_to_6d(R: ArrayInput) -> ArrayOrTensor:
     """Rotation matrix ``(..., 3, 3)`` -> 6D ``(..., 6)`` = ``[first column; second column]``."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
@@ -274,7 +329,11 @@ def _sixd_to_matrix_t(x: torch.Tensor) -> torch.Tensor:
     return torch.stack([b1, b2, torch.linalg.cross(b1, b2)], dim=-1)
 
 
-def sixd_to_matrix(x):
+@overload
+def sixd_to_matrix(x: torch.Tensor) -> torch.Tensor: ...
+@overload
+def sixd_to_matrix(x: NumpyLike) -> FloatArray: ...
+def sixd_to_matrix(x: ArrayInput) -> ArrayOrTensor:
     """6D ``(..., 6)`` -> rotation matrix ``(..., 3, 3)`` by Gram–Schmidt (Zhou et al.).
 
     ``b1 = a1/|a1|``, ``b2 = normalise(a2 - (b1.a2) b1)``, ``b3 = b1 x b2``; ``R = [b1 b2 b3]``
@@ -299,7 +358,13 @@ def _geodesic_angle_t(R1: torch.Tensor, R2: torch.Tensor) -> torch.Tensor:
     return torch.atan2(sin, cos)
 
 
-def geodesic_angle(R1, R2):
+@overload
+def geodesic_angle(R1: NumpyLike, R2: NumpyLike) -> FloatArray: ...
+@overload
+def geodesic_angle(R1: torch.Tensor, R2: ArrayInput) -> torch.Tensor: ...
+@overload
+def geodesic_angle(R1: ArrayInput, R2: torch.Tensor) -> torch.Tensor: ...
+def geodesic_angle(R1: ArrayInput, R2: ArrayInput) -> ArrayOrTensor:
     """Geodesic angle between rotations ``(..., 3, 3)`` (broadcast) -> ``(...)`` in ``[0, pi]`` rad.
 
     Computed as ``atan2(|vee(A - A^T)|/2, (tr A - 1)/2)`` with ``A = R1^T R2``, which is accurate
@@ -317,7 +382,9 @@ def geodesic_angle(R1, R2):
 # --------------------------------------------------------------------------------------------
 
 
-def _prepare_weights(R: torch.Tensor, w: torch.Tensor | None, on_zero_weight: str):
+def _prepare_weights(
+    R: torch.Tensor, w: torch.Tensor | None, on_zero_weight: str
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     if on_zero_weight not in ("raise", "nan"):
         raise ValueError(f"on_zero_weight: expected 'raise' or 'nan', got {on_zero_weight!r}")
     batch = R.shape[:-2]
@@ -340,7 +407,13 @@ def _prepare_weights(R: torch.Tensor, w: torch.Tensor | None, on_zero_weight: st
     return w, total, empty
 
 
-def weighted_rotation_average_6d(R, w, on_zero_weight: str = "raise"):
+@overload
+def weighted_rotation_average_6d(R: NumpyLike, w: NumpyLike, on_zero_weight: str = ...) -> FloatArray: ...
+@overload
+def weighted_rotation_average_6d(R: torch.Tensor, w: ArrayInput, on_zero_weight: str = ...) -> torch.Tensor: ...
+@overload
+def weighted_rotation_average_6d(R: ArrayInput, w: torch.Tensor, on_zero_weight: str = ...) -> torch.Tensor: ...
+def weighted_rotation_average_6d(R: ArrayInput, w: ArrayInput, on_zero_weight: str = "raise") -> ArrayOrTensor:
     """Paper's Multiview Unification: ``G^{-1}(sum_n c_n G(R_n) / sum_n c_n)``, G = 6D map.
 
     Args:
@@ -366,7 +439,13 @@ def weighted_rotation_average_6d(R, w, on_zero_weight: str = "raise"):
     return _restore(out, is_np)
 
 
-def chordal_l2_mean(R, w=None, on_zero_weight: str = "raise"):
+@overload
+def chordal_l2_mean(R: NumpyLike, w: NumpyLike | None = ..., on_zero_weight: str = ...) -> FloatArray: ...
+@overload
+def chordal_l2_mean(R: torch.Tensor, w: ArrayInput | None = ..., on_zero_weight: str = ...) -> torch.Tensor: ...
+@overload
+def chordal_l2_mean(R: ArrayInput, w: torch.Tensor, on_zero_weight: str = ...) -> torch.Tensor: ...
+def chordal_l2_mean(R: ArrayInput, w: ArrayInput | None = None, on_zero_weight: str = "raise") -> ArrayOrTensor:
     """Chordal L2 mean: rotation nearest (Frobenius) to the weighted mean matrix.
 
     Args:
@@ -397,7 +476,11 @@ def chordal_l2_mean(R, w=None, on_zero_weight: str = "raise"):
 # --------------------------------------------------------------------------------------------
 
 
-def mirror_rotation(R):
+@overload
+def mirror_rotation(R: torch.Tensor) -> torch.Tensor: ...
+@overload
+def mirror_rotation(R: NumpyLike) -> FloatArray: ...
+def mirror_rotation(R: ArrayInput) -> ArrayOrTensor:
     """``M R M`` with ``M = diag(-1, 1, 1)`` for ``R (..., 3, 3)``: the rotation seen in a mirror
     that flips x (e.g. un-mirroring a left hand processed as a right hand). An involution."""
     _check_shape(R, "R", (3, 3))
@@ -406,7 +489,11 @@ def mirror_rotation(R):
     return _restore(t * m[:, None] * m[None, :], is_np)
 
 
-def mirror_axis_angle(aa):
+@overload
+def mirror_axis_angle(aa: torch.Tensor) -> torch.Tensor: ...
+@overload
+def mirror_axis_angle(aa: NumpyLike) -> FloatArray: ...
+def mirror_axis_angle(aa: ArrayInput) -> ArrayOrTensor:
     """Axis-angle counterpart of :func:`mirror_rotation`: negate the y and z components."""
     _check_shape(aa, "aa", (3,))
     (t,), is_np = _to_torch(aa)

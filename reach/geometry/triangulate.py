@@ -11,14 +11,28 @@ with fewer than 2 valid views, or whose valid rays are (nearly) parallel, comes 
 
 from __future__ import annotations
 
+from typing import Literal, overload
+
 import torch
 
-from reach.geometry.rotations import _check_shape, _restore, _shape, _to_torch
+from reach.geometry.rotations import (
+    ArrayInput,
+    ArrayOrTensor,
+    BoolArray,
+    FloatArray,
+    NumpyLike,
+    _check_shape,
+    _restore,
+    _shape,
+    _to_torch,
+)
 
 __all__ = ["triangulate_rays_dlt", "triangulate_pixels_dlt", "ray_distances"]
 
 
-def _view_weights(w, shape, dtype, device, finite: torch.Tensor) -> torch.Tensor:
+def _view_weights(
+    w: torch.Tensor | None, shape: torch.Size, dtype: torch.dtype, device: torch.device, finite: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     if w is None:
         w = torch.ones(shape, dtype=dtype, device=device)
     else:
@@ -39,7 +53,84 @@ def _unit(d: torch.Tensor) -> torch.Tensor:
     return d / torch.where(n > 0, n, torch.ones_like(n))
 
 
-def triangulate_rays_dlt(origins, dirs, weights=None, cond_tol: float = 1e-10, return_valid: bool = False):
+@overload
+def triangulate_rays_dlt(
+    origins: NumpyLike,
+    dirs: NumpyLike,
+    weights: NumpyLike | None = ...,
+    cond_tol: float = ...,
+    return_valid: Literal[False] = ...,
+) -> FloatArray: ...
+@overload
+def triangulate_rays_dlt(
+    origins: NumpyLike,
+    dirs: NumpyLike,
+    weights: NumpyLike | None = ...,
+    cond_tol: float = ...,
+    *,
+    return_valid: Literal[True],
+) -> tuple[FloatArray, BoolArray]: ...
+@overload
+def triangulate_rays_dlt(
+    origins: torch.Tensor,
+    dirs: ArrayInput,
+    weights: ArrayInput | None = ...,
+    cond_tol: float = ...,
+    return_valid: Literal[False] = ...,
+) -> torch.Tensor: ...
+@overload
+def triangulate_rays_dlt(
+    origins: torch.Tensor,
+    dirs: ArrayInput,
+    weights: ArrayInput | None = ...,
+    cond_tol: float = ...,
+    *,
+    return_valid: Literal[True],
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def triangulate_rays_dlt(
+    origins: NumpyLike,
+    dirs: torch.Tensor,
+    weights: ArrayInput | None = ...,
+    cond_tol: float = ...,
+    return_valid: Literal[False] = ...,
+) -> torch.Tensor: ...
+@overload
+def triangulate_rays_dlt(
+    origins: NumpyLike,
+    dirs: torch.Tensor,
+    weights: ArrayInput | None = ...,
+    cond_tol: float = ...,
+    *,
+    return_valid: Literal[True],
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def triangulate_rays_dlt(
+    origins: NumpyLike,
+    dirs: NumpyLike,
+    weights: torch.Tensor,
+    cond_tol: float = ...,
+    return_valid: Literal[False] = ...,
+) -> torch.Tensor: ...
+@overload
+def triangulate_rays_dlt(
+    origins: NumpyLike, dirs: NumpyLike, weights: torch.Tensor, cond_tol: float = ..., *, return_valid: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def triangulate_rays_dlt(
+    origins: ArrayInput,
+    dirs: ArrayInput,
+    weights: ArrayInput | None = ...,
+    cond_tol: float = ...,
+    return_valid: bool = ...,
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+def triangulate_rays_dlt(
+    origins: ArrayInput,
+    dirs: ArrayInput,
+    weights: ArrayInput | None = None,
+    cond_tol: float = 1e-10,
+    return_valid: bool = False,
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
     """Weighted least-squares point nearest to V rays (ray form of the DLT).
 
     Minimises ``sum_v w_v |(I - d_v d_v^T)(X - o_v)|^2`` (squared perpendicular distances), i.e.
@@ -62,7 +153,7 @@ def triangulate_rays_dlt(origins, dirs, weights=None, cond_tol: float = 1e-10, r
             raise ValueError(f"{name}: expected shape (..., V, 3), got {_shape(a)}")
     (O, Dr, W), is_np = _to_torch(origins, dirs, weights)
     try:
-        O, Dr = torch.broadcast_tensors(O, Dr)
+        O, Dr = torch.broadcast_tensors(O, Dr)  # type: ignore[no-untyped-call]  # unannotated in torch
     except RuntimeError:
         raise ValueError(f"origins, dirs: shapes {tuple(O.shape)} and {tuple(Dr.shape)} do not broadcast") from None
     finite = torch.isfinite(O).all(-1) & torch.isfinite(Dr).all(-1) & (torch.linalg.norm(Dr, dim=-1) > 0)
@@ -82,7 +173,45 @@ def triangulate_rays_dlt(origins, dirs, weights=None, cond_tol: float = 1e-10, r
     return _restore((X, valid) if return_valid else X, is_np)
 
 
-def triangulate_pixels_dlt(P, uv, weights=None, return_valid: bool = False):
+@overload
+def triangulate_pixels_dlt(
+    P: NumpyLike, uv: NumpyLike, weights: NumpyLike | None = ..., return_valid: Literal[False] = ...
+) -> FloatArray: ...
+@overload
+def triangulate_pixels_dlt(
+    P: NumpyLike, uv: NumpyLike, weights: NumpyLike | None = ..., *, return_valid: Literal[True]
+) -> tuple[FloatArray, BoolArray]: ...
+@overload
+def triangulate_pixels_dlt(
+    P: torch.Tensor, uv: ArrayInput, weights: ArrayInput | None = ..., return_valid: Literal[False] = ...
+) -> torch.Tensor: ...
+@overload
+def triangulate_pixels_dlt(
+    P: torch.Tensor, uv: ArrayInput, weights: ArrayInput | None = ..., *, return_valid: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def triangulate_pixels_dlt(
+    P: NumpyLike, uv: torch.Tensor, weights: ArrayInput | None = ..., return_valid: Literal[False] = ...
+) -> torch.Tensor: ...
+@overload
+def triangulate_pixels_dlt(
+    P: NumpyLike, uv: torch.Tensor, weights: ArrayInput | None = ..., *, return_valid: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def triangulate_pixels_dlt(
+    P: NumpyLike, uv: NumpyLike, weights: torch.Tensor, return_valid: Literal[False] = ...
+) -> torch.Tensor: ...
+@overload
+def triangulate_pixels_dlt(
+    P: NumpyLike, uv: NumpyLike, weights: torch.Tensor, return_valid: Literal[True]
+) -> tuple[torch.Tensor, torch.Tensor]: ...
+@overload
+def triangulate_pixels_dlt(
+    P: ArrayInput, uv: ArrayInput, weights: ArrayInput | None = ..., return_valid: bool = ...
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+def triangulate_pixels_dlt(
+    P: ArrayInput, uv: ArrayInput, weights: ArrayInput | None = None, return_valid: bool = False
+) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
     """Classic homogeneous DLT from undistorted pixels and 3x4 projection matrices.
 
     Each valid view contributes the rows ``sqrt(w) (u P_3 - P_1)`` and ``sqrt(w) (v P_3 - P_2)``;
@@ -105,7 +234,7 @@ def triangulate_pixels_dlt(P, uv, weights=None, return_valid: bool = False):
     if len(_shape(uv)) < 2:
         raise ValueError(f"uv: expected shape (..., V, 2), got {_shape(uv)}")
     (Pt, x, W), is_np = _to_torch(P, uv, weights)
-    batch = torch.broadcast_shapes(Pt.shape[:-2], x.shape[:-1])
+    batch = torch.broadcast_shapes(Pt.shape[:-2], x.shape[:-1])  # type: ignore[no-untyped-call]  # unannotated in torch
     Pt = torch.broadcast_to(Pt, batch + (3, 4))
     x = torch.broadcast_to(x, batch + (2,))
     finite = torch.isfinite(x).all(-1) & torch.isfinite(Pt).flatten(-2).all(-1)
@@ -128,7 +257,15 @@ def triangulate_pixels_dlt(P, uv, weights=None, return_valid: bool = False):
     return _restore((X, valid) if return_valid else X, is_np)
 
 
-def ray_distances(X, origins, dirs):
+@overload
+def ray_distances(X: NumpyLike, origins: NumpyLike, dirs: NumpyLike) -> FloatArray: ...
+@overload
+def ray_distances(X: torch.Tensor, origins: ArrayInput, dirs: ArrayInput) -> torch.Tensor: ...
+@overload
+def ray_distances(X: NumpyLike, origins: torch.Tensor, dirs: ArrayInput) -> torch.Tensor: ...
+@overload
+def ray_distances(X: NumpyLike, origins: NumpyLike, dirs: torch.Tensor) -> torch.Tensor: ...
+def ray_distances(X: ArrayInput, origins: ArrayInput, dirs: ArrayInput) -> ArrayOrTensor:
     """Perpendicular distance of points to rays (treated as infinite lines).
 
     Args:
@@ -145,4 +282,4 @@ def ray_distances(X, origins, dirs):
     n = torch.linalg.norm(Dr, dim=-1, keepdim=True)
     d = Dr / torch.where(n > 0, n, torch.full_like(n, float("nan")))
     v = Xt[..., None, :] - O
-    return _restore(torch.linalg.norm(torch.linalg.cross(*torch.broadcast_tensors(d, v), dim=-1), dim=-1), is_np)
+    return _restore(torch.linalg.norm(torch.linalg.cross(*torch.broadcast_tensors(d, v), dim=-1), dim=-1), is_np)  # type: ignore[no-untyped-call]  # unannotated in torch

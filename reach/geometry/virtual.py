@@ -13,9 +13,14 @@ An orientation ``O`` estimated in the crop (virtual frame) is ``Rᵀ · O`` in t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from reach.geometry.cameras import FisheyeCamera, PinholeCamera
 
 
 @dataclass(frozen=True)
@@ -23,8 +28,8 @@ class VirtualView:
     """``R`` (3, 3) virtual_from_cam rotation; ``K`` (3, 3) pinhole intrinsics; ``size`` pixels
     (square crop)."""
 
-    R: np.ndarray
-    K: np.ndarray
+    R: npt.NDArray[np.float64]
+    K: npt.NDArray[np.float64]
     size: int
 
     def rays_cam(self, uv: np.ndarray) -> np.ndarray:
@@ -32,7 +37,7 @@ class VirtualView:
         uv = np.asarray(uv, float)
         if uv.shape[-1:] != (2,):
             raise ValueError(f"uv: expected shape (..., 2), got {uv.shape}")
-        x = np.stack(
+        x: npt.NDArray[np.float64] = np.stack(
             [
                 (uv[..., 0] - self.K[0, 2]) / self.K[0, 0],
                 (uv[..., 1] - self.K[1, 2]) / self.K[1, 1],
@@ -41,7 +46,8 @@ class VirtualView:
             axis=-1,
         )
         d = x @ self.R  # R^T x for row vectors
-        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+        norm: npt.NDArray[np.float64] = np.linalg.norm(d, axis=-1, keepdims=True)
+        return d / norm
 
     def project_cam(self, X_cam: np.ndarray) -> np.ndarray:
         """Points ``(..., 3)`` in the real camera's frame → crop pixels ``(..., 2)`` (NaN behind)."""
@@ -57,7 +63,7 @@ class VirtualView:
         return np.where(v[..., 2:3] > 0, uv, np.nan)
 
 
-def aim(direction: np.ndarray, fov_deg: float, size: int, up_hint=(0.0, 1.0, 0.0)) -> VirtualView:
+def aim(direction: np.ndarray, fov_deg: float, size: int, up_hint: npt.ArrayLike = (0.0, 1.0, 0.0)) -> VirtualView:
     """A square virtual camera looking along ``direction`` (3,) (real camera frame) whose full
     field of view is ``fov_deg``; its y axis is as close to ``up_hint`` (default: the real
     camera's y, image down) as the aim allows."""
@@ -77,7 +83,9 @@ def aim(direction: np.ndarray, fov_deg: float, size: int, up_hint=(0.0, 1.0, 0.0
     return VirtualView(R=np.stack([x, y, z]), K=K, size=int(size))
 
 
-def crop(image: np.ndarray, camera, view: VirtualView, interpolation: int = cv2.INTER_LINEAR) -> np.ndarray:
+def crop(
+    image: np.ndarray, camera: PinholeCamera | FisheyeCamera, view: VirtualView, interpolation: int = cv2.INTER_LINEAR
+) -> np.ndarray:
     """Resample ``image`` of ``camera`` (any ``reach.geometry.cameras`` model) into ``view``.
 
     Pixels whose ray the real camera cannot see are black.
