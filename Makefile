@@ -1,6 +1,6 @@
 # The two commands of the README's Quickstart. Each creates .venv on first use.
 #   make repro   — set up and run the whole pipeline (`dvc repro`) on the embedded synthetic twin
-#   make test    — set up and run the test suite
+#   make test    — set up, lint (ruff, mypy) and run the test suite
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 # torch 2.13.0's CPU wheel is on our machines' local disk; override TORCH_SPEC elsewhere
@@ -11,7 +11,7 @@ STAMP  := $(VENV)/.installed
 # source of drift between machines; `make lock` rewrites it from the current .venv.
 LOCK   := requirements.lock
 
-.PHONY: setup repro test bench lock clean-venv
+.PHONY: setup repro lint test bench lock clean-venv
 
 $(STAMP): pyproject.toml $(LOCK)
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -25,7 +25,13 @@ setup: $(STAMP)
 repro: $(STAMP)
 	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/dvc repro
 
-test: $(STAMP)
+# The house style: ruff (lint + format) over the code, mypy strict where pyproject.toml says.
+lint: $(STAMP)
+	$(VENV)/bin/ruff check reach tests bench
+	$(VENV)/bin/ruff format --check reach tests bench
+	$(VENV)/bin/mypy
+
+test: lint
 	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/python -m pytest -q
 
 bench: $(STAMP)

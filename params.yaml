@@ -33,6 +33,16 @@ split:
   method: last  # the last subjects by id: the twin alternates rooms, so each split holds both (paper: random)
 sync:
   workers: 2
+  min_rise: 0.15  # relative brightening of a row that counts as lit
+  min_peak: 0.5
+  noise_k: 6.0
+  baseline_frames: 15  # odd
+  dup_level: 16
+  dup_ratio: 0.01
+  dup_min_motion_px: 50
+  outlier_ms: 3.0
+  match_tol: 0.25  # fraction of the strobe's flash period
+  max_drift_ppm: 1000.0
 perception:
   scale: demo  # the stand-ins' input sizes and widths (paper: 256x192 person, 256x256 hand crops)
   body: reach
@@ -54,8 +64,23 @@ body2d:
   person_score_min: 0.3
 chest_pose:
   workers: 2
+  upsample: 4.0
+  max_marker_err_deg: 1.0
+  min_pnp_markers: 2
   keyframe_stride: 3
+  max_features: 1024
+  overlap: 5
+  init_min_tri_angle_deg: 8.0
+  lens_margin_deg: 2.0
+  seed: 0
+  densify_missing: true
+  min_align_frames: 5
+  max_model_disagreement_m: 0.15
   pose_graph: true
+  ray_sigma_deg: 0.2
+  graph_rot_sigma_deg: 0.1
+  graph_trans_sigma_m: 0.003
+  max_interp_gap: 8
 triangulate:
   method: consensus
   tau_m: 0.15
@@ -67,6 +92,9 @@ annotate:
   score_min: 0.3
   box_scale: 1.25
   neighbour_weight: 0.5
+  batch: 32
+  ratios: [0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0]
+  ratio_frames: 24
 annotation_accuracy:
   n_manual: 100
   click_noise_px: 2.0  # at the paper's 2704 px wide cameras; scaled to each camera's width

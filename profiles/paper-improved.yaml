@@ -5,8 +5,23 @@
 # docs/paper-profile.md compares the two annotations on the twin.
 chest_pose:
   workers: 2
+  upsample: 4.0
+  max_marker_err_deg: 1.0
+  min_pnp_markers: 2
   keyframe_stride: 3
+  max_features: 1024
+  overlap: 5
+  init_min_tri_angle_deg: 8.0
+  lens_margin_deg: 2.0
+  seed: 0
+  densify_missing: true
+  min_align_frames: 5
+  max_model_disagreement_m: 0.15
   pose_graph: true         # marker rays refine the similarity-aligned SfM trajectory (App. B: alignment only)
+  ray_sigma_deg: 0.2
+  graph_rot_sigma_deg: 0.1
+  graph_trans_sigma_m: 0.003
+  max_interp_gap: 8
 triangulate:
   method: consensus        # the largest set of cameras that agree (App. C: pairwise reliability)
   tau_m: 0.15

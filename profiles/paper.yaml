@@ -61,10 +61,35 @@ body2d:
   person_score_min: 0.3    # paper: silent
 sync:
   workers: 2               # compute only
+  min_rise: 0.15           # paper: silent (the strobe detector's thresholds are ours)
+  min_peak: 0.5            # paper: silent
+  noise_k: 6.0             # paper: silent
+  baseline_frames: 15      # paper: silent
+  dup_level: 16            # paper: silent
+  dup_ratio: 0.01          # paper: silent
+  dup_min_motion_px: 50    # paper: silent
+  outlier_ms: 3.0          # paper: silent
+  match_tol: 0.25          # paper: silent
+  max_drift_ppm: 1000.0    # paper: silent
 chest_pose:
   workers: 2               # compute only
+  upsample: 4.0            # paper: silent (marker re-reads in virtual views are ours)
+  max_marker_err_deg: 1.0  # paper: silent
+  min_pnp_markers: 2       # paper: silent
   keyframe_stride: 3       # paper: ORB-SLAM3 tracks every frame; our SfM registers every 3rd as a keyframe
+  max_features: 1024       # paper: silent (SfM in place of ORB-SLAM3)
+  overlap: 5               # paper: silent
+  init_min_tri_angle_deg: 8.0  # paper: silent
+  lens_margin_deg: 2.0     # paper: silent
+  seed: 0                  # paper: silent
+  densify_missing: true    # paper: silent
+  min_align_frames: 5      # paper: silent
+  max_model_disagreement_m: 0.15  # paper: silent
   pose_graph: false        # App. B: the SLAM trajectory similarity-aligned to the marker poses, nothing more
+  ray_sigma_deg: 0.2       # used only by the pose graph
+  graph_rot_sigma_deg: 0.1
+  graph_trans_sigma_m: 0.003
+  max_interp_gap: 8        # paper: silent
 triangulate:
   method: paper            # App. C: reliable camera pairs, then the reliable cameras together
   tau_m: 0.15              # App. C: "a certain threshold" (pair agreement); value ours
@@ -76,6 +101,9 @@ annotate:
   score_min: 0.3           # paper: silent
   box_scale: 1.0           # Sec. 3.2: the virtual camera "has the same FoV as the longer side of the bounding box"
   neighbour_weight: 0.0    # Sec. 3.2: each frame annotated from its own estimates (no temporal fusion named)
+  batch: 32                # compute only
+  ratios: [0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0]  # Sec. 3.2: the ratio that best fits the hand masks
+  ratio_frames: 24         # paper: silent
 annotation_accuracy:
   n_manual: 100            # Sec. 5.1: 100 random frames, 2D keypoints clicked in all clear views
   click_noise_px: 2.0      # paper: silent (the clicks' error)

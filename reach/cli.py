@@ -1,8 +1,14 @@
 """The ``reach`` command line: one thin sub-command per pipeline stage, no logic of its own.
 
-Each command reads ``params.yaml`` once (:func:`reach.params.load_params`), passes plain typed
-values to a pure function, and turns the errors users can cause (a broken capture, a bad param)
-into one line on stderr and exit status 1.
+Each command parses its arguments, reads ``params.yaml`` once as its stage may see it
+(:func:`reach.stages.stage_params`), calls the stage (:mod:`reach.stages`) and prints one summary
+line. Stage modules are imported inside the commands, so that this module's own imports stay
+few (they are every stage's dependency in ``dvc.yaml``).
+
+Exit status (``docs/cli.md``): 0 success; 1 bad input — a broken capture, a bad param, a
+malformed file, a file-system error — reported as one line ``reach <command>: error: …`` on
+stderr naming the file and field; 2 usage (a wrong option; click's own message); 130 and 143
+interrupted by SIGINT or SIGTERM, after every temporary output is removed.
 """
 
 from __future__ import annotations
@@ -22,7 +28,6 @@ from reach.params import (
     ParamsError,
     apply_profile,
     flatten,
-    load_params,
     parse_params,
     read_yaml,
     to_plain,
@@ -55,19 +60,27 @@ app.add_typer(params_app, name="params")
 ParamsOption = Annotated[Path, typer.Option("--params", help="The params file to read.")]
 
 
+#: exit status of a bad input, and of a run interrupted by SIGINT / SIGTERM (128 + signal)
+EXIT_BAD_INPUT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
+
+
 def user_errors(fn: Callable) -> Callable:
-    """Turn the errors a user can cause into one line on stderr and exit status 1."""
+    """Turn the errors a user can cause into one line on stderr and the exit statuses above."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         from reach.io.errors import FileFieldError
         from reach.split import SplitError
 
+        command = f"reach {fn.__name__.rstrip('_').replace('_', '-')}"
         try:
             return fn(*args, **kwargs)
-        except (FileFieldError, ParamsError, SplitError, FileNotFoundError) as exc:
-            typer.echo(f"reach {fn.__name__.replace('_', '-')}: error: {exc}", err=True)
-            raise typer.Exit(1) from None
+        except (FileFieldError, ParamsError, SplitError, OSError) as exc:  # OSError: names its file
+            typer.echo(f"{command}: error: {exc}", err=True)
+            raise typer.Exit(EXIT_BAD_INPUT) from None
+        except KeyboardInterrupt:
+            typer.echo(f"{command}: interrupted", err=True)
+            raise typer.Exit(EXIT_SIGINT) from None
 
     return wrapper
 
@@ -156,22 +169,61 @@ def _override_value(value, key: str) -> str:
     return "'" + value.replace("\\", "\\\\").replace("'", "\\'") + "'"
 
 
+CapturesOption = Annotated[Path, typer.Option(help="Takes in the capture layout.")]
+SyncOption = Annotated[Path, typer.Option("--sync", help="Output of reach sync.")]
+Body2dOption = Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")]
+PerceptionOption = Annotated[Path, typer.Option(help="Checkpoints of train-perception.")]
+TokensOption = Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")]
+TruthOption = Annotated[Path, typer.Option(help="The twin's truth (evaluation only).")]
+
+
+def _cfg(stage_name: str, params: Path, variant: str | None = None):
+    """``(stage module, its params view)``."""
+    import importlib
+
+    from reach.stages import stage_params
+
+    stage = importlib.import_module(f"reach.stages.{stage_name}")
+    return stage, stage_params(stage, params, variant)
+
+
+def _scores(s: dict) -> str:
+    return (
+        f"PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg, MPJPE "
+        f"{s['mpjpe_mm']:.2f} mm, orientation {s['global_orient_deg']:.1f} deg over {s['n_samples']} hands × frames "
+        f"({s['n_clips']} clips)"
+    )
+
+
 @app.command("check-capture")
 @user_errors
 def check_capture(
-    take_dirs: Annotated[list[Path], typer.Argument(help="Take directories in the capture layout.")],
+    take_dirs: Annotated[
+        list[Path], typer.Argument(help="Take directories in the capture layout (or folders of them).")
+    ],
+    params: ParamsOption = Path("params.yaml"),
 ) -> None:
-    """Validate take directories: schemas, units, rotations, marker ids, videos, frame counts."""
-    from reach.io.capture import load_capture
+    """Validate takes as the stages will read them: schemas, units, rotations, marker ids, every
+    video decoded to its end, frame counts against the headers, room cameras against
+    triangulate.min_views (of --params, or its default where that file does not exist)."""
+    from reach.io.capture import TAKE_FILE, CaptureError, check_capture_for_stages, find_captures
 
-    for take_dir in take_dirs:
-        cap = load_capture(take_dir, check_videos=True)
-        frames = {cam: info.frame_count for cam, info in (cap.room_video_info or {}).items()}
-        typer.echo(
-            f"{take_dir}: ok — take {cap.take.take_id}, room {cap.take.room_id}, "
-            f"{len(frames)} room cameras ({', '.join(f'{c}: {n} frames' for c, n in frames.items())}), "
-            f"{len(cap.chest_videos)} chest cameras, {len(cap.calibration.markers.corners)} markers"
-        )
+    def takes(d: Path) -> list[Path]:  # a folder of takes, else the take itself (its errors name its files)
+        if not (d / TAKE_FILE).is_file():
+            try:
+                return find_captures(d)
+            except CaptureError:
+                pass
+        return [d]
+
+    if params.is_file():
+        min_views = _cfg("check_capture", params)[1].triangulate.min_views
+    else:  # a capture checked before any project exists: the default params
+        from reach.params import TriangulateParams
+
+        min_views = TriangulateParams().min_views
+    for take_dir in [t for d in take_dirs for t in takes(d)]:
+        typer.echo(f"{take_dir}: ok — {check_capture_for_stages(take_dir, min_views=min_views)}")
 
 
 @app.command("synth")
@@ -185,10 +237,8 @@ def synth(
     workers: Annotated[int, typer.Option(min=1, max=64, help="Takes rendered in parallel.")] = 2,
 ) -> None:
     """Render the synthetic twin of the REACH capture: takes in the capture layout + ground truth."""
-    from reach.synth.twin import run_synth
-
-    cfg = load_params(params)
-    run_synth(cfg.synth, cfg.base.seed, captures=captures, truth=truth, stats=stats, figure=figure, workers=workers)
+    stage, cfg = _cfg("synth", params)
+    stage.run(cfg, captures, truth, stats, figure, workers)
 
 
 @app.command("synth-arctic")
@@ -198,35 +248,20 @@ def synth_arctic(
     out: Annotated[Path, typer.Option(help="Root of the ARCTIC-layout twin.")] = paths.ARCTIC,
 ) -> None:
     """Render a small twin in ARCTIC's on-disk layout (raw_seqs, meta/misc.json, images)."""
-    from reach.synth.arctic import write_arctic_twin
-
-    cfg = load_params(params)
-    a = cfg.synth_arctic
-    write_arctic_twin(
-        out,
-        n_subjects=a.n_subjects,
-        seqs_per_subject=a.seqs_per_subject,
-        n_frames=a.n_frames,
-        width=a.width,
-        height=a.height,
-        seed=cfg.base.seed,
-    )
-    typer.echo(f"synth-arctic: {a.n_subjects * a.seqs_per_subject} sequences under {out}")
+    stage, cfg = _cfg("synth_arctic", params)
+    typer.echo(f"synth-arctic: {stage.run(cfg, out)} sequences under {out}")
 
 
 @app.command("sync")
 @user_errors
 def sync(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    captures: CapturesOption = paths.CAPTURES,
     out: Annotated[Path, typer.Option(help="Per take: time_model.json + the synchronised frame table.")] = paths.SYNC,
 ) -> None:
     """Strobe-synchronise every take's cameras against its first room camera."""
-    from reach.annotate.sync import run_sync
-    from reach.io.capture import find_captures
-
-    cfg = load_params(params)
-    summaries = run_sync(find_captures(captures), out, workers=cfg.sync.workers)
+    stage, cfg = _cfg("sync", params)
+    summaries = stage.run(cfg, captures, out)
     failed = {s["take_id"]: s["failed"] for s in summaries if s["failed"]}
     typer.echo(
         f"sync: {len(summaries)} takes, worst residual {max(s['max_rms_residual_ms'] for s in summaries):.3f} ms"
@@ -238,7 +273,7 @@ def sync(
 @user_errors
 def train_perception(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    captures: CapturesOption = paths.CAPTURES,
     truth: Annotated[
         Path, typer.Option(help="The twin's truth (training and validation subjects only).")
     ] = paths.TRUTH,
@@ -247,11 +282,8 @@ def train_perception(
     metrics: Annotated[Path, typer.Option(help="Validation metrics (JSON).")] = paths.METRICS / "perception.json",
 ) -> None:
     """Train the perception stand-ins (person detector, body model, chest hand detector, hand regressor)."""
-    from reach.perception.run import train_perception as run
-    from reach.perception.run import training_settings
-
-    cfg = load_params(params)
-    result = run(captures, truth, out, curves, metrics, training_settings(cfg))
+    stage, cfg = _cfg("train_perception", params)
+    result = stage.run(cfg, captures, truth, out, curves, metrics)
     typer.echo("train-perception: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items() if v is not None))
 
 
@@ -259,18 +291,13 @@ def train_perception(
 @user_errors
 def body2d(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
-    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
+    captures: CapturesOption = paths.CAPTURES,
+    perception: PerceptionOption = paths.PERCEPTION,
     out: Annotated[Path, typer.Option(help="Output shard directory.")] = paths.BODY2D,
 ) -> None:
     """2D body keypoints, person boxes and hand silhouettes in every room view (the `body` backend)."""
-    from reach.annotate.body2d import run_body2d
-    from reach.perception.backends import load_backend
-
-    cfg = load_params(params)
-    backend = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
-    takes = sorted(p for p in captures.iterdir() if (p / "take.json").is_file())
-    s = run_body2d(takes, backend, out, frame_stride=cfg.body2d.frame_stride)
+    stage, cfg = _cfg("body2d", params)
+    s = stage.run(cfg, captures, perception, out)
     typer.echo(
         f"body2d: {s['frames']} frames, person found in {100 * s['person_found_share']:.1f} %, {s['seconds']:.1f} s"
     )
@@ -280,23 +307,14 @@ def body2d(
 @user_errors
 def chest_pose(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
+    captures: CapturesOption = paths.CAPTURES,
     out: Annotated[Path, typer.Option(help="Per take: poses/ shard + summary.json.")] = paths.CHEST_POSE,
 ) -> None:
     """Chest fisheye poses: ceiling-marker PnP + SfM trajectory, similarity-aligned, every frame."""
-    from reach.annotate.chest_pose import run_chest_pose
-    from reach.io.capture import find_captures
-
-    cfg = load_params(params).chest_pose
-    written = run_chest_pose(
-        find_captures(captures),
-        out,
-        workers=cfg.workers,
-        keyframe_stride=cfg.keyframe_stride,
-        pose_graph=cfg.pose_graph,
-    )
     import json
 
+    stage, cfg = _cfg("chest_pose", params)
+    written = stage.run(cfg, captures, out)
     failed = [
         f"{d.name}/{side}"
         for d in written
@@ -313,68 +331,37 @@ def chest_pose(
 @user_errors
 def triangulate(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
-    sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
-    body2d_dir: Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")] = paths.BODY2D,
+    captures: CapturesOption = paths.CAPTURES,
+    sync_dir: SyncOption = paths.SYNC,
+    body2d_dir: Body2dOption = paths.BODY2D,
     out: Annotated[Path, typer.Option(help="Per take: joints/ shard.")] = paths.TRIANGULATE,
 ) -> None:
     """3D body keypoints from the room views, with camera selection."""
-    from reach.annotate.triangulate import TriangulateOptions, run_triangulate
-    from reach.io.capture import find_captures
-
-    cfg = load_params(params)
-    t = cfg.triangulate
-    opts = TriangulateOptions(
-        method=t.method,
-        tau_m=t.tau_m,
-        accept_m=t.accept_m,
-        conf_min=t.conf_min,
-        min_views=t.min_views,
-        rolling_shutter=t.rolling_shutter,
-    )
-    s = run_triangulate(find_captures(captures), sync_dir, body2d_dir, out, opts)
-    typer.echo(
-        f"triangulate: {len(s)} takes, joints triangulated in "
-        f"{100 * sum(x['joint_ok_share'] for x in s) / len(s):.1f} % of frames"
-    )
+    stage, cfg = _cfg("triangulate", params)
+    s = stage.run(cfg, captures, sync_dir, body2d_dir, out)
+    share = 100 * sum(x["joint_ok_share"] for x in s) / len(s)
+    typer.echo(f"triangulate: {len(s)} takes, joints triangulated in {share:.1f} % of frames")
 
 
 @app.command("annotate-hands")
 @user_errors
 def annotate_hands(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
-    sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
+    captures: CapturesOption = paths.CAPTURES,
+    sync_dir: SyncOption = paths.SYNC,
     chest_dir: Annotated[Path, typer.Option("--chest-pose", help="Output of reach chest-pose.")] = paths.CHEST_POSE,
     tri_dir: Annotated[Path, typer.Option("--triangulate", help="Output of reach triangulate.")] = paths.TRIANGULATE,
     body2d_dir: Annotated[
         Path, typer.Option("--body2d", help="Output of reach body2d (the hand silhouettes).")
     ] = paths.BODY2D,
-    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
+    perception: PerceptionOption = paths.PERCEPTION,
     out: Annotated[
         Path, typer.Option(help="Per take: hands/ shard (the labels); hand_ratio.json.")
     ] = paths.ANNOTATIONS,
 ) -> None:
     """MANO hands in world coordinates from the chest views, placed at the hand keypoints on the forearms."""
-    from reach.annotate.annotate_hands import AnnotateOptions, run_annotate_hands
-    from reach.io.capture import find_captures
-    from reach.perception.backends import load_backend
-
-    cfg = load_params(params)
-    a = cfg.annotate
-    detector = load_backend("hand_detector", cfg.perception.hand_detector, perception)
-    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
-    s = run_annotate_hands(
-        find_captures(captures),
-        sync_dir,
-        chest_dir,
-        tri_dir,
-        body2d_dir,
-        out,
-        detector,
-        regressor,
-        AnnotateOptions(score_min=a.score_min, box_scale=a.box_scale, neighbour_weight=a.neighbour_weight),
-    )
+    stage, cfg = _cfg("annotate_hands", params)
+    s = stage.run(cfg, captures, sync_dir, chest_dir, tri_dir, body2d_dir, perception, out)
     cov = {side: sum(x[f"{side}_coverage"] for x in s) / len(s) for side in ("left", "right")}
     typer.echo(
         f"annotate-hands: {len(s)} takes, coverage left {100 * cov['left']:.1f} %, right {100 * cov['right']:.1f} %, "
@@ -386,9 +373,9 @@ def annotate_hands(
 @user_errors
 def annotation_accuracy(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
-    truth: Annotated[Path, typer.Option(help="The twin's truth.")] = paths.TRUTH,
-    sync_dir: Annotated[Path, typer.Option("--sync")] = paths.SYNC,
+    captures: CapturesOption = paths.CAPTURES,
+    truth: TruthOption = paths.TRUTH,
+    sync_dir: SyncOption = paths.SYNC,
     chest_dir: Annotated[Path, typer.Option("--chest-pose")] = paths.CHEST_POSE,
     tri_dir: Annotated[Path, typer.Option("--triangulate")] = paths.TRIANGULATE,
     ann_dir: Annotated[Path, typer.Option("--annotations")] = paths.ANNOTATIONS,
@@ -398,32 +385,8 @@ def annotation_accuracy(
     / "chest_trajectories.png",
 ) -> None:
     """Accuracy of the automatic annotation against the twin's truth (paper's protocol included)."""
-    from reach.annotate.accuracy import annotation_accuracy as run
-    from reach.annotate.accuracy import trajectory_figure, write_accuracy
-    from reach.io.capture import find_captures, load_capture
-    from reach.split import assign_splits, subjects_in
-
-    cfg = load_params(params)
-    a = cfg.annotation_accuracy
-    takes = find_captures(captures)
-    subjects = [load_capture(t).subject.subject_id for t in takes]
-    splits = assign_splits(subjects, cfg.split.n_val, cfg.split.n_test, method=cfg.split.method, seed=cfg.base.seed)
-    res = run(
-        takes,
-        truth,
-        sync_dir,
-        chest_dir,
-        tri_dir,
-        ann_dir,
-        training_subjects=set(subjects_in(splits, "train")),
-        seed=cfg.base.seed,
-        n_manual=a.n_manual,
-        click_noise_px=a.click_noise_px,
-        click_reference_width_px=a.click_reference_width_px,
-        clear_px=a.clear_px,
-    )
-    write_accuracy(res, metrics, table)
-    trajectory_figure(takes[0], truth, chest_dir, figure)
+    stage, cfg = _cfg("annotation_accuracy", params)
+    stage.run(cfg, captures, truth, sync_dir, chest_dir, tri_dir, ann_dir, metrics, table, figure)
     typer.echo(table.read_text(), nl=False)
 
 
@@ -431,9 +394,9 @@ def annotation_accuracy(
 @user_errors
 def tokens(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout.")] = paths.CAPTURES,
-    sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
-    body2d_dir: Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")] = paths.BODY2D,
+    captures: CapturesOption = paths.CAPTURES,
+    sync_dir: SyncOption = paths.SYNC,
+    body2d_dir: Body2dOption = paths.BODY2D,
     labels_dir: Annotated[
         Path | None,
         typer.Option(
@@ -441,36 +404,12 @@ def tokens(
             help="Label source directory (default: pipeline/annotations or pipeline/truth, as tokens.labels says).",
         ),
     ] = None,
-    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
+    perception: PerceptionOption = paths.PERCEPTION,
     out: Annotated[Path, typer.Option(help="Token shards (<split>/<room>/) + manifest.json.")] = paths.TOKENS,
 ) -> None:
     """REACH-Net's per-view tokens and labels, split by subject and room."""
-    import torch
-
-    from reach.io.capture import find_captures
-    from reach.perception.backends import load_backend
-    from reach.tokens.build import TokenOptions, run_tokens
-
-    cfg = load_params(params)
-    t = cfg.tokens
-    torch.set_num_threads(t.threads)
-    body = load_backend("body", cfg.perception.body, perception)
-    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
-    labels_dir = labels_dir or (paths.ANNOTATIONS if t.labels == "annotations" else paths.TRUTH)
-    m = run_tokens(
-        find_captures(captures),
-        sync_dir,
-        body2d_dir,
-        labels_dir,
-        out,
-        body.body,
-        regressor,
-        TokenOptions(stride=t.stride, labels=t.labels, conf_min=t.conf_min, crop_px=t.crop_px),
-        n_val=cfg.split.n_val,
-        n_test=cfg.split.n_test,
-        split_method=cfg.split.method,
-        seed=cfg.base.seed,
-    )
+    stage, cfg = _cfg("tokens", params)
+    m = stage.run(cfg, captures, sync_dir, body2d_dir, labels_dir, perception, out)
     parts = ", ".join(f"{k} {v['rows']} rows ({v['views_ok']} with a person)" for k, v in m["parts"].items())
     typer.echo(f"tokens ({m['labels']} labels): {parts}; {m['seconds']:.1f} s")
 
@@ -483,11 +422,12 @@ def train(
         typer.Option(help="1: N = train.s1.cameras from scratch; 2: N = train.s2.cameras from stage 1.", min=1, max=2),
     ] = 1,
     params: ParamsOption = Path("params.yaml"),
-    tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
+    tokens_dir: TokensOption = paths.TOKENS,
     out: Annotated[
         Path | None,
         typer.Option(
-            help="Checkpoint directory (default: pipeline/train/s<stage>; with --ablation pipeline/train/<ablation>/s<stage>)."
+            help="Checkpoint directory (default: pipeline/train/s<stage>; with --ablation "
+            "pipeline/train/<ablation>/s<stage>)."
         ),
     ] = None,
     init: Annotated[
@@ -502,22 +442,18 @@ def train(
     room: Annotated[list[str] | None, typer.Option(help="Train on these rooms only (repeatable).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
     ablation: Annotated[
-        str | None,
-        typer.Option(
-            help="Train this variant of params.ablations instead of the full model (default: the full model)."
-        ),
+        str | None, typer.Option(help="Train this variant of params.ablations instead of the full model.")
     ] = None,
 ) -> None:
     """Train REACH-Net (stage 1 with 4 cameras, stage 2 with 2 from stage 1); torchrun-ready."""
-    from reach.train import train_stage
+    from reach.stages.train import train_stage
 
-    cfg = load_params(params)
+    # an ablation reads params.ablations.<name> besides the training params: its own stage's view
+    _, cfg = _cfg("ablation", params, ablation) if ablation else _cfg("train", params, str(stage))
+    if ablation is not None and ablation not in cfg.ablations:
+        raise ParamsError(f"--ablation: {ablation!r} is not in params.ablations ({', '.join(cfg.ablations)})")
     out = out or (paths.TRAIN / ablation if ablation else paths.TRAIN) / f"s{stage}"
     curves = curves or paths.TRAIN_CURVES / (f"{ablation}_s{stage}" if ablation else f"s{stage}")
-    if ablation is not None and ablation not in cfg.ablations:
-        raise typer.BadParameter(
-            f"{ablation!r} is not in params.ablations ({', '.join(cfg.ablations)})", param_hint="--ablation"
-        )
     s = train_stage(
         cfg,
         stage,
@@ -529,20 +465,16 @@ def train(
         init=init,
         resume=resume,
     )
-    shown = {
-        k: v
-        for k, v in s.items()
-        if k in ("loss_total", "val_loss", "val_pa_mpjpe_mm", "val_joint_angle_deg", "seconds")
-    }
-    typer.echo(f"train s{stage}: " + ", ".join(f"{k} {v:.4g}" for k, v in shown.items()))
+    keys = ("loss_total", "val_loss", "val_pa_mpjpe_mm", "val_joint_angle_deg", "seconds")
+    typer.echo(f"train s{stage}: " + ", ".join(f"{k} {v:.4g}" for k, v in s.items() if k in keys))
 
 
 @app.command("train-baseline")
 @user_errors
 def train_baseline(
-    name: Annotated[str, typer.Argument(help="hamer, wilor, arcticnet_sf, arcticnet_lstm or body2hands.")],
+    name: Annotated[str, typer.Argument(help="A baseline of params.baselines.names.")],
     params: ParamsOption = Path("params.yaml"),
-    tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
+    tokens_dir: TokensOption = paths.TOKENS,
     perception: Annotated[
         Path, typer.Option(help="Checkpoints of train-perception (the pretrained backbones).")
     ] = paths.PERCEPTION,
@@ -550,14 +482,11 @@ def train_baseline(
     curves: Annotated[Path | None, typer.Option(help="Training curves (default: reports/train/<name>).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
 ) -> None:
-    """Train a baseline single-view on the same tokens and crops, for stage 2's iterations."""
-    from reach.models.baselines import BASELINES
-    from reach.train import train_baseline as run
-
-    cfg = load_params(params)
-    if name not in BASELINES:
-        raise typer.BadParameter(f"{name!r}: expected one of {', '.join(BASELINES)}", param_hint="NAME")
-    s = run(
+    """Train a baseline single-view on the same tokens and crops, for stage 2's iterations (no evaluation)."""
+    stage, cfg = _cfg("baseline", params, name)
+    if name not in cfg.baselines.names:
+        raise ParamsError(f"{name!r} is not a baseline of params.baselines.names ({', '.join(cfg.baselines.names)})")
+    s = stage.train_baseline(
         cfg, name, tokens_dir, perception, out or paths.TRAIN / name, curves or paths.TRAIN_CURVES / name, resume=resume
     )
     typer.echo(
@@ -575,22 +504,22 @@ def evaluate(
     checkpoint: Annotated[
         Path | None,
         typer.Option(
-            help="A model.pt of reach train / train-baseline (REACH-Net, an "
-            "ablation or a baseline: the checkpoint says which)."
+            help="A model.pt of reach train / train-baseline (REACH-Net, an ablation or a baseline: the "
+            "checkpoint says which)."
         ),
     ] = None,
     mean_pose: Annotated[
         bool,
         typer.Option(
             "--mean-pose",
-            help="Score the trivial predictor instead (the training labels' mean at the triangulated hands).",
+            help="Score the trivial predictor instead (the training labels' mean at the annotated hand keypoints).",
         ),
     ] = False,
     params: ParamsOption = Path("params.yaml"),
-    tokens_dir: Annotated[Path, typer.Option("--tokens")] = paths.TOKENS,
+    tokens_dir: TokensOption = paths.TOKENS,
     captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
-    truth: Annotated[Path, typer.Option(help="The twin's truth.")] = paths.TRUTH,
-    sync_dir: Annotated[Path, typer.Option("--sync")] = paths.SYNC,
+    truth: TruthOption = paths.TRUTH,
+    sync_dir: SyncOption = paths.SYNC,
     ann_dir: Annotated[
         Path, typer.Option("--annotations", help="Hand keypoints (mean_pose places its hands there).")
     ] = paths.ANNOTATIONS,
@@ -602,106 +531,76 @@ def evaluate(
     metrics: Annotated[Path | None, typer.Option(help="Summary (default: reports/metrics/<name>.json).")] = None,
 ) -> None:
     """Score a model on the test split against the twin's truth (PA-MPJPE, joint angles, …)."""
-    from reach import evaluate as E
-    from reach.io.capture import CaptureError
-    from reach.tokens.dataset import load_tokens
-
-    cfg = load_params(params)
-    rooms = tuple(room) if room else None
     if (checkpoint is None) == (not mean_pose):
         raise typer.BadParameter("give exactly one of --checkpoint and --mean-pose", param_hint="--checkpoint")
-    takes = load_tokens(tokens_dir, (split,), rooms)
-    if checkpoint is not None:
-        preds = E.checkpoint_predictions(checkpoint, takes, cfg.evaluate.n_cameras)
-    else:
-        try:
-            mean = E.mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
-        except ValueError as err:
-            raise CaptureError(tokens_dir / "train", str(err)) from None
-        preds = [[E.predict_mean_pose(mean, t, ann_dir, cfg.evaluate.n_cameras)] for t in takes]
-    s = E.evaluate_predictions(
+    stage, cfg = _cfg("evaluate", params)
+    s = stage.run(
+        cfg,
         name,
-        preds,
-        takes,
-        truth,
-        sync_dir,
-        captures,
-        cfg.evaluate.clip_s,
-        out or paths.EVAL / name,
-        metrics or paths.METRICS / f"{name}.json",
+        checkpoint=checkpoint,
+        ann_dir=ann_dir if mean_pose else None,
+        tokens_dir=tokens_dir,
+        captures=captures,
+        truth=truth,
+        sync_dir=sync_dir,
+        split=split,
+        rooms=tuple(room) if room else None,
+        out=out or paths.EVAL / name,
+        metrics=metrics or paths.METRICS / f"{name}.json",
     )
-    typer.echo(
-        f"evaluate {name}: PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg, "
-        f"MPJPE {s['mpjpe_mm']:.2f} mm, orientation {s['global_orient_deg']:.1f} deg over {s['n_samples']} "
-        f"hands × frames ({s['n_clips']} clips)"
-    )
+    typer.echo(f"evaluate {name}: {_scores(s)}")
 
 
-@app.command("experiment")
+@app.command("baseline")
 @user_errors
-def experiment(
-    name: Annotated[
-        str,
-        typer.Argument(help="An ablation of params.ablations, a baseline of params.baselines.names, or cross_room."),
-    ],
+def baseline(
+    name: Annotated[str, typer.Argument(help="A baseline of params.baselines.names.")],
     params: ParamsOption = Path("params.yaml"),
-    tokens_dir: Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")] = paths.TOKENS,
+    tokens_dir: TokensOption = paths.TOKENS,
     perception: Annotated[
         Path, typer.Option(help="Checkpoints of train-perception (the baselines' backbones).")
     ] = paths.PERCEPTION,
     captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
-    truth: Annotated[Path, typer.Option(help="The twin's truth.")] = paths.TRUTH,
-    sync_dir: Annotated[Path, typer.Option("--sync", help="Output of reach sync.")] = paths.SYNC,
+    truth: TruthOption = paths.TRUTH,
+    sync_dir: SyncOption = paths.SYNC,
 ) -> None:
-    """Train one experiment of the paper and score it on the test split, in one process (what the
-    dvc stages run): an ablation (both stages), a baseline, or cross-room (both stages on
-    cross_room.train_room, scored on cross_room.test_room). Writes pipeline/train/NAME,
-    reports/train/NAME[_s1|_s2], pipeline/eval/NAME and reports/metrics/NAME.json."""
-    from reach import evaluate as E
-    from reach.tokens.dataset import load_tokens
-    from reach.train import MODEL_FILE, train_baseline, train_stage
+    """Train one baseline and score it on the test split (dvc stage baselines@NAME): writes
+    pipeline/train/NAME, reports/train/NAME, pipeline/eval/NAME and reports/metrics/NAME.json."""
+    stage, cfg = _cfg("baseline", params, name)
+    typer.echo(f"baseline {name}: {_scores(stage.run(cfg, name, tokens_dir, perception, captures, truth, sync_dir))}")
 
-    cfg = load_params(params)
-    test_rooms = None
-    if name in cfg.ablations or name == "cross_room":
-        rooms = (cfg.cross_room.train_room,) if name == "cross_room" else None
-        for stage in (1, 2):
-            train_stage(
-                cfg,
-                stage,
-                tokens_dir,
-                paths.TRAIN / name / f"s{stage}",
-                paths.TRAIN_CURVES / f"{name}_s{stage}",
-                ablation_name=None if rooms else name,
-                rooms=rooms,
-            )
-        checkpoint = paths.TRAIN / name / "s2" / MODEL_FILE
-        test_rooms = (cfg.cross_room.test_room,) if rooms else None
-    elif name in cfg.baselines.names:
-        train_baseline(cfg, name, tokens_dir, perception, paths.TRAIN / name, paths.TRAIN_CURVES / name)
-        checkpoint = paths.TRAIN / name / MODEL_FILE
-    else:
-        raise typer.BadParameter(
-            f"{name!r} is not an ablation ({', '.join(cfg.ablations)}), a baseline "
-            f"({', '.join(cfg.baselines.names)}) or cross_room",
-            param_hint="NAME",
-        )
-    takes = load_tokens(tokens_dir, ("test",), test_rooms)
-    s = E.evaluate_predictions(
-        name,
-        E.checkpoint_predictions(checkpoint, takes, cfg.evaluate.n_cameras),
-        takes,
-        truth,
-        sync_dir,
-        captures,
-        cfg.evaluate.clip_s,
-        paths.EVAL / name,
-        paths.METRICS / f"{name}.json",
-    )
-    typer.echo(
-        f"experiment {name}: PA-MPJPE {s['pa_mpjpe_mm']:.2f} mm, joint angles {s['joint_angle_deg']:.2f} deg "
-        f"over {s['n_samples']} hands × frames ({s['n_clips']} clips)"
-    )
+
+@app.command("ablation")
+@user_errors
+def ablation(
+    name: Annotated[str, typer.Argument(help="An ablation of params.ablations.")],
+    params: ParamsOption = Path("params.yaml"),
+    tokens_dir: TokensOption = paths.TOKENS,
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
+    truth: TruthOption = paths.TRUTH,
+    sync_dir: SyncOption = paths.SYNC,
+) -> None:
+    """Train one ablation through both stages and score it on the test split (dvc stage
+    ablations@NAME): writes pipeline/train/NAME, reports/train/NAME_s1|_s2, pipeline/eval/NAME and
+    reports/metrics/NAME.json."""
+    stage, cfg = _cfg("ablation", params, name)
+    typer.echo(f"ablation {name}: {_scores(stage.run(cfg, name, tokens_dir, captures, truth, sync_dir))}")
+
+
+@app.command("cross-room")
+@user_errors
+def cross_room(
+    params: ParamsOption = Path("params.yaml"),
+    tokens_dir: TokensOption = paths.TOKENS,
+    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
+    truth: TruthOption = paths.TRUTH,
+    sync_dir: SyncOption = paths.SYNC,
+) -> None:
+    """Train REACH-Net on cross_room.train_room and score it on cross_room.test_room: writes
+    pipeline/train/cross_room, reports/train/cross_room_s1|_s2, pipeline/eval/cross_room and
+    reports/metrics/cross_room.json."""
+    stage, cfg = _cfg("cross_room", params)
+    typer.echo(f"cross-room: {_scores(stage.run(cfg, tokens_dir, captures, truth, sync_dir))}")
 
 
 @app.command("infer")
@@ -709,10 +608,10 @@ def experiment(
 def infer(
     checkpoint: Annotated[Path, typer.Argument(help="A trained REACH-Net model.pt (e.g. pipeline/train/s2/model.pt).")],
     captures: Annotated[
-        list[Path], typer.Argument(help="Take directories in the capture layout (or a folder of them).")
+        list[Path], typer.Argument(help="Take directories in the capture layout (or folders of them).")
     ],
     params: ParamsOption = Path("params.yaml"),
-    perception: Annotated[Path, typer.Option(help="Checkpoints of train-perception.")] = paths.PERCEPTION,
+    perception: PerceptionOption = paths.PERCEPTION,
     out: Annotated[Path, typer.Option(help="Per take: hands/ shards, overlays, summary.json.")] = paths.INFER,
     camera: Annotated[list[str] | None, typer.Option(help="Room camera ids to use (repeatable; default all).")] = None,
     stride: Annotated[int, typer.Option(help="Every n-th reference frame.", min=1)] = 1,
@@ -720,32 +619,21 @@ def infer(
     overlay: Annotated[bool, typer.Option(help="Write overlay videos and a PNG.")] = True,
 ) -> None:
     """Both hands in world coordinates from any calibrated capture with a trained REACH-Net."""
-    import torch
-
-    from reach.infer import InferOptions, infer_take
-    from reach.io.capture import find_captures
-    from reach.perception.backends import load_backend
-    from reach.train import load_reach_net
-
-    cfg = load_params(params)
-    torch.set_num_threads(cfg.tokens.threads)
-    net, _ = load_reach_net(checkpoint)
-    body = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
-    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
-    takes = [t for c in captures for t in ([c] if (c / "take.json").is_file() else find_captures(c))]
-    opts = InferOptions(
+    stage, cfg = _cfg("infer", params)
+    for s in stage.run(
+        cfg,
+        checkpoint,
+        captures,
+        perception,
+        out,
         cameras=tuple(camera) if camera else None,
         stride=stride,
-        conf_min=cfg.tokens.conf_min,
         assume_synchronised=assume_synchronised,
         overlay=overlay,
-    )
-    for take in takes:
-        s = infer_take(take, net, body, regressor, out, opts)
+    ):
         typer.echo(
-            f"infer {s['take_id']}: {s['frames']} frames from {', '.join(s['cameras'])} "
-            f"(person seen in {100 * s['person_seen_share']:.0f} % of views), {s['frames_per_s']:.1f} frames/s "
-            f"-> {out / s['take_id']}"
+            f"infer {s['take_id']}: {s['frames']} frames from {', '.join(s['cameras'])} (person seen in "
+            f"{100 * s['person_seen_share']:.0f} % of views), {s['frames_per_s']:.1f} frames/s -> {out / s['take_id']}"
         )
 
 
@@ -755,78 +643,32 @@ def arctic(
     params: ParamsOption = Path("params.yaml"),
     root: Annotated[
         Path | None,
-        typer.Option(
-            help="ARCTIC data root with raw_seqs/, meta/misc.json, images/ "
-            "(default: params arctic.root, pipeline/arctic)."
-        ),
+        typer.Option(help="ARCTIC data root with raw_seqs/, meta/misc.json, images/ (default: params arctic.root)."),
     ] = None,
     checkpoint: Annotated[
         Path, typer.Option(help="The trained REACH-Net (default: pipeline/train/s2/model.pt).")
     ] = paths.TRAIN / "s2" / "model.pt",
-    perception: Annotated[
-        Path, typer.Option(help="Checkpoints of train-perception (default: pipeline/perception).")
-    ] = paths.PERCEPTION,
+    perception: PerceptionOption = paths.PERCEPTION,
     tokens_dir: Annotated[
-        Path,
-        typer.Option(
-            "--tokens",
-            help="REACH tokens whose training labels give the mean-pose reference (default: pipeline/tokens).",
-        ),
+        Path, typer.Option("--tokens", help="REACH tokens whose training labels give the mean-pose reference.")
     ] = paths.TOKENS,
-    out: Annotated[
-        Path, typer.Option(help="per_frame.parquet + per_sequence.parquet (default: pipeline/eval/arctic).")
-    ] = paths.EVAL / "arctic",
-    metrics: Annotated[
-        Path, typer.Option(help="Flat metrics JSON (default: reports/metrics/arctic.json).")
-    ] = paths.METRICS / "arctic.json",
+    out: Annotated[Path, typer.Option(help="per_frame.parquet + per_sequence.parquet.")] = paths.EVAL / "arctic",
+    metrics: Annotated[Path, typer.Option(help="Flat metrics JSON.")] = paths.METRICS / "arctic.json",
     subject: Annotated[
-        list[str] | None,
-        typer.Option(help="Evaluate these subjects only, repeatable (default: all subjects under raw_seqs/)."),
+        list[str] | None, typer.Option(help="Evaluate these subjects only, repeatable (default: all under raw_seqs/).")
     ] = None,
 ) -> None:
     """REACH-Net zero-shot on ARCTIC: MPJPE.ra (wrist-aligned, mm) from the allocentric views arctic.views."""
-    import torch
-
-    from reach.arctic import reader as A
-    from reach.arctic.zero_shot import run_arctic, training_mean_pose
-    from reach.perception.backends import load_backend
-    from reach.train import load_reach_net
-
-    cfg = load_params(params)
-    a = cfg.arctic
-    root = root or Path(a.root)
-    A.read_misc(root)  # fail fast on a malformed dataset, before loading any model
-    A.list_sequences(root, subject)
-    hands = A.hand_models(a.mano_dir)
-    torch.set_num_threads(cfg.tokens.threads)
-    net, _ = load_reach_net(checkpoint)
-    body = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
-    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
-    mean = training_mean_pose(tokens_dir)
-    s = run_arctic(
-        root,
-        net,
-        body,
-        regressor,
-        mean,
-        out,
-        metrics,
-        views=a.views,
-        hands=hands,
-        subjects=subject,
-        conf_min=cfg.tokens.conf_min,
-        crop_px=cfg.tokens.crop_px,
-        checkpoint=checkpoint,
-    )
+    stage, cfg = _cfg("arctic", params)
+    s = stage.run(cfg, root, checkpoint, perception, tokens_dir, out, metrics, subject)
 
     def mm(v):
         return "n/a" if v is None else f"{v:.1f} mm"
 
     typer.echo(
         f"arctic: MPJPE.ra {mm(s['mpjpe_ra_mm'])} (mean pose {mm(s['mean_pose_mpjpe_ra_mm'])}), PA-MPJPE "
-        f"{mm(s['pa_mpjpe_mm'])} over {s['n_frames']} frames of {s['n_sequences']} sequences from views "
-        f"{', '.join(map(str, a.views))}; person found in {100 * (s['person_share'] or 0):.0f} % of views; "
-        f"{s['seconds']:.1f} s"
+        f"{mm(s['pa_mpjpe_mm'])} over {s['n_frames']} frames of {s['n_sequences']} sequences; person found in "
+        f"{100 * (s['person_share'] or 0):.0f} % of views; {s['seconds']:.1f} s"
     )
 
 
@@ -853,16 +695,12 @@ def report(
     readme: Annotated[
         Path, typer.Option(help="The report's README (tables embedded, figures described).")
     ] = paths.REPORTS / "README.md",
-    cross_room_test_room: Annotated[
-        str | None,
-        typer.Option(help="The room the cross-room model was tested on (default: params cross_room.test_room)."),
-    ] = None,
     params: ParamsOption = Path("params.yaml"),
     take: Annotated[
         str | None,
         typer.Option(
-            help="Test take of the qualitative and trajectory figures (default: the "
-            "first by name with REACH-Net predictions and a capture)."
+            help="Test take of the qualitative and trajectory figures (default: the first by name with "
+            "REACH-Net predictions and a capture)."
         ),
     ] = None,
     frames: Annotated[int, typer.Option(min=1, max=8, help="Reference frames (rows) of the qualitative figure.")] = 3,
@@ -871,10 +709,9 @@ def report(
     ] = 1.0,
 ) -> None:
     """The paper's tables (Markdown, LaTeX, CSV), figures and reports/README.md from the evaluations."""
-    from reach.report.run import write_report
-
-    test_room = cross_room_test_room or load_params(params).cross_room.test_room
-    r = write_report(
+    stage, cfg = _cfg("report", params)
+    r = stage.run(
+        cfg,
         metrics,
         eval_dir,
         captures,
@@ -884,14 +721,13 @@ def report(
         tables,
         figures,
         readme,
-        cross_room_test_room=test_room,
         take=take,
         n_frames=frames,
         occluded_px=occluded_px,
     )
     typer.echo(
-        f"report: {len(r['tables'])} table files under {tables}, {len(r['figures'])} figures under {figures}, "
-        f"{readme}" + (f"; {len(r['warnings'])} missing inputs (listed in {readme})" if r["warnings"] else "")
+        f"report: {len(r['tables'])} table files under {tables}, {len(r['figures'])} figures under {figures}, {readme}"
+        + (f"; {len(r['warnings'])} missing inputs (listed in {readme})" if r["warnings"] else "")
     )
 
 

@@ -30,15 +30,18 @@ import numpy as np
 import torch
 
 from reach.annotate.body2d import body2d_take
-from reach.annotate.sync import read_time_model, run_sync
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.annotate.sync import sync_take
+from reach.artifacts.sync import read_frame_table, read_time_model, write_sync
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.body.joints import PARENTS
 from reach.geometry.rotations import matrix_to_axis_angle
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import CaptureError, load_capture
-from reach.io.shards import ShardWriter, read_arrays
+from reach.io.shards import ShardWriter
 from reach.io.video import VideoWriter, read_frames
 from reach.models.reach_net import ReachNet
+from reach.params import SyncParams
 from reach.tokens.build import SIDES, reference_frames, take_views
 from reach.tokens.dataset import LABEL_KEYS, dense_take
 
@@ -49,22 +52,27 @@ COLOURS = {"left": (40, 40, 230), "right": (230, 90, 40)}  # BGR: left red, righ
 class InferOptions:
     """``cameras``: room camera ids to use (default: every synchronised one); ``stride``: every
     ``stride``-th reference frame; ``assume_synchronised``: skip the strobe sync (frame k of every
-    camera is reference frame k); ``overlay``: write the overlay video and PNG."""
+    camera is reference frame k); ``overlay``: write the overlay video and PNG; ``conf_min`` and
+    ``sync``: the ``tokens.conf_min`` and ``sync`` params, as the pipeline uses them."""
 
+    conf_min: float
+    sync: SyncParams
     cameras: tuple[str, ...] | None = None
     stride: int = 1
-    conf_min: float = 0.3
     assume_synchronised: bool = False
     overlay: bool = True
 
 
-def synchronised_table(cap, capture_dir: Path, work: Path, assume: bool) -> tuple[dict, dict[str, np.ndarray]]:
-    """The take's time model and frame table: from ``reach sync`` into ``work``, or (``assume``)
-    frame k of every room camera at ``k / fps`` on the first camera's clock."""
+def synchronised_table(
+    cap, capture_dir: Path, work: Path, assume: bool, sync: SyncParams
+) -> tuple[dict, dict[str, np.ndarray]]:
+    """The take's time model and frame table: synchronised as ``reach sync`` does, into ``work``,
+    or (``assume``) frame k of every room camera at ``k / fps`` on the first camera's clock."""
     if not assume:
-        run_sync([capture_dir], work, workers=1)
         take = cap.take.take_id
-        return read_time_model(work, take), read_arrays(work / take / "frames")
+        result = sync_take(capture_dir, sync)
+        write_sync(work / take, result.time_model, result.frames)
+        return read_time_model(work, take), read_frame_table(work, take)
     cams = cap.room_camera_ids
     n = min(cap.room_video_info[c].frame_count for c in cams)
     fps = cap.take.fps
@@ -121,13 +129,13 @@ def infer_take(
 
     ``body2d``: the take's body2d columns when already computed (else the ``body`` backend runs).
     """
-    from reach.evaluate import predict_reach_net, root_relative_joints
+    from reach.prediction import predict_reach_net, root_relative_joints
 
     t0 = time.perf_counter()
     cap = load_capture(capture_dir)
     take = cap.take.take_id
     with atomic_dir(out / take) as tmp:
-        model, table = synchronised_table(cap, capture_dir, tmp / "sync", opts.assume_synchronised)
+        model, table = synchronised_table(cap, capture_dir, tmp / "sync", opts.assume_synchronised, opts.sync)
         ref_frames, time_ref = reference_frames(model, table, opts.stride)
         if body2d is None:
             body2d = body2d_take(capture_dir, body_backend, 1, list(opts.cameras) if opts.cameras else None)

@@ -23,12 +23,18 @@ import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeVar, cast
 
 import yaml
 
+from reach import variants as VARIANTS
 from reach.io.identifiers import RULE as IDENTIFIER_RULE
 from reach.io.identifiers import is_identifier
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+_D = TypeVar("_D", bound="DataclassInstance")
 
 
 class ParamsError(ValueError):
@@ -39,7 +45,7 @@ def _bounded(default: Any, **bounds: Any) -> Any:
     return field(default=default, metadata=bounds)
 
 
-def _tuple(default: tuple, **bounds: Any) -> Any:
+def _tuple(default: tuple[Any, ...], **bounds: Any) -> Any:
     return field(default_factory=lambda: default, metadata=bounds)
 
 
@@ -154,21 +160,74 @@ class Body2dParams:
 
 @dataclass(frozen=True)
 class SyncParams:
-    """``reach sync``: takes processed in parallel. The flash/duplicate detector's thresholds are
-    :class:`reach.annotate.sync.SyncOptions` (defaults fit the twin and real strobes alike)."""
+    """``reach sync`` (:mod:`reach.annotate.sync`): takes processed in parallel (``workers``) and
+    the flash/duplicate detector's thresholds (defaults fit the twin and real strobes alike).
+
+    ``min_rise``: lowest relative brightening of a row that counts as lit (0.15 = 15 %);
+    ``min_peak``: a flash band must brighten some row by at least this much; ``noise_k``: the
+    lit threshold is at least this many robust standard deviations of the per-row brightness
+    ratio; ``baseline_frames``: window (frames, odd) of the running per-row median baseline;
+    ``dup_level``: gray-level change (0-255) counted as a changed pixel by the duplicate test;
+    ``dup_ratio``: a frame is a duplicate if it changes fewer than this times the pixels its
+    neighbours change, ``dup_min_motion_px``: … and the neighbours change at least this many
+    pixels; ``outlier_ms``: edges whose least-squares residual exceeds this (ms) are rejected;
+    ``match_tol``: tolerance of flash spacing and cross-camera matching, as a fraction of the
+    strobe's flash period; ``max_drift_ppm``: largest plausible clock-rate difference |A − 1|.
+    """
 
     workers: int = _bounded(2, ge=1, le=64)
+    min_rise: float = _bounded(0.15, gt=0.0, lt=10.0)
+    min_peak: float = _bounded(0.5, gt=0.0, lt=100.0)
+    noise_k: float = _bounded(6.0, ge=0.0, le=100.0)
+    baseline_frames: int = _bounded(15, ge=3, le=999, odd=True)
+    dup_level: int = _bounded(16, ge=0, lt=255)
+    dup_ratio: float = _bounded(0.01, ge=0.0, lt=1.0)
+    dup_min_motion_px: int = _bounded(50, ge=1, le=10**8)
+    outlier_ms: float = _bounded(3.0, gt=0.0, le=1000.0)
+    match_tol: float = _bounded(0.25, gt=0.0, lt=0.5)
+    max_drift_ppm: float = _bounded(1000.0, gt=0.0, le=1e5)
 
 
 @dataclass(frozen=True)
 class ChestPoseParams:
-    """``reach chest-pose``: takes in parallel (``workers``), SfM keyframe stride, and whether the
-    marker-ray pose graph refines the similarity-aligned SfM trajectory (False: the paper's rigid
-    alignment only). Other tunables: :class:`reach.annotate.chest_pose.ChestPoseOptions`."""
+    """``reach chest-pose`` (:mod:`reach.annotate.chest_pose`): takes in parallel (``workers``).
+
+    Markers: ``upsample`` view pixels per raw pixel in the virtual re-read views;
+    ``max_marker_err_deg`` marker outlier threshold (RMS corner angle) in PnP and alignment;
+    ``min_pnp_markers`` markers needed for a ``pnp`` frame and for a frame to seed the alignment.
+    SfM: ``keyframe_stride``; ``max_features`` SIFT features per keyframe; ``overlap`` sequential
+    matching neighbours; ``init_min_tri_angle_deg`` of the initial pair; ``lens_margin_deg``
+    features closer than this to the lens' edge are masked out; ``seed`` for RANSAC/mapping;
+    ``densify_missing``: when keyframes stay unregistered, map again with every frame within one
+    stride of them (kept if it registers more keyframes).
+    Alignment: ``min_align_frames`` frames with a marker pose needed to align a model;
+    ``max_model_disagreement_m`` a model whose aligned centres differ from the marker PnP
+    centres by more than this (median) is rejected.
+    Pose graph (``pose_graph``): after the rigid alignment, every keyframe pose is refined against
+    the marker corner rays (``ray_sigma_deg``) while consecutive keyframes keep the SfM relative
+    motion (``graph_rot_sigma_deg``, ``graph_trans_sigma_m`` per keyframe step); False keeps the
+    paper's rigid alignment only.
+    Fusion: ``max_interp_gap`` largest gap (frames) bridged by interpolation.
+    """
 
     workers: int = _bounded(2, ge=1, le=64)
+    upsample: float = _bounded(4.0, ge=1.0, le=16.0)
+    max_marker_err_deg: float = _bounded(1.0, gt=0.0, le=20.0)
+    min_pnp_markers: int = _bounded(2, ge=1, le=50)
     keyframe_stride: int = _bounded(3, ge=1, le=100)
+    max_features: int = _bounded(1024, ge=64, le=65536)
+    overlap: int = _bounded(5, ge=1, le=100)
+    init_min_tri_angle_deg: float = _bounded(8.0, ge=0.1, le=60.0)
+    lens_margin_deg: float = _bounded(2.0, ge=0.0, le=45.0)
+    seed: int = _bounded(0, ge=0)
+    densify_missing: bool = True
+    min_align_frames: int = _bounded(5, ge=2, le=100000)
+    max_model_disagreement_m: float = _bounded(0.15, gt=0.0, le=100.0)
     pose_graph: bool = True
+    ray_sigma_deg: float = _bounded(0.2, gt=0.0, le=10.0)
+    graph_rot_sigma_deg: float = _bounded(0.1, gt=0.0, le=10.0)
+    graph_trans_sigma_m: float = _bounded(0.003, gt=0.0, le=1.0)
+    max_interp_gap: int = _bounded(8, ge=1, le=100000)
 
 
 @dataclass(frozen=True)
@@ -193,11 +252,18 @@ class AnnotateParams:
     FoV factor of the virtual crop over the box's longer side (paper: 1, the box as detected;
     the demo's 1.25 keeps the fingertips of a loose box in the crop) — the hand regressor is
     trained on crops of the same factor (``reach train-perception`` reads it too);
-    ``neighbour_weight`` of the ±1 frame estimates in the fusion (0: each frame's own)."""
+    ``neighbour_weight`` of the ±1 frame estimates in the fusion (0: each frame's own);
+    ``batch`` frames per detector batch; the hand keypoint's division of the forearm is chosen
+    among ``ratios`` (0 elbow, 1 wrist) on ``ratio_frames`` frames per take and side."""
 
     score_min: float = _bounded(0.3, ge=0.0, le=1.0)
     box_scale: float = _bounded(1.25, gt=0.1, le=4.0)
     neighbour_weight: float = _bounded(0.5, ge=0.0, le=1.0)
+    batch: int = _bounded(32, ge=1, le=4096)
+    ratios: tuple[float, ...] = _tuple(
+        (0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0), min_len=1, ge=0.0, le=1.0
+    )
+    ratio_frames: int = _bounded(24, ge=1, le=100000)
 
 
 @dataclass(frozen=True)
@@ -269,7 +335,7 @@ class LossParams:
 
 @dataclass(frozen=True)
 class TrainParams:
-    """``reach train --stage 1|2`` (:mod:`reach.train`): ``sequences`` temporal batches of
+    """``reach train --stage 1|2`` (:mod:`reach.training`): ``sequences`` temporal batches of
     ``frames`` frames per step (paper: 8 × 4), AdamW ``lr`` / ``weight_decay`` (paper: 2e-5 /
     1e-4 for both stages; the demo trains 0.25 % of the paper's steps with half its batch on six
     takes, so it uses a larger rate, 3e-4 then 1e-4 in stage 2, stronger weight decay and dropout
@@ -317,9 +383,7 @@ class BaselinesParams:
     no rate for the baselines: its profile fine-tunes them at REACH-Net's 2e-5; the demo's
     3e-4 is REACH-Net's demo stage-1 rate, since in the demo their heads start from scratch."""
 
-    names: tuple[Literal["hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"], ...] = _tuple(
-        ("hamer", "wilor", "arcticnet_sf", "arcticnet_lstm", "body2hands"), min_len=1
-    )
+    names: tuple[Literal[tuple(VARIANTS.BASELINES)], ...] = _tuple(tuple(VARIANTS.BASELINES), min_len=1)  # type: ignore[valid-type]
     steps: int | None = _bounded(None, ge=1, le=10_000_000)
     lr: float = _bounded(3e-4, gt=0.0, le=1.0)
 
@@ -327,7 +391,7 @@ class BaselinesParams:
 @dataclass(frozen=True)
 class EvaluateParams:
     """``reach evaluate``: multiview models see ``n_cameras`` cameras of each test take, those
-    whose views hold the person most often (:func:`reach.evaluate.eval_cameras`; the paper says
+    whose views hold the person most often (:func:`reach.evaluation.eval_cameras`; the paper says
     only that 2 to 4 of the 16 are used); per-clip means over ``clip_s`` windows feed the
     significance tests."""
 
@@ -417,7 +481,7 @@ def _check_bounds(value: Any, bounds: Mapping[str, Any], key: str, src: str, kin
 def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) -> Any:
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
-        return _build(tp, value, key, src)
+        return _build(cast("type[DataclassInstance]", tp), value, key, src)  # an annotation: a class
     if origin is Literal:
         choices = typing.get_args(tp)
         if value not in choices:
@@ -436,7 +500,7 @@ def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) 
         if len(value) < bounds.get("min_len", 0):
             raise ParamsError(f"{src}: {key}: expected at least {bounds['min_len']} item(s), got {len(value)}")
         items = tuple(
-            _coerce(v, inner, {k: b for k, b in bounds.items() if k == "ident"}, f"{key}[{i}]", src)
+            _coerce(v, inner, {k: b for k, b in bounds.items() if k != "min_len"}, f"{key}[{i}]", src)
             for i, v in enumerate(value)
         )
         if len(set(items)) != len(items):
@@ -458,6 +522,8 @@ def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) 
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParamsError(f"{src}: {key}: expected an integer, got {value!r}")
         _check_bounds(value, bounds, key, src, "an integer")
+        if bounds.get("odd") and value % 2 == 0:
+            raise ParamsError(f"{src}: {key}: expected an odd integer, got {value!r}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -477,7 +543,7 @@ def _coerce(value: Any, tp: Any, bounds: Mapping[str, Any], key: str, src: str) 
     raise TypeError(f"unsupported params annotation {tp!r} at {key}")  # programming error
 
 
-def _build(cls: type, raw: Any, prefix: str, src: str) -> Any:
+def _build(cls: type[_D], raw: Any, prefix: str, src: str) -> _D:
     if raw is None:
         raw = {}
     if not isinstance(raw, Mapping):
@@ -511,7 +577,7 @@ _Loader.add_implicit_resolver(
 )
 
 
-def read_yaml(path: Path) -> dict:
+def read_yaml(path: Path) -> dict[str, Any]:
     """Read a plain-YAML mapping, with errors that name the file."""
     path = Path(path)
     if not path.is_file():
@@ -533,7 +599,7 @@ def load_params(path: Path | str = "params.yaml") -> Params:
     return parse_params(read_yaml(path), src=str(path))
 
 
-def _missing_keys(cls: type, raw: Any, prefix: str = "") -> list[str]:
+def _missing_keys(cls: DataclassInstance | type[DataclassInstance], raw: Any, prefix: str = "") -> list[str]:
     """The dotted keys of dataclass ``cls`` that the mapping ``raw`` does not state, recursively
     through nested sections and the entries of mapping sections such as ``ablations``."""
     if not isinstance(raw, Mapping):
@@ -569,7 +635,7 @@ def check_profile(profile: Mapping[str, Any], src: str) -> None:
         raise ParamsError(f"{src}: {section}: a profile states every key of each section it names; missing {shown}")
 
 
-def apply_profile(base: Mapping[str, Any], profile: Mapping[str, Any], src: str = "profile") -> dict:
+def apply_profile(base: Mapping[str, Any], profile: Mapping[str, Any], src: str = "profile") -> dict[str, Any]:
     """``base`` (a params mapping) with each section that ``profile`` names replaced whole.
 
     The profile is checked first (:func:`check_profile`); validate the result with
@@ -600,3 +666,80 @@ def flatten(raw: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             flat[dotted] = value
     return flat
+
+
+# --------------------------------------------------------------------------------------------
+# A stage's view of the params
+# --------------------------------------------------------------------------------------------
+
+
+class UndeclaredParamError(ParamsError):
+    """A stage read a params key that it does not declare (its ``PARAMS``, which is its
+    ``dvc.yaml`` ``params:`` list): dvc would not rerun it when that key changes."""
+
+
+class ScopedParams:
+    """A read-only view of a validated :class:`Params` (or a part of it) that lets a stage read
+    only the dotted keys it declares, e.g. ``("base.seed", "train.s1", "reach_net")``.
+
+    Reading a declared key, or anything below it, gives the real value; reading a key above a
+    declared one (``cfg.train`` when only ``train.s1`` is declared) gives a narrower view;
+    anything else raises :class:`UndeclaredParamError` naming the key and the stage. Mapping
+    sections (``ablations``) are read with ``[name]`` and ``in``."""
+
+    __slots__ = ("_keys", "_path", "_stage", "_value")
+
+    def __init__(self, value: Any, keys: tuple[str, ...], stage: str, path: str = "") -> None:
+        object.__setattr__(self, "_value", value)
+        object.__setattr__(self, "_keys", keys)
+        object.__setattr__(self, "_stage", stage)
+        object.__setattr__(self, "_path", path)
+
+    def _child(self, name: str, value: Any) -> Any:
+        dotted = f"{self._path}.{name}" if self._path else name
+        if any(dotted == k or dotted.startswith(k + ".") for k in self._keys):
+            return value
+        if any(k.startswith(dotted + ".") for k in self._keys):
+            return ScopedParams(value, self._keys, self._stage, dotted)
+        raise UndeclaredParamError(
+            f"stage {self._stage} read params key {dotted!r}, which it does not declare "
+            f"(its PARAMS and dvc.yaml params: {', '.join(self._keys)})"
+        )
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return self._child(name, getattr(self._value, name))
+
+    def __getitem__(self, name: str) -> Any:
+        return self._child(name, self._value[name])
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._value
+
+    def __iter__(self) -> Any:
+        return iter(self._value)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("params are read-only")
+
+    def __repr__(self) -> str:
+        return f"ScopedParams({self._stage}: {self._path or 'params'} limited to {', '.join(self._keys)})"
+
+
+def scoped(cfg: Params, keys: tuple[str, ...], stage: str) -> Any:
+    """``cfg`` as stage ``stage`` may read it: only ``keys`` (see :class:`ScopedParams`). Each key
+    must name a section or a key of the schema (a typo here would hide a dependency)."""
+    for key in keys:
+        node: Any = cfg
+        for part in key.split("."):
+            if isinstance(node, Mapping) and part in node:
+                node = node[part]
+            elif dataclasses.is_dataclass(node) and part in {f.name for f in dataclasses.fields(node)}:
+                node = getattr(node, part)
+            elif isinstance(node, Mapping):
+                have = ", ".join(map(str, node)) or "none"
+                raise ParamsError(f"stage {stage}: params {key.rsplit('.', 1)[0]} has no entry {part!r} (have {have})")
+            else:
+                raise ParamsError(f"stage {stage} declares params key {key!r}, which is not in the params")
+    return ScopedParams(cfg, keys, stage)

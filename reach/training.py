@@ -1,4 +1,4 @@
-"""``reach train --stage 1|2``: REACH-Net training (paper, Sec. "Training" and appendix D), and
+"""REACH-Net training (paper, Sec. "Training" and appendix D), and
 the same loop for its ablations and the baselines (``reach train-baseline``): every model of
 :mod:`reach.models.registry` speaks REACH-Net's output contract and trains on the same losses.
 
@@ -27,7 +27,7 @@ import os
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,9 +37,10 @@ import torch.distributed as dist
 from reach.curves import Curves
 from reach.io.atomic import atomic_path, to_jsonable, write_json_atomic
 from reach.io.errors import CaptureError, CheckpointError
-from reach.models.losses import LossWeights, hand_layers, reach_losses
+from reach.models.losses import hand_layers, reach_losses
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
 from reach.models.registry import build_model, check_input_dims, config_for, load_model, token_dims, with_input_dims
+from reach.params import LossParams
 from reach.perception.checkpoint import save_checkpoint
 from reach.tokens.dataset import TakeTokens, WindowSampler, label_means, load_tokens
 
@@ -48,24 +49,25 @@ MODEL_FILE, STATE_FILE = "model.pt", "state.pt"
 
 @dataclass(frozen=True)
 class TrainSettings:
-    """One training stage (see the module docstring); ``rooms``: train on these rooms only (None:
-    all; the cross-room experiment)."""
+    """One training stage (see the module docstring), made from the params by
+    :func:`stage_settings` (their defaults are the params'); ``rooms``: train on these rooms only
+    (None: all; the cross-room experiment); ``log_every``: steps between log lines."""
 
-    stage: int = 1
-    steps: int = 400
-    sequences: int = 8
-    frames: int = 4
-    cameras: int = 4
-    lr: float = 2e-5
-    weight_decay: float = 1e-4
-    grad_clip: float = 1.0
-    seed: int = 0
-    threads: int = 2
-    val_every: int = 100
-    ckpt_every: int = 100
-    log_every: int = 10
-    weights: LossWeights = field(default_factory=LossWeights)
+    stage: int
+    steps: int
+    sequences: int
+    frames: int
+    cameras: int
+    lr: float
+    weight_decay: float
+    grad_clip: float
+    seed: int
+    threads: int
+    val_every: int
+    ckpt_every: int
+    weights: LossParams
     rooms: tuple[str, ...] | None = None
+    log_every: int = 10
 
     def __post_init__(self) -> None:
         for name in ("steps", "sequences", "frames", "cameras", "val_every", "ckpt_every", "log_every"):
@@ -95,7 +97,6 @@ def stage_settings(p, stage: int, rooms: tuple[str, ...] | None = None) -> Train
     """:class:`TrainSettings` of ``stage`` from the validated params ``p``."""
     t = p.train
     st = t.s1 if stage == 1 else t.s2
-    lw = t.loss
     return TrainSettings(
         stage=stage,
         steps=st.steps,
@@ -109,7 +110,7 @@ def stage_settings(p, stage: int, rooms: tuple[str, ...] | None = None) -> Train
         threads=t.threads,
         val_every=t.val_every,
         ckpt_every=t.ckpt_every,
-        weights=LossWeights(R=lw.R, T=lw.T, beta=lw.beta, theta=lw.theta, J=lw.J, C=lw.C),
+        weights=t.loss,
         rooms=rooms,
     )
 
@@ -150,60 +151,6 @@ def baseline_setup(p, name: str, regressor=None, body=None):
     return cfg, s
 
 
-def train_stage(
-    p,
-    stage: int,
-    tokens_dir: Path,
-    out: Path,
-    curves: Path,
-    *,
-    ablation_name: str | None = None,
-    rooms: tuple[str, ...] | None = None,
-    init: Path | None = None,
-    resume: bool = False,
-    progress: bool = True,
-) -> dict:
-    """One REACH-Net stage as the params say (optionally an ablation, or some rooms only); stage
-    2 starts from ``s1/model.pt`` beside ``out`` unless ``init`` or ``resume`` is given."""
-    cfg, s = ablation(p, ablation_name, model_config(p), stage_settings(p, stage, rooms))
-    if init is None and stage == 2 and not resume:
-        init = out.parent / "s1" / MODEL_FILE
-    return train(tokens_dir, out, curves, cfg, s, init=init, resume=resume, progress=progress)
-
-
-def train_baseline(
-    p,
-    name: str,
-    tokens_dir: Path,
-    perception_dir: Path,
-    out: Path,
-    curves: Path,
-    *,
-    resume: bool = False,
-    progress: bool = True,
-) -> dict:
-    """Train the baseline ``name`` from the pretrained perception stand-in it starts from."""
-    from reach.perception.backends import load_backend
-
-    regressor = body = None
-    if name in ("hamer", "wilor"):
-        regressor = load_backend("hand_regressor", p.perception.hand_regressor, perception_dir)
-    elif name.startswith("arcticnet"):
-        body = load_backend("body", p.perception.body, perception_dir).body
-    cfg, s = baseline_setup(p, name, regressor, body)
-    return train(
-        tokens_dir,
-        out,
-        curves,
-        cfg,
-        s,
-        resume=resume,
-        progress=progress,
-        model_name=name,
-        pretrained=lambda m: m.load_pretrained(regressor=regressor, body=body),
-    )
-
-
 def _dist() -> tuple[int, int]:
     """``(rank, world)``, initialising the process group under torchrun."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -237,8 +184,8 @@ def val_windows(takes: list[TakeTokens], s: TrainSettings, n_batches: int = 4) -
 def val_scores(model: ReachNet, takes: list[TakeTokens], windows: list, layers, s: TrainSettings) -> dict[str, float]:
     """Validation loss on fixed windows and PA-MPJPE / joint angles on whole takes (vs labels)."""
     from reach import metrics as M
-    from reach.evaluate import eval_cameras, predict_reach_net
     from reach.models.losses import local_joints
+    from reach.prediction import eval_cameras, predict_reach_net
 
     model.eval()
     out = {}
@@ -432,3 +379,16 @@ def train(
     if world > 1:
         dist.barrier()
     return summary
+
+
+def train_two_stages(
+    p, tokens_dir: Path, root: Path, curves: Path, *, ablation_name: str | None, rooms: tuple[str, ...] | None
+) -> Path:
+    """REACH-Net (or the ablation ``ablation_name``) through stage 1, then stage 2 from it, into
+    ``root/s1``, ``root/s2`` with curves ``<curves>_s1``, ``<curves>_s2``; returns stage 2's
+    ``model.pt``."""
+    for stage in (1, 2):
+        cfg, s = ablation(p, ablation_name, model_config(p), stage_settings(p, stage, rooms))
+        init = root / "s1" / MODEL_FILE if stage == 2 else None
+        train(tokens_dir, root / f"s{stage}", curves.with_name(f"{curves.name}_s{stage}"), cfg, s, init=init)
+    return root / "s2" / MODEL_FILE

@@ -6,16 +6,16 @@ import numpy as np
 import pytest
 import torch
 
-from reach.annotate.sync import run_sync
 from reach.io.capture import load_capture
 from reach.io.shards import read_arrays
-from reach.params import parse_params
+from reach.params import SplitParams, SyncParams, TokensParams, parse_params
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import box_from_keypoints
+from reach.stages.sync import sync_takes
+from reach.stages.tokens import tokenise_takes
 from reach.synth.truth import interp_at
 from reach.synth.twin import synthesize
-from reach.tokens.build import TokenOptions, run_tokens
 
 TINY_TWIN = {
     "n_subjects": 3,
@@ -46,7 +46,7 @@ def tokenised(tiny_twin, tmp_path_factory):
     root, _ = tiny_twin
     tmp = tmp_path_factory.mktemp("tokens")
     caps = sorted((root / "captures").iterdir())
-    run_sync(caps, tmp / "sync", workers=1)
+    sync_takes(caps, tmp / "sync", SyncParams(workers=1))
     torch.manual_seed(0)
     body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
     reg = hr.HandRegressor(
@@ -54,18 +54,17 @@ def tokenised(tiny_twin, tmp_path_factory):
     ).eval()
     body2d = _oracle_body2d(root, caps, body.cfg)
     out = tmp / "tokens"
-    manifest = run_tokens(
+    manifest = tokenise_takes(
         caps,
         tmp / "sync",
-        None,
+        body2d,
         root / "truth",
         out,
         body,
         reg,
-        TokenOptions(labels="truth"),
-        n_val=1,
-        n_test=1,
-        body2d=body2d,
+        TokensParams(labels="truth"),
+        SplitParams(n_val=1, n_test=1, method="last"),
+        seed=0,
     )
     return root, tmp, out, manifest, body2d
 

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.io.shards import ShardWriter
 from reach.synth.rooms import look_at
 

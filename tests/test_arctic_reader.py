@@ -11,7 +11,8 @@ import pytest
 import torch
 
 from reach.arctic import reader as A
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.io.errors import CaptureError
 from reach.synth import arctic as S
 

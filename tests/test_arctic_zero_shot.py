@@ -18,9 +18,9 @@ from typer.testing import CliRunner
 
 from reach.arctic import reader as A
 from reach.arctic import zero_shot as R
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.cli import app
-from reach.evaluate import mean_pose_model, predict_reach_net
 from reach.geometry.rotations import matrix_to_axis_angle
 from reach.io.errors import CheckpointError
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
@@ -29,9 +29,10 @@ from reach.perception import detector as det
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import CHECKPOINTS, load_backend
 from reach.perception.checkpoint import save_checkpoint
+from reach.prediction import mean_pose_model, predict_reach_net
 from reach.synth.arctic import write_arctic_twin
 from reach.tokens.dataset import load_tokens
-from reach.train import MODEL_FILE, load_reach_net
+from reach.training import MODEL_FILE, load_reach_net
 
 VIEWS = (1, 5)
 KEYS = {

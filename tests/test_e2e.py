@@ -102,7 +102,7 @@ def test_annotation_stages_outputs(micro_repo):
 def test_reach_net_stages_outputs(micro_repo):
     """tokens → train s1 → train s2 → evaluate (REACH-Net s1/s2 and the mean pose): the token
     shards per split, both checkpoints, curves, and metrics files with one set of flat keys."""
-    from reach.train import load_reach_net
+    from reach.training import load_reach_net
 
     pipe = micro_repo / "pipeline"
     manifest = json.loads((pipe / "tokens" / "manifest.json").read_text())

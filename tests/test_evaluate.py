@@ -8,15 +8,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reach import evaluate as E
+from reach import evaluation as E
+from reach import prediction as P
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.io.shards import ShardWriter
 from reach.tokens.dataset import load_tokens
 
 
-def _truth_predictions(take) -> E.Predictions:
+def _truth_predictions(take) -> P.Predictions:
     lab = take.labels
-    return E.Predictions(
+    return P.Predictions(
         hand_pose=lab["label_hand_pose"].double().numpy(),
         betas=lab["label_betas"].double().numpy(),
         O_world=axis_angle_to_matrix(lab["label_global_orient"].double()).numpy(),
@@ -59,7 +60,7 @@ def test_a_wrong_pose_is_scored_against_the_truth(tokenised):
 def test_mean_pose_predictor(tokenised):
     root, tmp, out, _, _ = tokenised
     train = load_tokens(out, ("train",))
-    mean = E.mean_pose_model(train)
+    mean = P.mean_pose_model(train)
     lab = train[0].labels
     assert np.allclose(mean["hand_pose"][1], lab["label_hand_pose"][:, 1].double().mean(0).numpy(), atol=1e-6)
     R = mean["O_world"]
@@ -70,8 +71,8 @@ def test_mean_pose_predictor(tokenised):
     hands = np.random.default_rng(0).normal(size=(take.n_frames, 2, 3))
     with ShardWriter(ann) as w:
         w.write({"ref_frame": take.ref_frame, "left_hand_keypoint": hands[:, 0], "right_hand_keypoint": hands[:, 1]})
-    pred = E.predict_mean_pose(mean, take, tmp / "ann_for_mean_pose", n_cameras=2)
-    assert pred.cameras == E.eval_cameras(take, 2).tolist()
+    pred = P.predict_mean_pose(mean, take, tmp / "ann_for_mean_pose", n_cameras=2)
+    assert pred.cameras == P.eval_cameras(take, 2).tolist()
     assert np.allclose(pred.wrist, hands)
 
 

@@ -4,20 +4,22 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
 
-from reach.infer import InferOptions, infer_take
+from reach.inference import InferOptions, infer_take
 from reach.io.capture import CaptureError, load_capture
 from reach.io.shards import read_arrays
 from reach.io.video import probe_video
 from reach.models.reach_net import ReachNetConfig
+from reach.params import Params, SyncParams
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
-from reach.train import MODEL_FILE, TrainSettings, load_reach_net, train
+from reach.training import MODEL_FILE, load_reach_net, stage_settings, train
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +33,7 @@ def trained(tokenised, tmp_path_factory):
         out,
         out / "curves",
         cfg,
-        TrainSettings(steps=3, sequences=2, frames=2, cameras=2, threads=1),
+        replace(stage_settings(Params(), 1), steps=3, sequences=2, frames=2, cameras=2, threads=1),
         progress=False,
     )
     torch.manual_seed(0)  # the backbones the tokens were made with (same seed, same architecture)
@@ -54,7 +56,15 @@ def test_infer_on_an_unseen_take(tokenised, trained, tmp_path, n_cameras):
     local = tmp_path / "captures" / take.name  # the capture alone: no truth, no annotations beside it
     shutil.copytree(take, local)
     cams = load_capture(local).room_camera_ids[:n_cameras]
-    s = infer_take(local, net, body, reg, tmp_path / "out", InferOptions(cameras=tuple(cams)), body2d=body2d)
+    s = infer_take(
+        local,
+        net,
+        body,
+        reg,
+        tmp_path / "out",
+        InferOptions(conf_min=0.3, sync=SyncParams(), cameras=tuple(cams)),
+        body2d=body2d,
+    )
     d = tmp_path / "out" / take.name
     assert s["cameras"] == sorted(cams) and json.loads((d / "summary.json").read_text())["frames"] == s["frames"]
     rows = read_arrays(d / "hands")
@@ -79,7 +89,15 @@ def test_infer_rejects_an_unknown_camera(tokenised, trained, tmp_path):
     net, body, reg, body2d, _ = trained
     take = sorted((root / "captures").iterdir())[0]
     with pytest.raises(CaptureError, match="cam_nope"):
-        infer_take(take, net, body, reg, tmp_path / "out", InferOptions(cameras=("cam_nope",)), body2d=body2d)
+        infer_take(
+            take,
+            net,
+            body,
+            reg,
+            tmp_path / "out",
+            InferOptions(conf_min=0.3, sync=SyncParams(), cameras=("cam_nope",)),
+            body2d=body2d,
+        )
     assert not (tmp_path / "out" / take.name).exists()
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+from dataclasses import replace
 
 import pytest
 import torch
@@ -13,17 +14,17 @@ from fake_tokens import write_tokens
 
 from reach.io.errors import CheckpointError
 from reach.models.reach_net import ReachNetConfig
-from reach.train import MODEL_FILE, TrainSettings, load_reach_net, train
+from reach.params import Params
+from reach.training import MODEL_FILE, load_reach_net, stage_settings, train
 
 CFG = ReachNetConfig(pose_dim=16, pose_layers=1, pose_heads=2, dim=32, layers=1, heads=4)
 TAKES = {"a": ("train", "room_a"), "b": ("train", "room_b"), "c": ("train", "room_a"), "v": ("val", "room_a")}
 
 
 def _settings(**kw):
-    base = dict(
-        stage=1, steps=6, sequences=4, frames=3, cameras=3, lr=3e-3, threads=1, val_every=3, ckpt_every=3, log_every=1
-    )
-    return TrainSettings(**{**base, **kw})
+    """Stage 1's settings at the default params, shrunk for the tests."""
+    base = dict(steps=6, sequences=4, frames=3, cameras=3, lr=3e-3, threads=1, val_every=3, ckpt_every=3, log_every=1)
+    return replace(stage_settings(Params(), kw.pop("stage", 1)), **{**base, **kw})
 
 
 @pytest.fixture(scope="module")
@@ -145,7 +146,7 @@ def test_cli_errors_name_the_file(tokens, tmp_path):
 
 def test_ablations_and_baselines_are_set_up_from_params():
     from reach.params import Params
-    from reach.train import ablation, baseline_setup, model_config, stage_settings
+    from reach.training import ablation, baseline_setup, model_config, stage_settings
 
     p = Params()
     cfg, s = ablation(p, "no_body", model_config(p), stage_settings(p, 1))
@@ -167,9 +168,12 @@ def test_cli_rejects_unknown_variants(tmp_path):
     from reach.cli import app
 
     runner = CliRunner()
-    res = runner.invoke(app, ["train", "--ablation", "no_such", "--tokens", str(tmp_path)])
-    assert res.exit_code == 2 and "no_such" in res.output
-    res = runner.invoke(app, ["train-baseline", "no_such", "--tokens", str(tmp_path)])
-    assert res.exit_code == 2 and "no_such" in res.output
-    res = runner.invoke(app, ["experiment", "no_such", "--tokens", str(tmp_path)])
-    assert res.exit_code == 2 and "not an ablation" in res.output
+    for args, says in (
+        (["train", "--ablation", "no_such"], "ablations has no entry 'no_such'"),
+        (["train-baseline", "no_such"], "not a baseline"),
+        (["baseline", "no_such"], "not a baseline"),
+        (["ablation", "no_such"], "ablations has no entry 'no_such'"),
+    ):
+        res = runner.invoke(app, [*args, "--tokens", str(tmp_path)])
+        assert res.exit_code == 1 and says in res.output, (args, res.output)
+        assert "Traceback" not in res.output

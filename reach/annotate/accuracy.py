@@ -1,4 +1,4 @@
-"""``reach annotation-accuracy``: how good the automatic annotation is, against the twin's truth
+"""How good the automatic annotation is, against the twin's truth
 (paper, "Accuracy of Hand Pose Annotation"). The only annotation stage that reads
 ``pipeline/truth``.
 
@@ -29,22 +29,49 @@ Reported (flat keys, mm / degrees / ms):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from reach import metrics as M
 from reach.annotate.chest_pose import trajectory_errors
-from reach.annotate.hand_keypoint import WRIST
-from reach.annotate.sync import read_time_model, sync_errors_ms
+from reach.artifacts.annotations import read_hand_labels
+from reach.artifacts.chest_pose import read_chest_poses
+from reach.artifacts.sync import frame_times_ref, read_time_model
+from reach.artifacts.triangulation import read_joints
+from reach.artifacts.truth import read_truth_clocks, read_truth_frames, read_truth_hands
+from reach.body.coco import WRIST
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.geometry.triangulate import triangulate_rays_dlt
 from reach.io.atomic import atomic_file, write_json_atomic
-from reach.io.capture import load_capture, read_json
-from reach.io.shards import read_arrays
+from reach.io.capture import load_capture
 from reach.synth.truth import interp_at, reference_to_true_time
 
 SIDES = ("left", "right")
+
+
+def sync_errors_ms(time_model: Mapping, clocks_truth: Mapping) -> dict[str, float]:
+    """Per camera, RMS (ms) over all its frames of predicted minus true reference-clock time.
+
+    The truth (``truth/<take>/clocks.json``) gives each camera's true clock
+    ``t = a · k / fps + b``; true times map onto the reference camera's clock by
+    ``t_ref = (t - b_ref) / a_ref``. Failed cameras get NaN. Only for evaluation.
+    """
+    truth = clocks_truth["cameras"]
+    ref = truth[time_model["reference"]]
+    a_ref, b_ref = 1.0 + ref["drift_ppm"] * 1e-6, ref["start_s"]
+    out = {}
+    for cam, entry in time_model["cameras"].items():
+        if entry["status"] != "ok":
+            out[cam] = float("nan")
+            continue
+        c = truth[cam]
+        k = np.arange(c["n_frames"])
+        t_true = (c["start_s"] + k * (1.0 + c["drift_ppm"] * 1e-6) / c["fps"] - b_ref) / a_ref
+        err = frame_times_ref(time_model, cam, k) - t_true
+        out[cam] = float(1e3 * np.sqrt(np.mean(err**2)))
+    return out
 
 
 def angular_velocity_deg(pose: np.ndarray) -> np.ndarray:
@@ -72,7 +99,7 @@ def _take_rows(
     cap = load_capture(cap_dir)
     take = cap.take.take_id
     model = read_time_model(sync, take)
-    clocks = read_json(truth / take / "clocks.json")
+    clocks = read_truth_clocks(truth, take)
     out: dict = {
         "sync_ms": [v for v in sync_errors_ms(model, clocks).values() if np.isfinite(v)],
         "subject": cap.subject.subject_id,
@@ -80,8 +107,8 @@ def _take_rows(
         "reference": {},
     }
     # chest trajectories
-    tf = read_arrays(truth / take / "frames")
-    poses = read_arrays(chest / take / "poses")
+    tf = read_truth_frames(truth, take)
+    poses = read_chest_poses(chest, take)
     out["ate_mm"], out["rot_deg"] = [], []
     for side in SIDES:
         sel_t = tf["camera"] == f"chest_{side}"
@@ -96,9 +123,9 @@ def _take_rows(
             out["ate_mm"].append(e["ate_mm"])
             out["rot_deg"].append(e["rot_deg_median"])
     # triangulation and annotation at the reference times
-    hands = read_arrays(truth / take / "hands")
-    J = read_arrays(tri / take / "joints")
-    A = read_arrays(ann / take / "hands")
+    hands = read_truth_hands(truth, take)
+    J = read_joints(tri, take)
+    A = read_hand_labels(ann, take)
     t_true = reference_to_true_time(clocks, model["reference"], J["time_ref"])
     body = interp_at(hands["time"], hands["body_joints"], t_true)
     for m in ("consensus", "paper"):
@@ -204,7 +231,8 @@ def _mean_pose_errors(p: dict, mean_pose: dict[str, np.ndarray]) -> tuple[list[f
     rotation, translation and scale, so only θ and β matter)."""
     import torch
 
-    from reach.body.hand import HandLayer, build_reach_hand
+    from reach.body.hand import HandLayer
+    from reach.body.hand_mesh import build_reach_hand
 
     pa, angle = [], []
     for s, ref in p["reference"].items():
@@ -374,8 +402,8 @@ def trajectory_figure(capture_dir: Path, truth: Path, chest: Path, path: Path) -
     import matplotlib.pyplot as plt
 
     take = load_capture(capture_dir).take.take_id
-    tf = read_arrays(truth / take / "frames")
-    poses = read_arrays(chest / take / "poses")
+    tf = read_truth_frames(truth, take)
+    poses = read_chest_poses(chest, take)
     centre = lambda T: -np.einsum("nji,nj->ni", T[:, :3, :3], T[:, :3, 3])  # noqa: E731
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     colours = {"sfm": "tab:blue", "pnp": "tab:orange", "interp": "tab:purple", "none": "tab:gray"}

@@ -1,4 +1,4 @@
-"""``reach annotate-hands``: MANO hands in world coordinates for every reference frame — the
+"""MANO hands in world coordinates for every reference frame — the
 label set REACH-Net trains on (paper, "Automatic Data Annotation").
 
 Per chest camera frame: the ``hand_detector`` backend boxes each hand on the raw fisheye image;
@@ -18,45 +18,29 @@ ratio whose annotated meshes, over every take, best cover the room views' hand s
 (``pipeline/body2d``; :mod:`reach.annotate.hand_keypoint`). So every take is fused first, the
 ratio chosen from all of them, and then the hands are placed.
 
-Output ``<out>/<take>/hands/``, one row per reference frame::
-
-    ref_frame int64, time_ref float64
-    {side}_valid bool, {side}_reason str (ok | no_hand_keypoint | not_detected | no_chest_pose)
-    {side}_global_orient (3,) axis-angle world; {side}_hand_pose (45,) flat-hand-mean axis-angle
-    {side}_betas (10,); {side}_transl (3,) wrist (m, world); {side}_joints (21, 3) (m, world)
-    {side}_hand_keypoint (3,) (m, world; NaN where the elbow or wrist was not triangulated)
-    {side}_views int64 (chest estimates fused); {side}_score float64 (their mean detector score)
-
-(metadata: ``flat_hand_mean: true``, ``joint_order: canonical21``), and ``<out>/hand_ratio.json``:
-the chosen ratio, every candidate's mean IoU, and the same per take and hand.
+The labels' columns are those of :mod:`reach.artifacts.annotations`.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from reach.annotate.hand_keypoint import (
-    ELBOW,
-    WRIST,
-    HandKeypointOptions,
-    choose_ratio,
-    room_silhouettes,
-    silhouette_ious,
-)
-from reach.annotate.sync import frame_times_ref, read_time_model
+from reach.annotate.hand_keypoint import room_silhouettes, silhouette_ious
 from reach.artifacts.body2d import rows_by_camera
-from reach.artifacts.sync import camera_frames
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.artifacts.chest_pose import read_chest_poses
+from reach.artifacts.sync import camera_frames, frame_times_ref, read_frame_table, read_time_model
+from reach.artifacts.triangulation import read_joints
+from reach.body.coco import ELBOW, WRIST
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.geometry.rotations import axis_angle_to_matrix, chordal_l2_mean, matrix_to_axis_angle
-from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import load_capture
-from reach.io.shards import ShardWriter, read_arrays
 from reach.io.video import iter_frames
+from reach.params import AnnotateParams
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.crops import chest_hand_view, crop_to_camera_rotation, make_crops
@@ -64,23 +48,8 @@ from reach.perception.crops import chest_hand_view, crop_to_camera_rotation, mak
 SIDES = ("left", "right")
 
 
-@dataclass(frozen=True)
-class AnnotateOptions:
-    """``score_min``: detector score for a hand to count as seen; ``box_scale``: FoV factor of
-    the crop over the box's longer side (the paper: 1); ``neighbour_weight``: weight of the
-    estimates one frame before/after the nearest one; ``batch``: frames per detector batch;
-    ``hand_keypoint``: the ratio search. The defaults are ``params.yaml``'s
-    (:class:`reach.params.AnnotateParams`)."""
-
-    score_min: float = 0.3
-    box_scale: float = 1.25
-    neighbour_weight: float = 0.5
-    batch: int = 32
-    hand_keypoint: HandKeypointOptions = HandKeypointOptions()
-
-
 def chest_estimates(
-    cap, side_cam: str, poses: dict, detector, regressor: hr.HandRegressor, opts: AnnotateOptions
+    cap, side_cam: str, poses: dict, detector, regressor: hr.HandRegressor, opts: AnnotateParams
 ) -> dict[str, np.ndarray]:
     """Per frame of one chest camera (``"left"``/``"right"``) and hand: the world orientation,
     pose, betas and detector score. Returns arrays over frames ``(F, 2, ...)`` (hand axis in
@@ -174,7 +143,7 @@ def fuse_take(
     body2d: dict,
     detector,
     regressor,
-    opts: AnnotateOptions,
+    opts: AnnotateParams,
 ) -> FusedTake:
     """Fuse one take's chest-view estimates per reference frame and hand, and score the candidate
     hand-keypoint ratios on its room views. ``body2d``: the body2d columns (``take``, ``camera``,
@@ -182,8 +151,8 @@ def fuse_take(
     cap = load_capture(capture_dir)
     take = cap.take.take_id
     model = read_time_model(sync_dir, take)
-    tri = read_arrays(tri_dir / take / "joints")
-    chest = read_arrays(chest_dir / take / "poses")
+    tri = read_joints(tri_dir, take)
+    chest = read_chest_poses(chest_dir, take)
     t_ref = tri["time_ref"]
     period = 1.0 / float(model["fps"])
     est = {}
@@ -206,7 +175,7 @@ def fuse_take(
         for s in SIDES
     }
     # the room views' hand silhouettes, for the hand keypoint's ratio
-    table = read_arrays(sync_dir / take / "frames")
+    table = read_frame_table(sync_dir, take)
     room = {c: cap.room_camera(c) for c in cap.room_camera_ids if model["cameras"].get(c, {}).get("status") == "ok"}
     room_frames = {c: camera_frames(table, c, tri["ref_frame"]) for c in room}
     by_cam = rows_by_camera(body2d, take)
@@ -248,20 +217,14 @@ def fuse_take(
         mesh = out.vertices.numpy()
         usable = np.flatnonzero(valid)
         pick = (
-            np.unique(
-                usable[
-                    np.linspace(0, len(usable) - 1, min(len(usable), opts.hand_keypoint.ratio_frames))
-                    .round()
-                    .astype(int)
-                ]
-            )
+            np.unique(usable[np.linspace(0, len(usable) - 1, min(len(usable), opts.ratio_frames)).round().astype(int)])
             if len(usable)
             else usable
         )
         silhouettes = [
             room_silhouettes(side, room, {c: int(f[k]) for c, f in room_frames.items()}, by_cam, crop_hw) for k in pick
         ]
-        fused.ious[side] = silhouette_ious(elbow[pick], wrist[pick], mesh[pick], silhouettes, opts.hand_keypoint.ratios)
+        fused.ious[side] = silhouette_ious(elbow[pick], wrist[pick], mesh[pick], silhouettes, opts.ratios)
         fused.joints[side], fused.elbow[side], fused.wrist[side] = out.joints.numpy(), elbow, wrist
         fused.cols.update(
             {
@@ -293,49 +256,3 @@ def place_hands(fused: FusedTake, ratio: float) -> dict[str, np.ndarray]:
             }
         )
     return cols
-
-
-def run_annotate_hands(
-    captures: list[Path],
-    sync_dir: Path,
-    chest_dir: Path,
-    tri_dir: Path,
-    body2d_dir: Path,
-    out: Path,
-    detector,
-    regressor,
-    opts: AnnotateOptions,
-) -> list[dict]:
-    """Annotate every take into ``out`` (rewritten atomically); one summary per take."""
-    from tqdm.auto import tqdm
-
-    if not captures:
-        raise FileNotFoundError("annotate-hands: no takes given")
-    body2d = read_arrays(body2d_dir, columns=["take", "camera", "frame", "region", "seg"])
-    fused, seconds = [], []
-    for cap_dir in tqdm(captures, desc="annotate-hands", unit="take"):
-        t0 = time.perf_counter()
-        fused.append(fuse_take(cap_dir, sync_dir, chest_dir, tri_dir, body2d, detector, regressor, opts))
-        seconds.append(time.perf_counter() - t0)
-    ratios = opts.hand_keypoint.ratios
-    chosen = choose_ratio(np.concatenate([f.ious[s] for f in fused for s in SIDES], axis=1), ratios)
-    chosen["takes"] = {f.take_id: {s: choose_ratio(f.ious[s], ratios) for s in SIDES} for f in fused}
-    summaries = []
-    with atomic_dir(out) as tmp:
-        for f, sec in zip(fused, seconds):
-            cols = place_hands(f, chosen["ratio"])
-            with ShardWriter(
-                tmp / f.take_id / "hands",
-                metadata={"flat_hand_mean": True, "joint_order": "canonical21", "frame": "world"},
-            ) as w:
-                w.write(cols)
-            summaries.append(
-                {
-                    "take_id": f.take_id,
-                    "seconds": sec,
-                    "ratio": chosen["ratio"],
-                    **{f"{s}_coverage": float(np.mean(cols[f"{s}_valid"])) for s in SIDES},
-                }
-            )
-        write_json_atomic(tmp / "hand_ratio.json", chosen)
-    return summaries

@@ -1,29 +1,15 @@
-"""``reach body2d``: 2D body keypoints, person boxes and hand silhouettes in every room view.
-
-Runs the ``body`` perception backend over every ``frame_stride``-th frame of every room video of
-every take and writes one shard directory (``pipeline/body2d/``), one row per (take, camera,
-frame)::
-
-    take, camera (str); frame (int64)
-    keypoints (17, 3) float32       COCO-17 (x px, y px, confidence in [0, 1]); NaN x/y: no person
-    person_box (4,) float64         xyxy px (NaN: no person); person_score float32
-    region (4,) float64             the crop the segmentation covers, xyxy image px
-    seg (h, w) uint8                classes 0 background, 1 body, 2 left hand, 3 right hand over
-                                    `region` (h, w = crop / 2; see reach.perception.body_model)
-    left_hand_box, right_hand_box (4,) float64   the hand class's extent, image px (NaN: none)
-    left_hand_px, right_hand_px float32          its area (image px²)
-"""
+"""2D body keypoints, person boxes and hand silhouettes in the room views of a take: the ``body``
+perception backend over every ``frame_stride``-th frame of every room video, as the rows of
+:mod:`reach.artifacts.body2d`."""
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from reach.io.capture import load_capture
-from reach.io.shards import ShardWriter
 from reach.io.video import iter_frames
 from reach.perception import body_model as bm
 from reach.perception.background import room_backgrounds
@@ -102,25 +88,3 @@ def body2d_take(
         if frames:
             flush(cam, idx, frames)
     return {k: np.asarray(v) if not isinstance(v[0], np.ndarray) else np.stack(v) for k, v in cols.items()}
-
-
-def run_body2d(captures: list[Path], backend, out: Path, *, frame_stride: int) -> dict:
-    """Write the body2d shard directory for ``captures``; returns a summary (frames, seconds,
-    share of frames with a person found)."""
-    from tqdm.auto import tqdm
-
-    if not captures:
-        raise FileNotFoundError("body2d: no takes given")
-    t0, n, found = time.perf_counter(), 0, 0
-    # one background per physical camera, from every take it recorded (reach.perception.background)
-    backgrounds = room_backgrounds(captures) if getattr(backend, "needs_background", False) else None
-    with ShardWriter(
-        out, metadata={"frame_stride": frame_stride, "keypoints": "COCO-17", "seg_classes": list(bm.SEG_CLASSES)}
-    ) as writer:
-        for take in tqdm(captures, desc="body2d", unit="take"):
-            rows = body2d_take(take, backend, frame_stride, backgrounds=backgrounds)
-            writer.write(rows)
-            n += len(rows["frame"])
-            found += int(np.isfinite(rows["person_box"]).all(1).sum())
-        writer.metadata.update({"frames": n, "person_found": found})
-    return {"frames": n, "person_found_share": found / max(n, 1), "seconds": time.perf_counter() - t0}

@@ -41,7 +41,7 @@ times and dropped frames), so frame ``k`` of the left video is not frame ``k`` o
 and the rig ``right_from_left`` only applies on a synchronised time base.
 
 Outputs of :func:`run_chest_pose` per take: ``<out>/<take_id>/poses/`` (shards, one row per
-frame of both chest videos; columns in :data:`POSE_COLUMNS`) and ``<out>/<take_id>/summary.json``.
+frame of both chest videos; columns in :data:`reach.artifacts.chest_pose.POSE_COLUMNS`) and ``<out>/<take_id>/summary.json``.
 Units: metres, radians, seconds inside; degrees/pixels/millimetres in the summary.
 """
 
@@ -65,16 +65,14 @@ from scipy.spatial.transform import Rotation, Slerp
 from reach.annotate.markers import MarkerPose, MarkerReads, estimate_marker_pose, make_detector
 from reach.geometry.align import ate_rmse, umeyama
 from reach.geometry.rotations import chordal_l2_mean, geodesic_angle
-from reach.io.atomic import atomic_dir, write_json_atomic
-from reach.io.capture import CHEST_SIDES, ChestCameraCalib, MarkerBoard, load_capture
+from reach.io.capture import ChestCameraCalib, MarkerBoard
 from reach.io.errors import CaptureError
-from reach.io.shards import ShardWriter
 from reach.io.video import iter_frames
+from reach.params import ChestPoseParams
 
 __all__ = [
     "SOURCES",
-    "POSE_COLUMNS",
-    "ChestPoseOptions",
+    "ChestPoseParams",
     "ModelAlignment",
     "ChestTrajectory",
     "read_gray_frames",
@@ -86,85 +84,11 @@ __all__ = [
     "pose_at",
     "trajectory_errors",
     "estimate_chest_trajectory",
-    "run_chest_pose",
 ]
 
 log = logging.getLogger(__name__)
 
 SOURCES = ("sfm", "interp", "pnp", "none")
-POSE_COLUMNS = {
-    "camera": ("str", ()),  # "left" / "right"
-    "frame": ("int64", ()),  # index in the chest video
-    "time": ("float64", ()),  # seconds: frame_times if given, else frame / chest_fps
-    "cam_from_world": ("float64", (4, 4)),  # metres; NaN where source == "none"
-    "source": ("str", ()),  # one of SOURCES
-    "sfm_model": ("int64", ()),  # index into summary sfm.models (-1: not from SfM)
-    "n_markers": ("int64", ()),  # markers read in this frame
-    "reproj_err_px": ("float64", ()),  # RMS corner error of the final pose vs this frame's reads (NaN: none)
-    "marker_err_deg": ("float64", ()),  # the same as an angle between rays
-}
-
-
-@dataclass(frozen=True)
-class ChestPoseOptions:
-    """Tunables of the chest-pose stage (all plain values; see the module docstring).
-
-    Markers: ``upsample`` view pixels per raw pixel in the virtual re-read views; ``max_marker_err_deg``
-    marker outlier threshold (RMS corner angle) in PnP and alignment; ``min_pnp_markers`` markers
-    needed for a ``pnp`` frame and for a frame to seed the alignment.
-    SfM: ``keyframe_stride``; ``max_features`` SIFT features per keyframe; ``overlap`` sequential
-    matching neighbours; ``init_min_tri_angle_deg`` of the initial pair; ``lens_margin_deg``
-    features closer than this to the lens' edge are masked out; ``seed`` for RANSAC/mapping;
-    ``densify_missing``: when keyframes stay unregistered, map again with every frame within one
-    stride of them (kept if it registers more keyframes).
-    Alignment: ``min_align_frames`` frames with a marker pose needed to align a model;
-    ``max_model_disagreement_m`` a model whose aligned centres differ from the marker PnP
-    centres by more than this (median) is rejected.
-    Pose graph (``pose_graph``): after the rigid alignment, every keyframe pose is refined against
-    the marker corner rays (``ray_sigma_deg``) while consecutive keyframes keep the SfM relative
-    motion (``graph_rot_sigma_deg``, ``graph_trans_sigma_m`` per keyframe step); False keeps the
-    paper's rigid alignment.
-    Fusion: ``max_interp_gap`` largest gap (frames) bridged by interpolation.
-    """
-
-    upsample: float = 4.0
-    max_marker_err_deg: float = 1.0
-    min_pnp_markers: int = 2
-    keyframe_stride: int = 3
-    max_features: int = 1024
-    overlap: int = 5
-    init_min_tri_angle_deg: float = 8.0
-    lens_margin_deg: float = 2.0
-    seed: int = 0
-    densify_missing: bool = True
-    min_align_frames: int = 5
-    max_model_disagreement_m: float = 0.15
-    pose_graph: bool = True
-    ray_sigma_deg: float = 0.2
-    graph_rot_sigma_deg: float = 0.1
-    graph_trans_sigma_m: float = 0.003
-    max_interp_gap: int = 8
-
-    def __post_init__(self) -> None:
-        checks = {
-            "upsample": 1.0 <= self.upsample <= 16.0,
-            "max_marker_err_deg": 0.0 < self.max_marker_err_deg <= 20.0,
-            "min_pnp_markers": 1 <= self.min_pnp_markers <= 50,
-            "keyframe_stride": 1 <= self.keyframe_stride <= 100,
-            "max_features": 64 <= self.max_features <= 65536,
-            "overlap": 1 <= self.overlap <= 100,
-            "init_min_tri_angle_deg": 0.1 <= self.init_min_tri_angle_deg <= 60.0,
-            "lens_margin_deg": 0.0 <= self.lens_margin_deg <= 45.0,
-            "min_align_frames": self.min_align_frames >= 2,
-            "max_model_disagreement_m": self.max_model_disagreement_m > 0.0,
-            "ray_sigma_deg": 0.0 < self.ray_sigma_deg <= 10.0,
-            "graph_rot_sigma_deg": 0.0 < self.graph_rot_sigma_deg <= 10.0,
-            "graph_trans_sigma_m": 0.0 < self.graph_trans_sigma_m <= 1.0,
-            "max_interp_gap": self.max_interp_gap >= 1,
-        }
-        bad = [k for k, ok in checks.items() if not ok]
-        if bad:
-            raise ValueError(f"chest_pose option '{bad[0]}' out of range: {getattr(self, bad[0])!r}")
 
 
 @dataclass(frozen=True)
@@ -364,7 +288,7 @@ def _quiet_colmap():
 
 
 def sfm_trajectories(
-    frames: np.ndarray, keyframes: np.ndarray, calib: ChestCameraCalib, opts: ChestPoseOptions
+    frames: np.ndarray, keyframes: np.ndarray, calib: ChestCameraCalib, opts: ChestPoseParams
 ) -> list[dict[int, np.ndarray]]:
     """pycolmap incremental SfM on ``frames[keyframes]`` (CPU, one thread).
 
@@ -487,7 +411,7 @@ def align_model(
     reads: Sequence[MarkerReads],
     marker_poses: Sequence[MarkerPose | None],
     corners: Mapping[int, np.ndarray],
-    opts: ChestPoseOptions,
+    opts: ChestPoseParams,
 ) -> ModelAlignment | None:
     """Similarity taking one SfM model to the world (module docstring, step 3).
 
@@ -575,7 +499,7 @@ def refine_pose_graph(
     al: ModelAlignment,
     reads: Sequence[MarkerReads],
     corners: Mapping[int, np.ndarray],
-    opts: ChestPoseOptions,
+    opts: ChestPoseParams,
 ) -> tuple[dict[int, np.ndarray], dict]:
     """Refine the aligned keyframe poses of one model against the marker rays (a pose graph).
 
@@ -736,7 +660,7 @@ def estimate_chest_trajectory(
     board: MarkerBoard,
     times: np.ndarray | None,
     fps: float,
-    opts: ChestPoseOptions,
+    opts: ChestPoseParams,
 ) -> ChestTrajectory:
     """Pose every frame of one chest video in the world frame (module docstring, steps 1-5).
 
@@ -858,143 +782,3 @@ def estimate_chest_trajectory(
     if sfm_error:
         log.warning("%s: SfM fell back to marker poses: %s", video, sfm_error)
     return ChestTrajectory(poses, source, sfm_model, n_markers, errs[:, 0], errs[:, 1], summary)
-
-
-def _one_camera(job: tuple) -> tuple[str, str, ChestTrajectory]:
-    take_dir, side, times, opts = job
-    import torch
-
-    torch.set_num_threads(1)
-    cv2.setNumThreads(1)
-    cap = load_capture(take_dir)
-    calib = cap.calibration
-    try:
-        traj = estimate_chest_trajectory(
-            cap.chest_videos[side], calib.chest_cameras[side], calib.markers, times, cap.take.nominal_chest_fps, opts
-        )
-    except CameraNotPosed as err:
-        n = cap.chest_video_info[side].frame_count
-        logging.getLogger(__name__).warning("chest-pose: %s", err)
-        traj = ChestTrajectory(
-            cam_from_world=np.full((n, 4, 4), np.nan),
-            source=np.full(n, "none", dtype=object),
-            sfm_model=np.full(n, -1, np.int64),
-            n_markers=np.zeros(n, np.int64),
-            reproj_err_px=np.full(n, np.nan),
-            marker_err_deg=np.full(n, np.nan),
-            summary={"status": "failed", "reason": str(err)},
-        )
-    else:
-        traj.summary["status"] = "ok"
-    return cap.take.take_id, side, traj
-
-
-def _write_take(
-    out: Path,
-    take_id: str,
-    trajs: Mapping[str, ChestTrajectory],
-    times: Mapping[str, np.ndarray],
-    opts: ChestPoseOptions,
-) -> Path:
-    with atomic_dir(out / take_id) as tmp:
-        with ShardWriter(
-            tmp / "poses", schema=POSE_COLUMNS, metadata={"take_id": take_id, "frame": "cam_from_world", "units": "m"}
-        ) as w:
-            for side in CHEST_SIDES:
-                tr = trajs[side]
-                n = tr.source.shape[0]
-                w.write(
-                    {
-                        "camera": np.full(n, side, dtype=object),
-                        "frame": np.arange(n, dtype=np.int64),
-                        "time": times[side],
-                        "cam_from_world": tr.cam_from_world,
-                        "source": tr.source.astype(object),
-                        "sfm_model": tr.sfm_model,
-                        "n_markers": tr.n_markers,
-                        "reproj_err_px": tr.reproj_err_px,
-                        "marker_err_deg": tr.marker_err_deg,
-                    }
-                )
-        write_json_atomic(
-            tmp / "summary.json",
-            {"take_id": take_id, "options": opts.__dict__, "cameras": {s: trajs[s].summary for s in CHEST_SIDES}},
-        )
-    return out / take_id
-
-
-def run_chest_pose(
-    captures: Sequence[str | PathLike[str]],
-    out: str | PathLike[str],
-    *,
-    frame_times: Mapping[str, Mapping[str, np.ndarray]] | None = None,
-    workers: int = 1,
-    **options,
-) -> list[Path]:
-    """The ``chest-pose`` stage: world poses of both chest cameras of every take.
-
-    Args:
-        captures: take directories (``reach.io.capture`` layout).
-        out: output root; writes ``<out>/<take_id>/poses/`` and ``<out>/<take_id>/summary.json``
-            (each take directory replaced atomically).
-        frame_times: optional ``{take_id: {"left": (N,), "right": (N,)}}`` frame times [s] on a
-            synchronised time base (e.g. from ``reach sync``: ``t_ref = A k / fps + B``); used for
-            interpolation and written to the ``time`` column. Default ``k / chest_fps``.
-        workers: processes; one job per chest video (one thread each).
-        **options: :class:`ChestPoseOptions` fields.
-    Returns:
-        The written take directories.
-    Raises:
-        CaptureError: a capture is invalid or a video unreadable. A camera that sees no markers or
-            cannot be posed at all is not an error of the stage: it is written as failed
-            (:class:`CameraNotPosed`; NaN poses, ``summary.json`` ``cameras.<side>.status``).
-    """
-    from concurrent.futures import ProcessPoolExecutor
-
-    from tqdm import tqdm
-
-    opts = ChestPoseOptions(**options)
-    if workers < 1:
-        raise ValueError(f"workers: expected >= 1, got {workers}")
-    out = Path(out)
-    takes = {}
-    for take_dir in captures:
-        cap = load_capture(take_dir)
-        ft = (frame_times or {}).get(cap.take.take_id, {})
-        takes[cap.take.take_id] = (
-            Path(take_dir),
-            {s: ft.get(s) for s in CHEST_SIDES},
-            {s: cap.chest_video_info[s].frame_count for s in CHEST_SIDES},
-            cap.take.nominal_chest_fps,
-        )
-    jobs = [
-        (d, s, None if t[s] is None else np.asarray(t[s], np.float64), opts)
-        for d, t, _, _ in takes.values()
-        for s in CHEST_SIDES
-    ]
-    results: dict[str, dict[str, ChestTrajectory]] = {tid: {} for tid in takes}
-    written = []
-    with tqdm(total=len(jobs), desc="chest-pose", unit="video") as bar:
-        if workers == 1:
-            it = map(_one_camera, jobs)
-            pool = None
-        else:
-            import multiprocessing as mp
-
-            pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
-            it = pool.map(_one_camera, jobs)
-        try:
-            for take_id, side, traj in it:
-                results[take_id][side] = traj
-                bar.update()
-                if len(results[take_id]) == len(CHEST_SIDES):
-                    _, t, counts, fps = takes[take_id]
-                    times = {
-                        s: np.arange(counts[s]) / fps if t[s] is None else np.asarray(t[s], np.float64)
-                        for s in CHEST_SIDES
-                    }
-                    written.append(_write_take(out, take_id, results.pop(take_id), times, opts))
-        finally:
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
-    return written

@@ -26,20 +26,8 @@ import numpy as np
 
 from reach.perception import body_model as bm
 
-#: COCO-17 indices of the forearm's ends
-ELBOW = {"left": 7, "right": 8}
-WRIST = {"left": 9, "right": 10}
 #: the body backend's segmentation class of each hand
 SEG_CLASS = {"left": bm.SEG_CLASSES.index("left_hand"), "right": bm.SEG_CLASSES.index("right_hand")}
-
-
-@dataclass(frozen=True)
-class HandKeypointOptions:
-    """``ratios``: the candidate division ratios (0 elbow, 1 wrist); ``ratio_frames``: frames
-    sampled per take and side for the search."""
-
-    ratios: tuple[float, ...] = tuple(np.round(np.linspace(0.5, 1.0, 11), 3))
-    ratio_frames: int = 24
 
 
 @dataclass(frozen=True)

@@ -64,11 +64,8 @@ a dropped duplicate, or the camera failed), ``dt_s`` (that frame's reference tim
 
 from __future__ import annotations
 
-import contextlib
-import multiprocessing as mp
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -76,14 +73,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from reach.io.atomic import atomic_dir, write_json_atomic
-from reach.io.capture import CHEST_SIDES, StrobeInfo, load_capture, read_json
+from reach.io.capture import CHEST_SIDES, StrobeInfo, load_capture
 from reach.io.errors import CaptureError
-from reach.io.shards import ShardWriter
 from reach.io.video import iter_frames
+from reach.params import SyncParams
 
 __all__ = [
-    "SyncOptions",
+    "SyncParams",
     "Edge",
     "FlashEvent",
     "VideoFlashes",
@@ -92,12 +88,8 @@ __all__ = [
     "find_dropped",
     "solve_time_models",
     "sync_take",
-    "write_sync",
-    "run_sync",
-    "frame_times_ref",
     "frame_table",
     "chest_camera_id",
-    "sync_errors_ms",
 ]
 
 #: Gray level below which a pixel of the first frames counts as outside the image (fisheye border).
@@ -120,62 +112,6 @@ DUP_NEIGHBOURS = 4
 def chest_camera_id(side: str) -> str:
     """Camera id of a chest camera in the time model: ``chest_left`` / ``chest_right``."""
     return f"chest_{side}"
-
-
-@dataclass(frozen=True)
-class SyncOptions:
-    """Tunables of the stage (defaults fit the demo twin and real strobes alike).
-
-    Attributes:
-        min_rise: lowest relative brightening of a row that counts as lit (0.15 = 15 %).
-        min_peak: a flash band must brighten some row by at least this much (0.5 = 50 %).
-        noise_k: the lit threshold is at least ``noise_k`` robust standard deviations of the
-            per-row brightness ratio.
-        baseline_frames: window (frames, odd) of the running per-row median baseline.
-        dup_level: gray-level change (0-255) counted as a changed pixel by the duplicate test.
-        dup_ratio: a frame is a duplicate if it changes fewer than ``dup_ratio`` times the
-            pixels its neighbours change.
-        dup_min_motion_px: ... and the neighbours change at least this many pixels.
-        outlier_ms: edges whose least-squares residual exceeds this (ms) are rejected.
-        match_tol: tolerance of flash spacing and cross-camera matching, as a fraction of the
-            strobe's ``flash_period_s``.
-        max_drift_ppm: largest plausible clock-rate difference |A - 1| (parts per million).
-    """
-
-    min_rise: float = 0.15
-    min_peak: float = 0.5
-    noise_k: float = 6.0
-    baseline_frames: int = 15
-    dup_level: int = 16
-    dup_ratio: float = 0.01
-    dup_min_motion_px: int = 50
-    outlier_ms: float = 3.0
-    match_tol: float = 0.25
-    max_drift_ppm: float = 1000.0
-
-    def __post_init__(self) -> None:
-        checks = {
-            "min_rise": 0 < self.min_rise < 10,
-            "min_peak": 0 < self.min_peak < 100,
-            "noise_k": 0 <= self.noise_k <= 100,
-            "baseline_frames": isinstance(self.baseline_frames, int)
-            and self.baseline_frames >= 3
-            and self.baseline_frames % 2 == 1,
-            "dup_level": isinstance(self.dup_level, int) and 0 <= self.dup_level < 255,
-            "dup_ratio": 0 <= self.dup_ratio < 1,
-            "dup_min_motion_px": isinstance(self.dup_min_motion_px, int) and self.dup_min_motion_px >= 1,
-            "outlier_ms": self.outlier_ms > 0,
-            "match_tol": 0 < self.match_tol < 0.5,
-            "max_drift_ppm": 0 < self.max_drift_ppm <= 1e5,
-        }
-        bad = [name for name, ok in checks.items() if not ok]
-        if bad:
-            raise ValueError(
-                f"SyncOptions: invalid {bad[0]}={getattr(self, bad[0])!r} "
-                "(min_rise, min_peak > 0; baseline_frames odd >= 3; dup_level 0-254; "
-                "dup_ratio in [0, 1); dup_min_motion_px >= 1; outlier_ms > 0; match_tol in (0, 0.5); "
-                "max_drift_ppm in (0, 1e5])"
-            )
 
 
 # --------------------------------------------------------------------------------------------
@@ -323,7 +259,7 @@ def _band(ratio: np.ndarray, blind: np.ndarray, lo: int, hi: int, threshold: flo
     return top, bottom, peak
 
 
-def find_dropped(changed: np.ndarray, lit: Sequence[int], options: SyncOptions = SyncOptions()) -> np.ndarray:
+def find_dropped(changed: np.ndarray, lit: Sequence[int], options: SyncParams = SyncParams()) -> np.ndarray:
     """Frames that are copies of the previous frame.
 
     Args:
@@ -354,7 +290,7 @@ def find_dropped(changed: np.ndarray, lit: Sequence[int], options: SyncOptions =
     return np.asarray(out, np.int64)
 
 
-def scan_video(path: str | PathLike[str], options: SyncOptions = SyncOptions()) -> VideoFlashes:
+def scan_video(path: str | PathLike[str], options: SyncParams = SyncParams()) -> VideoFlashes:
     """Find flash bands, their edges, and dropped frames in one video (one decoding pass).
 
     Raises:
@@ -692,7 +628,7 @@ def solve_time_models(
     groups: Mapping[str, str],
     reference: str,
     strobe: StrobeInfo,
-    options: SyncOptions = SyncOptions(),
+    options: SyncParams = SyncParams(),
 ) -> dict:
     """Time model of every camera relative to ``reference`` from its flash events.
 
@@ -781,33 +717,6 @@ def solve_time_models(
 # --------------------------------------------------------------------------------------------
 
 
-def read_time_model(sync_dir: str | PathLike[str], take_id: str) -> dict:
-    """The ``time_model.json`` of one take written by ``reach sync`` (``CaptureError`` naming the
-    file when it is missing or not valid JSON: run ``reach sync`` first)."""
-    path = Path(sync_dir) / take_id / "time_model.json"
-    if not path.is_file():
-        raise CaptureError(path, "missing: run reach sync first")
-    return read_json(path)
-
-
-def frame_times_ref(model: Mapping, camera: str, frames: np.ndarray | Sequence[int]) -> np.ndarray:
-    """Reference-clock start time (s) of ``frames`` (N,) of ``camera``: ``A · k / fps + B``, (N,).
-
-    Raises:
-        ValueError: unknown camera, a failed camera (with its reason), or frames not 1-D.
-    """
-    cams = model["cameras"]
-    if camera not in cams:
-        raise ValueError(f"camera: {camera!r} is not in the time model (have {sorted(cams)})")
-    entry = cams[camera]
-    if entry["status"] != "ok":
-        raise ValueError(f"camera {camera!r} was not synchronised: {entry['reason']}")
-    k = np.asarray(frames, dtype=np.float64)
-    if k.ndim != 1:
-        raise ValueError(f"frames: expected shape (N,), got {k.shape}")
-    return entry["A"] * k / entry["fps"] + entry["B"]
-
-
 def frame_table(model: Mapping, n_frames: Mapping[str, int]) -> dict[str, np.ndarray]:
     """The synchronised frame table: for every reference frame and every camera (in the model's
     order) the nearest frame of that camera (see the module docstring).
@@ -841,29 +750,6 @@ def frame_table(model: Mapping, n_frames: Mapping[str, int]) -> dict[str, np.nda
     return {name: np.concatenate(v) for name, v in parts.items()}
 
 
-def sync_errors_ms(time_model: Mapping, clocks_truth: Mapping) -> dict[str, float]:
-    """Per camera, RMS (ms) over all its frames of predicted minus true reference-clock time.
-
-    The truth (``truth/<take>/clocks.json``) gives each camera's true clock
-    ``t = a · k / fps + b``; true times map onto the reference camera's clock by
-    ``t_ref = (t - b_ref) / a_ref``. Failed cameras get NaN. Only for evaluation.
-    """
-    truth = clocks_truth["cameras"]
-    ref = truth[time_model["reference"]]
-    a_ref, b_ref = 1.0 + ref["drift_ppm"] * 1e-6, ref["start_s"]
-    out = {}
-    for cam, entry in time_model["cameras"].items():
-        if entry["status"] != "ok":
-            out[cam] = float("nan")
-            continue
-        c = truth[cam]
-        k = np.arange(c["n_frames"])
-        t_true = (c["start_s"] + k * (1.0 + c["drift_ppm"] * 1e-6) / c["fps"] - b_ref) / a_ref
-        err = frame_times_ref(time_model, cam, k) - t_true
-        out[cam] = float(1e3 * np.sqrt(np.mean(err**2)))
-    return out
-
-
 # --------------------------------------------------------------------------------------------
 # A take, the stage
 # --------------------------------------------------------------------------------------------
@@ -879,7 +765,7 @@ class SyncResult:
     seconds: float
 
 
-def sync_take(capture_dir: str | PathLike[str], options: SyncOptions = SyncOptions()) -> SyncResult:
+def sync_take(capture_dir: str | PathLike[str], options: SyncParams = SyncParams()) -> SyncResult:
     """Synchronise every camera of one take directory (reads only its videos and take.json).
 
     Raises:
@@ -905,112 +791,3 @@ def sync_take(capture_dir: str | PathLike[str], options: SyncOptions = SyncOptio
     model = {"take_id": capture.take.take_id, **model}
     frames = frame_table(model, {cid: s.n_frames for cid, s in scans.items()})
     return SyncResult(capture.take.take_id, model, frames, time.perf_counter() - t0)
-
-
-def write_sync(result: SyncResult, take_out: str | PathLike[str]) -> None:
-    """Write ``time_model.json`` and ``frames/`` of one take into ``take_out`` (created)."""
-    take_out = Path(take_out)
-    take_out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(take_out / "time_model.json", result.time_model)
-    schema = {
-        "ref_frame": ("int64", ()),
-        "time_ref": ("float64", ()),
-        "camera": ("str", ()),
-        "frame": ("int64", ()),
-        "dt_s": ("float64", ()),
-    }
-    with ShardWriter(
-        take_out / "frames",
-        schema=schema,
-        metadata={"reference": result.time_model["reference"], "fps": result.time_model["fps"]},
-    ) as w:
-        w.write(result.frames)
-
-
-def _summary(result: SyncResult) -> dict:
-    cams = result.time_model["cameras"]
-    rms = [c["rms_residual_ms"] for c in cams.values() if c["status"] == "ok"]
-    return {
-        "take_id": result.take_id,
-        "reference": result.time_model["reference"],
-        "ok": sorted(c for c, e in cams.items() if e["status"] == "ok"),
-        "failed": {c: e["reason"] for c, e in cams.items() if e["status"] != "ok"},
-        "max_rms_residual_ms": max(rms),
-        "seconds": round(result.seconds, 2),
-    }
-
-
-def _sync_one(args) -> SyncResult:
-    capture_dir, options = args
-    cv2.setNumThreads(1)
-    return sync_take(capture_dir, options)
-
-
-def run_sync(
-    captures: Sequence[str | PathLike[str]],
-    out: str | PathLike[str],
-    *,
-    workers: int = 1,
-    min_rise: float = 0.15,
-    min_peak: float = 0.5,
-    noise_k: float = 6.0,
-    baseline_frames: int = 15,
-    dup_level: int = 16,
-    dup_ratio: float = 0.01,
-    dup_min_motion_px: int = 50,
-    outlier_ms: float = 3.0,
-    match_tol: float = 0.25,
-    max_drift_ppm: float = 1000.0,
-) -> list[dict]:
-    """The ``sync`` stage: synchronise every take of ``captures`` into ``out/<take_id>/``.
-
-    ``out`` is rewritten as a whole (atomically: nothing is left behind when a take fails).
-    Takes run in ``workers`` processes. Tunables: see :class:`SyncOptions`.
-
-    Returns:
-        one summary per take: ``take_id``, ``reference``, ``ok`` (camera ids), ``failed``
-        ({camera: reason}), ``max_rms_residual_ms``, ``seconds``.
-    """
-    from tqdm import tqdm
-
-    options = SyncOptions(
-        min_rise,
-        min_peak,
-        noise_k,
-        baseline_frames,
-        dup_level,
-        dup_ratio,
-        dup_min_motion_px,
-        outlier_ms,
-        match_tol,
-        max_drift_ppm,
-    )
-    if workers < 1:
-        raise ValueError(f"workers: expected >= 1, got {workers}")
-    dirs = [Path(c) for c in captures]
-    if not dirs:
-        raise ValueError("captures: expected at least one take directory")
-    t0 = time.perf_counter()
-    jobs = [(d, options) for d in dirs]
-    results: list[dict] = []
-    with contextlib.ExitStack() as stack:
-        tmp = stack.enter_context(atomic_dir(out))
-        bar = stack.enter_context(tqdm(total=len(jobs), desc="sync", unit="take"))
-        if workers == 1:
-            stream = map(_sync_one, jobs)
-        else:
-            pool = stack.enter_context(ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn")))
-            stream = pool.map(_sync_one, jobs)
-        for capture_dir, result in zip(dirs, stream):
-            if any(r["take_id"] == result.take_id for r in results):
-                raise CaptureError(
-                    capture_dir / "take.json",
-                    f"take_id '{result.take_id}' is also the take_id of another capture",
-                    "take_id",
-                )
-            write_sync(result, tmp / result.take_id)
-            results.append(_summary(result))
-            bar.update()
-    failed = sum(len(s["failed"]) for s in results)
-    print(f"sync: {len(results)} takes, {failed} camera(s) failed, in {time.perf_counter() - t0:.1f} s")
-    return results

@@ -1,4 +1,4 @@
-"""``reach triangulate``: 3D body keypoints and "hand keypoints" from the room views (paper,
+"""3D body keypoints and "hand keypoints" from the room views (paper,
 appendix "Wrist Triangulation from Wall Cameras").
 
 Per take, on the reference camera's frame grid (``pipeline/sync``):
@@ -13,53 +13,21 @@ Per take, on the reference camera's frame grid (``pipeline/sync``):
 The hand keypoints on the forearms are placed later, once the hands are annotated: the ratio
 is scored against the annotated hand mesh (:mod:`reach.annotate.hand_keypoint`).
 
-Outputs ``<out>/<take>/joints/`` (one row per reference frame)::
-
-    ref_frame int64; time_ref float64 (s, reference clock)
-    joints (17, 3), joints_paper (17, 3), joints_consensus (17, 3) float64 (m, world; NaN: failed)
-    joint_ok (17,) bool; joint_error_m (17,) float64; joint_views (17,) int64
+The columns of a take are those of :mod:`reach.artifacts.triangulation`.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from reach.annotate.sync import frame_times_ref, read_time_model
 from reach.artifacts.body2d import rows_by_camera
+from reach.artifacts.sync import frame_times_ref, read_frame_table, read_time_model
 from reach.geometry.robust_triangulation import METHODS, triangulate_robust
-from reach.io.atomic import atomic_dir
 from reach.io.capture import load_capture
 from reach.io.errors import CaptureError
-from reach.io.shards import ShardWriter, read_arrays
-
-
-@dataclass(frozen=True)
-class TriangulateOptions:
-    """``method``: the selection rule written as ``joints``; ``tau_m`` / ``accept_m``: pair
-    agreement and acceptance thresholds (m); ``conf_min``: 2D keypoints below this confidence
-    are not used; ``min_views``: cameras a joint must be triangulated from to be accepted
-    (2 views cannot vote out a wrong detection: on the demo twin, 2-view wrists had a median
-    error of 111 mm and a tail to metres, 3-4-view wrists 47-52 mm); ``rolling_shutter``: time
-    each keypoint by its row (real sensors); False times the whole frame at its start (the twin
-    renders a frame's geometry at one instant). The defaults are ``params.yaml``'s
-    (:class:`reach.params.TriangulateParams`)."""
-
-    method: str = "consensus"
-    tau_m: float = 0.15
-    accept_m: float = 0.10
-    conf_min: float = 0.3
-    min_views: int = 3
-    rolling_shutter: bool = False
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(f"method: expected one of {METHODS}, got {self.method!r}")
-        if isinstance(self.min_views, bool) or int(self.min_views) != self.min_views or self.min_views < 2:
-            raise ValueError(f"min_views: expected an int >= 2, got {self.min_views!r}")
+from reach.params import TriangulateParams
 
 
 def interpolate_keypoints(
@@ -101,12 +69,12 @@ def interpolate_keypoints(
     return out
 
 
-def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: TriangulateOptions) -> dict:
+def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: TriangulateParams) -> dict:
     """Triangulate one take: the columns of its joints shard (module docstring)."""
     cap = load_capture(capture_dir)
     take_id = cap.take.take_id
     model = read_time_model(sync_dir, take_id)
-    table = read_arrays(sync_dir / take_id / "frames")
+    table = read_frame_table(sync_dir, take_id)
     by_cam = rows_by_camera(body2d, take_id)
     ref = model["reference"]
     sel_ref = table["camera"] == ref
@@ -162,24 +130,3 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: Tria
     cols["joint_error_m"] = np.where(main.ok, main.error_m, np.nan).reshape(Q, K)
     cols["joint_views"] = main.n_views.reshape(Q, K).astype(np.int64)
     return cols
-
-
-def run_triangulate(
-    captures: list[Path], sync_dir: Path, body2d_dir: Path, out: Path, opts: TriangulateOptions
-) -> list[dict]:
-    """Triangulate every take into ``out`` (rewritten atomically); one summary per take."""
-    from tqdm.auto import tqdm
-
-    body2d = read_arrays(body2d_dir)
-    summaries = []
-    with atomic_dir(out) as tmp:
-        for cap_dir in tqdm(captures, desc="triangulate", unit="take"):
-            t0 = time.perf_counter()
-            cols = triangulate_take(cap_dir, sync_dir, body2d, opts)
-            take = cap_dir.name
-            with ShardWriter(tmp / take / "joints", metadata={"method": opts.method, "keypoints": "COCO-17"}) as w:
-                w.write(cols)
-            summaries.append(
-                {"take_id": take, "seconds": time.perf_counter() - t0, "joint_ok_share": float(cols["joint_ok"].mean())}
-            )
-    return summaries

@@ -39,7 +39,8 @@ import cv2
 import numpy as np
 import torch
 
-from reach.body.hand import HandLayer, HandModelData, build_reach_hand
+from reach.body.hand import HandLayer, HandModelData
+from reach.body.hand_mesh import build_reach_hand
 from reach.body.joints import to_flat
 from reach.io.capture import read_json
 from reach.io.errors import CaptureError

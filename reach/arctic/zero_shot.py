@@ -24,14 +24,14 @@ first is REACH-Net's reference camera). Per sequence and view:
   allocentric cameras are static; the subject rarely leaves the table, so it is a poor one).
 * the tokens are assembled into a :class:`reach.tokens.dataset.TakeTokens` per sequence (labels:
   the GT in flat-hand-mean, world), REACH-Net runs autoregressively over the whole sequence
-  (:func:`reach.evaluate.predict_reach_net`).
+  (:func:`reach.evaluation.predict_reach_net`).
 
 Scoring (:func:`frame_errors`): ARCTIC's ``mpjpe.ra`` (:func:`reach.metrics.arctic_mpjpe_ra`,
 wrist-aligned MPJPE averaged over the valid hands of each frame) of the 21 joints posed from the
 predicted world orientation, θ and β through the hand model (:func:`reach.arctic.reader.hand_models`)
 vs the GT joints, both root-relative; PA-MPJPE (per hand, averaged over hands) for reference;
 and the trivial **mean-pose reference** (the REACH training labels' mean θ, β and world
-orientation, :func:`reach.evaluate.mean_pose_model`) on the same frames. The mean world
+orientation, :func:`reach.evaluation.mean_pose_model`) on the same frames. The mean world
 orientation is expressed in REACH's room frame, which ARCTIC's world frame is not: it is only
 a floor that a model that learnt nothing transferable would reach.
 
@@ -55,11 +55,11 @@ import torch
 from reach import metrics as M
 from reach.arctic import reader as A
 from reach.body.hand import HandLayer, HandModelData
-from reach.evaluate import mean_pose_model, predict_reach_net, root_relative_joints
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.errors import CaptureError
 from reach.models.registry import check_input_dims
 from reach.perception.background import FRAMES_PER_TAKE, median_background
+from reach.prediction import mean_pose_model, predict_reach_net, root_relative_joints
 from reach.tokens.build import view_inputs
 from reach.tokens.dataset import LABEL_KEYS, VIEW_KEYS, TakeTokens, load_tokens
 
@@ -206,7 +206,7 @@ def frame_errors(
 
 
 def training_mean_pose(tokens_dir: str | Path) -> dict[str, np.ndarray]:
-    """:func:`reach.evaluate.mean_pose_model` of the training tokens.
+    """:func:`reach.evaluation.mean_pose_model` of the training tokens.
 
     Raises:
         CaptureError: no training tokens, or a hand without any label.

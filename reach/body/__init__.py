@@ -2,8 +2,9 @@
 
 - :mod:`reach.body.joints` — canonical joint order, parents, bones, OpenPose/ARCTIC converters,
   ``to_flat`` / ``to_hands_mean``.
-- :mod:`reach.body.hand` — ``HandModelData``, ``HandLayer`` (LBS, torch), the built-in
-  ``build_reach_hand``, anatomical frames / limits / ``clamp_pose``, mirroring, ``to_trimesh``.
+- :mod:`reach.body.hand` — ``HandModelData``, ``HandLayer`` (LBS, torch), anatomical frames /
+  limits / ``clamp_pose``, mirroring, ``to_trimesh``.
+- :mod:`reach.body.hand_mesh` — the built-in reach-hand generator ``build_reach_hand``.
 - :mod:`reach.body.mano` — ``load_mano`` (restricted unpickler, no chumpy), ``UnsafePickleError``.
 """
 
@@ -12,12 +13,12 @@ from reach.body.hand import (
     HandModelData,
     HandOutput,
     JointLimits,
-    build_reach_hand,
     clamp_pose,
     joint_limits,
     mirror_pose,
     to_trimesh,
 )
+from reach.body.hand_mesh import build_reach_hand
 from reach.body.joints import JOINT_NAMES, NUM_JOINTS, PARENTS, to_flat, to_hands_mean
 from reach.body.mano import UnsafePickleError, load_mano
 

@@ -11,8 +11,10 @@ left untouched.
 - :func:`atomic_dir` yields a temp *directory* that replaces the final directory as a whole.
 - :func:`write_json_atomic` writes strict JSON (sorted keys, finite numbers only).
 
-Temp names look like ``.<name>.tmp-<random><suffix>``; a process killed with SIGKILL can leave one
-behind, which is never mistaken for an output (it is hidden and has a different name).
+Temp names look like ``.<name>.tmp-<pid>-<random><suffix>``. A process killed with SIGKILL can
+leave one behind; it is never mistaken for an output (it is hidden and has a different name), and
+the next writer of the same output removes it once its process is gone (:func:`_sweep_stale`;
+an output moved aside, ``.<name>.old-…``, whose final path went missing is put back instead).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import uuid
 from collections.abc import Iterator, Mapping
@@ -35,7 +38,33 @@ __all__ = ["atomic_path", "atomic_file", "atomic_dir", "write_json_atomic", "to_
 
 def _temp_sibling(final: Path, tag: str) -> Path:
     # Keep the suffix: some writers (cv2.VideoWriter) pick the container from it.
-    return final.with_name(f".{final.stem}.{tag}-{uuid.uuid4().hex[:12]}{final.suffix}")
+    return final.with_name(f".{final.stem}.{tag}-{os.getpid()}-{uuid.uuid4().hex[:12]}{final.suffix}")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def _sweep_stale(final: Path) -> None:
+    """Remove the temp siblings of ``final`` that a killed writer left behind (their process is
+    gone); a moved-aside previous output whose final path is missing is renamed back."""
+    pattern = re.compile(rf"\.{re.escape(final.stem)}\.(tmp|old)-(\d+)-[0-9a-f]{{12}}{re.escape(final.suffix)}")
+    if not final.parent.is_dir():
+        return
+    for entry in final.parent.iterdir():
+        m = pattern.fullmatch(entry.name)
+        if m is None or int(m[2]) == os.getpid() or _alive(int(m[2])):
+            continue
+        if m[1] == "old" and not (final.exists() or final.is_symlink()):
+            os.replace(entry, final)
+        else:
+            _remove(entry)
 
 
 def _remove(path: Path) -> None:
@@ -56,6 +85,7 @@ def atomic_path(final_path: str | PathLike[str]) -> Iterator[Path]:
     """
     final = Path(final_path)
     final.parent.mkdir(parents=True, exist_ok=True)
+    _sweep_stale(final)
     tmp = _temp_sibling(final, "tmp")
     try:
         yield tmp
@@ -68,7 +98,7 @@ def atomic_path(final_path: str | PathLike[str]) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def atomic_file(final_path: str | PathLike[str], mode: str = "w", **open_kwargs: Any) -> Iterator[IO]:
+def atomic_file(final_path: str | PathLike[str], mode: str = "w", **open_kwargs: Any) -> Iterator[IO[Any]]:
     """Open a temp file next to ``final_path`` for writing; rename it into place on success.
 
     ``mode`` must be a write mode (``"w"``, ``"wb"``, ``"x"`` is not accepted). Text modes default to
@@ -97,6 +127,7 @@ def atomic_dir(final_path: str | PathLike[str]) -> Iterator[Path]:
     """
     final = Path(final_path)
     final.parent.mkdir(parents=True, exist_ok=True)
+    _sweep_stale(final)
     tmp = _temp_sibling(final, "tmp")
     tmp.mkdir()
     try:

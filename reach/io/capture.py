@@ -74,7 +74,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import cv2
 import numpy as np
@@ -84,6 +84,9 @@ from reach.io.errors import CaptureError, FileFieldError
 from reach.io.identifiers import RULE as IDENTIFIER_RULE
 from reach.io.identifiers import is_identifier
 from reach.io.video import VideoInfo, probe_video
+
+if TYPE_CHECKING:
+    from reach.geometry.cameras import FisheyeCamera, PinholeCamera
 
 __all__ = [
     "CALIBRATION_FILE",
@@ -105,6 +108,7 @@ __all__ = [
     "Capture",
     "load_capture",
     "find_captures",
+    "check_unique_take_ids",
     "write_capture_metadata",
     "room_video_path",
     "chest_video_path",
@@ -258,7 +262,7 @@ def _intrinsics(value: Any, field: str, width: int, height: int) -> np.ndarray:
     return K
 
 
-def _keys(obj: Any, field: str, required: Sequence[str], optional: Sequence[str] = ()) -> dict:
+def _keys(obj: Any, field: str, required: Sequence[str], optional: Sequence[str] = ()) -> dict[str, Any]:
     if not isinstance(obj, Mapping):
         _problem(field, f"expected a JSON object, got {_describe(obj)}")
     for key in required:
@@ -271,15 +275,16 @@ def _keys(obj: Any, field: str, required: Sequence[str], optional: Sequence[str]
     return dict(obj)
 
 
-def _arr_list(a: np.ndarray) -> list:
-    return a.tolist()
+def _arr_list(a: np.ndarray) -> list[Any]:
+    nested: list[Any] = a.tolist()  # the arrays here have ndim >= 1
+    return nested
 
 
 # --------------------------------------------------------------------------------------------
 # strict JSON reading
 
 
-class _JsonObject(dict):
+class _JsonObject(dict[str, Any]):
     duplicates: tuple[str, ...] = ()
 
 
@@ -378,7 +383,8 @@ class RoomCameraCalib:
     @property
     def center(self) -> np.ndarray:
         """(3,) camera centre in world coordinates, metres: ``-R^T t``."""
-        return -self.R.T @ self.t
+        center: np.ndarray = -self.R.T @ self.t
+        return center
 
     @classmethod
     def from_dict(cls, camera_id: str, d: Mapping[str, Any]) -> RoomCameraCalib:
@@ -396,7 +402,7 @@ class RoomCameraCalib:
             "t": _arr_list(self.t),
         }
 
-    def to_camera(self):
+    def to_camera(self) -> PinholeCamera:
         """This camera as a ``reach.geometry.cameras.PinholeCamera``."""
         from reach.geometry.cameras import PinholeCamera
 
@@ -451,7 +457,7 @@ class ChestCameraCalib:
             "fov_deg": self.fov_deg,
         }
 
-    def to_camera(self, R: np.ndarray | None = None, t: np.ndarray | None = None):
+    def to_camera(self, R: np.ndarray | None = None, t: np.ndarray | None = None) -> FisheyeCamera:
         """This camera as a ``reach.geometry.cameras.FisheyeCamera`` with pose cam_from_world
         ``(R, t)`` (default identity: the chest pose is per frame and set by the caller)."""
         from reach.geometry.cameras import FisheyeCamera
@@ -578,9 +584,10 @@ class MarkerBoard:
         """(3,) unit outward normal of the printed face of ``marker_id`` (world frame)."""
         c = self.corners[int(marker_id)]
         n = np.cross(c[1] - c[0], c[0] - c[3])
-        return n / np.linalg.norm(n)
+        unit: np.ndarray = n / np.linalg.norm(n)
+        return unit
 
-    def aruco_dictionary(self):
+    def aruco_dictionary(self) -> cv2.aruco.Dictionary:
         """The ``cv2.aruco.Dictionary`` object."""
         return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
 
@@ -621,6 +628,7 @@ class Calibration:
             _problem("units", f'expected "m" (metres), got {_describe(self.units)}')
         if not isinstance(self.room_cameras, Mapping) or len(self.room_cameras) == 0:
             _problem("room_cameras", "expected at least one room camera")
+        cam: RoomCameraCalib | ChestCameraCalib
         for key, cam in self.room_cameras.items():
             if not isinstance(cam, RoomCameraCalib) or cam.camera_id != key:
                 _problem(f"room_cameras.{key}", "expected a RoomCameraCalib with the same camera_id")
@@ -896,7 +904,7 @@ class Capture:
     def room_camera_ids(self) -> list[str]:
         return list(self.room_videos)
 
-    def room_camera(self, camera_id: str):
+    def room_camera(self, camera_id: str) -> PinholeCamera:
         """``PinholeCamera`` of room camera ``camera_id`` (KeyError listing the ids if unknown)."""
         try:
             calib = self.calibration.room_cameras[camera_id]
@@ -904,7 +912,7 @@ class Capture:
             raise KeyError(f"{self.root}: no room camera {camera_id!r}; have {self.room_camera_ids}") from None
         return calib.to_camera()
 
-    def chest_camera(self, side: str, R: np.ndarray | None = None, t: np.ndarray | None = None):
+    def chest_camera(self, side: str, R: np.ndarray | None = None, t: np.ndarray | None = None) -> FisheyeCamera:
         """``FisheyeCamera`` of chest camera ``side`` with pose (R, t) cam_from_world (default identity)."""
         if side not in CHEST_SIDES:
             raise ValueError(f"side: expected 'left' or 'right', got {side!r}")
@@ -984,6 +992,7 @@ def load_capture(
         )
 
     room_info = chest_info = None
+    cam: RoomCameraCalib | ChestCameraCalib
     if check_videos:
         room_info = {}
         for cid, p in room_videos.items():
@@ -1031,26 +1040,56 @@ def load_capture(
     )
 
 
-def find_captures(root: str | PathLike[str]) -> list[Path]:
-    """Sorted take directories (those holding a take.json) anywhere below ``root``.
+def find_captures(*roots: str | PathLike[str]) -> list[Path]:
+    """The take directories (those holding a take.json) given by ``roots``: each root is a take
+    directory itself or a folder searched for them at any depth; sorted per root, in root order.
 
-    Hidden directories (names starting with ``.``, e.g. unfinished atomic writes) are skipped and a
-    take directory is not searched further.
+    This is the one take discovery of every stage. Hidden directories (names starting with
+    ``.``, e.g. unfinished atomic writes) are skipped and a take directory is not searched
+    further. Symbolic links to folders are followed (a dataset may live on another disk), each
+    real folder once, so a link cycle cannot loop.
 
     Raises:
-        CaptureError: ``root`` is not a directory.
+        CaptureError: a root is not a directory, or no take directory is found.
     """
-    root = Path(root)
-    if not root.is_dir():
-        raise CaptureError(root, "captures root does not exist or is not a directory")
-    found = []
-    for dirpath, dirnames, filenames in os.walk(root):
-        if TAKE_FILE in filenames:
-            found.append(Path(dirpath))
-            dirnames.clear()
-        else:
-            dirnames[:] = [d for d in dirnames if not d.startswith(".")]
-    return sorted(found)
+    found: list[Path] = []
+    seen: set[str] = set()
+    for root in map(Path, roots):
+        if not root.is_dir():
+            raise CaptureError(root, "captures root does not exist or is not a directory")
+        mine = []
+        for dirpath, dirnames, filenames in os.walk(root, followlinks=True):
+            real = os.path.realpath(dirpath)
+            if real in seen:
+                dirnames.clear()
+                continue
+            seen.add(real)
+            if TAKE_FILE in filenames:
+                mine.append(Path(dirpath))
+                dirnames.clear()
+            else:
+                dirnames[:] = [d for d in dirnames if not d.startswith(".")]
+        found += sorted(mine)
+    if not found:
+        raise CaptureError(
+            Path(roots[0]) if roots else Path("."), f"no take directory (a folder holding {TAKE_FILE}) found"
+        )
+    check_unique_take_ids(found)
+    return found
+
+
+def check_unique_take_ids(takes: list[Path]) -> None:
+    """Raise :class:`CaptureError` when two take directories would share a take id (= the
+    resolved folder's name, which :func:`load_capture` enforces), since their outputs would land
+    in one folder and one would be lost."""
+    first: dict[str, Path] = {}
+    for take in takes:
+        name = Path(take).resolve().name
+        if name in first:
+            raise CaptureError(
+                Path(take) / TAKE_FILE, f"take_id '{name}' is also the take id of {first[name]}", "take_id"
+            )
+        first[name] = Path(take)
 
 
 def write_capture_metadata(
@@ -1068,3 +1107,43 @@ def write_capture_metadata(
     calibration.to_json(root / CALIBRATION_FILE)
     take.to_json(root / TAKE_FILE)
     subject.to_json(root / SUBJECT_FILE)
+
+
+#: fewest frames a video must hold for the stages (the keypoint interpolation needs two)
+MIN_VIDEO_FRAMES = 2
+
+
+def check_capture_for_stages(take_dir: str | PathLike[str], *, min_views: int) -> str:
+    """Validate a take as the stages will read it — :func:`load_capture` with its videos, then
+    every video decoded to its end against its header's frame count, at least
+    :data:`MIN_VIDEO_FRAMES` frames per video, and at least ``min_views`` room cameras (the
+    triangulation's ``min_views``). Returns a one-line description of the take.
+
+    Raises:
+        CaptureError: naming the file (and field) of the first problem found.
+    """
+    from reach.io.video import probe_video
+
+    cap = load_capture(take_dir, check_videos=True)
+    n_room = len(cap.room_videos)
+    if n_room < min_views:
+        raise CaptureError(
+            Path(take_dir) / CALIBRATION_FILE,
+            f"{n_room} room camera(s), but triangulate.min_views is {min_views}: no joint could be triangulated",
+            "room_cameras",
+        )
+    videos = {
+        **{f"room {c}": p for c, p in cap.room_videos.items()},
+        **{f"chest {s}": p for s, p in cap.chest_videos.items()},
+    }
+    counts = {}
+    for name, path in videos.items():
+        info = probe_video(path, verify="count")  # raises when fewer frames decode than the header says
+        if info.frame_count < MIN_VIDEO_FRAMES:
+            raise CaptureError(path, f"{info.frame_count} frame(s); the stages need at least {MIN_VIDEO_FRAMES}")
+        counts[name] = info.frame_count
+    return (
+        f"take {cap.take.take_id}, room {cap.take.room_id}, {n_room} room cameras "
+        f"({', '.join(f'{c.split()[1]}: {n} frames' for c, n in counts.items() if c.startswith('room'))}), "
+        f"{len(cap.chest_videos)} chest cameras, {len(cap.calibration.markers.corners)} markers"
+    )

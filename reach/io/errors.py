@@ -30,7 +30,8 @@ class FileFieldError(ValueError):
         prefix = f"{self.path}: field '{field}': " if field else f"{self.path}: "
         super().__init__(prefix + self.detail)
 
-    def __reduce__(self):  # keep pickling (multiprocessing workers) working with 3 args
+    # keep pickling (multiprocessing workers) working with 3 args
+    def __reduce__(self) -> tuple[type[FileFieldError], tuple[Path, str, str | None]]:
         return (type(self), (self.path, self.detail, self.field))
 
 

@@ -33,7 +33,8 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from types import TracebackType
+from typing import Any, NoReturn
 
 import numpy as np
 import pandas as pd
@@ -317,7 +318,9 @@ class ShardWriter:
     def __enter__(self) -> ShardWriter:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if exc_type is None:
             self.close()
         else:
@@ -326,6 +329,7 @@ class ShardWriter:
     # -- internals
 
     def _arrow_schema(self) -> pa.Schema:
+        assert self.specs is not None  # write() sets them before building a table
         return pa.schema([pa.field(s.name, s.arrow_type, nullable=False) for s in self.specs])
 
     def _rows_limit(self, table: pa.Table) -> int:
@@ -338,6 +342,7 @@ class ShardWriter:
     def _flush(self, final: bool) -> None:
         if not self._buffer:
             return
+        assert self.specs is not None  # a buffered table implies write() set them
         table = pa.concat_tables(self._buffer) if len(self._buffer) > 1 else self._buffer[0]
         limit = self._rows_limit(table)
         start = 0
@@ -357,7 +362,7 @@ class ShardWriter:
 # reading
 
 
-def _fail(path: Path, message: str, field: str | None = None):
+def _fail(path: Path, message: str, field: str | None = None) -> NoReturn:
     raise ShardError(path, message, field)
 
 

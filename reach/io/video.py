@@ -21,6 +21,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
+from types import TracebackType
 from typing import Literal
 
 import cv2
@@ -250,9 +251,14 @@ class VideoWriter:
         self._closed = False
 
     def _open(self) -> None:
+        assert self.size is not None  # write() sets it before the first _open()
         self.path.parent.mkdir(parents=True, exist_ok=True)
         writer = cv2.VideoWriter(
-            str(self._tmp), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*self.fourcc), self.fps, self.size
+            str(self._tmp),
+            cv2.CAP_FFMPEG,
+            cv2.VideoWriter_fourcc(*self.fourcc),  # type: ignore[attr-defined]  # exists at runtime, missing from the stubs
+            self.fps,
+            self.size,
         )
         if not writer.isOpened():
             writer.release()
@@ -275,6 +281,7 @@ class VideoWriter:
             )
         if self._writer is None:
             self._open()
+        assert self._writer is not None  # _open() sets it or raises
         self._writer.write(np.ascontiguousarray(frame))
         self.frames_written += 1
 
@@ -307,7 +314,9 @@ class VideoWriter:
     def __enter__(self) -> VideoWriter:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if exc_type is None:
             self.close()
         else:

@@ -19,27 +19,15 @@ see the person. Paper weights: all 1, ``λ_C = 0.1``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 import torch.nn.functional as F
 
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.geometry.rotations import axis_angle_to_matrix, matrix_to_6d
+from reach.params import LossParams
 
 SIDES = ("left", "right")
-
-
-@dataclass(frozen=True)
-class LossWeights:
-    """λ of each term (paper: 1, 1, 1, 1, 1, 0.1)."""
-
-    R: float = 1.0
-    T: float = 1.0
-    beta: float = 1.0
-    theta: float = 1.0
-    J: float = 1.0
-    C: float = 0.1
 
 
 def hand_layers(dtype: torch.dtype = torch.float32) -> dict[str, HandLayer]:
@@ -86,7 +74,7 @@ def reach_losses(
     out: dict[str, torch.Tensor],
     batch: dict[str, torch.Tensor],
     layers: dict[str, HandLayer],
-    weights: LossWeights = LossWeights(),
+    weights: LossParams = LossParams(),
 ) -> dict[str, torch.Tensor]:
     """Every term and ``total`` for REACH-Net outputs ``out`` (:class:`ReachNet`) on ``batch``."""
     R = batch["cam_R"]  # (B, T, N, 3, 3)

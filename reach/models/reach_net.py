@@ -206,7 +206,7 @@ class ReachNet(nn.Module):
         self.hand_head = _mlp(d, d, 2 * (cfg.num_betas + N_POSE), zero_last=True)
         self.view_head = _mlp(d, d, 2 * (6 + 3 + 1), zero_last=True)
         self.register_buffer("sixd_base", torch.tensor([1.0, 0.0, 0.0, 0.0, 1.0, 0.0]), persistent=False)
-        # θ and β are predicted as residuals on the training labels' means (set by reach.train,
+        # θ and β are predicted as residuals on the training labels' means (set by reach.training,
         # stored in checkpoints): an untrained head predicts the mean hand, as HaMeR's does
         self.register_buffer("pose_mean", torch.zeros(2, N_POSE))
         self.register_buffer("betas_mean", torch.zeros(2, cfg.num_betas))

@@ -29,7 +29,7 @@ import torch
 
 from reach.perception import body_model as bm
 from reach.perception import detector as det
-from reach.perception.body_data import BOX_GROWTH
+from reach.perception.body_model import BOX_GROWTH
 from reach.perception.checkpoint import build_from_checkpoint
 from reach.perception.nets import to_tensor
 

@@ -26,10 +26,10 @@ from reach.io.shards import iter_shard_arrays, read_arrays
 from reach.io.video import read_frames
 from reach.perception import body_model as bm
 from reach.perception import detector as det
+from reach.perception.body_model import BOX_GROWTH
 from reach.split import require_split
 from reach.synth.truth import interp_at
 
-BOX_GROWTH = 0.12  # joints' extent → person box: the head top, hands and feet lie beyond the joints
 SEG_FROM_LABEL = np.array([0, 1, 2, 3, 0], np.uint8)  # twin labels (bg, body, L, R, object) → seg classes
 
 

@@ -23,10 +23,11 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from reach.artifacts.body2d import SEG_CLASSES
 from reach.perception.nets import ConvBlock, Encoder, UpBlock, gaussian_heatmaps, heatmap_peaks, to_tensor
 
 N_KEYPOINTS = 17
-SEG_CLASSES = ("background", "body", "left_hand", "right_hand")
+BOX_GROWTH = 0.12  # joints' extent → person box: the head top, hands and feet lie beyond the joints
 #: COCO-17 index of each keypoint's mirror image (left ↔ right)
 FLIP_KEYPOINTS = (0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15)
 HEAT_STRIDE, SEG_STRIDE = 4, 2

@@ -48,6 +48,7 @@ from reach.io.errors import CaptureError
 from reach.io.shards import read_arrays
 from reach.io.video import iter_frames
 from reach.perception.crops import camera_to_crop_rotation, chest_hand_view, make_crops, room_hand_view
+from reach.perception.hand_regressor import SOURCES
 from reach.split import require_split
 from reach.synth.truth import interp_at
 
@@ -63,8 +64,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-SOURCES = ("chest", "room")
-"""``HandSamples.source`` codes: 0 chest fisheye crop, 1 room camera crop."""
 _SIDES = ("left", "right")
 _N_COCO = 17
 

@@ -42,7 +42,8 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from reach.body.hand import HandLayer, build_reach_hand, mirror_pose
+from reach.body.hand import HandLayer, mirror_pose
+from reach.body.hand_mesh import build_reach_hand
 from reach.geometry.rotations import (
     chordal_l2_mean,
     matrix_to_6d,
@@ -52,7 +53,6 @@ from reach.geometry.rotations import (
 )
 from reach.metrics import global_orientation_error, mpjpe_root_relative, pa_mpjpe, to_mm
 from reach.perception.checkpoint import build_from_checkpoint, save_checkpoint
-from reach.perception.hand_data import SOURCES
 
 __all__ = [
     "HandRegressorConfig",
@@ -74,6 +74,10 @@ __all__ = [
 MODEL_NAME = "hand_regressor"
 _NUM_POSE = 45
 _PIXEL_MEAN, _PIXEL_STD = 0.45, 0.25  # crops are roughly centred on mid-grey
+
+
+SOURCES = ("chest", "room")
+"""``HandSamples.source`` codes: 0 chest fisheye crop, 1 room camera crop."""
 
 
 @dataclass(frozen=True)

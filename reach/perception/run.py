@@ -19,7 +19,7 @@ import numpy as np
 
 from reach.curves import Curves
 from reach.io.atomic import atomic_dir, write_json_atomic
-from reach.io.capture import load_capture
+from reach.io.capture import find_captures, load_capture
 from reach.perception import body_data as bd
 from reach.perception import body_model as bm
 from reach.perception import detector as det
@@ -101,9 +101,7 @@ def training_settings(params) -> PerceptionTraining:
 
 
 def _takes(captures: Path, truth: Path):
-    dirs = sorted(p for p in captures.iterdir() if (p / "take.json").is_file())
-    if not dirs:
-        raise FileNotFoundError(f"{captures}: no takes (expected <take>/take.json)")
+    dirs = find_captures(captures)
     subjects = {d.name: load_capture(d).subject.subject_id for d in dirs}
     return dirs, subjects
 

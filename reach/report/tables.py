@@ -27,30 +27,23 @@ from typing import Any
 
 import numpy as np
 
+from reach import variants as V
 from reach.stats import welch_one_tailed
 
 log = logging.getLogger(__name__)
 
 MISSING = "—"
 
-FULL_MODEL = "reach_net"
+FULL_MODEL = V.REACH_NET
 FULL_LABEL = "REACH-Net (ours)"
-#: (model name, label, group): rows of the baseline and distance tables; a rule between groups.
+#: (model name, label, group): rows of the baseline and distance tables; a rule between groups
+#: (image-based baselines, Body2Hands, the trivial mean pose).
 BASELINES: tuple[tuple[str, str, int], ...] = (
-    ("hamer", "HaMeR", 0),
-    ("wilor", "WiLoR", 0),
-    ("arcticnet_sf", "ArcticNet-SF", 0),
-    ("arcticnet_lstm", "ArcticNet-LSTM", 0),
-    ("body2hands", "Body2Hands", 1),
-    ("mean_pose", "Mean pose (trivial)", 2),
+    *((n, label, 1 if n == "body2hands" else 0) for n, label in V.BASELINES.items()),
+    (V.MEAN_POSE, "Mean pose (trivial)", 2),
 )
-ABLATIONS: tuple[tuple[str, str], ...] = (
-    ("no_multiview", "w/o multiview"),
-    ("no_body", "w/o body pose"),
-    ("no_autoregressive", "w/o autoregressive"),
-    ("no_ray_embedding", "w/o ray embedding after frame 1"),
-)
-CROSS_ROOM = "cross_room"
+ABLATIONS: tuple[tuple[str, str], ...] = tuple(V.ABLATIONS.items())
+CROSS_ROOM = V.CROSS_ROOM
 BINS: tuple[tuple[str, str], ...] = (
     ("near", "Near (< 4 m)"),
     ("medium", "Medium (4–8 m)"),

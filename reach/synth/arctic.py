@@ -14,7 +14,7 @@ Conventions as ARCTIC's: ``pose`` is MANO θ relative to the hands mean (ARCTIC 
 layers with ``flat_hand_mean=False``), ``rot`` the global orientation, ``trans`` MANO's
 translation, metres; joints are MANO's 16 + 5 tips in the canonical order. The hands are the
 built-in reach-hand of ``hand_length_m`` (default 0.18 m), so with no MANO files a reader
-reproduces them exactly with :func:`reach.body.hand.build_reach_hand`.
+reproduces them exactly with :func:`reach.body.hand_mesh.build_reach_hand`.
 
 Each sequence: both hands manipulating a box on a table in front of 8 close-range cameras on a
 ring (0.7–1.0 m), grasps changing with the phase (reach, grasp, lift and turn, put down).
@@ -30,7 +30,8 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.body.joints import to_hands_mean
 from reach.io.atomic import atomic_dir
 from reach.render.post import to_uint8_bgr

@@ -275,7 +275,7 @@ def body_primitives(
     ell_names,
     subject,
 ) -> list:
-    """The body of one frame (:class:`reach.body.skeleton.BodyGeometry` arrays of that frame)
+    """The body of one frame (:class:`reach.synth.skeleton.BodyGeometry` arrays of that frame)
     as capsules and ellipsoids, coloured by part: top, trousers, skin (head/neck)."""
 
     def colour(name: str):

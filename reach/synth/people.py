@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reach.body.skeleton import BUILDS, Skeleton, make_skeleton
+from reach.synth.skeleton import BUILDS, Skeleton, make_skeleton
 
 __all__ = ["Subject", "make_subject", "make_subjects", "HEIGHT_RANGE", "HAND_LENGTH_RANGE"]
 

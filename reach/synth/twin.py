@@ -21,6 +21,7 @@ on that grid (rotations of chest cameras by slerp), and the truth records what w
 from __future__ import annotations
 
 import dataclasses
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +30,8 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import (
     Calibration,
@@ -549,7 +551,10 @@ def run_synth(
     summary["synth_seconds"] = round(elapsed, 1)
     write_json_atomic(stats, summary)
     contact_sheet(takes[0], truth, figure)
-    print(
-        f"synth: {summary['takes']} takes, {summary['room_frames']} room + {summary['chest_frames']} chest frames "
-        f"in {elapsed:.0f} s"
+    logging.getLogger(__name__).info(
+        "%d takes, %d room + %d chest frames in %.0f s",
+        summary["takes"],
+        summary["room_frames"],
+        summary["chest_frames"],
+        elapsed,
     )

@@ -1,4 +1,4 @@
-"""``reach tokens``: the per-view inputs and labels of REACH-Net, cached as Parquet shards.
+"""The per-view inputs of REACH-Net's tokens (``reach tokens``, :mod:`reach.stages.tokens`).
 
 One row per (take, reference frame at ``stride``, room camera), for the room camera's frame that
 ``reach sync`` maps to that reference frame (paper, "Hand and Body Coordination")::
@@ -39,52 +39,20 @@ room, and ``<out>/manifest.json`` (label source, dims, counts). Labels come from
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
-from pathlib import Path
-
 import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from reach.annotate.hand_keypoint import ELBOW, WRIST
-from reach.annotate.sync import read_time_model
-from reach.io.atomic import atomic_dir, write_json_atomic
-from reach.io.capture import CaptureError, load_capture, read_json
-from reach.io.shards import ShardWriter, read_arrays
+from reach.body.coco import ELBOW, WRIST
 from reach.io.video import read_frames
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.crops import make_crops, room_hand_view
 from reach.perception.nets import to_tensor
-from reach.split import assign_splits
-from reach.synth.truth import interp_at, reference_to_true_time
 
 SIDES = ("left", "right")
 HAND_CENTRE_RATIO = 0.3
-LABEL_SOURCES = ("annotations", "truth")
-MANIFEST = "manifest.json"
-
-
-@dataclass(frozen=True)
-class TokenOptions:
-    """``stride``: every ``stride``-th reference frame; ``labels``: annotations | truth;
-    ``conf_min``: keypoint confidence that counts for the person's height and the hand crop;
-    ``crop_px``: side of the stored hand crops (px)."""
-
-    stride: int = 1
-    labels: str = "annotations"
-    conf_min: float = 0.3
-    crop_px: int = 64
-
-    def __post_init__(self) -> None:
-        if self.stride < 1:
-            raise ValueError(f"stride: expected >= 1, got {self.stride}")
-        if self.crop_px < 4:
-            raise ValueError(f"crop_px: expected >= 4, got {self.crop_px}")
-        if self.labels not in LABEL_SOURCES:
-            raise ValueError(f"labels: expected one of {LABEL_SOURCES}, got {self.labels!r}")
 
 
 def roi_align(features: torch.Tensor, xy_crop: torch.Tensor, stride: int) -> torch.Tensor:
@@ -221,45 +189,6 @@ def view_inputs(
     return out
 
 
-def labels_from_annotations(ann_dir: Path, take: str, ref_frames: np.ndarray) -> dict[str, np.ndarray]:
-    """Label columns ``(F, 2, ...)`` at ``ref_frames`` from ``reach annotate-hands``."""
-    path = ann_dir / take / "hands"
-    if not path.is_dir():
-        raise CaptureError(
-            path, "no annotations for this take: run reach annotate-hands first (or set tokens.labels: truth)"
-        )
-    A = read_arrays(path)
-    lookup = {int(k): i for i, k in enumerate(A["ref_frame"])}
-    missing = [int(k) for k in ref_frames if int(k) not in lookup]
-    if missing:
-        raise CaptureError(
-            path, f"no annotation rows for reference frames {missing[:5]} of take {take}: rerun reach annotate-hands"
-        )
-    rows = np.array([lookup[int(k)] for k in ref_frames], np.int64)
-    return {
-        "label_valid": np.stack([A[f"{s}_valid"][rows] for s in SIDES], 1),
-        **{
-            f"label_{k}": np.stack([A[f"{s}_{k}"][rows] for s in SIDES], 1)
-            for k in ("global_orient", "hand_pose", "betas", "joints")
-        },
-    }
-
-
-def labels_from_truth(truth_dir: Path, take: str, reference: str, time_ref: np.ndarray) -> dict[str, np.ndarray]:
-    """Label columns ``(F, 2, ...)`` at reference-clock times from the twin's truth."""
-    clocks = read_json(truth_dir / take / "clocks.json")
-    hands = read_arrays(truth_dir / take / "hands")
-    t = reference_to_true_time(clocks, reference, time_ref)
-    cols = {
-        f"label_{k}": np.stack([interp_at(hands["time"], hands[f"{s}_{k}"], t) for s in SIDES], 1)
-        for k in ("global_orient", "hand_pose", "betas", "joints")
-    }
-    # axis-angle does not interpolate linearly across the whole ball; at the twin's motion-grid
-    # spacing (far finer than a frame) the error is negligible
-    cols["label_valid"] = np.ones((len(t), 2), bool)
-    return cols
-
-
 def reference_frames(model: dict, table: dict[str, np.ndarray], stride: int) -> tuple[np.ndarray, np.ndarray]:
     """Every ``stride``-th reference frame of a synchronised take and its reference time (s)."""
     sel = table["camera"] == model["reference"]
@@ -321,112 +250,3 @@ def take_views(
             }
         )
     return out
-
-
-def take_tokens(
-    capture_dir: Path,
-    sync_dir: Path,
-    body2d: dict,
-    labels_dir: Path,
-    body: bm.BodyNet,
-    regressor: hr.HandRegressor,
-    opts: TokenOptions,
-    split: str,
-) -> dict[str, np.ndarray]:
-    """All token rows of one take (columns as in the module docstring)."""
-    cap = load_capture(capture_dir)
-    take = cap.take.take_id
-    model = read_time_model(sync_dir, take)
-    table = read_arrays(sync_dir / take / "frames")
-    ref_frames, time_ref = reference_frames(model, table, opts.stride)
-    if opts.labels == "annotations":
-        labels = labels_from_annotations(labels_dir, take, ref_frames)
-    else:
-        labels = labels_from_truth(labels_dir, take, model["reference"], time_ref)
-    views = take_views(cap, model, table, ref_frames, body2d, body, regressor, opts.conf_min, opts.crop_px)
-    if not views:
-        raise CaptureError(sync_dir / take / "time_model.json", "no synchronised room camera: nothing to tokenise")
-    wrists = labels["label_joints"][:, :, 0]
-    rows = []
-    for v in views:
-        n = len(v["frame"])
-        centre = cap.room_camera(str(v["camera"][0])).center
-        dist = np.linalg.norm(wrists - centre, axis=-1)
-        rows.append(
-            {
-                **v,
-                "split": np.full(n, split),
-                "time_ref": time_ref,
-                "distance_m": np.where(labels["label_valid"], dist, np.nan),
-                **labels,
-            }
-        )
-    return {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
-
-
-def run_tokens(
-    captures: list[Path],
-    sync_dir: Path,
-    body2d_dir: Path | None,
-    labels_dir: Path,
-    out: Path,
-    body: bm.BodyNet,
-    regressor: hr.HandRegressor,
-    opts: TokenOptions,
-    *,
-    n_val: int,
-    n_test: int,
-    split_method: str = "last",
-    seed: int = 0,
-    body2d: dict[str, np.ndarray] | None = None,
-) -> dict:
-    """Tokenise every take into ``out`` (rewritten atomically); returns the manifest written.
-
-    ``body2d``: the body2d columns already in memory (then ``body2d_dir`` is not read)."""
-    from tqdm.auto import tqdm
-
-    if not captures:
-        raise FileNotFoundError("tokens: no takes given")
-    t0 = time.perf_counter()
-    caps = [load_capture(c) for c in captures]
-    splits = assign_splits([c.take.subject_id for c in caps], n_val, n_test, method=split_method, seed=seed)
-    if body2d is None:
-        body2d = read_arrays(
-            body2d_dir, columns=["take", "camera", "frame", "keypoints", "region", "left_hand_px", "right_hand_px"]
-        )
-    body.eval()
-    writers: dict[tuple[str, str], ShardWriter] = {}
-    counts: dict[str, dict[str, int]] = {}
-    with atomic_dir(out) as tmp:
-        try:
-            for cap_dir, cap in tqdm(list(zip(captures, caps)), desc="tokens", unit="take"):
-                split, room = splits[cap.take.subject_id], cap.take.room_id
-                cols = take_tokens(cap_dir, sync_dir, body2d, labels_dir, body, regressor, opts, split)
-                key = (split, room)
-                if key not in writers:
-                    writers[key] = ShardWriter(
-                        tmp / split / room,
-                        metadata={"labels": opts.labels, "flat_hand_mean": True, "joint_order": "canonical21"},
-                    )
-                writers[key].write(cols)
-                c = counts.setdefault(f"{split}/{room}", {"takes": 0, "rows": 0, "views_ok": 0})
-                c["takes"] += 1
-                c["rows"] += len(cols["take"])
-                c["views_ok"] += int(cols["view_ok"].sum())
-            for w in writers.values():
-                w.close()
-        except BaseException as err:
-            for w in writers.values():
-                w.abort(err)
-            raise
-        manifest = {
-            "labels": opts.labels,
-            "stride": opts.stride,
-            "body_dim": int(body.cfg.feature_channels),
-            "hand_dim": int(regressor.cfg.feature_dim),
-            "splits": splits,
-            "parts": counts,
-            "seconds": round(time.perf_counter() - t0, 2),
-        }
-        write_json_atomic(tmp / MANIFEST, manifest)
-    return manifest

@@ -27,7 +27,8 @@ def test_click_noise_is_the_same_share_of_the_image_at_any_resolution(width):
 def _posed(side, size, pose, betas):
     import torch
 
-    from reach.body.hand import HandLayer, build_reach_hand
+    from reach.body.hand import HandLayer
+    from reach.body.hand_mesh import build_reach_hand
 
     layer = HandLayer(build_reach_hand(side, *size), flat_hand_mean=True, dtype=torch.float64)
     n = len(pose)

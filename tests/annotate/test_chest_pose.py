@@ -12,13 +12,11 @@ from scipy.spatial.transform import Rotation
 
 from reach.annotate import chest_pose as cp
 from reach.annotate.chest_pose import (
-    ChestPoseOptions,
     align_model,
     fuse_trajectory,
     keyframe_indices,
     pose_at,
     refine_pose_graph,
-    run_chest_pose,
     trajectory_errors,
 )
 from reach.annotate.markers import MarkerReads, predict_markers, solve_pnp_rays
@@ -26,6 +24,8 @@ from reach.geometry.align import Similarity, paper_translation
 from reach.geometry.cameras import FisheyeCamera
 from reach.io.errors import CaptureError
 from reach.io.shards import read_arrays
+from reach.params import ChestPoseParams
+from reach.stages.chest_pose import pose_takes
 
 SNAPSHOT = Path("/work/twin_snapshot")
 TAKE = SNAPSHOT / "captures" / "take_s01_00"
@@ -190,7 +190,7 @@ def test_alignment_recovers_an_injected_similarity():
     for f in (4, 17, 30):  # outliers: marker poses 0.5 m off
         mps[f] = type(mps[f])(compose(np.eye(3), centre(truth[f]) + 0.5), mps[f].ids, 0.0, 0.0)
     sfm = dict(enumerate(to_sfm(truth, INJECTED)))
-    al = align_model(sfm, reads, mps, board, ChestPoseOptions())
+    al = align_model(sfm, reads, mps, board, ChestPoseParams())
     assert al is not None
     assert abs(al.s / INJECTED.s - 1) < 2e-3
     assert np.degrees(Rotation.from_matrix(al.R @ INJECTED.R.T).magnitude()) < 0.05
@@ -230,7 +230,7 @@ def test_pose_graph_undoes_sfm_orientation_drift():
         c_drift = c if c_prev is None else c_drift + drift @ (c - c_prev)
         c_prev = c
         sfm[int(f)] = compose(drift @ T[:3, :3].T, c_drift)
-    opts = ChestPoseOptions()
+    opts = ChestPoseParams()
     al = align_model(sfm, reads, mps, board, opts)
     rigid = np.stack([al.apply(sfm[int(f)]) for f in keyframes])
     graph, stats = refine_pose_graph(sfm, al, reads, board, opts)
@@ -249,7 +249,7 @@ def test_alignment_refuses_too_few_marker_frames():
     reads = synthetic_reads(truth, board, 0.1, rng)
     mps = [None] * 12
     sfm = dict(enumerate(to_sfm(truth, INJECTED)))
-    assert align_model(sfm, reads, mps, board, ChestPoseOptions()) is None
+    assert align_model(sfm, reads, mps, board, ChestPoseParams()) is None
 
 
 def test_markers_hidden_for_a_stretch_are_filled_by_sfm_and_interpolation():
@@ -262,7 +262,7 @@ def test_markers_hidden_for_a_stretch_are_filled_by_sfm_and_interpolation():
     for f in hidden:
         reads[f] = MarkerReads(np.zeros(0, np.int64), np.zeros((0, 4, 3)), np.zeros((0, 4, 2)))
         mps[f] = None
-    opts = ChestPoseOptions()
+    opts = ChestPoseParams()
     keyframes = keyframe_indices(len(truth), opts.keyframe_stride)
     sfm = {int(f): T for f, T in zip(keyframes, to_sfm(truth[keyframes], INJECTED))}
     al = align_model(sfm, reads, mps, board, opts)
@@ -303,7 +303,7 @@ def _capture_copy(tmp_path: Path, left=None) -> Path:
 def test_unreadable_chest_video_is_a_capture_error(tmp_path):
     take = _capture_copy(tmp_path, lambda p: p.write_bytes(b"not a video" * 100))
     with pytest.raises(CaptureError, match="left.mp4"):
-        run_chest_pose([take], tmp_path / "out")
+        pose_takes([take], tmp_path / "out", ChestPoseParams(workers=1))
     assert not (tmp_path / "out" / TAKE.name).exists()
 
 
@@ -319,10 +319,10 @@ def test_a_camera_without_markers_is_an_error_of_that_camera_only(tmp_path):
     take = _capture_copy(tmp_path, blank)
     with pytest.raises(CaptureError, match=r"no ceiling markers seen in .*left\.mp4"):
         cp.estimate_chest_trajectory(
-            take / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseOptions()
+            take / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseParams()
         )
     # the stage records the camera as failed (NaN poses, the reason in the summary) and poses the other one
-    (written,) = run_chest_pose([take], tmp_path / "out")
+    (written,) = pose_takes([take], tmp_path / "out", ChestPoseParams(workers=1))
     summary = json.loads((written / "summary.json").read_text())["cameras"]
     assert summary["left"]["status"] == "failed" and "no ceiling markers" in summary["left"]["reason"]
     assert summary["right"]["status"] == "ok"
@@ -359,7 +359,7 @@ def test_sfm_failure_falls_back_to_markers_and_says_so(monkeypatch):
 
     monkeypatch.setattr(cp, "sfm_trajectories", fail)
     traj = cp.estimate_chest_trajectory(
-        TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseOptions()
+        TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseParams()
     )
     s = traj.summary["sfm"]
     assert not s["ok"] and "mapping exploded" in s["error"] and s["models"] == []
@@ -370,7 +370,7 @@ def test_sfm_failure_falls_back_to_markers_and_says_so(monkeypatch):
 
     with pytest.raises(CaptureError, match="no frame could be posed.*mapping exploded"):
         cp.estimate_chest_trajectory(
-            TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseOptions(min_pnp_markers=50)
+            TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseParams(min_pnp_markers=50)
         )
 
 
@@ -388,7 +388,7 @@ def test_unregistered_keyframes_trigger_a_dense_second_sfm_pass(monkeypatch):
 
     monkeypatch.setattr(cp, "sfm_trajectories", fake_sfm)
     traj = cp.estimate_chest_trajectory(
-        TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseOptions(pose_graph=False)
+        TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseParams(pose_graph=False)
     )
     first, second = calls
     assert first.tolist() == keyframe_indices(89, 3).tolist()
@@ -407,7 +407,7 @@ LEFT_TIMES = 0.25 + np.arange(89) * 1.0002 / 15.0  # a synchronised time base: t
 def test_frame_times_of_the_wrong_length_are_a_capture_error():
     with pytest.raises(CaptureError, match=r"left\.mp4: frame_times: expected 89"):
         cp.estimate_chest_trajectory(
-            TAKE / "chest" / "left.mp4", _calib("left"), _board(), np.arange(80) / 15.0, 15.0, ChestPoseOptions()
+            TAKE / "chest" / "left.mp4", _calib("left"), _board(), np.arange(80) / 15.0, 15.0, ChestPoseParams()
         )
 
 
@@ -416,7 +416,7 @@ def stage_out(tmp_path_factory):
     if not TAKE.is_dir():
         pytest.skip("twin snapshot absent")
     out = tmp_path_factory.mktemp("chest_pose")
-    written = run_chest_pose([TAKE], out, frame_times={TAKE.name: {"left": LEFT_TIMES}})
+    written = pose_takes([TAKE], out, ChestPoseParams(workers=1), frame_times={TAKE.name: {"left": LEFT_TIMES}})
     assert written == [out / TAKE.name]
     return out / TAKE.name
 

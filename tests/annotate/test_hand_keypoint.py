@@ -17,7 +17,8 @@ from reach.annotate.hand_keypoint import (
     silhouette_iou,
     silhouette_ious,
 )
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.geometry.cameras import PinholeCamera
 from reach.perception import body_model as bm
 

@@ -10,17 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from reach.annotate.accuracy import sync_errors_ms
 from reach.annotate.sync import (
-    SyncOptions,
     find_dropped,
     frame_table,
-    frame_times_ref,
-    run_sync,
     scan_video,
     solve_time_models,
-    sync_errors_ms,
     sync_take,
 )
+from reach.artifacts.sync import frame_times_ref
 from reach.io.capture import (
     Calibration,
     ChestCameraCalib,
@@ -35,6 +33,8 @@ from reach.io.capture import (
 from reach.io.errors import CaptureError
 from reach.io.shards import read_arrays
 from reach.io.video import VideoWriter
+from reach.params import ParamsError, SyncParams, parse_params
+from reach.stages.sync import sync_takes
 from reach.synth.timing import CameraClock, Strobe
 
 FPS = 15.0
@@ -232,7 +232,7 @@ def test_find_dropped_flags_copies_only_where_the_scene_moves():
     flash = [5000, 0, 320, 300, 290]  # frame 7 is lit, frame 8 copies it
     still = [0] * 10  # a still scene: copies are undecidable
     changed = np.array(moving + flash + still + [4000, 280, 300])  # frame 22: not lit, no copy
-    got = find_dropped(changed, [7], SyncOptions())
+    got = find_dropped(changed, [7], SyncParams())
     assert got.tolist() == [3, 8]
     with pytest.raises(ValueError, match="changed"):
         find_dropped(changed[:, None], [])
@@ -313,7 +313,7 @@ def test_run_sync_writes_time_model_and_frame_table(tmp_path):
     }
     heights = {"cam00": 160, "cam01": 160, "chest_left": 128, "chest_right": 128}
     take = write_capture(tmp_path / "captures" / "t001", clocks, heights)
-    summaries = run_sync([take], tmp_path / "sync")
+    summaries = sync_takes([take], tmp_path / "sync", SyncParams(workers=1))
     assert summaries[0]["take_id"] == "t001" and summaries[0]["failed"] == {}
     model = json.loads((tmp_path / "sync" / "t001" / "time_model.json").read_text())
     assert model["reference"] == "cam00" and model["fps"] == FPS
@@ -343,15 +343,15 @@ def test_corrupt_video_is_a_capture_error_naming_it(tmp_path):
     with pytest.raises(CaptureError, match=r"right\.mp4"):
         sync_take(take)
     with pytest.raises(CaptureError, match=r"right\.mp4"):
-        run_sync([take], tmp_path / "out")
+        sync_takes([take], tmp_path / "out", SyncParams(workers=1))
     assert not (tmp_path / "out").exists()
 
 
-def test_options_validated():
-    with pytest.raises(ValueError, match="baseline_frames"):
-        SyncOptions(baseline_frames=4)
-    with pytest.raises(ValueError, match="match_tol"):
-        SyncOptions(match_tol=0.7)
+def test_params_validated():
+    with pytest.raises(ParamsError, match=r"sync\.baseline_frames: expected an odd integer"):
+        parse_params({"sync": {"baseline_frames": 4}})
+    with pytest.raises(ParamsError, match=r"sync\.match_tol"):
+        parse_params({"sync": {"match_tol": 0.7}})
 
 
 @pytest.mark.skipif(not (SNAPSHOT / "captures" / "take_s00_00").is_dir(), reason="demo twin snapshot not present")

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reach.annotate.sync import run_sync
-from reach.annotate.triangulate import TriangulateOptions, interpolate_keypoints, triangulate_take
+from reach.annotate.triangulate import interpolate_keypoints, triangulate_take
 from reach.io.capture import load_capture
 from reach.io.errors import CaptureError
 from reach.io.shards import read_arrays
+from reach.params import ParamsError, SyncParams, TriangulateParams, parse_params
+from reach.stages.sync import sync_takes
 from reach.synth.truth import interp_at
 
 
@@ -38,7 +39,7 @@ def test_interpolate_keypoints_matches_a_naive_loop_with_rolling_shutter():
 def synced(tiny_twin, tmp_path_factory):
     root, _ = tiny_twin
     out = tmp_path_factory.mktemp("sync")
-    run_sync(sorted((root / "captures").iterdir()), out, workers=1)
+    sync_takes(sorted((root / "captures").iterdir()), out, SyncParams(workers=1))
     return root, out
 
 
@@ -87,7 +88,7 @@ def test_triangulation_recovers_the_truth_joints(synced, noise_px, outliers, med
     root, sync_dir = synced
     take = sorted((root / "captures").iterdir())[0].name
     body2d = _oracle_body2d(root, take, outliers, np.random.default_rng(1), noise_px)
-    opts = TriangulateOptions(rolling_shutter=False, min_views=2)  # the twin renders frames at one instant
+    opts = TriangulateParams(rolling_shutter=False, min_views=2)  # the twin renders frames at one instant
     cols = triangulate_take(root / "captures" / take, sync_dir, body2d, opts)
     truth = _truth_at_reference_times(root, sync_dir, take, cols["time_ref"])
     ok = cols["joint_ok"]
@@ -110,7 +111,7 @@ def test_min_views_rejects_joints_seen_by_two_cameras_only(synced):
     hidden = np.isin(body2d["camera"], cams[2:])
     body2d["keypoints"][hidden, 9] = [np.nan, np.nan, 0.0]  # the left wrist: only cameras 0 and 1 see it
     cap_dir = root / "captures" / take
-    strict, loose = (triangulate_take(cap_dir, sync_dir, body2d, TriangulateOptions(min_views=n)) for n in (3, 2))
+    strict, loose = (triangulate_take(cap_dir, sync_dir, body2d, TriangulateParams(min_views=n)) for n in (3, 2))
     assert not strict["joint_ok"][:, 9].any()
     assert loose["joint_ok"][:, 9].mean() > 0.9 and (loose["joint_views"][loose["joint_ok"][:, 9], 9] == 2).all()
     assert strict["joint_ok"][:, 10].mean() > 0.9  # the right wrist is still seen by every camera
@@ -121,10 +122,10 @@ def test_more_min_views_than_synchronised_cameras_is_a_clear_error(synced):
     take = sorted((root / "captures").iterdir())[0].name
     body2d = _oracle_body2d(root, take, 0.0, np.random.default_rng(3), 0.0)
     with pytest.raises(CaptureError, match=r"time_model\.json.*needs 4 \(triangulate\.min_views\)"):
-        triangulate_take(root / "captures" / take, sync_dir, body2d, TriangulateOptions(min_views=4))
+        triangulate_take(root / "captures" / take, sync_dir, body2d, TriangulateParams(min_views=4))
 
 
 @pytest.mark.parametrize("bad", [1, 0, 2.5, True])
 def test_min_views_must_be_an_int_of_at_least_two(bad):
-    with pytest.raises(ValueError, match="min_views"):
-        TriangulateOptions(min_views=bad)
+    with pytest.raises(ParamsError, match=r"triangulate\.min_views"):
+        parse_params({"triangulate": {"min_views": bad}})

@@ -9,7 +9,6 @@ from scipy.spatial.transform import Rotation
 from reach.body.hand import (
     HandLayer,
     anatomical_frames,
-    build_reach_hand,
     clamp_pose,
     joint_limits,
     mirror_points,
@@ -18,6 +17,7 @@ from reach.body.hand import (
     pose_to_anatomical,
     to_trimesh,
 )
+from reach.body.hand_mesh import build_reach_hand
 from reach.body.joints import BONES, FINGERS, to_flat
 
 F64 = torch.float64

@@ -99,3 +99,38 @@ def test_write_json_atomic(tmp_path: Path):
     write_json_atomic(p, {"x": float("nan")}, allow_nan=True)
     assert "NaN" in p.read_text()
     assert sorted(q.name for q in tmp_path.iterdir()) == ["m.json"]
+
+
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    return int(proc.stdout)
+
+
+def test_the_next_writer_removes_what_a_killed_writer_left(tmp_path):
+    """A SIGKILLed stage leaves its hidden temp folder; the next run of that output removes it,
+    keeps a live writer's, and puts back a previous output that was moved aside."""
+    import os
+
+    dead, final = _dead_pid(), tmp_path / "out"
+    stale = tmp_path / f".out.tmp-{dead}-{'a' * 12}"
+    stale.mkdir()
+    (stale / "half.parquet").write_text("x")
+    live = tmp_path / f".out.tmp-{os.getppid()}-{'b' * 12}"
+    live.mkdir()
+    other = tmp_path / f".other.tmp-{dead}-{'c' * 12}"
+    other.mkdir()
+    with atomic_dir(final) as tmp:
+        (tmp / "ok").write_text("1")
+    assert not stale.exists() and live.exists() and other.exists()
+    assert (final / "ok").read_text() == "1"
+    # killed between moving the previous output aside and renaming the new one in
+    final_file = tmp_path / "metrics.json"
+    aside = tmp_path / f".metrics.old-{dead}-{'d' * 12}.json"
+    aside.write_text('{"old": 1}')
+    with pytest.raises(RuntimeError), atomic_file(final_file) as fh:  # a rerun that fails too
+        fh.write('{"new": 1}')
+        raise RuntimeError("fails")
+    assert not aside.exists() and final_file.read_text() == '{"old": 1}'

@@ -16,9 +16,10 @@ from reach.models.baselines import BASELINES
 from reach.models.baselines.common import PARAMS, crop_rotation, n_params, unmirror, view_outputs
 from reach.models.baselines.hamer import Hamer, HamerConfig
 from reach.models.registry import load_model
+from reach.params import Params
 from reach.perception.hand_regressor import HandRegressor, HandRegressorConfig, mirror_targets
 from reach.tokens.dataset import collate, dense_take, take_batch
-from reach.train import MODEL_FILE, TrainSettings, train
+from reach.training import MODEL_FILE, stage_settings, train
 
 TAKES = {"a": ("train", "room_a"), "b": ("train", "room_b"), "v": ("val", "room_a")}
 
@@ -39,8 +40,8 @@ def tokens(tmp_path_factory):
 
 @pytest.mark.parametrize("name", sorted(BASELINES))
 def test_each_baseline_trains_and_its_loss_falls(name, tokens, tmp_path):
-    s = TrainSettings(
-        stage=2,
+    s = replace(
+        stage_settings(Params(), 2),
         steps=40,
         sequences=4,
         frames=3,

@@ -8,7 +8,8 @@ import torch.nn.functional as F
 from fake_tokens import take_rows
 
 from reach.geometry.rotations import axis_angle_to_matrix
-from reach.models.losses import LossWeights, hand_layers, local_joints, reach_losses
+from reach.models.losses import hand_layers, local_joints, reach_losses
+from reach.params import LossParams
 from reach.tokens.dataset import dense_take, take_batch
 
 LAYERS = hand_layers()
@@ -78,7 +79,7 @@ def test_weights_scale_the_total():
     b = _batch()
     out = _perfect(b)
     out["betas"] = out["betas"] + 0.5
-    w = LossWeights(beta=3.0, C=0.0, J=0.0)  # (β also moves the posed joints)
+    w = LossParams(beta=3.0, C=0.0, J=0.0)  # (β also moves the posed joints)
     terms = reach_losses(out, b, LAYERS, w)
     assert torch.isclose(terms["total"], 3.0 * terms["beta"], atol=1e-6)
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from reach.annotate.body2d import hand_boxes, run_body2d
+from reach.annotate.body2d import hand_boxes
 from reach.io.shards import read_arrays
 from reach.perception import backends
 from reach.perception import body_data as bd
@@ -15,6 +15,7 @@ from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception.run import PerceptionTraining, train_perception
 from reach.split import SplitError, assign_splits
+from reach.stages.body2d import body2d_takes
 
 
 def _pairs(root):
@@ -86,7 +87,7 @@ def test_train_perception_writes_checkpoints_metrics_and_curves_and_body2d_runs(
     assert (curves / "body" / "plots" / "metrics" / "loss.tsv").is_file()
     backend = backends.load_backend("body", "reach", out, score_min=0.0)
     takes = sorted((root / "captures").iterdir())[:1]
-    summary = run_body2d(takes, backend, tmp_path / "body2d", frame_stride=4)
+    summary = body2d_takes(takes, backend, tmp_path / "body2d", 4)
     rows = read_arrays(tmp_path / "body2d")
     assert summary["frames"] == len(rows["frame"]) > 0
     assert rows["keypoints"].shape[1:] == (17, 3) and rows["seg"].shape[1:] == (24, 18)

@@ -478,7 +478,7 @@ def test_cli(tree, tmp_path):
 
     runner = CliRunner()
     res = runner.invoke(app, ["report", "--help"])
-    assert res.exit_code == 0 and "--cross-room-test-room" in res.output
+    assert res.exit_code == 0 and "--take" in res.output
     root, out = tree[0], tmp_path
     args = [
         "report",

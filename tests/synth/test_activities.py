@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from reach.body.skeleton import JOINT_INDEX, PARENTS, make_skeleton
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.synth import grasps as G
 from reach.synth.activities import ACTIVITIES, PathPlanner, simulate_take
 from reach.synth.people import make_subjects
 from reach.synth.rooms import box_contains, make_room
+from reach.synth.skeleton import JOINT_INDEX, PARENTS, make_skeleton
 
 SIDES = ("left", "right")
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.synth.arctic import HAND_LENGTH_M, HAND_WIDTH_M, N_VIEWS, write_arctic_twin
 
 

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from reach.body.skeleton import BUILDS
 from reach.synth.people import HAND_LENGTH_RANGE, HEIGHT_RANGE, make_subjects
+from reach.synth.skeleton import BUILDS
 
 SUBJECTS = make_subjects(40, seed=3)
 

@@ -94,7 +94,8 @@ def test_projected_truth_joints_fall_inside_the_rendered_hand_labels(take):
 def test_truth_hand_joints_are_the_hand_layer_at_the_truth_params(written):
     import torch
 
-    from reach.body.hand import HandLayer, build_reach_hand
+    from reach.body.hand import HandLayer
+    from reach.body.hand_mesh import build_reach_hand
 
     cfg, plan, room, subject, out = written
     h = read_arrays(out / "truth" / plan.take_id / "hands")

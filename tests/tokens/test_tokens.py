@@ -11,10 +11,12 @@ import torch
 
 from reach.io.capture import CaptureError, load_capture
 from reach.io.shards import read_arrays
+from reach.params import ParamsError, SplitParams, TokensParams, parse_params
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
+from reach.stages.tokens import tokenise_takes
 from reach.synth.truth import interp_at
-from reach.tokens.build import HAND_CENTRE_RATIO, TokenOptions, hand_centres, person_height_px, roi_align, run_tokens
+from reach.tokens.build import HAND_CENTRE_RATIO, hand_centres, person_height_px, roi_align
 from reach.tokens.dataset import WindowSampler, load_tokens, take_batch
 
 
@@ -140,25 +142,24 @@ def test_missing_annotations_fail_cleanly_and_write_nothing(tokenised, tmp_path)
     body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
     reg = hr.HandRegressor(hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6))
     with pytest.raises(CaptureError, match="hands"):
-        run_tokens(
+        tokenise_takes(
             caps,
             tmp / "sync",
-            None,
+            body2d,
             tmp_path / "no_annotations",
             tmp_path / "tok",
             body,
             reg,
-            TokenOptions(labels="annotations"),
-            n_val=1,
-            n_test=1,
-            body2d=body2d,
+            TokensParams(labels="annotations"),
+            SplitParams(n_val=1, n_test=1, method="last"),
+            seed=0,
         )
     assert not (tmp_path / "tok").exists()
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(CaptureError, match="no tokens"):
         load_tokens(tmp_path, ("train",))
-    with pytest.raises(ValueError, match="labels"):
-        TokenOptions(labels="oracle")
+    with pytest.raises(ParamsError, match=r"tokens\.labels"):
+        parse_params({"tokens": {"labels": "oracle"}})
 
 
 def test_hand_crops_are_the_virtual_views_of_the_frames(tokenised):

@@ -1,6 +1,6 @@
 """The paper's baselines, each a small-scale reimplementation of its method's architecture class
 (one file each), trained on the same tokens and crops for as many iterations as REACH-Net's
-stage 2 and scored by :mod:`reach.evaluate` like every model.
+stage 2 and scored by :mod:`reach.evaluation` like every model.
 
 All of them are single-view (``N = 1``) and speak REACH-Net's output contract
 (:mod:`reach.models.baselines.common`); single-view models are evaluated on each of the test

@@ -15,7 +15,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from reach.body.hand import HandLayer, build_reach_hand
+from reach.body.hand import HandLayer
+from reach.body.hand_mesh import build_reach_hand
 from reach.geometry.rotations import sixd_to_matrix
 from reach.models.baselines.common import N_POSE, PARAMS, mlp, n_params
 from reach.models.baselines.hamer import Hamer, HamerConfig

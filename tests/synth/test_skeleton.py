@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from reach.body import skeleton as S
+from reach.synth import skeleton as S
 
 SK = S.make_skeleton(1.72, "average", "male")
 

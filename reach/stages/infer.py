@@ -1,0 +1,56 @@
+"""``reach infer``: both hands in world coordinates from any calibrated capture with a trained
+REACH-Net (:mod:`reach.inference`), the perception backends and the sync as the pipeline runs
+them; writes ``<out>/<take>/``."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+from reach.inference import InferOptions, infer_take
+from reach.io.capture import find_captures
+from reach.params import Params
+from reach.perception.backends import load_backend
+from reach.training import load_reach_net
+
+PARAMS = (
+    "sync",
+    "perception.body",
+    "perception.hand_regressor",
+    "body2d.person_score_min",
+    "tokens.conf_min",
+    "tokens.threads",
+)
+
+
+def run(
+    cfg: Params,
+    checkpoint: Path,
+    captures: list[Path],
+    perception: Path,
+    out: Path,
+    *,
+    cameras: tuple[str, ...] | None,
+    stride: int,
+    assume_synchronised: bool,
+    overlay: bool,
+) -> Iterator[dict]:
+    """Infer every take given by ``captures`` (take folders, or folders of them; take ids must be
+    unique); yields one summary per take as it is written."""
+    import torch
+
+    takes = find_captures(*captures)  # checks the take ids before any model loads
+    torch.set_num_threads(cfg.tokens.threads)
+    net, _ = load_reach_net(checkpoint)
+    body = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
+    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    opts = InferOptions(
+        conf_min=cfg.tokens.conf_min,
+        sync=cfg.sync,
+        cameras=cameras,
+        stride=stride,
+        assume_synchronised=assume_synchronised,
+        overlay=overlay,
+    )
+    for take in takes:
+        yield infer_take(take, net, body, regressor, out, opts)
