@@ -15,15 +15,14 @@ ill-conditioned when singular values of the cross-covariance coincide).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, overload
+from typing import Any, cast
 
 import torch
 
 from reach.geometry.rotations import (
     ArrayInput,
     ArrayOrTensor,
-    FloatArray,
-    NumpyLike,
+    ArrayT,
     _check_shape,
     _geodesic_angle_t,
     _restore,
@@ -61,10 +60,6 @@ class Similarity:
     R: Any
     t: Any
 
-    @overload
-    def apply(self, X: torch.Tensor) -> torch.Tensor: ...
-    @overload
-    def apply(self, X: NumpyLike) -> ArrayOrTensor: ...
     def apply(self, X: ArrayInput) -> ArrayOrTensor:
         """Transform points ``X (..., N, 3)`` (leading dims broadcast with the batch) -> ``(..., N, 3)``."""
         return apply_similarity(self, X)
@@ -85,10 +80,6 @@ class Similarity:
         return _restore(torch.cat([top, bottom], dim=-2), is_np)
 
 
-@overload
-def apply_similarity(sim: Similarity, X: torch.Tensor) -> torch.Tensor: ...
-@overload
-def apply_similarity(sim: Similarity, X: NumpyLike) -> ArrayOrTensor: ...
 def apply_similarity(sim: Similarity, X: ArrayInput) -> ArrayOrTensor:
     """``s R X + t`` for points ``X (..., N, 3)``; sim batch dims ``(...)`` broadcast with X's."""
     _check_shape(X, "X", (3,))
@@ -230,13 +221,7 @@ def umeyama(
     return Similarity(*_restore((s, R, t), is_np))
 
 
-@overload
-def ate_rmse(aligned: NumpyLike, ref: NumpyLike, mask: ArrayInput | None = ...) -> FloatArray: ...
-@overload
-def ate_rmse(aligned: torch.Tensor, ref: ArrayInput, mask: ArrayInput | None = ...) -> torch.Tensor: ...
-@overload
-def ate_rmse(aligned: NumpyLike, ref: torch.Tensor, mask: ArrayInput | None = ...) -> torch.Tensor: ...
-def ate_rmse(aligned: ArrayInput, ref: ArrayInput, mask: ArrayInput | None = None) -> ArrayOrTensor:
+def ate_rmse(aligned: ArrayT, ref: ArrayT, mask: ArrayInput | None = None) -> ArrayT:
     """Absolute trajectory error: ``sqrt(mean_i |aligned_i - ref_i|^2)`` over N positions.
 
     Args:
@@ -262,7 +247,7 @@ def ate_rmse(aligned: ArrayInput, ref: ArrayInput, mask: ArrayInput | None = Non
     e2 = torch.where(m, ((A - B) ** 2).sum(-1), torch.zeros_like(A[..., 0]))
     cnt = m.sum(-1).to(A.dtype)
     out = torch.sqrt(e2.sum(-1) / cnt)
-    return _restore(out, is_np)
+    return cast(ArrayT, _restore(out, is_np))
 
 
 @dataclass(frozen=True)

@@ -38,14 +38,14 @@ from functools import cached_property
 from typing import Any, ClassVar, Literal, Self, cast, overload
 
 import numpy as np
+import numpy.typing as npt
 import torch
 
 from reach.geometry.rotations import (
     ArrayInput,
     ArrayOrTensor,
-    BoolArray,
+    ArrayT,
     FloatArray,
-    NumpyLike,
     _check_shape,
     _restore,
     _shape,
@@ -122,13 +122,7 @@ def _radtan_t(
     return out, (j00, j01, j01, j11)
 
 
-@overload
-def distort_radtan(xy_norm: NumpyLike, dist: NumpyLike) -> FloatArray: ...
-@overload
-def distort_radtan(xy_norm: torch.Tensor, dist: ArrayInput) -> torch.Tensor: ...
-@overload
-def distort_radtan(xy_norm: NumpyLike, dist: torch.Tensor) -> torch.Tensor: ...
-def distort_radtan(xy_norm: ArrayInput, dist: ArrayInput) -> ArrayOrTensor:
+def distort_radtan(xy_norm: ArrayT, dist: ArrayT) -> ArrayT:
     """Apply OpenCV radial-tangential distortion to normalised coordinates.
 
     Args:
@@ -141,7 +135,7 @@ def distort_radtan(xy_norm: ArrayInput, dist: ArrayInput) -> ArrayOrTensor:
     _check_shape(xy_norm, "xy_norm", (2,))
     _check_dist(dist)
     (xy, d), is_np = _to_torch(xy_norm, dist)
-    return _restore(_radtan_t(xy, d), is_np)
+    return cast(ArrayT, _restore(_radtan_t(xy, d), is_np))
 
 
 def _radtan_max_radius_np(d: FloatArray) -> float:
@@ -219,32 +213,12 @@ def _undistort_radtan_t(xy_d: torch.Tensor, d: torch.Tensor, iters: int) -> tupl
 
 @overload
 def undistort_radtan(
-    uv_norm_distorted: NumpyLike, dist: NumpyLike, iters: int = ..., return_valid: Literal[False] = ...
-) -> FloatArray: ...
+    uv_norm_distorted: ArrayT, dist: ArrayT, iters: int = ..., return_valid: Literal[False] = ...
+) -> ArrayT: ...
 @overload
 def undistort_radtan(
-    uv_norm_distorted: NumpyLike, dist: NumpyLike, iters: int = ..., *, return_valid: Literal[True]
-) -> tuple[FloatArray, BoolArray]: ...
-@overload
-def undistort_radtan(
-    uv_norm_distorted: torch.Tensor, dist: ArrayInput, iters: int = ..., return_valid: Literal[False] = ...
-) -> torch.Tensor: ...
-@overload
-def undistort_radtan(
-    uv_norm_distorted: torch.Tensor, dist: ArrayInput, iters: int = ..., *, return_valid: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def undistort_radtan(
-    uv_norm_distorted: NumpyLike, dist: torch.Tensor, iters: int = ..., return_valid: Literal[False] = ...
-) -> torch.Tensor: ...
-@overload
-def undistort_radtan(
-    uv_norm_distorted: NumpyLike, dist: torch.Tensor, iters: int = ..., *, return_valid: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def undistort_radtan(
-    uv_norm_distorted: ArrayInput, dist: ArrayInput, iters: int = ..., return_valid: bool = ...
-) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    uv_norm_distorted: ArrayT, dist: ArrayT, iters: int = ..., *, return_valid: Literal[True]
+) -> tuple[ArrayT, ArrayT]: ...
 def undistort_radtan(
     uv_norm_distorted: ArrayInput, dist: ArrayInput, iters: int = 50, return_valid: bool = False
 ) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
@@ -300,13 +274,7 @@ def _theta_d_t(
     return theta * poly, dpoly
 
 
-@overload
-def fisheye_theta_d(theta: NumpyLike, D: NumpyLike) -> FloatArray: ...
-@overload
-def fisheye_theta_d(theta: torch.Tensor, D: ArrayInput) -> torch.Tensor: ...
-@overload
-def fisheye_theta_d(theta: NumpyLike, D: torch.Tensor) -> torch.Tensor: ...
-def fisheye_theta_d(theta: ArrayInput, D: ArrayInput) -> ArrayOrTensor:
+def fisheye_theta_d(theta: ArrayT, D: ArrayT) -> ArrayT:
     """Kannala–Brandt forward map ``theta_d = theta (1 + k1 θ² + k2 θ⁴ + k3 θ⁶ + k4 θ⁸)``.
 
     Args: ``theta`` ``(...)`` off-axis angle [rad]; ``D`` ``(4,)``. Returns ``(...)`` theta_d
@@ -314,7 +282,7 @@ def fisheye_theta_d(theta: ArrayInput, D: ArrayInput) -> ArrayOrTensor:
     """
     _check_D(D)
     (t, d), is_np = _to_torch(theta, D)
-    return _restore(_theta_d_t(t, d), is_np)
+    return cast(ArrayT, _restore(_theta_d_t(t, d), is_np))
 
 
 def _fisheye_max_theta_np(D: FloatArray) -> float:
@@ -371,49 +339,12 @@ def _fisheye_theta_t(
 
 @overload
 def fisheye_theta(
-    theta_d: NumpyLike,
-    D: NumpyLike,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    return_valid: Literal[False] = ...,
-) -> FloatArray: ...
+    theta_d: ArrayT, D: ArrayT, max_theta: float | None = ..., iters: int = ..., return_valid: Literal[False] = ...
+) -> ArrayT: ...
 @overload
 def fisheye_theta(
-    theta_d: NumpyLike, D: NumpyLike, max_theta: float | None = ..., iters: int = ..., *, return_valid: Literal[True]
-) -> tuple[FloatArray, BoolArray]: ...
-@overload
-def fisheye_theta(
-    theta_d: torch.Tensor,
-    D: ArrayInput,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    return_valid: Literal[False] = ...,
-) -> torch.Tensor: ...
-@overload
-def fisheye_theta(
-    theta_d: torch.Tensor,
-    D: ArrayInput,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    *,
-    return_valid: Literal[True],
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def fisheye_theta(
-    theta_d: NumpyLike,
-    D: torch.Tensor,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    return_valid: Literal[False] = ...,
-) -> torch.Tensor: ...
-@overload
-def fisheye_theta(
-    theta_d: NumpyLike, D: torch.Tensor, max_theta: float | None = ..., iters: int = ..., *, return_valid: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def fisheye_theta(
-    theta_d: ArrayInput, D: ArrayInput, max_theta: float | None = ..., iters: int = ..., return_valid: bool = ...
-) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    theta_d: ArrayT, D: ArrayT, max_theta: float | None = ..., iters: int = ..., *, return_valid: Literal[True]
+) -> tuple[ArrayT, ArrayT]: ...
 def fisheye_theta(
     theta_d: ArrayInput,
     D: ArrayInput,
@@ -472,25 +403,9 @@ def _fisheye_distort_t(X: torch.Tensor, D: torch.Tensor) -> tuple[torch.Tensor, 
 
 
 @overload
-def fisheye_distort(X_cam: NumpyLike, D: NumpyLike, return_theta: Literal[False] = ...) -> FloatArray: ...
+def fisheye_distort(X_cam: ArrayT, D: ArrayT, return_theta: Literal[False] = ...) -> ArrayT: ...
 @overload
-def fisheye_distort(X_cam: NumpyLike, D: NumpyLike, return_theta: Literal[True]) -> tuple[FloatArray, FloatArray]: ...
-@overload
-def fisheye_distort(X_cam: torch.Tensor, D: ArrayInput, return_theta: Literal[False] = ...) -> torch.Tensor: ...
-@overload
-def fisheye_distort(
-    X_cam: torch.Tensor, D: ArrayInput, return_theta: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def fisheye_distort(X_cam: NumpyLike, D: torch.Tensor, return_theta: Literal[False] = ...) -> torch.Tensor: ...
-@overload
-def fisheye_distort(
-    X_cam: NumpyLike, D: torch.Tensor, return_theta: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def fisheye_distort(
-    X_cam: ArrayInput, D: ArrayInput, return_theta: bool = ...
-) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+def fisheye_distort(X_cam: ArrayT, D: ArrayT, return_theta: Literal[True]) -> tuple[ArrayT, ArrayT]: ...
 def fisheye_distort(
     X_cam: ArrayInput, D: ArrayInput, return_theta: bool = False
 ) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
@@ -526,59 +441,12 @@ def _fisheye_undistort_t(
 
 @overload
 def fisheye_undistort(
-    xy_distorted: NumpyLike,
-    D: NumpyLike,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    return_valid: Literal[False] = ...,
-) -> FloatArray: ...
+    xy_distorted: ArrayT, D: ArrayT, max_theta: float | None = ..., iters: int = ..., return_valid: Literal[False] = ...
+) -> ArrayT: ...
 @overload
 def fisheye_undistort(
-    xy_distorted: NumpyLike,
-    D: NumpyLike,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    *,
-    return_valid: Literal[True],
-) -> tuple[FloatArray, BoolArray]: ...
-@overload
-def fisheye_undistort(
-    xy_distorted: torch.Tensor,
-    D: ArrayInput,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    return_valid: Literal[False] = ...,
-) -> torch.Tensor: ...
-@overload
-def fisheye_undistort(
-    xy_distorted: torch.Tensor,
-    D: ArrayInput,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    *,
-    return_valid: Literal[True],
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def fisheye_undistort(
-    xy_distorted: NumpyLike,
-    D: torch.Tensor,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    return_valid: Literal[False] = ...,
-) -> torch.Tensor: ...
-@overload
-def fisheye_undistort(
-    xy_distorted: NumpyLike,
-    D: torch.Tensor,
-    max_theta: float | None = ...,
-    iters: int = ...,
-    *,
-    return_valid: Literal[True],
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def fisheye_undistort(
-    xy_distorted: ArrayInput, D: ArrayInput, max_theta: float | None = ..., iters: int = ..., return_valid: bool = ...
-) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    xy_distorted: ArrayT, D: ArrayT, max_theta: float | None = ..., iters: int = ..., *, return_valid: Literal[True]
+) -> tuple[ArrayT, ArrayT]: ...
 def fisheye_undistort(
     xy_distorted: ArrayInput,
     D: ArrayInput,
@@ -617,13 +485,7 @@ def fisheye_undistort(
 # --------------------------------------------------------------------------------------------
 
 
-@overload
-def rays_in_reference(dirs_world: NumpyLike, R_ref: NumpyLike) -> FloatArray: ...
-@overload
-def rays_in_reference(dirs_world: torch.Tensor, R_ref: ArrayInput) -> torch.Tensor: ...
-@overload
-def rays_in_reference(dirs_world: NumpyLike, R_ref: torch.Tensor) -> torch.Tensor: ...
-def rays_in_reference(dirs_world: ArrayInput, R_ref: ArrayInput) -> ArrayOrTensor:
+def rays_in_reference(dirs_world: ArrayT, R_ref: ArrayT) -> ArrayT:
     """Express world-frame ray directions in a reference camera's frame: ``d_ref = R_ref @ d_world``.
 
     Args:
@@ -636,7 +498,7 @@ def rays_in_reference(dirs_world: ArrayInput, R_ref: ArrayInput) -> ArrayOrTenso
     _check_shape(dirs_world, "dirs_world", (3,))
     _check_shape(R_ref, "R_ref", (3, 3))
     (d, R), is_np = _to_torch(dirs_world, R_ref)
-    return _restore((R @ d[..., None])[..., 0], is_np)
+    return cast(ArrayT, _restore((R @ d[..., None])[..., 0], is_np))
 
 
 # --------------------------------------------------------------------------------------------
@@ -706,29 +568,21 @@ class _CameraBase:
         """Camera centre in world coordinates ``-R^T t``, ``(3,)`` [m]."""
         return -self.R.T @ self.t
 
-    @overload
-    def world_to_cam(self, X: NumpyLike) -> FloatArray: ...
-    @overload
-    def world_to_cam(self, X: torch.Tensor) -> torch.Tensor: ...
-    def world_to_cam(self, X: ArrayInput) -> ArrayOrTensor:
+    def world_to_cam(self, X: ArrayT) -> ArrayT:
         """World points ``(..., 3)`` -> camera frame ``(..., 3)``: ``R X + t``."""
         _check_shape(X, "X", (3,))
         (Xt,), is_np = _to_torch(X)
         R = _param(self.R, Xt)
         t = _param(self.t, Xt)
-        return _restore(Xt @ R.T + t, is_np)
+        return cast(ArrayT, _restore(Xt @ R.T + t, is_np))
 
-    @overload
-    def cam_to_world(self, X_cam: NumpyLike) -> FloatArray: ...
-    @overload
-    def cam_to_world(self, X_cam: torch.Tensor) -> torch.Tensor: ...
-    def cam_to_world(self, X_cam: ArrayInput) -> ArrayOrTensor:
+    def cam_to_world(self, X_cam: ArrayT) -> ArrayT:
         """Camera-frame points ``(..., 3)`` -> world ``(..., 3)``: ``R^T (X - t)``."""
         _check_shape(X_cam, "X_cam", (3,))
         (Xt,), is_np = _to_torch(X_cam)
         R = _param(self.R, Xt)
         t = _param(self.t, Xt)
-        return _restore((Xt - t) @ R, is_np)
+        return cast(ArrayT, _restore((Xt - t) @ R, is_np))
 
     def with_pose(self, R: ArrayInput, t: ArrayInput) -> Self:
         """Same intrinsics, new cam_from_world pose ``R (3, 3)``, ``t (3,)``."""
@@ -778,17 +632,9 @@ class _CameraBase:
         return torch.stack([x, y], dim=-1)
 
     @overload
-    def project_cam(self, X_cam: NumpyLike, return_valid: Literal[False] = ...) -> FloatArray: ...
+    def project_cam(self, X_cam: ArrayT, return_valid: Literal[False] = ...) -> ArrayT: ...
     @overload
-    def project_cam(self, X_cam: NumpyLike, return_valid: Literal[True]) -> tuple[FloatArray, BoolArray]: ...
-    @overload
-    def project_cam(self, X_cam: torch.Tensor, return_valid: Literal[False] = ...) -> torch.Tensor: ...
-    @overload
-    def project_cam(self, X_cam: torch.Tensor, return_valid: Literal[True]) -> tuple[torch.Tensor, torch.Tensor]: ...
-    @overload
-    def project_cam(
-        self, X_cam: ArrayInput, return_valid: bool = ...
-    ) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    def project_cam(self, X_cam: ArrayT, return_valid: Literal[True]) -> tuple[ArrayT, ArrayT]: ...
     def project_cam(self, X_cam: ArrayInput, return_valid: bool = False) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
         """Camera-frame points ``(..., 3)`` [m] -> pixels ``(..., 2)``; NaN where invalid [, valid (...)].
 
@@ -802,18 +648,14 @@ class _CameraBase:
         return _restore((uv, valid) if return_valid else uv, is_np)
 
     @overload
-    def project(self, X: NumpyLike, return_valid: Literal[False] = ...) -> FloatArray: ...
+    def project(self, X: ArrayT, return_valid: Literal[False] = ...) -> ArrayT: ...
     @overload
-    def project(self, X: NumpyLike, return_valid: Literal[True]) -> tuple[FloatArray, BoolArray]: ...
-    @overload
-    def project(self, X: torch.Tensor, return_valid: Literal[False] = ...) -> torch.Tensor: ...
-    @overload
-    def project(self, X: torch.Tensor, return_valid: Literal[True]) -> tuple[torch.Tensor, torch.Tensor]: ...
-    @overload
+    def project(self, X: ArrayT, return_valid: Literal[True]) -> tuple[ArrayT, ArrayT]: ...
     def project(
-        self, X: ArrayInput, return_valid: bool = ...
-    ) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
-    def project(self, X: ArrayInput, return_valid: bool = False) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
+        self,
+        X: ArrayInput,
+        return_valid: Literal[True, False] = False,  # = bool, as literals: mypy resolves project_cam's overloads
+    ) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
         """World points ``(..., 3)`` [m] -> pixels ``(..., 2)``; NaN where invalid [, valid (...)]."""
         _check_shape(X, "X", (3,))
         (Xt,), is_np = _to_torch(X)
@@ -822,11 +664,7 @@ class _CameraBase:
         out = self.project_cam(Xt @ R.T + t, return_valid=return_valid)
         return _restore(out, is_np)
 
-    @overload
-    def in_image(self, uv: NumpyLike) -> BoolArray: ...
-    @overload
-    def in_image(self, uv: torch.Tensor) -> torch.Tensor: ...
-    def in_image(self, uv: ArrayInput) -> ArrayOrTensor:
+    def in_image(self, uv: ArrayT) -> ArrayT:
         """``(...)`` bool: pixel ``(..., 2)`` lies in ``[-0.5, W-0.5] x [-0.5, H-0.5]`` (False for NaN)."""
         _check_shape(uv, "uv", (2,))
         (p,), is_np = _to_torch(uv)
@@ -836,20 +674,12 @@ class _CameraBase:
             & (p[..., 1] >= -0.5)
             & (p[..., 1] <= self.height - 0.5)
         )
-        return _restore(ok, is_np)
+        return cast(ArrayT, _restore(ok, is_np))
 
     @overload
-    def pixel_rays_cam(self, uv: NumpyLike, return_valid: Literal[False] = ...) -> FloatArray: ...
+    def pixel_rays_cam(self, uv: ArrayT, return_valid: Literal[False] = ...) -> ArrayT: ...
     @overload
-    def pixel_rays_cam(self, uv: NumpyLike, return_valid: Literal[True]) -> tuple[FloatArray, BoolArray]: ...
-    @overload
-    def pixel_rays_cam(self, uv: torch.Tensor, return_valid: Literal[False] = ...) -> torch.Tensor: ...
-    @overload
-    def pixel_rays_cam(self, uv: torch.Tensor, return_valid: Literal[True]) -> tuple[torch.Tensor, torch.Tensor]: ...
-    @overload
-    def pixel_rays_cam(
-        self, uv: ArrayInput, return_valid: bool = ...
-    ) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    def pixel_rays_cam(self, uv: ArrayT, return_valid: Literal[True]) -> tuple[ArrayT, ArrayT]: ...
     def pixel_rays_cam(self, uv: ArrayInput, return_valid: bool = False) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
         """Pixels ``(..., 2)`` -> unit ray directions ``(..., 3)`` in the camera frame; NaN where invalid."""
         _check_shape(uv, "uv", (2,))
@@ -859,21 +689,9 @@ class _CameraBase:
         return _restore((dirs, valid) if return_valid else dirs, is_np)
 
     @overload
-    def pixel_rays_world(self, uv: NumpyLike, return_valid: Literal[False] = ...) -> tuple[FloatArray, FloatArray]: ...
+    def pixel_rays_world(self, uv: ArrayT, return_valid: Literal[False] = ...) -> tuple[ArrayT, ArrayT]: ...
     @overload
-    def pixel_rays_world(
-        self, uv: NumpyLike, return_valid: Literal[True]
-    ) -> tuple[FloatArray, FloatArray, BoolArray]: ...
-    @overload
-    def pixel_rays_world(
-        self, uv: torch.Tensor, return_valid: Literal[False] = ...
-    ) -> tuple[torch.Tensor, torch.Tensor]: ...
-    @overload
-    def pixel_rays_world(
-        self, uv: torch.Tensor, return_valid: Literal[True]
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]: ...
-    @overload
-    def pixel_rays_world(self, uv: ArrayInput, return_valid: bool = ...) -> tuple[ArrayOrTensor, ...]: ...
+    def pixel_rays_world(self, uv: ArrayT, return_valid: Literal[True]) -> tuple[ArrayT, ArrayT, ArrayT]: ...
     def pixel_rays_world(self, uv: ArrayInput, return_valid: bool = False) -> tuple[ArrayOrTensor, ...]:
         """Pixels ``(..., 2)`` -> ``(origin (3,), unit dirs (..., 3))`` in world; NaN dirs where invalid."""
         _check_shape(uv, "uv", (2,))
@@ -893,17 +711,11 @@ class _CameraBase:
         uu, vv = np.meshgrid(u, v, indexing="xy")
         return np.stack([uu, vv], axis=-1)
 
-    @overload
     def pixel_grid_rays_world(
-        self, stride: int = ..., return_valid: Literal[False] = ...
-    ) -> tuple[FloatArray, FloatArray]: ...
-    @overload
-    def pixel_grid_rays_world(
-        self, stride: int = ..., *, return_valid: Literal[True]
-    ) -> tuple[FloatArray, FloatArray, BoolArray]: ...
-    @overload
-    def pixel_grid_rays_world(self, stride: int = ..., return_valid: bool = ...) -> tuple[ArrayOrTensor, ...]: ...
-    def pixel_grid_rays_world(self, stride: int = 1, return_valid: bool = False) -> tuple[ArrayOrTensor, ...]:
+        self,
+        stride: int = 1,
+        return_valid: Literal[True, False] = False,  # = bool, as literals: mypy resolves pixel_rays_world's overloads
+    ) -> tuple[npt.NDArray[Any], ...]:
         """World rays through :meth:`pixel_grid` pixels: ``(origin (3,), dirs (H', W', 3))`` numpy float64."""
         return self.pixel_rays_world(self.pixel_grid(stride), return_valid=return_valid)
 

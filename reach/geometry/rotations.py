@@ -24,7 +24,7 @@ This module also hosts the small numpy/torch bridge (`_to_torch`, `_restore`) th
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, TypeAlias, overload
+from typing import Any, TypeAlias, TypeVar, cast, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -61,14 +61,12 @@ NumpyLike: TypeAlias = npt.NDArray[Any] | np.generic | Sequence[Any] | float
 ArrayInput: TypeAlias = NumpyLike | torch.Tensor
 #: a numpy array or a torch tensor, where which one depends on the inputs' kind at runtime.
 ArrayOrTensor: TypeAlias = npt.NDArray[Any] | torch.Tensor
+#: numpy in, numpy out; torch in, torch out (all array arguments of one call of the same kind).
+ArrayT = TypeVar("ArrayT", npt.NDArray[Any], torch.Tensor)
 
 
-@overload
-def _to_torch(*arrays: ArrayInput) -> tuple[list[torch.Tensor], bool]: ...
-# With None among the inputs, the matching outputs are None: `Tensor | Any` (typeshed's "Any trick")
-# keeps the tensors checked as tensors without forcing a None check on the required ones.
-@overload
-def _to_torch(*arrays: ArrayInput | None) -> tuple[list[torch.Tensor | Any], bool]: ...
+# None inputs come back as None: `Tensor | Any` (typeshed's "Any trick") keeps the tensors checked
+# as tensors without forcing a None check on the required ones.
 def _to_torch(*arrays: ArrayInput | None) -> tuple[list[torch.Tensor | Any], bool]:
     """Convert inputs to torch tensors of one floating dtype/device.
 
@@ -106,8 +104,6 @@ def _to_torch(*arrays: ArrayInput | None) -> tuple[list[torch.Tensor | Any], boo
 def _restore(x: ArrayOrTensor, is_numpy: bool) -> ArrayOrTensor: ...
 @overload
 def _restore(x: tuple[ArrayOrTensor, ...], is_numpy: bool) -> tuple[ArrayOrTensor, ...]: ...
-@overload
-def _restore(x: list[ArrayOrTensor], is_numpy: bool) -> list[ArrayOrTensor]: ...
 def _restore(x: Any, is_numpy: bool) -> Any:
     """Return torch results unchanged, or as numpy arrays (recursing into tuples/lists)."""
     if not is_numpy:
@@ -215,58 +211,38 @@ def _matrix_to_axis_angle_t(R: torch.Tensor) -> torch.Tensor:
     return xyz * scale[..., None]
 
 
-@overload
-def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor: ...
-@overload
-def axis_angle_to_matrix(aa: NumpyLike) -> FloatArray: ...
-def axis_angle_to_matrix(aa: ArrayInput) -> ArrayOrTensor:
+def axis_angle_to_matrix(aa: ArrayT) -> ArrayT:
     """Axis-angle ``(..., 3)`` [rad] -> rotation matrix ``(..., 3, 3)`` (Rodrigues)."""
     _check_shape(aa, "aa", (3,))
     (t,), is_np = _to_torch(aa)
-    return _restore(_axis_angle_to_matrix_t(t), is_np)
+    return cast(ArrayT, _restore(_axis_angle_to_matrix_t(t), is_np))
 
 
-@overload
-def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor: ...
-@overload
-def matrix_to_axis_angle(R: NumpyLike) -> FloatArray: ...
-def matrix_to_axis_angle(R: ArrayInput) -> ArrayOrTensor:
+def matrix_to_axis_angle(R: ArrayT) -> ArrayT:
     """Rotation matrix ``(..., 3, 3)`` -> axis-angle ``(..., 3)``, angle in ``[0, pi]`` [rad]."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
-    return _restore(_matrix_to_axis_angle_t(t), is_np)
+    return cast(ArrayT, _restore(_matrix_to_axis_angle_t(t), is_np))
 
 
-@overload
-def quat_to_matrix(q: torch.Tensor) -> torch.Tensor: ...
-@overload
-def quat_to_matrix(q: NumpyLike) -> FloatArray: ...
-def quat_to_matrix(q: ArrayInput) -> ArrayOrTensor:
+def quat_to_matrix(q: ArrayT) -> ArrayT:
     """Quaternion ``(..., 4)`` in **XYZW** order -> rotation matrix ``(..., 3, 3)``.
 
     The quaternion is normalised first (any non-zero scale is accepted).
     """
     _check_shape(q, "q", (4,))
     (t,), is_np = _to_torch(q)
-    return _restore(_quat_to_matrix_t(t / torch.linalg.norm(t, dim=-1, keepdim=True)), is_np)
+    return cast(ArrayT, _restore(_quat_to_matrix_t(t / torch.linalg.norm(t, dim=-1, keepdim=True)), is_np))
 
 
-@overload
-def matrix_to_quat(R: torch.Tensor) -> torch.Tensor: ...
-@overload
-def matrix_to_quat(R: NumpyLike) -> FloatArray: ...
-def matrix_to_quat(R: ArrayInput) -> ArrayOrTensor:
+def matrix_to_quat(R: ArrayT) -> ArrayT:
     """Rotation matrix ``(..., 3, 3)`` -> unit quaternion ``(..., 4)``, **XYZW**, with ``w >= 0``."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
-    return _restore(_matrix_to_quat_t(t), is_np)
+    return cast(ArrayT, _restore(_matrix_to_quat_t(t), is_np))
 
 
-@overload
-def euler_xyz_to_matrix(angles: torch.Tensor) -> torch.Tensor: ...
-@overload
-def euler_xyz_to_matrix(angles: NumpyLike) -> FloatArray: ...
-def euler_xyz_to_matrix(angles: ArrayInput) -> ArrayOrTensor:
+def euler_xyz_to_matrix(angles: ArrayT) -> ArrayT:
     """Intrinsic XYZ Euler angles ``(..., 3)`` [rad] -> ``Rx(a) Ry(b) Rz(c)`` ``(..., 3, 3)``."""
     _check_shape(angles, "angles", (3,))
     (t,), is_np = _to_torch(angles)
@@ -286,14 +262,10 @@ def euler_xyz_to_matrix(angles: ArrayInput) -> ArrayOrTensor:
         ],
         -1,
     ).reshape(*t.shape[:-1], 3, 3)
-    return _restore(R, is_np)
+    return cast(ArrayT, _restore(R, is_np))
 
 
-@overload
-def matrix_to_euler_xyz(R: torch.Tensor) -> torch.Tensor: ...
-@overload
-def matrix_to_euler_xyz(R: NumpyLike) -> FloatArray: ...
-def matrix_to_euler_xyz(R: ArrayInput) -> ArrayOrTensor:
+def matrix_to_euler_xyz(R: ArrayT) -> ArrayT:
     """Rotation matrix ``(..., 3, 3)`` -> intrinsic XYZ Euler angles ``(..., 3)`` [rad], the
     inverse of :func:`euler_xyz_to_matrix` for ``|b| < pi/2``: ``a, c`` in ``(-pi, pi]``.
 
@@ -307,18 +279,14 @@ def matrix_to_euler_xyz(R: ArrayInput) -> ArrayOrTensor:
     lock = cb < 1e-9 if t.dtype == torch.float64 else cb < 1e-6
     a = torch.where(lock, torch.atan2(t[..., 2, 1], t[..., 1, 1]), torch.atan2(-t[..., 1, 2], t[..., 2, 2]))
     c = torch.where(lock, torch.zeros_like(b), torch.atan2(-t[..., 0, 1], t[..., 0, 0]))
-    return _restore(torch.stack([a, b, c], -1), is_np)
+    return cast(ArrayT, _restore(torch.stack([a, b, c], -1), is_np))
 
 
-@overload
-def matrix_to_6d(R: torch.Tensor) -> torch.Tensor: ...
-@overload
-def matrix_to_6d(R: NumpyLike) -> FloatArray: ...
-def matrix_to_6d(R: ArrayInput) -> ArrayOrTensor:
+def matrix_to_6d(R: ArrayT) -> ArrayT:
     """Rotation matrix ``(..., 3, 3)`` -> 6D ``(..., 6)`` = ``[first column; second column]``."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
-    return _restore(torch.cat([t[..., :, 0], t[..., :, 1]], dim=-1), is_np)
+    return cast(ArrayT, _restore(torch.cat([t[..., :, 0], t[..., :, 1]], dim=-1), is_np))
 
 
 def _sixd_to_matrix_t(x: torch.Tensor) -> torch.Tensor:
@@ -329,11 +297,7 @@ def _sixd_to_matrix_t(x: torch.Tensor) -> torch.Tensor:
     return torch.stack([b1, b2, torch.linalg.cross(b1, b2)], dim=-1)
 
 
-@overload
-def sixd_to_matrix(x: torch.Tensor) -> torch.Tensor: ...
-@overload
-def sixd_to_matrix(x: NumpyLike) -> FloatArray: ...
-def sixd_to_matrix(x: ArrayInput) -> ArrayOrTensor:
+def sixd_to_matrix(x: ArrayT) -> ArrayT:
     """6D ``(..., 6)`` -> rotation matrix ``(..., 3, 3)`` by Gram–Schmidt (Zhou et al.).
 
     ``b1 = a1/|a1|``, ``b2 = normalise(a2 - (b1.a2) b1)``, ``b3 = b1 x b2``; ``R = [b1 b2 b3]``
@@ -342,7 +306,7 @@ def sixd_to_matrix(x: ArrayInput) -> ArrayOrTensor:
     """
     _check_shape(x, "x", (6,))
     (t,), is_np = _to_torch(x)
-    return _restore(_sixd_to_matrix_t(t), is_np)
+    return cast(ArrayT, _restore(_sixd_to_matrix_t(t), is_np))
 
 
 def _geodesic_angle_t(R1: torch.Tensor, R2: torch.Tensor) -> torch.Tensor:
@@ -358,13 +322,7 @@ def _geodesic_angle_t(R1: torch.Tensor, R2: torch.Tensor) -> torch.Tensor:
     return torch.atan2(sin, cos)
 
 
-@overload
-def geodesic_angle(R1: NumpyLike, R2: NumpyLike) -> FloatArray: ...
-@overload
-def geodesic_angle(R1: torch.Tensor, R2: ArrayInput) -> torch.Tensor: ...
-@overload
-def geodesic_angle(R1: ArrayInput, R2: torch.Tensor) -> torch.Tensor: ...
-def geodesic_angle(R1: ArrayInput, R2: ArrayInput) -> ArrayOrTensor:
+def geodesic_angle(R1: ArrayT, R2: ArrayT) -> ArrayT:
     """Geodesic angle between rotations ``(..., 3, 3)`` (broadcast) -> ``(...)`` in ``[0, pi]`` rad.
 
     Computed as ``atan2(|vee(A - A^T)|/2, (tr A - 1)/2)`` with ``A = R1^T R2``, which is accurate
@@ -374,7 +332,7 @@ def geodesic_angle(R1: ArrayInput, R2: ArrayInput) -> ArrayOrTensor:
     _check_shape(R1, "R1", (3, 3))
     _check_shape(R2, "R2", (3, 3))
     (a, b), is_np = _to_torch(R1, R2)
-    return _restore(_geodesic_angle_t(a, b), is_np)
+    return cast(ArrayT, _restore(_geodesic_angle_t(a, b), is_np))
 
 
 # --------------------------------------------------------------------------------------------
@@ -407,13 +365,7 @@ def _prepare_weights(
     return w, total, empty
 
 
-@overload
-def weighted_rotation_average_6d(R: NumpyLike, w: NumpyLike, on_zero_weight: str = ...) -> FloatArray: ...
-@overload
-def weighted_rotation_average_6d(R: torch.Tensor, w: ArrayInput, on_zero_weight: str = ...) -> torch.Tensor: ...
-@overload
-def weighted_rotation_average_6d(R: ArrayInput, w: torch.Tensor, on_zero_weight: str = ...) -> torch.Tensor: ...
-def weighted_rotation_average_6d(R: ArrayInput, w: ArrayInput, on_zero_weight: str = "raise") -> ArrayOrTensor:
+def weighted_rotation_average_6d(R: ArrayT, w: ArrayT, on_zero_weight: str = "raise") -> ArrayT:
     """Paper's Multiview Unification: ``G^{-1}(sum_n c_n G(R_n) / sum_n c_n)``, G = 6D map.
 
     Args:
@@ -436,16 +388,10 @@ def weighted_rotation_average_6d(R: ArrayInput, w: ArrayInput, on_zero_weight: s
     mean = (g * wt[..., None]).sum(-2) / torch.where(empty, torch.ones_like(total), total)[..., None]
     out = _sixd_to_matrix_t(mean)
     out = torch.where(empty[..., None, None], torch.full_like(out, float("nan")), out)
-    return _restore(out, is_np)
+    return cast(ArrayT, _restore(out, is_np))
 
 
-@overload
-def chordal_l2_mean(R: NumpyLike, w: NumpyLike | None = ..., on_zero_weight: str = ...) -> FloatArray: ...
-@overload
-def chordal_l2_mean(R: torch.Tensor, w: ArrayInput | None = ..., on_zero_weight: str = ...) -> torch.Tensor: ...
-@overload
-def chordal_l2_mean(R: ArrayInput, w: torch.Tensor, on_zero_weight: str = ...) -> torch.Tensor: ...
-def chordal_l2_mean(R: ArrayInput, w: ArrayInput | None = None, on_zero_weight: str = "raise") -> ArrayOrTensor:
+def chordal_l2_mean(R: ArrayT, w: ArrayT | None = None, on_zero_weight: str = "raise") -> ArrayT:
     """Chordal L2 mean: rotation nearest (Frobenius) to the weighted mean matrix.
 
     Args:
@@ -468,7 +414,7 @@ def chordal_l2_mean(R: ArrayInput, w: ArrayInput | None = None, on_zero_weight: 
     U = torch.cat([U[..., :2], U[..., 2:] * d[..., None, None]], dim=-1)
     out = U @ Vh
     out = torch.where(empty[..., None, None], torch.full_like(out, float("nan")), out)
-    return _restore(out, is_np)
+    return cast(ArrayT, _restore(out, is_np))
 
 
 # --------------------------------------------------------------------------------------------
@@ -476,26 +422,18 @@ def chordal_l2_mean(R: ArrayInput, w: ArrayInput | None = None, on_zero_weight: 
 # --------------------------------------------------------------------------------------------
 
 
-@overload
-def mirror_rotation(R: torch.Tensor) -> torch.Tensor: ...
-@overload
-def mirror_rotation(R: NumpyLike) -> FloatArray: ...
-def mirror_rotation(R: ArrayInput) -> ArrayOrTensor:
+def mirror_rotation(R: ArrayT) -> ArrayT:
     """``M R M`` with ``M = diag(-1, 1, 1)`` for ``R (..., 3, 3)``: the rotation seen in a mirror
     that flips x (e.g. un-mirroring a left hand processed as a right hand). An involution."""
     _check_shape(R, "R", (3, 3))
     (t,), is_np = _to_torch(R)
     m = torch.tensor([-1.0, 1.0, 1.0], dtype=t.dtype, device=t.device)
-    return _restore(t * m[:, None] * m[None, :], is_np)
+    return cast(ArrayT, _restore(t * m[:, None] * m[None, :], is_np))
 
 
-@overload
-def mirror_axis_angle(aa: torch.Tensor) -> torch.Tensor: ...
-@overload
-def mirror_axis_angle(aa: NumpyLike) -> FloatArray: ...
-def mirror_axis_angle(aa: ArrayInput) -> ArrayOrTensor:
+def mirror_axis_angle(aa: ArrayT) -> ArrayT:
     """Axis-angle counterpart of :func:`mirror_rotation`: negate the y and z components."""
     _check_shape(aa, "aa", (3,))
     (t,), is_np = _to_torch(aa)
     m = torch.tensor([1.0, -1.0, -1.0], dtype=t.dtype, device=t.device)
-    return _restore(t * m, is_np)
+    return cast(ArrayT, _restore(t * m, is_np))

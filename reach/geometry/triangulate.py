@@ -11,16 +11,14 @@ with fewer than 2 valid views, or whose valid rays are (nearly) parallel, comes 
 
 from __future__ import annotations
 
-from typing import Literal, overload
+from typing import Literal, cast, overload
 
 import torch
 
 from reach.geometry.rotations import (
     ArrayInput,
     ArrayOrTensor,
-    BoolArray,
-    FloatArray,
-    NumpyLike,
+    ArrayT,
     _check_shape,
     _restore,
     _shape,
@@ -55,75 +53,16 @@ def _unit(d: torch.Tensor) -> torch.Tensor:
 
 @overload
 def triangulate_rays_dlt(
-    origins: NumpyLike,
-    dirs: NumpyLike,
-    weights: NumpyLike | None = ...,
+    origins: ArrayT,
+    dirs: ArrayT,
+    weights: ArrayT | None = ...,
     cond_tol: float = ...,
     return_valid: Literal[False] = ...,
-) -> FloatArray: ...
+) -> ArrayT: ...
 @overload
 def triangulate_rays_dlt(
-    origins: NumpyLike,
-    dirs: NumpyLike,
-    weights: NumpyLike | None = ...,
-    cond_tol: float = ...,
-    *,
-    return_valid: Literal[True],
-) -> tuple[FloatArray, BoolArray]: ...
-@overload
-def triangulate_rays_dlt(
-    origins: torch.Tensor,
-    dirs: ArrayInput,
-    weights: ArrayInput | None = ...,
-    cond_tol: float = ...,
-    return_valid: Literal[False] = ...,
-) -> torch.Tensor: ...
-@overload
-def triangulate_rays_dlt(
-    origins: torch.Tensor,
-    dirs: ArrayInput,
-    weights: ArrayInput | None = ...,
-    cond_tol: float = ...,
-    *,
-    return_valid: Literal[True],
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def triangulate_rays_dlt(
-    origins: NumpyLike,
-    dirs: torch.Tensor,
-    weights: ArrayInput | None = ...,
-    cond_tol: float = ...,
-    return_valid: Literal[False] = ...,
-) -> torch.Tensor: ...
-@overload
-def triangulate_rays_dlt(
-    origins: NumpyLike,
-    dirs: torch.Tensor,
-    weights: ArrayInput | None = ...,
-    cond_tol: float = ...,
-    *,
-    return_valid: Literal[True],
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def triangulate_rays_dlt(
-    origins: NumpyLike,
-    dirs: NumpyLike,
-    weights: torch.Tensor,
-    cond_tol: float = ...,
-    return_valid: Literal[False] = ...,
-) -> torch.Tensor: ...
-@overload
-def triangulate_rays_dlt(
-    origins: NumpyLike, dirs: NumpyLike, weights: torch.Tensor, cond_tol: float = ..., *, return_valid: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def triangulate_rays_dlt(
-    origins: ArrayInput,
-    dirs: ArrayInput,
-    weights: ArrayInput | None = ...,
-    cond_tol: float = ...,
-    return_valid: bool = ...,
-) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    origins: ArrayT, dirs: ArrayT, weights: ArrayT | None = ..., cond_tol: float = ..., *, return_valid: Literal[True]
+) -> tuple[ArrayT, ArrayT]: ...
 def triangulate_rays_dlt(
     origins: ArrayInput,
     dirs: ArrayInput,
@@ -175,40 +114,12 @@ def triangulate_rays_dlt(
 
 @overload
 def triangulate_pixels_dlt(
-    P: NumpyLike, uv: NumpyLike, weights: NumpyLike | None = ..., return_valid: Literal[False] = ...
-) -> FloatArray: ...
+    P: ArrayT, uv: ArrayT, weights: ArrayT | None = ..., return_valid: Literal[False] = ...
+) -> ArrayT: ...
 @overload
 def triangulate_pixels_dlt(
-    P: NumpyLike, uv: NumpyLike, weights: NumpyLike | None = ..., *, return_valid: Literal[True]
-) -> tuple[FloatArray, BoolArray]: ...
-@overload
-def triangulate_pixels_dlt(
-    P: torch.Tensor, uv: ArrayInput, weights: ArrayInput | None = ..., return_valid: Literal[False] = ...
-) -> torch.Tensor: ...
-@overload
-def triangulate_pixels_dlt(
-    P: torch.Tensor, uv: ArrayInput, weights: ArrayInput | None = ..., *, return_valid: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def triangulate_pixels_dlt(
-    P: NumpyLike, uv: torch.Tensor, weights: ArrayInput | None = ..., return_valid: Literal[False] = ...
-) -> torch.Tensor: ...
-@overload
-def triangulate_pixels_dlt(
-    P: NumpyLike, uv: torch.Tensor, weights: ArrayInput | None = ..., *, return_valid: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def triangulate_pixels_dlt(
-    P: NumpyLike, uv: NumpyLike, weights: torch.Tensor, return_valid: Literal[False] = ...
-) -> torch.Tensor: ...
-@overload
-def triangulate_pixels_dlt(
-    P: NumpyLike, uv: NumpyLike, weights: torch.Tensor, return_valid: Literal[True]
-) -> tuple[torch.Tensor, torch.Tensor]: ...
-@overload
-def triangulate_pixels_dlt(
-    P: ArrayInput, uv: ArrayInput, weights: ArrayInput | None = ..., return_valid: bool = ...
-) -> ArrayOrTensor | tuple[ArrayOrTensor, ArrayOrTensor]: ...
+    P: ArrayT, uv: ArrayT, weights: ArrayT | None = ..., *, return_valid: Literal[True]
+) -> tuple[ArrayT, ArrayT]: ...
 def triangulate_pixels_dlt(
     P: ArrayInput, uv: ArrayInput, weights: ArrayInput | None = None, return_valid: bool = False
 ) -> ArrayOrTensor | tuple[ArrayOrTensor, ...]:
@@ -257,15 +168,7 @@ def triangulate_pixels_dlt(
     return _restore((X, valid) if return_valid else X, is_np)
 
 
-@overload
-def ray_distances(X: NumpyLike, origins: NumpyLike, dirs: NumpyLike) -> FloatArray: ...
-@overload
-def ray_distances(X: torch.Tensor, origins: ArrayInput, dirs: ArrayInput) -> torch.Tensor: ...
-@overload
-def ray_distances(X: NumpyLike, origins: torch.Tensor, dirs: ArrayInput) -> torch.Tensor: ...
-@overload
-def ray_distances(X: NumpyLike, origins: NumpyLike, dirs: torch.Tensor) -> torch.Tensor: ...
-def ray_distances(X: ArrayInput, origins: ArrayInput, dirs: ArrayInput) -> ArrayOrTensor:
+def ray_distances(X: ArrayT, origins: ArrayT, dirs: ArrayT) -> ArrayT:
     """Perpendicular distance of points to rays (treated as infinite lines).
 
     Args:
@@ -282,4 +185,5 @@ def ray_distances(X: ArrayInput, origins: ArrayInput, dirs: ArrayInput) -> Array
     n = torch.linalg.norm(Dr, dim=-1, keepdim=True)
     d = Dr / torch.where(n > 0, n, torch.full_like(n, float("nan")))
     v = Xt[..., None, :] - O
-    return _restore(torch.linalg.norm(torch.linalg.cross(*torch.broadcast_tensors(d, v), dim=-1), dim=-1), is_np)  # type: ignore[no-untyped-call]  # unannotated in torch
+    dist = torch.linalg.norm(torch.linalg.cross(*torch.broadcast_tensors(d, v), dim=-1), dim=-1)  # type: ignore[no-untyped-call]  # unannotated in torch
+    return cast(ArrayT, _restore(dist, is_np))
