@@ -63,14 +63,12 @@ class InferOptions:
     overlay: bool = True
 
 
-def synchronised_table(
-    cap, capture_dir: Path, work: Path, assume: bool, sync: SyncParams
-) -> tuple[dict, dict[str, np.ndarray]]:
+def synchronised_table(cap, work: Path, assume: bool, sync: SyncParams) -> tuple[dict, dict[str, np.ndarray]]:
     """The take's time model and frame table: synchronised as ``reach sync`` does, into ``work``,
     or (``assume``) frame k of every room camera at ``k / fps`` on the first camera's clock."""
     if not assume:
         take = cap.take.take_id
-        result = sync_take(capture_dir, sync)
+        result = sync_take(cap, sync)
         write_sync(work / take, result.time_model, result.frames)
         return read_time_model(work, take), read_frame_table(work, take)
     cams = cap.room_camera_ids
@@ -135,10 +133,10 @@ def infer_take(
     cap = load_capture(capture_dir)
     take = cap.take.take_id
     with atomic_dir(out / take) as tmp:
-        model, table = synchronised_table(cap, capture_dir, tmp / "sync", opts.assume_synchronised, opts.sync)
+        model, table = synchronised_table(cap, tmp / "sync", opts.assume_synchronised, opts.sync)
         ref_frames, time_ref = reference_frames(model, table, opts.stride)
         if body2d is None:
-            body2d = body2d_take(capture_dir, body_backend, 1, list(opts.cameras) if opts.cameras else None)
+            body2d = body2d_take(cap, body_backend, 1, list(opts.cameras) if opts.cameras else None)
         views = take_views(cap, model, table, ref_frames, body2d, body_backend.body, regressor, opts.conf_min)
         if opts.cameras is not None:
             unknown = sorted(set(opts.cameras) - {str(v["camera"][0]) for v in views})

@@ -121,6 +121,6 @@ def test_body2d_of_the_selected_cameras_only(tiny_twin):
 
     take = sorted((tiny_twin[0] / "captures").iterdir())[0]
     cams = load_capture(take).room_camera_ids
-    rows = body2d_take(take, Stub(), 1, cameras=[cams[1]])
+    rows = body2d_take(load_capture(take), Stub(), 1, cameras=[cams[1]])
     assert set(rows["camera"]) == {cams[1]}
-    assert set(body2d_take(take, Stub(), 1)["camera"]) == set(cams)
+    assert set(body2d_take(load_capture(take), Stub(), 1)["camera"]) == set(cams)

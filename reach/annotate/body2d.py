@@ -5,11 +5,10 @@ perception backend over every ``frame_stride``-th frame of every room video, as 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
 
-from reach.io.capture import load_capture
+from reach.io.capture import Capture
 from reach.io.video import iter_frames
 from reach.perception import body_model as bm
 from reach.perception.background import room_backgrounds
@@ -37,23 +36,22 @@ def hand_boxes(
 
 
 def body2d_take(
-    capture_dir: Path,
+    cap: Capture,
     backend,
     frame_stride: int,
     cameras: list[str] | None = None,
     backgrounds: Mapping[tuple[str, str], np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
-    """All rows of one take (columns as in the module docstring), of ``cameras`` (default all).
+    """All rows of one loaded take (:mod:`reach.artifacts.body2d`), of ``cameras`` (default all).
 
     ``backgrounds`` ``{(take_id, camera_id): (H, W, 3)}``: the cameras' empty rooms for a backend
     that :attr:`~reach.perception.backends.ReachBody.needs_background`; None: the medians of this
     take's own frames (:func:`reach.perception.background.room_backgrounds` of this take alone).
     """
-    cap = load_capture(capture_dir)
     take_id = cap.take.take_id
     needs_background = getattr(backend, "needs_background", False)
     if needs_background and backgrounds is None:
-        backgrounds = room_backgrounds([capture_dir])
+        backgrounds = room_backgrounds([cap.root])
     cols: dict[str, list] = {}
     crop_hw = backend.body.cfg.crop_hw
 

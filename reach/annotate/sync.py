@@ -73,7 +73,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from reach.io.capture import CHEST_SIDES, StrobeInfo, load_capture
+from reach.io.capture import CHEST_SIDES, Capture, StrobeInfo
 from reach.io.errors import CaptureError
 from reach.io.video import iter_frames
 from reach.params import SyncParams
@@ -765,15 +765,16 @@ class SyncResult:
     seconds: float
 
 
-def sync_take(capture_dir: str | PathLike[str], options: SyncParams = SyncParams()) -> SyncResult:
-    """Synchronise every camera of one take directory (reads only its videos and take.json).
+def sync_take(capture: Capture, options: SyncParams = SyncParams()) -> SyncResult:
+    """Synchronise every camera of one take, loaded with its videos probed
+    (:func:`reach.io.capture.load_capture`); reads only the videos.
 
     Raises:
-        CaptureError: invalid capture, a missing/corrupt video, or a reference camera that
-            cannot be synchronised.
+        CaptureError: a corrupt video, or a reference camera that cannot be synchronised.
     """
     t0 = time.perf_counter()
-    capture = load_capture(capture_dir)
+    if capture.room_video_info is None or capture.chest_video_info is None:
+        raise ValueError("capture: load it with check_videos=True (the frame counts are needed)")
     info = {**capture.room_video_info}
     videos = {**capture.room_videos}
     fps = {cid: capture.take.fps for cid in capture.room_videos}

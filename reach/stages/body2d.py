@@ -11,7 +11,7 @@ import numpy as np
 
 from reach.annotate.body2d import body2d_take
 from reach.artifacts.body2d import body2d_writer
-from reach.io.capture import find_captures
+from reach.io.capture import find_captures, load_capture
 from reach.params import Params
 from reach.perception.backends import load_backend
 from reach.perception.background import room_backgrounds
@@ -31,7 +31,7 @@ def body2d_takes(takes: list[Path], backend, out: Path, frame_stride: int) -> di
     backgrounds = room_backgrounds(takes) if getattr(backend, "needs_background", False) else None
     with body2d_writer(out, frame_stride) as writer:
         for take in tqdm(takes, desc="body2d", unit="take"):
-            rows = body2d_take(take, backend, frame_stride, backgrounds=backgrounds)
+            rows = body2d_take(load_capture(take), backend, frame_stride, backgrounds=backgrounds)
             writer.write(rows)
             n += len(rows["frame"])
             found += int(np.isfinite(rows["person_box"]).all(1).sum())

@@ -10,7 +10,7 @@ from pathlib import Path
 from reach.annotate.sync import SyncResult, sync_take
 from reach.artifacts.sync import write_sync
 from reach.io.atomic import atomic_dir
-from reach.io.capture import check_unique_take_ids, find_captures
+from reach.io.capture import check_unique_take_ids, find_captures, load_capture
 from reach.io.pool import process_map
 from reach.params import Params, SyncParams
 
@@ -36,7 +36,8 @@ def _sync_one(job: tuple[Path, SyncParams]) -> SyncResult:
     import cv2
 
     cv2.setNumThreads(1)
-    return sync_take(*job)
+    take_dir, p = job
+    return sync_take(load_capture(take_dir), p)
 
 
 def sync_takes(takes: list[Path], out: Path, p: SyncParams) -> list[dict]:

@@ -28,6 +28,7 @@ from reach.io.capture import (
     StrobeInfo,
     SubjectInfo,
     TakeInfo,
+    load_capture,
     write_capture_metadata,
 )
 from reach.io.errors import CaptureError
@@ -341,7 +342,7 @@ def test_corrupt_video_is_a_capture_error_naming_it(tmp_path):
     video = take / "chest" / "right.mp4"
     video.write_bytes(video.read_bytes()[: video.stat().st_size // 2])
     with pytest.raises(CaptureError, match=r"right\.mp4"):
-        sync_take(take)
+        sync_take(load_capture(take))
     with pytest.raises(CaptureError, match=r"right\.mp4"):
         sync_takes([take], tmp_path / "out", SyncParams(workers=1))
     assert not (tmp_path / "out").exists()
@@ -356,7 +357,7 @@ def test_params_validated():
 
 @pytest.mark.skipif(not (SNAPSHOT / "captures" / "take_s00_00").is_dir(), reason="demo twin snapshot not present")
 def test_demo_twin_take_within_two_ms():
-    result = sync_take(SNAPSHOT / "captures" / "take_s00_00")
+    result = sync_take(load_capture(SNAPSHOT / "captures" / "take_s00_00"))
     truth = json.loads((SNAPSHOT / "truth" / "take_s00_00" / "clocks.json").read_text())
     errors = sync_errors_ms(result.time_model, truth)
     assert set(errors) == set(truth["cameras"])
