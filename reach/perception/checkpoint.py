@@ -16,6 +16,7 @@ so a small crafted file cannot ask for a huge model and a mismatched one fails i
 from __future__ import annotations
 
 import dataclasses
+import re
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -62,7 +63,7 @@ def load_checkpoint(path: str | PathLike[str], model: str | None = None, config_
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # noqa: BLE001 - any unpickling failure is a corrupt file
-        raise CheckpointError(path, f"not a readable checkpoint ({type(err).__name__}: {err})") from None
+        raise CheckpointError(path, _load_failure(err)) from None
     if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
         raise CheckpointError(path, "not a REACH checkpoint (no 'format: reach-checkpoint')")
     if payload.get("version") != _VERSION:
@@ -87,6 +88,18 @@ def load_checkpoint(path: str | PathLike[str], model: str | None = None, config_
         except (TypeError, ValueError) as err:
             raise CheckpointError(path, f"config does not match {config_cls.__name__}: {err}") from None
     return config, state, meta
+
+
+def _load_failure(err: Exception) -> str:
+    """One line for a file ``torch.load(weights_only=True)`` refused. PyTorch's own message spans
+    lines and advises loading with ``weights_only=False`` — advice never to take for a file that
+    should hold plain data — so only its reason is kept."""
+    text = str(err)
+    reason = re.search(r"WeightsUnpickler error:\s*([^\n]+?)(?:\.\s|\n|$)", text)
+    if reason:
+        return f"not a REACH checkpoint: it holds more than tensors and plain data ({reason[1].strip()}); not loaded"
+    first = text.strip().splitlines()[0] if text.strip() else ""
+    return f"not a readable checkpoint ({type(err).__name__}{': ' + first if first else ''})"
 
 
 def build_from_checkpoint(path: str | PathLike[str], model: str | None, module_cls: type, config_cls: type):

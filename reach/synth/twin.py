@@ -44,6 +44,7 @@ from reach.io.capture import (
     TakeInfo,
     write_capture_metadata,
 )
+from reach.io.pool import process_map
 from reach.io.shards import ShardWriter
 from reach.io.video import VideoWriter
 from reach.params import SynthParams
@@ -510,28 +511,11 @@ def synthesize(cfg: SynthParams, seed: int, captures: Path, truth: Path, workers
     Takes are independent and rendered by ``workers`` processes (one torch thread each).
     Returns one summary per take (see :func:`write_take`).
     """
-    from concurrent.futures import ProcessPoolExecutor
-
-    from tqdm import tqdm
-
     _rooms(cfg, seed)  # fail early on a bad room name
     plans = plan_takes(cfg, seed)
     with atomic_dir(captures) as cap_tmp, atomic_dir(truth) as truth_tmp:
         jobs = [(plan, cfg, seed, cap_tmp, truth_tmp) for plan in plans]
-        with tqdm(total=len(plans), desc="synth", unit="take") as bar:
-            if workers == 1:
-                summaries = []
-                for job in jobs:
-                    summaries.append(_render_one(job))
-                    bar.update()
-            else:
-                import multiprocessing as mp
-
-                with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-                    summaries = []
-                    for summary in pool.map(_render_one, jobs):
-                        summaries.append(summary)
-                        bar.update()
+        summaries = list(process_map(_render_one, jobs, workers, "synth", "take"))
     return summaries
 
 
