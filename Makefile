@@ -22,7 +22,10 @@ $(STAMP): pyproject.toml $(LOCK)
 
 setup: $(STAMP)
 
+# params.yaml is validated before dvc reads it: dvc writes variant names (ablations) into shell
+# commands and output paths, and reach's identifier rule must see them first.
 repro: $(STAMP)
+	$(VENV)/bin/reach params show > /dev/null
 	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/dvc repro
 
 # The house style: ruff (lint + format) over the code, mypy strict where pyproject.toml says.

@@ -464,7 +464,7 @@ stages:
   baselines:
     foreach: ${baselines.names}
     do:
-      cmd: reach baseline ${item} --tokens pipeline/tokens --perception pipeline/perception --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
+      cmd: reach baseline '${item}' --tokens pipeline/tokens --perception pipeline/perception --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
       deps:
       - pipeline/tokens
       - pipeline/perception
@@ -518,7 +518,7 @@ stages:
   ablations:
     foreach: ${ablations}
     do:
-      cmd: reach ablation ${key} --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
+      cmd: reach ablation '${key}' --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
       deps:
       - pipeline/tokens
       - pipeline/truth
@@ -614,7 +614,7 @@ stages:
     - reports/metrics/cross_room.json:
         cache: false
   arctic:
-    cmd: reach arctic --root ${arctic.root} --checkpoint pipeline/train/s2/model.pt --perception pipeline/perception --tokens pipeline/tokens --out pipeline/eval/arctic --metrics reports/metrics/arctic.json
+    cmd: reach arctic --root '${arctic.root}' --checkpoint pipeline/train/s2/model.pt --perception pipeline/perception --tokens pipeline/tokens --out pipeline/eval/arctic --metrics reports/metrics/arctic.json
     deps:
     - ${arctic.root}
     - pipeline/train/s2

@@ -153,3 +153,18 @@ def test_variants_follow_one_registry(stages):
     deps, _ = _split_deps(report)
     for model in (*MODEL_NAMES, V.REACH_NET_S1):
         assert f"reports/metrics/{model}.json" in deps and f"pipeline/eval/{model}" in deps, model
+
+
+def test_names_from_params_reach_the_shell_quoted():
+    """dvc writes ``${…}`` from params.yaml into the shell command before reach validates it:
+    every such value (not the fixed keys of a foreach written in dvc.yaml) is single-quoted."""
+    import re
+
+    doc = yaml.safe_load((ROOT / "dvc.yaml").read_text())
+    for name, stage in doc["stages"].items():
+        body = stage.get("do", stage)
+        fixed = isinstance(stage.get("foreach"), dict)  # keys and items written in dvc.yaml itself
+        for ref in re.finditer(r"(.)\$\{([^}]+)\}", body["cmd"]):
+            if fixed and ref[2] in ("key", "item"):
+                continue
+            assert ref[1] == "'", f"{name}: ${{{ref[2]}}} reaches the shell unquoted"
