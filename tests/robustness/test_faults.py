@@ -482,6 +482,11 @@ def _synth_params(tmp_path: Path) -> Path:
     )
 
 
+#: the synth command the interruption cases run, and rerun
+SYNTH_ARGS = ["synth", "--captures", "out/c", "--truth", "out/t", "--stats", "out/s.json", "--figure", "out/f.png",
+              "--workers", "2"]  # fmt: skip
+
+
 def _start_synth(tmp_path: Path) -> subprocess.Popen:
     return subprocess.Popen(
         [
@@ -489,17 +494,7 @@ def _start_synth(tmp_path: Path) -> subprocess.Popen:
             "-c",
             "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
             "from reach.cli import app; sys.argv[0] = 'reach'; app()",
-            "synth",
-            "--captures",
-            "out/c",
-            "--truth",
-            "out/t",
-            "--stats",
-            "out/s.json",
-            "--figure",
-            "out/f.png",
-            "--workers",
-            "2",
+            *SYNTH_ARGS,
         ],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
@@ -547,17 +542,7 @@ def test_interrupted_synth_with_workers_leaves_nothing_and_reruns(tmp_path, sig,
             sys.executable,
             "-m",
             "reach.cli",
-            "synth",
-            "--captures",
-            "out/c",
-            "--truth",
-            "out/t",
-            "--stats",
-            "out/s.json",
-            "--figure",
-            "out/f.png",
-            "--workers",
-            "2",
+            *SYNTH_ARGS,
         ],
         cwd=tmp_path,
         capture_output=True,
