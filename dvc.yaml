@@ -41,6 +41,7 @@ stages:
     - reach/geometry/rotations.py
     - reach/io/__init__.py
     - reach/io/atomic.py
+    - reach/io/errors.py
     - reach/io/identifiers.py
     - reach/render
     - reach/stages/__init__.py

@@ -14,7 +14,9 @@ interrupted by SIGINT or SIGTERM, after every temporary output is removed.
 from __future__ import annotations
 
 import functools
+import inspect
 import sys
+import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
@@ -64,16 +66,37 @@ ParamsOption = Annotated[Path, typer.Option("--params", help="The params file to
 EXIT_BAD_INPUT, EXIT_SIGINT, EXIT_SIGTERM = 1, 130, 143
 
 
+class _Output:
+    """``Annotated`` marker of a path option the command writes: :func:`user_errors` checks that
+    each given one can be written before the command starts its work."""
+
+
+OUTPUT = _Output()
+
+
+def _outputs(fn: Callable, args: tuple, kwargs: dict) -> list[Path]:
+    """The paths given to ``fn``'s parameters marked :data:`OUTPUT` (``None`` left out)."""
+    hints = typing.get_type_hints(fn, include_extras=True)
+    bound = inspect.signature(fn).bind(*args, **kwargs)
+    bound.apply_defaults()
+    marked = [n for n, h in hints.items() if any(m is OUTPUT for m in getattr(h, "__metadata__", ()))]
+    return [Path(bound.arguments[n]) for n in marked if bound.arguments.get(n) is not None]
+
+
 def user_errors(fn: Callable) -> Callable:
-    """Turn the errors a user can cause into one line on stderr and the exit statuses above."""
+    """Turn the errors a user can cause into one line on stderr and the exit statuses above;
+    outputs marked :data:`OUTPUT` are checked writable first, so a late write cannot waste the work."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        from reach.io.atomic import check_writable
         from reach.io.errors import FileFieldError
         from reach.split import SplitError
 
         command = f"reach {fn.__name__.rstrip('_').replace('_', '-')}"
         try:
+            for path in _outputs(fn, args, kwargs):
+                check_writable(path)
             return fn(*args, **kwargs)
         except (FileFieldError, ParamsError, SplitError, OSError) as exc:  # OSError: names its file
             typer.echo(f"{command}: error: {exc}", err=True)
@@ -175,6 +198,7 @@ Body2dOption = Annotated[Path, typer.Option("--body2d", help="Output of reach bo
 PerceptionOption = Annotated[Path, typer.Option(help="Checkpoints of train-perception.")]
 TokensOption = Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")]
 TruthOption = Annotated[Path, typer.Option(help="The twin's truth (evaluation only).")]
+HandSizesOption = Annotated[Path, typer.Option("--captures", help="Takes in the capture layout (subject hand sizes).")]
 
 
 def _cfg(stage_name: str, params: Path, variant: str | None = None):
@@ -230,10 +254,11 @@ def check_capture(
 @user_errors
 def synth(
     params: ParamsOption = Path("params.yaml"),
-    captures: Annotated[Path, typer.Option(help="Where the takes go, in the capture layout.")] = paths.CAPTURES,
-    truth: Annotated[Path, typer.Option(help="Where the ground truth goes (evaluation only).")] = paths.TRUTH,
-    stats: Annotated[Path, typer.Option(help="Twin statistics (JSON metrics).")] = paths.REPORTS / "twin_stats.json",
-    figure: Annotated[Path, typer.Option(help="Contact sheet of one take (PNG).")] = paths.FIGURES / "twin.png",
+    captures: Annotated[Path, typer.Option(help="Where the takes go, in the capture layout."), OUTPUT] = paths.CAPTURES,
+    truth: Annotated[Path, typer.Option(help="Where the ground truth goes (evaluation only)."), OUTPUT] = paths.TRUTH,
+    stats: Annotated[Path, typer.Option(help="Twin statistics (JSON metrics)."), OUTPUT] = paths.REPORTS
+    / "twin_stats.json",
+    figure: Annotated[Path, typer.Option(help="Contact sheet of one take (PNG)."), OUTPUT] = paths.FIGURES / "twin.png",
     workers: Annotated[int, typer.Option(min=1, max=64, help="Takes rendered in parallel.")] = 2,
 ) -> None:
     """Render the synthetic twin of the REACH capture: takes in the capture layout + ground truth."""
@@ -245,7 +270,7 @@ def synth(
 @user_errors
 def synth_arctic(
     params: ParamsOption = Path("params.yaml"),
-    out: Annotated[Path, typer.Option(help="Root of the ARCTIC-layout twin.")] = paths.ARCTIC,
+    out: Annotated[Path, typer.Option(help="Root of the ARCTIC-layout twin."), OUTPUT] = paths.ARCTIC,
 ) -> None:
     """Render a small twin in ARCTIC's on-disk layout (raw_seqs, meta/misc.json, images)."""
     stage, cfg = _cfg("synth_arctic", params)
@@ -257,7 +282,9 @@ def synth_arctic(
 def sync(
     params: ParamsOption = Path("params.yaml"),
     captures: CapturesOption = paths.CAPTURES,
-    out: Annotated[Path, typer.Option(help="Per take: time_model.json + the synchronised frame table.")] = paths.SYNC,
+    out: Annotated[
+        Path, typer.Option(help="Per take: time_model.json + the synchronised frame table."), OUTPUT
+    ] = paths.SYNC,
 ) -> None:
     """Strobe-synchronise every take's cameras against its first room camera."""
     stage, cfg = _cfg("sync", params)
@@ -277,9 +304,10 @@ def train_perception(
     truth: Annotated[
         Path, typer.Option(help="The twin's truth (training and validation subjects only).")
     ] = paths.TRUTH,
-    out: Annotated[Path, typer.Option(help="Checkpoint directory.")] = paths.PERCEPTION,
-    curves: Annotated[Path, typer.Option(help="dvclive training curves.")] = paths.TRAIN_CURVES / "perception",
-    metrics: Annotated[Path, typer.Option(help="Validation metrics (JSON).")] = paths.METRICS / "perception.json",
+    out: Annotated[Path, typer.Option(help="Checkpoint directory."), OUTPUT] = paths.PERCEPTION,
+    curves: Annotated[Path, typer.Option(help="dvclive training curves."), OUTPUT] = paths.TRAIN_CURVES / "perception",
+    metrics: Annotated[Path, typer.Option(help="Validation metrics (JSON)."), OUTPUT] = paths.METRICS
+    / "perception.json",
 ) -> None:
     """Train the perception stand-ins (person detector, body model, chest hand detector, hand regressor)."""
     stage, cfg = _cfg("train_perception", params)
@@ -293,7 +321,7 @@ def body2d(
     params: ParamsOption = Path("params.yaml"),
     captures: CapturesOption = paths.CAPTURES,
     perception: PerceptionOption = paths.PERCEPTION,
-    out: Annotated[Path, typer.Option(help="Output shard directory.")] = paths.BODY2D,
+    out: Annotated[Path, typer.Option(help="Output shard directory."), OUTPUT] = paths.BODY2D,
 ) -> None:
     """2D body keypoints, person boxes and hand silhouettes in every room view (the `body` backend)."""
     stage, cfg = _cfg("body2d", params)
@@ -308,7 +336,7 @@ def body2d(
 def chest_pose(
     params: ParamsOption = Path("params.yaml"),
     captures: CapturesOption = paths.CAPTURES,
-    out: Annotated[Path, typer.Option(help="Per take: poses/ shard + summary.json.")] = paths.CHEST_POSE,
+    out: Annotated[Path, typer.Option(help="Per take: poses/ shard + summary.json."), OUTPUT] = paths.CHEST_POSE,
 ) -> None:
     """Chest fisheye poses: ceiling-marker PnP + SfM trajectory, similarity-aligned, every frame."""
     import json
@@ -334,7 +362,7 @@ def triangulate(
     captures: CapturesOption = paths.CAPTURES,
     sync_dir: SyncOption = paths.SYNC,
     body2d_dir: Body2dOption = paths.BODY2D,
-    out: Annotated[Path, typer.Option(help="Per take: joints/ shard.")] = paths.TRIANGULATE,
+    out: Annotated[Path, typer.Option(help="Per take: joints/ shard."), OUTPUT] = paths.TRIANGULATE,
 ) -> None:
     """3D body keypoints from the room views, with camera selection."""
     stage, cfg = _cfg("triangulate", params)
@@ -356,7 +384,7 @@ def annotate_hands(
     ] = paths.BODY2D,
     perception: PerceptionOption = paths.PERCEPTION,
     out: Annotated[
-        Path, typer.Option(help="Per take: hands/ shard (the labels); hand_ratio.json.")
+        Path, typer.Option(help="Per take: hands/ shard (the labels); hand_ratio.json."), OUTPUT
     ] = paths.ANNOTATIONS,
 ) -> None:
     """MANO hands in world coordinates from the chest views, placed at the hand keypoints on the forearms."""
@@ -379,9 +407,9 @@ def annotation_accuracy(
     chest_dir: Annotated[Path, typer.Option("--chest-pose")] = paths.CHEST_POSE,
     tri_dir: Annotated[Path, typer.Option("--triangulate")] = paths.TRIANGULATE,
     ann_dir: Annotated[Path, typer.Option("--annotations")] = paths.ANNOTATIONS,
-    metrics: Annotated[Path, typer.Option(help="Metrics JSON.")] = paths.METRICS / "annotation.json",
-    table: Annotated[Path, typer.Option(help="Markdown table.")] = paths.TABLES / "annotation.md",
-    figure: Annotated[Path, typer.Option(help="Chest trajectory figure (PNG).")] = paths.FIGURES
+    metrics: Annotated[Path, typer.Option(help="Metrics JSON."), OUTPUT] = paths.METRICS / "annotation.json",
+    table: Annotated[Path, typer.Option(help="Markdown table."), OUTPUT] = paths.TABLES / "annotation.md",
+    figure: Annotated[Path, typer.Option(help="Chest trajectory figure (PNG)."), OUTPUT] = paths.FIGURES
     / "chest_trajectories.png",
 ) -> None:
     """Accuracy of the automatic annotation against the twin's truth (paper's protocol included)."""
@@ -405,7 +433,7 @@ def tokens(
         ),
     ] = None,
     perception: PerceptionOption = paths.PERCEPTION,
-    out: Annotated[Path, typer.Option(help="Token shards (<split>/<room>/) + manifest.json.")] = paths.TOKENS,
+    out: Annotated[Path, typer.Option(help="Token shards (<split>/<room>/) + manifest.json."), OUTPUT] = paths.TOKENS,
 ) -> None:
     """REACH-Net's per-view tokens and labels, split by subject and room."""
     stage, cfg = _cfg("tokens", params)
@@ -429,6 +457,7 @@ def train(
             help="Checkpoint directory (default: pipeline/train/s<stage>; with --ablation "
             "pipeline/train/<ablation>/s<stage>)."
         ),
+        OUTPUT,
     ] = None,
     init: Annotated[
         Path | None, typer.Option(help="Weights to start from (stage 2 default: s1/model.pt beside --out).")
@@ -438,6 +467,7 @@ def train(
         typer.Option(
             help="Training curves (default: reports/train/s<stage>; with --ablation reports/train/<ablation>_s<stage>)."
         ),
+        OUTPUT,
     ] = None,
     room: Annotated[list[str] | None, typer.Option(help="Train on these rooms only (repeatable).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
@@ -478,8 +508,12 @@ def train_baseline(
     perception: Annotated[
         Path, typer.Option(help="Checkpoints of train-perception (the pretrained backbones).")
     ] = paths.PERCEPTION,
-    out: Annotated[Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/<name>).")] = None,
-    curves: Annotated[Path | None, typer.Option(help="Training curves (default: reports/train/<name>).")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/<name>)."), OUTPUT
+    ] = None,
+    curves: Annotated[
+        Path | None, typer.Option(help="Training curves (default: reports/train/<name>)."), OUTPUT
+    ] = None,
     resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
 ) -> None:
     """Train a baseline single-view on the same tokens and crops, for stage 2's iterations (no evaluation)."""
@@ -517,7 +551,7 @@ def evaluate(
     ] = False,
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: TokensOption = paths.TOKENS,
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
+    captures: HandSizesOption = paths.CAPTURES,
     truth: TruthOption = paths.TRUTH,
     sync_dir: SyncOption = paths.SYNC,
     ann_dir: Annotated[
@@ -526,9 +560,11 @@ def evaluate(
     split: Annotated[str, typer.Option(help="Split to score (default: test).")] = "test",
     room: Annotated[list[str] | None, typer.Option(help="Score these rooms only (repeatable; default: all).")] = None,
     out: Annotated[
-        Path | None, typer.Option(help="Per-frame/per-clip results (default: pipeline/eval/<name>).")
+        Path | None, typer.Option(help="Per-frame/per-clip results (default: pipeline/eval/<name>)."), OUTPUT
     ] = None,
-    metrics: Annotated[Path | None, typer.Option(help="Summary (default: reports/metrics/<name>.json).")] = None,
+    metrics: Annotated[
+        Path | None, typer.Option(help="Summary (default: reports/metrics/<name>.json)."), OUTPUT
+    ] = None,
 ) -> None:
     """Score a model on the test split against the twin's truth (PA-MPJPE, joint angles, …)."""
     if (checkpoint is None) == (not mean_pose):
@@ -560,7 +596,7 @@ def baseline(
     perception: Annotated[
         Path, typer.Option(help="Checkpoints of train-perception (the baselines' backbones).")
     ] = paths.PERCEPTION,
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
+    captures: HandSizesOption = paths.CAPTURES,
     truth: TruthOption = paths.TRUTH,
     sync_dir: SyncOption = paths.SYNC,
 ) -> None:
@@ -576,7 +612,7 @@ def ablation(
     name: Annotated[str, typer.Argument(help="An ablation of params.ablations.")],
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: TokensOption = paths.TOKENS,
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
+    captures: HandSizesOption = paths.CAPTURES,
     truth: TruthOption = paths.TRUTH,
     sync_dir: SyncOption = paths.SYNC,
 ) -> None:
@@ -592,7 +628,7 @@ def ablation(
 def cross_room(
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: TokensOption = paths.TOKENS,
-    captures: Annotated[Path, typer.Option(help="Takes in the capture layout (subject hand sizes).")] = paths.CAPTURES,
+    captures: HandSizesOption = paths.CAPTURES,
     truth: TruthOption = paths.TRUTH,
     sync_dir: SyncOption = paths.SYNC,
 ) -> None:
@@ -612,7 +648,7 @@ def infer(
     ],
     params: ParamsOption = Path("params.yaml"),
     perception: PerceptionOption = paths.PERCEPTION,
-    out: Annotated[Path, typer.Option(help="Per take: hands/ shards, overlays, summary.json.")] = paths.INFER,
+    out: Annotated[Path, typer.Option(help="Per take: hands/ shards, overlays, summary.json."), OUTPUT] = paths.INFER,
     camera: Annotated[list[str] | None, typer.Option(help="Room camera ids to use (repeatable; default all).")] = None,
     stride: Annotated[int, typer.Option(help="Every n-th reference frame.", min=1)] = 1,
     assume_synchronised: Annotated[bool, typer.Option(help="Cameras share a clock: skip the strobe sync.")] = False,
@@ -652,8 +688,9 @@ def arctic(
     tokens_dir: Annotated[
         Path, typer.Option("--tokens", help="REACH tokens whose training labels give the mean-pose reference.")
     ] = paths.TOKENS,
-    out: Annotated[Path, typer.Option(help="per_frame.parquet + per_sequence.parquet.")] = paths.EVAL / "arctic",
-    metrics: Annotated[Path, typer.Option(help="Flat metrics JSON.")] = paths.METRICS / "arctic.json",
+    out: Annotated[Path, typer.Option(help="per_frame.parquet + per_sequence.parquet."), OUTPUT] = paths.EVAL
+    / "arctic",
+    metrics: Annotated[Path, typer.Option(help="Flat metrics JSON."), OUTPUT] = paths.METRICS / "arctic.json",
     subject: Annotated[
         list[str] | None, typer.Option(help="Evaluate these subjects only, repeatable (default: all under raw_seqs/).")
     ] = None,
@@ -690,10 +727,10 @@ def report(
     tokens_dir: Annotated[
         Path, typer.Option("--tokens", help="Output of reach tokens (its manifest.json).")
     ] = paths.TOKENS,
-    tables: Annotated[Path, typer.Option(help="Where the tables go (<name>.md, .tex, .csv).")] = paths.TABLES,
-    figures: Annotated[Path, typer.Option(help="Where the figures go (PNG).")] = paths.FIGURES,
+    tables: Annotated[Path, typer.Option(help="Where the tables go (<name>.md, .tex, .csv)."), OUTPUT] = paths.TABLES,
+    figures: Annotated[Path, typer.Option(help="Where the figures go (PNG)."), OUTPUT] = paths.FIGURES,
     readme: Annotated[
-        Path, typer.Option(help="The report's README (tables embedded, figures described).")
+        Path, typer.Option(help="The report's README (tables embedded, figures described)."), OUTPUT
     ] = paths.REPORTS / "README.md",
     params: ParamsOption = Path("params.yaml"),
     take: Annotated[

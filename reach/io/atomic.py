@@ -33,7 +33,31 @@ from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["atomic_path", "atomic_file", "atomic_dir", "write_json_atomic", "to_jsonable"]
+from reach.io.errors import FileFieldError
+
+__all__ = ["atomic_path", "atomic_file", "atomic_dir", "write_json_atomic", "to_jsonable", "check_writable"]
+
+
+def check_writable(path: str | PathLike[str]) -> None:
+    """Raise :class:`~reach.io.errors.FileFieldError` naming ``path`` if a writer of this module
+    could not create or replace it: a file where a folder must be, or a folder without write
+    permission. A check before the work starts, so that an unwritable output fails in a second,
+    not after an hour; the writers stay atomic either way.
+
+    Needs write permission on the folder that will hold ``path``'s temp sibling (its parent, or
+    the first existing ancestor, where the missing folders get created) and, for an existing
+    folder, on the folder itself (commands write inside their output folders).
+    """
+    final = Path(path)
+    existing = next(p for p in (final, *final.parents) if p.exists() or p.is_symlink())
+    if existing != final and not existing.is_dir():
+        raise FileFieldError(final, f"cannot be written: {existing} is a file, not a folder")
+    holders = [final.parent if existing == final else existing]
+    if existing == final and final.is_dir():
+        holders.append(final)
+    for folder in holders:
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise FileFieldError(final, f"cannot be written: no write permission on the folder {folder}")
 
 
 def _temp_sibling(final: Path, tag: str) -> Path:

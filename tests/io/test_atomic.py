@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
 import pickle
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from reach.io.atomic import atomic_dir, atomic_file, atomic_path, write_json_atomic
-from reach.io.errors import CaptureError, ShardError
+from reach.io.atomic import atomic_dir, atomic_file, atomic_path, check_writable, write_json_atomic
+from reach.io.errors import CaptureError, FileFieldError, ShardError
 
 
 def test_error_format_and_pickle(tmp_path: Path):
@@ -134,3 +135,28 @@ def test_the_next_writer_removes_what_a_killed_writer_left(tmp_path):
         fh.write('{"new": 1}')
         raise RuntimeError("fails")
     assert not aside.exists() and final_file.read_text() == '{"old": 1}'
+
+
+def test_check_writable_names_the_file_in_the_way(tmp_path):
+    (tmp_path / "file").write_text("x")
+    check_writable(tmp_path / "new" / "deeper" / "out.json")  # missing folders get created
+    check_writable(tmp_path)  # an existing folder
+    check_writable(tmp_path / "file")  # an existing file is replaced
+    for bad in (tmp_path / "file" / "out", tmp_path / "file" / "a" / "b.json"):
+        with pytest.raises(FileFieldError, match=r"file is a file, not a folder") as err:
+            check_writable(bad)
+        assert err.value.path == bad
+    assert (tmp_path / "file").read_text() == "x" and not (tmp_path / "new").exists()
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test_check_writable_refuses_a_read_only_folder(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        for bad in (ro, ro / "out.json", ro / "a" / "b"):
+            with pytest.raises(FileFieldError, match="no write permission"):
+                check_writable(bad)
+    finally:
+        ro.chmod(0o700)

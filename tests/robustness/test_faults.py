@@ -440,6 +440,38 @@ def test_an_output_under_a_regular_file(tmp_path):
     assert (tmp_path / "file").read_text() == "x"
 
 
+#: (command and its arguments, an output option): the check that outputs can be written runs
+#: before any input is read, so every input may be missing here and the error names the output.
+OUTPUT_OPTIONS = [
+    (["synth"], "--stats"),
+    (["synth-arctic"], "--out"),
+    (["sync"], "--out"),
+    (["train-perception"], "--metrics"),
+    (["body2d"], "--out"),
+    (["chest-pose"], "--out"),
+    (["triangulate"], "--out"),
+    (["annotate-hands"], "--out"),
+    (["annotation-accuracy"], "--figure"),
+    (["tokens"], "--out"),
+    (["train", "--stage", "1"], "--curves"),
+    (["train-baseline", "hamer"], "--out"),
+    (["evaluate", "m", "--mean-pose"], "--metrics"),
+    (["infer", "none.pt", "none"], "--out"),
+    (["arctic"], "--metrics"),
+    (["report"], "--readme"),
+]
+
+
+@pytest.mark.parametrize("args, option", OUTPUT_OPTIONS, ids=[a[0] for a, _ in OUTPUT_OPTIONS])
+def test_an_unwritable_output_fails_before_any_work(tmp_path, monkeypatch, args, option):
+    monkeypatch.chdir(tmp_path)  # every default input and output is under an empty folder
+    shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
+    (tmp_path / "file").write_text("x")
+    res = run(*args, option, "file/out")
+    assert_one_line_error(res, "file/out", "is a file, not a folder")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "params.yaml"]  # nothing written
+
+
 def test_reports_that_cannot_be_written(tmp_path):
     (tmp_path / "file").write_text("x")
     res = run(
