@@ -9,15 +9,19 @@ stages:
     - reach/variants.py
     - reach/body
     - reach/geometry/__init__.py
+    - reach/geometry/align.py
     - reach/geometry/cameras.py
     - reach/geometry/rotations.py
     - reach/io
+    - reach/metrics.py
     - reach/render
+    - reach/split.py
     - reach/stages/__init__.py
     - reach/stages/synth.py
     - reach/synth
     params:
     - base.seed
+    - split
     - synth
     outs:
     - pipeline/captures

@@ -5,10 +5,10 @@ base:
   seed: 0
 synth:
   rooms: [living_a, living_b]
-  n_subjects: 10
+  n_subjects: 20  # 14 train / 3 val / 3 test (split below)
   takes_per_subject: 1
   activities_per_take: 1
-  duration_s: 4.0
+  duration_s: 2.0  # short takes keep 20 people within the CPU budget
   fps: 15.0
   n_room_cameras: 4
   room_width: 640
@@ -28,8 +28,8 @@ synth_arctic:
   width: 320
   height: 240
 split:
-  n_val: 2
-  n_test: 2
+  n_val: 3
+  n_test: 3
   method: last  # the last subjects by id: the twin alternates rooms, so each split holds both (paper: random)
 sync:
   workers: 2

@@ -73,10 +73,10 @@ class SynthParams:
     """
 
     rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1, ident=True)
-    n_subjects: int = _bounded(10, ge=1, le=200)
+    n_subjects: int = _bounded(20, ge=1, le=200)
     takes_per_subject: int = _bounded(1, ge=1, le=20)
     activities_per_take: int = _bounded(1, ge=1, le=12)
-    duration_s: float = _bounded(4.0, gt=0.0, le=3600.0)
+    duration_s: float = _bounded(2.0, gt=0.0, le=3600.0)
     fps: float = _bounded(15.0, ge=1.0, le=240.0)
     n_room_cameras: int = _bounded(4, ge=1, le=16)
     room_width: int = _bounded(640, ge=32, le=8192)
@@ -110,8 +110,8 @@ class SplitParams:
     id for test and the ``n_val`` before them for validation (the demo: the twin's subjects
     alternate between its two rooms, so consecutive subjects put both rooms in every split)."""
 
-    n_val: int = _bounded(2, ge=0, le=1000)
-    n_test: int = _bounded(2, ge=0, le=1000)
+    n_val: int = _bounded(3, ge=0, le=1000)
+    n_test: int = _bounded(3, ge=0, le=1000)
     method: Literal["last", "random"] = "last"
 
 

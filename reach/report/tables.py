@@ -566,6 +566,12 @@ def dataset_table(twin: Mapping | None, manifest: Mapping | None, captures: Mapp
             MISSING if not captures or captures.get("duration_s") is None else f"{captures['duration_s']:.1f}",
         ),
     ]
+    rows += [
+        ("Hand-pose labels (grasps and gestures)", num(twin, "grasp_labels")),
+        ("Commonest hand-pose label, share of hand-frames", num(twin, "grasp_top_share", "{:.2f}")),
+        ("Finger joint spread (deg, RMS about the mean, per joint)", num(twin, "hand_theta_spread_deg", "{:.1f}")),
+        ("Mean pose PA-MPJPE on the test split (mm)", num(twin, "mean_pose_pa_mpjpe_test_mm", "{:.1f}")),
+    ]
     for b, label in BINS:
         key = f"hand_px_{b}_" + {"near": "lt4m", "medium": "4to8m", "distant": "gt8m"}[b]
         n = metric(twin, key + "_count")

@@ -8,9 +8,11 @@ from pathlib import Path
 from reach.params import Params
 from reach.synth.twin import run_synth
 
-PARAMS = ("base.seed", "synth")
+PARAMS = ("base.seed", "split", "synth")
 
 
 def run(cfg: Params, captures: Path, truth: Path, stats: Path, figure: Path, workers: int) -> None:
     """The stage."""
-    run_synth(cfg.synth, cfg.base.seed, captures=captures, truth=truth, stats=stats, figure=figure, workers=workers)
+    run_synth(
+        cfg.synth, cfg.split, cfg.base.seed, captures=captures, truth=truth, stats=stats, figure=figure, workers=workers
+    )

@@ -41,6 +41,9 @@ import numpy as np
 
 __all__ = [
     "GRASP_NAMES",
+    "TASK_GRASPS",
+    "GRASP_VARIANTS",
+    "GESTURE_POSES",
     "GRASP_IDS",
     "JOINT_LIMITS",
     "MANO_AXES",
@@ -58,10 +61,27 @@ __all__ = [
     "convert_to_frame",
 ]
 
-#: Grasp types, their integer ids are their positions.
-GRASP_NAMES: tuple[str, ...] = (
+#: The task grasps the activity scripts form on objects and furniture.
+TASK_GRASPS: tuple[str, ...] = (
     "relaxed", "open", "flat", "power", "precision", "pinch", "point", "remote", "book",
 )  # fmt: skip
+#: Per-person alternatives of a task grasp (Feix et al.'s taxonomy): the same object, held
+#: another way (the grip point stays the task grasp's, :func:`grip_offset`).
+GRASP_VARIANTS: dict[str, tuple[str, ...]] = {
+    "power": ("power", "adducted_thumb"),
+    "precision": ("precision", "tripod", "prismatic_2f"),
+    "pinch": ("pinch", "lateral_pinch"),
+    "book": ("book", "palmar"),
+}
+#: Free-hand keyposes of gestures and idle hands (:mod:`reach.synth.activities.gestures` moves between them).
+GESTURE_POSES: tuple[str, ...] = (
+    "fist", "half_fist", "spread", "hook", "claw", "count_2", "count_3", "count_4", "thumbs_up", "ok",
+    "pinch_air", "typing", "scratch", "wave",
+)  # fmt: skip
+#: Every hand-pose label of the twin; a label's integer id is its position.
+GRASP_NAMES: tuple[str, ...] = (
+    TASK_GRASPS + tuple(v for vs in GRASP_VARIANTS.values() for v in vs if v not in TASK_GRASPS) + GESTURE_POSES
+)
 GRASP_IDS: dict[str, int] = {n: i for i, n in enumerate(GRASP_NAMES)}
 FINGER_NAMES = ("index", "middle", "pinky", "ring", "thumb")
 
@@ -190,6 +210,42 @@ def _thumb(cmc_f, cmc_a, cmc_t, mcp, ip):
     return np.array([[cmc_f, cmc_a, cmc_t], [mcp, 0.0, 0.0], [ip, 0.0, 0.0]])
 
 
+def _curl(mcp, pip, dip, spread=(0.05, 0.0, -0.05, -0.10)):
+    """Finger rows (12, 3) with every finger of (index, middle, ring, pinky) given one value
+    per joint, or four values each."""
+
+    def four(v):
+        return (v,) * 4 if np.isscalar(v) else tuple(v)
+
+    return _fingers(four(mcp), four(pip), four(dip), four(spread))
+
+
+#: Anatomical templates (15, 3) of the variants and gestures (flex, abd, twist; rad).
+_POSES: dict[str, np.ndarray] = {
+    # taxonomy variants of task grasps
+    "adducted_thumb": np.vstack([_curl(1.05, 1.30, 0.75, (0.0, 0.0, -0.03, -0.06)), _thumb(0.15, 0.35, 0.10, 0.10, 0.15)]),
+    "tripod": np.vstack([_curl((0.60, 0.70, 1.30, 1.40), (0.55, 0.60, 1.50, 1.55), (0.25, 0.25, 0.90, 0.90)), _thumb(0.80, -0.30, 0.30, 0.25, 0.20)]),
+    "prismatic_2f": np.vstack([_curl((0.55, 1.20, 1.30, 1.40), (0.30, 1.40, 1.50, 1.55), (0.10, 0.80, 0.90, 0.90)), _thumb(0.70, -0.25, 0.25, 0.20, 0.05)]),
+    "lateral_pinch": np.vstack([_curl((0.90, 1.20, 1.30, 1.40), (1.30, 1.50, 1.55, 1.60), (0.70, 0.90, 0.90, 0.95)), _thumb(0.30, 0.10, 0.20, 0.30, 0.35)]),
+    "palmar": np.vstack([_curl(0.20, 0.15, 0.10, (0.10, 0.0, -0.10, -0.20)), _thumb(0.25, 0.45, 0.15, 0.05, 0.05)]),
+    # gestures and idle hands
+    "fist": np.vstack([_curl(1.45, 1.80, 0.95), _thumb(0.80, -0.30, 0.30, 0.70, 0.60)]),
+    "half_fist": np.vstack([_curl((0.70, 0.80, 0.90, 1.00), (0.95, 1.05, 1.10, 1.15), (0.50, 0.55, 0.60, 0.60)), _thumb(0.55, -0.10, 0.25, 0.35, 0.40)]),
+    "spread": np.vstack([_curl(-0.10, 0.05, 0.05, (0.35, 0.0, -0.30, -0.40)), _thumb(0.20, 0.70, 0.20, 0.0, 0.0)]),
+    "hook": np.vstack([_curl(0.10, 1.55, 1.10), _thumb(0.30, 0.15, 0.15, 0.10, 0.15)]),
+    "claw": np.vstack([_curl(0.30, 1.25, 1.00, (0.15, 0.0, -0.12, -0.22)), _thumb(0.45, 0.20, 0.25, 0.30, 0.50)]),
+    "count_2": np.vstack([_curl((0.0, 0.0, 1.45, 1.50), (0.05, 0.05, 1.75, 1.75), (0.02, 0.02, 0.90, 0.90), (0.25, -0.15, -0.05, -0.10)), _thumb(0.85, -0.40, 0.25, 0.60, 0.60)]),
+    "count_3": np.vstack([_curl((0.0, 0.0, 0.05, 1.50), (0.05, 0.05, 0.05, 1.75), (0.02, 0.02, 0.02, 0.90), (0.25, 0.0, -0.20, -0.10)), _thumb(0.95, -0.45, 0.25, 0.70, 0.70)]),
+    "count_4": np.vstack([_curl(0.0, 0.05, 0.02, (0.25, 0.0, -0.20, -0.35)), _thumb(0.95, -0.50, 0.25, 0.80, 0.80)]),
+    "thumbs_up": np.vstack([_curl(1.45, 1.80, 0.95), _thumb(0.10, 0.50, 0.10, -0.15, -0.20)]),
+    "ok": np.vstack([_curl((0.75, 0.15, 0.20, 0.30), (0.95, 0.20, 0.25, 0.30), (0.55, 0.10, 0.10, 0.15), (0.05, 0.0, -0.15, -0.30)), _thumb(0.75, -0.25, 0.30, 0.35, 0.45)]),
+    "pinch_air": np.vstack([_curl((0.75, 0.90, 1.10, 1.25), (0.70, 1.10, 1.30, 1.40), (0.35, 0.60, 0.70, 0.75)), _thumb(0.75, -0.30, 0.30, 0.30, 0.35)]),
+    "typing": np.vstack([_curl((0.35, 0.40, 0.45, 0.50), (0.65, 0.70, 0.70, 0.75), (0.30, 0.30, 0.35, 0.35), (0.10, 0.0, -0.08, -0.15)), _thumb(0.40, 0.10, 0.20, 0.20, 0.20)]),
+}  # fmt: skip
+_POSES["scratch"] = _POSES["claw"]  # the hold of scratching (its motion: reach.synth.activities.gestures)
+_POSES["wave"] = np.vstack([_curl(0.05, 0.10, 0.05, (0.20, 0.0, -0.15, -0.28)), _thumb(0.50, 0.35, 0.30, 0.10, 0.10)])
+
+
 def grasp_anatomical(name: str, param: float | None = None, hand_length: float = 0.185) -> np.ndarray:
     """Template anatomical angles ``(15, 3)`` (flex, abd, twist; rad) of grasp ``name``.
 
@@ -199,7 +255,9 @@ def grasp_anatomical(name: str, param: float | None = None, hand_length: float =
     """
     if name not in GRASP_IDS:
         raise ValueError(f"name: expected one of {GRASP_NAMES}, got {name!r}")
-    if name == "relaxed":
+    if name in _POSES:
+        g = _POSES[name]
+    elif name == "relaxed":
         g = np.vstack(
             [
                 _fingers(
@@ -302,13 +360,15 @@ def grasp_anatomical(name: str, param: float | None = None, hand_length: float =
 
 
 def subject_hand_style(rng: np.random.Generator) -> dict:
-    """Per-person variation: ``offset (15, 3)`` added to every grasp and ``gain`` scaling
-    the flexion of the grasp templates (tighter / looser grippers)."""
+    """Per-person variation: ``offset (15, 3)`` added to every pose, ``gain`` scaling the
+    flexion of the templates (tighter / looser grippers) and ``variants``: the way this person
+    forms each task grasp of :data:`GRASP_VARIANTS` (task grasp -> variant name)."""
     offset = np.zeros((15, 3))
-    offset[:, 0] = rng.normal(0.0, 0.05, 15)
-    offset[:, 1] = rng.normal(0.0, 0.02, 15)
+    offset[:, 0] = rng.normal(0.0, 0.08, 15)
+    offset[:, 1] = rng.normal(0.0, 0.03, 15)
     offset[:, 2] = rng.normal(0.0, 0.015, 15)
-    return {"offset": offset, "gain": float(rng.uniform(0.9, 1.1))}
+    variants = {task: str(alts[int(rng.integers(len(alts)))]) for task, alts in GRASP_VARIANTS.items()}
+    return {"offset": offset, "gain": float(rng.uniform(0.85, 1.15)), "variants": variants}
 
 
 # --------------------------------------------------------------------------------------------

@@ -4,15 +4,18 @@ contact sheet ``reports/figures/twin.png`` (one frame of every camera, ground-tr
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from reach.body.joints import BONES
+from reach.geometry.rotations import axis_angle_to_matrix
 from reach.io.capture import load_capture
 from reach.io.shards import read_arrays
 from reach.io.video import read_frames
+from reach.metrics import pa_mpjpe
 from reach.synth.truth import interp_at
 
 DISTANCE_BINS = (("near_lt4m", 0.0, 4.0), ("medium_4to8m", 4.0, 8.0), ("distant_gt8m", 8.0, np.inf))
@@ -69,6 +72,60 @@ def twin_stats(take_dirs: list[Path], truth_root: Path) -> dict:
             out[f"hand_px_{name}_p{q}"] = float(np.percentile(v, q)) if v.size else -1.0
     for key, flags in sorted(occl.items()):
         out[key] = float(np.mean(flags)) if flags else -1.0
+    return out
+
+
+#: axis-angle mirror of a left-hand joint onto the right hand (MANO_LEFT mirrors MANO_RIGHT in x)
+_MIRROR_AA = np.array([1.0, -1.0, -1.0])
+
+
+def motion_stats(take_dirs: list[Path], truth_root: Path, splits: dict[str, str]) -> dict:
+    """How much the hands move, over every hand-frame of the truth's motion grid (both hands,
+    the left mirrored onto the right):
+
+    - ``grasp_top_share``: the commonest grasp or gesture label's share of hand-frames (the
+      label itself is logged: the metrics file holds numbers only); ``grasp_labels``: how many
+      labels occur;
+    - ``hand_theta_spread_deg``: per MANO joint, the RMS distance of its axis-angle from its mean
+      over all hand-frames, averaged over the 15 joints (deg);
+    - ``mean_pose_pa_mpjpe_test_mm``: PA-MPJPE (mm) on the test subjects' hand-frames of the
+      training subjects' mean hand (the 21 joints in the canonical hand frame, wrist at 0): the
+      error of the trivial predictor that a learned model must beat.
+
+    ``splits``: subject_id -> 'train' | 'val' | 'test'.
+    """
+    labels, poses = [], []
+    local = {"train": [], "test": []}
+    for take_dir in take_dirs:
+        cap = load_capture(take_dir, check_videos=False)
+        part = splits.get(cap.subject.subject_id)
+        cols = [f"{side}_{k}" for side in SIDES for k in ("grasp", "hand_pose", "global_orient", "joints", "transl")]
+        h = read_arrays(truth_root / cap.take.take_id / "hands", columns=cols)
+        for side in SIDES:
+            labels.append(h[f"{side}_grasp"].astype(str))
+            pose = h[f"{side}_hand_pose"].reshape(-1, 15, 3)
+            poses.append(pose * _MIRROR_AA if side == "left" else pose)
+            if part in local:
+                R = axis_angle_to_matrix(h[f"{side}_global_orient"])
+                rel = np.einsum("tji,tkj->tki", R, h[f"{side}_joints"] - h[f"{side}_transl"][:, None])
+                local[part].append(rel * np.array([-1.0, 1.0, 1.0]) if side == "left" else rel)
+    lab = np.concatenate(labels)
+    names, counts = np.unique(lab, return_counts=True)
+    top = int(np.argmax(counts))
+    theta = np.concatenate(poses)
+    spread = np.sqrt(np.mean(np.sum((theta - theta.mean(0)) ** 2, -1), 0))
+    logging.getLogger(__name__).info("commonest hand label: %s", names[top])
+    out: dict[str, float] = {
+        "grasp_labels": len(names),
+        "grasp_top_share": float(counts[top] / lab.size),
+        "hand_theta_spread_deg": float(np.rad2deg(spread.mean())),
+        "mean_pose_pa_mpjpe_test_mm": -1.0,
+    }
+    if local["train"] and local["test"]:
+        mean = np.concatenate(local["train"]).mean(0)
+        test = np.concatenate(local["test"])
+        err = pa_mpjpe(np.broadcast_to(mean, test.shape), test)
+        out["mean_pose_pa_mpjpe_test_mm"] = float(1000 * np.nanmean(err))
     return out
 
 

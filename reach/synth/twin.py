@@ -47,7 +47,7 @@ from reach.io.capture import (
 from reach.io.pool import process_map
 from reach.io.shards import ShardWriter
 from reach.io.video import VideoWriter
-from reach.params import SynthParams
+from reach.params import SplitParams, SynthParams
 from reach.render.post import to_uint8_bgr
 from reach.render.raycast import render, render_dynamic, render_static
 from reach.render.scene import Label, Scene
@@ -520,10 +520,20 @@ def synthesize(cfg: SynthParams, seed: int, captures: Path, truth: Path, workers
 
 
 def run_synth(
-    cfg: SynthParams, seed: int, *, captures: Path, truth: Path, stats: Path, figure: Path, workers: int = 1
+    cfg: SynthParams,
+    split: SplitParams,
+    seed: int,
+    *,
+    captures: Path,
+    truth: Path,
+    stats: Path,
+    figure: Path,
+    workers: int = 1,
 ) -> None:
-    """The ``synth`` stage: render the twin, then measure it and draw its contact sheet."""
-    from reach.synth.stats import contact_sheet, twin_stats
+    """The ``synth`` stage: render the twin, then measure it (``split``: which subjects the
+    mean-pose statistic trains and tests on) and draw its contact sheet."""
+    from reach.split import assign_splits
+    from reach.synth.stats import contact_sheet, motion_stats, twin_stats
 
     t0 = time.perf_counter()
     synthesize(cfg, seed, captures, truth, workers=workers)
@@ -532,6 +542,10 @@ def run_synth(
 
     takes = find_captures(captures)
     summary = twin_stats(takes, truth)
+    subjects = [s.subject_id for s in make_subjects(cfg.n_subjects, seed)]
+    summary |= motion_stats(
+        takes, truth, assign_splits(subjects, split.n_val, split.n_test, method=split.method, seed=seed)
+    )
     summary["synth_seconds"] = round(elapsed, 1)
     write_json_atomic(stats, summary)
     contact_sheet(takes[0], truth, figure)

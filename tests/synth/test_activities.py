@@ -6,6 +6,7 @@ import pytest
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.synth import grasps as G
 from reach.synth.activities import ACTIVITIES, PathPlanner, simulate_take
+from reach.synth.activities.gestures import FREE_HAND_LABELS
 from reach.synth.people import make_subjects
 from reach.synth.rooms import box_contains, make_room
 from reach.synth.skeleton import JOINT_INDEX, PARENTS, make_skeleton
@@ -145,6 +146,11 @@ EXPECTED = {  # phase -> (hand role, grasp)
 }
 
 
+def _ways(grasp):
+    """A task grasp and its per-person variants."""
+    return G.GRASP_VARIANTS.get(grasp, (grasp,))
+
+
 def _sides(role, sub):
     return {"dom": [sub.dominant], "both": list(SIDES), "left": ["left"], "right": ["right"]}[role]
 
@@ -157,13 +163,18 @@ def test_grasp_changes_coincide_with_activity_phases(takes, i):
         assert k.any(), ph
         for s in _sides(role, sub):
             lab = m.hands[s].grasp_label[k]
-            frac = np.mean(lab == grasp)
+            if grasp == "relaxed":  # a free hand: its gesture stream
+                assert np.isin(lab, FREE_HAND_LABELS).all(), (ph, s)
+                continue
+            # the person's own way of forming the grasp, the same every time
+            frac = max(np.mean(lab == v) for v in _ways(grasp))
             # contact phases close the grasp during their first part; hold phases keep it
             assert frac > (0.6 if ph.startswith(("grasp", "take")) else 0.97), (ph, s, frac)
-    # while walking with nothing in hand, hands are relaxed
+    # while walking with nothing in hand, hands are free: they move through several gestures
     for s in SIDES:
         k = (m.phase == "walk") & ~np.isin(m.activity, ["take_book_read_sofa", "fold_clothes", "fridge_cup"])
-        assert np.mean(m.hands[s].grasp_label[k] == "relaxed") > 0.97
+        assert np.isin(m.hands[s].grasp_label[k], FREE_HAND_LABELS).all()
+        assert len(set(m.hands[s].grasp_label[k])) >= 3
     # the approach pre-shapes the hand (opens it) before the contact grasp
     k = np.flatnonzero(m.phase == "reach_remote")
     assert m.hands[sub.dominant].grasp_label[k[-1]] == "open"
@@ -180,14 +191,15 @@ def test_hand_articulation_is_nearest_to_the_phase_grasp(takes, i):
     templates += [("remote", G.grasp_anatomical("remote", p, L)) for p in (0.5, 1.0)]  # thumb pressing
     names = np.array([n for n, _ in templates])
     for ph, (role, grasp) in EXPECTED.items():
-        if ph.startswith(("grasp", "take")):
+        if ph.startswith(("grasp", "take")) or grasp == "relaxed":
             continue
         k = m.phase == ph
         for s in _sides(role, sub):
             a = G.hand_pose_to_anatomical(m.hands[s].hand_pose[k], s)
             d = np.stack([np.linalg.norm((a - g).reshape(len(a), -1), axis=1) for _, g in templates])
             nearest = names[np.argmin(d, axis=0)]
-            assert np.mean(nearest == grasp) > 0.9, (ph, s)
+            assert np.mean(nearest == m.hands[s].grasp_label[k]) > 0.9, (ph, s)
+            assert np.isin(nearest, _ways(grasp)).mean() > 0.9, (ph, s)
 
 
 def test_thumb_presses_while_changing_channel(takes):
@@ -388,7 +400,7 @@ def test_grasp_templates_within_limits_and_ordered():
     assert pt[0:3, 0].max() < 0.1 and pt[3:12, 0].min() > 0.8  # index out, others curled
     assert G.grasp_anatomical("remote", 1.0)[14, 0] > G.grasp_anatomical("remote", 0.0)[14, 0] + 0.3
     with pytest.raises(ValueError, match="name"):
-        G.grasp_anatomical("claw")
+        G.grasp_anatomical("jazz_hands")
 
 
 def test_hand_rotation_puts_fingers_and_palm_where_asked():
@@ -457,11 +469,11 @@ def test_active_window_records_the_stretch_with_the_most_finger_motion():
     def motion(m):
         return sum(np.abs(np.diff(m.hands[s].hand_pose, axis=0)).sum() for s in ("left", "right"))
 
-    assert motion(active) > 2 * motion(start)
-
-    def busy(m):
-        return np.mean(m.hands["right"].grasp_label != "relaxed") + np.mean(m.hands["left"].grasp_label != "relaxed")
-
-    assert busy(active) > busy(start)
+    best = max(
+        sum(np.abs(np.diff(whole.hands[s].hand_pose[a : a + T], axis=0)).sum() for s in ("left", "right"))
+        for a in range(0, len(whole.time) - T + 1, 5)
+    )
+    # the window is chosen on the noise-free articulation: within the finger noise of the best
+    assert motion(active) > max(motion(start), 0.85 * best), (motion(active), motion(start), best)
     with pytest.raises(ValueError, match="window"):
         simulate_take(room, sub, ["walk"], fps=fps, n_frames=10, window="middle")

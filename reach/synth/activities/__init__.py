@@ -10,7 +10,9 @@ hand forms and when (:mod:`reach.synth.grasps`), whether it touches something, a
 objects do (rest, scripted motion, attached to a hand). Arms are solved by analytic IK with
 minimum-jerk blending between successive hand targets, so that hand articulation is coupled to
 the body motion and to the activity phase. Approach phases pre-shape the hand ('open'), contact
-phases close the task's grasp, release phases relax it. Where a grasp leaves freedom (palm on a
+phases close the task's grasp (each person's own variant of it), release phases free the hand:
+a free hand moves through gestures and idle keyposes (:mod:`~reach.synth.activities.gestures`)
+chosen by the person's tastes and by what the body does (walking, standing, sitting). Where a grasp leaves freedom (palm on a
 plane, fingers round a cylinder or an edge), the hand is turned about that free axis so that
 the fingers follow the forearm (a near-neutral wrist); a last clamp keeps the wrist within
 75 deg of the forearm.
@@ -28,6 +30,7 @@ The package, by responsibility:
   scripts drive.
 * :mod:`~reach.synth.activities.scripts` — the activity scripts and their phases
   (:data:`ACTIVITIES`).
+* :mod:`~reach.synth.activities.gestures` — :class:`FreeHand`, the finger motion of a free hand.
 * :mod:`~reach.synth.activities.simulate` — phases to per-frame states, :func:`simulate_take`.
 * :mod:`~reach.synth.activities.tracks` — the outputs: :class:`TakeMotion`, :class:`HandTrack`,
   :class:`ObjectTrack`.

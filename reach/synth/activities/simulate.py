@@ -11,6 +11,7 @@ from scipy.ndimage import gaussian_filter1d
 from reach.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from reach.synth import grasps as G
 from reach.synth.activities.builder import SIDES, _Builder, _HandSpec
+from reach.synth.activities.gestures import FreeHand
 from reach.synth.activities.scripts import _ACTS, ACTIVITIES, _act_walk
 from reach.synth.activities.tracks import HandTrack, ObjectTrack, TakeMotion
 from reach.synth.activities.transforms import _T, _slerp_R, _unit, _window, min_jerk
@@ -42,12 +43,27 @@ class _Evaluator:
         self.last_grasp = {s: ("relaxed", None) for s in SIDES}
         self.last_obj = {n: p.pose.copy() for n, p in b.props.items()}
         self.style = G.subject_hand_style(np.random.default_rng(b.subject.seed))
+        free_rng = np.random.default_rng([b.subject.seed, 7])
+        prefs = FreeHand.person_prefs(free_rng)  # one person, the same tastes in both hands
+        self.free = {s: FreeHand(np.random.default_rng([b.subject.seed, 8, i]), prefs, b.subject.tempo, b.fps)
+                     for i, s in enumerate(SIDES)}  # fmt: skip
+
+    def styled(self, g):
+        """The person's style on template angles ``(..., 15, 3)``: flexion gain, offset, limits."""
+        return G.clip_to_limits(g * np.array([self.style["gain"], 1.0, 1.0]) + self.style["offset"])
 
     def grasp_template(self, name, param):
         g = G.grasp_anatomical(name, param, self.b.L)
-        if name not in ("flat", "open"):
-            g = g * np.array([self.style["gain"], 1.0, 1.0])
-        return G.clip_to_limits(g + self.style["offset"])
+        if name in ("flat", "open"):  # flat on a surface / pre-shaped: no gain
+            return G.clip_to_limits(g + self.style["offset"])
+        return self.styled(g)
+
+    def _context(self, ph, st: BodyState) -> str:
+        """What the body is doing in phase ``ph``: 'walk', 'sit' (pelvis low) or 'stand'."""
+        if float(np.mean(ph.gait_amp)) > 0.05:
+            return "walk"
+        drop = self.skel.standing_pelvis_z - st.joint("pelvis")[:, 2]
+        return "sit" if float(np.mean(drop)) > 0.1 * self.skel.height else "stand"
 
     def _relaxed(self, st: BodyState, side, gp, ga):
         """Relaxed hand: hanging beside the body (swinging with the gait) when standing, resting
@@ -164,7 +180,7 @@ class _Evaluator:
                 wr = st.joint(f"{side[0]}_wrist")
                 hs["wrist"].append(wr)
                 hs["R"].append(Rs[side])
-                anat, labels = self._grasp(ph, side, tau, D)
+                anat, labels = self._grasp(ph, side, tau, D, self._context(ph, st))
                 hs["anat"].append(anat)
                 hs["label"].append(labels)
                 hs["contact"].append(np.full(n, bool(ph.contact[side])))
@@ -208,9 +224,18 @@ class _Evaluator:
         ax = np.where(nrm > 1e-9, ax / np.maximum(nrm, 1e-12), 0.0)
         return axis_angle_to_matrix(ax * excess[:, None]) @ R
 
-    def _grasp(self, ph, side, tau, D):
+    def _grasp(self, ph, side, tau, D, context):
+        """Anatomical angles ``(n, 15, 3)`` and labels ``(n,)`` of ``side``'s hand in phase
+        ``ph``: a task grasp (the person's variant of it, :data:`~reach.synth.grasps.
+        GRASP_VARIANTS`) blended in over ``ph.grasp_blend``, or, for a free hand (the scripts'
+        'relaxed' out of contact), the person's gesture stream in this ``context``."""
         name, param = ph.grasp[side]
-        to = self.grasp_template(name, param)
+        if name == "relaxed" and not ph.contact[side]:
+            stream, label = self.free[side].take(len(tau), context)
+            to, label = self.styled(stream), label
+        else:
+            label = self.style["variants"].get(name, name)
+            to = self.grasp_template(label, param)
         if self.last_anat[side] is None:
             self.last_anat[side] = self.grasp_template("relaxed", None)
         f0, f1 = ph.grasp_blend[side]
@@ -218,7 +243,7 @@ class _Evaluator:
         wgt = np.ones(len(tau)) if same else _window(tau, D, f0, f1)
         anat = (1 - wgt)[:, None, None] * self.last_anat[side] + wgt[:, None, None] * to
         prev_label = self.last_label[side]
-        labels = np.where(wgt >= 0.5, name, prev_label).astype("<U12")
+        labels = np.where(wgt >= 0.5, label, prev_label).astype("<U24")
         self.last_anat[side] = anat[-1].copy()
         self.last_label[side] = str(labels[-1])
         self.last_grasp[side] = (name, param)
