@@ -24,7 +24,7 @@ synth:
 synth_arctic:
   n_subjects: 2
   seqs_per_subject: 2
-  n_frames: 24
+  n_frames: 44  # ARCTIC's protocol evaluates all but 10 images at each end (arctic.trim_frames)
   width: 320
   height: 240
 split:
@@ -179,3 +179,5 @@ arctic:
   - 1
   - 5
   mano_dir: null
+  trim_frames: 10  # ARCTIC's splits drop the first and last 10 images of each sequence
+  images: auto  # images/ where a sequence has them, else cropped_images/ (needs processed_seqs/)

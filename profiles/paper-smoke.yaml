@@ -24,7 +24,7 @@ synth:
 synth_arctic:
   n_subjects: 1
   seqs_per_subject: 1
-  n_frames: 4
+  n_frames: 24  # ARCTIC's protocol drops 10 images at each end (arctic.trim_frames): 4 are evaluated
   width: 96
   height: 72
 split:

@@ -184,3 +184,5 @@ arctic:
   root: pipeline/arctic    # Sec. 5.4: zero-shot on ARCTIC (a user points this at the real data)
   views: [1, 5]            # paper: silent (two allocentric views, as stage 2's N = 2)
   mano_dir: null
+  trim_frames: 10          # ARCTIC's protocol (src/arctic/split.py): first and last 10 images dropped
+  images: auto             # images/ where a sequence has them, else ARCTIC's cropped_images/

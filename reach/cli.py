@@ -679,7 +679,10 @@ def arctic(
     params: ParamsOption = Path("params.yaml"),
     root: Annotated[
         Path | None,
-        typer.Option(help="ARCTIC data root with raw_seqs/, meta/misc.json, images/ (default: params arctic.root)."),
+        typer.Option(
+            help="ARCTIC data root with raw_seqs/, meta/misc.json, images/ or cropped_images/, optionally "
+            "processed_seqs/ (default: params arctic.root)."
+        ),
     ] = None,
     checkpoint: Annotated[
         Path, typer.Option(help="The trained REACH-Net (default: pipeline/train/s2/model.pt).")
@@ -695,7 +698,8 @@ def arctic(
         list[str] | None, typer.Option(help="Evaluate these subjects only, repeatable (default: all under raw_seqs/).")
     ] = None,
 ) -> None:
-    """REACH-Net zero-shot on ARCTIC: MPJPE.ra (wrist-aligned, mm) from the allocentric views arctic.views."""
+    """REACH-Net zero-shot on ARCTIC: MPJPE.ra (wrist-aligned, mm, ARCTIC's frames and valid hands) from the
+    allocentric views arctic.views."""
     stage, cfg = _cfg("arctic", params)
     s = stage.run(cfg, root, checkpoint, perception, tokens_dir, out, metrics, subject)
 

@@ -97,7 +97,7 @@ class SynthArcticParams:
 
     n_subjects: int = _bounded(2, ge=1, le=20)
     seqs_per_subject: int = _bounded(2, ge=1, le=20)
-    n_frames: int = _bounded(24, ge=2, le=10000)
+    n_frames: int = _bounded(44, ge=2, le=10000)
     width: int = _bounded(320, ge=32, le=4096)
     height: int = _bounded(240, ge=24, le=4096)
 
@@ -407,11 +407,17 @@ class ArcticParams:
     twin of ``reach synth-arctic``); ``views``: the allocentric views (1–8) REACH-Net sees, in
     order (the first is its reference camera; stage 2 is trained with N = 2); ``mano_dir``: a
     directory with MANO_LEFT.pkl / MANO_RIGHT.pkl for real ARCTIC (None: the built-in hand of
-    the twin's size)."""
+    the twin's size); ``trim_frames``: the images ARCTIC's splits drop at each end of a
+    sequence (10, ``src/arctic/split.py``; only the frames between are evaluated);
+    ``images``: the image folder read, ``images`` (full frames), ``cropped_images`` (ARCTIC's
+    1000 × 1000 crops, which need ``processed_seqs/``) or ``auto`` (``images`` where the
+    sequence has them, else ``cropped_images``)."""
 
     root: str = "pipeline/arctic"
     views: tuple[int, ...] = _tuple((1, 5), min_len=1)
     mano_dir: str | None = None
+    trim_frames: int = _bounded(10, ge=0, le=100000)
+    images: Literal["auto", "images", "cropped_images"] = "auto"
 
     def __post_init__(self) -> None:
         bad = [v for v in self.views if not 1 <= v <= 8]

@@ -66,8 +66,9 @@ def test_sequences_and_mano_read_like_np_load(twin):
     mano = A.read_mano(twin, *SEQ)
     ref = np.load(A.mano_path(twin, *SEQ), allow_pickle=True).item()
     for side in A.SIDES:
-        for k in ("rot", "pose", "trans", "fitting_err"):
+        for k in ("rot", "pose", "trans"):
             assert np.array_equal(mano[side][k], ref[side][k].astype(np.float64))
+        assert "fitting_err" in ref[side] and "fitting_err" not in mano[side]  # REACH never uses it
         assert ref[side]["shape"].shape == (10,) and mano[side]["shape"].shape == (N_FRAMES, 10)
         assert np.array_equal(mano[side]["shape"], np.broadcast_to(ref[side]["shape"], (N_FRAMES, 10)))
 

@@ -1,14 +1,31 @@
 """Reader of ARCTIC's on-disk layout (the real release, or the twin of ``reach synth-arctic``).
 
-Layout (``root`` is ARCTIC's ``data/arctic_data/data`` or ``pipeline/arctic``)::
+Layout (``root`` is ARCTIC's ``data/arctic_data/data`` or ``pipeline/arctic``), as ARCTIC documents
+it (``docs/data/data_doc.md``, ``docs/data/README.md``) and its code reads it::
 
     raw_seqs/sNN/<seq>.mano.npy     a pickled dict ``{"right": {...}, "left": {...}}``, each with
-                                    rot (T, 3), pose (T, 45), trans (T, 3), shape (T, 10) or (10,),
-                                    fitting_err (T,)
+                                    rot (T, 3), pose (T, 45), trans (T, 3), shape (T, 10) or (10,)
+                                    (arrays or nested lists); ``fitting_err`` (T,) may be there
+                                    too: REACH does not use it, and reads it in no form
     meta/misc.json                  per subject: world2cam (8 × 4 × 4), intris_mat (8 × 3 × 3),
-                                    ioi_offset (int), image_size (9 × [w, h]); other keys ignored
+                                    ioi_offset (int), image_size (9 × [w, h], whole numbers, as
+                                    ints or floats); other keys ignored
     images/sNN/<seq>/<view>/<image:05d>.jpg   image = frame + ioi_offset; view 0 egocentric
-                                    (not read here), views 1–8 allocentric
+                                    (not read here), views 1–8 allocentric, ``image_size`` px
+    cropped_images/sNN/<seq>/<view>/<image:05d>.jpg   the same images cropped around ARCTIC's
+                                    per-frame box, 1000 × 1000 px (``scripts_data/crop_images.py``);
+                                    their intrinsics need that box, from processed_seqs
+    processed_seqs/sNN/<seq>.npy    optional: ARCTIC's preprocessed sequence
+                                    (``scripts_data/process_seqs.py``), of which REACH reads
+                                    ``cam_coord.{is_valid, left_valid, right_valid}`` (T × 9
+                                    views, 0/1) and ``bbox`` (T × 9 × [cx, cy, scale])
+
+Which images are read (:func:`image_source`, ``arctic.images``): ``images/`` or
+``cropped_images/`` when named; ``auto`` takes ``images/`` where the sequence has every asked
+view there (full resolution, fixed intrinsics), else ``cropped_images/``.
+
+How the masks, the trimmed frames and the cropped intrinsics enter the evaluation:
+:mod:`reach.arctic.protocol`.
 
 Conventions (ARCTIC's): ``pose`` is MANO θ relative to the hands mean (ARCTIC's layers use
 ``flat_hand_mean=False``), ``rot`` the world orientation (axis-angle), ``trans`` MANO's
@@ -17,10 +34,10 @@ R x_world + t); joints are MANO's 16 + 5 tips, which is the canonical 21 order o
 :mod:`reach.body.joints`. The conversion to the flat-hand-mean θ that REACH's labels and
 models use happens in one place, :func:`gt_labels` (``θ_flat = θ + hands_mean``).
 
-``.mano.npy`` files are pickles (``np.load(path, allow_pickle=True).item()`` is how ARCTIC reads
-them). They are read here with the same result but through the restricted unpickler of
-:mod:`reach.body.mano`, which resolves numpy's array reconstruction and nothing else, so a
-foreign file cannot run code.
+``.mano.npy`` and processed ``.npy`` files are pickles (``np.load(path, allow_pickle=True).item()``
+is how ARCTIC reads them). They are read here with the same result but through the restricted
+unpickler of :mod:`reach.body.mano`, which resolves numpy's array reconstruction and nothing
+else, so a foreign file cannot run code.
 
 Every problem with a file raises :class:`reach.io.errors.CaptureError` naming the file (and the
 field inside it), so the CLI prints one line and exits 1.
@@ -39,6 +56,7 @@ import cv2
 import numpy as np
 import torch
 
+from reach.arctic.protocol import CROP_PX, crop_intrinsics
 from reach.body.hand import HandLayer, HandModelData
 from reach.body.hand_mesh import build_reach_hand
 from reach.body.joints import to_flat
@@ -51,15 +69,21 @@ __all__ = [
     "MISC_FILE",
     "TWIN_HAND_LENGTH_M",
     "TWIN_HAND_WIDTH_M",
+    "IMAGE_DIRS",
     "ArcticSubject",
+    "ArcticProcessed",
     "misc_path",
     "read_misc",
     "list_sequences",
     "mano_path",
     "read_mano",
+    "processed_path",
+    "read_processed",
+    "image_source",
     "image_path",
     "read_frames",
     "arctic_cameras",
+    "crop_cameras",
     "hand_models",
     "gt_labels",
     "gt_joints",
@@ -68,6 +92,8 @@ __all__ = [
 SIDES = ("left", "right")
 """hand order of every array here (REACH's: 0 left, 1 right)."""
 ALLOCENTRIC_VIEWS = tuple(range(1, 9))
+IMAGE_DIRS = ("images", "cropped_images")
+"""the two image folders of ARCTIC's release: full frames, and the 1000 × 1000 crops."""
 MISC_FILE = Path("meta") / "misc.json"
 TWIN_HAND_LENGTH_M = 0.18
 TWIN_HAND_WIDTH_M = 0.085
@@ -167,17 +193,22 @@ def _subject(sid: str, d: Any, path: Path) -> ArcticSubject:
     if (
         not isinstance(sizes, list)
         or len(sizes) != _N_ALLO + 1
-        or not all(
-            isinstance(s, list)
-            and len(s) == 2
-            and all(isinstance(x, int) and not isinstance(x, bool) and 0 < x <= 65536 for x in s)
-            for s in sizes
-        )
+        or not all(isinstance(s, list) and len(s) == 2 and all(_pixel_count(x) for x in s) for s in sizes)
     ):
         raise CaptureError(
-            path, f"expected {_N_ALLO + 1} pairs [w, h] of positive integers (views 0–8)", f"{sid}.image_size"
+            path,
+            f"expected {_N_ALLO + 1} pairs [w, h] of positive whole numbers of pixels, ints or floats (views 0–8)",
+            f"{sid}.image_size",
         )
-    return ArcticSubject(world2cam=w2c, K=K, ioi_offset=int(off), image_size=[list(s) for s in sizes])
+    return ArcticSubject(world2cam=w2c, K=K, ioi_offset=int(off), image_size=[[int(x) for x in s] for s in sizes])
+
+
+def _pixel_count(x: Any) -> bool:
+    """A width or height of ``image_size``: a whole number in (0, 65536], as an int or a float
+    (ARCTIC's code reads them through ``np.array`` / ``torch.FloatTensor``, so ``2800.0`` is 2800)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    return bool(np.isfinite(x)) and float(x).is_integer() and 0 < x <= 65536
 
 
 def read_misc(root: str | PathLike[str]) -> dict[str, ArcticSubject]:
@@ -254,10 +285,32 @@ def _load_pickled_npy(path: Path) -> Any:
     return obj
 
 
+def _numeric(a: Any, path: Path, field: str) -> np.ndarray:
+    """A numeric array, or nested lists of numbers (``torch.FloatTensor`` reads both in ARCTIC's
+    ``src/arctic/preprocess_dataset.py``), as float64."""
+    if isinstance(a, np.ndarray):
+        if a.dtype.kind not in "iuf":
+            raise CaptureError(path, f"expected a numeric array, got an array of dtype {a.dtype}", field)
+        return np.asarray(a, np.float64)
+    if isinstance(a, (list, tuple)):
+        try:
+            arr = np.array(a, dtype=np.float64)
+        except (ValueError, TypeError):
+            raise CaptureError(
+                path, "expected a numeric array or nested lists of numbers, got a ragged or non-numeric list", field
+            ) from None
+        return arr
+    raise CaptureError(path, f"expected a numeric array, got {type(a).__name__}", field)
+
+
 def read_mano(root: str | PathLike[str], subject: str, seq: str) -> dict[str, dict[str, np.ndarray]]:
-    """One sequence's MANO parameters ``{side: {rot (T,3), pose (T,45), trans (T,3), shape (T,10),
-    fitting_err (T,)}}`` (float64; ``shape`` given as ``(10,)`` is broadcast to every frame;
-    ``pose`` hands-mean-relative, as in the file).
+    """One sequence's MANO parameters ``{side: {rot (T,3), pose (T,45), trans (T,3), shape (T,10)}}``
+    (float64; arrays or nested lists in the file; ``shape`` given as ``(10,)`` is broadcast to every
+    frame, as ARCTIC's ``.repeat(num_frames, 1)``; ``pose`` hands-mean-relative, as in the file).
+
+    ``fitting_err`` is not read: ARCTIC's documentation lists it, its preprocessing only takes its
+    ``len`` (``src/arctic/preprocess_dataset.py``), and REACH never uses it, so it may be absent or
+    of any form.
 
     Raises:
         CaptureError: the file is missing or not a pickled dict of both hands with these fields,
@@ -278,26 +331,16 @@ def read_mano(root: str | PathLike[str], subject: str, seq: str) -> dict[str, di
         if not isinstance(d, Mapping):
             raise CaptureError(path, f"expected a dict of arrays, got {type(d).__name__}", side)
         hand = {}
-        for key in (*_MANO_FIELDS, "fitting_err"):
+        for key in _MANO_FIELDS:
             if key not in d:
                 raise CaptureError(path, "missing required field", f"{side}.{key}")
-            a = d[key]
-            if not isinstance(a, np.ndarray) or a.dtype.kind not in "iuf":
-                raise CaptureError(
-                    path,
-                    f"expected a numeric array, got {type(a).__name__}"
-                    + (f" of dtype {a.dtype}" if isinstance(a, np.ndarray) else ""),
-                    f"{side}.{key}",
-                )
-            hand[key] = np.asarray(a, np.float64)
+            hand[key] = _numeric(d[key], path, f"{side}.{key}")
         T = len(hand["rot"]) if T is None else T
         if hand["shape"].shape == (10,):
             hand["shape"] = np.broadcast_to(hand["shape"], (T, 10)).copy()
         for key, width in _MANO_FIELDS.items():
             if hand[key].shape != (T, width):
                 raise CaptureError(path, f"expected shape ({T}, {width}), got {hand[key].shape}", f"{side}.{key}")
-        if hand["fitting_err"].shape != (T,):
-            raise CaptureError(path, f"expected shape ({T},), got {hand['fitting_err'].shape}", f"{side}.fitting_err")
         for key, a in hand.items():
             if not np.isfinite(a).all():
                 raise CaptureError(
@@ -313,28 +356,170 @@ def read_mano(root: str | PathLike[str], subject: str, seq: str) -> dict[str, di
 
 
 # --------------------------------------------------------------------------------------------
+# processed_seqs/sNN/<seq>.npy
+
+
+@dataclass(frozen=True, eq=False)
+class ArcticProcessed:
+    """What REACH reads of one ARCTIC processed sequence (``src/arctic/processing.py``).
+
+    Attributes:
+        is_valid, left_valid, right_valid: ``(T, 9)`` bool per MANO frame and view id 0–8
+            (``forward_valid``; column 0 is the egocentric view, 1–8 the allocentric ones).
+        bbox: ``(T, 9, 3)`` ARCTIC's crop box per frame and view, ``(cx, cy, scale)`` in full-image
+            px with side ``200 · scale`` (``forward_define_bbox``): the cropped images' frame.
+    """
+
+    is_valid: np.ndarray
+    left_valid: np.ndarray
+    right_valid: np.ndarray
+    bbox: np.ndarray
+
+
+_N_VIEWS = _N_ALLO + 1
+
+
+def processed_path(root: str | PathLike[str], subject: str, seq: str) -> Path:
+    return Path(root) / "processed_seqs" / subject / f"{seq}.npy"
+
+
+def read_processed(root: str | PathLike[str], subject: str, seq: str, n_frames: int) -> ArcticProcessed:
+    """The valid masks and crop boxes of ``processed_seqs/<subject>/<seq>.npy`` (a pickled dict
+    ``{"cam_coord": {"is_valid", "left_valid", "right_valid", ...}, "bbox", ...}``, the layout
+    ARCTIC documents for a split's ``data_dict`` entries), for a sequence of ``n_frames`` MANO
+    frames. The masks may hold more view columns than 9 (the documentation counts 10); the first
+    9 are views 0–8. Other keys are ignored.
+
+    Raises:
+        CaptureError: the file is missing or unreadable, a field is missing, not of ``n_frames``
+            rows, a mask holds values other than 0/1, or a box is non-finite or not of positive
+            scale (naming the file and the field).
+    """
+    path = processed_path(root, subject, seq)
+    if not path.is_file():
+        raise CaptureError(path, "file missing")
+    raw = _load_pickled_npy(path)
+    if not isinstance(raw, Mapping):
+        raise CaptureError(path, f"expected a dict with 'cam_coord' and 'bbox', got {type(raw).__name__}")
+    cam = raw.get("cam_coord")
+    if cam is None:
+        raise CaptureError(path, "missing required field", "cam_coord")
+    if not isinstance(cam, Mapping):
+        raise CaptureError(path, f"expected a dict of arrays, got {type(cam).__name__}", "cam_coord")
+    masks = {}
+    for key in ("is_valid", "left_valid", "right_valid"):
+        field = f"cam_coord.{key}"
+        if key not in cam:
+            raise CaptureError(path, "missing required field", field)
+        a = cam[key]
+        if isinstance(a, np.ndarray) and a.dtype == bool:
+            a = a.astype(np.float64)
+        a = _numeric(a, path, field)
+        if a.ndim != 2 or a.shape[0] != n_frames or a.shape[1] < _N_VIEWS:
+            raise CaptureError(
+                path, f"expected shape ({n_frames}, views >= {_N_VIEWS}) (the MANO file's frames), got {a.shape}", field
+            )
+        if not np.isin(a, (0.0, 1.0)).all():
+            bad = np.argwhere(~np.isin(a, (0.0, 1.0)))[0].tolist()
+            raise CaptureError(path, f"expected 0/1 values, got {float(a[tuple(bad)])} at index {bad}", field)
+        masks[key] = a[:, :_N_VIEWS] == 1.0
+    if "bbox" not in raw:
+        raise CaptureError(path, "missing required field", "bbox")
+    box = _numeric(raw["bbox"], path, "bbox")
+    if box.ndim != 3 or box.shape[0] != n_frames or box.shape[1] < _N_VIEWS or box.shape[2] != 3:
+        raise CaptureError(
+            path, f"expected shape ({n_frames}, views >= {_N_VIEWS}, 3) [cx, cy, scale], got {box.shape}", "bbox"
+        )
+    box = box[:, :_N_VIEWS]
+    if not np.isfinite(box).all():
+        raise CaptureError(
+            path,
+            f"contains non-finite values (NaN or inf), first at index {np.argwhere(~np.isfinite(box))[0].tolist()}",
+            "bbox",
+        )
+    if not (box[:, 1:, 2] > 0).all():
+        bad = np.argwhere(box[:, 1:, 2] <= 0)[0]
+        raise CaptureError(
+            path,
+            f"expected a positive scale, got {box[bad[0], bad[1] + 1, 2]} at frame {bad[0]}, view {bad[1] + 1}",
+            "bbox",
+        )
+    return ArcticProcessed(bbox=box, **masks)
+
+
+# --------------------------------------------------------------------------------------------
 # images
 
 
-def image_path(root: str | PathLike[str], subject: str, seq: str, view: int, frame: int, misc: ArcticSubject) -> Path:
-    """``images/<subject>/<seq>/<view>/<frame + ioi_offset:05d>.jpg``."""
+def _check_source(source: str) -> None:
+    if source not in IMAGE_DIRS:
+        raise ValueError(f"source: expected one of {IMAGE_DIRS}, got {source!r}")
+
+
+def image_path(
+    root: str | PathLike[str],
+    subject: str,
+    seq: str,
+    view: int,
+    frame: int,
+    misc: ArcticSubject,
+    source: str = "images",
+) -> Path:
+    """``<source>/<subject>/<seq>/<view>/<frame + ioi_offset:05d>.jpg`` (``source``: ``images`` or
+    ``cropped_images``, the same names in both; ``src/datasets/arctic_dataset.py`` swaps the folder)."""
     _check_view(view)
-    return Path(root) / "images" / subject / seq / str(int(view)) / f"{int(frame) + misc.ioi_offset:05d}.jpg"
+    _check_source(source)
+    return Path(root) / source / subject / seq / str(int(view)) / f"{int(frame) + misc.ioi_offset:05d}.jpg"
+
+
+def image_source(root: str | PathLike[str], subject: str, seq: str, views: Sequence[int], choice: str = "auto") -> str:
+    """Which image folder the sequence is read from (``arctic.images``): ``choice`` when it names
+    one of :data:`IMAGE_DIRS`; for ``auto``, ``images`` where ``images/<subject>/<seq>/<view>/``
+    exists for every view of ``views`` (full resolution, one camera per view), else
+    ``cropped_images`` where that does.
+
+    Raises:
+        CaptureError: ``auto`` and neither folder holds every view (naming the full-image folder).
+        ValueError: ``choice`` is none of ``auto``, ``images``, ``cropped_images``.
+    """
+    if choice in IMAGE_DIRS:
+        return choice
+    if choice != "auto":
+        raise ValueError(f"images: expected 'auto' or one of {IMAGE_DIRS}, got {choice!r}")
+    for source in IMAGE_DIRS:
+        if all((Path(root) / source / subject / seq / str(int(v))).is_dir() for v in views):
+            return source
+    raise CaptureError(
+        Path(root) / "images" / subject / seq,
+        f"no image folder of every view {list(views)} of {subject}/{seq}, in images/ or cropped_images/",
+    )
 
 
 def read_frames(
-    root: str | PathLike[str], subject: str, seq: str, view: int, frames: Sequence[int], misc: ArcticSubject
+    root: str | PathLike[str],
+    subject: str,
+    seq: str,
+    view: int,
+    frames: Sequence[int],
+    misc: ArcticSubject,
+    source: str = "images",
 ) -> np.ndarray:
-    """``(B, H, W, 3)`` BGR uint8 images of allocentric ``view`` at the MANO ``frames``.
+    """``(B, H, W, 3)`` BGR uint8 images of allocentric ``view`` at the MANO ``frames``, from
+    ``images/`` (the ``image_size`` of ``misc.json``) or ``cropped_images/`` (1000 × 1000 px).
 
     Raises:
-        CaptureError: an image is missing, cannot be decoded, or is not the ``image_size`` that
-            ``misc.json`` gives for the view (naming the image).
+        CaptureError: an image is missing, cannot be decoded, or is not of that size (naming the
+            image).
     """
-    w, h = misc.size(view)
+    if source == "cropped_images":
+        w, h = CROP_PX, CROP_PX
+        said = f"ARCTIC's allocentric crops are {w}x{h} (scripts_data/crop_images.py)"
+    else:
+        w, h = misc.size(view)
+        said = f"meta/misc.json says {w}x{h} for view {view}"
     out = np.empty((len(frames), h, w, 3), np.uint8)
     for i, f in enumerate(frames):
-        path = image_path(root, subject, seq, view, f, misc)
+        path = image_path(root, subject, seq, view, f, misc, source)
         if not path.is_file():
             raise CaptureError(
                 path, f"image missing (frame {int(f)} of {subject}/{seq}, view {view}, ioi_offset {misc.ioi_offset})"
@@ -343,16 +528,26 @@ def read_frames(
         if img is None:
             raise CaptureError(path, "could not be decoded (not a JPEG, truncated or corrupt)")
         if img.shape[:2] != (h, w):
-            raise CaptureError(
-                path, f"image is {img.shape[1]}x{img.shape[0]} px, meta/misc.json says {w}x{h} for view {view}"
-            )
+            raise CaptureError(path, f"image is {img.shape[1]}x{img.shape[0]} px, {said}")
         out[i] = img
     return out
 
 
+def _rotation(R: np.ndarray) -> np.ndarray:
+    """``R`` as it is where it is a rotation to 1e-9, else the nearest rotation (SVD): a world2cam
+    that :func:`read_misc` accepted (float32-rounded, within :data:`ROTATION_TOL`) is not one to
+    the 1e-6 a ``PinholeCamera`` asks of it."""
+    R = np.asarray(R, np.float64)
+    if np.abs(R.T @ R - np.eye(3)).max() <= 1e-9 and abs(np.linalg.det(R) - 1) <= 1e-9:
+        return R.copy()
+    U, _, Vt = np.linalg.svd(R)
+    return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+
+
 def arctic_cameras(misc: ArcticSubject):
     """The allocentric views 1–8 as ``PinholeCamera`` s (list index = view − 1; no distortion:
-    ARCTIC's images are undistorted). The egocentric view 0 moves with the head and is skipped."""
+    ARCTIC's images are undistorted; float32-rounded rotations snapped to the nearest rotation).
+    The egocentric view 0 moves with the head and is skipped."""
     from reach.geometry.cameras import PinholeCamera
 
     cams = []
@@ -361,10 +556,25 @@ def arctic_cameras(misc: ArcticSubject):
         T = misc.world2cam[v - 1]
         cams.append(
             PinholeCamera(
-                width=w, height=h, K=misc.K[v - 1].copy(), dist=np.zeros(5), R=T[:3, :3].copy(), t=T[:3, 3].copy()
+                width=w, height=h, K=misc.K[v - 1].copy(), dist=np.zeros(5), R=_rotation(T[:3, :3]), t=T[:3, 3].copy()
             )
         )
     return cams
+
+
+def crop_cameras(misc: ArcticSubject, view: int, bbox: np.ndarray) -> list:
+    """Per frame, allocentric ``view``'s camera for its cropped image: 1000 × 1000 px, the view's
+    pose, the intrinsics :func:`reach.arctic.protocol.crop_intrinsics` of the processed boxes
+    ``bbox (F, 3)`` of that view (:attr:`ArcticProcessed.bbox` ``[frames, view]``)."""
+    from reach.geometry.cameras import PinholeCamera
+
+    _check_view(view)
+    T = misc.world2cam[view - 1]
+    Ks = crop_intrinsics(misc.K[view - 1], np.asarray(bbox, np.float64).reshape(-1, 3))
+    return [
+        PinholeCamera(width=CROP_PX, height=CROP_PX, K=k, dist=np.zeros(5), R=_rotation(T[:3, :3]), t=T[:3, 3].copy())
+        for k in Ks
+    ]
 
 
 # --------------------------------------------------------------------------------------------

@@ -20,25 +20,40 @@ first is REACH-Net's reference camera). Per sequence and view:
   the twin-trained detector fires on most of these table scenes: whatever it returns is what the
   model gets, the honest zero-shot condition; ``person_share`` in the metrics says in how many
   (frame, view) pairs it found a "person". A background person detector gets, per sequence and
-  view, the median of frames sampled through the sequence as the camera's background (ARCTIC's
-  allocentric cameras are static; the subject rarely leaves the table, so it is a poor one).
+  view, the median of frames sampled through the sequence's protocol frames as the camera's
+  background (ARCTIC's allocentric cameras are static; the subject rarely leaves the table, so
+  it is a poor one); it cannot run on ``cropped_images/``, whose crops move every frame.
+* **frames** are ARCTIC's (:mod:`reach.arctic.protocol`): its splits drop the first and last
+  ``arctic.trim_frames`` = 10 images of every sequence (``src/arctic/split.py``), so only the
+  frames between are read, turned into tokens and run; the rest are never seen, as in ARCTIC.
+* **images** come from ``images/`` or ARCTIC's ``cropped_images/`` (``arctic.images``; ``auto``
+  prefers the full frames, :func:`reach.arctic.reader.image_source`). A cropped image has its
+  own intrinsics each frame, from the processed sequence's crop box
+  (:func:`reach.arctic.reader.crop_cameras`), and the view's pose.
 * the tokens are assembled into a :class:`reach.tokens.dataset.TakeTokens` per sequence (labels:
-  the GT in flat-hand-mean, world), REACH-Net runs autoregressively over the whole sequence
-  (:func:`reach.evaluation.predict_reach_net`).
+  the GT in flat-hand-mean, world), REACH-Net runs autoregressively over the sequence's protocol
+  frames (:func:`reach.evaluation.predict_reach_net`).
 
 Scoring (:func:`frame_errors`): ARCTIC's ``mpjpe.ra`` (:func:`reach.metrics.arctic_mpjpe_ra`,
-wrist-aligned MPJPE averaged over the valid hands of each frame) of the 21 joints posed from the
-predicted world orientation, θ and β through the hand model (:func:`reach.arctic.reader.hand_models`)
-vs the GT joints, both root-relative; PA-MPJPE (per hand, averaged over hands) for reference;
-and the trivial **mean-pose reference** (the REACH training labels' mean θ, β and world
-orientation, :func:`reach.evaluation.mean_pose_model`) on the same frames. The mean world
+wrist-aligned MPJPE averaged over the valid hands of each frame, ``src/utils/eval_modules.py::
+eval_mpjpe_ra``) of the 21 joints posed from the predicted world orientation, θ and β through the
+hand model (:func:`reach.arctic.reader.hand_models`) vs the GT joints, both root-relative; a hand
+counts in a frame where ARCTIC's ``left_valid`` / ``right_valid`` × ``is_valid`` hold in at least
+one of ``arctic.views`` (:func:`eval_masks`: from ``processed_seqs/`` where the sequence has
+one, else ARCTIC's hand rule against the full image), and a frame with no valid hand is not
+scored (NaN). PA-MPJPE (per valid hand, averaged over hands) for reference; and the trivial
+**mean-pose reference** (the REACH training labels' mean θ, β and world orientation,
+:func:`reach.evaluation.mean_pose_model`) on the same frames and hands. The mean world
 orientation is expressed in REACH's room frame, which ARCTIC's world frame is not: it is only
 a floor that a model that learnt nothing transferable would reach.
 
 Outputs: ``<out>/per_frame.parquet`` (subject, sequence, frame, mpjpe_ra_mm, pa_mpjpe_mm,
-mean_pose_mpjpe_ra_mm, views_ok, person_views), ``<out>/per_sequence.parquet`` and the flat
-metrics JSON (``mpjpe_ra_mm``, ``mpjpe_ra_mm_std``, ``pa_mpjpe_mm``, ``mean_pose_mpjpe_ra_mm``,
-``n_frames``, ``n_sequences``, ``n_views``, ``person_share``; null where undefined).
+mean_pose_mpjpe_ra_mm, views_ok, person_views, left_valid, right_valid; one row per protocol
+frame), ``<out>/per_sequence.parquet`` (the means, ``n_frames`` protocol frames, ``n_scored``
+frames with a valid hand, person_share, ``images`` the folder read, ``valid_source``
+``processed_seqs`` or ``image_bounds``) and the flat metrics JSON (``mpjpe_ra_mm``,
+``mpjpe_ra_mm_std``, ``pa_mpjpe_mm``, ``mean_pose_mpjpe_ra_mm``, ``n_frames`` the scored frames,
+``n_sequences``, ``n_views``, ``person_share``; null where undefined).
 """
 
 from __future__ import annotations
@@ -53,6 +68,7 @@ import pandas as pd
 import torch
 
 from reach import metrics as M
+from reach.arctic import protocol as P
 from reach.arctic import reader as A
 from reach.body.hand import HandLayer, HandModelData
 from reach.io.atomic import atomic_dir, write_json_atomic
@@ -114,68 +130,171 @@ def sequence_tokens(
     crop_px: int,
     crop_m: float = CROP_M,
     chunk: int = CHUNK,
+    frames: np.ndarray | None = None,
+    source: str = "images",
+    processed: A.ArcticProcessed | None = None,
 ) -> tuple[TakeTokens, np.ndarray]:
-    """One sequence as REACH-Net input: a :class:`TakeTokens` with ``cameras = views`` (in the
-    given order) and the per-(frame, view) person flags ``(T, C)`` of the body backend."""
+    """The MANO ``frames`` of one sequence (default all; the evaluation passes ARCTIC's,
+    :func:`reach.arctic.protocol.protocol_frames`) as REACH-Net input: a :class:`TakeTokens`
+    with ``cameras = views`` (in the given order) and the per-(frame, view) person flags
+    ``(F, C)`` of the body backend. ``labels``: the whole sequence's :func:`reach.arctic.reader.
+    gt_labels`. ``source``: the image folder; ``cropped_images`` need ``processed`` (its boxes
+    give each frame's intrinsics, :func:`reach.arctic.reader.crop_cameras`).
+
+    Raises:
+        CaptureError: an image is missing or malformed, or ``cropped_images`` with a background
+            person detector (the crops move with ARCTIC's box every frame: no fixed background).
+    """
+    T_all = len(labels["label_joints"])
+    fr = np.arange(T_all, dtype=np.int64) if frames is None else np.asarray(frames, np.int64)
+    F = len(fr)
+    J = np.asarray(labels["label_joints"])[fr]
+    needs_background = getattr(body_backend, "needs_background", False)
+    if source == "cropped_images":
+        if processed is None:
+            raise ValueError("source 'cropped_images' needs the processed sequence's crop boxes")
+        if needs_background:
+            raise CaptureError(
+                Path(root) / "cropped_images" / subject / seq,
+                "cropped images move with ARCTIC's box every frame, so a background person detector "
+                "(perception.body) has no fixed background: use images/ (arctic.images)",
+            )
     cams = A.arctic_cameras(misc)
-    T = len(labels["label_joints"])
-    per_view, person = [], np.zeros((T, len(views)), bool)
+    per_view, person = [], np.zeros((F, len(views)), bool)
     for c, v in enumerate(views):
         cam = cams[v - 1]
-        boxes = hand_boxes(labels["label_joints"], cam, crop_m)
+        frame_cams = None if processed is None or source == "images" else A.crop_cameras(misc, v, processed.bbox[fr, v])
+        if frame_cams is None:
+            boxes = hand_boxes(J, cam, crop_m)
+        else:
+            boxes = np.concatenate([hand_boxes(J[i : i + 1], frame_cams[i], crop_m) for i in range(F)])
         background = None
-        if getattr(body_backend, "needs_background", False):  # ARCTIC's allocentric cameras are static
-            pick = np.unique(np.linspace(0, T - 1, FRAMES_PER_TAKE).round().astype(int))
-            background = median_background(A.read_frames(root, subject, seq, v, pick, misc))
+        if needs_background:  # ARCTIC's allocentric cameras are static
+            pick = fr[np.unique(np.linspace(0, F - 1, FRAMES_PER_TAKE).round().astype(int))]
+            background = median_background(A.read_frames(root, subject, seq, v, pick, misc, source))
         parts = []
-        for s in range(0, T, chunk):
-            idx = np.arange(s, min(s + chunk, T))
-            frames = A.read_frames(root, subject, seq, v, idx, misc)
-            kp, regions, found = _body(body_backend, frames, background)
+        for s in range(0, F, chunk):
+            idx = np.arange(s, min(s + chunk, F))
+            images = A.read_frames(root, subject, seq, v, fr[idx], misc, source)
+            kp, regions, found = _body(body_backend, images, background)
             person[idx, c] = found
-            parts.append(
-                view_inputs(
-                    frames, kp, regions, cam, body_backend.body, regressor, conf_min, crop_px, hand_boxes=boxes[idx]
+            if frame_cams is None:
+                parts.append(
+                    view_inputs(
+                        images, kp, regions, cam, body_backend.body, regressor, conf_min, crop_px, hand_boxes=boxes[idx]
+                    )
                 )
-            )
+                continue
+            for k, i in enumerate(idx):  # a camera per cropped frame
+                parts.append(
+                    view_inputs(
+                        images[k : k + 1],
+                        kp[k : k + 1],
+                        regions[k : k + 1],
+                        frame_cams[i],
+                        body_backend.body,
+                        regressor,
+                        conf_min,
+                        crop_px,
+                        hand_boxes=boxes[i : i + 1],
+                    )
+                )
         cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
         centre = cam.center
         cols.update(
             {
-                "cam_R": np.broadcast_to(np.asarray(cam.R, float), (T, 3, 3)).copy(),
-                "cam_t": np.broadcast_to(np.asarray(cam.t, float), (T, 3)).copy(),
-                "distance_m": np.linalg.norm(labels["label_joints"][:, :, 0] - centre, axis=-1),
-                "hand_seg_px": np.zeros((T, 2), np.float32),
+                "cam_R": np.broadcast_to(np.asarray(cam.R, float), (F, 3, 3)).copy(),
+                "cam_t": np.broadcast_to(np.asarray(cam.t, float), (F, 3)).copy(),
+                "distance_m": np.linalg.norm(J[:, :, 0] - centre, axis=-1),
+                "hand_seg_px": np.zeros((F, 2), np.float32),
             }
         )
         per_view.append(cols)
     tensors = {}
     for k in VIEW_KEYS:
-        a = np.stack([pv[k] for pv in per_view], 1)  # (T, C, ...)
+        a = np.stack([pv[k] for pv in per_view], 1)  # (F, C, ...)
         tensors[k] = (
             torch.from_numpy(a)
             if a.dtype in (bool, np.uint8)
             else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
         )
-    lab = {
-        k: torch.from_numpy(labels[k])
-        if labels[k].dtype == bool
-        else torch.from_numpy(np.nan_to_num(labels[k]).astype(np.float32))
-        for k in LABEL_KEYS
-    }
-    frames = np.broadcast_to(np.arange(T)[:, None] + misc.ioi_offset, (T, len(views))).copy()
+    lab = {}
+    for k in LABEL_KEYS:
+        a = np.asarray(labels[k])[fr]
+        lab[k] = torch.from_numpy(a) if a.dtype == bool else torch.from_numpy(np.nan_to_num(a).astype(np.float32))
+    image_index = np.broadcast_to(fr[:, None] + misc.ioi_offset, (F, len(views))).copy()
     take = TakeTokens(
         take=f"{subject}/{seq}",
         subject=subject,
         room="arctic",
         cameras=[str(v) for v in views],
-        ref_frame=np.arange(T, dtype=np.int64),
-        time_ref=np.arange(T) / ARCTIC_FPS,
+        ref_frame=fr.copy(),
+        time_ref=fr / ARCTIC_FPS,
         views=tensors,
         labels=lab,
-        frames=frames,
+        frames=image_index,
     )
     return take, person
+
+
+def sequence_protocol(
+    root: Path,
+    subject: str,
+    seq: str,
+    misc: A.ArcticSubject,
+    n_frames: int,
+    views: Sequence[int],
+    images: str = "auto",
+    trim: int = P.TRIM_FRAMES,
+) -> tuple[np.ndarray, A.ArcticProcessed | None, str]:
+    """What the protocol evaluates of one sequence of ``n_frames`` MANO frames: its frames
+    (:func:`reach.arctic.protocol.protocol_frames`), its processed sequence (None where
+    ``processed_seqs/`` has none) and the image folder read (:func:`reach.arctic.reader.image_source`).
+
+    Raises:
+        CaptureError: no frame is left after the trimming (naming the MANO file), a malformed
+            processed sequence, no image folder, or ``cropped_images`` without the processed
+            sequence that gives their intrinsics (naming the missing file).
+    """
+    keep = P.protocol_frames(n_frames, misc.ioi_offset, trim)
+    if not len(keep):
+        raise CaptureError(
+            A.mano_path(root, subject, seq),
+            f"{n_frames} frames leave none to evaluate: ARCTIC's protocol drops images < {trim} and "
+            f">= {n_frames - trim} (arctic.trim_frames; ioi_offset {misc.ioi_offset})",
+        )
+    has_processed = A.processed_path(root, subject, seq).is_file()
+    processed = A.read_processed(root, subject, seq, n_frames) if has_processed else None
+    source = A.image_source(root, subject, seq, views, images)
+    if source == "cropped_images" and processed is None:
+        raise CaptureError(
+            A.processed_path(root, subject, seq),
+            "file missing: cropped_images/ need ARCTIC's per-frame crop boxes ('bbox') of the "
+            "processed sequence (scripts_data/process_seqs.py) for their intrinsics",
+        )
+    return keep, processed, source
+
+
+def eval_masks(
+    misc: A.ArcticSubject,
+    views: Sequence[int],
+    joints: np.ndarray,
+    frames: np.ndarray,
+    processed: A.ArcticProcessed | None,
+) -> np.ndarray:
+    """``(F, 2)`` bool (left, right): the hands ARCTIC's protocol scores at MANO ``frames`` seen
+    from ``views`` (:func:`reach.arctic.protocol.frame_valid`): ``left_valid`` / ``right_valid`` ×
+    ``is_valid`` of the processed sequence where there is one, else ARCTIC's hand rule against
+    each view's full image (:func:`reach.arctic.protocol.bounds_valid`; ``joints (T, 2, 21, 3)``
+    the whole sequence's GT world joints)."""
+    fr = np.asarray(frames, np.int64)
+    vs = [int(v) for v in views]
+    if processed is not None:
+        hand = np.stack([processed.left_valid[fr][:, vs], processed.right_valid[fr][:, vs]], -1)  # (F, V, 2)
+        return P.frame_valid(hand, processed.is_valid[fr][:, vs])
+    J = np.asarray(joints)[fr]
+    hand = np.stack([P.bounds_valid(J, misc.world2cam[v - 1], misc.K[v - 1], misc.size(v)) for v in vs], 1)
+    return P.frame_valid(hand, np.ones(hand.shape[:2], bool))
 
 
 def flat_layers(hands: Mapping[str, HandModelData]) -> list[HandLayer]:
@@ -189,11 +308,13 @@ def frame_errors(
     betas: np.ndarray,
     labels: Mapping[str, np.ndarray],
     layers: Sequence[HandLayer],
+    valid: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame ``(T,)`` mm: ARCTIC's ``mpjpe.ra`` and PA-MPJPE (mean over the valid hands) of
-    predictions ``O_world (T,2,3,3)``, ``hand_pose (T,2,45)`` flat-hand-mean, ``betas (T,2,k)``
-    against the labels' joints."""
-    valid = np.asarray(labels["label_valid"], bool)
+    """Per frame ``(T,)`` mm: ARCTIC's ``mpjpe.ra`` and PA-MPJPE (mean over the valid hands; NaN
+    where none) of predictions ``O_world (T,2,3,3)``, ``hand_pose (T,2,45)`` flat-hand-mean,
+    ``betas (T,2,k)`` against the labels' joints; ``valid (T, 2)`` the hands to score (default the
+    labels' ``label_valid``; the evaluation passes :func:`eval_masks`)."""
+    valid = np.asarray(labels["label_valid"] if valid is None else valid, bool)
     gt = np.asarray(labels["label_joints"], np.float64)
     pred = np.stack([root_relative_joints(layers[h], O_world[:, h], hand_pose[:, h], betas[:, h]) for h in range(2)], 1)
     gt_rel = gt - gt[:, :, :1]
@@ -251,6 +372,8 @@ def run_arctic(
     subjects: Sequence[str] | None = None,
     conf_min: float = 0.3,
     crop_px: int = 32,
+    trim: int = P.TRIM_FRAMES,
+    images: str = "auto",
     checkpoint: str | Path = "model.pt",
     progress: bool = True,
 ) -> dict:
@@ -259,10 +382,15 @@ def run_arctic(
 
     ``body_backend``: the ``body`` perception backend (``.body`` its BodyNet); ``regressor``: the
     hand regressor; ``mean_pose``: :func:`training_mean_pose`; ``hands``: :func:`reach.arctic.reader.
-    hand_models` (default the built-in hand of the twin's size); ``checkpoint``: named in errors.
+    hand_models` (default the built-in hand of the twin's size); ``trim``: the images ARCTIC's
+    splits drop at each end (``arctic.trim_frames``); ``images``: ``auto``, ``images`` or
+    ``cropped_images`` (``arctic.images``, :func:`reach.arctic.reader.image_source`);
+    ``checkpoint``: named in errors.
 
     Raises:
-        CaptureError: a malformed ARCTIC file (naming it); CheckpointError: feature widths differ.
+        CaptureError: a malformed ARCTIC file (naming it), a sequence with no frame left after
+            the trimming, cropped images without their processed sequence; CheckpointError:
+            feature widths differ.
     """
     from tqdm.auto import tqdm
 
@@ -287,14 +415,19 @@ def run_arctic(
     layers = flat_layers(hands)
     body_backend.body.eval()
     net.eval()
-    rows, n_person, n_view_frames = [], 0, 0
+    rows, seq_info, n_person, n_view_frames = [], [], 0, 0
     for subject, seq in tqdm(seqs, desc="arctic", unit="seq", disable=not progress):
-        labels = A.gt_labels(A.read_mano(root, subject, seq), hands)
+        m = misc[subject]
+        mano = A.read_mano(root, subject, seq)
+        labels = A.gt_labels(mano, hands)
+        T_all = len(labels["label_joints"])
+        keep, processed, source = sequence_protocol(root, subject, seq, m, T_all, views, images, trim)
+        valid = eval_masks(m, views, labels["label_joints"], keep, processed)
         take, person = sequence_tokens(
             root,
             subject,
             seq,
-            misc[subject],
+            m,
             views,
             labels,
             body_backend,
@@ -302,25 +435,39 @@ def run_arctic(
             conf_min=conf_min,
             crop_px=crop_px,
             crop_m=net.cfg.nominal_half_height_m,
+            frames=keep,
+            source=source,
+            processed=processed,
         )
+        kept = {k: np.asarray(v)[keep] for k, v in labels.items()}
         pred = predict_reach_net(net, take, np.arange(len(views)))
-        ra, pa = frame_errors(pred.O_world, pred.hand_pose, pred.betas, labels, layers)
-        T = len(ra)
-        mp = {k: np.repeat(np.asarray(v, np.float64)[None], T, 0) for k, v in mean_pose.items()}
-        mean_ra, _ = frame_errors(mp["O_world"], mp["hand_pose"], mp["betas"], labels, layers)
+        ra, pa = frame_errors(pred.O_world, pred.hand_pose, pred.betas, kept, layers, valid)
+        F = len(keep)
+        mp = {k: np.repeat(np.asarray(v, np.float64)[None], F, 0) for k, v in mean_pose.items()}
+        mean_ra, _ = frame_errors(mp["O_world"], mp["hand_pose"], mp["betas"], kept, layers, valid)
         n_person += int(person.sum())
         n_view_frames += person.size
+        seq_info.append(
+            {
+                "subject": subject,
+                "sequence": seq,
+                "images": source,
+                "valid_source": "processed_seqs" if processed is not None else "image_bounds",
+            }
+        )
         rows.append(
             pd.DataFrame(
                 {
                     "subject": subject,
                     "sequence": seq,
-                    "frame": np.arange(T, dtype=np.int64),
+                    "frame": keep,
                     "mpjpe_ra_mm": ra,
                     "pa_mpjpe_mm": pa,
                     "mean_pose_mpjpe_ra_mm": mean_ra,
                     "views_ok": take.views["view_ok"].sum(1).numpy().astype(np.int64),
                     "person_views": person.sum(1).astype(np.int64),
+                    "left_valid": valid[:, 0],
+                    "right_valid": valid[:, 1],
                 }
             )
         )
@@ -328,13 +475,21 @@ def run_arctic(
     g = frames.groupby(["subject", "sequence"], sort=True)
     per_seq = g[["mpjpe_ra_mm", "pa_mpjpe_mm", "mean_pose_mpjpe_ra_mm"]].mean()
     per_seq["n_frames"] = g.size()
+    per_seq["n_scored"] = g["mpjpe_ra_mm"].count()
     per_seq["person_share"] = g["person_views"].sum() / (per_seq["n_frames"] * len(views))
-    per_seq = per_seq.reset_index()
+    per_seq = per_seq.reset_index().merge(pd.DataFrame(seq_info), on=["subject", "sequence"], how="left")
     summary = summarize(frames, len(seqs), len(views), n_person / n_view_frames if n_view_frames else None)
     with atomic_dir(out) as tmp:
         frames.to_parquet(tmp / "per_frame.parquet", index=False)
         per_seq.to_parquet(tmp / "per_sequence.parquet", index=False)
     write_json_atomic(metrics_path, summary, allow_nan=False)
     seconds = time.perf_counter() - t0
-    log.info("arctic: %d sequences, %d frames, %d views in %.1f s", len(seqs), len(frames), len(views), seconds)
+    log.info(
+        "arctic: %d sequences, %d protocol frames (%d scored), %d views in %.1f s",
+        len(seqs),
+        len(frames),
+        summary["n_frames"],
+        len(views),
+        seconds,
+    )
     return {**summary, "seconds": seconds}

@@ -60,5 +60,7 @@ def run(
         subjects=subjects,
         conf_min=cfg.tokens.conf_min,
         crop_px=cfg.tokens.crop_px,
+        trim=a.trim_frames,
+        images=a.images,
         checkpoint=checkpoint,
     )

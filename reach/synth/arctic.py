@@ -10,6 +10,11 @@ Layout written (as the ARCTIC release; see FACTS.md)::
                                        (9 [w, h]: view 0 egocentric, 1-8 allocentric)
     images/sNN/<seq>/<view>/<image:05d>.jpg   views 1-8 (the egocentric view 0 is not rendered)
 
+No ``processed_seqs/`` (ARCTIC derives it with object models the twin lacks) and no
+``cropped_images/``: the evaluation reads ``images/`` and takes the masks' fallback
+(:mod:`reach.arctic.protocol`). ARCTIC's protocol drops 10 images at each end of a sequence
+(``arctic.trim_frames``), so there ``n_frames`` must exceed 20 for a sequence to be evaluated.
+
 Conventions as ARCTIC's: ``pose`` is MANO θ relative to the hands mean (ARCTIC builds its
 layers with ``flat_hand_mean=False``), ``rot`` the global orientation, ``trans`` MANO's
 translation, metres; joints are MANO's 16 + 5 tips in the canonical order. The hands are the
