@@ -29,7 +29,10 @@ ORB-SLAM3 is replaced by pycolmap incremental SfM on the chest frames. Per camer
    drift, so every aligned keyframe pose is then refined against its marker rays while
    consecutive keyframes keep the SfM relative motion (:func:`refine_pose_graph`). On the twin's
    20 chest videos (keyframes): mean ATE 11.8 -> 9.3 mm, worst 41 -> 19 mm (the sofa take, whose
-   SfM orientation drifts by 0.7 degrees between the stretches that see markers).
+   SfM orientation drifts by 0.7 degrees between the stretches that see markers). Before it, the
+   aligned keyframes that their own frame's markers contradict are dropped
+   (:func:`drop_contradicted`: a model whose tail broke off passes the median test of step 3),
+   and a graph that fits the markers worse than the rigid alignment is discarded.
 5. **Fusion** into one pose per video frame, with a ``source``:
    ``sfm`` (registered keyframe of an aligned model), ``interp`` (slerp of the rotation and
    linear interpolation of the centre between the nearest posed frames, at most
@@ -80,6 +83,7 @@ __all__ = [
     "sfm_trajectories",
     "align_model",
     "refine_pose_graph",
+    "drop_contradicted",
     "fuse_trajectory",
     "pose_at",
     "trajectory_errors",
@@ -494,6 +498,50 @@ def align_model(
     return ModelAlignment(s, R, t, sim.n_frames, sim.n_reads, sim.rms_deg, float(np.sqrt((dist**2).mean())))
 
 
+#: An aligned keyframe is contradicted by its frame's markers beyond this many times
+#: ``max_marker_err_deg`` (ray error) or ``max_model_disagreement_m`` (centre vs marker PnP).
+CONTRADICTION_FACTOR = 5.0
+
+
+def drop_contradicted(
+    sfm: Mapping[int, np.ndarray],
+    al: ModelAlignment,
+    reads: Sequence[MarkerReads],
+    marker_poses: Sequence[MarkerPose | None],
+    corners: Mapping[int, np.ndarray],
+    camera,
+    opts: ChestPoseParams,
+) -> tuple[dict[int, np.ndarray], int]:
+    """The model's keyframes that the markers of their own frame do not contradict, and how
+    many were dropped.
+
+    :func:`align_model` accepts a model on its *median* agreement with the marker poses, so a
+    model whose tail broke off (an SfM failure while the chest turns fast) keeps that tail: on
+    the 20-person twin one chest camera's last frames came out 0.1–4 km away. A keyframe is
+    dropped when, aligned, its centre is more than ``CONTRADICTION_FACTOR ×
+    max_model_disagreement_m`` from its frame's marker PnP pose (``min_pnp_markers`` markers),
+    or its frame's marker rays are off by more than ``CONTRADICTION_FACTOR ×
+    max_marker_err_deg``; fusion then poses that frame from the markers or its neighbours.
+    Keyframes whose frames see no marker are kept: nothing contradicts them.
+    """
+    keep, dropped = {}, 0
+    for f, T in sfm.items():
+        W = al.apply(T)
+        mp = marker_poses[f]
+        far = (
+            mp is not None
+            and mp.n_markers >= opts.min_pnp_markers
+            and float(np.linalg.norm(_centres(W[None]) - _centres(mp.cam_from_world[None])))
+            > CONTRADICTION_FACTOR * opts.max_model_disagreement_m
+        )
+        ray_deg = _marker_errors(W, reads[f], corners, camera)[1]
+        if far or (np.isfinite(ray_deg) and ray_deg > CONTRADICTION_FACTOR * opts.max_marker_err_deg):
+            dropped += 1
+        else:
+            keep[f] = T
+    return keep, dropped
+
+
 def refine_pose_graph(
     sfm: Mapping[int, np.ndarray],
     al: ModelAlignment,
@@ -735,10 +783,18 @@ def estimate_chest_trajectory(
                 marker_rms_deg=al.rms_deg,
                 centre_rms_vs_pnp_mm=al.centre_rms_m * 1000,
             )
-            if opts.pose_graph:
-                world, info["pose_graph"] = refine_pose_graph(poses, al, reads, board.corners, opts)
-            else:
-                world = {f: al.apply(T) for f, T in poses.items()}
+            poses, info["contradicted_keyframes"] = drop_contradicted(
+                poses, al, reads, marker_poses, board.corners, camera, opts
+            )
+            world = {f: al.apply(T) for f, T in poses.items()}
+            if opts.pose_graph and poses:
+                refined, info["pose_graph"] = refine_pose_graph(poses, al, reads, board.corners, opts)
+                # a graph that fits the markers worse than the rigid alignment has diverged: keep the alignment
+                info["pose_graph"]["kept"] = info["pose_graph"].get("marker_rms_deg", 0.0) <= max(
+                    3.0 * al.rms_deg, opts.max_marker_err_deg
+                )
+                if info["pose_graph"]["kept"]:
+                    world = refined
             aligned.append(world)
         else:
             aligned.append({})

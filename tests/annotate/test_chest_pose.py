@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from reach.annotate import chest_pose as cp
 from reach.annotate.chest_pose import (
     align_model,
+    drop_contradicted,
     fuse_trajectory,
     keyframe_indices,
     pose_at,
@@ -240,6 +241,32 @@ def test_pose_graph_undoes_sfm_orientation_drift():
     assert ang_r.max() > 0.4 and ang_g.max() < 0.5 * ang_r.max(), (ang_r.max(), ang_g.max())
     assert np.sqrt((pos_g**2).mean()) < 0.01
     assert stats["marker_rms_deg"] < 0.3 and abs(stats["scale_change"] - 1) < 0.01
+
+
+def test_keyframes_that_their_markers_contradict_are_dropped():
+    """An SfM model whose last keyframes broke off (metres away): the alignment accepts it
+    on its median agreement with the marker poses, and drop_contradicted removes exactly the
+    broken keyframes, those with and without a marker pose alike (their rays disagree)."""
+    rng = np.random.default_rng(7)
+    truth, _ = walk()
+    board = ceiling_board()
+    reads = synthetic_reads(truth, board, 0.15, rng)
+    mps = marker_poses(reads, board)
+    sfm = dict(enumerate(to_sfm(truth, INJECTED)))
+    broken = list(range(len(truth) - 3, len(truth)))
+    for k, f in enumerate(broken):
+        T = sfm[f].copy()
+        T[:3, 3] += (k + 1) * 2.0 / INJECTED.s  # 2-6 m off once aligned
+        sfm[f] = T
+    mps[broken[0]] = None  # one broken keyframe without a marker pose: its rays still contradict it
+    opts = ChestPoseParams()
+    al = align_model(sfm, reads, mps, board, opts)
+    assert al is not None  # the median hides the broken tail
+    keep, dropped = drop_contradicted(sfm, al, reads, mps, board, fisheye(), opts)
+    assert dropped == len(broken) and sorted(keep) == sorted(set(sfm) - set(broken))
+    for f in keep:
+        pos, ang = errors(al.apply(keep[f])[None], truth[f][None])
+        assert pos[0] < 0.01 and ang[0] < 0.1
 
 
 def test_alignment_refuses_too_few_marker_frames():
