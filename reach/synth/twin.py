@@ -535,17 +535,15 @@ def run_synth(
     from reach.split import assign_splits
     from reach.synth.stats import contact_sheet, motion_stats, twin_stats
 
+    subjects = [s.subject_id for s in make_subjects(cfg.n_subjects, seed)]
+    splits = assign_splits(subjects, split.n_val, split.n_test, method=split.method, seed=seed)  # fails before the work
     t0 = time.perf_counter()
     synthesize(cfg, seed, captures, truth, workers=workers)
     elapsed = time.perf_counter() - t0
     from reach.io.capture import find_captures
 
     takes = find_captures(captures)
-    summary = twin_stats(takes, truth)
-    subjects = [s.subject_id for s in make_subjects(cfg.n_subjects, seed)]
-    summary |= motion_stats(
-        takes, truth, assign_splits(subjects, split.n_val, split.n_test, method=split.method, seed=seed)
-    )
+    summary = twin_stats(takes, truth) | motion_stats(takes, truth, splits)
     summary["synth_seconds"] = round(elapsed, 1)
     write_json_atomic(stats, summary)
     contact_sheet(takes[0], truth, figure)

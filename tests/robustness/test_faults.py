@@ -506,12 +506,11 @@ def test_reports_that_cannot_be_written(tmp_path):
 
 
 def _synth_params(tmp_path: Path) -> Path:
-    return _params(
-        tmp_path,
-        lambda d: d["synth"].update(
-            n_subjects=4, duration_s=2.0, fps=10.0, room_width=160, room_height=120, chest_size=128
-        ),
-    )
+    def edit(d: dict) -> None:
+        d["synth"].update(n_subjects=4, duration_s=2.0, fps=10.0, room_width=160, room_height=120, chest_size=128)
+        d["split"].update(n_val=1, n_test=1)
+
+    return _params(tmp_path, edit)
 
 
 #: the synth command the interruption cases run, and rerun
@@ -554,6 +553,14 @@ def _children_gone(pgid: int, within_s: float = 20.0) -> bool:
             return True
         time.sleep(0.1)
     return False
+
+
+def test_a_split_the_subjects_cannot_hold_fails_before_synth_renders(tmp_path):
+    params = _params(tmp_path, lambda d: (d["synth"].update(n_subjects=4), d["split"].update(n_val=2, n_test=2)))
+    out = tmp_path / "out"
+    res = run("synth", "--params", params, *[str(out / a) if a.startswith("out/") else a for a in SYNTH_ARGS[1:]])
+    assert_one_line_error(res, "split", "4 subjects")
+    assert not out.exists()  # nothing rendered
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGKILL, -9)])
