@@ -99,6 +99,7 @@ def test_params_set_args_round_trip_through_dvcs_own_override_parser(tmp_path, p
 def test_sigterm_leaves_no_partial_output(tmp_path):
     params = yaml.safe_load((ROOT / "params.yaml").read_text())
     params["synth"].update(n_subjects=3, duration_s=3.0, fps=10.0, room_width=160, room_height=120, chest_size=128)
+    params["split"].update(n_val=1, n_test=1)  # synth checks the split before it renders
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     proc = subprocess.Popen(
         REACH + ["synth", "--captures", "out/c", "--truth", "out/t", "--workers", "1"],
