@@ -285,6 +285,17 @@ def _load_pickled_npy(path: Path) -> Any:
     return obj
 
 
+def _load_pickled_dict(path: Path, holds: str) -> Mapping:
+    """The pickled dict of the ``.npy`` file ``path`` (``holds``: what it should hold, for the
+    error message); CaptureError naming the file when it is missing, unreadable or no dict."""
+    if not path.is_file():
+        raise CaptureError(path, "file missing")
+    raw = _load_pickled_npy(path)
+    if not isinstance(raw, Mapping):
+        raise CaptureError(path, f"expected a dict with {holds}, got {type(raw).__name__}")
+    return raw
+
+
 def _numeric(a: Any, path: Path, field: str) -> np.ndarray:
     """A numeric array, or nested lists of numbers (``torch.FloatTensor`` reads both in ARCTIC's
     ``src/arctic/preprocess_dataset.py``), as float64."""
@@ -317,11 +328,7 @@ def read_mano(root: str | PathLike[str], subject: str, seq: str) -> dict[str, di
             shapes and finite values (naming the file and the field).
     """
     path = mano_path(root, subject, seq)
-    if not path.is_file():
-        raise CaptureError(path, "file missing")
-    raw = _load_pickled_npy(path)
-    if not isinstance(raw, Mapping):
-        raise CaptureError(path, f"expected a dict with 'right' and 'left', got {type(raw).__name__}")
+    raw = _load_pickled_dict(path, "'right' and 'left'")
     out: dict[str, dict[str, np.ndarray]] = {}
     T = None
     for side in SIDES:
@@ -396,11 +403,7 @@ def read_processed(root: str | PathLike[str], subject: str, seq: str, n_frames: 
             scale (naming the file and the field).
     """
     path = processed_path(root, subject, seq)
-    if not path.is_file():
-        raise CaptureError(path, "file missing")
-    raw = _load_pickled_npy(path)
-    if not isinstance(raw, Mapping):
-        raise CaptureError(path, f"expected a dict with 'cam_coord' and 'bbox', got {type(raw).__name__}")
+    raw = _load_pickled_dict(path, "'cam_coord' and 'bbox'")
     cam = raw.get("cam_coord")
     if cam is None:
         raise CaptureError(path, "missing required field", "cam_coord")
