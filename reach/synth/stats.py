@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from reach.body.hand import mirror_points, mirror_pose
 from reach.body.joints import BONES
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.io.capture import load_capture
@@ -75,10 +76,6 @@ def twin_stats(take_dirs: list[Path], truth_root: Path) -> dict:
     return out
 
 
-#: axis-angle mirror of a left-hand joint onto the right hand (MANO_LEFT mirrors MANO_RIGHT in x)
-_MIRROR_AA = np.array([1.0, -1.0, -1.0])
-
-
 def motion_stats(take_dirs: list[Path], truth_root: Path, splits: dict[str, str]) -> dict:
     """How much the hands move, over every hand-frame of the truth's motion grid (both hands,
     the left mirrored onto the right):
@@ -103,12 +100,12 @@ def motion_stats(take_dirs: list[Path], truth_root: Path, splits: dict[str, str]
         h = read_arrays(truth_root / cap.take.take_id / "hands", columns=cols)
         for side in SIDES:
             labels.append(h[f"{side}_grasp"].astype(str))
-            pose = h[f"{side}_hand_pose"].reshape(-1, 15, 3)
-            poses.append(pose * _MIRROR_AA if side == "left" else pose)
+            pose = h[f"{side}_hand_pose"]  # MANO_LEFT mirrors MANO_RIGHT in x
+            poses.append((mirror_pose(pose) if side == "left" else pose).reshape(-1, 15, 3))
             if part in local:
                 R = axis_angle_to_matrix(h[f"{side}_global_orient"])
                 rel = np.einsum("tji,tkj->tki", R, h[f"{side}_joints"] - h[f"{side}_transl"][:, None])
-                local[part].append(rel * np.array([-1.0, 1.0, 1.0]) if side == "left" else rel)
+                local[part].append(mirror_points(rel) if side == "left" else rel)
     lab = np.concatenate(labels)
     names, counts = np.unique(lab, return_counts=True)
     top = int(np.argmax(counts))

@@ -30,7 +30,8 @@ __all__ = ["CONTEXTS", "FREE_HAND_LABELS", "FreeHand", "context_weights"]
 
 CONTEXTS = ("walk", "stand", "sit")
 
-#: Keyposes of the stream and their periodic motions: (label, template name, motion).
+#: Keyposes a segment can hold still, and the choices with a motion on top (each label is its
+#: template's name in :func:`reach.synth.grasps.grasp_anatomical`).
 _STATIC = (
     "relaxed", "open", "flat", "point", "fist", "half_fist", "spread", "hook", "claw", "thumbs_up",
     "ok", "pinch_air", "count_2", "count_4",

@@ -175,12 +175,13 @@ class _Evaluator:
                 self.last_target[side] = w[-1].copy()
             st = solve_arms(st, targets, swivels)
             states.append(st)
+            context = self._context(ph, st)
             for side in SIDES:
                 hs = hands[side]
                 wr = st.joint(f"{side[0]}_wrist")
                 hs["wrist"].append(wr)
                 hs["R"].append(Rs[side])
-                anat, labels = self._grasp(ph, side, tau, D, self._context(ph, st))
+                anat, labels = self._grasp(ph, side, tau, D, context)
                 hs["anat"].append(anat)
                 hs["label"].append(labels)
                 hs["contact"].append(np.full(n, bool(ph.contact[side])))
@@ -232,7 +233,7 @@ class _Evaluator:
         name, param = ph.grasp[side]
         if name == "relaxed" and not ph.contact[side]:
             stream, label = self.free[side].take(len(tau), context)
-            to, label = self.styled(stream), label
+            to = self.styled(stream)
         else:
             label = self.style["variants"].get(name, name)
             to = self.grasp_template(label, param)
