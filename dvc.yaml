@@ -83,9 +83,10 @@ stages:
     - sync
     outs:
     - pipeline/sync
-  train_perception:
-    cmd: reach train-perception --captures pipeline/captures --truth pipeline/truth --out pipeline/perception --curves reports/train/perception --metrics reports/metrics/perception.json
+  perception_eval:
+    cmd: reach perception-eval --perception '${perception.weights}' --captures pipeline/captures --truth pipeline/truth --metrics reports/metrics/perception.json
     deps:
+    - ${perception.weights}
     - pipeline/captures
     - pipeline/truth
     - reach/__init__.py
@@ -103,27 +104,21 @@ stages:
     - reach/io
     - reach/perception
     - reach/stages/__init__.py
-    - reach/stages/train_perception.py
+    - reach/stages/perception_eval.py
     - reach/synth/__init__.py
     - reach/synth/truth.py
     params:
     - base.seed
     - split
-    - perception
     - body2d.person_score_min
-    - annotate.box_scale
-    outs:
-    - pipeline/perception
-    - reports/train/perception:
-        cache: false
     metrics:
     - reports/metrics/perception.json:
         cache: false
   body2d:
-    cmd: reach body2d --captures pipeline/captures --perception pipeline/perception --out pipeline/body2d
+    cmd: reach body2d --captures pipeline/captures --perception '${perception.weights}' --out pipeline/body2d
     deps:
     - pipeline/captures
-    - pipeline/perception
+    - ${perception.weights}
     - reach/__init__.py
     - reach/cli.py
     - reach/metrics.py
@@ -190,14 +185,14 @@ stages:
     outs:
     - pipeline/triangulate
   annotate_hands:
-    cmd: reach annotate-hands --captures pipeline/captures --sync pipeline/sync --chest-pose pipeline/chest_pose --triangulate pipeline/triangulate --body2d pipeline/body2d --perception pipeline/perception --out pipeline/annotations
+    cmd: reach annotate-hands --captures pipeline/captures --sync pipeline/sync --chest-pose pipeline/chest_pose --triangulate pipeline/triangulate --body2d pipeline/body2d --perception '${perception.weights}' --out pipeline/annotations
     deps:
     - pipeline/captures
     - pipeline/sync
     - pipeline/chest_pose
     - pipeline/triangulate
     - pipeline/body2d
-    - pipeline/perception
+    - ${perception.weights}
     - reach/__init__.py
     - reach/cli.py
     - reach/metrics.py
@@ -260,14 +255,13 @@ stages:
     - reports/metrics/annotation.json:
         cache: false
   tokens:
-    cmd: reach tokens --captures pipeline/captures --sync pipeline/sync --body2d pipeline/body2d --perception pipeline/perception --out pipeline/tokens
+    cmd: reach tokens --captures pipeline/captures --sync pipeline/sync --body2d pipeline/body2d --labels pipeline/'${tokens.labels}' --perception '${perception.weights}' --out pipeline/tokens
     deps:
     - pipeline/captures
     - pipeline/sync
     - pipeline/body2d
-    - pipeline/perception
-    - pipeline/annotations
-    - pipeline/truth
+    - ${perception.weights}
+    - pipeline/${tokens.labels}
     - reach/__init__.py
     - reach/cli.py
     - reach/metrics.py
@@ -469,10 +463,10 @@ stages:
   baselines:
     foreach: ${baselines.names}
     do:
-      cmd: reach baseline '${item}' --tokens pipeline/tokens --perception pipeline/perception --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
+      cmd: reach baseline '${item}' --tokens pipeline/tokens --perception '${perception.weights}' --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
       deps:
       - pipeline/tokens
-      - pipeline/perception
+      - ${perception.weights}
       - pipeline/truth
       - pipeline/sync
       - reach/__init__.py
@@ -619,11 +613,11 @@ stages:
     - reports/metrics/cross_room.json:
         cache: false
   arctic:
-    cmd: reach arctic --root '${arctic.root}' --checkpoint pipeline/train/s2/model.pt --perception pipeline/perception --tokens pipeline/tokens --out pipeline/eval/arctic --metrics reports/metrics/arctic.json
+    cmd: reach arctic --root '${arctic.root}' --checkpoint pipeline/train/s2/model.pt --perception '${perception.weights}' --tokens pipeline/tokens --out pipeline/eval/arctic --metrics reports/metrics/arctic.json
     deps:
     - ${arctic.root}
     - pipeline/train/s2
-    - pipeline/perception
+    - ${perception.weights}
     - pipeline/tokens
     - reach/__init__.py
     - reach/cli.py
@@ -778,14 +772,6 @@ stages:
     - reports/README.md:
         cache: false
 plots:
-- reports/train/perception/person_detector/plots/metrics:
-    x: step
-- reports/train/perception/body/plots/metrics:
-    x: step
-- reports/train/perception/hand_detector/plots/metrics:
-    x: step
-- reports/train/perception/hand_regressor/plots/metrics:
-    x: step
 - reports/train/s1/plots/metrics:
     x: step
 - reports/train/s2/plots/metrics:

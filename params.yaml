@@ -44,15 +44,37 @@ sync:
   match_tol: 0.25  # fraction of the strobe's flash period
   max_drift_ppm: 1000.0
 perception:
-  scale: demo  # the stand-ins' input sizes and widths (paper: 256x192 person, 256x256 hand crops)
+  weights: models/perception  # the pretrained, frozen checkpoints (pretrain/dvc.yaml; model cards beside them)
   body: reach
   hand_detector: reach
   hand_regressor: reach
+pretrain:  # the perception models' own corpus and training: `dvc repro pretrain/dvc.yaml`, not the default repro
+  seed: 1000  # people, motion, furniture jitter, cameras and markers the twin (base.seed) never draws
+  corpus:
+    rooms: [living_a, living_b]
+    n_subjects: 96
+    takes_per_subject: 1
+    activities_per_take: 1
+    duration_s: 1.5
+    fps: 15.0
+    n_room_cameras: 4
+    room_width: 640
+    room_height: 480
+    chest_size: 384
+    chest_fov_deg: 175.0
+    noise_sigma: 0.01
+    max_start_offset_s: 0.5
+    max_drift_ppm: 50.0
+    drop_rate: 0.002
+    strobe_lead_s: 0.8
+    window: active
+  n_val: 8  # held-out corpus people, for the model cards
+  scale: demo  # input sizes and widths (paper: 256x192 person, 256x256 hand crops)
   sample_stride: 1
-  person_detector_steps: 400
-  body_steps: 1800
-  hand_detector_steps: 600
-  hand_regressor_steps: 150
+  person_detector_steps: 1500
+  body_steps: 5000
+  hand_detector_steps: 2000
+  hand_regressor_steps: 3000
   batch: 16
   lr: 0.01
   hand_regressor_batch: 64

@@ -22,7 +22,7 @@ from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import ReachBody
-from reach.perception.run import PerceptionTraining
+from reach.perception.run import PretrainSettings
 
 
 def rate(fn, n: int, repeats: int = 3) -> float:
@@ -40,7 +40,7 @@ def _timed(fn) -> float:
 def main() -> dict:
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    cfg = PerceptionTraining()
+    cfg = PretrainSettings()
     room = rng.integers(0, 255, (32, 480, 640, 3), np.uint8)
     chest = rng.integers(0, 255, (32, 384, 384, 3), np.uint8)
     person = det.CenterDetector(cfg.person_detector).eval()

@@ -29,21 +29,10 @@ split:
   n_test: 1
   method: last
 perception:
-  scale: demo
+  weights: models/perception  # the shipped pretrained weights, frozen
   body: reach
   hand_detector: reach
   hand_regressor: reach
-  sample_stride: 1
-  person_detector_steps: 4
-  body_steps: 4
-  hand_detector_steps: 4
-  hand_regressor_steps: 4
-  batch: 4
-  lr: 0.01
-  hand_regressor_batch: 8
-  hand_regressor_lr: 0.001
-  hand_feature_dim: 256
-  threads: 1
 annotation_accuracy:
   n_manual: 10
   click_noise_px: 2.0
@@ -51,7 +40,7 @@ annotation_accuracy:
   clear_px: 30
 tokens:
   stride: 1
-  labels: truth  # the micro stand-ins train for 4 steps and find no hand to annotate
+  labels: truth  # the e2e checks the stages, not how many hands the weights find at 160x120
   conf_min: 0.3
   crop_px: 64
   threads: 2

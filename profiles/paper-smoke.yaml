@@ -1,7 +1,7 @@
 # The paper's configuration (profiles/paper.yaml) at smoke scale: apply after it, e.g.
 #   dvc exp run $(reach params set-args profiles/paper.yaml profiles/paper-smoke.yaml)
 # Only counts, sizes and durations differ from the paper (tests/test_profiles.py checks), and
-# one label source: the stand-ins train for 4 steps here and find no hand to annotate, so the
+# one label source: the paper-scale weights train for 4 steps here (`dvc repro pretrain/dvc.yaml` first) and find no hand to annotate, so the
 # tokens carry the twin's truth as labels. The networks keep the paper's widths and depths.
 synth:
   rooms: [living_a, living_b]
@@ -31,12 +31,28 @@ split:
   n_val: 1                 # random with seed 0: test s04 (living_b), val s01, train s02 and s03
   n_test: 1
   method: random
-perception:
+pretrain:
+  seed: 1000
+  corpus:
+    rooms: [living_a, living_b]
+    n_subjects: 4
+    takes_per_subject: 1
+    activities_per_take: 1
+    duration_s: 1.0
+    fps: 15.0
+    n_room_cameras: 4
+    room_width: 320
+    room_height: 240
+    chest_size: 192
+    chest_fov_deg: 175.0
+    noise_sigma: 0.01
+    max_start_offset_s: 0.2
+    max_drift_ppm: 50.0
+    drop_rate: 0.002
+    strobe_lead_s: 0.8
+    window: active
+  n_val: 1
   scale: paper
-  body: reach
-  hand_detector: reach
-  hand_regressor: reach
-  hand_feature_dim: 1024
   sample_stride: 1
   person_detector_steps: 4
   body_steps: 4
@@ -46,6 +62,7 @@ perception:
   lr: 0.01
   hand_regressor_batch: 4
   hand_regressor_lr: 0.001
+  hand_feature_dim: 1024
   threads: 2
 annotation_accuracy:
   n_manual: 10

@@ -40,13 +40,35 @@ split:
   n_test: 5
   method: random           # App. D: "randomly split" (drawn from base.seed)
 perception:
-  scale: paper             # Sec. 3.2 / 4.1: HaMeR's 256 x 256 hand crops, ViTPose's person crops,
-                           #   256-d ResNet layer-3 body features
+  weights: models/perception-paper  # the pretrained weights at the paper's scale: `dvc repro pretrain/dvc.yaml`
+                           #   with this profile applied (not shipped: hours of CPU; paper: released weights)
   body: reach              # ViTPose + SAM2 + ResNet stand-in (the real weights cannot be loaded here)
   hand_detector: reach     # MediaPipe stand-in
   hand_regressor: reach    # HaMeR stand-in
-  hand_feature_dim: 1024   # App. D: e = 256 + 1024 + 1024
-  sample_stride: 1         # the stand-ins' training (paper: pretrained models, trained by none)
+pretrain:                  # paper: released weights, trained on public datasets (ours: a corpus of our own)
+  seed: 1000               # people, rooms' furniture, cameras and markers the twin never draws
+  corpus:
+    rooms: [living_a, living_b]
+    n_subjects: 96
+    takes_per_subject: 1
+    activities_per_take: 1
+    duration_s: 1.5
+    fps: 15.0
+    n_room_cameras: 4
+    room_width: 640
+    room_height: 480
+    chest_size: 384
+    chest_fov_deg: 175.0
+    noise_sigma: 0.01
+    max_start_offset_s: 0.5
+    max_drift_ppm: 50.0
+    drop_rate: 0.002
+    strobe_lead_s: 0.8
+    window: active
+  n_val: 8
+  scale: paper             # Sec. 3.2 / 4.1: HaMeR's 256 x 256 hand crops, ViTPose's person crops,
+                           #   256-d ResNet layer-3 body features
+  sample_stride: 1
   person_detector_steps: 400
   body_steps: 1800
   hand_detector_steps: 600
@@ -55,6 +77,7 @@ perception:
   lr: 0.01
   hand_regressor_batch: 64
   hand_regressor_lr: 0.001
+  hand_feature_dim: 1024   # App. D: e = 256 + 1024 + 1024
   threads: 2
 body2d:
   frame_stride: 1          # Sec. 3.2: "for every single frame"

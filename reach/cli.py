@@ -195,7 +195,7 @@ def _override_value(value, key: str) -> str:
 CapturesOption = Annotated[Path, typer.Option(help="Takes in the capture layout.")]
 SyncOption = Annotated[Path, typer.Option("--sync", help="Output of reach sync.")]
 Body2dOption = Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")]
-PerceptionOption = Annotated[Path, typer.Option(help="Checkpoints of train-perception.")]
+PerceptionOption = Annotated[Path, typer.Option(help="The pretrained perception weights (reach pretrain).")]
 TokensOption = Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")]
 TruthOption = Annotated[Path, typer.Option(help="The twin's truth (evaluation only).")]
 HandSizesOption = Annotated[Path, typer.Option("--captures", help="Takes in the capture layout (subject hand sizes).")]
@@ -296,23 +296,56 @@ def sync(
     )
 
 
-@app.command("train-perception")
+@app.command("pretrain-corpus")
 @user_errors
-def train_perception(
+def pretrain_corpus(
     params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="Where the corpus's takes go."), OUTPUT] = paths.CORPUS / "captures",
+    truth: Annotated[Path, typer.Option(help="Where the corpus's labels go."), OUTPUT] = paths.CORPUS / "truth",
+    stats: Annotated[Path, typer.Option(help="Corpus statistics (JSON)."), OUTPUT] = paths.CORPUS_REPORTS
+    / "corpus_stats.json",
+    figure: Annotated[Path, typer.Option(help="Contact sheet of one take (PNG)."), OUTPUT] = paths.CORPUS_REPORTS
+    / "corpus.png",
+    workers: Annotated[int, typer.Option(min=1, max=64, help="Takes rendered in parallel.")] = 2,
+) -> None:
+    """Render the perception models' own training corpus (people, rooms and cameras the twin never draws)."""
+    stage, cfg = _cfg("pretrain_corpus", params)
+    stage.run(cfg, captures, truth, stats, figure, workers)
+
+
+@app.command("pretrain")
+@user_errors
+def pretrain(
+    params: ParamsOption = Path("params.yaml"),
+    captures: Annotated[Path, typer.Option(help="The corpus's takes (reach pretrain-corpus).")] = paths.CORPUS
+    / "captures",
+    truth: Annotated[Path, typer.Option(help="The corpus's labels.")] = paths.CORPUS / "truth",
+    out: Annotated[Path, typer.Option(help="Weights + model cards."), OUTPUT] = paths.PERCEPTION,
+    curves: Annotated[Path, typer.Option(help="dvclive training curves."), OUTPUT] = paths.CORPUS_REPORTS / "train",
+    metrics: Annotated[Path, typer.Option(help="Held-out corpus metrics (JSON)."), OUTPUT] = paths.CORPUS_REPORTS
+    / "metrics.json",
+    work: Annotated[Path, typer.Option(help="Finished models, kept so that a rerun resumes.")] = paths.PRETRAIN_WORK,
+) -> None:
+    """Train every perception model on the corpus (person detector, body, chest hand detector, hand regressor)."""
+    stage, cfg = _cfg("pretrain", params)
+    result = stage.run(cfg, captures, truth, out, curves, metrics, work)
+    typer.echo("pretrain: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items() if v is not None))
+
+
+@app.command("perception-eval")
+@user_errors
+def perception_eval(
+    params: ParamsOption = Path("params.yaml"),
+    perception: PerceptionOption = paths.PERCEPTION,
     captures: CapturesOption = paths.CAPTURES,
-    truth: Annotated[
-        Path, typer.Option(help="The twin's truth (training and validation subjects only).")
-    ] = paths.TRUTH,
-    out: Annotated[Path, typer.Option(help="Checkpoint directory."), OUTPUT] = paths.PERCEPTION,
-    curves: Annotated[Path, typer.Option(help="dvclive training curves."), OUTPUT] = paths.TRAIN_CURVES / "perception",
-    metrics: Annotated[Path, typer.Option(help="Validation metrics (JSON)."), OUTPUT] = paths.METRICS
+    truth: TruthOption = paths.TRUTH,
+    metrics: Annotated[Path, typer.Option(help="Metrics on the held-out people (JSON)."), OUTPUT] = paths.METRICS
     / "perception.json",
 ) -> None:
-    """Train the perception stand-ins (person detector, body model, chest hand detector, hand regressor)."""
-    stage, cfg = _cfg("train_perception", params)
-    result = stage.run(cfg, captures, truth, out, curves, metrics)
-    typer.echo("train-perception: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items() if v is not None))
+    """Score the frozen perception weights on the twin's validation and test people."""
+    stage, cfg = _cfg("perception_eval", params)
+    result = stage.run(cfg, perception, captures, truth, metrics)
+    typer.echo("perception-eval: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items() if v is not None))
 
 
 @app.command("body2d")
@@ -506,7 +539,7 @@ def train_baseline(
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: TokensOption = paths.TOKENS,
     perception: Annotated[
-        Path, typer.Option(help="Checkpoints of train-perception (the pretrained backbones).")
+        Path, typer.Option(help="The pretrained perception weights (the backbones).")
     ] = paths.PERCEPTION,
     out: Annotated[
         Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/<name>)."), OUTPUT
@@ -594,7 +627,7 @@ def baseline(
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: TokensOption = paths.TOKENS,
     perception: Annotated[
-        Path, typer.Option(help="Checkpoints of train-perception (the baselines' backbones).")
+        Path, typer.Option(help="The pretrained perception weights (the baselines' backbones).")
     ] = paths.PERCEPTION,
     captures: HandSizesOption = paths.CAPTURES,
     truth: TruthOption = paths.TRUTH,

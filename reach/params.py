@@ -117,25 +117,43 @@ class SplitParams:
 
 @dataclass(frozen=True)
 class PerceptionParams:
-    """The perception backends and the training of their default stand-ins
-    (``reach train-perception``; :mod:`reach.perception`).
+    """The perception backends the pipeline runs, frozen (:mod:`reach.perception.backends`).
 
-    ``body`` / ``hand_detector`` / ``hand_regressor``: backend names per role (``reach`` is the
-    model trained here; ``mediapipe`` needs the optional extra). Training draws every
-    ``sample_stride``-th frame of the training subjects; ``*_steps`` are AdamW steps of ``batch``
-    samples at peak learning rate ``lr`` (one-cycle; the hand regressor: ``hand_regressor_batch``,
-    ``hand_regressor_lr``, warm-up + cosine); ``hand_feature_dim`` is the width of the
-    hand feature the tokens use (paper: 1024); ``threads``: torch CPU threads. ``scale``: the
-    stand-ins' input sizes and widths — ``demo`` (96×72 person crops, 64² hand crops, small
-    networks) or ``paper`` (ViTPose's 256×192 person crops with a 256-channel ResNet-layer-3-wide
-    body feature map, HaMeR's 256² hand crops into a ViT of HaMeR's MANO-head size):
-    :func:`reach.perception.run.training_settings`.
+    ``weights``: the directory of the pretrained checkpoints (``reach pretrain``; the repository
+    ships ``models/perception``, see its model cards). ``body`` / ``hand_detector`` /
+    ``hand_regressor``: backend names per role (``reach`` the pretrained models; ``mediapipe``
+    needs the optional extra).
     """
 
-    scale: Literal["demo", "paper"] = "demo"
+    weights: str = "models/perception"
     body: Literal["reach"] = "reach"
     hand_detector: Literal["reach", "mediapipe"] = "reach"
     hand_regressor: Literal["reach"] = "reach"
+
+
+@dataclass(frozen=True)
+class PretrainParams:
+    """``reach pretrain-corpus`` and ``reach pretrain`` (``pretrain/dvc.yaml``): the perception
+    models' own training corpus and their training, the analogue of the released weights the
+    paper downloads.
+
+    The corpus is the twin's renderer at ``corpus`` settings drawn from ``seed`` (people, their
+    motion, the rooms' furniture jitter, cameras and markers), which the twin (``base.seed``) must
+    not share; its last ``n_val`` people by id are held out for the model cards' metrics.
+    Training draws every ``sample_stride``-th frame of the other people; ``*_steps`` are AdamW
+    steps of ``batch`` samples at peak learning rate ``lr`` (one-cycle; the hand regressor:
+    ``hand_regressor_batch``, ``hand_regressor_lr``, warm-up + cosine); ``hand_feature_dim`` is
+    the width of the hand feature the tokens use (paper: 1024); ``threads``: torch CPU threads.
+    ``scale``: input sizes and widths — ``demo`` (96×72 person crops, 64² hand crops, small
+    networks) or ``paper`` (ViTPose's 256×192 person crops with a 256-channel ResNet-layer-3-wide
+    body feature map, HaMeR's 256² hand crops into a ViT of HaMeR's MANO-head size):
+    :func:`reach.perception.run.pretrain_settings`.
+    """
+
+    seed: int = _bounded(1000, ge=0)
+    corpus: SynthParams = field(default_factory=lambda: SynthParams(n_subjects=96, duration_s=1.5))
+    n_val: int = _bounded(8, ge=1, le=1000)
+    scale: Literal["demo", "paper"] = "demo"
     sample_stride: int = _bounded(1, ge=1, le=100)
     person_detector_steps: int = _bounded(400, ge=1, le=1_000_000)
     body_steps: int = _bounded(1800, ge=1, le=1_000_000)
@@ -251,7 +269,7 @@ class AnnotateParams:
     """``reach annotate-hands``: detector ``score_min`` for a hand to count as seen, ``box_scale``
     FoV factor of the virtual crop over the box's longer side (paper: 1, the box as detected;
     the demo's 1.25 keeps the fingertips of a loose box in the crop) — the hand regressor is
-    trained on crops of the same factor (``reach train-perception`` reads it too);
+    trained on crops of the same factor (``reach pretrain`` reads it too);
     ``neighbour_weight`` of the ±1 frame estimates in the fusion (0: each frame's own);
     ``batch`` frames per detector batch; the hand keypoint's division of the forearm is chosen
     among ``ratios`` (0 elbow, 1 wrist) on ``ratio_frames`` frames per take and side."""
@@ -434,6 +452,7 @@ class Params:
     synth_arctic: SynthArcticParams = field(default_factory=SynthArcticParams)
     split: SplitParams = field(default_factory=SplitParams)
     perception: PerceptionParams = field(default_factory=PerceptionParams)
+    pretrain: PretrainParams = field(default_factory=PretrainParams)
     body2d: Body2dParams = field(default_factory=Body2dParams)
     sync: SyncParams = field(default_factory=SyncParams)
     chest_pose: ChestPoseParams = field(default_factory=ChestPoseParams)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import re
 from pathlib import Path
 
 import pytest
@@ -107,9 +108,11 @@ TRUTH_READERS = {
     "reach/evaluation.py": "the evaluation's core",
     "reach/stages/annotation_accuracy.py": "the accuracy stage",
     "reach/annotate/accuracy.py": "the accuracy stage's core",
-    # to go with pretrained perception (issue 18): the stand-ins learn from the twin's truth, and
+    # the pretraining corpus's labels (reach pretrain: the corpus is the twin's renderer with other
+    # people, so its labels are read as the twin's are) and perception-eval's held-out people;
     # tokens.labels: truth is a study of label noise
-    "reach/perception/": "the stand-ins' training (train-perception)",
+    "reach/perception/": "pretraining on the corpus (reach pretrain) and perception-eval",
+    "reach/stages/perception_eval.py": "the frozen weights' evaluation",
     "reach/tokens/labels.py": "tokens.labels: truth",
 }
 
@@ -137,6 +140,26 @@ def test_only_the_evaluation_side_reads_the_truth():
         assert not files & {"reach/artifacts/truth.py", "reach/synth/truth.py"}, f"{rel} runs a truth reader"
 
 
+#: the default pipeline's stages that may read pipeline/truth: the synth writes it, the rest evaluate
+TRUTH_STAGES = re.compile(
+    r"synth|perception_eval|annotation_accuracy|evaluate(@.*)?|evaluate_mean_pose|baselines@.*|ablations@.*|cross_room"
+)
+
+
+def test_in_dvc_yaml_only_the_synth_and_evaluation_stages_touch_the_truth(stages):
+    """No weight is learnt from the twin's truth: the perception weights are pretrained on a corpus
+    of their own (pretrain/dvc.yaml), and only the evaluation stages read pipeline/truth."""
+    touching = []
+    for stage in stages:
+        if stage.path_in_repo != "dvc.yaml":
+            continue
+        paths = [str(o.def_path) for o in stage.outs] + [str(d.def_path) for d in stage.deps]
+        if "pipeline/truth" in stage.cmd or any(p.startswith("pipeline/truth") for p in paths):
+            touching.append(stage.addressing)
+    assert touching and all(TRUTH_STAGES.fullmatch(name) for name in touching), touching
+    assert "train_perception" not in (ROOT / "dvc.yaml").read_text()
+
+
 def test_variants_follow_one_registry(stages):
     from reach.models.baselines import BASELINES
     from reach.params import Params
@@ -160,8 +183,10 @@ def test_names_from_params_reach_the_shell_quoted():
     every such value (not the fixed keys of a foreach written in dvc.yaml) is single-quoted."""
     import re
 
-    doc = yaml.safe_load((ROOT / "dvc.yaml").read_text())
-    for name, stage in doc["stages"].items():
+    stages = {}
+    for file in ("dvc.yaml", "pretrain/dvc.yaml"):
+        stages |= {f"{file}:{k}": v for k, v in yaml.safe_load((ROOT / file).read_text())["stages"].items()}
+    for name, stage in stages.items():
         body = stage.get("do", stage)
         fixed = isinstance(stage.get("foreach"), dict)  # keys and items written in dvc.yaml itself
         for ref in re.finditer(r"(.)\$\{([^}]+)\}", body["cmd"]):

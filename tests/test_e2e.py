@@ -51,7 +51,10 @@ def micro_repo(tmp_path_factory) -> Path:
 @pytest.mark.slow
 def test_repro_is_then_up_to_date(micro_repo):
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
-    proc = subprocess.run([str(BIN / "dvc"), "status"], cwd=micro_repo, env=env, capture_output=True, text=True)
+    # the default pipeline (pretrain/dvc.yaml's corpus is not in a clone: it lives in the DVC cache)
+    proc = subprocess.run(
+        [str(BIN / "dvc"), "status", "dvc.yaml"], cwd=micro_repo, env=env, capture_output=True, text=True
+    )
     assert proc.returncode == 0, proc.stderr
     assert "up to date" in proc.stdout or proc.stdout.strip() == "", proc.stdout
 
@@ -74,7 +77,7 @@ def test_synth_stage_outputs(micro_repo):
 
 
 def test_annotation_stages_outputs(micro_repo):
-    """sync → train-perception → body2d → chest-pose → triangulate → annotate-hands →
+    """sync → perception-eval → body2d → chest-pose → triangulate → annotate-hands →
     annotation-accuracy: every take has its outputs, the metrics are flat and the table exists."""
     from reach.io.capture import find_captures
     from reach.io.shards import read_arrays
@@ -90,6 +93,7 @@ def test_annotation_stages_outputs(micro_repo):
     assert set(body2d["take"]) == set(takes)
     perception = json.loads((micro_repo / "reports" / "metrics" / "perception.json").read_text())
     assert all(v is None or isinstance(v, (int, float)) for v in perception.values())  # null: no samples
+    assert perception["n_subjects"] == 2  # the frozen weights on the validation and test people
     accuracy = json.loads((micro_repo / "reports" / "metrics" / "annotation.json").read_text())
     assert "annotation_pa_mpjpe_mm" in accuracy and "sync_error_ms_max" in accuracy
     # the held-out subjects' figures and the mean-pose reference sit beside the all-takes ones

@@ -29,8 +29,8 @@ PAPER = [
     ("split.n_val", 5, "App. D: 40 / 5 / 5 subjects"),
     ("split.n_test", 5, "App. D: 40 / 5 / 5 subjects"),
     ("split.method", "random", "App. D: the participants are randomly split"),
-    ("perception.scale", "paper", "Sec. 3.2, 4.1: HaMeR's 256 x 256 crops, ViTPose, ResNet layer 3"),
-    ("perception.hand_feature_dim", 1024, "App. D: e = 256 + 1024 + 1024"),
+    ("pretrain.scale", "paper", "Sec. 3.2, 4.1: HaMeR's 256 x 256 crops, ViTPose, ResNet layer 3"),
+    ("pretrain.hand_feature_dim", 1024, "App. D: e = 256 + 1024 + 1024"),
     ("body2d.frame_stride", 1, "Sec. 3.2: every single frame is annotated"),
     ("chest_pose.pose_graph", False, "App. B: SLAM trajectory similarity-aligned to the marker poses"),
     ("triangulate.method", "paper", "App. C: reliable camera pairs, then the reliable cameras"),
@@ -80,7 +80,7 @@ IMPROVED = {"triangulate.method": "consensus", "triangulate.min_views": 3, "ches
 SMOKE_MAY_CHANGE = re.compile(
     r"synth\.(n_subjects|takes_per_subject|activities_per_take|duration_s|n_room_cameras|"
     r"room_width|room_height|chest_size|max_start_offset_s)|synth_arctic\..*|split\.n_(val|test)|"
-    r"perception\.(\w+_steps|batch|hand_regressor_batch)|annotation_accuracy\.n_manual|"
+    r"pretrain\.(corpus\..*|n_val|\w+_steps|batch|hand_regressor_batch)|annotation_accuracy\.n_manual|"
     r"train\.(sequences|val_every|ckpt_every|s[12]\.steps)|tokens\.labels"
 )
 
@@ -123,15 +123,15 @@ def test_smoke_profile_changes_only_the_scale():
 
 def test_paper_scale_reaches_the_networks():
     """The paper profile builds the paper's perception inputs and REACH-Net's 2304-wide tokens."""
-    from reach.perception.run import training_settings
+    from reach.perception.run import pretrain_settings
 
     raw = apply_profile(read_yaml(ROOT / "params.yaml"), read_yaml(PROFILES / "paper.yaml"), "paper")
-    cfg = training_settings(parse_params(raw))
+    cfg = pretrain_settings(parse_params(raw))
     assert cfg.hand_regressor.input_size == 256 and cfg.hand_regressor.feature_dim == 1024
     assert cfg.body.crop_hw == (256, 192) and cfg.body.feature_channels == 256
-    assert cfg.hand_view_scale == 1.0 and cfg.split_method == "random"
+    assert cfg.hand_view_scale == 1.0
     assert cfg.body.feature_channels + 2 * cfg.hand_regressor.feature_dim == 2304  # App. D
-    demo = training_settings(parse_params(read_yaml(ROOT / "params.yaml")))
+    demo = pretrain_settings(parse_params(read_yaml(ROOT / "params.yaml")))
     assert demo.hand_regressor.input_size == 64 and demo.body.crop_hw == (96, 72) and demo.hand_view_scale == 1.25
 
 

@@ -1,6 +1,7 @@
 """Perception backends by role and name: what the annotation and token stages call.
 
-Roles (the paper's models → the defaults trained here by ``reach train-perception``):
+Roles (the paper's models → the defaults pretrained here by ``reach pretrain`` on a corpus of
+their own and shipped in ``models/perception``):
 
 * ``body`` (ViTPose + SAM2 + ResNet layer3): room frames → person box, COCO-17 keypoints with
   confidences, body/hand segmentation, body feature map. Default ``reach``: the person
@@ -15,7 +16,7 @@ Roles (the paper's models → the defaults trained here by ``reach train-percept
   Default ``reach`` (:mod:`reach.perception.hand_regressor`).
 
 ``params.yaml`` names a backend per role; :func:`load_backend` builds it from the checkpoints in
-the perception directory. Every backend is deterministic.
+the weights directory (``perception.weights``). Every backend is deterministic.
 """
 
 from __future__ import annotations

@@ -1,24 +1,40 @@
-"""``reach train-perception``: train the perception stand-ins on the training subjects, validate
-on the validation subjects, write checkpoints, curves and metrics.
+"""Pretraining and evaluation of the perception models (``reach pretrain``, ``reach perception-eval``).
 
-Outputs::
+``reach pretrain`` trains every perception role on the pretraining corpus (``pretrain/corpus``,
+rendered by ``reach pretrain-corpus`` from people, rooms and cameras the twin never draws) and
+writes the weights the pipeline then uses frozen, as the paper uses HaMeR's and ViTPose's
+released weights. ``reach perception-eval`` scores those frozen weights on the twin's
+validation and test people, whom no weight has seen.
+
+Outputs of ``reach pretrain``::
 
     <out>/person_detector.pt  body.pt  hand_detector.pt  hand_regressor.pt   (checkpoints + config)
+    <out>/<model>.card.json, <out>/README.md                                  (model cards)
     <curves>/<model>/plots/metrics/*.tsv, metrics.json                        (dvclive layout, x: step)
-    <metrics>                                                                 (flat JSON)
+    <metrics>                                                                 (held-out corpus, flat JSON)
+    <work>/<model>-<key>.pt                                                   (finished models: a rerun resumes)
+
+A model whose settings and corpus are unchanged is taken from ``<work>`` instead of being
+trained again, so an interrupted ``reach pretrain`` resumes after the last finished model.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
+import os
+import platform
+import shutil
 import time
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, is_dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from reach.curves import Curves
-from reach.io.atomic import atomic_dir, write_json_atomic
+from reach.io.atomic import atomic_dir, atomic_file, write_json_atomic
 from reach.io.capture import find_captures, load_capture
 from reach.perception import body_data as bd
 from reach.perception import body_model as bm
@@ -26,21 +42,23 @@ from reach.perception import detector as det
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import CHECKPOINTS
 from reach.perception.background import room_backgrounds
-from reach.perception.checkpoint import save_checkpoint
+from reach.perception.checkpoint import build_from_checkpoint, save_checkpoint
 from reach.perception.training import body_metrics, detector_recall, train_body, train_detector
 from reach.split import assign_splits
 
 log = logging.getLogger(__name__)
 
+#: the command that reproduces the shipped weights (their model cards say it)
+PRETRAIN_COMMAND = "dvc repro pretrain/dvc.yaml"
+
 
 @dataclass(frozen=True)
-class PerceptionTraining:
-    """Plain settings of ``train-perception`` (from ``params.yaml: perception``)."""
+class PretrainSettings:
+    """Plain settings of ``reach pretrain`` and ``reach perception-eval`` (``params.yaml:
+    pretrain``; :func:`pretrain_settings`). The corpus's last ``n_val`` people by id are held out."""
 
-    seed: int = 0
+    seed: int = 1000
     n_val: int = 2
-    n_test: int = 2
-    split_method: str = "last"
     sample_stride: int = 1
     val_stride: int = 2
     person_detector_steps: int = 400
@@ -67,21 +85,19 @@ class PerceptionTraining:
             object.__setattr__(self, "hand_regressor", hr.HandRegressorConfig(feature_dim=self.hand_feature_dim))
 
 
-def training_settings(params) -> PerceptionTraining:
-    """The :class:`PerceptionTraining` of a validated :class:`reach.params.Params`.
+def pretrain_settings(params) -> PretrainSettings:
+    """The :class:`PretrainSettings` of a validated :class:`reach.params.Params`.
 
-    ``perception.scale`` picks the networks' sizes: ``demo`` the dataclass defaults, ``paper``
+    ``pretrain.scale`` picks the networks' sizes: ``demo`` the dataclass defaults, ``paper``
     :meth:`BodyNetConfig.paper <reach.perception.body_model.BodyNetConfig.paper>` and
     :meth:`HandRegressorConfig.paper <reach.perception.hand_regressor.HandRegressorConfig.paper>`
-    (at ``perception.hand_feature_dim``). The hand crops are cut at ``annotate.box_scale``, the
+    (at ``pretrain.hand_feature_dim``). The hand crops are cut at ``annotate.box_scale``, the
     factor the annotation will crop with."""
-    p = params.perception
+    p = params.pretrain
     paper = p.scale == "paper"
-    return PerceptionTraining(
-        seed=params.base.seed,
-        n_val=params.split.n_val,
-        n_test=params.split.n_test,
-        split_method=params.split.method,
+    return PretrainSettings(
+        seed=p.seed,
+        n_val=p.n_val,
         sample_stride=p.sample_stride,
         person_detector_steps=p.person_detector_steps,
         body_steps=p.body_steps,
@@ -100,27 +116,235 @@ def training_settings(params) -> PerceptionTraining:
     )
 
 
-def _takes(captures: Path, truth: Path):
-    dirs = find_captures(captures)
-    subjects = {d.name: load_capture(d).subject.subject_id for d in dirs}
-    return dirs, subjects
+def _subjects(dirs: list[Path]) -> dict[str, str]:
+    return {d.name: load_capture(d).subject.subject_id for d in dirs}
 
 
-def train_perception(
-    captures: Path, truth: Path, out: Path, curves: Path, metrics: Path, cfg: PerceptionTraining
+@dataclass
+class _HeldOut:
+    """Samples of the held-out people, in the inputs each model was trained on."""
+
+    room: bd.RoomSamples
+    chest: bd.ChestSamples
+    hands: object  # reach.perception.hand_data.HandSamples
+    person_scale: np.ndarray
+    hand_scale: np.ndarray
+
+
+def _held_out(
+    pairs, splits, names, body_cfg, person_cfg, hand_det_cfg, hand_crop, view_scale, stride, seed, backgrounds
+):
+    from reach.perception import hand_data as hd
+
+    calib = load_capture(pairs[0][0]).calibration
+    hands_cfg = hd.HandDataConfig(crop_size=hand_crop, view_scale=view_scale, jitter_center=0.0, jitter_scale=0.0)
+    return _HeldOut(
+        room=bd.room_samples(
+            pairs, splits, names, body_cfg, person_cfg, stride=stride, seed=seed, jitter=False, backgrounds=backgrounds
+        ),
+        chest=bd.chest_samples(pairs, splits, names, hand_det_cfg, stride=stride, min_hand_px=30),
+        hands=hd.build_hand_samples(pairs, splits, names, hands_cfg, seed, purpose="held-out hand samples"),
+        person_scale=_input_scale(person_cfg, next(iter(calib.room_cameras.values()))),
+        hand_scale=_input_scale(hand_det_cfg, calib.chest_cameras["left"]),
+    )
+
+
+def _score(models: dict, data: _HeldOut, score_min: float, visible_hand_px: int) -> dict[str, float]:
+    """The flat metrics of the four models on the held-out samples."""
+    result: dict[str, float] = {}
+    boxes, scores = det.detect_prepared(models["person_detector"], data.room.frames, np.ones(2))
+    m = detector_recall(
+        boxes, scores, data.room.person_box[:, None] * np.tile(data.person_scale, 2), score_min=score_min
+    )
+    result.update({f"person_detector_{k}": v for k, v in m.items()})
+    result.update({f"body_{k}": v for k, v in body_metrics(models["body"], data.room).items()})
+    boxes, scores = det.detect(models["hand_detector"], data.chest.frames)
+    visible = data.chest.visible_px >= visible_hand_px
+    truth_boxes = np.where(visible[..., None], data.chest.boxes * np.tile(data.hand_scale, 2), np.nan)
+    m = detector_recall(boxes, scores, truth_boxes, score_min=score_min)
+    result.update({f"hand_detector_{k}": v for k, v in m.items()})
+    m = hr.evaluate_hand_regressor(models["hand_regressor"], data.hands)
+    result.update({f"hand_regressor_{k}": v for k, v in m.items()})
+    # a metric without samples (e.g. a split where no hand is visible) is null, not NaN
+    return {k: (v if np.isfinite(v) else None) for k, v in result.items()}
+
+
+def load_models(weights: Path) -> dict:
+    """The four pretrained models of a weights directory, in eval mode."""
+    classes = {
+        "person_detector": (det.CenterDetector, det.DetectorConfig),
+        "body": (bm.BodyNet, bm.BodyNetConfig),
+        "hand_detector": (det.CenterDetector, det.DetectorConfig),
+        "hand_regressor": (hr.HandRegressor, hr.HandRegressorConfig),
+    }
+    models = {}
+    for name, (cls, cfg_cls) in classes.items():
+        models[name] = build_from_checkpoint(weights / CHECKPOINTS[name], None, cls, cfg_cls)
+    return models
+
+
+def evaluate_perception(
+    weights: Path,
+    captures: Path,
+    truth: Path,
+    splits: dict[str, str],
+    names: tuple[str, ...],
+    metrics: Path,
+    *,
+    stride: int = 2,
+    score_min: float = 0.3,
+    visible_hand_px: int = 200,
 ) -> dict:
-    """Train and validate every default perception model; returns the metrics written."""
-    dirs, subjects = _takes(captures, truth)
-    splits = assign_splits(subjects.values(), cfg.n_val, cfg.n_test, method=cfg.split_method, seed=cfg.seed)
+    """``reach perception-eval``: the frozen weights on the people of the ``names`` splits of the
+    takes under ``captures`` (their truth under ``truth``), every ``stride``-th frame; writes and
+    returns the flat metrics (``n_subjects`` says how many people they cover)."""
+    built = load_models(weights)
+    models = {k: v[0] for k, v in built.items()}
+    dirs = find_captures(captures)
+    subjects = _subjects(dirs)
+    pairs = [(d, truth / d.name) for d in dirs if splits.get(subjects[d.name]) in names]
+    if not pairs:
+        raise ValueError(f"perception-eval: no take of the {'/'.join(names)} split under {captures}")
+    person_cfg = built["person_detector"][1]
+    backgrounds = room_backgrounds(dirs) if person_cfg.background else None
+    view_scale = float(built["hand_regressor"][2].get("view_scale", 1.25))
+    data = _held_out(
+        pairs,
+        splits,
+        names,
+        built["body"][1],
+        person_cfg,
+        built["hand_detector"][1],
+        models["hand_regressor"].cfg.input_size,
+        view_scale,
+        stride,
+        0,
+        backgrounds,
+    )
+    result = _score(models, data, score_min, visible_hand_px)
+    result["n_subjects"] = len({subjects[d.name] for d, _ in pairs})
+    write_json_atomic(metrics, result)
+    return result
+
+
+def _key(*parts) -> str:
+    """Cache key of a finished model: its settings and the corpus it learns from."""
+    text = json.dumps(parts, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def asdict_all(items: tuple) -> list:
+    """Dataclass items as dicts (for :func:`_key`)."""
+    return [asdict(i) if is_dataclass(i) else i for i in items]
+
+
+def _corpus_fingerprint(dirs: list[Path]) -> str:
+    """The corpus's identity: each take's calibration, subject and video sizes."""
+    h = hashlib.sha256()
+    for d in dirs:
+        for f in sorted(p for p in d.rglob("*") if p.is_file()):
+            h.update(f"{f.relative_to(d.parent)}:{f.stat().st_size}".encode())
+    return h.hexdigest()[:16]
+
+
+def _machine() -> str:
+    device = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "CPU"
+    return f"{platform.machine()}, {os.cpu_count()} cores, {device}, torch {torch.__version__}"
+
+
+def sha256_of(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+#: what each model does and the paper's model it stands for
+ROLES = {
+    "person_detector": "person detector on room frames + their difference from the camera's empty room (ViTPose's detector)",
+    "body": "COCO-17 heatmap keypoints, body/hand segmentation and body feature map on person crops (ViTPose + SAM2 + ResNet)",
+    "hand_detector": "left/right hand detector on raw chest fisheye frames (MediaPipe)",
+    "hand_regressor": "MANO (6D orientation, θ, β) + hand feature from perspective hand crops (HaMeR)",
+}
+
+#: the held-out metrics each card shows, by model (prefix of the flat metric keys)
+CARD_PREFIX = {name: f"{name}_" for name in CHECKPOINTS}
+
+
+def _cards(out: Path, info: dict, result: dict, timings: dict, corpus: dict) -> None:
+    rows = []
+    for name, file in CHECKPOINTS.items():
+        path = out / file
+        state = torch.load(path, weights_only=True)["state_dict"]
+        card = {
+            "model": name,
+            "role": ROLES[name],
+            "file": file,
+            "sha256": sha256_of(path),
+            "bytes": path.stat().st_size,
+            "parameters": int(sum(v.numel() for v in state.values())),
+            "command": PRETRAIN_COMMAND,
+            "corpus": corpus,
+            "steps": info[name]["steps"],
+            "train_samples": info[name]["samples"],
+            "seconds": round(timings[name], 1),
+            "machine": _machine(),
+            "held_out": {
+                k.removeprefix(CARD_PREFIX[name]): v for k, v in result.items() if k.startswith(CARD_PREFIX[name])
+            },
+        }
+        write_json_atomic(out / f"{name}.card.json", card)
+        rows.append(card)
+    lines = [
+        "# Pretrained perception weights",
+        "",
+        f"Trained by `{PRETRAIN_COMMAND}` (`reach pretrain`) on the pretraining corpus: {corpus['people']} people "
+        f"({corpus['train_people']} train, {corpus['held_out_people']} held out), {corpus['takes']} takes, seed "
+        f"{corpus['seed']} (the twin never draws these people, cameras or furniture). The pipeline uses them frozen. "
+        "Each `<model>.card.json` holds the full card; `tests/perception/test_shipped_weights.py` checks each sha256.",
+        "",
+        "| model | role | parameters | train samples | steps | time | held-out metrics | sha256 |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in rows:
+        shown = ", ".join(
+            f"{k} {v:.3g}" for k, v in c["held_out"].items() if isinstance(v, float) and not k.startswith("n_")
+        )
+        lines.append(
+            f"| {c['model']} | {c['role']} | {c['parameters']:,} | {c['train_samples']:,} | {c['steps']} | "
+            f"{c['seconds'] / 60:.1f} min | {shown} | `{c['sha256'][:12]}` |"
+        )
+    lines += ["", f"Machine: {rows[0]['machine']}.", ""]
+    with atomic_file(out / "README.md") as f:
+        f.write("\n".join(lines))
+
+
+def pretrain(
+    captures: Path, truth: Path, out: Path, curves: Path, metrics: Path, work: Path, cfg: PretrainSettings
+) -> dict:
+    """Train every perception model on the corpus's training people, score them on its held-out
+    people, write the weights and their model cards; returns the held-out metrics."""
+    dirs = find_captures(captures)
+    subjects = _subjects(dirs)
+    splits = assign_splits(subjects.values(), cfg.n_val, 0, method="last", seed=cfg.seed)
     pick = lambda split: [(d, truth / d.name) for d in dirs if splits[subjects[d.name]] == split]  # noqa: E731
     train, val = pick("train"), pick("val")
-    if not val:
-        raise ValueError("train-perception: the validation split is empty (set split.n_val >= 1)")
-    result: dict[str, float] = {}
+    fingerprint = _corpus_fingerprint(dirs)
+    corpus = {
+        "seed": cfg.seed,
+        "people": len(set(subjects.values())),
+        "train_people": len({s for s, v in splits.items() if v == "train"}),
+        "held_out_people": len({s for s, v in splits.items() if v == "val"}),
+        "takes": len(dirs),
+        "fingerprint": fingerprint,
+    }
     timings: dict[str, float] = {}
+    info: dict[str, dict] = {}
+    work.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    # the cameras' empty rooms, from the frames of every take (images only; see reach.perception.background)
     backgrounds = room_backgrounds(dirs) if cfg.person_detector.background else None
+    calib = load_capture(dirs[0]).calibration
     room_tr = bd.room_samples(
         train,
         splits,
@@ -132,155 +356,144 @@ def train_perception(
         jitter=True,
         backgrounds=backgrounds,
     )
-    room_va = bd.room_samples(
-        val,
-        splits,
-        ("val",),
-        cfg.body,
-        cfg.person_detector,
-        stride=cfg.val_stride,
-        seed=cfg.seed,
-        jitter=False,
-        backgrounds=backgrounds,
-    )
     chest_tr = bd.chest_samples(
         train, splits, ("train",), cfg.hand_detector, stride=cfg.sample_stride, min_hand_px=cfg.min_hand_px
     )
-    chest_va = bd.chest_samples(
-        val, splits, ("val",), cfg.hand_detector, stride=cfg.val_stride, min_hand_px=cfg.min_hand_px
-    )
-    timings["prepare_s"] = time.perf_counter() - t0
     log.info(
         "samples: %d room frames, %d person crops, %d chest frames (%.0f s)",
         len(room_tr.frames),
         len(room_tr.crops),
         len(chest_tr.frames),
-        timings["prepare_s"],
+        time.perf_counter() - t0,
     )
-    meta = {
-        "seed": cfg.seed,
-        "train_subjects": sorted(s for s, v in splits.items() if v == "train"),
-        "val_subjects": sorted(s for s, v in splits.items() if v == "val"),
-    }
-    with atomic_dir(out) as tmp, atomic_dir(curves) as tmp_curves:
-        # person detector (room frames at detector size; boxes scaled into those pixels)
-        t = time.perf_counter()
-        calib = load_capture(dirs[0]).calibration
-        scale = _input_scale(cfg.person_detector, next(iter(calib.room_cameras.values())))
-        logger = Curves(tmp_curves / "person_detector")
+    pscale = _input_scale(cfg.person_detector, next(iter(calib.room_cameras.values())))
+    hscale = _input_scale(cfg.hand_detector, calib.chest_cameras["left"])
+    common = {"batch": cfg.batch, "lr": cfg.lr, "seed": cfg.seed, "threads": cfg.threads}
+
+    def person_detector(log_fn):
+        boxes = room_tr.person_box[:, None] * np.tile(pscale, 2)
         model, _ = train_detector(
             room_tr.frames,
-            room_tr.person_box[:, None] * np.tile(scale, 2),
+            boxes,
             cfg.person_detector,
             steps=cfg.person_detector_steps,
-            batch=cfg.batch,
-            lr=cfg.lr,
-            seed=cfg.seed,
-            threads=cfg.threads,
-            log=logger,
+            log=log_fn,
             desc="person detector",
             flip_perm=(0,),
+            **common,
         )
-        logger.close()
-        boxes, scores = det.detect_prepared(model, room_va.frames, np.ones(2))
-        m = detector_recall(boxes, scores, room_va.person_box[:, None] * np.tile(scale, 2), score_min=cfg.score_min)
-        result.update({f"person_detector_{k}": v for k, v in m.items()})
-        save_checkpoint(
-            tmp / CHECKPOINTS["person_detector"],
-            "person_detector",
-            cfg.person_detector,
-            model.state_dict(),
-            {
-                **meta,
-                "steps": cfg.person_detector_steps,
-                "val": m,
-                "input": "room frame resized to input_hw"
-                + (", + its difference from the camera's background" if cfg.person_detector.background else ""),
-            },
-        )
-        timings["person_detector_s"] = time.perf_counter() - t
-        log.info(
-            "%s: %.0f s, %s",
-            "person_detector",
-            timings["person_detector_s"],
-            {k: round(v, 3) for k, v in result.items() if k.startswith("person_detector")},
-        )
-        # body model
-        t = time.perf_counter()
-        logger = Curves(tmp_curves / "body")
-        model, _ = train_body(
-            room_tr,
-            cfg.body,
-            steps=cfg.body_steps,
-            batch=cfg.batch,
-            lr=cfg.lr,
-            seed=cfg.seed,
-            threads=cfg.threads,
-            log=logger,
-        )
-        logger.close()
-        m = body_metrics(model, room_va)
-        result.update({f"body_{k}": v for k, v in m.items()})
-        save_checkpoint(
-            tmp / CHECKPOINTS["body"], "body", cfg.body, model.state_dict(), {**meta, "steps": cfg.body_steps, "val": m}
-        )
-        timings["body_s"] = time.perf_counter() - t
-        log.info(
-            "%s: %.0f s, %s",
-            "body",
-            timings["body_s"],
-            {k: round(v, 3) for k, v in result.items() if k.startswith("body")},
-        )
-        # chest hand detector
-        t = time.perf_counter()
-        hscale = _input_scale(cfg.hand_detector, calib.chest_cameras["left"])
-        logger = Curves(tmp_curves / "hand_detector")
+        return model, cfg.person_detector, cfg.person_detector_steps, len(room_tr.frames)
+
+    def body(log_fn):
+        model, _ = train_body(room_tr, cfg.body, steps=cfg.body_steps, log=log_fn, **common)
+        return model, cfg.body, cfg.body_steps, len(room_tr.crops)
+
+    def hand_detector(log_fn):
         model, _ = train_detector(
             chest_tr.frames,
             chest_tr.boxes * np.tile(hscale, 2),
             cfg.hand_detector,
             steps=cfg.hand_detector_steps,
-            batch=cfg.batch,
-            lr=cfg.lr,
-            seed=cfg.seed,
-            threads=cfg.threads,
-            log=logger,
+            log=log_fn,
             desc="hand detector",
             flip_perm=(1, 0),
+            **common,
         )
-        logger.close()
-        boxes, scores = det.detect(model, chest_va.frames)
-        visible = chest_va.visible_px >= cfg.visible_hand_px
-        truth_boxes = np.where(visible[..., None], chest_va.boxes * np.tile(hscale, 2), np.nan)
-        m = detector_recall(boxes, scores, truth_boxes, score_min=cfg.score_min)
-        result.update({f"hand_detector_{k}": v for k, v in m.items()})
-        save_checkpoint(
-            tmp / CHECKPOINTS["hand_detector"],
-            "hand_detector",
+        return model, cfg.hand_detector, cfg.hand_detector_steps, len(chest_tr.frames)
+
+    def hand_regressor(log_fn):
+        from reach.perception import hand_data as hd
+
+        data_cfg = hd.HandDataConfig(crop_size=cfg.hand_regressor.input_size, view_scale=cfg.hand_view_scale)
+        tr = hd.build_hand_samples(train, splits, ("train",), data_cfg, cfg.seed)
+        va = hd.build_hand_samples(
+            val, splits, ("val",), replace(data_cfg, jitter_center=0.0, jitter_scale=0.0), cfg.seed
+        )
+        model, _ = hr.train_hand_regressor(
+            tr,
+            va,
+            cfg.hand_regressor,
+            steps=cfg.hand_regressor_steps,
+            batch=cfg.hand_regressor_batch,
+            lr=cfg.hand_regressor_lr,
+            seed=cfg.seed,
+            threads=cfg.threads,
+            log=log_fn,
+            eval_every=max(cfg.hand_regressor_steps // 4, 1),
+        )
+        return model, cfg.hand_regressor, cfg.hand_regressor_steps, len(tr.crops)
+
+    trainers = {
+        "person_detector": person_detector,
+        "body": body,
+        "hand_detector": hand_detector,
+        "hand_regressor": hand_regressor,
+    }
+    shared = {
+        "seed": cfg.seed,
+        "sample_stride": cfg.sample_stride,
+        "min_hand_px": cfg.min_hand_px,
+        "n_val": cfg.n_val,
+        "threads": cfg.threads,
+    }
+    own = {
+        "person_detector": (cfg.person_detector, cfg.person_detector_steps, cfg.batch, cfg.lr, cfg.body),
+        "body": (cfg.body, cfg.body_steps, cfg.batch, cfg.lr, cfg.person_detector),
+        "hand_detector": (cfg.hand_detector, cfg.hand_detector_steps, cfg.batch, cfg.lr),
+        "hand_regressor": (
+            cfg.hand_regressor,
+            cfg.hand_regressor_steps,
+            cfg.hand_regressor_batch,
+            cfg.hand_regressor_lr,
+            cfg.hand_view_scale,
+        ),
+    }
+    with atomic_dir(out) as tmp, atomic_dir(curves) as tmp_curves:
+        for name, train_fn in trainers.items():
+            t = time.perf_counter()
+            cached = work / f"{name}-{_key(name, shared, asdict_all(own[name]), fingerprint)}.pt"
+            if cached.is_file():
+                log.info("%s: finished earlier, taken from %s", name, cached)
+                meta = torch.load(cached, weights_only=True)["meta"]
+                info[name] = {"steps": meta["steps"], "samples": meta["train_samples"]}
+                timings[name] = meta["seconds"]
+                if (work / f"{cached.stem}.curves").is_dir():
+                    shutil.copytree(work / f"{cached.stem}.curves", tmp_curves / name)
+            else:
+                logger = Curves(tmp_curves / name)
+                model, model_cfg, steps, n = train_fn(logger)
+                logger.close()
+                timings[name] = time.perf_counter() - t
+                info[name] = {"steps": steps, "samples": n}
+                meta = {
+                    "seed": cfg.seed,
+                    "steps": steps,
+                    "train_samples": n,
+                    "seconds": timings[name],
+                    "corpus": corpus,
+                    "view_scale": cfg.hand_view_scale,
+                }
+                save_checkpoint(cached, name, model_cfg, model.state_dict(), meta)
+                shutil.copytree(tmp_curves / name, work / f"{cached.stem}.curves", dirs_exist_ok=True)
+                log.info("%s: trained in %.0f s", name, timings[name])
+            shutil.copy(cached, tmp / CHECKPOINTS[name])
+        held = _held_out(
+            val,
+            splits,
+            ("val",),
+            cfg.body,
+            cfg.person_detector,
             cfg.hand_detector,
-            model.state_dict(),
-            {**meta, "steps": cfg.hand_detector_steps, "val": m, "input": "chest frame resized to input_hw"},
+            cfg.hand_regressor.input_size,
+            cfg.hand_view_scale,
+            cfg.val_stride,
+            cfg.seed,
+            backgrounds,
         )
-        timings["hand_detector_s"] = time.perf_counter() - t
-        log.info(
-            "%s: %.0f s, %s",
-            "hand_detector",
-            timings["hand_detector_s"],
-            {k: round(v, 3) for k, v in result.items() if k.startswith("hand_detector")},
-        )
-        # hand regressor (HaMeR stand-in)
-        t = time.perf_counter()
-        result.update(_train_hand_regressor(train, val, splits, cfg, tmp, tmp_curves, meta))
-        timings["hand_regressor_s"] = time.perf_counter() - t
-        log.info(
-            "%s: %.0f s, %s",
-            "hand_regressor",
-            timings["hand_regressor_s"],
-            {k: round(v, 3) for k, v in result.items() if k.startswith("hand_regressor")},
-        )
-    result.update({f"time_{k}": v for k, v in timings.items()})
-    # a metric without samples (e.g. a validation split where no hand is visible) is null, not NaN
-    result = {k: (v if np.isfinite(v) else None) for k, v in result.items()}
+        models = {k: v[0] for k, v in load_models(tmp).items()}
+        result = _score(models, held, cfg.score_min, cfg.visible_hand_px)
+        _cards(tmp, info, result, timings, corpus)
+    result.update({f"time_{k}_s": v for k, v in timings.items()})
     write_json_atomic(metrics, result)
     return result
 
@@ -288,40 +501,3 @@ def train_perception(
 def _input_scale(cfg: det.DetectorConfig, camera) -> np.ndarray:
     """(x, y) factors from a camera's pixels (calibration entry with width/height) to the detector input."""
     return np.array([cfg.input_hw[1] / camera.width, cfg.input_hw[0] / camera.height])
-
-
-def _train_hand_regressor(train, val, splits, cfg: PerceptionTraining, out: Path, curves: Path, meta: dict) -> dict:
-    """The HaMeR stand-in on chest-view virtual crops and room-view crops of the training subjects."""
-    from reach.perception import hand_data as hd
-
-    # boxes: the joints' extent + margin, the crop's FoV that × hand_view_scale (as annotate-hands crops)
-    data_cfg = hd.HandDataConfig(crop_size=cfg.hand_regressor.input_size, view_scale=cfg.hand_view_scale)
-    tr = hd.build_hand_samples(train, splits, ("train",), data_cfg, cfg.seed)
-    va = hd.build_hand_samples(val, splits, ("val",), replace(data_cfg, jitter_center=0.0, jitter_scale=0.0), cfg.seed)
-    logger = Curves(curves / "hand_regressor")
-    model, _ = hr.train_hand_regressor(
-        tr,
-        va,
-        cfg.hand_regressor,
-        steps=cfg.hand_regressor_steps,
-        batch=cfg.hand_regressor_batch,
-        lr=cfg.hand_regressor_lr,
-        seed=cfg.seed,
-        threads=cfg.threads,
-        log=logger,
-        eval_every=max(cfg.hand_regressor_steps // 4, 1),
-    )
-    logger.close()
-    m = hr.evaluate_hand_regressor(model, va)
-    hr.save_hand_regressor(
-        out / CHECKPOINTS["hand_regressor"],
-        model,
-        {
-            **meta,
-            "steps": cfg.hand_regressor_steps,
-            "val": m,
-            "train_samples": len(tr.crops),
-            "view_scale": data_cfg.view_scale,
-        },
-    )
-    return {f"hand_regressor_{k}": v for k, v in m.items()}

@@ -1,4 +1,5 @@
-"""train-perception and body2d on a tiny twin: the split guard, the outputs, their consistency."""
+"""pretrain, perception-eval and body2d on a tiny twin: the split guard, the outputs, the model
+cards, resuming, and their consistency."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from reach.perception import backends
 from reach.perception import body_data as bd
 from reach.perception import body_model as bm
 from reach.perception import detector as det
-from reach.perception.run import PerceptionTraining, train_perception
+from reach.perception import run as prun
+from reach.perception.run import PretrainSettings, evaluate_perception, pretrain
 from reach.split import SplitError, assign_splits
 from reach.stages.body2d import body2d_takes
 
@@ -60,31 +62,48 @@ def test_room_samples_put_keypoints_where_the_camera_projects_them(tiny_twin):
     assert (s.seg > 0).any() and set(np.unique(s.seg)) <= {0, 1, 2, 3}
 
 
-def test_train_perception_writes_checkpoints_metrics_and_curves_and_body2d_runs(tiny_twin, tmp_path, monkeypatch):
+def test_pretrain_writes_weights_cards_and_curves_resumes_and_the_weights_run(tiny_twin, tmp_path, monkeypatch):
     root, _ = tiny_twin
-    import reach.perception.run as run
-
-    monkeypatch.setattr(run, "_train_hand_regressor", lambda *a, **k: {"hand_regressor_pa_mpjpe_mm_chest": 0.0})
-    cfg = PerceptionTraining(
+    cfg = PretrainSettings(
         n_val=1,
-        n_test=1,
         sample_stride=2,
         val_stride=2,
         person_detector_steps=3,
         body_steps=3,
         hand_detector_steps=3,
+        hand_regressor_steps=2,
+        hand_regressor_batch=4,
         batch=4,
         threads=1,
         body=bm.BodyNetConfig(crop_hw=(48, 36), widths=(8, 8, 16, 16), feature_channels=16),
     )
-    out, curves, metrics = tmp_path / "perception", tmp_path / "curves", tmp_path / "perception.json"
-    res = train_perception(root / "captures", root / "truth", out, curves, metrics, cfg)
+    out, curves, metrics, work = (tmp_path / n for n in ("weights", "curves", "metrics.json", "work"))
+    res = pretrain(root / "captures", root / "truth", out, curves, metrics, work, cfg)
     assert json.loads(metrics.read_text()) == pytest.approx(res)
     assert {"body_keypoint_pck10", "person_detector_recall_iou50", "hand_detector_recall_iou50"} <= set(res)
-    for name in backends.CHECKPOINTS.values():
-        if name != "hand_regressor.pt":
-            assert (out / name).is_file()
+    for name, file in backends.CHECKPOINTS.items():
+        card = json.loads((out / f"{name}.card.json").read_text())
+        assert card["sha256"] == prun.sha256_of(out / file) and card["steps"] == getattr(cfg, f"{name}_steps")
+        assert card["corpus"]["held_out_people"] == 1 and card["corpus"]["train_people"] == 2
+        assert card["held_out"] and card["command"] == prun.PRETRAIN_COMMAND
+    assert "| body |" in (out / "README.md").read_text()
     assert (curves / "body" / "plots" / "metrics" / "loss.tsv").is_file()
+    # a rerun with the same settings and corpus trains nothing: every model comes from work/
+    monkeypatch.setattr(prun, "train_body", lambda *a, **k: pytest.fail("body retrained"))
+    monkeypatch.setattr(prun, "train_detector", lambda *a, **k: pytest.fail("detector retrained"))
+    monkeypatch.setattr(prun.hr, "train_hand_regressor", lambda *a, **k: pytest.fail("regressor retrained"))
+    again = pretrain(
+        root / "captures", root / "truth", tmp_path / "w2", tmp_path / "c2", tmp_path / "m2.json", work, cfg
+    )
+    assert again == pytest.approx(res)
+    assert (tmp_path / "c2" / "body" / "plots" / "metrics" / "loss.tsv").is_file()
+    for file in backends.CHECKPOINTS.values():
+        assert prun.sha256_of(tmp_path / "w2" / file) == prun.sha256_of(out / file)
+    # the frozen weights on the twin's held-out people, and in body2d
+    splits = assign_splits(["s01", "s02", "s03"], 1, 1)
+    ev = evaluate_perception(out, root / "captures", root / "truth", splits, ("val", "test"), tmp_path / "p.json")
+    assert ev["n_subjects"] == 2 and json.loads((tmp_path / "p.json").read_text()) == pytest.approx(ev)
+    assert {"body_keypoint_pck10", "hand_regressor_pa_mpjpe_chest_mm"} <= set(ev)
     backend = backends.load_backend("body", "reach", out, score_min=0.0)
     takes = sorted((root / "captures").iterdir())[:1]
     summary = body2d_takes(takes, backend, tmp_path / "body2d", 4)
