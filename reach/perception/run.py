@@ -48,6 +48,9 @@ from reach.split import assign_splits
 
 log = logging.getLogger(__name__)
 
+#: a chest hand counts as labelled for the hand detector from this many visible pixels
+MIN_HAND_PX = 30
+
 #: the command that reproduces the shipped weights (their model cards say it)
 PRETRAIN_COMMAND = "dvc repro pretrain/dvc.yaml"
 
@@ -68,7 +71,7 @@ class PretrainSettings:
     batch: int = 16
     lr: float = 1e-2
     threads: int = 2
-    min_hand_px: int = 30
+    min_hand_px: int = MIN_HAND_PX
     visible_hand_px: int = 200
     score_min: float = 0.3
     hand_feature_dim: int = 256
@@ -142,7 +145,7 @@ def _held_out(
         room=bd.room_samples(
             pairs, splits, names, body_cfg, person_cfg, stride=stride, seed=seed, jitter=False, backgrounds=backgrounds
         ),
-        chest=bd.chest_samples(pairs, splits, names, hand_det_cfg, stride=stride, min_hand_px=30),
+        chest=bd.chest_samples(pairs, splits, names, hand_det_cfg, stride=stride, min_hand_px=MIN_HAND_PX),
         hands=hd.build_hand_samples(pairs, splits, names, hands_cfg, seed, purpose="held-out hand samples"),
         person_scale=_input_scale(person_cfg, next(iter(calib.room_cameras.values()))),
         hand_scale=_input_scale(hand_det_cfg, calib.chest_cameras["left"]),
@@ -170,7 +173,8 @@ def _score(models: dict, data: _HeldOut, score_min: float, visible_hand_px: int)
 
 
 def load_models(weights: Path) -> dict:
-    """The four pretrained models of a weights directory, in eval mode."""
+    """``{name: (model in eval mode, config, meta)}`` of the four checkpoints of a weights
+    directory (:func:`reach.perception.checkpoint.build_from_checkpoint`)."""
     classes = {
         "person_detector": (det.CenterDetector, det.DetectorConfig),
         "body": (bm.BodyNet, bm.BodyNetConfig),
@@ -233,13 +237,13 @@ def _key(*parts) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def asdict_all(items: tuple) -> list:
+def _plain(items: tuple) -> list:
     """Dataclass items as dicts (for :func:`_key`)."""
     return [asdict(i) if is_dataclass(i) else i for i in items]
 
 
 def _corpus_fingerprint(dirs: list[Path]) -> str:
-    """The corpus's identity: each take's calibration, subject and video sizes."""
+    """The corpus's identity: the path and size of every file of every take."""
     h = hashlib.sha256()
     for d in dirs:
         for f in sorted(p for p in d.rglob("*") if p.is_file()):
@@ -253,11 +257,9 @@ def _machine() -> str:
 
 
 def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
+    """Hex sha256 of a file (the model cards' checksum)."""
     with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 #: what each model does and the paper's model it stands for
@@ -451,7 +453,7 @@ def pretrain(
     with atomic_dir(out) as tmp, atomic_dir(curves) as tmp_curves:
         for name, train_fn in trainers.items():
             t = time.perf_counter()
-            cached = work / f"{name}-{_key(name, shared, asdict_all(own[name]), fingerprint)}.pt"
+            cached = work / f"{name}-{_key(name, shared, _plain(own[name]), fingerprint)}.pt"
             if cached.is_file():
                 log.info("%s: finished earlier, taken from %s", name, cached)
                 meta = torch.load(cached, weights_only=True)["meta"]
