@@ -21,6 +21,7 @@ synth:
   drop_rate: 0.002
   strobe_lead_s: 0.8
   window: active
+  hand_poses: task  # the scripts' fingers (broad: every articulation, for a perception corpus)
 synth_arctic:
   n_subjects: 2
   seqs_per_subject: 2
@@ -48,7 +49,7 @@ perception:
   body: reach
   hand_detector: reach
   hand_regressor: reach
-pretrain:  # the perception models' own corpus and training: `dvc repro pretrain/dvc.yaml`, not the default repro
+pretrain:  # the perception models' own corpus and training: `dvc repro --force pretrain/dvc.yaml`, not the default repro
   seed: 1000  # people, motion, furniture jitter, cameras and markers the twin (base.seed) never draws
   corpus:
     rooms: [living_a, living_b]
@@ -68,6 +69,7 @@ pretrain:  # the perception models' own corpus and training: `dvc repro pretrain
     drop_rate: 0.002
     strobe_lead_s: 0.8
     window: active
+    hand_poses: task  # the shipped weights' corpus; broad (reach.synth.hand_prior) at the next retrain
   n_val: 8  # held-out corpus people, for the model cards
   scale: demo  # input sizes and widths (paper: 256x192 person, 256x256 hand crops)
   sample_stride: 1

@@ -18,6 +18,7 @@ synth:
   drop_rate: 0.002
   strobe_lead_s: 0.8
   window: active
+  hand_poses: task
 synth_arctic:
   n_subjects: 1
   seqs_per_subject: 1

@@ -1,7 +1,7 @@
 # The paper's configuration (profiles/paper.yaml) at smoke scale: apply after it, e.g.
 #   dvc exp run $(reach params set-args profiles/paper.yaml profiles/paper-smoke.yaml)
 # Only counts, sizes and durations differ from the paper (tests/test_profiles.py checks), and
-# one label source: the paper-scale weights train for 4 steps here (`dvc repro pretrain/dvc.yaml` first) and find no hand to annotate, so the
+# one label source: the paper-scale weights train for 4 steps here (`dvc repro --force pretrain/dvc.yaml` first) and find no hand to annotate, so the
 # tokens carry the twin's truth as labels. The networks keep the paper's widths and depths.
 synth:
   rooms: [living_a, living_b]
@@ -21,6 +21,7 @@ synth:
   drop_rate: 0.002
   strobe_lead_s: 0.8
   window: active
+  hand_poses: task
 synth_arctic:
   n_subjects: 1
   seqs_per_subject: 1
@@ -51,6 +52,7 @@ pretrain:
     drop_rate: 0.002
     strobe_lead_s: 0.8
     window: active
+    hand_poses: broad
   n_val: 1
   scale: paper
   sample_stride: 1

@@ -29,6 +29,7 @@ synth:
   drop_rate: 0.002
   strobe_lead_s: 0.8
   window: active
+  hand_poses: task         # the twin's scripted fingers (paper: a real capture)
 synth_arctic:              # the ARCTIC-layout twin (real ARCTIC: point arctic.root at it)
   n_subjects: 2
   seqs_per_subject: 2
@@ -40,7 +41,7 @@ split:
   n_test: 5
   method: random           # App. D: "randomly split" (drawn from base.seed)
 perception:
-  weights: models/perception-paper  # the pretrained weights at the paper's scale: `dvc repro pretrain/dvc.yaml`
+  weights: models/perception-paper  # the pretrained weights at the paper's scale: `dvc repro --force pretrain/dvc.yaml`
                            #   with this profile applied (not shipped: hours of CPU; paper: released weights)
   body: reach              # ViTPose + SAM2 + ResNet stand-in (the real weights cannot be loaded here)
   hand_detector: reach     # MediaPipe stand-in
@@ -65,6 +66,7 @@ pretrain:                  # paper: released weights, trained on public datasets
     drop_rate: 0.002
     strobe_lead_s: 0.8
     window: active
+    hand_poses: broad      # every articulation (paper: FreiHAND, HO3D, ... behind HaMeR)
   n_val: 8
   scale: paper             # Sec. 3.2 / 4.1: HaMeR's 256 x 256 hand crops, ViTPose's person crops,
                            #   256-d ResNet layer-3 body features

@@ -69,7 +69,10 @@ class SynthParams:
     each frame with probability ``drop_rate``; ``noise_sigma`` is the sensor noise (fraction of
     full scale). ``window``: which stretch of the scripted activities a take records — ``active``
     the one with the most finger motion (grasps forming and releasing), ``start`` their
-    beginning (:func:`reach.synth.activities.simulate_take`).
+    beginning (:func:`reach.synth.activities.simulate_take`). ``hand_poses``: ``task`` the
+    fingers the scripts give (the twin), ``broad`` a new articulation every 0.15–0.4 s from the
+    whole repertoire and joint-limit box on the same body and wrists (the perception corpus,
+    :mod:`reach.synth.hand_prior`).
     """
 
     rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1, ident=True)
@@ -89,6 +92,7 @@ class SynthParams:
     drop_rate: float = _bounded(0.002, ge=0.0, le=0.2)
     strobe_lead_s: float = _bounded(0.8, gt=0.0, le=60.0)
     window: Literal["start", "active"] = "active"
+    hand_poses: Literal["task", "broad"] = "task"
 
 
 @dataclass(frozen=True)

@@ -61,6 +61,7 @@ from reach.synth.assemble import (
     room_camera,
     room_scene,
 )
+from reach.synth.hand_prior import broad_hand_poses
 from reach.synth.people import Subject, make_subjects
 from reach.synth.rooms import Room, make_rooms, select_cameras
 from reach.synth.timing import Strobe, sample_clock
@@ -179,6 +180,13 @@ class _Take:
             rng=np.random.default_rng([plan.seed, 2]),
             window=cfg.window,
         )
+        if cfg.hand_poses == "broad":
+            for i, side in enumerate(SIDES):
+                h = self.motion.hands[side]
+                rng = np.random.default_rng([plan.seed, 9, i])
+                h.hand_pose, h.grasp_label = broad_hand_poses(
+                    rng, len(h.hand_pose), sim_fps, side, subject.hand_length_m
+                )
         self.grid = np.asarray(self.motion.time, float) - cfg.max_start_offset_s - 0.5
         self.betas = self.hand_betas(subject)
         self.hand_joints = {side: self._pose_hand(side) for side in SIDES}
