@@ -22,7 +22,7 @@ models, trained on real photographs, find the twin's hands and people where the 
    its side 1.6 × that box's larger extent, is resampled to 256² (black outside the frame). A
    person is detected when Pose returns landmarks; its joints are compared with the true COCO-17
    joints projected, over the joints in view, in frame pixels × 640 / frame width
-   (640-px-equivalent). Pose's 33 landmarks map to COCO-17 by :data:`POSE_TO_COCO`.
+   (640-px-equivalent). Pose's 33 landmarks map to COCO-17 by :data:`reach.perception.backends.POSE_TO_COCO`.
 
 Dropped frames (a repeated image) and strobe-lit frames are skipped; a take's frames are sampled
 every ``--frame-stride`` frames per camera, then at most ``--max-per-take`` hands and as many
@@ -65,6 +65,7 @@ from reach.body.joints import CANONICAL_TO_OPENPOSE
 from reach.io.capture import find_captures, load_capture
 from reach.io.shards import read_arrays
 from reach.io.video import read_frames
+from reach.perception.backends import POSE_TO_COCO
 from reach.perception.crops import chest_hand_view, make_crops
 from reach.synth.truth import interp_at
 
@@ -74,10 +75,6 @@ CROP = 256  # px, both crops
 HAND_FOV_SCALE = 2.5  # virtual view FoV over the true hand box's longer side (HaMeR's demo: 2.5x box)
 HAND_BOX_GROWTH = 1.5  # the true box, enlarged about its centre, that a detection's centroid must fall in
 PERSON_BOX_SCALE = 1.6  # person crop side over the larger extent of the projected COCO joints' box
-#: MediaPipe Pose landmark index of each COCO-17 joint, in COCO order: nose 0, left eye 2,
-#: right eye 5, left ear 7, right ear 8, left/right shoulder 11/12, elbow 13/14, wrist 15/16,
-#: hip 23/24, knee 25/26, ankle 27/28 (MediaPipe's left/right are the person's, as COCO's).
-POSE_TO_COCO = np.array([0, 2, 5, 7, 8, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28])
 NUM_COCO = 17
 LABEL_RADIUS = 2  # px: a joint is unoccluded when a person label lies this close to its projection
 PERSON_LABELS = (1, 2, 3)  # truth label classes body, left hand, right hand (reach.synth.twin.DYNAMIC_LABELS)

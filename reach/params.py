@@ -130,7 +130,7 @@ class PerceptionParams:
     """
 
     weights: str = "models/perception"
-    body: Literal["reach"] = "reach"
+    body: Literal["reach", "mediapipe"] = "reach"
     hand_detector: Literal["reach", "mediapipe"] = "reach"
     hand_regressor: Literal["reach"] = "reach"
 

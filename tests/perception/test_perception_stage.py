@@ -149,6 +149,57 @@ def test_mediapipe_adapter_unmirrors_handedness(monkeypatch):
     np.testing.assert_allclose(boxes[0, 1], [20 - 8, 20 - 4, 60 + 8, 40 + 4])
 
 
+def test_mediapipe_body_maps_pose_landmarks_to_coco_in_image_pixels(monkeypatch):
+    """MediaPipeBody: the detector's box → a square crop 1.6× its longer side; Pose's normalised
+    landmarks come back in image px (the crop's centre is the box's, its corner the square's),
+    COCO-17 in POSE_TO_COCO's order with visibility as confidence; the person mask is body and
+    the hull about each side's hand landmarks its hand class."""
+    import sys
+    import types
+
+    H, W = 200, 300
+    box = np.array([100.0, 50.0, 160.0, 170.0])  # centre (130, 110), longer side 120 → square side 192
+    nxy = np.full((33, 2), 0.5)
+    nxy[0] = 0.0  # the nose on the crop's top-left corner
+    nxy[[15, 17, 19, 21]] = [0.3, 0.7]  # the left hand
+    nxy[[16, 18, 20, 22]] = [0.7, 0.7]  # the right hand
+    vis = np.linspace(0.0, 1.0, 33)
+
+    class Pose:
+        def __init__(self, **kw):
+            assert kw["enable_segmentation"] and kw["model_complexity"] == 1
+
+        def process(self, rgb):
+            assert rgb.shape == (256, 256, 3)
+            lm = [types.SimpleNamespace(x=x, y=y, visibility=v) for (x, y), v in zip(nxy, vis)]
+            return types.SimpleNamespace(
+                pose_landmarks=types.SimpleNamespace(landmark=lm), segmentation_mask=np.ones((256, 256), np.float32)
+            )
+
+    fake = types.SimpleNamespace(solutions=types.SimpleNamespace(pose=types.SimpleNamespace(Pose=Pose)))
+    monkeypatch.setitem(sys.modules, "mediapipe", fake)
+    monkeypatch.setattr(
+        backends.det,
+        "detect",
+        lambda model, frames, bg=None: (np.tile(box, (len(frames), 1, 1)), np.ones((len(frames), 1))),
+    )
+    body = backends.load_backend("body", "mediapipe", "models/perception")
+    out = body(np.zeros((1, H, W, 3), np.uint8), background=np.zeros((H, W, 3), np.uint8), features=True)
+    kp = out.keypoints[0]
+    np.testing.assert_allclose(kp[0, :2], [130 - 96, 110 - 96], atol=1e-6)  # nose: the square's corner
+    np.testing.assert_allclose(kp[5, :2], [130, 110], atol=1e-6)  # left shoulder (landmark 11): the centre
+    np.testing.assert_allclose(kp[:, 2], vis[backends.POSE_TO_COCO])
+    np.testing.assert_allclose(kp[9, :2], [130 - 96 + 0.3 * 192, 110 - 96 + 0.7 * 192], atol=1e-6)  # left wrist
+    classes = set(np.unique(out.seg[0]).tolist())
+    assert classes == {1, 2, 3}  # the crop is all person; both hands found
+    ys, xs = np.nonzero(out.seg[0] == 2)
+    region = out.regions[0]
+    sx = out.seg.shape[2] / (region[2] - region[0])
+    u = region[0] + (xs.mean() + 0.5) / sx - 0.5  # the left-hand cells' centre, image px
+    assert abs(u - (130 - 96 + 0.3 * 192)) < 3.0
+    assert out.features is not None and out.features.shape[0] == 1 and np.isfinite(out.features).all()
+
+
 def test_unknown_backend_names_are_refused():
     with pytest.raises(ValueError, match="unknown hand_detector backend 'yolo'"):
         backends.load_backend("hand_detector", "yolo", ".")
