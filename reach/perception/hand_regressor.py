@@ -578,7 +578,9 @@ def _posed_joints(
     return out
 
 
-def evaluate_hand_regressor(model: HandRegressor, samples, batch_size: int = 256) -> dict[str, float]:
+def evaluate_hand_regressor(
+    model: HandRegressor, samples, batch_size: int = 256, references: dict[str, np.ndarray] | None = None
+) -> dict[str, float]:
     """Accuracy of :func:`predict` on :class:`reach.perception.hand_data.HandSamples`.
 
     The predicted (O, θ, β) pose the built-in hand of the sample's side scaled to its subject's
@@ -589,6 +591,8 @@ def evaluate_hand_regressor(model: HandRegressor, samples, batch_size: int = 256
     ``orient_err_{src}_median_deg`` (geodesic error of the global orientation in the crop frame,
     mean and median), ``pa_mpjpe_prior_{src}_mm`` (the model's mean pose for every
     sample: the skill reference), ``n_{src}``. Sources without samples are left out.
+    ``references``: more constant predictors, name -> right-hand MANO articulation ``(45,)``
+    (flat-hand mean; mirrored for left samples), scored as ``pa_mpjpe_{name}_{src}_mm``.
     """
     pred = predict(model, samples.crops, samples.is_left, batch_size)
     O = pred["global_orient"].astype(np.float64)
@@ -602,6 +606,13 @@ def evaluate_hand_regressor(model: HandRegressor, samples, batch_size: int = 256
         betas=np.broadcast_to(model.mean_betas.numpy(), (n, model.cfg.num_betas)),
     )
     joints_prior = _posed_joints(O, prior["hand_pose"], prior["betas"], *args)
+    joints_ref = {}
+    for name, pose in (references or {}).items():
+        pose = np.asarray(pose, np.float64)
+        if pose.shape != (_NUM_POSE,) or not np.isfinite(pose).all():
+            raise ValueError(f"references[{name!r}]: expected a finite ({_NUM_POSE},) articulation, got {pose.shape}")
+        ref = mirror_targets(samples.is_left, hand_pose=np.broadcast_to(pose, (n, _NUM_POSE)).copy())
+        joints_ref[name] = _posed_joints(O, ref["hand_pose"], prior["betas"], *args)
     out: dict[str, float] = {}
     for code, src in enumerate(SOURCES):
         m = samples.source == code
@@ -614,5 +625,7 @@ def evaluate_hand_regressor(model: HandRegressor, samples, batch_size: int = 256
         out[f"orient_err_{src}_deg"] = float(np.nanmean(err))
         out[f"orient_err_{src}_median_deg"] = float(np.nanmedian(err))
         out[f"pa_mpjpe_prior_{src}_mm"] = float(np.nanmean(to_mm(pa_mpjpe(joints_prior[m], gt))))
+        for name, ref in joints_ref.items():
+            out[f"pa_mpjpe_{name}_{src}_mm"] = float(np.nanmean(to_mm(pa_mpjpe(ref[m], gt))))
         out[f"n_{src}"] = int(m.sum())
     return out

@@ -152,8 +152,25 @@ def _held_out(
     )
 
 
-def _score(models: dict, data: _HeldOut, score_min: float, visible_hand_px: int) -> dict[str, float]:
-    """The flat metrics of the four models on the held-out samples."""
+def mean_articulation(pairs: list[tuple[Path, Path]]) -> np.ndarray:
+    """``(45,)`` the mean right-hand MANO articulation (flat-hand mean; left hands mirrored) over
+    every hand-frame of the truth of the (capture, truth) take ``pairs``: the trivial constant
+    predictor of people like them."""
+    from reach.body.hand import mirror_pose
+    from reach.io.shards import read_arrays
+
+    poses = []
+    for _, truth_dir in pairs:
+        h = read_arrays(truth_dir / "hands", columns=["left_hand_pose", "right_hand_pose"])
+        poses += [mirror_pose(h["left_hand_pose"]), h["right_hand_pose"]]
+    return np.concatenate(poses).astype(np.float64).mean(0)
+
+
+def _score(
+    models: dict, data: _HeldOut, score_min: float, visible_hand_px: int, references: dict | None = None
+) -> dict[str, float]:
+    """The flat metrics of the four models on the held-out samples (``references``: constant
+    articulations the hand regressor is compared with, :func:`hr.evaluate_hand_regressor`)."""
     result: dict[str, float] = {}
     boxes, scores = det.detect_prepared(models["person_detector"], data.room.frames, np.ones(2))
     m = detector_recall(
@@ -166,7 +183,7 @@ def _score(models: dict, data: _HeldOut, score_min: float, visible_hand_px: int)
     truth_boxes = np.where(visible[..., None], data.chest.boxes * np.tile(data.hand_scale, 2), np.nan)
     m = detector_recall(boxes, scores, truth_boxes, score_min=score_min)
     result.update({f"hand_detector_{k}": v for k, v in m.items()})
-    m = hr.evaluate_hand_regressor(models["hand_regressor"], data.hands)
+    m = hr.evaluate_hand_regressor(models["hand_regressor"], data.hands, references=references)
     result.update({f"hand_regressor_{k}": v for k, v in m.items()})
     # a metric without samples (e.g. a split where no hand is visible) is null, not NaN
     return {k: (v if np.isfinite(v) else None) for k, v in result.items()}
@@ -201,7 +218,11 @@ def evaluate_perception(
 ) -> dict:
     """``reach perception-eval``: the frozen weights on the people of the ``names`` splits of the
     takes under ``captures`` (their truth under ``truth``), every ``stride``-th frame; writes and
-    returns the flat metrics (``n_subjects`` says how many people they cover)."""
+    returns the flat metrics (``n_subjects`` says how many people they cover). Besides the
+    weights' own prior (their training labels' mean pose), the hand regressor is compared with
+    the mean articulation of these takes' ``train`` people (``..._twin_mean_...``): the mean pose
+    that REACH-Net's evaluation holds up, and the harder reference when the corpus's poses are
+    broader than the twin's."""
     built = load_models(weights)
     models = {k: v[0] for k, v in built.items()}
     dirs = find_captures(captures)
@@ -225,7 +246,9 @@ def evaluate_perception(
         0,
         backgrounds,
     )
-    result = _score(models, data, score_min, visible_hand_px)
+    train_pairs = [(d, truth / d.name) for d in dirs if splits.get(subjects[d.name]) == "train"]
+    references = {"twin_mean": mean_articulation(train_pairs)} if train_pairs else None
+    result = _score(models, data, score_min, visible_hand_px, references)
     result["n_subjects"] = len({subjects[d.name] for d, _ in pairs})
     write_json_atomic(metrics, result)
     return result

@@ -170,13 +170,22 @@ def test_evaluation_of_exact_predictions_is_zero_for_both_sides():
             model.mean_rot6d.copy_(torch.as_tensor(np.concatenate([O[:, 0], O[:, 1]])))
             model.mean_pose.copy_(torch.as_tensor(pose))
             model.mean_betas.copy_(torch.as_tensor(sub.betas[0]))
-        out[side] = evaluate_hand_regressor(model, sub)
+        refs = {"same": pose, "flat": np.zeros(45)}  # right-hand articulations, like the buffers
+        out[side] = evaluate_hand_regressor(model, sub, references=refs)
     for side in out:
         for src in ("chest", "room"):
             assert out[side][f"pa_mpjpe_{src}_mm"] < 0.05
+            assert out[side][f"pa_mpjpe_same_{src}_mm"] < 0.05  # the right pose, mirrored for a left hand
+            assert out[side][f"pa_mpjpe_flat_{src}_mm"] > 1.0
             assert out[side][f"mpjpe_rr_{src}_mm"] < 0.05
             assert out[side][f"orient_err_{src}_deg"] < 0.05
             assert out[side][f"n_{src}"] == 1
+
+
+def test_evaluation_rejects_a_malformed_reference():
+    s = _synthetic_samples(2, TINY.input_size)
+    with pytest.raises(ValueError, match="references\\['bad'\\]"):
+        evaluate_hand_regressor(HandRegressor(TINY).eval(), s, references={"bad": np.zeros(44)})
 
 
 def test_targets_in_the_crop_frame_repose_the_true_joints():
