@@ -51,8 +51,7 @@ CONF_MIN = 0.3
 BACKENDS = ("reach", "mediapipe")
 
 
-def _takes(captures: Path, params: Path, names: tuple[str, ...]) -> list[Path]:
-    cfg = load_params(params)
+def _takes(captures: Path, cfg, names: tuple[str, ...]) -> list[Path]:
     dirs = find_captures(captures)
     subjects = {d: load_capture(d, check_videos=False).subject.subject_id for d in dirs}
     s = cfg.split
@@ -106,12 +105,12 @@ def score(items: list[dict], keypoints: list[np.ndarray], widths: list[int]) -> 
 
 
 def run(captures: Path, truth: Path, params: Path, weights: Path, names, stride: int, min_in_view: int) -> dict:
-    takes = _takes(captures, params, names)
+    cfg = load_params(params)
+    takes = _takes(captures, cfg, names)
     if not takes:
         sys.exit(f"error: no take of the {'/'.join(names)} people under {captures}")
     items = truth_items(takes, truth, stride, min_in_view)
     backgrounds = room_backgrounds(find_captures(captures))
-    cfg = load_params(params)
     groups: dict[tuple[Path, str], list[int]] = {}
     for k, it in enumerate(items):
         groups.setdefault((it["take_dir"], it["camera"]), []).append(k)

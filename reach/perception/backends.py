@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 import torch
 
+from reach.artifacts.body2d import SEG_CLASSES
 from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception.body_model import BOX_GROWTH
@@ -268,23 +269,22 @@ class MediaPipeBody:
                 person = (np.asarray(res.segmentation_mask) > 0.5).astype(np.uint8)
                 mask[cv2.warpAffine(person, R[:2], (seg_hw[1], seg_hw[0]), flags=cv2.INTER_NEAREST) > 0] = 1
             hand_xy = lm[:, :2] @ R[:2, :2].T + R[:2, 2]  # landmarks in seg px
-            for c, name in ((2, "left_hand"), (3, "right_hand")):
-                pts = hand_xy[list(POSE_HANDS[name])]
+            for name, landmarks in POSE_HANDS.items():
+                pts = hand_xy[list(landmarks)]
                 ctr = pts.mean(0)
                 r = float(np.max(np.linalg.norm(pts - ctr, axis=1)))
                 grow = max(2.0, self.hand_min_px / max(r, 1e-6))  # radius r + the hull's half diameter
                 poly = np.zeros(seg_hw, np.uint8)
                 cv2.fillConvexPoly(poly, cv2.convexHull(np.round(ctr + grow * (pts - ctr)).astype(np.int32)), 1)
-                mask[(poly > 0) & (mask > 0)] = c
+                mask[(poly > 0) & (mask > 0)] = SEG_CLASSES.index(name)
             seg[i] = mask
         box[~found] = np.nan
         feats = None
-        if features:
-            crops = np.zeros((B, *cfg.crop_hw, 3), np.uint8)  # frames without a person: zeros, like ReachBody's
-            for i in idx:
-                crops[i] = bm.person_crops(frames[i], regions[i][None], cfg.crop_hw)[0]
-            feats = torch.cat([self.body(to_tensor(crops[k : k + 64]))["features"] for k in range(0, B, 64)]).numpy()
-            feats[~found] = 0.0
+        if features and len(idx):  # as ReachBody's: zeros where no person, None when none is found
+            crops = np.concatenate([bm.person_crops(frames[i], regions[i][None], cfg.crop_hw) for i in idx])
+            out = torch.cat([self.body(to_tensor(crops[k : k + 64]))["features"] for k in range(0, len(idx), 64)])
+            feats = np.zeros((B, *out.shape[1:]), np.float32)
+            feats[idx] = out.numpy()
         return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions, features=feats)
 
 
