@@ -348,6 +348,40 @@ def perception_eval(
     typer.echo("perception-eval: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items() if v is not None))
 
 
+@app.command("backends")
+@user_errors
+def backends(
+    params: ParamsOption = Path("params.yaml"),
+    perception: Annotated[
+        Path | None, typer.Option(help="The weights directory to check (default: params.yaml's perception.weights).")
+    ] = None,
+) -> None:
+    """List every perception backend by role: what it needs and whether that is here
+    (* marks the one params.yaml selects). Exits 1 when a selected backend is unavailable."""
+    from reach.params import load_params
+    from reach.perception.backends import BACKENDS
+
+    cfg = load_params(params)
+    weights = perception if perception is not None else Path(cfg.perception.weights)
+    typer.echo(f"weights: {weights}\n")
+    typer.echo("| role | backend | needs | available | what |\n|---|---|---|---|---|")
+    unavailable = []
+    for role, specs in BACKENDS.items():
+        for name, spec in specs.items():
+            missing = spec.missing(weights)
+            chosen = getattr(cfg.perception, role) == name
+            if chosen and missing:
+                unavailable.append(f"{role} backend {name!r}: {'; '.join(missing)}")
+            typer.echo(
+                f"| {role} | {name}{' *' if chosen else ''} | {spec.needs()} | "
+                f"{'no: ' + '; '.join(missing) if missing else 'yes'} | {spec.summary} |"
+            )
+    for line in unavailable:
+        typer.echo(f"reach backends: error: {line}", err=True)
+    if unavailable:
+        raise typer.Exit(EXIT_BAD_INPUT)
+
+
 @app.command("body2d")
 @user_errors
 def body2d(

@@ -22,15 +22,19 @@ the weights directory (``perception.weights``). Every backend is deterministic.
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol, runtime_checkable
 
 import cv2
 import numpy as np
 import torch
 
 from reach.artifacts.body2d import SEG_CLASSES
+from reach.params import ParamsError
 from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception.body_model import BOX_GROWTH
@@ -59,6 +63,63 @@ class RoomBody:
     seg: np.ndarray
     regions: np.ndarray
     features: np.ndarray | None = None
+
+
+@runtime_checkable
+class BodyBackend(Protocol):
+    """Role ``body`` (the paper's ViTPose + SAM2 + ResNet layer 3), as ``body2d``, ``tokens``,
+    ``infer`` and ``arctic`` call it.
+
+    ``__call__(frames (B, H, W, 3) BGR uint8 of one camera, *, background (H, W, 3) | None,
+    features: bool) -> RoomBody``: per frame the person box (xyxy image px) and score, COCO-17
+    keypoints (x, y image px, confidence in [0, 1]), the body/hand segmentation
+    (:data:`reach.artifacts.body2d.SEG_CLASSES`) over its crop region, and, with ``features``, the
+    body feature map ``(B, F, h/16, w/16)`` of that region. ``needs_background``: whether the
+    camera's empty-room image must be passed. ``body``: the body feature network whose map the
+    tokens ROI-align (``crop_hw``, ``features``) and the baselines start from."""
+
+    body: bm.BodyNet
+
+    @property
+    def needs_background(self) -> bool: ...
+
+    def __call__(
+        self, frames: np.ndarray, *, background: np.ndarray | None = None, features: bool = False
+    ) -> RoomBody: ...
+
+
+@runtime_checkable
+class HandDetectorBackend(Protocol):
+    """Role ``hand_detector`` (the paper's MediaPipe), as ``annotate-hands`` calls it:
+    ``__call__(frames (B, H, W, 3) BGR uint8 chest frames) -> (boxes (B, 2, 4), scores (B,))``
+    with (left, right) boxes xyxy in the frame's pixels (NaN: not found) and scores in [0, 1]
+    (0: not found). Left and right are the wearer's."""
+
+    def __call__(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@runtime_checkable
+class HandRegressorBackend(Protocol):
+    """Role ``hand_regressor`` (the paper's HaMeR), as :func:`reach.perception.hand_regressor.predict`
+    runs it: ``cfg.input_size`` S (square crop px), ``cfg.feature_dim`` F; ``__call__(x (N, 3, S, S)
+    float tensor, :func:`~reach.perception.hand_regressor.crops_to_input`) -> dict`` of tensors
+    ``global_orient (N, 3, 3)`` (the crop's virtual camera frame), ``hand_pose (N, 45)`` (MANO
+    flat-hand-mean axis-angle, rad, a right hand), ``betas (N, B)``, ``cam (N, 3)`` (weak
+    perspective ``(s, tx, ty)``, tx/ty in m, HaMeR's convention), ``features (N, F)`` (the module
+    docstring of :mod:`reach.perception.hand_regressor` defines each). Left crops are mirrored in
+    and out by ``predict``."""
+
+    cfg: object
+
+    def __call__(self, x: torch.Tensor) -> dict[str, torch.Tensor]: ...
+
+
+#: the interface each role's backends follow
+ROLE_PROTOCOLS: dict[str, type] = {
+    "body": BodyBackend,
+    "hand_detector": HandDetectorBackend,
+    "hand_regressor": HandRegressorBackend,
+}
 
 
 def box_from_keypoints(keypoints: np.ndarray, conf_min: float, width: int, height: int) -> np.ndarray:
@@ -288,42 +349,130 @@ class MediaPipeBody:
         return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions, features=feats)
 
 
+class BackendUnavailable(ParamsError):
+    """The params select a backend whose optional extra or weight file is missing; the message
+    (one line) names the backend and what is missing, and the CLI exits 1 with it."""
+
+
+@dataclass(frozen=True)
+class BackendSpec:
+    """A backend of a role: what it is (``summary``), the checkpoints it reads from the weights
+    directory (``weights``, :data:`CHECKPOINTS` keys), the optional extra it needs (``extra``,
+    providing the import ``module``), and how it is built (``build(directory, options)``)."""
+
+    role: str
+    name: str
+    summary: str
+    weights: tuple[str, ...] = ()
+    extra: str | None = None
+    module: str | None = None
+    build: Callable[[Path, dict], object] = field(default=lambda directory, options: None, repr=False)
+
+    def missing(self, directory: str | Path) -> list[str]:
+        """What this backend needs and ``directory`` (the weights) or the environment lacks, one
+        phrase each; empty when it can be built."""
+        out = []
+        if self.module is not None and not _importable(self.module):
+            out.append(f"the optional extra is not installed (pip install 'reach[{self.extra}]')")
+        for model in self.weights:
+            path = Path(directory) / CHECKPOINTS[model]
+            if not path.is_file():
+                out.append(f"weight file {path} does not exist")
+        return out
+
+    def needs(self) -> str:
+        """What it needs, in words (``reach backends``)."""
+        parts = [f"extra {self.extra!r} (module {self.module})"] if self.extra else []
+        parts += [CHECKPOINTS[m] for m in self.weights]
+        return ", ".join(parts) or "nothing"
+
+
+def _importable(module: str) -> bool:
+    """Whether ``module`` can be imported (an already imported one counts, spec or not)."""
+    return sys.modules.get(module) is not None or importlib.util.find_spec(module) is not None
+
+
 def _load(directory: Path, model: str, cls, config_cls):
     return build_from_checkpoint(directory / CHECKPOINTS[model], None, cls, config_cls)[0]
 
 
-def load_backend(role: str, name: str, directory: str | Path, **options):
-    """Build the backend ``name`` for ``role`` from the checkpoints in ``directory``."""
-    directory = Path(directory)
-    makers: dict[str, dict[str, Callable]] = {
-        "body": {
-            "reach": lambda: ReachBody(
-                _load(directory, "person_detector", det.CenterDetector, det.DetectorConfig),
-                _load(directory, "body", bm.BodyNet, bm.BodyNetConfig),
-                **options,
-            ),
-            "mediapipe": lambda: MediaPipeBody(
-                _load(directory, "person_detector", det.CenterDetector, det.DetectorConfig),
-                _load(directory, "body", bm.BodyNet, bm.BodyNetConfig),
-                **options,
-            ),
-        },
-        "hand_detector": {
-            "reach": lambda: ReachHandDetector(
-                _load(directory, "hand_detector", det.CenterDetector, det.DetectorConfig)
-            ),
-            "mediapipe": lambda: MediaPipeHandDetector(**options),
-        },
-        "hand_regressor": {"reach": lambda: _load_hand_regressor(directory)},
-    }
-    if role not in makers:
-        raise ValueError(f"unknown perception role {role!r} (expected one of {', '.join(makers)})")
-    if name not in makers[role]:
-        raise ValueError(f"unknown {role} backend {name!r} (expected one of {', '.join(makers[role])})")
-    return makers[role][name]()
+def _person_and_body(directory: Path) -> tuple[det.CenterDetector, bm.BodyNet]:
+    return (
+        _load(directory, "person_detector", det.CenterDetector, det.DetectorConfig),
+        _load(directory, "body", bm.BodyNet, bm.BodyNetConfig),
+    )
 
 
-def _load_hand_regressor(directory: Path):
+def _hand_regressor(directory: Path):
     from reach.perception import hand_regressor as hr
 
     return _load(directory, "hand_regressor", hr.HandRegressor, hr.HandRegressorConfig)
+
+
+#: every backend, by role and name: what ``params.yaml: perception`` may name
+BACKENDS: dict[str, dict[str, BackendSpec]] = {
+    "body": {
+        "reach": BackendSpec(
+            "body",
+            "reach",
+            "pretrained person detector + heatmap body model, run twice (the refined box)",
+            weights=("person_detector", "body"),
+            build=lambda d, o: ReachBody(*_person_and_body(d), **o),
+        ),
+        "mediapipe": BackendSpec(
+            "body",
+            "mediapipe",
+            "MediaPipe Pose (bundled full model) on the pretrained person detector's boxes; "
+            "body features from the pretrained body model",
+            weights=("person_detector", "body"),
+            extra="mediapipe",
+            module="mediapipe",
+            build=lambda d, o: MediaPipeBody(*_person_and_body(d), **o),
+        ),
+    },
+    "hand_detector": {
+        "reach": BackendSpec(
+            "hand_detector",
+            "reach",
+            "pretrained left/right hand detector on raw chest fisheye frames",
+            weights=("hand_detector",),
+            build=lambda d, o: ReachHandDetector(_load(d, "hand_detector", det.CenterDetector, det.DetectorConfig)),
+        ),
+        "mediapipe": BackendSpec(
+            "hand_detector",
+            "mediapipe",
+            "MediaPipe Hands (bundled models) on raw chest fisheye frames",
+            extra="mediapipe",
+            module="mediapipe",
+            build=lambda d, o: MediaPipeHandDetector(**o),
+        ),
+    },
+    "hand_regressor": {
+        "reach": BackendSpec(
+            "hand_regressor",
+            "reach",
+            "pretrained MANO regressor (6D orientation, θ, β, weak-perspective camera) + hand features",
+            weights=("hand_regressor",),
+            build=lambda d, o: _hand_regressor(d),
+        ),
+    },
+}
+
+
+def backend_spec(role: str, name: str) -> BackendSpec:
+    """The :class:`BackendSpec` of ``name`` for ``role`` (``ValueError`` naming the choices)."""
+    if role not in BACKENDS:
+        raise ValueError(f"unknown perception role {role!r} (expected one of {', '.join(BACKENDS)})")
+    if name not in BACKENDS[role]:
+        raise ValueError(f"unknown {role} backend {name!r} (expected one of {', '.join(BACKENDS[role])})")
+    return BACKENDS[role][name]
+
+
+def load_backend(role: str, name: str, directory: str | Path, **options):
+    """Build the backend ``name`` for ``role`` from the checkpoints in ``directory``; a missing
+    extra or weight file raises :class:`BackendUnavailable` before anything is built."""
+    spec = backend_spec(role, name)
+    missing = spec.missing(directory)
+    if missing:
+        raise BackendUnavailable(f"{role} backend {name!r}: {'; '.join(missing)}")
+    return spec.build(Path(directory), options)
