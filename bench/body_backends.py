@@ -39,7 +39,7 @@ from reach.io.capture import find_captures, load_capture
 from reach.io.shards import read_arrays
 from reach.io.video import read_frames
 from reach.params import load_params
-from reach.perception.backends import load_backend
+from reach.perception.backends import BackendUnavailable, load_backend
 from reach.perception.background import room_backgrounds
 from reach.split import assign_splits
 from reach.synth.truth import interp_at
@@ -118,7 +118,7 @@ def run(captures: Path, truth: Path, params: Path, weights: Path, names, stride:
     for name in BACKENDS:
         try:
             backend = load_backend("body", name, weights, score_min=cfg.body2d.person_score_min)
-        except ImportError as e:
+        except BackendUnavailable as e:
             result[f"{name}_skipped"] = str(e)
             continue
         kps: list[np.ndarray] = [np.empty(0)] * len(items)

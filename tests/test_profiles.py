@@ -162,3 +162,16 @@ def test_docs_print_the_paper_profile_as_reach_params_show_does():
     assert block is not None and block.group(1) == shown
     for key, _, _where in PAPER:
         assert f"`{key}`" in doc, key
+
+
+def test_real_profile_selects_the_mediapipe_backends_and_nothing_else():
+    from reach.perception.backends import BACKENDS
+
+    base, real = _merged(), _merged("real")
+    assert {k: v for k, v in real.items() if base[k] != v} == {
+        "perception.body": "mediapipe",
+        "perception.hand_detector": "mediapipe",
+    }
+    for role in BACKENDS:
+        spec = BACKENDS[role][real[f"perception.{role}"]]
+        assert spec.extra in (None, "mediapipe")

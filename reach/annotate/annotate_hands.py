@@ -1,7 +1,8 @@
 """MANO hands in world coordinates for every reference frame — the
 label set REACH-Net trains on (paper, "Automatic Data Annotation").
 
-Per chest camera frame: the ``hand_detector`` backend boxes each hand on the raw fisheye image;
+Per chest camera frame: the ``hand_detector`` backend boxes each hand in the fisheye image (the
+default on the raw frame, ``mediapipe`` on virtual perspective views of it);
 a virtual pinhole camera ``R^C`` aimed at the box centre with the FoV of the box's longer side
 gives an undistorted crop (:func:`reach.perception.crops.chest_hand_view`); the ``hand_regressor``
 backend estimates θ, β and the orientation ``O`` in the crop (left hands mirrored in and out);
@@ -61,7 +62,7 @@ def chest_estimates(
     buf_idx, buf_img = [], []
 
     def flush():
-        boxes, scores = detector(np.stack(buf_img))
+        boxes, scores = detector(np.stack(buf_img), cam)
         for i, f in enumerate(buf_idx):
             row_O, row_p, row_b, row_s = (
                 np.full((2, 3, 3), np.nan),

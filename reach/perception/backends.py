@@ -10,9 +10,10 @@ their own and shipped in ``models/perception``):
   person detector also reads the frame's difference from the camera's empty-room background
   (``needs_background``; :mod:`reach.perception.background`). ``mediapipe``: MediaPipe Pose on
   the same detector's boxes (:class:`MediaPipeBody`, the optional extra).
-* ``hand_detector`` (MediaPipe): raw chest fisheye frames → a box and score per hand. Default
-  ``reach`` (:mod:`reach.perception.detector`); ``mediapipe`` runs MediaPipe Hands 0.10.x when the
-  optional extra is installed (``pip install reach[mediapipe]``).
+* ``hand_detector`` (MediaPipe): chest fisheye frames → a box and score per hand. Default
+  ``reach`` (:mod:`reach.perception.detector`, on the raw fisheye frame); ``mediapipe`` runs
+  MediaPipe Hands 0.10.x on perspective virtual views tiling the lens (:class:`MediaPipeHandDetector`)
+  when the optional extra is installed (``pip install reach[mediapipe]``).
 * ``hand_regressor`` (HaMeR): 256² (here: the config's size) hand crops → MANO + hand features.
   Default ``reach`` (:mod:`reach.perception.hand_regressor`).
 
@@ -91,11 +92,12 @@ class BodyBackend(Protocol):
 @runtime_checkable
 class HandDetectorBackend(Protocol):
     """Role ``hand_detector`` (the paper's MediaPipe), as ``annotate-hands`` calls it:
-    ``__call__(frames (B, H, W, 3) BGR uint8 chest frames) -> (boxes (B, 2, 4), scores (B,))``
-    with (left, right) boxes xyxy in the frame's pixels (NaN: not found) and scores in [0, 1]
-    (0: not found). Left and right are the wearer's."""
+    ``__call__(frames (B, H, W, 3) BGR uint8 chest frames, camera) -> (boxes (B, 2, 4), scores
+    (B, 2))`` with (left, right) boxes xyxy in the frame's pixels (NaN: not found) and scores in
+    [0, 1] (0: not found); left and right are the wearer's. ``camera``: the chest camera's
+    ``reach.geometry.cameras`` model (pose irrelevant), for backends that cut virtual views."""
 
-    def __call__(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def __call__(self, frames: np.ndarray, camera=None) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @runtime_checkable
@@ -199,41 +201,76 @@ class ReachHandDetector:
     def __init__(self, detector: det.CenterDetector):
         self.detector = detector
 
-    def __call__(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``frames (B, H, W, 3)`` → ``boxes (B, 2, 4)`` (left, right) px and ``scores (B, 2)``."""
+    def __call__(self, frames: np.ndarray, camera=None) -> tuple[np.ndarray, np.ndarray]:
+        """``frames (B, H, W, 3)`` → ``boxes (B, 2, 4)`` (left, right) px and ``scores (B, 2)``;
+        ``camera`` is not needed (the detector reads the raw fisheye frame)."""
         return det.detect(self.detector, frames)
 
 
-class MediaPipeHandDetector:
-    """MediaPipe Hands (0.10.x, bundled models, offline) as the ``hand_detector``.
+def fisheye_tiles(size: int = 256, fov_deg: float = 90.0, ring_off_axis_deg: float = 55.0, ring: int = 6):
+    """Perspective virtual views (:class:`reach.geometry.virtual.VirtualView`, ``size``² px,
+    ``fov_deg`` each) that tile a wide lens: one along the optical axis and ``ring`` aimed
+    ``ring_off_axis_deg`` off it at equal azimuths. With the defaults adjacent views overlap
+    (ring neighbours 48° apart, ring to centre 55°, FoV 90° edge to edge) and together they see
+    every ray of a 175° lens at least 8 px inside some view."""
+    from reach.geometry.virtual import aim
 
-    MediaPipe's handedness assumes a mirrored (selfie) image; chest frames are not mirrored, so
-    its "Left" is our right hand and vice versa. The box is the landmarks' extent grown by 20 %;
-    the score is MediaPipe's handedness score.
+    a = np.radians(ring_off_axis_deg)
+    dirs = [np.array([0.0, 0.0, 1.0])] + [
+        np.array([np.sin(a) * np.cos(phi), np.sin(a) * np.sin(phi), np.cos(a)])
+        for phi in 2 * np.pi * np.arange(ring) / ring
+    ]
+    return [aim(d, fov_deg, size) for d in dirs]
+
+
+class MediaPipeHandDetector:
+    """MediaPipe Hands (0.10.x, bundled models, offline) as the ``hand_detector``, on perspective
+    virtual views of the chest fisheye (:func:`fisheye_tiles`), as the paper runs it: a
+    pretrained hand detector misses the small, curved hands of the raw fisheye frame.
+
+    Each frame is resampled into the tiles through the chest camera's exact model
+    (:func:`reach.perception.crops.make_crops`); MediaPipe's 21 landmarks of each hand found in a
+    tile are cast back as rays and projected into the fisheye frame, where the box is their
+    extent grown by 20 % (the ``reach`` detector's boxes are the hand's visible extent). A hand
+    seen in several tiles keeps its best-scored sighting. MediaPipe's handedness assumes a
+    mirrored (selfie) image; the tiles are not mirrored, so its "Left" is the wearer's right.
+    The score is MediaPipe's handedness score.
     """
 
-    def __init__(self, min_detection_confidence: float = 0.3):
+    def __init__(self, min_detection_confidence: float = 0.3, **tiles):
         mp = _import_mediapipe("hand_detector")
         self._hands = mp.solutions.hands.Hands(
             static_image_mode=True, max_num_hands=2, min_detection_confidence=min_detection_confidence
         )
+        self.views = fisheye_tiles(**tiles)
 
-    def __call__(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, frames: np.ndarray, camera=None) -> tuple[np.ndarray, np.ndarray]:
+        """``frames (B, H, W, 3)`` BGR uint8 of the chest ``camera`` (a ``reach.geometry.cameras``
+        model, pose irrelevant) → ``boxes (B, 2, 4)`` (left, right) fisheye px and ``scores (B, 2)``."""
+        from reach.perception.crops import make_crops
+
+        if camera is None:
+            raise ValueError("hand_detector 'mediapipe': needs the chest camera model to cut its virtual views")
         frames = np.asarray(frames)
         boxes, scores = np.full((len(frames), 2, 4), np.nan), np.zeros((len(frames), 2))
-        H, W = frames.shape[1:3]
+        S = self.views[0].size
         for i, frame in enumerate(frames):
-            res = self._hands.process(np.ascontiguousarray(frame[..., ::-1]))
-            for lm, hd in zip(res.multi_hand_landmarks or [], res.multi_handedness or []):
-                label = hd.classification[0]
-                slot = 1 if label.label == "Left" else 0  # un-mirror MediaPipe's selfie convention
-                if label.score <= scores[i, slot]:
-                    continue
-                xy = np.array([[p.x * W, p.y * H] for p in lm.landmark])
-                lo, hi = xy.min(0), xy.max(0)
-                g = 0.2 * (hi - lo)
-                boxes[i, slot] = [*(lo - g), *(hi + g)]
-                scores[i, slot] = label.score
+            for view, crop in zip(self.views, make_crops(frame, camera, self.views)):
+                res = self._hands.process(np.ascontiguousarray(crop[..., ::-1]))
+                for lm, hd in zip(res.multi_hand_landmarks or [], res.multi_handedness or []):
+                    label = hd.classification[0]
+                    slot = 1 if label.label == "Left" else 0  # un-mirror MediaPipe's selfie convention
+                    if label.score <= scores[i, slot]:
+                        continue
+                    uv = np.array([[p.x * S - 0.5, p.y * S - 0.5] for p in lm.landmark])
+                    xy = np.asarray(camera.project_cam(view.rays_cam(uv)), float)
+                    xy = xy[np.isfinite(xy).all(1)]
+                    if len(xy) < len(uv) // 2:  # most of the hand beyond the lens edge
+                        continue
+                    lo, hi = xy.min(0), xy.max(0)
+                    g = 0.2 * (hi - lo)
+                    boxes[i, slot] = [*(lo - g), *(hi + g)]
+                    scores[i, slot] = label.score
         return boxes, scores
 
 
@@ -441,7 +478,7 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
         "mediapipe": BackendSpec(
             "hand_detector",
             "mediapipe",
-            "MediaPipe Hands (bundled models) on raw chest fisheye frames",
+            "MediaPipe Hands (bundled models) on perspective virtual views tiling the chest fisheye",
             extra="mediapipe",
             module="mediapipe",
             build=lambda d, o: MediaPipeHandDetector(**o),

@@ -124,29 +124,76 @@ def test_hand_boxes_map_segmentation_cells_back_to_image_pixels():
     assert np.isnan(hand_boxes(seg, region, cfg_hw, 3)[0]).all()
 
 
-def test_mediapipe_adapter_unmirrors_handedness(monkeypatch):
-    """MediaPipe labels handedness for a mirrored (selfie) image: its "Left" is our right hand."""
+def _chest_camera():
+    from reach.geometry.cameras import FisheyeCamera
+
+    K = np.array([[110.0, 0.0, 191.5], [0.0, 110.0, 191.5], [0.0, 0.0, 1.0]])
+    return FisheyeCamera(384, 384, K, np.array([0.03, -0.006, 0.0015, -0.0002]), max_theta=np.radians(87.5))
+
+
+def test_fisheye_tiles_see_every_ray_of_the_lens():
+    views = backends.fisheye_tiles()
+    rng = np.random.default_rng(0)
+    theta, phi = np.radians(87.5) * np.sqrt(rng.random(4000)), 2 * np.pi * rng.random(4000)
+    rays = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], -1)
+    seen = np.zeros(len(rays), bool)
+    for v in views:
+        uv = v.project_cam(rays)
+        seen |= np.isfinite(uv).all(1) & (uv >= 8).all(1) & (uv <= v.size - 9).all(1)  # 8 px inside a tile
+    assert seen.all() and len(views) == 7
+
+
+def test_mediapipe_hands_on_virtual_views_map_back_to_the_fisheye_frame(monkeypatch):
+    """MediaPipe Hands runs on perspective tiles of the fisheye frame: a hand it finds in a tile
+    comes back as a box about that hand in the fisheye frame (placed there with OpenCV's fisheye
+    projection), and its "Left" (a selfie convention) is the wearer's right hand."""
     import sys
     import types
+
+    import cv2
+
+    cam = _chest_camera()
+    a, phi = np.radians(40.0), np.radians(100.0)  # between the ring's tiles
+    X = 0.5 * np.array([np.sin(a) * np.cos(phi), np.sin(a) * np.sin(phi), np.cos(a)])
+    ref = cv2.fisheye.projectPoints(X[None, None], np.zeros(3), np.zeros(3), cam.K, cam.D)[0][0, 0]
+    frame = np.zeros((384, 384, 3), np.uint8)
+    cv2.circle(frame, (int(round(ref[0])), int(round(ref[1]))), 5, (255, 255, 255), -1)
+    calls = []
 
     class P:
         def __init__(self, x, y):
             self.x, self.y = x, y
 
     class Hands:
+        """Finds the white disk in a tile; 21 landmarks on a 6-px circle about its centroid."""
+
         def __init__(self, **kw):
             pass
 
         def process(self, rgb):
-            lm = types.SimpleNamespace(landmark=[P(0.1, 0.2), P(0.3, 0.4)])
+            S = rgb.shape[0]
+            ys, xs = np.nonzero(rgb.sum(-1) > 600)
+            calls.append(len(xs))
+            if len(xs) < 30 or xs.min() == 0 or ys.min() == 0 or xs.max() == S - 1 or ys.max() == S - 1:
+                return types.SimpleNamespace(multi_hand_landmarks=None, multi_handedness=None)
+            c, t = np.array([xs.mean(), ys.mean()]), np.linspace(0, 2 * np.pi, 21)
+            pts = c + 6 * np.stack([np.cos(t), np.sin(t)], -1)
+            lm = types.SimpleNamespace(landmark=[P((x + 0.5) / S, (y + 0.5) / S) for x, y in pts])
             hd = types.SimpleNamespace(classification=[types.SimpleNamespace(label="Left", score=0.9)])
             return types.SimpleNamespace(multi_hand_landmarks=[lm], multi_handedness=[hd])
 
     fake = types.SimpleNamespace(solutions=types.SimpleNamespace(hands=types.SimpleNamespace(Hands=Hands)))
     monkeypatch.setitem(sys.modules, "mediapipe", fake)
-    boxes, scores = backends.load_backend("hand_detector", "mediapipe", ".")(np.zeros((1, 100, 200, 3), np.uint8))
+    detector = backends.load_backend("hand_detector", "mediapipe", ".")
+    assert isinstance(detector, backends.HandDetectorBackend)
+    boxes, scores = detector(frame[None], cam)
+    assert len(calls) == 7 and max(calls) > 0  # every tile looked at, the disk seen in one or more
     assert scores[0].tolist() == [0.0, 0.9] and np.isnan(boxes[0, 0]).all()
-    np.testing.assert_allclose(boxes[0, 1], [20 - 8, 20 - 4, 60 + 8, 40 + 4])
+    centre = 0.5 * (boxes[0, 1, :2] + boxes[0, 1, 2:])
+    np.testing.assert_allclose(centre, ref, atol=1.0)
+    assert 4 < boxes[0, 1, 2] - boxes[0, 1, 0] < 20  # the 6-px circle in a tile, grown 20 %, back in the fisheye
+    with pytest.raises(ValueError, match="needs the chest camera"):
+        detector(frame[None])
 
 
 def test_mediapipe_body_maps_pose_landmarks_to_coco_in_image_pixels(monkeypatch):
