@@ -15,7 +15,10 @@ Outputs of ``reach pretrain``::
     <work>/<model>-<key>.pt                                                   (finished models: a rerun resumes)
 
 A model whose settings and corpus are unchanged is taken from ``<work>`` instead of being
-trained again, so an interrupted ``reach pretrain`` resumes after the last finished model.
+trained again, so an interrupted ``reach pretrain`` resumes after the last finished model; with
+an empty ``<work>`` (a fresh clone), a checkpoint already in ``<out>`` that was trained with the
+same settings on the same corpus (its ``meta.key``) is reused, with its curves from ``<curves>``,
+so that changing one model's settings retrains that model only.
 """
 
 from __future__ import annotations
@@ -476,7 +479,9 @@ def pretrain(
     with atomic_dir(out) as tmp, atomic_dir(curves) as tmp_curves:
         for name, train_fn in trainers.items():
             t = time.perf_counter()
-            cached = work / f"{name}-{_key(name, shared, _plain(own[name]), fingerprint)}.pt"
+            key = _key(name, shared, _plain(own[name]), fingerprint)
+            cached = work / f"{name}-{key}.pt"
+            _adopt_shipped(out / CHECKPOINTS[name], curves / name, key, cached)
             if cached.is_file():
                 log.info("%s: finished earlier, taken from %s", name, cached)
                 meta = torch.load(cached, weights_only=True)["meta"]
@@ -497,6 +502,7 @@ def pretrain(
                     "seconds": timings[name],
                     "corpus": corpus,
                     "view_scale": cfg.hand_view_scale,
+                    "key": key,
                 }
                 save_checkpoint(cached, name, model_cfg, model.state_dict(), meta)
                 shutil.copytree(tmp_curves / name, work / f"{cached.stem}.curves", dirs_exist_ok=True)
@@ -521,6 +527,19 @@ def pretrain(
     result.update({f"time_{k}_s": v for k, v in timings.items()})
     write_json_atomic(metrics, result)
     return result
+
+
+def _adopt_shipped(shipped: Path, shipped_curves: Path, key: str, cached: Path) -> None:
+    """Copy a shipped checkpoint (and its curves) into the work cache as ``cached`` when the work
+    cache lacks it and the checkpoint was trained under ``key`` (same settings, same corpus)."""
+    if cached.is_file() or not shipped.is_file():
+        return
+    if torch.load(shipped, weights_only=True)["meta"].get("key") != key:
+        return
+    log.info("%s: the shipped checkpoint was trained with these settings on this corpus; reused", shipped)
+    if shipped_curves.is_dir():
+        shutil.copytree(shipped_curves, cached.parent / f"{cached.stem}.curves", dirs_exist_ok=True)
+    shutil.copy(shipped, cached)
 
 
 def _input_scale(cfg: det.DetectorConfig, camera) -> np.ndarray:

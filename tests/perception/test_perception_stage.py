@@ -4,6 +4,7 @@ cards, resuming, and their consistency."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -99,6 +100,22 @@ def test_pretrain_writes_weights_cards_and_curves_resumes_and_the_weights_run(ti
     assert (tmp_path / "c2" / "body" / "plots" / "metrics" / "loss.tsv").is_file()
     for file in backends.CHECKPOINTS.values():
         assert prun.sha256_of(tmp_path / "w2" / file) == prun.sha256_of(out / file)
+    # a fresh clone: an empty work/ takes each shipped checkpoint trained with these settings on
+    # this corpus, with its curves; a model whose settings changed is the only one retrained
+    shipped = {file: prun.sha256_of(out / file) for file in backends.CHECKPOINTS.values()}
+    fresh = pretrain(root / "captures", root / "truth", out, curves, metrics, tmp_path / "work2", cfg)
+    assert fresh == pytest.approx(res) and (curves / "body" / "plots" / "metrics" / "loss.tsv").is_file()
+    assert {file: prun.sha256_of(out / file) for file in shipped} == shipped
+
+    class BodyRetrained(Exception):
+        pass
+
+    def retrain_body(*a, **k):
+        raise BodyRetrained
+
+    monkeypatch.setattr(prun, "train_body", retrain_body)
+    with pytest.raises(BodyRetrained):  # the person detector before it is adopted, not retrained
+        pretrain(root / "captures", root / "truth", out, curves, metrics, tmp_path / "w3", replace(cfg, body_steps=4))
     # the frozen weights on the twin's held-out people, and in body2d
     splits = assign_splits(["s01", "s02", "s03"], 1, 1)
     ev = evaluate_perception(out, root / "captures", root / "truth", splits, ("val", "test"), tmp_path / "p.json")
