@@ -155,32 +155,44 @@ def markdown(res: dict) -> str:
     return "\n".join(rows)
 
 
-def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def backend_bench_main(doc: str, script: str, run_fn, markdown_fn, stride: int, argv, extra=None) -> dict:
+    """The command line both backend benches share: the twin's paths, ``--splits``,
+    ``--frame-stride`` and ``--out``; ``extra(ap)`` adds a bench's own options, and
+    ``run_fn(captures, truth, params, weights, splits, stride, *own options)`` computes the flat
+    results, written to ``--out`` with ``markdown_fn``'s table beside it (``.md``)."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     ap.add_argument("--captures", type=Path, default=Path("pipeline/captures"))
     ap.add_argument("--truth", type=Path, default=Path("pipeline/truth"))
     ap.add_argument("--params", type=Path, default=Path("params.yaml"))
     ap.add_argument("--weights", type=Path, default=Path("models/perception"))
     ap.add_argument("--splits", default="val,test", help="comma-separated splits whose people are scored")
-    ap.add_argument("--frame-stride", type=int, default=4)
-    ap.add_argument("--min-joints-in-view", type=int, default=9)
+    ap.add_argument("--frame-stride", type=int, default=stride)
+    own = extra(ap) if extra is not None else []
     ap.add_argument("--out", type=Path, required=True, help="JSON file for the flat results (a .md beside it)")
     a = ap.parse_args(argv)
     if a.frame_stride < 1:
         ap.error("--frame-stride must be >= 1")
     names = tuple(x.strip() for x in a.splits.split(",") if x.strip())
     t0 = time.perf_counter()
-    res = run(a.captures, a.truth, a.params, a.weights, names, a.frame_stride, a.min_joints_in_view)
+    res = run_fn(a.captures, a.truth, a.params, a.weights, names, a.frame_stride, *(getattr(a, o) for o in own))
     res["seconds"] = time.perf_counter() - t0
-    table = markdown(res)
+    table = markdown_fn(res)
     print(table)
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(res, indent=1) + "\n")
     a.out.with_suffix(".md").write_text(
-        f"`python bench/body_backends.py --out {a.out} --frame-stride {a.frame_stride}` "
+        f"`python bench/{script} --out {a.out} --frame-stride {a.frame_stride}` "
         f"({res['takes']} takes of the {res['splits']} people):\n\n{table}\n"
     )
     return res
+
+
+def main(argv: list[str] | None = None) -> dict:
+    def extra(ap):
+        ap.add_argument("--min-joints-in-view", type=int, default=9)
+        return ["min_joints_in_view"]
+
+    return backend_bench_main(__doc__, "body_backends.py", run, markdown, 4, argv, extra)
 
 
 if __name__ == "__main__":

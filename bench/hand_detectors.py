@@ -26,8 +26,6 @@ extra is missing is reported as skipped, with the reason.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -44,7 +42,7 @@ from reach.perception.backends import BackendUnavailable, load_backend
 from reach.perception.training import detector_recall
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from body_backends import _takes
+from body_backends import _takes, backend_bench_main
 
 SCORE_MIN = 0.3
 DETECTORS = ("reach", "mediapipe", "mediapipe_raw")
@@ -175,31 +173,11 @@ def markdown(res: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--captures", type=Path, default=Path("pipeline/captures"))
-    ap.add_argument("--truth", type=Path, default=Path("pipeline/truth"))
-    ap.add_argument("--params", type=Path, default=Path("params.yaml"))
-    ap.add_argument("--weights", type=Path, default=Path("models/perception"))
-    ap.add_argument("--splits", default="val,test", help="comma-separated splits whose people are scored")
-    ap.add_argument("--frame-stride", type=int, default=2)
-    ap.add_argument("--visible-px", type=int, default=200)
-    ap.add_argument("--out", type=Path, required=True, help="JSON file for the flat results (a .md beside it)")
-    a = ap.parse_args(argv)
-    if a.frame_stride < 1:
-        ap.error("--frame-stride must be >= 1")
-    names = tuple(x.strip() for x in a.splits.split(",") if x.strip())
-    t0 = time.perf_counter()
-    res = run(a.captures, a.truth, a.params, a.weights, names, a.frame_stride, a.visible_px)
-    res["seconds"] = time.perf_counter() - t0
-    table = markdown(res)
-    print(table)
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(res, indent=1) + "\n")
-    a.out.with_suffix(".md").write_text(
-        f"`python bench/hand_detectors.py --out {a.out} --frame-stride {a.frame_stride}` "
-        f"({res['takes']} takes of the {res['splits']} people, {res['frames']} chest frames):\n\n{table}\n"
-    )
-    return res
+    def extra(ap):
+        ap.add_argument("--visible-px", type=int, default=200)
+        return ["visible_px"]
+
+    return backend_bench_main(__doc__, "hand_detectors.py", run, markdown, 2, argv, extra)
 
 
 if __name__ == "__main__":
