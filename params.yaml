@@ -69,7 +69,7 @@ pretrain:  # the perception models' own corpus and training: `dvc repro --force 
     drop_rate: 0.002
     strobe_lead_s: 0.8
     window: active
-    hand_poses: task  # the shipped weights' corpus; broad (reach.synth.hand_prior) at the next retrain
+    hand_poses: task  # the shipped weights' corpus; broad (reach.synth.hand_prior) left the regressor at its prior (docs/findings.md)
   n_val: 8  # held-out corpus people, for the model cards
   scale: demo  # input sizes and widths (paper: 256x192 person, 256x256 hand crops)
   sample_stride: 1
