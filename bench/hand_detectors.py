@@ -38,7 +38,7 @@ from reach.io.shards import iter_shard_arrays
 from reach.io.video import read_frames
 from reach.params import load_params
 from reach.perception import detector as det
-from reach.perception.backends import BackendUnavailable, load_backend
+from reach.perception.backends import BackendUnavailable, keep_best_hands, load_backend
 from reach.perception.training import detector_recall
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -75,7 +75,7 @@ def chest_truth(takes: list[Path], truth: Path, stride: int, visible_px: int) ->
 
 
 class _RawMediaPipe:
-    """MediaPipe Hands on the raw fisheye frame (the reference row): landmarks' extent + 20 %."""
+    """MediaPipe Hands on the raw fisheye frame (the reference row), boxed by the backend's rule."""
 
     def __init__(self):
         import mediapipe as mp
@@ -84,16 +84,10 @@ class _RawMediaPipe:
 
     def __call__(self, frames: np.ndarray, camera=None):
         boxes, scores = np.full((len(frames), 2, 4), np.nan), np.zeros((len(frames), 2))
-        H, W = frames.shape[1:3]
+        size = np.array([frames.shape[2], frames.shape[1]])
         for i, frame in enumerate(frames):
             res = self._hands.process(np.ascontiguousarray(frame[..., ::-1]))
-            for lm, hd in zip(res.multi_hand_landmarks or [], res.multi_handedness or []):
-                label = hd.classification[0]
-                slot = 1 if label.label == "Left" else 0
-                if label.score > scores[i, slot]:
-                    xy = np.array([[p.x * W - 0.5, p.y * H - 0.5] for p in lm.landmark])
-                    g = 0.2 * (xy.max(0) - xy.min(0))
-                    boxes[i, slot], scores[i, slot] = [*(xy.min(0) - g), *(xy.max(0) + g)], label.score
+            keep_best_hands(res, lambda xy: xy * size - 0.5, boxes[i], scores[i])
         return boxes, scores
 
 

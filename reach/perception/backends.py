@@ -223,18 +223,40 @@ def fisheye_tiles(size: int = 256, fov_deg: float = 90.0, ring_off_axis_deg: flo
     return [aim(d, fov_deg, size) for d in dirs]
 
 
+def keep_best_hands(result, to_frame_px: Callable[[np.ndarray], np.ndarray], boxes: np.ndarray, scores: np.ndarray):
+    """Write the hands of one MediaPipe Hands ``result`` into one frame's ``boxes (2, 4)`` and
+    ``scores (2,)`` (left, right; in place) where they score higher than what is there.
+
+    ``to_frame_px`` maps the 21 landmarks' pixels in the image MediaPipe saw ``(21, 2)`` (its
+    normalised coordinates × size, OpenCV pixel centres) to frame pixels ``(21, 2)`` (NaN where
+    they leave the frame's camera); a hand with fewer than half its landmarks left is skipped.
+    The box is the landmarks' extent grown by 20 %; the score MediaPipe's handedness score. Its
+    handedness assumes a mirrored (selfie) image; ours are not, so its "Left" is the wearer's right.
+    """
+    for lm, hd in zip(result.multi_hand_landmarks or [], result.multi_handedness or []):
+        label = hd.classification[0]
+        slot = 1 if label.label == "Left" else 0
+        if label.score <= scores[slot]:
+            continue
+        xy = np.asarray(to_frame_px(np.array([[p.x, p.y] for p in lm.landmark])), float)
+        xy = xy[np.isfinite(xy).all(1)]
+        if len(xy) < len(lm.landmark) // 2:  # most of the hand beyond the lens edge
+            continue
+        lo, hi = xy.min(0), xy.max(0)
+        g = 0.2 * (hi - lo)
+        boxes[slot], scores[slot] = [*(lo - g), *(hi + g)], label.score
+
+
 class MediaPipeHandDetector:
     """MediaPipe Hands (0.10.x, bundled models, offline) as the ``hand_detector``, on perspective
     virtual views of the chest fisheye (:func:`fisheye_tiles`), as the paper runs it: a
     pretrained hand detector misses the small, curved hands of the raw fisheye frame.
 
     Each frame is resampled into the tiles through the chest camera's exact model
-    (:func:`reach.perception.crops.make_crops`); MediaPipe's 21 landmarks of each hand found in a
-    tile are cast back as rays and projected into the fisheye frame, where the box is their
-    extent grown by 20 % (the ``reach`` detector's boxes are the hand's visible extent). A hand
-    seen in several tiles keeps its best-scored sighting. MediaPipe's handedness assumes a
-    mirrored (selfie) image; the tiles are not mirrored, so its "Left" is the wearer's right.
-    The score is MediaPipe's handedness score.
+    (:func:`reach.perception.crops.make_crops`; the sampling maps are computed once per camera);
+    MediaPipe's 21 landmarks of each hand found in a tile are cast back as rays and projected into
+    the fisheye frame, where :func:`keep_best_hands` boxes them (the ``reach`` detector's boxes
+    are the hand's visible extent). A hand seen in several tiles keeps its best-scored sighting.
     """
 
     def __init__(self, min_detection_confidence: float = 0.3, **tiles):
@@ -243,34 +265,26 @@ class MediaPipeHandDetector:
             static_image_mode=True, max_num_hands=2, min_detection_confidence=min_detection_confidence
         )
         self.views = fisheye_tiles(**tiles)
+        self._maps: tuple[object, np.ndarray] | None = None  # (camera, its crop maps)
 
     def __call__(self, frames: np.ndarray, camera=None) -> tuple[np.ndarray, np.ndarray]:
         """``frames (B, H, W, 3)`` BGR uint8 of the chest ``camera`` (a ``reach.geometry.cameras``
         model, pose irrelevant) → ``boxes (B, 2, 4)`` (left, right) fisheye px and ``scores (B, 2)``."""
-        from reach.perception.crops import make_crops
+        from reach.perception.crops import crop_maps, make_crops
 
         if camera is None:
             raise ValueError("hand_detector 'mediapipe': needs the chest camera model to cut its virtual views")
+        if self._maps is None or self._maps[0] is not camera:
+            self._maps = (camera, crop_maps(camera, self.views))
         frames = np.asarray(frames)
         boxes, scores = np.full((len(frames), 2, 4), np.nan), np.zeros((len(frames), 2))
         S = self.views[0].size
         for i, frame in enumerate(frames):
-            for view, crop in zip(self.views, make_crops(frame, camera, self.views)):
+            for view, crop in zip(self.views, make_crops(frame, camera, self.views, maps=self._maps[1])):
                 res = self._hands.process(np.ascontiguousarray(crop[..., ::-1]))
-                for lm, hd in zip(res.multi_hand_landmarks or [], res.multi_handedness or []):
-                    label = hd.classification[0]
-                    slot = 1 if label.label == "Left" else 0  # un-mirror MediaPipe's selfie convention
-                    if label.score <= scores[i, slot]:
-                        continue
-                    uv = np.array([[p.x * S - 0.5, p.y * S - 0.5] for p in lm.landmark])
-                    xy = np.asarray(camera.project_cam(view.rays_cam(uv)), float)
-                    xy = xy[np.isfinite(xy).all(1)]
-                    if len(xy) < len(uv) // 2:  # most of the hand beyond the lens edge
-                        continue
-                    lo, hi = xy.min(0), xy.max(0)
-                    g = 0.2 * (hi - lo)
-                    boxes[i, slot] = [*(lo - g), *(hi + g)]
-                    scores[i, slot] = label.score
+                keep_best_hands(
+                    res, lambda xy, view=view: camera.project_cam(view.rays_cam(xy * S - 0.5)), boxes[i], scores[i]
+                )
         return boxes, scores
 
 
@@ -400,10 +414,10 @@ class BackendSpec:
     role: str
     name: str
     summary: str
+    build: Callable[[Path, dict], object] = field(repr=False)
     weights: tuple[str, ...] = ()
     extra: str | None = None
     module: str | None = None
-    build: Callable[[Path, dict], object] = field(default=lambda directory, options: None, repr=False)
 
     def missing(self, directory: str | Path) -> list[str]:
         """What this backend needs and ``directory`` (the weights) or the environment lacks, one

@@ -22,7 +22,14 @@ import numpy as np
 
 from reach.geometry.virtual import VirtualView, aim
 
-__all__ = ["chest_hand_view", "room_hand_view", "make_crops", "crop_to_camera_rotation", "camera_to_crop_rotation"]
+__all__ = [
+    "chest_hand_view",
+    "room_hand_view",
+    "crop_maps",
+    "make_crops",
+    "crop_to_camera_rotation",
+    "camera_to_crop_rotation",
+]
 
 _MAX_FOV_DEG = 178.0
 
@@ -102,8 +109,28 @@ def room_hand_view(pinhole_cam, center_px, side_px: float, size: int) -> Virtual
     return _box_view(pinhole_cam, (c[0] - h, c[1] - h, c[0] + h, c[1] + h), size, 1.0)
 
 
+def crop_maps(camera, views: Sequence[VirtualView]) -> np.ndarray:
+    """``(N, S, S, 2)`` float32 ``cv2.remap`` maps: for each crop pixel of the N ``views`` (all of
+    size S), the real-image pixel of ``camera`` its ray falls on (-1 where the camera cannot see
+    it). They depend on the camera and the views only, so a fixed set of views of one camera
+    (:func:`reach.perception.backends.fisheye_tiles`) computes them once."""
+    views = list(views)
+    sizes = {v.size for v in views}
+    if len(sizes) != 1:
+        raise ValueError(f"views: expected one crop size, got sizes {sorted(sizes)}")
+    s = sizes.pop()
+    v, u = np.mgrid[0:s, 0:s].astype(float)
+    uv = np.stack([u, v], axis=-1)
+    rays = np.stack([view.rays_cam(uv) for view in views])  # (N, S, S, 3)
+    return np.nan_to_num(np.asarray(camera.project_cam(rays)), nan=-1.0).astype(np.float32)
+
+
 def make_crops(
-    image: np.ndarray, camera, views: Sequence[VirtualView], interpolation: int = cv2.INTER_LINEAR
+    image: np.ndarray,
+    camera,
+    views: Sequence[VirtualView],
+    interpolation: int = cv2.INTER_LINEAR,
+    maps: np.ndarray | None = None,
 ) -> np.ndarray:
     """Resample one image into several virtual views of the same size.
 
@@ -111,6 +138,8 @@ def make_crops(
         image: ``(H, W, 3)`` uint8 frame of ``camera`` (BGR as decoded).
         camera: its ``reach.geometry.cameras`` model (pose irrelevant: views live in its frame).
         views: N views, all with the same ``size`` S.
+        maps: :func:`crop_maps` of ``camera`` and ``views`` when the caller keeps them (computed
+            here otherwise).
     Returns:
         ``(N, S, S, 3)`` uint8; pixels whose ray the camera cannot see are black. Identical to
         :func:`reach.geometry.virtual.crop` per view (one projection call for all views).
@@ -125,15 +154,11 @@ def make_crops(
     views = list(views)
     if not views:
         return np.zeros((0, 0, 0, 3), np.uint8)
-    sizes = {v.size for v in views}
-    if len(sizes) != 1:
-        raise ValueError(f"views: expected one crop size, got sizes {sorted(sizes)}")
-    s = sizes.pop()
-    v, u = np.mgrid[0:s, 0:s].astype(float)
-    uv = np.stack([u, v], axis=-1)
-    rays = np.stack([view.rays_cam(uv) for view in views])  # (N, S, S, 3)
-    maps = np.nan_to_num(np.asarray(camera.project_cam(rays)), nan=-1.0).astype(np.float32)
-    out = np.empty((len(views), s, s, 3), np.uint8)
+    if maps is None:
+        maps = crop_maps(camera, views)
+    if maps.shape[:3] != (len(views), views[0].size, views[0].size):
+        raise ValueError(f"maps: expected ({len(views)}, {views[0].size}, {views[0].size}, 2), got {maps.shape}")
+    out = np.empty((*maps.shape[:3], 3), np.uint8)
     for i in range(len(views)):
         out[i] = cv2.remap(
             img, maps[i, ..., 0], maps[i, ..., 1], interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=0

@@ -11,6 +11,7 @@ from reach.geometry.cameras import FisheyeCamera, PinholeCamera
 from reach.perception.crops import (
     camera_to_crop_rotation,
     chest_hand_view,
+    crop_maps,
     crop_to_camera_rotation,
     make_crops,
     room_hand_view,
@@ -158,3 +159,17 @@ def test_make_crops_is_the_per_view_crop_and_validates():
         chest_hand_view(cam, (50, 50, 40, 60), S)
     with pytest.raises(ValueError, match="outside the camera"):
         chest_hand_view(cam, (-400, -400, -380, -380), S)  # far outside the lens circle
+
+
+def test_kept_crop_maps_give_the_same_crops_and_wrong_ones_are_refused():
+    """A caller that keeps :func:`crop_maps` (a fixed set of views of one camera) gets exactly the
+    crops it would get without them, on any frame."""
+    cam = _fisheye()
+    views = [chest_hand_view(cam, b, S) for b in ((100, 110, 140, 150), (40, 60, 90, 90))]
+    maps = crop_maps(cam, views)
+    assert maps.shape == (2, S, S, 2) and maps.dtype == np.float32
+    for seed in (3, 4):
+        image = _texture(256, 256, seed=seed)
+        np.testing.assert_array_equal(make_crops(image, cam, views, maps=maps), make_crops(image, cam, views))
+    with pytest.raises(ValueError, match="maps: expected"):
+        make_crops(_texture(256, 256), cam, views, maps=maps[:1])
