@@ -137,6 +137,7 @@ stages:
     - reach/stages/body2d.py
     params:
     - perception.body
+    - perception.external
     - body2d
     outs:
     - pipeline/body2d
@@ -212,6 +213,7 @@ stages:
     params:
     - perception.hand_detector
     - perception.hand_regressor
+    - perception.external
     - annotate
     outs:
     - pipeline/annotations
@@ -284,6 +286,7 @@ stages:
     - split
     - perception.body
     - perception.hand_regressor
+    - perception.external
     - tokens
     outs:
     - pipeline/tokens
@@ -495,6 +498,7 @@ stages:
       - baselines
       - perception.body
       - perception.hand_regressor
+      - perception.external
       - train.sequences
       - train.frames
       - train.lr
@@ -644,6 +648,7 @@ stages:
     - arctic
     - perception.body
     - perception.hand_regressor
+    - perception.external
     - body2d.person_score_min
     - tokens.conf_min
     - tokens.crop_px

@@ -49,6 +49,7 @@ perception:
   body: reach
   hand_detector: reach
   hand_regressor: reach
+  external: weights  # official weights you supply (HaMeR, ...): `reach backends` lists the files
 pretrain:  # the perception models' own corpus and training: `dvc repro --force pretrain/dvc.yaml`, not the default repro
   seed: 1000  # people, motion, furniture jitter, cameras and markers the twin (base.seed) never draws
   corpus:

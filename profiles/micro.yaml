@@ -34,6 +34,7 @@ perception:
   body: reach
   hand_detector: reach
   hand_regressor: reach
+  external: weights
 annotation_accuracy:
   n_manual: 10
   click_noise_px: 2.0

@@ -43,9 +43,10 @@ split:
 perception:
   weights: models/perception-paper  # the pretrained weights at the paper's scale: `dvc repro --force pretrain/dvc.yaml`
                            #   with this profile applied (not shipped: hours of CPU; paper: released weights)
-  body: reach              # ViTPose + SAM2 + ResNet stand-in (the real weights cannot be loaded here)
+  body: reach              # ViTPose + SAM2 + ResNet stand-in (profiles/official.yaml: ViTPose, HaMeR, MediaPipe)
   hand_detector: reach     # MediaPipe stand-in
   hand_regressor: reach    # HaMeR stand-in
+  external: weights        # official weights you supply (unused by the stand-ins)
 pretrain:                  # paper: released weights, trained on public datasets (ours: a corpus of our own)
   seed: 1000               # people, rooms' furniture, cameras and markers the twin never draws
   corpus:

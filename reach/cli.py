@@ -363,12 +363,13 @@ def backends(
 
     cfg = load_params(params)
     weights = perception if perception is not None else Path(cfg.perception.weights)
-    typer.echo(f"weights: {weights}\n")
+    external = Path(cfg.perception.external)
+    typer.echo(f"pretrained weights: {weights}; official weights you supply (<external>): {external}\n")
     typer.echo("| role | backend | needs | available | what |\n|---|---|---|---|---|")
     unavailable = []
     for role, specs in BACKENDS.items():
         for name, spec in specs.items():
-            missing = spec.missing(weights)
+            missing = spec.missing(weights, external)
             chosen = getattr(cfg.perception, role) == name
             if chosen and missing:
                 unavailable.append(f"{role} backend {name!r}: {'; '.join(missing)}")

@@ -126,13 +126,15 @@ class PerceptionParams:
     ``weights``: the directory of the pretrained checkpoints (``reach pretrain``; the repository
     ships ``models/perception``, see its model cards). ``body`` / ``hand_detector`` /
     ``hand_regressor``: backend names per role (``reach`` the pretrained models; ``mediapipe``
-    needs the optional extra).
+    needs the optional extra; ``vitpose``, ``onnx`` and ``hamer`` official weights you supply). ``external``: the directory of
+    the official weights a user supplies (``reach backends`` lists what goes where).
     """
 
     weights: str = "models/perception"
-    body: Literal["reach", "mediapipe"] = "reach"
+    body: Literal["reach", "mediapipe", "vitpose", "onnx"] = "reach"
     hand_detector: Literal["reach", "mediapipe"] = "reach"
-    hand_regressor: Literal["reach"] = "reach"
+    hand_regressor: Literal["reach", "hamer"] = "reach"
+    external: str = "weights"
 
 
 @dataclass(frozen=True)

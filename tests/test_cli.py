@@ -56,7 +56,10 @@ def test_check_capture_names_the_missing_file(tmp_path):
     assert "calibration.json" in proc.stderr and str(take) in proc.stderr
 
 
-@pytest.mark.parametrize("profiles", [[], ["micro"], ["paper"], ["paper", "paper-improved"], ["paper", "paper-smoke"]])
+@pytest.mark.parametrize(
+    "profiles",
+    [[], ["micro"], ["paper"], ["paper", "paper-improved"], ["paper", "paper-smoke"], ["real"], ["official"]],
+)
 def test_params_show_on_the_repository_params_and_every_profile(profiles):
     args = [a for p in profiles for a in ("--profile", str(ROOT / "profiles" / f"{p}.yaml"))]
     proc = _run(["params", "show", *args], ROOT)

@@ -58,6 +58,7 @@ def chest_estimates(
     ``cap``: the take's :class:`reach.io.capture.Capture`."""
     cam = cap.chest_camera(side_cam, np.eye(3), np.zeros(3))
     size = regressor.cfg.input_size
+    box_scale = opts.box_scale if regressor.box_scale is None else regressor.box_scale
     frames_out, O, pose, betas, score = [], [], [], [], []
     buf_idx, buf_img = [], []
 
@@ -76,7 +77,7 @@ def chest_estimates(
                 for h in range(2):
                     if scores[i, h] >= opts.score_min and np.isfinite(boxes[i, h]).all():
                         try:
-                            views.append(chest_hand_view(cam, boxes[i, h], size, opts.box_scale))
+                            views.append(chest_hand_view(cam, boxes[i, h], size, box_scale))
                             hands.append(h)
                         except ValueError:  # box centre outside the lens
                             pass

@@ -40,8 +40,11 @@ from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception.body_model import BOX_GROWTH
 from reach.perception.checkpoint import build_from_checkpoint
-from reach.perception.nets import to_tensor
+from reach.perception.hamer import HAMER_FILES, load_hamer
+from reach.perception.topdown import TopDownBody
 
+#: where the official weights a user supplies live (``perception.external``; git-ignored)
+DEFAULT_EXTERNAL = Path("weights")
 #: checkpoint file names in the perception directory, by model
 CHECKPOINTS = {
     "person_detector": "person_detector.pt",
@@ -103,15 +106,19 @@ class HandDetectorBackend(Protocol):
 @runtime_checkable
 class HandRegressorBackend(Protocol):
     """Role ``hand_regressor`` (the paper's HaMeR), as :func:`reach.perception.hand_regressor.predict`
-    runs it: ``cfg.input_size`` S (square crop px), ``cfg.feature_dim`` F; ``__call__(x (N, 3, S, S)
-    float tensor, :func:`~reach.perception.hand_regressor.crops_to_input`) -> dict`` of tensors
-    ``global_orient (N, 3, 3)`` (the crop's virtual camera frame), ``hand_pose (N, 45)`` (MANO
-    flat-hand-mean axis-angle, rad, a right hand), ``betas (N, B)``, ``cam (N, 3)`` (weak
-    perspective ``(s, tx, ty)``, tx/ty in m, HaMeR's convention), ``features (N, F)`` (the module
-    docstring of :mod:`reach.perception.hand_regressor` defines each). Left crops are mirrored in
-    and out by ``predict``."""
+    runs it: ``cfg.input_size`` S (square crop px), ``cfg.feature_dim`` F, ``cfg.num_betas`` B;
+    ``preprocess(crops (N, S, S, 3) uint8 BGR) -> x (N, 3, S, S)`` float tensor;
+    ``__call__(x) -> dict`` of tensors ``global_orient (N, 3, 3)`` (the crop's virtual camera
+    frame), ``hand_pose (N, 45)`` (MANO flat-hand-mean axis-angle, rad, a right hand), ``betas
+    (N, B)``, ``cam (N, 3)`` (weak perspective ``(s, tx, ty)`` of the wrist, tx/ty in m, HaMeR's
+    convention), ``features (N, F)`` (the module docstring of :mod:`reach.perception.hand_regressor`
+    defines each). Left crops are mirrored in and out by ``predict``. ``box_scale``: the crop's
+    field of view over the hand box's longer side the model expects (None: ``annotate.box_scale``)."""
 
     cfg: object
+    box_scale: float | None
+
+    def preprocess(self, crops: np.ndarray) -> torch.Tensor: ...
 
     def __call__(self, x: torch.Tensor) -> dict[str, torch.Tensor]: ...
 
@@ -137,7 +144,7 @@ def box_from_keypoints(keypoints: np.ndarray, conf_min: float, width: int, heigh
     return out
 
 
-def _detect_people(detector: det.CenterDetector, cfg: bm.BodyNetConfig, frames: np.ndarray, background):
+def detect_people(detector: det.CenterDetector, cfg: bm.BodyNetConfig, frames: np.ndarray, background):
     """The person detector on ``frames (B, H, W, 3)``: ``box (B, 4)`` and ``score (B,)``, and a
     body backend's outputs before any person is read: NaN keypoints ``(B, 17, 3)`` with zero
     confidence, an empty segmentation ``(B, Hc/2, Wc/2)`` and NaN regions ``(B, 4)``."""
@@ -169,15 +176,15 @@ class ReachBody:
         :mod:`reach.perception.background`; required when :attr:`needs_background`) → :class:`RoomBody`."""
         frames = np.asarray(frames)
         B, H, W = frames.shape[:3]
-        box, score, kp, seg, regions = _detect_people(self.detector, self.body.cfg, frames, background)
+        box, score, kp, seg, regions = detect_people(self.detector, self.body.cfg, frames, background)
         found = score >= self.score_min
         feats = None
         idx = np.flatnonzero(found)
         if len(idx):
-            first = self._run(frames[idx], box[idx], False)
+            first = bm.predict_frames(self.body, frames[idx], box[idx])
             refined = box_from_keypoints(first.keypoints, self.refine_conf, W, H)
             use = np.where(np.isfinite(refined).all(1, keepdims=True), refined, box[idx])
-            second = self._run(frames[idx], use, features)
+            second = bm.predict_frames(self.body, frames[idx], use, features=features)
             kp[idx], seg[idx], regions[idx] = second.keypoints, second.seg, second.regions
             box[idx] = use
             if features:
@@ -185,14 +192,6 @@ class ReachBody:
                 feats[idx] = second.features
         box[~found] = np.nan
         return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions, features=feats)
-
-    def _run(self, frames: np.ndarray, boxes: np.ndarray, features: bool) -> bm.BodyPrediction:
-        cfg = self.body.cfg
-        regions = bm.crop_box(cfg, boxes)
-        crops = np.concatenate([bm.person_crops(f, r[None], cfg.crop_hw) for f, r in zip(frames, regions)])
-        outs = [self.body(to_tensor(crops[i : i + 64])) for i in range(0, len(crops), 64)]
-        out = {k: torch.cat([o[k] for o in outs]) for k in outs[0]}
-        return bm.decode(cfg, out, regions, features)
 
 
 class ReachHandDetector:
@@ -352,7 +351,7 @@ class MediaPipeBody:
         frames = np.asarray(frames)
         B = len(frames)
         cfg = self.body.cfg
-        box, score, kp, seg, regions = _detect_people(self.detector, cfg, frames, background)
+        box, score, kp, seg, regions = detect_people(self.detector, cfg, frames, background)
         found = score >= self.score_min
         seg_hw = seg.shape[1:]
         idx = np.flatnonzero(found)
@@ -393,10 +392,9 @@ class MediaPipeBody:
         box[~found] = np.nan
         feats = None
         if features and len(idx):  # as ReachBody's: zeros where no person, None when none is found
-            crops = np.concatenate([bm.person_crops(frames[i], regions[i][None], cfg.crop_hw) for i in idx])
-            out = torch.cat([self.body(to_tensor(crops[k : k + 64]))["features"] for k in range(0, len(idx), 64)])
+            out = bm.predict_frames(self.body, frames[idx], box[idx], features=True).features
             feats = np.zeros((B, *out.shape[1:]), np.float32)
-            feats[idx] = out.numpy()
+            feats[idx] = out
         return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions, features=feats)
 
 
@@ -407,34 +405,42 @@ class BackendUnavailable(ParamsError):
 
 @dataclass(frozen=True)
 class BackendSpec:
-    """A backend of a role: what it is (``summary``), the checkpoints it reads from the weights
-    directory (``weights``, :data:`CHECKPOINTS` keys), the optional extra it needs (``extra``,
-    providing the import ``module``), and how it is built (``build(directory, options)``)."""
+    """A backend of a role: what it is (``summary``), the pretrained checkpoints it reads from
+    the weights directory (``weights``, :data:`CHECKPOINTS` keys), the official files a user
+    supplies below the external weights directory (``files``, ``perception.external``), the
+    optional extra it needs (``extra``, providing the import ``module``), and how it is built
+    (``build(weights directory, external directory, options)``)."""
 
     role: str
     name: str
     summary: str
-    build: Callable[[Path, dict], object] = field(repr=False)
+    build: Callable[[Path, Path, dict], object] = field(repr=False)
     weights: tuple[str, ...] = ()
+    files: tuple[str, ...] = ()
     extra: str | None = None
     module: str | None = None
 
-    def missing(self, directory: str | Path) -> list[str]:
-        """What this backend needs and ``directory`` (the weights) or the environment lacks, one
-        phrase each; empty when it can be built."""
+    def missing(self, directory: str | Path, external: str | Path = DEFAULT_EXTERNAL) -> list[str]:
+        """What this backend needs and ``directory`` (the pretrained weights), ``external`` (the
+        user's official weights) or the environment lacks, one phrase each; empty when it can be built."""
         out = []
         if self.module is not None and not _importable(self.module):
             out.append(f"the optional extra is not installed (pip install 'reach[{self.extra}]')")
-        for model in self.weights:
-            path = Path(directory) / CHECKPOINTS[model]
-            if not path.is_file():
-                out.append(f"weight file {path} does not exist")
+        out += [
+            f"weight file {p} does not exist"
+            for p in (Path(directory) / CHECKPOINTS[m] for m in self.weights)
+            if not p.is_file()
+        ]
+        for f in self.files:  # "a|b": either file
+            options = [Path(external) / name for name in f.split("|")]
+            if not any(p.is_file() for p in options):
+                out.append(f"weight file {' or '.join(map(str, options))} does not exist")
         return out
 
     def needs(self) -> str:
         """What it needs, in words (``reach backends``)."""
         parts = [f"extra {self.extra!r} (module {self.module})"] if self.extra else []
-        parts += [CHECKPOINTS[m] for m in self.weights]
+        parts += [CHECKPOINTS[m] for m in self.weights] + [f"<external>/{f}" for f in self.files]
         return ", ".join(parts) or "nothing"
 
 
@@ -454,6 +460,28 @@ def _person_and_body(directory: Path) -> tuple[det.CenterDetector, bm.BodyNet]:
     )
 
 
+#: the ViTPose directory below ``perception.external`` (transformers' ``save_pretrained`` layout)
+VITPOSE_FILES = (
+    "vitpose/config.json",
+    "vitpose/preprocessor_config.json",
+    "vitpose/model.safetensors|vitpose/model.safetensors.index.json",
+)
+#: the ONNX body model below ``perception.external``
+ONNX_BODY_FILE = "body.onnx"
+
+
+def _vitpose(external: Path):
+    from reach.perception.topdown import VitPoseKeypoints
+
+    return VitPoseKeypoints(external / "vitpose")
+
+
+def _onnx_body(external: Path):
+    from reach.perception.topdown import OnnxKeypoints
+
+    return OnnxKeypoints(external / ONNX_BODY_FILE)
+
+
 def _hand_regressor(directory: Path):
     from reach.perception import hand_regressor as hr
 
@@ -468,7 +496,7 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "reach",
             "pretrained person detector + heatmap body model, run twice (the refined box)",
             weights=("person_detector", "body"),
-            build=lambda d, o: ReachBody(*_person_and_body(d), **o),
+            build=lambda d, e, o: ReachBody(*_person_and_body(d), **o),
         ),
         "mediapipe": BackendSpec(
             "body",
@@ -478,7 +506,29 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             weights=("person_detector", "body"),
             extra="mediapipe",
             module="mediapipe",
-            build=lambda d, o: MediaPipeBody(*_person_and_body(d), **o),
+            build=lambda d, e, o: MediaPipeBody(*_person_and_body(d), **o),
+        ),
+        "vitpose": BackendSpec(
+            "body",
+            "vitpose",
+            "ViTPose (transformers, a local save_pretrained directory) on the pretrained person detector's "
+            "boxes; segmentation and body features from the pretrained body model",
+            weights=("person_detector", "body"),
+            files=VITPOSE_FILES,
+            extra="transformers",
+            module="transformers",
+            build=lambda d, e, o: TopDownBody(*_person_and_body(d), _vitpose(e), **o),
+        ),
+        "onnx": BackendSpec(
+            "body",
+            "onnx",
+            "a top-down COCO-17 ONNX model (RTMPose SimCC or heatmaps) through onnxruntime on the pretrained "
+            "person detector's boxes; segmentation and body features from the pretrained body model",
+            weights=("person_detector", "body"),
+            files=(ONNX_BODY_FILE,),
+            extra="onnx",
+            module="onnxruntime",
+            build=lambda d, e, o: TopDownBody(*_person_and_body(d), _onnx_body(e), **o),
         ),
     },
     "hand_detector": {
@@ -487,7 +537,7 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "reach",
             "pretrained left/right hand detector on raw chest fisheye frames",
             weights=("hand_detector",),
-            build=lambda d, o: ReachHandDetector(_load(d, "hand_detector", det.CenterDetector, det.DetectorConfig)),
+            build=lambda d, e, o: ReachHandDetector(_load(d, "hand_detector", det.CenterDetector, det.DetectorConfig)),
         ),
         "mediapipe": BackendSpec(
             "hand_detector",
@@ -495,7 +545,7 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "MediaPipe Hands (bundled models) on perspective virtual views tiling the chest fisheye",
             extra="mediapipe",
             module="mediapipe",
-            build=lambda d, o: MediaPipeHandDetector(**o),
+            build=lambda d, e, o: MediaPipeHandDetector(**o),
         ),
     },
     "hand_regressor": {
@@ -504,7 +554,15 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "reach",
             "pretrained MANO regressor (6D orientation, θ, β, weak-perspective camera) + hand features",
             weights=("hand_regressor",),
-            build=lambda d, o: _hand_regressor(d),
+            build=lambda d, e, o: _hand_regressor(d),
+        ),
+        "hamer": BackendSpec(
+            "hand_regressor",
+            "hamer",
+            "HaMeR's released checkpoint (ViT-H + MANO transformer head, our implementation); "
+            "hand features: its token map averaged",
+            files=tuple(f"hamer/{f}" for f in HAMER_FILES),
+            build=lambda d, e, o: load_hamer(e / "hamer"),
         ),
     },
 }
@@ -519,11 +577,18 @@ def backend_spec(role: str, name: str) -> BackendSpec:
     return BACKENDS[role][name]
 
 
-def load_backend(role: str, name: str, directory: str | Path, **options):
-    """Build the backend ``name`` for ``role`` from the checkpoints in ``directory``; a missing
-    extra or weight file raises :class:`BackendUnavailable` before anything is built."""
+def load_backend(role: str, name: str, directory: str | Path, *, external: str | Path = DEFAULT_EXTERNAL, **options):
+    """Build the backend ``name`` for ``role`` from the pretrained checkpoints in ``directory``
+    and the user's official weights below ``external``; a missing extra or weight file raises
+    :class:`BackendUnavailable` before anything is built."""
     spec = backend_spec(role, name)
-    missing = spec.missing(directory)
+    missing = spec.missing(directory, external)
     if missing:
         raise BackendUnavailable(f"{role} backend {name!r}: {'; '.join(missing)}")
-    return spec.build(Path(directory), options)
+    return spec.build(Path(directory), Path(external), options)
+
+
+def load_selected(role: str, perception, directory: str | Path, **options):
+    """The backend the params select for ``role`` (``perception``: the params'
+    :class:`reach.params.PerceptionParams`), as :func:`load_backend` builds it."""
+    return load_backend(role, getattr(perception, role), directory, external=perception.external, **options)

@@ -86,10 +86,16 @@ class BodyNet(nn.Module):
 def crop_box(cfg: BodyNetConfig, person_box: np.ndarray) -> np.ndarray:
     """Person boxes ``(..., 4)`` xyxy px → the crop regions ``(..., 4)``: grown by ``pad`` about
     the centre and extended along one axis to the crop's aspect."""
+    return grow_box(person_box, cfg.pad, cfg.crop_hw)
+
+
+def grow_box(person_box: np.ndarray, pad: float, out_hw: tuple[int, int]) -> np.ndarray:
+    """Boxes ``(..., 4)`` xyxy px grown by ``pad`` about their centres, then extended along one
+    axis to the aspect of an ``out_hw`` (h, w) crop (top-down pose estimators' box rule)."""
     b = np.asarray(person_box, float)
     c = 0.5 * (b[..., :2] + b[..., 2:])
-    wh = (b[..., 2:] - b[..., :2]) * cfg.pad
-    aspect = cfg.crop_hw[1] / cfg.crop_hw[0]  # w / h
+    wh = (b[..., 2:] - b[..., :2]) * pad
+    aspect = out_hw[1] / out_hw[0]  # w / h
     w = np.maximum(wh[..., 0], wh[..., 1] * aspect)
     h = w / aspect
     return np.stack([c[..., 0] - w / 2, c[..., 1] - h / 2, c[..., 0] + w / 2, c[..., 1] + h / 2], -1)
@@ -178,6 +184,20 @@ def predict(model: BodyNet, image: np.ndarray, person_boxes: np.ndarray, *, feat
     regions = crop_box(cfg, np.atleast_2d(person_boxes))
     out = model(to_tensor(person_crops(image, regions, cfg.crop_hw)))
     return decode(cfg, out, regions, features)
+
+
+@torch.no_grad()
+def predict_frames(
+    model: BodyNet, frames: np.ndarray, person_boxes: np.ndarray, *, features: bool = False, batch: int = 64
+) -> BodyPrediction:
+    """Run the body model on one person per frame: ``frames (N, H, W, 3)`` BGR uint8 and their
+    ``person_boxes (N, 4)`` xyxy px, in batches of ``batch`` crops."""
+    model.eval()
+    cfg = model.cfg
+    regions = crop_box(cfg, person_boxes)
+    crops = np.concatenate([person_crops(f, r[None], cfg.crop_hw) for f, r in zip(frames, regions)])
+    outs = [model(to_tensor(crops[i : i + batch])) for i in range(0, len(crops), batch)]
+    return decode(cfg, {k: torch.cat([o[k] for o in outs]) for k in outs[0]}, regions, features)
 
 
 def decode(

@@ -132,7 +132,11 @@ class HandRegressor(nn.Module):
     returns the right-hand parameters; use :func:`predict` for crops of either side. The heads
     predict offsets from the training set's mean parameters (buffers ``mean_*``, set by
     :func:`train_hand_regressor` and stored in the state dict), as HaMeR starts from the mean pose.
+    ``box_scale`` None: its crops are cut at the params' ``annotate.box_scale``, which its
+    pretraining used too.
     """
+
+    box_scale: float | None = None
 
     def __init__(self, cfg: HandRegressorConfig):
         super().__init__()
@@ -162,6 +166,10 @@ class HandRegressor(nn.Module):
         self.register_buffer("mean_pose", torch.zeros(_NUM_POSE))
         self.register_buffer("mean_betas", torch.zeros(cfg.num_betas))
         self.register_buffer("mean_cam", torch.tensor([10.0, 0.0, 0.0]))
+
+    def preprocess(self, crops: np.ndarray) -> torch.Tensor:
+        """``(N, S, S, 3)`` uint8 BGR crops → the network input (:func:`crops_to_input`)."""
+        return crops_to_input(crops)
 
     def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """``x`` ``(N, 3, S, S)`` normalised crops → dict of ``(N, …)`` right-hand outputs:
@@ -283,13 +291,12 @@ def load_hand_regressor(path: str | PathLike[str]) -> tuple[HandRegressor, dict]
     return model, meta
 
 
-def predict(
-    model: HandRegressor, crops: np.ndarray, is_left: np.ndarray, batch_size: int = 256
-) -> dict[str, np.ndarray]:
+def predict(model, crops: np.ndarray, is_left: np.ndarray, batch_size: int = 256) -> dict[str, np.ndarray]:
     """Hand parameters of crops of either side (deterministic, batched, no grad, float32).
 
     Args:
-        model: a trained :class:`HandRegressor` (put in eval mode here).
+        model: a ``hand_regressor`` backend (:class:`reach.perception.backends.HandRegressorBackend`:
+            a trained :class:`HandRegressor`, HaMeR, ...; put in eval mode here).
         crops: ``(N, S, S, 3)`` uint8 BGR, ``S = model.cfg.input_size``.
         is_left: ``(N,)`` bool; left crops are mirrored in and their outputs mirrored out.
     Returns:
@@ -305,7 +312,7 @@ def predict(
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("global_orient", "hand_pose", "betas", "cam", "features")}
     with torch.no_grad():
         for i in range(0, len(x), batch_size):
-            out = model(crops_to_input(x[i : i + batch_size]))
+            out = model(model.preprocess(x[i : i + batch_size]))
             for k in parts:
                 parts[k].append(out[k].float().numpy())
     if not parts["features"]:  # no crops: empty outputs of the right shapes

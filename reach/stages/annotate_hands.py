@@ -17,9 +17,9 @@ from reach.artifacts.body2d import read_body2d
 from reach.io.atomic import atomic_dir
 from reach.io.capture import find_captures
 from reach.params import AnnotateParams, Params
-from reach.perception.backends import load_backend
+from reach.perception.backends import load_selected
 
-PARAMS = ("perception.hand_detector", "perception.hand_regressor", "annotate")
+PARAMS = ("perception.hand_detector", "perception.hand_regressor", "perception.external", "annotate")
 
 
 def annotate_takes(
@@ -75,8 +75,8 @@ def run(
     out: Path,
 ) -> list[dict]:
     """The stage: every take below ``captures``, with the backends of ``perception``."""
-    detector = load_backend("hand_detector", cfg.perception.hand_detector, perception)
-    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    detector = load_selected("hand_detector", cfg.perception, perception)
+    regressor = load_selected("hand_regressor", cfg.perception, perception)
     return annotate_takes(
         find_captures(captures), sync_dir, chest_dir, tri_dir, body2d_dir, out, detector, regressor, cfg.annotate
     )

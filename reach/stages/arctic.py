@@ -9,13 +9,14 @@ from pathlib import Path
 from reach.arctic import reader as A
 from reach.arctic.zero_shot import run_arctic, training_mean_pose
 from reach.params import Params
-from reach.perception.backends import load_backend
+from reach.perception.backends import load_selected
 from reach.training import load_reach_net
 
 PARAMS = (
     "arctic",
     "perception.body",
     "perception.hand_regressor",
+    "perception.external",
     "body2d.person_score_min",
     "tokens.conf_min",
     "tokens.crop_px",
@@ -44,8 +45,8 @@ def run(
     hands = A.hand_models(a.mano_dir)
     torch.set_num_threads(cfg.tokens.threads)
     net, _ = load_reach_net(checkpoint)
-    body = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
-    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    body = load_selected("body", cfg.perception, perception, score_min=cfg.body2d.person_score_min)
+    regressor = load_selected("hand_regressor", cfg.perception, perception)
     mean = training_mean_pose(tokens_dir)
     return run_arctic(
         root,

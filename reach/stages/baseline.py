@@ -11,7 +11,7 @@ from pathlib import Path
 from reach import paths
 from reach.evaluation import evaluate_checkpoint
 from reach.params import Params, ParamsError
-from reach.perception.backends import load_backend
+from reach.perception.backends import load_selected
 from reach.training import MODEL_FILE, baseline_setup, train
 
 PARAMS = (
@@ -19,6 +19,7 @@ PARAMS = (
     "baselines",
     "perception.body",
     "perception.hand_regressor",
+    "perception.external",
     "train.sequences",
     "train.frames",
     "train.lr",
@@ -40,9 +41,9 @@ def train_baseline(
     returns the training summary."""
     regressor = body = None
     if name in ("hamer", "wilor"):
-        regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception_dir)
+        regressor = load_selected("hand_regressor", cfg.perception, perception_dir)
     elif name.startswith("arcticnet"):
-        body = load_backend("body", cfg.perception.body, perception_dir).body
+        body = load_selected("body", cfg.perception, perception_dir).body
     net_cfg, s = baseline_setup(cfg, name, regressor, body)
     return train(
         tokens_dir,

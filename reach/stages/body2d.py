@@ -13,10 +13,10 @@ from reach.annotate.body2d import body2d_take
 from reach.artifacts.body2d import body2d_writer
 from reach.io.capture import find_captures, load_capture
 from reach.params import Params
-from reach.perception.backends import load_backend
+from reach.perception.backends import load_selected
 from reach.perception.background import room_backgrounds
 
-PARAMS = ("perception.body", "body2d")
+PARAMS = ("perception.body", "perception.external", "body2d")
 
 
 def body2d_takes(takes: list[Path], backend, out: Path, frame_stride: int) -> dict:
@@ -41,5 +41,5 @@ def body2d_takes(takes: list[Path], backend, out: Path, frame_stride: int) -> di
 
 def run(cfg: Params, captures: Path, perception: Path, out: Path) -> dict:
     """The stage: every take below ``captures``, with the checkpoints of ``perception``."""
-    backend = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
+    backend = load_selected("body", cfg.perception, perception, score_min=cfg.body2d.person_score_min)
     return body2d_takes(find_captures(captures), backend, out, cfg.body2d.frame_stride)

@@ -10,13 +10,14 @@ from pathlib import Path
 from reach.inference import InferOptions, infer_take
 from reach.io.capture import find_captures
 from reach.params import Params
-from reach.perception.backends import load_backend
+from reach.perception.backends import load_selected
 from reach.training import load_reach_net
 
 PARAMS = (
     "sync",
     "perception.body",
     "perception.hand_regressor",
+    "perception.external",
     "body2d.person_score_min",
     "tokens.conf_min",
     "tokens.threads",
@@ -42,8 +43,8 @@ def run(
     takes = find_captures(*captures)  # checks the take ids before any model loads
     torch.set_num_threads(cfg.tokens.threads)
     net, _ = load_reach_net(checkpoint)
-    body = load_backend("body", cfg.perception.body, perception, score_min=cfg.body2d.person_score_min)
-    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    body = load_selected("body", cfg.perception, perception, score_min=cfg.body2d.person_score_min)
+    regressor = load_selected("hand_regressor", cfg.perception, perception)
     opts = InferOptions(
         conf_min=cfg.tokens.conf_min,
         sync=cfg.sync,

@@ -15,11 +15,11 @@ from reach.io.shards import ShardWriter
 from reach.params import Params, SplitParams, TokensParams
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
-from reach.perception.backends import load_backend
+from reach.perception.backends import load_selected
 from reach.split import assign_splits
 from reach.tokens.labels import take_tokens
 
-PARAMS = ("base.seed", "split", "perception.body", "perception.hand_regressor", "tokens")
+PARAMS = ("base.seed", "split", "perception.body", "perception.hand_regressor", "perception.external", "tokens")
 
 MANIFEST = "manifest.json"
 BODY2D_COLUMNS = ["take", "camera", "frame", "keypoints", "region", "left_hand_px", "right_hand_px"]
@@ -99,8 +99,8 @@ def run(
 
     t = cfg.tokens
     torch.set_num_threads(t.threads)
-    body = load_backend("body", cfg.perception.body, perception)
-    regressor = load_backend("hand_regressor", cfg.perception.hand_regressor, perception)
+    body = load_selected("body", cfg.perception, perception)
+    regressor = load_selected("hand_regressor", cfg.perception, perception)
     labels_dir = labels_dir or (paths.ANNOTATIONS if t.labels == "annotations" else paths.TRUTH)
     body2d = read_body2d(body2d_dir, columns=BODY2D_COLUMNS)
     return tokenise_takes(
