@@ -4,9 +4,12 @@
 
 Reported (flat keys, mm / degrees / ms):
 
-* ``sync_error_ms_{median,max}``: per-camera RMS error of the synchronised frame times;
+* ``sync_error_ms_{median,max}``: over the cameras synchronised to each take's reference, each
+  camera's worst frame-time error; ``sync_cameras_failed``: cameras the sync could not place;
 * ``chest_ate_mm`` and ``chest_rot_deg`` (median over frames) of the chest trajectories that were
   posed; ``chest_cameras_not_posed``: chest videos without any pose (no markers seen);
+  ``chest_posed_frame_share``: the share of chest video frames with a pose (per take and side in
+  ``chest_posed_share_by_take``, which the table lists and the flat metrics file leaves out);
 * ``wrist_error_mm_{consensus,paper}``: triangulated COCO wrists vs the truth's body wrists;
   ``hand_keypoint_error_mm``: the hand keypoint vs the truth's MANO wrist;
 * ``annotation_mpjpe_mm`` / ``annotation_pa_mpjpe_mm`` / ``annotation_joint_angle_deg`` over all
@@ -52,7 +55,9 @@ SIDES = ("left", "right")
 
 
 def sync_errors_ms(time_model: Mapping, clocks_truth: Mapping) -> dict[str, float]:
-    """Per camera, RMS (ms) over all its frames of predicted minus true reference-clock time.
+    """Per camera synchronised to the reference (the reference itself is left out: its error is
+    0 by construction), the worst error (ms) over all its frames of the predicted minus the true
+    reference-clock time.
 
     The truth (``truth/<take>/clocks.json``) gives each camera's true clock
     ``t = a · k / fps + b``; true times map onto the reference camera's clock by
@@ -63,6 +68,8 @@ def sync_errors_ms(time_model: Mapping, clocks_truth: Mapping) -> dict[str, floa
     a_ref, b_ref = 1.0 + ref["drift_ppm"] * 1e-6, ref["start_s"]
     out = {}
     for cam, entry in time_model["cameras"].items():
+        if cam == time_model["reference"]:
+            continue
         if entry["status"] != "ok":
             out[cam] = float("nan")
             continue
@@ -70,7 +77,7 @@ def sync_errors_ms(time_model: Mapping, clocks_truth: Mapping) -> dict[str, floa
         k = np.arange(c["n_frames"])
         t_true = (c["start_s"] + k * (1.0 + c["drift_ppm"] * 1e-6) / c["fps"] - b_ref) / a_ref
         err = frame_times_ref(time_model, cam, k) - t_true
-        out[cam] = float(1e3 * np.sqrt(np.mean(err**2)))
+        out[cam] = float(1e3 * np.abs(err).max())
     return out
 
 
@@ -100,10 +107,13 @@ def _take_rows(
     take = cap.take.take_id
     model = read_time_model(sync, take)
     clocks = read_truth_clocks(truth, take)
+    errors = sync_errors_ms(model, clocks)
     out: dict = {
-        "sync_ms": [v for v in sync_errors_ms(model, clocks).values() if np.isfinite(v)],
+        "sync_ms": [v for v in errors.values() if np.isfinite(v)],
+        "sync_failed": [sum(1 for v in errors.values() if not np.isfinite(v))],
         "subject": cap.subject.subject_id,
         "hand_size": (cap.subject.hand_length_m, cap.subject.hand_width_m),
+        "take": take,
         "reference": {},
     }
     # chest trajectories
@@ -117,7 +127,9 @@ def _take_rows(
         frames = poses["frame"][sel]
         est = poses["cam_from_world"][sel]
         ok = np.isfinite(est).all((1, 2)) & np.array([int(f) in truth_T for f in frames])
-        out.setdefault("not_posed", []).append(float(not np.isfinite(est).all((1, 2)).any()))
+        posed = np.isfinite(est).all((1, 2))
+        out.setdefault("not_posed", []).append(float(not posed.any()))
+        out.setdefault("posed_share", {})[side] = float(posed.mean()) if len(posed) else 0.0
         if ok.any():
             e = trajectory_errors(est[ok], np.stack([truth_T[int(f)] for f in frames[ok]]))
             out["ate_mm"].append(e["ate_mm"])
@@ -262,6 +274,7 @@ def _summary(per: list[dict]) -> dict:
     res = {
         "sync_error_ms_median": med("sync_ms"),
         "sync_error_ms_max": float(np.max(cat("sync_ms"))) if len(cat("sync_ms")) else float("nan"),
+        "sync_cameras_failed": int(cat("sync_failed").sum()),
         "chest_ate_mm": mean("ate_mm"),
         "chest_rot_deg": mean("rot_deg"),
         "chest_cameras_not_posed": int(cat("not_posed").sum()),
@@ -281,6 +294,9 @@ def _summary(per: list[dict]) -> dict:
     }
     for s in SIDES:
         res[f"coverage_{s}"] = float(np.mean([p["coverage"][s] for p in per])) if per else float("nan")
+    shares = [v for p in per for v in p["posed_share"].values()]
+    res["chest_posed_frame_share"] = float(np.mean(shares)) if shares else float("nan")
+    res["chest_posed_share_by_take"] = {p["take"]: p["posed_share"] for p in per}
     return res
 
 
@@ -335,10 +351,16 @@ def annotation_accuracy(
 
 
 TABLE_ROWS = [
-    ("Sync error (ms, median / max over cameras)", "sync_error_ms_median", "sync_error_ms_max"),
+    (
+        "Sync error, each camera's worst frame (ms, median / max over non-reference cameras)",
+        "sync_error_ms_median",
+        "sync_error_ms_max",
+    ),
+    ("Cameras the sync could not place", "sync_cameras_failed", None),
     ("Chest camera ATE (mm)", "chest_ate_mm", None),
     ("Chest camera rotation error (deg)", "chest_rot_deg", None),
     ("Chest cameras not posed (no markers seen)", "chest_cameras_not_posed", None),
+    ("Chest camera frames posed (share, all videos)", "chest_posed_frame_share", None),
     ("Wrist triangulation, consensus / paper rule (mm)", "wrist_error_mm_consensus", "wrist_error_mm_paper"),
     ("Hand keypoint vs MANO wrist (mm)", "hand_keypoint_error_mm", None),
     ("Annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm", "annotation_pa_mpjpe_mm"),
@@ -377,17 +399,25 @@ TABLE_ROWS = [
 
 def markdown_table(res: dict) -> str:
     """The annotation-accuracy table (Markdown)."""
-    fmt = lambda v: "n/a" if v is None or not np.isfinite(v) else f"{v:.2f}"  # noqa: E731
+    fmt = lambda v: "n/a" if v is None or not np.isfinite(v) else str(v) if isinstance(v, int) else f"{v:.2f}"  # noqa: E731
     lines = ["| Quantity | Value |", "|---|---|"]
     for label, a, b in TABLE_ROWS:
         val = fmt(res.get(a)) + ("" if b is None else f" / {fmt(res.get(b))}")
         lines.append(f"| {label} | {val} |")
+    by_take = res.get("chest_posed_share_by_take") or {}
+    if by_take:
+        lines += ["", "Chest camera frames posed, per take (share of the video's frames):", ""]
+        lines += ["| Take | " + " | ".join(SIDES) + " |", "|---|" + "---:|" * len(SIDES)]
+        lines += [f"| {t} | " + " | ".join(fmt(v.get(s)) for s in SIDES) + " |" for t, v in sorted(by_take.items())]
     return "\n".join(lines) + "\n"
 
 
 def write_accuracy(res: dict, metrics: Path, table: Path) -> None:
+    """``metrics``: the flat numbers of ``res`` (JSON, NaN as null); ``table``: the Markdown
+    table (:func:`markdown_table`), which also lists the per-take chest pose shares."""
+    flat = {k: v for k, v in res.items() if not isinstance(v, dict)}
     write_json_atomic(
-        metrics, {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in res.items()}
+        metrics, {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in flat.items()}
     )
     with atomic_file(table, "w") as fh:
         fh.write(markdown_table(res))

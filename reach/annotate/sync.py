@@ -36,13 +36,25 @@ flash showing one edge at the same place). The strobe's onsets within a burst ar
 flash_period_s / take duration``; the flash is brighter than the room. A global-shutter
 camera, which lights whole frames, gives no edges and fails.
 
-Time models (:func:`solve_time_models`). Flash events of each camera are grouped into the start
-and end bursts (events between them are ignored) and numbered within a burst by their spacing
-(the largest subset that fits the period grid); each camera's numbering is aligned with the
-reference camera's by the only index shift that makes both bursts agree on one offset. Then one
-linear least-squares problem over all cameras estimates every camera's ``A``, ``B``, each
-camera kind's ``ρ`` and ``w``, and each flash's time ``G`` on the reference clock, from
-``A·φ + B = G`` for every edge and ``G_i - G_j = (i - j) · flash_period_s`` within a burst.
+Time models (:func:`solve_time_models`). Which flash events are the strobe's follows a burst
+model: a burst is ``n_flashes`` flashes ``flash_period_s`` apart, each lighting a band as long
+as the camera kind's band time ``w`` (exposure + flash), and the interval from the start to the
+end burst is the same on every camera's clock up to drift.
+Each camera's readings are the start/end burst pairs its events fill on the period grid; the
+reference camera's reading that the most flash edges of all cameras agree with fixes the
+interval, and each camera takes its largest reading that agrees (:func:`_choose_bursts`). Other
+bright events — a photo flash, a lamp, a reflection seen by a few cameras, before, inside,
+beside or after the bursts, even in the same frames as a flash (every band of a frame is an
+event) — fit no reading the cameras share. This is done first on coarse times (readout = one
+frame period, w = 0), which give each kind's ``ρ`` and ``w`` (robustly: edges more than 3 ms
+off are left out); then again on the edge times those give, where a flash must lie within 3 ms
+of its slot, edge by edge (a band widened by an overlapping bright event keeps the edge that
+fits), until the choice holds. Each camera's numbering is aligned with the reference camera's by
+the only index shift that makes both bursts agree on one offset. Then one linear least-squares
+problem over all cameras estimates every camera's ``A``, ``B``, each camera kind's ``ρ`` and
+``w``, and each flash's time ``G`` on the reference clock, from ``A·φ + B = G`` for every edge
+and ``G_i - G_j = (i - j) · flash_period_s`` within a burst; the drift ``A - 1`` and the offset
+come with their standard deviations from its covariance (each edge at least 0.1 ms).
 While an edge's residual exceeds ``outlier_ms``, one edge of the worst camera is rejected (the
 one whose removal leaves the smallest residual with a plausible drift). A camera with no flash,
 one flash, only one of two bursts, spacing that does not fit the pattern, an ambiguous
@@ -224,39 +236,37 @@ def _brightness_ratio(stats: np.ndarray, valid_rows: np.ndarray, window: int) ->
     return np.where(ok, stats / np.maximum(base, 1.0), 1.0), base
 
 
-def _band(ratio: np.ndarray, blind: np.ndarray, lo: int, hi: int, threshold: float, min_peak: float):
-    """The flash band of one frame's row ratios (H,) within the measured rows ``lo..hi``.
+def _bands(ratio: np.ndarray, blind: np.ndarray, lo: int, hi: int, threshold: float, min_peak: float):
+    """The flash bands of one frame's row ratios (H,) within the measured rows ``lo..hi``, top
+    to bottom (two flashes, or a flash and another bright event, can light two bands of one
+    frame).
 
     ``blind`` (H,) marks rows too bright to show a flash (their baseline times the threshold
     saturates): a band may run through them, but an edge next to one (or at ``lo``/``hi``) is
-    not an edge. Returns ``(top_row | None, bottom_row | None, peak)`` with fractional edge
-    rows, or None when no run of lit rows qualifies (at least ``MIN_BAND_ROWS`` lit rows, one
+    not an edge. Returns ``[(top_row | None, bottom_row | None, peak)]`` with fractional edge
+    rows, one per run of lit rows that qualifies (at least ``MIN_BAND_ROWS`` lit rows, one
     brightened by ``min_peak``).
     """
     seg, dark = ratio[lo : hi + 1], blind[lo : hi + 1]
     lit = seg > threshold
     if not lit.any():
-        return None
+        return []
     d = np.diff(np.concatenate([[0], (lit | dark).astype(np.int8), [0]]))
-    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
-    best, best_mass = None, 0.0
-    for s, e in zip(starts, ends):
+    out = []
+    for s, e in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1):
         on = lit[s : e + 1]
         if on.sum() < MIN_BAND_ROWS:
             continue
         peak = float(seg[s : e + 1][on].max())
-        mass = float((seg[s : e + 1][on] - 1.0).sum())
-        if peak >= 1.0 + min_peak and mass > best_mass:
-            best, best_mass = (s, e, peak), mass
-    if best is None:
-        return None
-    s, e, peak = best
-    top = bottom = None
-    if s > 0 and lit[s]:  # crossing between rows s-1 (below) and s (above)
-        top = float(lo + s - 1 + (threshold - seg[s - 1]) / (seg[s] - seg[s - 1]))
-    if e < len(seg) - 1 and lit[e]:
-        bottom = float(lo + e + (seg[e] - threshold) / (seg[e] - seg[e + 1]))
-    return top, bottom, peak
+        if peak < 1.0 + min_peak:
+            continue
+        top = bottom = None
+        if s > 0 and lit[s]:  # crossing between rows s-1 (below) and s (above)
+            top = float(lo + s - 1 + (threshold - seg[s - 1]) / (seg[s] - seg[s - 1]))
+        if e < len(seg) - 1 and lit[e]:
+            bottom = float(lo + e + (seg[e] - threshold) / (seg[e] - seg[e + 1]))
+        out.append((top, bottom, peak))
+    return out
 
 
 def find_dropped(changed: np.ndarray, lit: Sequence[int], options: SyncParams = SyncParams()) -> np.ndarray:
@@ -307,33 +317,33 @@ def scan_video(path: str | PathLike[str], options: SyncParams = SyncParams()) ->
     sigma = 1.4826 * float(np.median(np.abs(ratio[:, lo : hi + 1] - 1.0)))
     threshold = 1.0 + max(options.min_rise, options.noise_k * sigma)
     blind = base * threshold >= SATURATED
-    bands = [_band(ratio[k], blind[k], lo, hi, threshold, options.min_peak) for k in range(n)]
-    lit = [k for k in range(n) if bands[k] is not None]
+    bands = [_bands(ratio[k], blind[k], lo, hi, threshold, options.min_peak) for k in range(n)]
+    lit = [k for k in range(n) if bands[k]]
     dropped = find_dropped(changed, lit, options)
     drop_set = set(dropped.tolist())
-    events, chain = [], []
+    events: list[FlashEvent] = []
+    chain: list[tuple[int, tuple]] = []  # (frame, band) of the event being followed
 
-    def close(chain: list[int]) -> None:
+    def close() -> None:
         if not chain:
             return
-        edges = []
-        top = bands[chain[0]][0]
-        if top is not None:
-            edges.append(Edge(chain[0], top, True))
-        bottom = bands[chain[-1]][1]
-        if bottom is not None:
-            edges.append(Edge(chain[-1], bottom, False))
-        events.append(FlashEvent(tuple(chain), tuple(edges), max(bands[k][2] for k in chain)))
+        (k0, first), (k1, last) = chain[0], chain[-1]
+        edges = ([Edge(k0, first[0], True)] if first[0] is not None else []) + (
+            [Edge(k1, last[1], False)] if last[1] is not None else []
+        )
+        events.append(FlashEvent(tuple(k for k, _ in chain), tuple(edges), max(b[2] for _, b in chain)))
+        chain.clear()
 
     for k in lit:
         if k in drop_set:
             continue
-        if chain and k == chain[-1] + 1 and bands[chain[-1]][1] is None and bands[k][0] is None:
-            chain.append(k)  # the band runs off the bottom of one frame into the top of the next
-        else:
-            close(chain)
-            chain = [k]
-    close(chain)
+        for j, band in enumerate(bands[k]):
+            prev_k, prev = chain[-1] if chain else (None, None)
+            runs_on = j == 0 and prev_k == k - 1 and prev[1] is None and band[0] is None
+            if not runs_on:  # else the band runs off the bottom of one frame into the top of the next
+                close()
+            chain.append((k, band))
+    close()
     return VideoFlashes(path, n, height, threshold, tuple(lit), tuple(dropped.tolist()), tuple(events))
 
 
@@ -350,6 +360,11 @@ WEAK_PRIOR = 1e-3
 SENSOR_TIE_S = 0.002
 #: Standard deviation (s) of one edge's time, the unit weight of the least squares.
 EDGE_SIGMA_S = 1e-4
+#: How far (s) a flash may lie from its burst's slot once the sensors are known: 30 edge sigmas,
+#: far below the spacing of the strobe's flashes and far above the timing noise.
+FINE_TOL_S = 0.003
+#: Most rounds of choosing the bursts on the measured sensors and measuring them again.
+FINE_PASSES = 4
 
 
 class _Failed(Exception):
@@ -392,18 +407,34 @@ class _LeastSquares:
     def add(self, coef: Mapping, rhs: float, tag=None) -> None:
         self.rows.append(({self.cols.setdefault(k, len(self.cols)): v for k, v in coef.items()}, rhs, tag))
 
-    def solve(self) -> tuple[dict, np.ndarray, list]:
-        """Returns ({unknown: value}, residuals of the tagged rows, their tags)."""
+    def _system(self) -> tuple[np.ndarray, np.ndarray]:
         M = np.zeros((len(self.rows), len(self.cols)))
         y = np.zeros(len(self.rows))
         for r, (coef, rhs, _) in enumerate(self.rows):
             for j, v in coef.items():
                 M[r, j] = v
             y[r] = rhs
+        return M, y
+
+    def solve(self) -> tuple[dict, np.ndarray, list]:
+        """Returns ({unknown: value}, residuals of the tagged rows, their tags)."""
+        M, y = self._system()
         sol = np.linalg.lstsq(M, y, rcond=None)[0]
         tagged = [r for r, row in enumerate(self.rows) if row[2] is not None]
         res = M[tagged] @ sol - y[tagged]
         return {k: float(sol[j]) for k, j in self.cols.items()}, res, [self.rows[r][2] for r in tagged]
+
+    def sigmas(self, unit_s: float) -> dict:
+        """Standard deviation of every unknown: ``s² (MᵀM)⁻¹`` with ``s`` the residuals' RMS
+        per degree of freedom, but at least ``unit_s`` (one row's assumed standard deviation):
+        the edges' errors are not all independent noise (rows are discrete, video is compressed),
+        so the floor keeps the figure an honest bound rather than an optimistic one."""
+        M, y = self._system()
+        sol = np.linalg.lstsq(M, y, rcond=None)[0]
+        dof = len(y) - np.linalg.matrix_rank(M)
+        s2 = max(float(np.sum((M @ sol - y) ** 2)) / dof if dof > 0 else 0.0, unit_s**2)
+        cov = s2 * np.linalg.pinv(M.T @ M)
+        return {k: float(np.sqrt(max(cov[j, j], 0.0))) for k, j in self.cols.items()}
 
 
 def _add_sensor_priors(ls: _LeastSquares, cams: list[_Cam], ref: _Cam) -> None:
@@ -426,24 +457,45 @@ def _event_time(event: FlashEvent, cam: _Cam, rho: float, w: float) -> float:
     return float(np.mean([_edge_time(e, cam, rho, w) for e in event.edges]))
 
 
-def _number_burst(times: np.ndarray, period: float, size: int, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """The largest subset of flash times (sorted, s) that fits one burst of ``size`` flashes
-    ``period`` apart: (positions kept, their indices from 0)."""
-    best = (np.zeros(0, int), np.zeros(0, int))
-    for a in range(len(times)):
-        rel = (times - times[a]) / period
-        idx = np.round(rel).astype(int)
-        keep = np.flatnonzero(np.abs(rel - idx) <= tol)
-        keep = keep[np.unique(idx[keep], return_index=True)[1]]  # one event per index
-        if len(keep) > len(best[0]) and idx[keep].max() - idx[keep].min() < size:
-            best = (keep, idx[keep] - idx[keep].min())
-    return best
+@dataclass(frozen=True)
+class _Burst:
+    """One reading of some of a camera's flash events as one strobe burst: ``members`` are
+    (position in the camera's time-sorted events, slot 0..size-1, positions of the event's edges
+    that fit the slot); ``slot0`` the camera time (s) of slot 0."""
+
+    slot0: float
+    members: tuple[tuple[int, int, tuple[int, ...]], ...]
 
 
-def _split_bursts(cam: _Cam, strobe: StrobeInfo, tol: float) -> list[list[tuple[FlashEvent, int]]]:
-    """Group a camera's flash events into the start (and end) burst and number them within each
-    burst by their spacing, on coarse times (readout = one frame period, w = 0). Events between
-    the bursts and events off the burst's period grid are ignored. Raises _Failed."""
+def _burst_candidates(edge_times: list[np.ndarray], period: float, size: int, tol_s: float) -> list[_Burst]:
+    """Every reading of flash events as one burst of ``size`` slots ``period`` apart, from
+    ``edge_times`` (per event, time-sorted: the flash time (s) each of its edges gives): for each
+    edge and each slot it could fill, per slot the event with an edge nearest to it within
+    ``tol_s``, with those of its edges within ``tol_s``. An event's two edges disagree when
+    another bright event overlaps the flash (the band's far edge is the other event's): the
+    edge that still fits the slot is kept."""
+    out: dict[tuple, _Burst] = {}
+    for times in edge_times:
+        for t in times:
+            for j in range(size):
+                members = []
+                for i in range(size):
+                    slot = t + (i - j) * period
+                    near = [(float(np.abs(ts - slot).min()), k) for k, ts in enumerate(edge_times)]
+                    d, k = min(near)
+                    if d <= tol_s:
+                        members.append((k, i, tuple(np.flatnonzero(np.abs(edge_times[k] - slot) <= tol_s).tolist())))
+                key = tuple(members)
+                if key not in out:
+                    offs = [edge_times[k][g] - i * period for k, i, gs in members for g in gs]
+                    out[key] = _Burst(float(np.mean(offs)), key)
+    return list(out.values())
+
+
+def _camera_events(cam: _Cam, rho: float, w: float) -> tuple[list[FlashEvent], list[np.ndarray]]:
+    """A camera's flash events with band edges, sorted by time, and per event the flash time (s)
+    on its clock that each edge gives at readout ``rho`` and band time ``w``. Raises _Failed when
+    there are fewer than two."""
     events = [e for e in cam.scan.events if e.edges]
     n_found = len(cam.scan.events)
     if n_found == 0:
@@ -452,42 +504,134 @@ def _split_bursts(cam: _Cam, strobe: StrobeInfo, tol: float) -> list[list[tuple[
         raise _Failed(f"{n_found} flash(es) found but none shows a band edge (global shutter or saturated video?)")
     if len(events) == 1:
         raise _Failed("only one flash found")
+    times = [np.array([_edge_time(g, cam, rho, w) for g in e.edges]) for e in events]
+    order = np.argsort([t.mean() for t in times], kind="stable")
+    return [events[i] for i in order], [times[i] for i in order]
+
+
+def _readings(edge_times: list[np.ndarray], strobe: StrobeInfo, tol_s: float) -> list[tuple[_Burst, ...]]:
+    """A camera's readings of the strobe: a start burst, and (when the strobe has one) an end
+    burst wholly after it."""
     period = strobe.flash_period_s
-    sizes = [strobe.n_flashes_start] + ([strobe.n_flashes_end] if strobe.n_flashes_end else [])
-    times = np.array([_event_time(e, cam, cam.period, 0.0) for e in events])
-    order = np.argsort(times)
-    events, times = [events[i] for i in order], times[order]
-    cut = np.flatnonzero(np.diff(times) > (max(sizes) - 0.5) * period)
-    groups = np.split(np.arange(len(events)), cut + 1)
-    if len(groups) < len(sizes):
-        raise _Failed(
-            f"all {len(events)} flashes fall into one burst but take.json strobe has two (drift cannot be measured)"
-        )
-    groups = [groups[0], groups[-1]][: len(sizes)]
-    bursts = []
-    for name, g, size in zip(("start", "end"), groups, sizes):
-        keep, idx = _number_burst(times[g], period, size, tol)
-        if len(keep) == 0:
-            raise _Failed(
-                f"the {name} burst's flash spacing {np.round(np.diff(times[g]), 3).tolist()} s does not "
-                f"fit {size} flashes {period} s apart"
-            )
-        bursts.append([(events[g[p]], int(i)) for p, i in zip(keep, idx)])
-    return bursts
+    starts = _burst_candidates(edge_times, period, strobe.n_flashes_start, tol_s)
+    if not strobe.n_flashes_end:
+        return [(s,) for s in starts]
+    ends = _burst_candidates(edge_times, period, strobe.n_flashes_end, tol_s)
+    return [(s, e) for s in starts for e in ends if max(m[0] for m in s.members) < min(m[0] for m in e.members)]
+
+
+def _size(reading: tuple[_Burst, ...]) -> int:
+    """Edges a reading uses."""
+    return sum(len(gs) for b in reading for _, _, gs in b.members)
+
+
+def _interval(reading: tuple[_Burst, ...]) -> float:
+    """Coarse time (s) from the start burst's slot 0 to the end burst's."""
+    return reading[-1].slot0 - reading[0].slot0
+
+
+def _choose_bursts(
+    cams: list[_Cam], ref: _Cam, strobe: StrobeInfo, tol_s: float, max_drift: float, sensors: Mapping | None = None
+) -> None:
+    """Which of each camera's flash events are the strobe's, and which flash of its burst each is.
+
+    The burst model: a burst is ``n_flashes`` flashes ``flash_period_s`` apart (each within
+    ``tol_s``), and the interval from the start to the end burst is the same on every camera's
+    clock up to drift (within ``tol_s + 2 · max_drift · interval``). Bright events that are not
+    the strobe's (a photo flash, a lamp, a reflection seen by a few cameras; before, inside or
+    after the bursts) fit no reading the other cameras share. Of the reference camera's
+    readings, the one the most flash events of all cameras agree with is taken; each camera
+    still in the race then takes its largest reading agreeing with it (``c.bursts``, flashes
+    numbered within each burst) or gets ``c.reason`` naming what it lacks. With no end burst,
+    each camera takes its largest start burst (the earliest of equals). Event times use each
+    kind's readout and band time from ``sensors`` ({group: (ρ, w)}), or one frame period and 0
+    (coarse) without. Raises _Failed for the reference camera."""
+    period = strobe.flash_period_s
+    data = {}
+    for c in cams:
+        if c.reason is not None:
+            continue
+        rho, w = sensors[c.group] if sensors is not None else (c.period, 0.0)
+        try:
+            events, times = _camera_events(c, rho, 0.0 if np.isnan(w) else w)
+            span = float(times[-1].mean() - times[0].mean())
+            if strobe.n_flashes_end and span < (max(strobe.n_flashes_start, strobe.n_flashes_end) - 0.5) * period:
+                raise _Failed(
+                    f"all {len(events)} flashes fall into one burst but take.json strobe has two "
+                    "(drift cannot be measured)"
+                )
+            readings = _readings(times, strobe, tol_s)
+            if not readings:
+                what = "a burst" if not strobe.n_flashes_end else "a start and an end burst"
+                raise _Failed(
+                    f"its {len(events)} flash events at {[round(float(t.mean()), 3) for t in times]} s hold no {what} of "
+                    f"{strobe.n_flashes_start} flashes {period} s apart"
+                )
+        except _Failed as err:
+            if c is ref:
+                raise
+            c.reason = str(err)
+            continue
+        data[c.cam_id] = (events, readings)
+
+    def agreeing(readings, target: float) -> list:
+        slack = tol_s + 2.0 * max_drift * abs(target)
+        return [r for r in readings if abs(_interval(r) - target) <= slack]
+
+    target = 0.0
+    if strobe.n_flashes_end:
+
+        def support(r) -> tuple[int, int]:
+            agree = [max((_size(x) for x in agreeing(rs, _interval(r))), default=0) for _, rs in data.values()]
+            return sum(agree), _size(r)
+
+        target = _interval(max(data[ref.cam_id][1], key=support))
+    for c in cams:
+        if c.cam_id not in data:
+            continue
+        events, readings = data[c.cam_id]
+        if strobe.n_flashes_end:
+            fits = agreeing(readings, target)
+            if not fits:
+                c.reason = (
+                    f"none of its {len(events)} flash events form a start and an end burst consistent with the "
+                    f"reference camera's ({target:.3f} s apart)"
+                )
+                continue
+            best = max(fits, key=lambda r: (_size(r), -abs(_interval(r) - target)))
+        else:
+            best = max(readings, key=lambda r: (_size(r), -r[0].slot0))
+        c.bursts = [
+            [
+                (FlashEvent(events[k].frames, tuple(events[k].edges[g] for g in gs), events[k].peak), i)
+                for k, i, gs in b.members
+            ]
+            for b in best
+        ]
 
 
 def _fit_sensors(cams: list[_Cam], ref: _Cam, period: float) -> dict[str, tuple[float, float]]:
     """Readout ρ and band time w per camera kind from the within-burst spacing alone:
-    ``k·P + u·ρ + [top]·w = c_(camera, burst) + i · period``."""
-    ls = _LeastSquares()
-    for c in cams:
-        for b, i, _, e in c.edges():
-            coef = {("rho", c.group): e.row / c.scan.height, ("c", c.cam_id, b): -1.0}
-            if e.top:
-                coef[("w", c.group)] = 1.0
-            ls.add(coef, i * period - e.frame * c.period)
-    _add_sensor_priors(ls, cams, ref)
-    sol = ls.solve()[0]
+    ``k·P + u·ρ + [top]·w = c_(camera, burst) + i · period``. Robust: while an edge's residual
+    exceeds :data:`FINE_TOL_S`, the worst edge is left out (an edge of another bright event
+    merged with a flash, on coarse times), up to a third of them."""
+    left_out: set = set()
+    while True:
+        ls = _LeastSquares()
+        for c in cams:
+            for b, i, key, e in c.edges():
+                if (c.cam_id, key) in left_out:
+                    continue
+                coef = {("rho", c.group): e.row / c.scan.height, ("c", c.cam_id, b): -1.0}
+                if e.top:
+                    coef[("w", c.group)] = 1.0
+                ls.add(coef, i * period - e.frame * c.period, (c.cam_id, key))
+        _add_sensor_priors(ls, cams, ref)
+        sol, res, tags = ls.solve()
+        worst = int(np.argmax(np.abs(res))) if len(res) else 0
+        if not len(res) or abs(res[worst]) <= FINE_TOL_S or 3 * (len(left_out) + 1) > len(res) + len(left_out):
+            break
+        left_out.add(tags[worst])
     return {g: (sol[("rho", g)], sol.get(("w", g), 0.0)) for g in {c.group for c in cams}}
 
 
@@ -521,9 +665,9 @@ def _align_indices(cam: _Cam, ref: _Cam, sensors, strobe: StrobeInfo, tol: float
     cam.bursts = [[(e, i + s) for e, i in burst] for burst, s in zip(cam.bursts, fits[0])]
 
 
-def _solve_joint(live: list[_Cam], ref: _Cam, strobe: StrobeInfo):
-    """One solve of the joint least squares: ({unknown: value}, edge residuals (s), their tags
-    (camera, edge key))."""
+def _joint_system(live: list[_Cam], ref: _Cam, strobe: StrobeInfo) -> _LeastSquares:
+    """The joint least squares of the cameras ``live`` (the module docstring); edge rows are
+    tagged (camera, edge key)."""
     fix_rate = strobe.n_flashes_end == 0
     ls = _LeastSquares()
     for c in live:
@@ -543,7 +687,12 @@ def _solve_joint(live: list[_Cam], ref: _Cam, strobe: StrobeInfo):
         for i in idx[1:]:
             ls.add({("G", b, i): 1.0, ("G", b, idx[0]): -1.0}, (i - idx[0]) * strobe.flash_period_s)
     _add_sensor_priors(ls, live, ref)
-    return ls.solve()
+    return ls
+
+
+def _solve_joint(live: list[_Cam], ref: _Cam, strobe: StrobeInfo):
+    """One solve of the joint least squares: ({unknown: value}, edge residuals (s), their tags)."""
+    return _joint_system(live, ref, strobe).solve()
 
 
 def _joint_fit(cams: list[_Cam], ref: _Cam, strobe: StrobeInfo, outlier_s: float, max_drift: float):
@@ -556,7 +705,9 @@ def _joint_fit(cams: list[_Cam], ref: _Cam, strobe: StrobeInfo, outlier_s: float
     equal residuals; only the drift tells them apart). A camera left without an edge in some
     burst, with an implausible drift, or whose kind's readout comes out implausible, gets
     ``reason`` and is left out. Returns ({camera: (A, B)}, {group: (ρ, w or NaN)}, {camera:
-    residuals (s)}, {camera: events used}). Raises _Failed for the reference camera."""
+    residuals (s)}, {camera: events used}); each model is (A, B, σ_A, σ_B), the σ from the least
+    squares' covariance (0 for the reference and for a rate the strobe cannot measure). Raises
+    _Failed for the reference camera."""
     for c in cams:
         c.dropped_edges = set()
 
@@ -615,8 +766,14 @@ def _joint_fit(cams: list[_Cam], ref: _Cam, strobe: StrobeInfo, outlier_s: float
                     )
             continue
         models, resid, used = {}, {}, {}
+        sig = _joint_system(live, ref, strobe).sigmas(EDGE_SIGMA_S)
         for c in live:
-            models[c.cam_id] = (1.0 + sol.get(("alpha", c.cam_id), 0.0), sol.get(("B", c.cam_id), 0.0))
+            models[c.cam_id] = (
+                1.0 + sol.get(("alpha", c.cam_id), 0.0),
+                sol.get(("B", c.cam_id), 0.0),
+                sig.get(("alpha", c.cam_id), 0.0),
+                sig.get(("B", c.cam_id), 0.0),
+            )
             resid[c.cam_id] = np.array([r for r, (cam, _) in zip(res, tags) if cam is c])
             used[c.cam_id] = len({key[:2] for _, _, key, _ in c.edges()})
         return models, sensors, resid, used
@@ -639,9 +796,11 @@ def solve_time_models(
         reference: the reference camera id (a key of ``scans``).
         strobe: the take's strobe pattern.
     Returns:
-        ``{"reference", "fps", "cameras": {id: {"status", "reason", "A", "B", "fps", "n_events",
-        "rms_residual_ms", "flash_frames", "dropped_frames"}}, "sensors": {group: {"readout_s",
-        "band_s", "cameras"}}, "model"}``; failed cameras have ``A = B = rms_residual_ms = None``.
+        ``{"reference", "fps", "cameras": {id: {"status", "reason", "A", "B", "drift_ppm",
+        "drift_sigma_ppm", "offset_sigma_ms", "fps", "n_events", "rms_residual_ms", "flash_frames",
+        "dropped_frames"}}, "sensors": {group: {"readout_s", "band_s", "cameras"}}, "model"}``;
+        ``drift_ppm`` is ``(A - 1)·10⁶`` and the ``*_sigma_*`` its and ``B``'s standard deviations
+        (least-squares covariance); failed cameras have these and ``rms_residual_ms`` None.
     Raises:
         CaptureError: the reference camera cannot be synchronised (names its video).
     """
@@ -651,15 +810,23 @@ def solve_time_models(
     cams = [_Cam(cid, float(fps[cid]), groups[cid], scans[cid]) for cid in scans]
     ref = next(c for c in cams if c.cam_id == reference)
     try:
-        for c in cams:
-            try:
-                c.bursts = _split_bursts(c, strobe, tol)
-            except _Failed as err:
-                if c is ref:
-                    raise
-                c.reason = str(err)
-        live = [c for c in cams if c.reason is None]
-        sensors = _fit_sensors(live, ref, strobe.flash_period_s)
+        # Coarse times find the bursts well enough to measure the sensors; the times they give
+        # then tell the strobe's flashes from other bright events to a few milliseconds. A bright
+        # event merged with a flash biases the first sensor estimate, so choose and measure again
+        # until the choice holds.
+        max_drift, period = 1e-6 * options.max_drift_ppm, strobe.flash_period_s
+        _choose_bursts(cams, ref, strobe, tol * period, max_drift)
+        candidates = [c for c in cams if c.reason is None]
+        sensors = _fit_sensors(candidates, ref, period)
+        for _ in range(FINE_PASSES):
+            previous = [c.bursts for c in candidates]
+            for c in candidates:
+                c.reason = None
+            _choose_bursts(candidates, ref, strobe, FINE_TOL_S, max_drift, sensors)
+            live = [c for c in candidates if c.reason is None]
+            sensors = _fit_sensors(live, ref, period)
+            if [c.bursts for c in candidates] == previous:
+                break
         for c in live:
             if c is not ref:
                 try:
@@ -681,15 +848,22 @@ def solve_time_models(
             "fps": c.fps,
             "A": None,
             "B": None,
+            "drift_ppm": None,
+            "drift_sigma_ppm": None,
+            "offset_sigma_ms": None,
             "n_events": len(c.scan.events),
             "rms_residual_ms": None,
             "flash_frames": list(c.scan.lit_frames),
             "dropped_frames": list(c.scan.dropped_frames),
         }
         if c.reason is None:
+            a, b, sa, sb = models[c.cam_id]
             entry.update(
-                A=models[c.cam_id][0],
-                B=models[c.cam_id][1],
+                A=a,
+                B=b,
+                drift_ppm=1e6 * (a - 1.0),
+                drift_sigma_ppm=1e6 * sa,
+                offset_sigma_ms=1e3 * sb,
                 n_events=used[c.cam_id],
                 rms_residual_ms=float(1e3 * np.sqrt(np.mean(resid[c.cam_id] ** 2))),
             )

@@ -510,7 +510,7 @@ def generalisation_table(
     )
 
 
-_INT_KEYS = {"chest_cameras_not_posed", "manual_frames"}
+_INT_KEYS = {"chest_cameras_not_posed", "manual_frames", "sync_cameras_failed"}
 _PAPER_ANNOTATION = {"manual_mpjpe_mm": "30.60 / 11.30", "annotation_velocity_deg_per_frame": "3.96"}
 
 

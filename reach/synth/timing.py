@@ -133,11 +133,15 @@ class Strobe:
         gain: the flash's irradiance relative to the room's light: a row exposed for
             ``exposure_s`` that sees the whole flash gets ``1 + gain · duration_s / exposure_s``
             times brighter (a strobe is far brighter than room light; rows saturate).
+        spurious: other bright events the cameras see, not the strobe's (a photo flash, a lamp
+            switched on and off, a reflection): ``(start s, duration s, gain)`` each. They light
+            rows as flashes do but are not part of the sync truth (:meth:`frames_touched`).
     """
 
     times_s: tuple[float, ...]
     duration_s: float = 0.004
     gain: float = 20.0
+    spurious: tuple[tuple[float, float, float], ...] = ()
 
     @staticmethod
     def bracketing(
@@ -167,9 +171,10 @@ class Strobe:
         row_start = np.asarray(frame_times, float)[:, None] + clock.row_times(height)[None, :]
         row_end = row_start + clock.exposure_s
         gains = np.ones_like(row_start)
-        for t in self.times_s:
-            overlap = np.clip(np.minimum(row_end, t + self.duration_s) - np.maximum(row_start, t), 0.0, None)
-            gains += self.gain * overlap / clock.exposure_s
+        events = [(t, self.duration_s, self.gain) for t in self.times_s] + list(self.spurious)
+        for t, duration, gain in events:
+            overlap = np.clip(np.minimum(row_end, t + duration) - np.maximum(row_start, t), 0.0, None)
+            gains += gain * overlap / clock.exposure_s
         return gains
 
     def frames_touched(self, clock: CameraClock, height: int) -> np.ndarray:

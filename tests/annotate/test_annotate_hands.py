@@ -52,4 +52,4 @@ def test_reference_to_true_time_inverts_the_reference_clock():
 
 def test_table_prints_missing_values_as_na():
     md = markdown_table({"sync_error_ms_median": 0.01, "sync_error_ms_max": float("nan")})
-    assert "| Sync error (ms, median / max over cameras) | 0.01 / n/a |" in md
+    assert "| Sync error, each camera's worst frame (ms, median / max over non-reference cameras) | 0.01 / n/a |" in md

@@ -360,7 +360,124 @@ def test_demo_twin_take_within_two_ms():
     result = sync_take(load_capture(SNAPSHOT / "captures" / "take_s00_00"))
     truth = json.loads((SNAPSHOT / "truth" / "take_s00_00" / "clocks.json").read_text())
     errors = sync_errors_ms(result.time_model, truth)
-    assert set(errors) == set(truth["cameras"])
+    assert set(errors) == set(truth["cameras"]) - {result.time_model["reference"]}
     assert max(errors.values()) < 2.0, errors
     for cam, entry in result.time_model["cameras"].items():
         assert set(entry["flash_frames"]) <= set(truth["cameras"][cam]["flash_frames"]), cam
+
+
+def hard_take(root: Path, seed: int, n_spurious: int, *, max_drift_ppm: float = 200.0, drop_rate: float = 0.03):
+    """A take of four room cameras and two chest fisheyes as the twin's strobe lights them
+    (2 + 2 flashes 0.25 s apart in 0.8 s lead-ins of a 3.6 s take), each camera starting up to
+    0.5 s early, drifting up to ``max_drift_ppm`` and dropping each frame with ``drop_rate``; and
+    ``n_spurious`` other bright events anywhere in the take (2–80 ms, 3–20× the room's light),
+    half of them seen by every camera, the others by one to three. Returns (clocks, scans)."""
+    rng = np.random.default_rng(seed)
+    duration, lead = 3.6, 0.8
+    strobe = Strobe.bracketing(duration, lead)
+    cams = [f"cam{i:02d}" for i in range(4)] + ["chest_left", "chest_right"]
+    n = int(np.ceil((duration + 0.6) * FPS))
+    clocks = {}
+    for c in cams:
+        nf = n - int(rng.integers(0, 3))
+        drops = [int(k) for k in np.flatnonzero(rng.random(nf) < drop_rate) if k > 0]
+        drops = [d for i, d in enumerate(drops) if i == 0 or d - drops[i - 1] > 1]  # never two in a row
+        clocks[c] = CameraClock(
+            start_s=-rng.uniform(0, 0.5),
+            drift_ppm=rng.uniform(-max_drift_ppm, max_drift_ppm),
+            fps=FPS,
+            n_frames=nf,
+            dropped=tuple(drops),
+            readout_s=0.8 * PERIOD,
+            exposure_s=0.2 * PERIOD,
+        )
+    events = []
+    for _ in range(n_spurious):
+        seen = set(cams) if rng.random() < 0.5 else set(rng.choice(cams, size=int(rng.integers(1, 4)), replace=False))
+        event = (
+            rng.uniform(-0.3, duration + 0.3),
+            float(rng.choice([0.002, 0.004, 0.01, 0.03, 0.08])),
+            rng.uniform(3, 20),
+        )
+        events.append((event, seen))
+    scans = {}
+    for i, c in enumerate(cams):
+        lit = Strobe(strobe.times_s, strobe.duration_s, strobe.gain, tuple(e for e, seen in events if c in seen))
+        path = root / f"{c}.mp4"
+        render_video(
+            path, clocks[c], lit, 128 if c.startswith("chest") else 160, seed=10 * seed + i, fisheye=c[0] == "h"
+        )
+        scans[c] = scan_video(path)
+    return clocks, scans
+
+
+def test_hard_takes_sync_every_camera_within_a_millisecond(tmp_path):
+    """Ten takes at 200 ppm drift, 3 % dropped frames and two spurious bright events each
+    (before, inside, beside or after the bursts): every camera of every take synchronises, its
+    worst frame within 1 ms, and the drift's reported uncertainty covers its error."""
+    worst, z = [], []
+    for seed in range(10):
+        root = tmp_path / f"take{seed}"
+        root.mkdir()
+        clocks, scans = hard_take(root, seed, n_spurious=2)
+        groups = {c: "chest" if c.startswith("chest") else "room" for c in scans}
+        model = solve_time_models(scans, {c: FPS for c in scans}, groups, "cam00", STROBE_INFO)
+        failed = {c: e["reason"] for c, e in model["cameras"].items() if e["status"] != "ok"}
+        assert not failed, (seed, failed)
+        worst.append(max(sync_errors_ms(model, clocks_json(clocks)).values()))
+        for cam, entry in model["cameras"].items():
+            if cam != "cam00":
+                true_ppm = 1e6 * (clocks[cam].rate / clocks["cam00"].rate - 1)
+                z.append(abs(entry["drift_ppm"] - true_ppm) / entry["drift_sigma_ppm"])
+    assert max(worst) < 1.0, worst
+    assert max(z) < 3.0, np.round(z, 1)  # the drift's σ bounds its error
+
+
+def test_spurious_flashes_beside_inside_and_over_the_bursts_are_not_the_strobe(tmp_path):
+    """Other bright events, placed where they hurt: a long lamp flash ending 35 ms before the
+    first strobe flash (the same frames show both bands), a short flash 30 ms after the last one
+    (as short as the strobe's) in two cameras, and one mid-take in one camera. Every camera
+    still synchronises to a fraction of a millisecond from the strobe's own flashes."""
+    clocks = {
+        "cam00": clock(-0.12, 35.0),
+        "cam01": clock(-0.35, -190.0, dropped=(17,)),
+        "cam02": clock(-0.05, 160.0),
+        "chest_left": clock(-0.21, 120.0),
+    }
+    spurious = {
+        "cam00": ((0.19, 0.075, 15.0), (3.084, 0.004, 20.0)),
+        "cam01": ((0.19, 0.075, 15.0), (3.084, 0.004, 20.0), (1.6, 0.01, 8.0)),
+        "cam02": ((0.19, 0.075, 15.0),),
+        "chest_left": ((0.19, 0.075, 15.0),),
+    }
+    scans = {}
+    for i, (cam, clk) in enumerate(clocks.items()):
+        lit = Strobe(STROBE.times_s, STROBE.duration_s, STROBE.gain, spurious[cam])
+        render_video(
+            tmp_path / f"{cam}.mp4",
+            clk,
+            lit,
+            128 if cam.startswith("chest") else 160,
+            seed=i,
+            fisheye=cam.startswith("chest"),
+        )
+        scans[cam] = scan_video(tmp_path / f"{cam}.mp4")
+    assert len(scans["cam01"].events) > 4  # the strobe's four flashes and more
+    groups = {c: "chest" if c.startswith("chest") else "room" for c in clocks}
+    model = solve_time_models(scans, {c: FPS for c in scans}, groups, "cam00", STROBE_INFO)
+    assert all(e["status"] == "ok" for e in model["cameras"].values()), model["cameras"]
+    errors = sync_errors_ms(model, clocks_json(clocks))
+    assert max(errors.values()) < 0.5, errors
+
+
+def test_two_bands_in_one_frame_are_two_events(tmp_path):
+    """A flash 30 ms after a 5 ms bright event, both within one frame's readout: the rolling
+    shutter shows them as two bands of the same frame, and both are found with their edges."""
+    clk = clock(-0.1, 0.0)
+    t0 = clk.frame_times()[25] + 0.015  # 15 ms into frame 25's readout
+    render_video(tmp_path / "two.mp4", clk, Strobe((t0 + 0.03,), 0.004, 20.0, ((t0, 0.005, 20.0),)), 160)
+    scan = scan_video(tmp_path / "two.mp4")
+    assert [e.frames for e in scan.events] == [(25,), (25,)]
+    (a, b) = scan.events
+    assert [g.top for g in a.edges] == [True, False] and [g.top for g in b.edges] == [True, False]
+    assert a.edges[1].row < b.edges[0].row  # the first band ends above the second
