@@ -574,16 +574,26 @@ def _choose_bursts(
             continue
         data[c.cam_id] = (events, readings)
 
+    def slack(target: float) -> float:
+        return tol_s + 2.0 * max_drift * abs(target)
+
     def agreeing(readings, target: float) -> list:
-        slack = tol_s + 2.0 * max_drift * abs(target)
-        return [r for r in readings if abs(_interval(r) - target) <= slack]
+        return [r for r in readings if abs(_interval(r) - target) <= slack(target)]
 
     target = 0.0
     if strobe.n_flashes_end:
+        # per camera its readings' intervals, sorted, with their sizes: the largest agreeing
+        # size is a window of that order (readings grow with the square of a camera's events)
+        by_interval = []
+        for _, rs in data.values():
+            iv, sz = np.array([_interval(r) for r in rs]), np.array([_size(r) for r in rs])
+            order = np.argsort(iv)
+            by_interval.append((iv[order], sz[order]))
 
         def support(r) -> tuple[int, int]:
-            agree = [max((_size(x) for x in agreeing(rs, _interval(r))), default=0) for _, rs in data.values()]
-            return sum(agree), _size(r)
+            t, d = _interval(r), slack(_interval(r))
+            windows = [sz[np.searchsorted(iv, t - d) : np.searchsorted(iv, t + d, "right")] for iv, sz in by_interval]
+            return sum(int(w.max()) if len(w) else 0 for w in windows), _size(r)
 
         target = _interval(max(data[ref.cam_id][1], key=support))
     for c in cams:
@@ -628,8 +638,11 @@ def _fit_sensors(cams: list[_Cam], ref: _Cam, period: float) -> dict[str, tuple[
                 ls.add(coef, i * period - e.frame * c.period, (c.cam_id, key))
         _add_sensor_priors(ls, cams, ref)
         sol, res, tags = ls.solve()
-        worst = int(np.argmax(np.abs(res))) if len(res) else 0
-        if not len(res) or abs(res[worst]) <= FINE_TOL_S or 3 * (len(left_out) + 1) > len(res) + len(left_out):
+        if not len(res):
+            break
+        worst = int(np.argmax(np.abs(res)))
+        n_edges = len(res) + len(left_out)
+        if abs(res[worst]) <= FINE_TOL_S or len(left_out) + 1 > n_edges / 3:
             break
         left_out.add(tags[worst])
     return {g: (sol[("rho", g)], sol.get(("w", g), 0.0)) for g in {c.group for c in cams}}
