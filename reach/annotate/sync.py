@@ -78,7 +78,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 
@@ -167,6 +167,9 @@ class VideoFlashes:
         lit_frames: every frame showing a flash band (duplicates of a lit frame included).
         dropped_frames: frames detected as copies of the previous frame.
         events: the flashes, in time order.
+        seeing: ``(n_frames, height)`` bool, the rows of each frame that would show a flash (in
+            the image, dark enough to brighten by ``min_peak`` unsaturated, the frame not a
+            dropped copy); None when not measured. What tells "no flash here" from "blind here".
     """
 
     path: Path
@@ -176,6 +179,7 @@ class VideoFlashes:
     lit_frames: tuple[int, ...]
     dropped_frames: tuple[int, ...]
     events: tuple[FlashEvent, ...]
+    seeing: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 def _measure(path: Path, dup_level: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -344,7 +348,9 @@ def scan_video(path: str | PathLike[str], options: SyncParams = SyncParams()) ->
                 close()
             chain.append((k, band))
     close()
-    return VideoFlashes(path, n, height, threshold, tuple(lit), tuple(dropped.tolist()), tuple(events))
+    seeing = valid_rows[None, :] & (base * (1.0 + options.min_peak) < SATURATED) & (base >= DARK_LEVEL / 2)
+    seeing[list(drop_set)] = False
+    return VideoFlashes(path, n, height, threshold, tuple(lit), tuple(dropped.tolist()), tuple(events), seeing)
 
 
 # --------------------------------------------------------------------------------------------
@@ -670,12 +676,39 @@ def _align_indices(cam: _Cam, ref: _Cam, sensors, strobe: StrobeInfo, tol: float
         fits = [(s,) for s, _ in options[0]]
     else:
         fits = [(s0, s1) for s0, o0 in options[0] for s1, o1 in options[1] if abs(o0 - o1) <= tol * period]
+    if len(fits) > 1:  # e.g. one flash seen per burst: keep the numberings whose unseen flashes it could not see
+        fits = [f for f in fits if not _sees_missing_flash(cam, f, sensors[cam.group], sizes, period)] or fits
     if len(fits) != 1:
         raise _Failed(
             "cannot number its flashes consistently with the reference camera "
             f"({'no' if not fits else len(fits)} consistent alignments)"
         )
     cam.bursts = [[(e, i + s) for e, i in burst] for burst, s in zip(cam.bursts, fits[0])]
+
+
+def _sees_missing_flash(cam: _Cam, shifts, sensor: tuple[float, float], sizes, period: float) -> bool:
+    """Whether numbering ``cam``'s flashes with ``shifts`` (per burst) puts a flash it did not
+    record onto rows of a frame that would have shown it: the rows whose exposure starts within
+    ``[φ - w, φ]`` of the flash time φ (readout ρ, band time w: ``sensor``), less
+    ``MIN_BAND_ROWS`` at each end, holding ``2 · MIN_BAND_ROWS`` rows that see (``scan.seeing``).
+    False when that cannot be told (no band time, or no ``seeing``)."""
+    rho, w = sensor
+    seeing, H = cam.scan.seeing, cam.scan.height
+    if seeing is None or not np.isfinite(w) or not rho > 0:
+        return False
+    for burst, s, size in zip(cam.bursts, shifts, sizes):
+        seen = {i + s for _, i in burst}
+        anchor = np.mean([_event_time(e, cam, rho, w) - (i + s) * period for e, i in burst])
+        for u in set(range(size)) - seen:
+            phi = anchor + u * period
+            for k in range(int(np.floor((phi - w - rho) / cam.period)), int(np.floor(phi / cam.period)) + 1):
+                if not 0 <= k < len(seeing):
+                    continue
+                lo = int(np.ceil((phi - w - k * cam.period) * H / rho)) + MIN_BAND_ROWS
+                hi = int(np.floor((phi - k * cam.period) * H / rho)) - MIN_BAND_ROWS
+                if seeing[k, max(lo, 0) : min(hi, H - 1) + 1].sum() >= 2 * MIN_BAND_ROWS:
+                    return True
+    return False
 
 
 def _joint_system(live: list[_Cam], ref: _Cam, strobe: StrobeInfo) -> _LeastSquares:

@@ -3,6 +3,7 @@ offsets, drifts and dropped frames, must give back the clocks; failures are expl
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -60,14 +61,22 @@ def clock(start_s: float, drift_ppm: float, dropped=(), n_frames: int = 55) -> C
 
 
 def render_video(
-    path: Path, clk: CameraClock, strobe: Strobe, height: int, seed: int = 0, fisheye: bool = False
+    path: Path,
+    clk: CameraClock,
+    strobe: Strobe,
+    height: int,
+    seed: int = 0,
+    fisheye: bool = False,
+    bright_rows: int = 0,
 ) -> None:
     """A static smooth background and a checkered strip scrolling sideways (the motion that
     betrays a duplicated frame), lit by the strobe's rolling-shutter row gains, with sensor
-    noise; a dropped slot repeats the previous image. ``fisheye`` blacks out all but a disc."""
+    noise; a dropped slot repeats the previous image. ``fisheye`` blacks out all but a disc;
+    the top ``bright_rows`` rows are near saturation (a lit ceiling: a flash cannot show there)."""
     rng = np.random.default_rng(seed)
     y, x = np.mgrid[0:height, 0:W].astype(float)
     background = 105 + 35 * np.sin(x / 7.0 + seed) * np.cos(y / 11.0)
+    background[:bright_rows] = 248.0
     strip = np.where((np.add.outer(np.arange(16) // 4, np.arange(W) // 5)) % 2 == 0, 50.0, 190.0)
     gains = strobe.row_gains(clk, clk.frame_times(), height)
     disc = (x - (W - 1) / 2) ** 2 / (W / 2) ** 2 + (y - (height - 1) / 2) ** 2 / (height / 2) ** 2 <= 1.0
@@ -468,6 +477,29 @@ def test_spurious_flashes_beside_inside_and_over_the_bursts_are_not_the_strobe(t
     assert all(e["status"] == "ok" for e in model["cameras"].values()), model["cameras"]
     errors = sync_errors_ms(model, clocks_json(clocks))
     assert max(errors.values()) < 0.5, errors
+
+
+def test_one_flash_per_burst_is_numbered_by_where_the_other_could_not_be_seen(tmp_path):
+    """A camera whose top rows are saturated (a bright ceiling) catches the second flash of each
+    burst only there, so it records the first flash of each burst alone; with the bursts a whole
+    number of frames apart, "the first of each" and "the second of each" fit its clock equally.
+    Only the first leaves the unseen flashes on rows that could not show them: it is chosen,
+    and the camera synchronises to the reference's accuracy."""
+    strobe = Strobe(times_s=(0.30, 0.55, 0.30 + 40 * PERIOD, 0.55 + 40 * PERIOD), duration_s=0.004, gain=20.0)
+    clocks = {"cam00": clock(-0.12, 0.0), "chest_left": clock(0.55 - 9.05 * PERIOD, 0.0)}  # flash 2 at 5 % of a frame
+    scans = {}
+    for i, (cam, clk) in enumerate(clocks.items()):
+        render_video(tmp_path / f"{cam}.mp4", clk, strobe, 128, seed=i, bright_rows=24 if cam != "cam00" else 0)
+        scans[cam] = scan_video(tmp_path / f"{cam}.mp4")
+    assert len(scans["cam00"].events) == 4 and len(scans["chest_left"].events) == 2
+    groups = {"cam00": "room", "chest_left": "chest"}
+    model = solve_time_models(scans, {c: FPS for c in scans}, groups, "cam00", STROBE_INFO)
+    assert model["cameras"]["chest_left"]["status"] == "ok", model["cameras"]["chest_left"]["reason"]
+    assert max(sync_errors_ms(model, clocks_json(clocks)).values()) < 0.5
+    # without the rows it can see, the two numberings stay ambiguous: a failure, not a guess
+    blind = {c: dataclasses.replace(v, seeing=None) for c, v in scans.items()}
+    model = solve_time_models(blind, {c: FPS for c in scans}, groups, "cam00", STROBE_INFO)
+    assert "2 consistent alignments" in model["cameras"]["chest_left"]["reason"]
 
 
 def test_two_bands_in_one_frame_are_two_events(tmp_path):
