@@ -142,9 +142,10 @@ stages:
     outs:
     - pipeline/body2d
   chest_pose:
-    cmd: reach chest-pose --captures pipeline/captures --out pipeline/chest_pose
+    cmd: reach chest-pose --captures pipeline/captures --sync pipeline/sync --out pipeline/chest_pose
     deps:
     - pipeline/captures
+    - pipeline/sync
     - reach/__init__.py
     - reach/cli.py
     - reach/params.py
@@ -155,6 +156,7 @@ stages:
     - reach/annotate/markers.py
     - reach/artifacts/__init__.py
     - reach/artifacts/chest_pose.py
+    - reach/artifacts/sync.py
     - reach/geometry
     - reach/io
     - reach/stages/__init__.py
@@ -248,6 +250,7 @@ stages:
     - base.seed
     - split
     - annotation_accuracy
+    - annotate.max_marker_gap_s
     outs:
     - reports/tables/annotation.md:
         cache: false

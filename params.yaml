@@ -21,6 +21,7 @@ synth:
   drop_rate: 0.002
   strobe_lead_s: 0.8
   window: active
+  markers_at_strobe: 3  # the protocol: a chest camera sees 3+ ceiling markers through one strobe burst
   hand_poses: task  # the scripts' fingers (broad: every articulation, for a perception corpus)
 synth_arctic:
   n_subjects: 2
@@ -41,7 +42,7 @@ sync:
   dup_level: 16
   dup_ratio: 0.01
   dup_min_motion_px: 50
-  outlier_ms: 3.0
+  outlier_ms: 0.5  # edge residuals beyond this are rejected (twin at 200 ppm, 3 % drops: worst frame 0.93 ms at 0.5, 2.87 at 3.0)
   match_tol: 0.25  # fraction of the strobe's flash period
   max_drift_ppm: 1000.0
 perception:
@@ -70,6 +71,7 @@ pretrain:  # the perception models' own corpus and training: `dvc repro --force 
     drop_rate: 0.002
     strobe_lead_s: 0.8
     window: active
+    markers_at_strobe: 0  # no protocol (the shipped weights' corpus was rendered without one)
     hand_poses: task  # the shipped weights' corpus; broad (reach.synth.hand_prior) left the regressor at its prior (docs/findings.md)
   n_val: 8  # held-out corpus people, for the model cards
   scale: demo  # input sizes and widths (paper: 256x192 person, 256x256 hand crops)
@@ -106,6 +108,7 @@ chest_pose:
   graph_rot_sigma_deg: 0.1
   graph_trans_sigma_m: 0.003
   max_interp_gap: 8
+  rig_fill: true  # unposed frames take the other chest camera's pose through the rig (sync time base)
 triangulate:
   method: consensus
   tau_m: 0.15
@@ -120,6 +123,7 @@ annotate:
   batch: 32
   ratios: [0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0]
   ratio_frames: 24
+  max_marker_gap_s: 0.5  # chest frames farther from a marker-posed frame are not used (pose confidence)
 annotation_accuracy:
   n_manual: 100
   click_noise_px: 2.0  # at the paper's 2704 px wide cameras; scaled to each camera's width

@@ -18,6 +18,7 @@ synth:
   drop_rate: 0.002
   strobe_lead_s: 0.8
   window: active
+  markers_at_strobe: 3  # the protocol: a chest camera sees 3+ ceiling markers through one strobe burst
   hand_poses: task
 synth_arctic:
   n_subjects: 1

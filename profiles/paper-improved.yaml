@@ -22,6 +22,7 @@ chest_pose:
   graph_rot_sigma_deg: 0.1
   graph_trans_sigma_m: 0.003
   max_interp_gap: 8
+  rig_fill: true           # a frame left unposed takes the other chest camera's pose through the rig (beyond App. B)
 triangulate:
   method: consensus        # the largest set of cameras that agree (App. C: pairwise reliability)
   tau_m: 0.15

@@ -21,6 +21,7 @@ synth:
   drop_rate: 0.002
   strobe_lead_s: 0.8
   window: active
+  markers_at_strobe: 3  # the protocol: a chest camera sees 3+ ceiling markers through one strobe burst
   hand_poses: task
 synth_arctic:
   n_subjects: 1
@@ -52,6 +53,7 @@ pretrain:
     drop_rate: 0.002
     strobe_lead_s: 0.8
     window: active
+    markers_at_strobe: 0  # no protocol (the shipped weights' corpus was rendered without one)
     hand_poses: broad
   n_val: 1
   scale: paper

@@ -29,6 +29,7 @@ synth:
   drop_rate: 0.002
   strobe_lead_s: 0.8
   window: active
+  markers_at_strobe: 3  # the protocol: a chest camera sees 3+ ceiling markers through one strobe burst
   hand_poses: task         # the twin's scripted fingers (paper: a real capture)
 synth_arctic:              # the ARCTIC-layout twin (real ARCTIC: point arctic.root at it)
   n_subjects: 2
@@ -67,6 +68,7 @@ pretrain:                  # paper: released weights, trained on public datasets
     drop_rate: 0.002
     strobe_lead_s: 0.8
     window: active
+    markers_at_strobe: 0  # no protocol (the shipped weights' corpus was rendered without one)
     hand_poses: broad      # every articulation (paper: FreiHAND, HO3D, ... behind HaMeR)
   n_val: 8
   scale: paper             # Sec. 3.2 / 4.1: HaMeR's 256 x 256 hand crops, ViTPose's person crops,
@@ -94,7 +96,7 @@ sync:
   dup_level: 16            # paper: silent
   dup_ratio: 0.01          # paper: silent
   dup_min_motion_px: 50    # paper: silent
-  outlier_ms: 3.0          # paper: silent
+  outlier_ms: 0.5          # paper: silent
   match_tol: 0.25          # paper: silent
   max_drift_ppm: 1000.0    # paper: silent
 chest_pose:
@@ -116,6 +118,7 @@ chest_pose:
   graph_rot_sigma_deg: 0.1
   graph_trans_sigma_m: 0.003
   max_interp_gap: 8        # paper: silent
+  rig_fill: false          # paper: each chest camera posed on its own
 triangulate:
   method: paper            # App. C: reliable camera pairs, then the reliable cameras together
   tau_m: 0.15              # App. C: "a certain threshold" (pair agreement); value ours
@@ -130,6 +133,7 @@ annotate:
   batch: 32                # compute only
   ratios: [0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0]  # Sec. 3.2: the ratio that best fits the hand masks
   ratio_frames: 24         # paper: silent
+  max_marker_gap_s: 1.0e9  # paper: every frame its ORB-SLAM3 trajectory poses
 annotation_accuracy:
   n_manual: 100            # Sec. 5.1: 100 random frames, 2D keypoints clicked in all clear views
   click_noise_px: 2.0      # paper: silent (the clicks' error)

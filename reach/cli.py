@@ -404,22 +404,22 @@ def body2d(
 def chest_pose(
     params: ParamsOption = Path("params.yaml"),
     captures: CapturesOption = paths.CAPTURES,
+    sync_dir: SyncOption = paths.SYNC,
     out: Annotated[Path, typer.Option(help="Per take: poses/ shard + summary.json."), OUTPUT] = paths.CHEST_POSE,
 ) -> None:
-    """Chest fisheye poses: ceiling-marker PnP + SfM trajectory, similarity-aligned, every frame."""
+    """Chest fisheye poses: ceiling-marker PnP + SfM trajectory, similarity-aligned, rig-filled, every frame."""
     import json
 
     stage, cfg = _cfg("chest_pose", params)
-    written = stage.run(cfg, captures, out)
-    failed = [
-        f"{d.name}/{side}"
-        for d in written
-        for side, c in json.loads((d / "summary.json").read_text())["cameras"].items()
-        if c["status"] != "ok"
-    ]
+    written = stage.run(cfg, captures, sync_dir, out)
+    by_status: dict[str, list[str]] = {}
+    for d in written:
+        for side, c in json.loads((d / "summary.json").read_text())["cameras"].items():
+            by_status.setdefault(c["status"], []).append(f"{d.name}/{side}")
     typer.echo(
         f"chest-pose: {len(written)} takes under {out}"
-        + (f"; not posed (no markers): {', '.join(failed)}" if failed else "")
+        + (f"; posed through the rig only: {', '.join(by_status['rig'])}" if "rig" in by_status else "")
+        + (f"; not posed (no markers): {', '.join(by_status['failed'])}" if "failed" in by_status else "")
     )
 
 

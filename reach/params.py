@@ -69,7 +69,11 @@ class SynthParams:
     each frame with probability ``drop_rate``; ``noise_sigma`` is the sensor noise (fraction of
     full scale). ``window``: which stretch of the scripted activities a take records — ``active``
     the one with the most finger motion (grasps forming and releasing), ``start`` their
-    beginning (:func:`reach.synth.activities.simulate_take`). ``hand_poses``: ``task`` the
+    beginning (:func:`reach.synth.activities.simulate_take`); the capture protocol has the
+    participant face the room for the strobe: where the activity allows, an ``active`` window is
+    one in which a chest camera sees at least ``markers_at_strobe`` ceiling markers through one
+    strobe burst (by geometry: :func:`reach.synth.rooms.markers_in_view`; 0 lifts it), so that
+    every take's chest cameras can be placed in the world. ``hand_poses``: ``task`` the
     fingers the scripts give (the twin), ``broad`` a new articulation every 0.15–0.4 s from the
     whole repertoire and joint-limit box on the same body and wrists (the perception corpus,
     :mod:`reach.synth.hand_prior`).
@@ -92,6 +96,7 @@ class SynthParams:
     drop_rate: float = _bounded(0.002, ge=0.0, le=0.2)
     strobe_lead_s: float = _bounded(0.8, gt=0.0, le=60.0)
     window: Literal["start", "active"] = "active"
+    markers_at_strobe: int = _bounded(3, ge=0, le=1000)
     hand_poses: Literal["task", "broad"] = "task"
 
 
@@ -207,7 +212,7 @@ class SyncParams:
     dup_level: int = _bounded(16, ge=0, lt=255)
     dup_ratio: float = _bounded(0.01, ge=0.0, lt=1.0)
     dup_min_motion_px: int = _bounded(50, ge=1, le=10**8)
-    outlier_ms: float = _bounded(3.0, gt=0.0, le=1000.0)
+    outlier_ms: float = _bounded(0.5, gt=0.0, le=1000.0)
     match_tol: float = _bounded(0.25, gt=0.0, lt=0.5)
     max_drift_ppm: float = _bounded(1000.0, gt=0.0, le=1e5)
 
@@ -231,7 +236,9 @@ class ChestPoseParams:
     the marker corner rays (``ray_sigma_deg``) while consecutive keyframes keep the SfM relative
     motion (``graph_rot_sigma_deg``, ``graph_trans_sigma_m`` per keyframe step); False keeps the
     paper's rigid alignment only.
-    Fusion: ``max_interp_gap`` largest gap (frames) bridged by interpolation.
+    Fusion: ``max_interp_gap`` largest gap (frames) bridged by interpolation. ``rig_fill``: frames
+    still unposed take the other chest camera's pose through the calibrated rig, on the sync time
+    base (:func:`reach.annotate.chest_pose.fill_from_rig`).
     """
 
     workers: int = _bounded(2, ge=1, le=64)
@@ -252,6 +259,7 @@ class ChestPoseParams:
     graph_rot_sigma_deg: float = _bounded(0.1, gt=0.0, le=10.0)
     graph_trans_sigma_m: float = _bounded(0.003, gt=0.0, le=1.0)
     max_interp_gap: int = _bounded(8, ge=1, le=100000)
+    rig_fill: bool = True
 
 
 @dataclass(frozen=True)
@@ -278,7 +286,9 @@ class AnnotateParams:
     trained on crops of the same factor (``reach pretrain`` reads it too);
     ``neighbour_weight`` of the ±1 frame estimates in the fusion (0: each frame's own);
     ``batch`` frames per detector batch; the hand keypoint's division of the forearm is chosen
-    among ``ratios`` (0 elbow, 1 wrist) on ``ratio_frames`` frames per take and side."""
+    among ``ratios`` (0 elbow, 1 wrist) on ``ratio_frames`` frames per take and side;
+    ``max_marker_gap_s``: chest frames posed farther (s) from a marker-posed frame are not used
+    (the pose confidence ``marker_gap_s`` of ``reach chest-pose``; the SfM drifts between them)."""
 
     score_min: float = _bounded(0.3, ge=0.0, le=1.0)
     box_scale: float = _bounded(1.25, gt=0.1, le=4.0)
@@ -288,6 +298,7 @@ class AnnotateParams:
         (0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0), min_len=1, ge=0.0, le=1.0
     )
     ratio_frames: int = _bounded(24, ge=1, le=100000)
+    max_marker_gap_s: float = _bounded(0.5, gt=0.0, le=1e9)
 
 
 @dataclass(frozen=True)

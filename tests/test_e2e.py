@@ -86,7 +86,9 @@ def test_annotation_stages_outputs(micro_repo):
     takes = [t.name for t in find_captures(pipe / "captures")]
     for take in takes:
         assert (pipe / "sync" / take / "time_model.json").is_file()
-        assert (pipe / "chest_pose" / take / "poses" / "manifest.json").is_file()
+        poses = read_arrays(pipe / "chest_pose" / take / "poses", columns=["n_markers", "source", "marker_gap_s"])
+        own = (poses["n_markers"] >= 2) & (poses["source"] != "rig")
+        assert (poses["marker_gap_s"][own] == 0).all()  # a frame whose markers were read is its own anchor
         rows = read_arrays(pipe / "annotations" / take / "hands", columns=["ref_frame", "left_valid"])
         assert len(rows["ref_frame"]) > 0
     body2d = read_arrays(pipe / "body2d", columns=["take"])
@@ -98,6 +100,7 @@ def test_annotation_stages_outputs(micro_repo):
     assert "annotation_pa_mpjpe_mm" in accuracy and "sync_error_ms_max" in accuracy
     # the held-out subjects' figures and the mean-pose reference sit beside the all-takes ones
     assert {"annotation_pa_mpjpe_mm_heldout", "mean_pose_pa_mpjpe_mm", "coverage_left_heldout"} <= set(accuracy)
+    assert {"chest_ate_mm_all", "chest_used_frame_share"} <= set(accuracy)
     assert all(v is None or isinstance(v, (int, float)) for v in accuracy.values())
     assert (micro_repo / "reports" / "tables" / "annotation.md").read_text().startswith("| Quantity")
     assert (micro_repo / "reports" / "figures" / "chest_trajectories.png").stat().st_size > 5_000

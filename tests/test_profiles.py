@@ -74,7 +74,12 @@ PAPER = [
 ]
 
 #: what profiles/paper-improved.yaml changes, and to what
-IMPROVED = {"triangulate.method": "consensus", "triangulate.min_views": 3, "chest_pose.pose_graph": True}
+IMPROVED = {
+    "triangulate.method": "consensus",
+    "triangulate.min_views": 3,
+    "chest_pose.pose_graph": True,
+    "chest_pose.rig_fill": True,
+}
 
 #: keys profiles/paper-smoke.yaml may change: counts, sizes, durations, steps, and one label source
 SMOKE_MAY_CHANGE = re.compile(

@@ -6,10 +6,13 @@ Reported (flat keys, mm / degrees / ms):
 
 * ``sync_error_ms_{median,max}``: over the cameras synchronised to each take's reference, each
   camera's worst frame-time error; ``sync_cameras_failed``: cameras the sync could not place;
-* ``chest_ate_mm`` and ``chest_rot_deg`` (median over frames) of the chest trajectories that were
-  posed; ``chest_cameras_not_posed``: chest videos without any pose (no markers seen);
-  ``chest_posed_frame_share``: the share of chest video frames with a pose (per take and side in
-  ``chest_posed_share_by_take``, which the table lists and the flat metrics file leaves out);
+* ``chest_ate_mm`` and ``chest_rot_deg`` (median over frames; mean over cameras) over the chest
+  frames the annotation uses — posed within ``max_marker_gap_s`` of a marker-posed frame —
+  and ``chest_ate_mm_all`` / ``chest_rot_deg_all`` over every posed frame;
+  ``chest_cameras_not_posed``: chest videos without any pose (no markers seen);
+  ``chest_posed_frame_share`` / ``chest_used_frame_share``: the share of chest video frames with a
+  pose / with one the annotation uses (per take and side in ``chest_posed_share_by_take``, which
+  the table lists and the flat metrics file leaves out);
 * ``wrist_error_mm_{consensus,paper}``: triangulated COCO wrists vs the truth's body wrists;
   ``hand_keypoint_error_mm``: the hand keypoint vs the truth's MANO wrist;
 * ``annotation_mpjpe_mm`` / ``annotation_pa_mpjpe_mm`` / ``annotation_joint_angle_deg`` over all
@@ -102,6 +105,7 @@ def _take_rows(
     click_noise_px: float,
     click_reference_width_px: int,
     clear_px: int,
+    max_marker_gap_s: float,
 ) -> dict:
     cap = load_capture(cap_dir)
     take = cap.take.take_id
@@ -119,7 +123,7 @@ def _take_rows(
     # chest trajectories
     tf = read_truth_frames(truth, take)
     poses = read_chest_poses(chest, take)
-    out["ate_mm"], out["rot_deg"] = [], []
+    out["ate_mm"], out["rot_deg"], out["ate_mm_all"], out["rot_deg_all"] = [], [], [], []
     for side in SIDES:
         sel_t = tf["camera"] == f"chest_{side}"
         truth_T = dict(zip(tf["frame"][sel_t].tolist(), tf["cam_from_world"][sel_t]))
@@ -128,12 +132,15 @@ def _take_rows(
         est = poses["cam_from_world"][sel]
         ok = np.isfinite(est).all((1, 2)) & np.array([int(f) in truth_T for f in frames])
         posed = np.isfinite(est).all((1, 2))
+        used = posed & (poses["marker_gap_s"][sel] <= max_marker_gap_s)
         out.setdefault("not_posed", []).append(float(not posed.any()))
         out.setdefault("posed_share", {})[side] = float(posed.mean()) if len(posed) else 0.0
-        if ok.any():
-            e = trajectory_errors(est[ok], np.stack([truth_T[int(f)] for f in frames[ok]]))
-            out["ate_mm"].append(e["ate_mm"])
-            out["rot_deg"].append(e["rot_deg_median"])
+        out.setdefault("used_share", {})[side] = float(used.mean()) if len(used) else 0.0
+        for keep, suffix in ((ok & used, ""), (ok, "_all")):
+            if keep.any():
+                e = trajectory_errors(est[keep], np.stack([truth_T[int(f)] for f in frames[keep]]))
+                out[f"ate_mm{suffix}"].append(e["ate_mm"])
+                out[f"rot_deg{suffix}"].append(e["rot_deg_median"])
     # triangulation and annotation at the reference times
     hands = read_truth_hands(truth, take)
     J = read_joints(tri, take)
@@ -277,6 +284,11 @@ def _summary(per: list[dict]) -> dict:
         "sync_cameras_failed": int(cat("sync_failed").sum()),
         "chest_ate_mm": mean("ate_mm"),
         "chest_rot_deg": mean("rot_deg"),
+        "chest_ate_mm_all": mean("ate_mm_all"),
+        "chest_rot_deg_all": mean("rot_deg_all"),
+        "chest_used_frame_share": float(np.mean([v for p in per for v in p["used_share"].values()]))
+        if per
+        else float("nan"),
         "chest_cameras_not_posed": int(cat("not_posed").sum()),
         "wrist_error_mm_consensus": med("wrist_mm_consensus"),
         "wrist_error_mm_paper": med("wrist_mm_paper"),
@@ -296,7 +308,9 @@ def _summary(per: list[dict]) -> dict:
         res[f"coverage_{s}"] = float(np.mean([p["coverage"][s] for p in per])) if per else float("nan")
     shares = [v for p in per for v in p["posed_share"].values()]
     res["chest_posed_frame_share"] = float(np.mean(shares)) if shares else float("nan")
-    res["chest_posed_share_by_take"] = {p["take"]: p["posed_share"] for p in per}
+    res["chest_posed_share_by_take"] = {
+        p["take"]: {s: (p["posed_share"][s], p["used_share"][s]) for s in p["posed_share"]} for p in per
+    }
     return res
 
 
@@ -314,6 +328,7 @@ def annotation_accuracy(
     click_noise_px: float = 2.0,
     click_reference_width_px: int = 2704,
     clear_px: int = 30,
+    max_marker_gap_s: float = 0.5,
 ) -> dict:
     """The flat metrics dict over all ``captures`` (module docstring), plus :data:`HELD_OUT_KEYS`
     over the takes of subjects outside ``training_subjects`` (suffix ``_heldout``; NaN when every
@@ -337,6 +352,7 @@ def annotation_accuracy(
             click_noise_px,
             click_reference_width_px,
             clear_px,
+            max_marker_gap_s,
         )
         for c in captures
     ]
@@ -357,10 +373,15 @@ TABLE_ROWS = [
         "sync_error_ms_max",
     ),
     ("Cameras the sync could not place", "sync_cameras_failed", None),
-    ("Chest camera ATE (mm)", "chest_ate_mm", None),
-    ("Chest camera rotation error (deg)", "chest_rot_deg", None),
+    ("Chest camera ATE, frames the annotation uses (mm)", "chest_ate_mm", None),
+    ("Chest camera rotation error, frames the annotation uses (deg)", "chest_rot_deg", None),
+    ("Chest camera ATE / rotation error, every posed frame (mm / deg)", "chest_ate_mm_all", "chest_rot_deg_all"),
     ("Chest cameras not posed (no markers seen)", "chest_cameras_not_posed", None),
-    ("Chest camera frames posed (share, all videos)", "chest_posed_frame_share", None),
+    (
+        "Chest camera frames posed / used by the annotation (share, all videos)",
+        "chest_posed_frame_share",
+        "chest_used_frame_share",
+    ),
     ("Wrist triangulation, consensus / paper rule (mm)", "wrist_error_mm_consensus", "wrist_error_mm_paper"),
     ("Hand keypoint vs MANO wrist (mm)", "hand_keypoint_error_mm", None),
     ("Annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm", "annotation_pa_mpjpe_mm"),
@@ -406,9 +427,10 @@ def markdown_table(res: dict) -> str:
         lines.append(f"| {label} | {val} |")
     by_take = res.get("chest_posed_share_by_take") or {}
     if by_take:
-        lines += ["", "Chest camera frames posed, per take (share of the video's frames):", ""]
+        lines += ["", "Chest camera frames posed / used by the annotation, per take (share of the video's frames):", ""]
         lines += ["| Take | " + " | ".join(SIDES) + " |", "|---|" + "---:|" * len(SIDES)]
-        lines += [f"| {t} | " + " | ".join(fmt(v.get(s)) for s in SIDES) + " |" for t, v in sorted(by_take.items())]
+        cell = lambda v: "n/a" if v is None else f"{fmt(v[0])} / {fmt(v[1])}"  # noqa: E731
+        lines += [f"| {t} | " + " | ".join(cell(v.get(s)) for s in SIDES) + " |" for t, v in sorted(by_take.items())]
     return "\n".join(lines) + "\n"
 
 

@@ -163,7 +163,8 @@ def fuse_take(
         if model["cameras"].get(cam_id, {}).get("status") != "ok":
             continue
         sel = chest["camera"] == side_cam
-        poses = {int(f): T for f, T in zip(chest["frame"][sel], chest["cam_from_world"][sel])}
+        confident = chest["marker_gap_s"][sel] <= opts.max_marker_gap_s  # SfM drifts away from the markers
+        poses = {int(f): T for f, T in zip(chest["frame"][sel][confident], chest["cam_from_world"][sel][confident])}
         e = chest_estimates(cap, side_cam, poses, detector, regressor, opts)
         e["time"] = frame_times_ref(model, cam_id, e["frame"])
         e["posed"] = np.array([int(f) in poses and np.isfinite(poses[int(f)]).all() for f in e["frame"]])

@@ -8,7 +8,9 @@ ORB-SLAM3 is replaced by pycolmap incremental SfM on the chest frames. Per camer
 
 1. **Markers** on every frame (:func:`reach.annotate.markers.estimate_marker_pose`): reads
    (unit corner rays) and a PnP pose where one solves.
-2. **SfM** on every ``keyframe_stride``-th frame (and the last): SIFT (CPU), sequential
+2. **SfM** on every ``keyframe_stride``-th frame and the last — and every frame with a marker
+   pose where those hold fewer than ``min_align_frames`` (the alignment's seeds: a camera that
+   sees the markers on a few frames only needs those registered): SIFT (CPU), sequential
    matching (loop detection off), incremental mapping with the calibrated ``OPENCV_FISHEYE``
    intrinsics held fixed and relaxed registration thresholds; a second, denser pass around
    keyframes that stay unregistered. SfM may split into several models; each is aligned on
@@ -38,10 +40,13 @@ ORB-SLAM3 is replaced by pycolmap incremental SfM on the chest frames. Per camer
    linear interpolation of the centre between the nearest posed frames, at most
    ``max_interp_gap`` frames apart; SfM neighbours first), ``pnp`` (marker pose with at least
    ``min_pnp_markers`` markers, used where SfM does not reach) or ``none`` (NaN pose).
-
-The two chest cameras are posed independently: they run on their own clocks (different start
-times and dropped frames), so frame ``k`` of the left video is not frame ``k`` of the right one
-and the rig ``right_from_left`` only applies on a synchronised time base.
+6. **Rig** (``rig_fill``, beyond the paper): a frame that steps 1-5 leave unposed takes the
+   other chest camera's pose at the same instant through the calibrated rig ``right_from_left``
+   (:func:`fill_from_rig`; source ``rig``) — one camera may face a wall or the fridge while
+   the other sees the ceiling. The two cameras run on their own clocks (different start times
+   and dropped frames), so frame ``k`` of the left video is not frame ``k`` of the right one: the
+   rig applies on the synchronised time base of ``reach sync``, and only across gaps of the
+   other camera's trajectory of at most ``max_interp_gap`` frames.
 
 Outputs of :func:`run_chest_pose` per take: ``<out>/<take_id>/poses/`` (shards, one row per
 frame of both chest videos; columns in :data:`reach.artifacts.chest_pose.POSE_COLUMNS`) and ``<out>/<take_id>/summary.json``.
@@ -51,6 +56,7 @@ Units: metres, radians, seconds inside; degrees/pixels/millimetres in the summar
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import math
 import tempfile
@@ -88,11 +94,13 @@ __all__ = [
     "pose_at",
     "trajectory_errors",
     "estimate_chest_trajectory",
+    "fill_from_rig",
+    "marker_gap_s",
 ]
 
 log = logging.getLogger(__name__)
 
-SOURCES = ("sfm", "interp", "pnp", "none")
+SOURCES = ("sfm", "interp", "pnp", "rig", "none")
 
 
 @dataclass(frozen=True)
@@ -751,6 +759,9 @@ def estimate_chest_trajectory(
     t_markers = time.perf_counter()
 
     keyframes = keyframe_indices(n, opts.keyframe_stride)
+    seeds = [i for i, p in enumerate(marker_poses) if p is not None and p.n_markers >= opts.min_pnp_markers]
+    if np.isin(keyframes, seeds).sum() < opts.min_align_frames:  # too few to align: map the seeds too
+        keyframes = np.union1d(keyframes, seeds).astype(np.int64)
     sfm_error, passes = None, 1
     try:
         models = sfm_trajectories(frames, keyframes, calib, opts)
@@ -838,3 +849,62 @@ def estimate_chest_trajectory(
     if sfm_error:
         log.warning("%s: SfM fell back to marker poses: %s", video, sfm_error)
     return ChestTrajectory(poses, source, sfm_model, n_markers, errs[:, 0], errs[:, 1], summary)
+
+
+def marker_gap_s(times: np.ndarray, anchor_times: np.ndarray) -> np.ndarray:
+    """The pose confidence of each frame: ``(N,)`` seconds from ``times (N,)`` to the nearest of
+    ``anchor_times (M,)`` (the frames whose markers gave a pose); inf without any. Measured on
+    the twin (``docs/findings.md``): the centre error grows from 8 mm on such frames to 18 mm
+    0.2-0.5 s away, 32 mm at 0.5-1 s and 46 mm at 1-2 s (SfM drifts where markers are out of view)."""
+    times = np.asarray(times, np.float64)
+    anchors = np.sort(np.asarray(anchor_times, np.float64))
+    if anchors.size == 0:
+        return np.full(times.shape, np.inf)
+    i = np.searchsorted(anchors, times)
+    before = np.abs(times - anchors[np.maximum(i - 1, 0)])
+    after = np.abs(anchors[np.minimum(i, anchors.size - 1)] - times)
+    return np.minimum(before, after)
+
+
+def fill_from_rig(
+    traj: ChestTrajectory,
+    times: np.ndarray,
+    other: ChestTrajectory,
+    other_times: np.ndarray,
+    own_from_other: np.ndarray,
+    max_gap_s: float,
+) -> ChestTrajectory:
+    """Pose the frames that ``traj`` leaves unposed (source ``none``) from the other chest
+    camera of the rig (module docstring, step 6).
+
+    Args:
+        traj, other: the two chest cameras' trajectories; only ``other``'s own poses (not those
+            it got from the rig) are used.
+        times, other_times: ``(N,)`` / ``(M,)`` frame times [s] on one synchronised time base.
+        own_from_other: ``(4, 4)`` rig transform, ``x_own = R x_other + t`` [m] (``right_from_left``
+            for the right camera, its inverse for the left).
+        max_gap_s: ``other``'s posed frames farther apart than this [s] are not interpolated across.
+    Returns:
+        ``traj`` with ``cam_from_world = own_from_other @ other's cam_from_world`` (interpolated at
+        ``times``) and source ``rig`` on those frames, ``summary["sources"]`` recounted and
+        ``summary["rig_frames"]`` their number; ``traj`` itself when none is filled.
+    """
+    own_from_other = np.asarray(own_from_other, np.float64)
+    if own_from_other.shape != (4, 4) or not np.isfinite(own_from_other).all():
+        raise ValueError(f"own_from_other: expected a finite (4, 4) transform, got shape {own_from_other.shape}")
+    need = traj.source == "none"
+    if not need.any():
+        return traj
+    own_poses = np.where((other.source == "rig")[:, None, None], np.nan, other.cam_from_world)
+    at = pose_at(own_poses, other_times, np.asarray(times, np.float64)[need], max_gap=max_gap_s)
+    got = np.isfinite(at).all(axis=(1, 2))
+    if not got.any():
+        return traj
+    idx = np.flatnonzero(need)[got]
+    poses, source = traj.cam_from_world.copy(), traj.source.copy()
+    poses[idx] = own_from_other @ at[got]
+    source[idx] = "rig"
+    summary = dict(traj.summary)
+    summary["sources"] = {s: int((source == s).sum()) for s in SOURCES}
+    summary["rig_frames"] = int(idx.size)
+    return dataclasses.replace(traj, cam_from_world=poses, source=source, summary=summary)

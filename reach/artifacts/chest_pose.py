@@ -24,6 +24,10 @@ POSE_COLUMNS = {
     "n_markers": ("int64", ()),  # markers read in this frame
     "reproj_err_px": ("float64", ()),  # RMS corner error of the final pose vs this frame's reads (NaN: none)
     "marker_err_deg": ("float64", ()),  # the same as an angle between rays
+    "marker_gap_s": (
+        "float64",
+        (),
+    ),  # confidence: s to the nearest marker-posed frame (the rig's: the other camera's); inf: none
 }
 
 

@@ -11,7 +11,7 @@ from reach.io.capture import find_captures, load_capture
 from reach.params import Params
 from reach.split import assign_splits, subjects_in
 
-PARAMS = ("base.seed", "split", "annotation_accuracy")
+PARAMS = ("base.seed", "split", "annotation_accuracy", "annotate.max_marker_gap_s")
 
 
 def run(
@@ -45,6 +45,7 @@ def run(
         click_noise_px=a.click_noise_px,
         click_reference_width_px=a.click_reference_width_px,
         clear_px=a.clear_px,
+        max_marker_gap_s=cfg.annotate.max_marker_gap_s,
     )
     write_accuracy(res, metrics, table)
     trajectory_figure(takes[0], truth, chest_dir, figure)

@@ -11,8 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from reach.annotate.chest_pose import CameraNotPosed, ChestTrajectory, estimate_chest_trajectory
+from reach.annotate.chest_pose import (
+    CameraNotPosed,
+    ChestTrajectory,
+    estimate_chest_trajectory,
+    fill_from_rig,
+    marker_gap_s,
+)
 from reach.artifacts.chest_pose import write_chest_poses
+from reach.artifacts.sync import frame_times_ref, read_time_model
 from reach.io.capture import CHEST_SIDES, check_unique_take_ids, find_captures, load_capture
 from reach.io.pool import process_map
 from reach.params import ChestPoseParams, Params
@@ -52,7 +59,7 @@ def _one_camera(job: tuple[Path, str, np.ndarray | None, ChestPoseParams]) -> tu
     return cap.take.take_id, side, traj
 
 
-def _columns(traj: ChestTrajectory, times: np.ndarray) -> dict[str, np.ndarray]:
+def _columns(traj: ChestTrajectory, times: np.ndarray, gap_s: np.ndarray) -> dict[str, np.ndarray]:
     return {
         "frame": np.arange(traj.source.shape[0], dtype=np.int64),
         "time": times,
@@ -62,7 +69,23 @@ def _columns(traj: ChestTrajectory, times: np.ndarray) -> dict[str, np.ndarray]:
         "n_markers": traj.n_markers,
         "reproj_err_px": traj.reproj_err_px,
         "marker_err_deg": traj.marker_err_deg,
+        "marker_gap_s": gap_s,
     }
+
+
+def _marker_gaps(
+    trajs: Mapping[str, ChestTrajectory], times: Mapping[str, np.ndarray], min_markers: int
+) -> dict[str, np.ndarray]:
+    """Per camera, each frame's :func:`reach.annotate.chest_pose.marker_gap_s` to its own
+    marker-posed frames, or for a frame posed through the rig to the other camera's."""
+    anchors = {s: times[s][trajs[s].n_markers >= min_markers] for s in CHEST_SIDES}
+    out = {}
+    for side, other in (("left", "right"), ("right", "left")):
+        gap = marker_gap_s(times[side], anchors[side])
+        rig = trajs[side].source == "rig"
+        gap[rig] = marker_gap_s(times[side][rig], anchors[other])
+        out[side] = gap
+    return out
 
 
 def pose_takes(
@@ -78,7 +101,10 @@ def pose_takes(
         p: the ``chest_pose`` params.
         frame_times: optional ``{take_id: {"left": (N,), "right": (N,)}}`` frame times [s] on a
             synchronised time base (e.g. ``reach sync``'s ``t_ref = A k / fps + B``); used for
-            interpolation and written to the ``time`` column. Default ``k / chest_fps``.
+            interpolation and written to the ``time`` column. Default ``k / chest_fps``. With
+            both cameras' times and ``p.rig_fill``, each camera's unposed frames take the other's
+            pose through the rig (:func:`reach.annotate.chest_pose.fill_from_rig`); a camera posed
+            that way only has ``status`` ``rig`` (its own ``reason`` kept).
     Returns:
         The written take directories.
     Raises:
@@ -90,8 +116,13 @@ def pose_takes(
     check_unique_take_ids(takes)
     times: dict[str, dict[str, np.ndarray]] = {}
     given: dict[str, dict[str, np.ndarray | None]] = {}
+    rigs: dict[str, tuple[np.ndarray, float]] = {}  # take -> (right_from_left (4, 4), max gap s)
     for take_dir in takes:
         cap = load_capture(take_dir)
+        rig = cap.calibration.chest_rig
+        right_from_left = np.eye(4)
+        right_from_left[:3, :3], right_from_left[:3, 3] = rig.R, rig.t
+        rigs[cap.take.take_id] = (right_from_left, p.max_interp_gap / cap.take.nominal_chest_fps)
         tid, ft = cap.take.take_id, (frame_times or {}).get(cap.take.take_id, {})
         given[tid] = {s: None if ft.get(s) is None else np.asarray(ft[s], np.float64) for s in CHEST_SIDES}
         times[tid] = {
@@ -107,12 +138,43 @@ def pose_takes(
         done[take_id][side] = traj
         if len(done[take_id]) == len(CHEST_SIDES):
             trajs = done.pop(take_id)
+            if p.rig_fill and all(given[take_id][s] is not None for s in CHEST_SIDES):
+                trajs = _rig_filled(trajs, times[take_id], *rigs[take_id])
             summary = {"take_id": take_id, "options": options, "cameras": {s: trajs[s].summary for s in CHEST_SIDES}}
-            columns = {s: _columns(trajs[s], times[take_id][s]) for s in CHEST_SIDES}
+            gaps = _marker_gaps(trajs, times[take_id], p.min_pnp_markers)
+            columns = {s: _columns(trajs[s], times[take_id][s], gaps[s]) for s in CHEST_SIDES}
             written.append(write_chest_poses(out, take_id, columns, summary))
     return written
 
 
-def run(cfg: Params, captures: Path, out: Path) -> list[Path]:
-    """The stage: every take below ``captures``."""
-    return pose_takes(find_captures(captures), out, cfg.chest_pose)
+def _rig_filled(
+    trajs: Mapping[str, ChestTrajectory], times: Mapping[str, np.ndarray], right_from_left: np.ndarray, max_gap_s: float
+) -> dict[str, ChestTrajectory]:
+    own_from_other = {"right": right_from_left, "left": np.linalg.inv(right_from_left)}
+    out = {}
+    for side, other in (("left", "right"), ("right", "left")):
+        t = fill_from_rig(trajs[side], times[side], trajs[other], times[other], own_from_other[side], max_gap_s)
+        if t is not trajs[side] and t.summary.get("status") == "failed":
+            t.summary["status"] = "rig"
+        out[side] = t
+    return out
+
+
+def sync_frame_times(takes: list[Path], sync_dir: Path) -> dict[str, dict[str, np.ndarray]]:
+    """``{take_id: {side: (N,) t_ref}}`` of the chest cameras that ``reach sync`` placed (a take
+    or camera it could not place is left out: its frames keep ``k / fps`` and no rig)."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for take_dir in takes:
+        cap = load_capture(take_dir)
+        model = read_time_model(sync_dir, cap.take.take_id)
+        for side in CHEST_SIDES:
+            if model["cameras"].get(f"chest_{side}", {}).get("status") == "ok":
+                n = cap.chest_video_info[side].frame_count
+                out.setdefault(cap.take.take_id, {})[side] = frame_times_ref(model, f"chest_{side}", np.arange(n))
+    return out
+
+
+def run(cfg: Params, captures: Path, sync_dir: Path, out: Path) -> list[Path]:
+    """The stage: every take below ``captures``, on ``reach sync``'s time base."""
+    takes = find_captures(captures)
+    return pose_takes(takes, out, cfg.chest_pose, sync_frame_times(takes, sync_dir))

@@ -94,6 +94,49 @@ def box_contains(box: Box, points, margin: float = 0.0) -> np.ndarray:
     return np.all(np.abs(loc) <= box.size / 2 + margin, axis=-1)
 
 
+def markers_in_view(
+    room: Room,
+    cam_from_world: np.ndarray,
+    half_fov_deg: float,
+    *,
+    margin_deg: float = 7.5,
+    min_size_rad: float = 0.1,
+) -> np.ndarray:
+    """Which ceiling markers a camera sees by geometry alone: ``(T, M)`` bool for poses
+    ``cam_from_world (T, 4, 4)`` (OpenCV frame) and ``room.markers``. Seen: the marker's centre
+    lies within ``half_fov_deg - margin_deg`` of the optical axis (a fisheye's rim compresses
+    markers past reading), it looks at least ``min_size_rad`` large (edge / distance × the square
+    root of its foreshortening ``|cos|`` of the viewing angle to its normal), and no furniture
+    box cuts the line of sight (the person and moving props are not tested). The defaults are
+    fitted to what the annotation's detector reads in the twin's 384-px, 175° chest frames: it
+    reads 70-80 % of the markers they admit, and those it reads at a wider angle or smaller
+    size than they admit are few (``tests/synth/test_protocol.py``)."""
+    T = np.asarray(cam_from_world, dtype=np.float64)
+    R, t = T[:, :3, :3], T[:, :3, 3]
+    centres = -np.einsum("tji,tj->ti", R, t)  # (T, 3) camera centres
+    mc = np.stack([m.centre for m in room.markers])  # (M, 3)
+    normals = np.stack([m.R_world_from_marker[:, 2] for m in room.markers])
+    sizes = np.array([m.size for m in room.markers])
+    d = mc[None] - centres[:, None]  # (T, M, 3) camera -> marker
+    dist = np.linalg.norm(d, axis=-1)
+    cos_axis = np.einsum("tmk,tk->tm", d, R[:, 2, :]) / dist  # optical axis = row 2 of R in world
+    foreshortening = np.abs(np.einsum("tmk,mk->tm", d, normals)) / dist
+    seen = cos_axis >= np.cos(np.radians(half_fov_deg - margin_deg))
+    seen &= sizes[None] / dist * np.sqrt(foreshortening) >= min_size_rad
+    for box in room.boxes:  # slab test of the segment centre -> marker in the box frame
+        o = (centres - box.centre) @ box.R  # (T, 3)
+        v = np.einsum("tmk,kj->tmj", d, box.R)  # (T, M, 3)
+        half = box.size / 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = (-half - o[:, None]) / v
+            b = (half - o[:, None]) / v
+        lo = np.nanmax(np.where(np.isnan(a), -np.inf, np.minimum(a, b)), axis=-1)
+        hi = np.nanmin(np.where(np.isnan(a), np.inf, np.maximum(a, b)), axis=-1)
+        inside_slabs = np.all((np.abs(v) > 1e-12) | (np.abs(o[:, None]) <= half), axis=-1)
+        seen &= ~(inside_slabs & (lo <= hi) & (hi > 0.0) & (lo < 1.0))
+    return seen
+
+
 @dataclass(frozen=True)
 class Quad:
     """Planar rectangle ``corners (4, 3)`` (counter-clockwise seen along -normal),

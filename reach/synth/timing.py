@@ -156,6 +156,15 @@ class Strobe:
         times = np.concatenate([lead_s / 2 + burst, duration_s - lead_s / 2 + burst])
         return Strobe(times_s=tuple(float(t) for t in times), duration_s=flash_duration_s)
 
+    def bursts(self, max_gap_s: float = 0.5) -> tuple[tuple[float, float], ...]:
+        """``(start, end)`` true times (s) of each run of flashes at most ``max_gap_s`` apart, from
+        the first flash's start to the last one's end (spurious events are not the strobe's)."""
+        times = np.sort(np.asarray(self.times_s, float))
+        if times.size == 0:
+            return ()
+        runs = np.split(times, np.flatnonzero(np.diff(times) > max_gap_s) + 1)
+        return tuple((float(r[0]), float(r[-1] + self.duration_s)) for r in runs)
+
     def row_gains(self, clock: CameraClock, frame_times: np.ndarray, height: int) -> np.ndarray:
         """Per-frame, per-row brightness factor ``1 + gain · overlap / exposure``.
 

@@ -63,7 +63,7 @@ from reach.synth.assemble import (
 )
 from reach.synth.hand_prior import broad_hand_poses
 from reach.synth.people import Subject, make_subjects
-from reach.synth.rooms import Room, make_rooms, select_cameras
+from reach.synth.rooms import Room, make_rooms, markers_in_view, select_cameras
 from reach.synth.timing import Strobe, sample_clock
 from reach.synth.truth import interp_weights
 
@@ -171,6 +171,8 @@ class _Take:
         self.duration = cfg.duration_s + 2 * cfg.strobe_lead_s
         sim_fps = cfg.fps * SIM_OVERSAMPLE
         n = int(np.ceil((self.duration + cfg.max_start_offset_s + 1.0) * sim_fps))
+        self.strobe = Strobe.bracketing(self.duration, cfg.strobe_lead_s)
+        motion_from_true = cfg.max_start_offset_s + 0.5  # motion time of true time 0 (self.grid)
         self.motion = act.simulate_take(
             room,
             subject,
@@ -179,6 +181,8 @@ class _Take:
             n_frames=n,
             rng=np.random.default_rng([plan.seed, 2]),
             window=cfg.window,
+            protocol_spans_s=tuple((a + motion_from_true, b + motion_from_true) for a, b in self.strobe.bursts()),
+            protocol_ok=None if cfg.markers_at_strobe == 0 else self._sees_ceiling,
         )
         if cfg.hand_poses == "broad":
             for i, side in enumerate(SIDES):
@@ -187,16 +191,22 @@ class _Take:
                 h.hand_pose, h.grasp_label = broad_hand_poses(
                     rng, len(h.hand_pose), sim_fps, side, subject.hand_length_m
                 )
-        self.grid = np.asarray(self.motion.time, float) - cfg.max_start_offset_s - 0.5
+        self.grid = np.asarray(self.motion.time, float) - motion_from_true
         self.betas = self.hand_betas(subject)
         self.hand_joints = {side: self._pose_hand(side) for side in SIDES}
         self.static = room_scene(room)
-        self.strobe = Strobe.bracketing(self.duration, cfg.strobe_lead_s)
         self.object_tracks = [_PoseTrack(o.pose) for o in self.motion.objects]
         self.chest_tracks = {
             "left": _PoseTrack(self.motion.cam_from_world_left),
             "right": _PoseTrack(self.motion.cam_from_world_right),
         }
+
+    def _sees_ceiling(self, cam_from_world_left: np.ndarray, cam_from_world_right: np.ndarray) -> np.ndarray:
+        """``(T,)``: a chest camera sees at least ``markers_at_strobe`` ceiling markers (the
+        capture protocol, :class:`reach.params.SynthParams`)."""
+        half = self.cfg.chest_fov_deg / 2
+        seen = [markers_in_view(self.room, T, half).sum(axis=1) for T in (cam_from_world_left, cam_from_world_right)]
+        return np.maximum(*seen) >= self.cfg.markers_at_strobe
 
     @staticmethod
     def hand_betas(subject: Subject) -> np.ndarray:

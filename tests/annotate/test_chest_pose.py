@@ -477,3 +477,130 @@ def test_stage_outputs_and_summary(stage_out):
         assert s["sfm"]["ok"] and s["sfm"]["models"][0]["aligned"]
         m = s["sfm"]["models"][0]
         assert m["scale"] > 0 and len(m["t_paper"]) == 3 and m["marker_rms_deg"] < 0.5
+
+
+# --------------------------------------------------------------------------------------------
+# keyframes that hold the marker poses, the rig
+
+
+def _fake_marker_frames(monkeypatch, tmp_path, posed: set[int], n: int = 12) -> list[np.ndarray]:
+    """A blank ``n``-frame chest video whose frames ``posed`` read two markers and solve a pose
+    (``estimate_marker_pose`` faked); returns the keyframes SfM is asked for (SfM fails, so the
+    trajectory falls back to the marker poses)."""
+    from reach.annotate.markers import MarkerPose
+    from reach.io.capture import ChestCameraCalib, MarkerBoard
+    from reach.io.video import VideoWriter
+
+    video = tmp_path / "left.mp4"
+    with VideoWriter(video, 15.0, (64, 64)) as w:
+        for k in range(n):
+            w.write(np.full((64, 64, 3), 80 + k, np.uint8))
+    calls = iter(range(n))
+    pose = compose(np.eye(3), np.array([1.0, 1.0, 1.3]))
+
+    def fake_marker_pose(gray, camera, corners, *args, **kwargs):
+        k = next(calls)
+        if k not in posed:
+            return MarkerReads(np.zeros(0, np.int64), np.zeros((0, 4, 3)), np.zeros((0, 4, 2))), None
+        rays = np.tile(np.array([0.0, 0.0, 1.0]), (2, 4, 1))
+        return MarkerReads(np.array([1, 2]), rays, np.zeros((2, 4, 2))), MarkerPose(pose, np.array([1, 2]), 0.1, 0.01)
+
+    asked = []
+
+    def failing_sfm(frames, keyframes, calib, opts):
+        asked.append(np.asarray(keyframes))
+        raise RuntimeError("no model")
+
+    monkeypatch.setattr(cp, "estimate_marker_pose", fake_marker_pose)
+    monkeypatch.setattr(cp, "sfm_trajectories", failing_sfm)
+    K = np.array([[20.0, 0, 31.5], [0, 20.0, 31.5], [0, 0, 1]])
+    calib = ChestCameraCalib("left", 64, 64, K, [0.0] * 4, 175.0)
+    square = np.array([[0, 0, 2.6], [0.15, 0, 2.6], [0.15, 0.15, 2.6], [0, 0.15, 2.6]])
+    board = MarkerBoard("DICT_4X4_50", 0.15, {1: square, 2: square + [1.0, 0, 0]})
+    traj = cp.estimate_chest_trajectory(video, calib, board, None, 15.0, ChestPoseParams(min_align_frames=5))
+    assert set(np.flatnonzero(traj.source == "pnp")) == posed
+    return asked
+
+
+def test_a_camera_seeing_markers_on_few_frames_maps_those_frames_too(monkeypatch, tmp_path):
+    """Markers on frames 4 and 7 only, neither a stride keyframe (0, 3, 6, 9, 11): SfM is given
+    them as well, or no model could be aligned to the markers."""
+    (keyframes,) = _fake_marker_frames(monkeypatch, tmp_path, {4, 7})
+    assert keyframes.tolist() == sorted({*keyframe_indices(12, 3).tolist(), 4, 7})
+
+
+def test_a_camera_seeing_markers_on_enough_keyframes_keeps_the_stride(monkeypatch, tmp_path):
+    (keyframes,) = _fake_marker_frames(monkeypatch, tmp_path, {0, 3, 4, 6, 9, 11})
+    assert keyframes.tolist() == keyframe_indices(12, 3).tolist()
+
+
+def _trajectory(poses: np.ndarray, source: np.ndarray, status: str = "ok") -> cp.ChestTrajectory:
+    n = len(poses)
+    poses = np.where((source == "none")[:, None, None], np.nan, poses)
+    return cp.ChestTrajectory(
+        poses, source.astype(object), np.full(n, -1), np.zeros(n, np.int64), np.full(n, np.nan), np.full(n, np.nan),
+        {"status": status},
+    )  # fmt: skip
+
+
+def _rig_scene(n: int = 40):
+    """A right chest camera turning at a constant rate about a fixed axis while its centre moves
+    on a line (interpolation is exact), on its own clock 31 ms after the left one's, and the
+    left camera rigidly beside it: (right_from_left, left truth, left times, right truth, right times)."""
+    axis = np.array([0.2, -0.9, 0.4]) / np.linalg.norm([0.2, -0.9, 0.4])
+
+    def right_at(t):
+        return compose(
+            Rotation.from_rotvec(axis * 1.5 * t).as_matrix(), np.array([0.5, 1.0, 1.3]) + np.array([0.8, 0.1, 0.0]) * t
+        )
+
+    right_from_left = np.eye(4)
+    right_from_left[:3, :3] = Rotation.from_euler("xyz", [4.0, -70.0, 2.0], degrees=True).as_matrix()
+    right_from_left[:3, 3] = [-0.12, 0.01, 0.03]
+    t_left, t_right = np.arange(n) / 15.0, 0.031 + np.arange(n) / 15.0
+    left = np.stack([np.linalg.inv(right_from_left) @ right_at(t) for t in t_left])
+    right = np.stack([right_at(t) for t in t_right])
+    return right_from_left, left, t_left, right, t_right
+
+
+def test_rig_fills_the_unposed_frames_exactly_and_nothing_else():
+    rfl, left, t_left, right, t_right = _rig_scene()
+    src_left = np.array(["sfm"] * 40, object)
+    src_left[10:21] = "none"
+    src_left[30:36] = "none"
+    src_right = np.array(["interp"] * 40, object)
+    src_right[28:38] = "none"  # a gap longer than max_gap: left's frames 30-35 stay unposed
+    src_right[5:8] = "rig"  # what the right camera got from the rig is not passed back
+    own = _trajectory(left, src_left)
+    filled = cp.fill_from_rig(own, t_left, _trajectory(right, src_right), t_right, np.linalg.inv(rfl), 0.2)
+    assert (filled.source[10:21] == "rig").all() and (filled.source[30:36] == "none").all()
+    np.testing.assert_allclose(filled.cam_from_world[10:21], left[10:21], atol=1e-9)
+    keep = filled.source != "rig"
+    np.testing.assert_array_equal(filled.cam_from_world[keep], own.cam_from_world[keep])  # NaN where unposed
+    assert filled.summary["rig_frames"] == 11 and filled.summary["sources"]["none"] == 6
+    assert own.summary == {"status": "ok"} and (own.source[10:21] == "none").all()  # the input is untouched
+
+    # the right camera from the left one, through right_from_left itself (the left centre swings
+    # about the right one's line on the rig's lever arm: interpolating it is off by < 1 mm)
+    src_right = np.array(["sfm"] * 40, object)
+    src_right[:6] = "none"
+    filled = cp.fill_from_rig(
+        _trajectory(right, src_right), t_right, _trajectory(left, np.array(["sfm"] * 40, object)), t_left, rfl, 0.2
+    )
+    pos, ang = errors(filled.cam_from_world[:6], right[:6])
+    assert pos.max() < 1e-3 and ang.max() < 1e-6
+
+
+def test_a_camera_posed_only_through_the_rig_says_so():
+    from reach.stages.chest_pose import _rig_filled
+
+    rfl, left, t_left, right, t_right = _rig_scene()
+    trajs = {
+        "left": _trajectory(left, np.array(["none"] * 40, object), status="failed"),
+        "right": _trajectory(right, np.array(["sfm"] * 40, object)),
+    }
+    out = _rig_filled(trajs, {"left": t_left, "right": t_right}, rfl, 0.2)
+    assert out["left"].summary["status"] == "rig" and out["right"] is trajs["right"]
+    assert (out["left"].source[1:] == "rig").all() and out["left"].source[0] == "none"  # before right's first frame
+    with pytest.raises(ValueError, match="own_from_other"):
+        cp.fill_from_rig(trajs["left"], t_left, trajs["right"], t_right, np.eye(3), 0.2)

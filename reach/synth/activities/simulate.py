@@ -5,6 +5,8 @@ a take and assembles its :class:`~reach.synth.activities.tracks.TakeMotion`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
@@ -258,6 +260,23 @@ def _cat(xs):
     return np.concatenate(xs, axis=0)
 
 
+def window_starts_holding(
+    ok: np.ndarray, length: int, fps: float, spans_s: tuple[tuple[float, float], ...]
+) -> np.ndarray:
+    """Which starts ``s0`` of a ``length``-frame window (``(T - length + 1,)`` bool) have
+    ``ok (T,)`` (per frame at ``fps``) hold on every frame of at least one span ``(start, end)``
+    (s from the window's first frame)."""
+    failing = np.concatenate([[0], np.cumsum(~ok)])
+    n_starts = len(ok) - length + 1
+    s0 = np.arange(n_starts)
+    allowed = np.zeros(n_starts, bool)
+    for a, b in spans_s:
+        lo = min(max(int(np.floor(a * fps)), 0), length - 1)
+        hi = min(max(int(np.ceil(b * fps)), lo), length - 1)
+        allowed |= failing[s0 + hi + 1] - failing[s0 + lo] == 0
+    return allowed
+
+
 def simulate_take(
     room: Room,
     subject: Subject,
@@ -267,6 +286,8 @@ def simulate_take(
     n_frames: int | None = None,
     rng: np.random.Generator | None = None,
     window: str = "start",
+    protocol_spans_s: tuple[tuple[float, float], ...] = (),
+    protocol_ok: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> TakeMotion:
     """Simulate one take of ``subject`` in ``room`` performing ``activity_names`` (names from
     :data:`ACTIVITIES`, cycled until the take is long enough) at ``fps``.
@@ -275,7 +296,13 @@ def simulate_take(
     is as long as one pass through the activities. ``window`` says which part of the simulated
     activities a shorter take records: ``"start"`` their beginning (the walk towards the first
     object, mostly), ``"active"`` the stretch with the most finger motion within at least one
-    whole pass (grasps forming and releasing; what a short demo take should show). ``rng``
+    whole pass (grasps forming and releasing; what a short demo take should show). With
+    ``protocol_ok`` — ``(cam_from_world_left, cam_from_world_right)`` ``(T, 4, 4)`` of the whole
+    pass → ``(T,)`` bool, e.g. "the chest cameras see the ceiling markers" — the ``"active"``
+    window is the most moving one in which ``protocol_ok`` holds on every frame of at least one
+    span of ``protocol_spans_s`` (``(start, end)`` s from the window's first frame: the strobe
+    bursts, so that the capture protocol's "face the room for the strobe" holds once per take);
+    where no window allows it, the most moving one. ``rng``
     (``numpy.random.Generator``) drives all randomness; the same seed gives identical arrays.
     Returns a :class:`TakeMotion`.
     """
@@ -321,24 +348,38 @@ def simulate_take(
     states, hands, objs_out, out = ev.run()
     T = b.n_total if want is None else want
     s0 = 0
+    whole = BodyState(
+        skeleton=b.skel,
+        joints=_cat([s.joints for s in states]),
+        rotations=_cat([s.rotations for s in states]),
+        local=_cat([s.local for s in states]),
+        root_R=_cat([s.root_R for s in states]),
+        root_t=_cat([s.root_t for s in states]),
+        heading=_cat([s.heading for s in states]),
+    )
+    cl, cr = chest_camera_poses(whole)
     if window == "active" and b.n_total > T:
         motion = sum(np.abs(np.diff(_cat(hands[side]["anat"]), axis=0)).sum(axis=(1, 2)) for side in SIDES)
         csum = np.concatenate([[0.0], np.cumsum(motion)])
-        s0 = int(np.argmax(csum[T - 1 :] - csum[: len(csum) - T + 1]))  # window [s0, s0 + T) moves the most
+        score = csum[T - 1 :] - csum[: len(csum) - T + 1]  # per start s0: the motion in [s0, s0 + T)
+        if protocol_ok is not None and protocol_spans_s:
+            allowed = window_starts_holding(np.asarray(protocol_ok(cl, cr), bool), T, fps, protocol_spans_s)
+            if allowed.any():
+                score = np.where(allowed, score, -np.inf)
+        s0 = int(np.argmax(score))
     sl = slice(s0, s0 + T)
-    J = _cat([s.joints for s in states])[sl]
-    Rj = _cat([s.rotations for s in states])[sl]
     full = BodyState(
         skeleton=b.skel,
-        joints=J,
-        rotations=Rj,
-        local=_cat([s.local for s in states])[sl],
-        root_R=_cat([s.root_R for s in states])[sl],
-        root_t=_cat([s.root_t for s in states])[sl],
-        heading=_cat([s.heading for s in states])[sl],
+        joints=whole.joints[sl],
+        rotations=whole.rotations[sl],
+        local=whole.local[sl],
+        root_R=whole.root_R[sl],
+        root_t=whole.root_t[sl],
+        heading=whole.heading[sl],
     )
+    J = full.joints
     geo = body_geometry(full)
-    cl, cr = chest_camera_poses(full)
+    cl, cr = cl[sl], cr[sl]
     # hand articulation: smooth per-take noise, clip to limits
     noise_rng = np.random.default_rng(rng.integers(2**63 - 1))
     tracks = {}
@@ -382,7 +423,7 @@ def simulate_take(
         time=np.arange(T) / float(fps),
         joint_names=JOINT_NAMES,
         body_joints=J,
-        body_rotations=Rj,
+        body_rotations=full.rotations,
         geometry=geo,
         hands=tracks,
         activity=_cat(out["act"])[sl],
