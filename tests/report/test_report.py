@@ -358,7 +358,7 @@ def test_annotation_and_dataset_tables(report):
     ann = out / "tables" / "annotation_accuracy.md"
     assert md_row(ann, "Chest cameras not posed (no markers seen)")[1] == "2"
     assert md_row(ann, "Annotation MPJPE / PA-MPJPE vs truth (mm)")[1] == "30.60 / 11.30"
-    assert md_row(ann, "Chest camera ATE (mm)")[1] == T.MISSING
+    assert md_row(ann, "Chest camera ATE, frames the annotation uses (mm)")[1] == T.MISSING
     ds = out / "tables" / "dataset.md"
     assert md_row(ds, "Rooms")[1] == "2 (living_a, living_b)"
     assert md_row(ds, "Room cameras per take")[1] == "2"
