@@ -1,4 +1,5 @@
-"""Shared fixtures: a tiny rendered twin (4 subjects, 1 s takes, small frames) for stage tests."""
+"""Shared fixtures: a tiny rendered twin (3 subjects, 0.8 s takes, small frames) for stage tests,
+and one take of the default twin for the annotation stages' accuracy tests."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import torch
 
 from reach.io.capture import load_capture
 from reach.io.shards import read_arrays
-from reach.params import SplitParams, SyncParams, TokensParams, parse_params
+from reach.params import SplitParams, SyncParams, SynthParams, TokensParams, parse_params
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import box_from_keypoints
@@ -38,6 +39,21 @@ def tiny_twin(tmp_path_factory):
     cfg = parse_params({"synth": TINY_TWIN}).synth
     synthesize(cfg, 0, root / "captures", root / "truth", workers=2)
     return root, cfg
+
+
+TWIN_TAKE = "take_s00_00"
+"""The default twin's take rendered for the accuracy tests: its subject takes a book and reads
+on the sofa; both chest cameras see ceiling markers on ~80 % of their ~60 frames."""
+
+
+@pytest.fixture(scope="session")
+def twin_take(tmp_path_factory):
+    """``(take_dir, truth_dir)`` of :data:`TWIN_TAKE` as the package defaults render it
+    (``SynthParams()``, seed 0: byte for byte ``dvc repro``'s ``pipeline/captures/take_s00_00``
+    while params.yaml keeps the defaults); about a minute on one core."""
+    root = tmp_path_factory.mktemp("twin_take")
+    synthesize(SynthParams(), 0, root / "captures", root / "truth", takes=[TWIN_TAKE])
+    return root / "captures" / TWIN_TAKE, root / "truth" / TWIN_TAKE
 
 
 @pytest.fixture(scope="session")

@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -523,14 +524,30 @@ def _rooms(cfg: SynthParams, seed: int) -> list[Room]:
     return [by_name[n] for n in cfg.rooms]
 
 
-def synthesize(cfg: SynthParams, seed: int, captures: Path, truth: Path, workers: int = 1) -> list[dict]:
-    """Render every take of the twin into ``captures`` and ``truth`` (both fully rewritten).
+def synthesize(
+    cfg: SynthParams,
+    seed: int,
+    captures: Path,
+    truth: Path,
+    workers: int = 1,
+    takes: Sequence[str] | None = None,
+) -> list[dict]:
+    """Render every take of the twin, or those of ``takes`` (take ids) only, into ``captures``
+    and ``truth`` (both fully rewritten). A take is the same whichever others are rendered.
 
     Takes are independent and rendered by ``workers`` processes (one torch thread each).
     Returns one summary per take (see :func:`write_take`).
+
+    Raises:
+        ValueError: a room name of ``cfg`` or a take id of ``takes`` is unknown.
     """
     _rooms(cfg, seed)  # fail early on a bad room name
     plans = plan_takes(cfg, seed)
+    if takes is not None:
+        known = {p.take_id for p in plans}
+        if unknown := [t for t in takes if t not in known]:
+            raise ValueError(f"takes: unknown take {unknown[0]!r} (the twin has {', '.join(sorted(known))})")
+        plans = [p for p in plans if p.take_id in set(takes)]
     with atomic_dir(captures) as cap_tmp, atomic_dir(truth) as truth_tmp:
         jobs = [(plan, cfg, seed, cap_tmp, truth_tmp) for plan in plans]
         summaries = list(process_map(_render_one, jobs, workers, "synth", "take"))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
@@ -20,7 +18,6 @@ from reach.annotate.markers import (
 from reach.geometry import virtual
 from reach.geometry.cameras import FisheyeCamera
 
-SNAPSHOT = Path("/work/twin_snapshot")
 D = np.array([0.03, -0.006, 0.0015, -0.0002])
 
 
@@ -186,31 +183,31 @@ def test_detect_and_reread_on_a_synthetic_fisheye_frame():
     assert ang < 1.0 and pos < 0.05, (ang, pos)
 
 
-@pytest.mark.skipif(not (SNAPSHOT / "captures" / "take_s01_00").is_dir(), reason="twin snapshot absent")
-def test_marker_detection_regression_on_a_real_chest_frame():
-    """Frame 20 of take_s01_00's left chest video: the ids read are the ones recorded when this
-    test was written (OpenCV 5.1), all of them calibrated and truly in view."""
+def test_marker_detection_regression_on_a_real_chest_frame(twin_take):
+    """Frame 2 of the default twin's take_s00_00, left chest video: the ids read are the ones
+    recorded when this test was written (OpenCV 5.1), all of them calibrated and truly in view."""
     from reach.io.capture import load_capture
     from reach.io.shards import read_arrays
     from reach.io.video import read_frames
 
-    cap = load_capture(SNAPSHOT / "captures" / "take_s01_00")
+    take, truth = twin_take
+    cap = load_capture(take)
     board = cap.calibration.markers
     cam = cap.chest_camera("left")
-    gray = cv2.cvtColor(read_frames(cap.chest_videos["left"], [20])[0], cv2.COLOR_BGR2GRAY)
+    gray = cv2.cvtColor(read_frames(cap.chest_videos["left"], [2])[0], cv2.COLOR_BGR2GRAY)
     det, ref = make_detector(board.aruco_dictionary()), make_detector(board.aruco_dictionary(), refine=True)
     raw = detect_markers(gray, cam, det, None, set(board.corners))
     reads, pose = estimate_marker_pose(gray, cam, board.corners, det, ref)
-    frames = read_arrays(SNAPSHOT / "truth" / "take_s01_00" / "frames")
-    row = np.flatnonzero((frames["camera"] == "chest_left") & (frames["frame"] == 20))[0]
+    frames = read_arrays(truth / "frames")
+    row = np.flatnonzero((frames["camera"] == "chest_left") & (frames["frame"] == 2))[0]
     T = frames["cam_from_world"][row]
     in_view = set(predict_markers(T, cam, board.corners, margin_deg=0.0))
-    assert raw.ids.tolist() == RAW_IDS_FRAME20
-    assert reads.ids.tolist() == READ_IDS_FRAME20
+    assert raw.ids.tolist() == RAW_IDS_FRAME2
+    assert reads.ids.tolist() == READ_IDS_FRAME2
     assert set(reads.ids.tolist()) <= in_view
     ang, pos = pose_errors(pose.cam_from_world, T)
     assert ang < 2.0 and pos < 0.1, (ang, pos)
 
 
-RAW_IDS_FRAME20 = [2, 17, 41]  # found on the raw fisheye frame
-READ_IDS_FRAME20 = [2, 17, 39, 41]  # after re-reading, 39 added by the predict step
+RAW_IDS_FRAME2 = [24]  # found on the raw fisheye frame
+READ_IDS_FRAME2 = [21, 24, 26]  # after re-reading, 21 and 26 added by the predict step

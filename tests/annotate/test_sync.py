@@ -45,7 +45,6 @@ W = 64
 FLASH_PERIOD = 0.25
 STROBE = Strobe(times_s=(0.30, 0.55, 2.80, 3.05), duration_s=0.004, gain=20.0)
 STROBE_INFO = StrobeInfo(2, 2, 0.004, FLASH_PERIOD)
-SNAPSHOT = Path("/work/twin_snapshot")
 
 
 def clock(start_s: float, drift_ppm: float, dropped=(), n_frames: int = 55) -> CameraClock:
@@ -364,13 +363,13 @@ def test_params_validated():
         parse_params({"sync": {"match_tol": 0.7}})
 
 
-@pytest.mark.skipif(not (SNAPSHOT / "captures" / "take_s00_00").is_dir(), reason="demo twin snapshot not present")
-def test_demo_twin_take_within_two_ms():
-    result = sync_take(load_capture(SNAPSHOT / "captures" / "take_s00_00"))
-    truth = json.loads((SNAPSHOT / "truth" / "take_s00_00" / "clocks.json").read_text())
+def test_default_twin_take_within_a_millisecond(twin_take):
+    take, truth_dir = twin_take
+    result = sync_take(load_capture(take))
+    truth = json.loads((truth_dir / "clocks.json").read_text())
     errors = sync_errors_ms(result.time_model, truth)
     assert set(errors) == set(truth["cameras"]) - {result.time_model["reference"]}
-    assert max(errors.values()) < 2.0, errors
+    assert max(errors.values()) < 1.0, errors
     for cam, entry in result.time_model["cameras"].items():
         assert set(entry["flash_frames"]) <= set(truth["cameras"][cam]["flash_frames"]), cam
 

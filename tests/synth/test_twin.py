@@ -296,3 +296,23 @@ def test_a_rooms_cameras_are_the_same_in_every_take(tiny_twin):
             assert {k: c.to_dict() for k, c in other.items()} == {k: c.to_dict() for k, c in calibs[0].items()}
     a, b = (v[0] for v in list(by_room.values())[:2])
     assert not np.allclose(a["cam00"].K, b["cam00"].K)  # rooms have their own cameras
+
+
+def test_one_take_renders_as_it_does_among_all(tiny_twin, tmp_path):
+    """``synthesize(takes=...)`` renders the named take byte for byte as the whole twin does (the
+    accuracy tests rely on it), and an unknown take id is refused before any work."""
+    from reach.synth.twin import synthesize
+
+    root, cfg = tiny_twin
+    take = sorted(p.name for p in (root / "captures").iterdir())[1]
+    synthesize(cfg, 0, tmp_path / "captures", tmp_path / "truth", takes=[take])
+    assert [p.name for p in (tmp_path / "captures").iterdir()] == [take]
+    for kind in ("captures", "truth"):
+        ours = sorted(p for p in (tmp_path / kind / take).rglob("*") if p.is_file())
+        theirs = sorted(p for p in (root / kind / take).rglob("*") if p.is_file())
+        assert [p.relative_to(tmp_path / kind) for p in ours] == [p.relative_to(root / kind) for p in theirs]
+        for a, b in zip(ours, theirs):
+            assert a.read_bytes() == b.read_bytes(), a
+    with pytest.raises(ValueError, match="takes: unknown take 'take_s99_00'"):
+        synthesize(cfg, 0, tmp_path / "x", tmp_path / "y", takes=["take_s99_00"])
+    assert not (tmp_path / "x").exists()
