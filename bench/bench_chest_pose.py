@@ -7,13 +7,15 @@ with one OpenCV/torch/COLMAP thread (as each chest-pose worker runs); the time o
 ``W`` workers is estimated as the sum over videos divided by ``W``. With ``--truth`` (default: the
 ``truth`` folder beside the captures, if there) it also reports ATE / rotation error per video.
 
-Usage: python bench/bench_chest_pose.py [--captures DIR] [--truth DIR] [--takes N] [--write]
-       (--write: also write bench/results/chest_pose.json)
+Usage: python bench/bench_chest_pose.py [--captures DIR] [--truth DIR] [--takes N] [--no-track] [--write]
+       (--no-track: interpolate between keyframes, ``track_frames=False``;
+        --write: also write bench/results/chest_pose.json)
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -22,9 +24,10 @@ import cv2
 import numpy as np
 import torch
 
-from reach.annotate.chest_pose import ChestPoseOptions, estimate_chest_trajectory, trajectory_errors
+from reach.annotate.chest_pose import estimate_chest_trajectory, trajectory_errors
 from reach.io.capture import CHEST_SIDES, find_captures, load_capture
 from reach.io.shards import read_arrays
+from reach.params import ChestPoseParams
 
 WORKERS = 2  # the demo machine's cores
 
@@ -37,10 +40,10 @@ def truth_poses(truth: Path, take_id: str, side: str, n: int) -> np.ndarray:
     return T
 
 
-def main(captures: Path, truth: Path | None, takes: int | None, write: bool) -> dict:
+def main(captures: Path, truth: Path | None, takes: int | None, write: bool, track: bool = True) -> dict:
     cv2.setNumThreads(1)
     torch.set_num_threads(1)
-    opts = ChestPoseOptions()
+    opts = ChestPoseParams(workers=1, track_frames=track)
     dirs = find_captures(captures)[:takes]
     per_video, frames, t_markers, t_sfm, t_total, t_cpu = [], 0, 0.0, 0.0, 0.0, 0.0
     for d in dirs:
@@ -91,7 +94,7 @@ def main(captures: Path, truth: Path | None, takes: int | None, write: bool) -> 
         f"estimated_stage_seconds_{WORKERS}_workers": round(t_total / WORKERS, 1),
         "cpu_seconds_total": round(t_cpu, 1),
         f"estimated_stage_seconds_{WORKERS}_idle_cores": round(t_cpu / WORKERS, 1),
-        "options": opts.__dict__,
+        "options": dataclasses.asdict(opts),
         "timing": "one pass, one thread per video, on a shared machine: wall times are noisy; the CPU time "
         "of the single-threaded work is what an idle core would take",
         "per_video": per_video,
@@ -115,9 +118,10 @@ if __name__ == "__main__":
     ap.add_argument("--captures", type=Path, default=Path("pipeline/captures"))
     ap.add_argument("--truth", type=Path, default=None)
     ap.add_argument("--takes", type=int, default=None)
+    ap.add_argument("--no-track", action="store_true", help="interpolate between keyframes (track_frames=False)")
     ap.add_argument("--write", action="store_true")
     args = ap.parse_args()
     truth = args.truth
     if truth is None and (args.captures.parent / "truth").is_dir():
         truth = args.captures.parent / "truth"
-    main(args.captures, truth, args.takes, args.write)
+    main(args.captures, truth, args.takes, args.write, track=not args.no_track)

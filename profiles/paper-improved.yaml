@@ -15,6 +15,7 @@ chest_pose:
   lens_margin_deg: 2.0
   seed: 0
   densify_missing: true
+  track_frames: true
   min_align_frames: 5
   max_model_disagreement_m: 0.15
   pose_graph: true         # marker rays refine the similarity-aligned SfM trajectory (App. B: alignment only)

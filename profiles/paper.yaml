@@ -111,6 +111,7 @@ chest_pose:
   lens_margin_deg: 2.0     # paper: silent
   seed: 0                  # paper: silent
   densify_missing: true    # paper: silent
+  track_frames: true       # paper: SLAM tracks every frame
   min_align_frames: 5      # paper: silent
   max_model_disagreement_m: 0.15  # paper: silent
   pose_graph: false        # App. B: the SLAM trajectory similarity-aligned to the marker poses, nothing more

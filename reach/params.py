@@ -228,7 +228,8 @@ class ChestPoseParams:
     matching neighbours; ``init_min_tri_angle_deg`` of the initial pair; ``lens_margin_deg``
     features closer than this to the lens' edge are masked out; ``seed`` for RANSAC/mapping;
     ``densify_missing``: when keyframes stay unregistered, map again with every frame within one
-    stride of them (kept if it registers more keyframes).
+    stride of them (kept if it registers more keyframes). ``track_frames``: every other frame is
+    localised in the map (PnP on its matches to the keyframes' 3D points) instead of interpolated.
     Alignment: ``min_align_frames`` frames with a marker pose needed to align a model;
     ``max_model_disagreement_m`` a model whose aligned centres differ from the marker PnP
     centres by more than this (median) is rejected.
@@ -252,6 +253,7 @@ class ChestPoseParams:
     lens_margin_deg: float = _bounded(2.0, ge=0.0, le=45.0)
     seed: int = _bounded(0, ge=0)
     densify_missing: bool = True
+    track_frames: bool = True
     min_align_frames: int = _bounded(5, ge=2, le=100000)
     max_model_disagreement_m: float = _bounded(0.15, gt=0.0, le=100.0)
     pose_graph: bool = True

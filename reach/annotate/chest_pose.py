@@ -14,7 +14,10 @@ ORB-SLAM3 is replaced by pycolmap incremental SfM on the chest frames. Per camer
    matching (loop detection off), incremental mapping with the calibrated ``OPENCV_FISHEYE``
    intrinsics held fixed and relaxed registration thresholds; a second, denser pass around
    keyframes that stay unregistered. SfM may split into several models; each is aligned on
-   its own.
+   its own. **Tracking** (``track_frames``): every other frame between two registered keyframes
+   is localised in the map (PnP on its SIFT matches to their 3D points, :func:`_localise`), as
+   a SLAM system tracks every frame; on the twin the slerp between keyframes is off by 0.5
+   degrees (median) on those frames, the localised poses by as little as the keyframes.
 3. **Alignment** of each model to the world, the paper's
    ``argmin_{R,t,s} sum_i |t^M_i - s (R t^S_i + t)|^2`` with ``P_i = (R R^S_i, s (R t^S_i + t))``
    (``t^M``, ``t^S``: camera centres; ``R^S_i``: camera-to-world rotations), i.e. Umeyama's
@@ -29,14 +32,15 @@ ORB-SLAM3 is replaced by pycolmap incremental SfM on the chest frames. Per camer
    measures the SfM trajectory's shape (``trajectory_errors``' ``ate_sim3_mm``).
 4. **Pose graph** (``pose_graph=True``, beyond the paper): a rigid similarity cannot undo SfM
    drift, so every aligned keyframe pose is then refined against its marker rays while
-   consecutive keyframes keep the SfM relative motion (:func:`refine_pose_graph`). On the twin's
+   consecutive keyframes keep the SfM relative motion (:func:`refine_pose_graph`); the tracked
+   frames follow the corrections of the keyframes around them (:func:`carry_corrections`). On the twin's
    20 chest videos (keyframes): mean ATE 11.8 -> 9.3 mm, worst 41 -> 19 mm (the sofa take, whose
    SfM orientation drifts by 0.7 degrees between the stretches that see markers). Before it, the
    aligned keyframes that their own frame's markers contradict are dropped
    (:func:`drop_contradicted`: a model whose tail broke off passes the median test of step 3),
    and a graph that fits the markers worse than the rigid alignment is discarded.
 5. **Fusion** into one pose per video frame, with a ``source``:
-   ``sfm`` (registered keyframe of an aligned model), ``interp`` (slerp of the rotation and
+   ``sfm`` (registered keyframe or tracked frame of an aligned model), ``interp`` (slerp of the rotation and
    linear interpolation of the centre between the nearest posed frames, at most
    ``max_interp_gap`` frames apart; SfM neighbours first), ``pnp`` (marker pose with at least
    ``min_pnp_markers`` markers, used where SfM does not reach) or ``none`` (NaN pose).
@@ -94,6 +98,7 @@ __all__ = [
     "pose_at",
     "trajectory_errors",
     "estimate_chest_trajectory",
+    "carry_corrections",
     "fill_from_rig",
     "marker_gap_s",
 ]
@@ -300,18 +305,25 @@ def _quiet_colmap():
 
 
 def sfm_trajectories(
-    frames: np.ndarray, keyframes: np.ndarray, calib: ChestCameraCalib, opts: ChestPoseParams
+    frames: np.ndarray,
+    keyframes: np.ndarray,
+    calib: ChestCameraCalib,
+    opts: ChestPoseParams,
+    track: np.ndarray | None = None,
 ) -> list[dict[int, np.ndarray]]:
-    """pycolmap incremental SfM on ``frames[keyframes]`` (CPU, one thread).
+    """pycolmap incremental SfM on ``frames[keyframes]`` (CPU, one thread), and the frames of
+    ``track`` localised in its maps (:func:`_localise`).
 
     Args:
         frames: ``(N, H, W)`` uint8 grayscale chest frames.
         keyframes: ``(K,)`` frame indices to reconstruct.
         calib: the camera's calibrated Kannala-Brandt intrinsics (held fixed as ``OPENCV_FISHEYE``;
             COLMAP puts pixel centres at +0.5, so ``cx, cy`` are shifted by half a pixel).
+        track: ``(M,)`` other frame indices to localise, or None.
     Returns:
         One dict per reconstructed model, largest first: frame index -> ``(4, 4)`` cam_from_world
-        in that model's own frame and scale. Empty when mapping finds no model.
+        in that model's own frame and scale (its registered keyframes and the tracked frames it
+        localised). Empty when mapping finds no model.
     """
     import pycolmap
 
@@ -389,16 +401,114 @@ def sfm_trajectories(
         (root / "sparse").mkdir()
         recs = pycolmap.incremental_mapping(db, images, root / "sparse", options=mapping)
         models = []
+        features: dict[int, tuple[np.ndarray, np.ndarray]] | None = None
         for rec in recs.values():
-            poses = {}
-            for image in rec.images.values():
-                if image.has_pose:
-                    T = np.eye(4)
-                    T[:3, :] = image.cam_from_world().matrix()
-                    poses[names[image.name]] = T
+            poses = {names[im.name]: _pose_of(im) for im in rec.images.values() if im.has_pose}
+            if poses and track is not None and len(track):
+                if features is None:
+                    extractor = pycolmap.FeatureExtractor.create(extraction, device=pycolmap.Device.cpu)
+                    features = {int(f): _features(extractor, frames[int(f)], mask) for f in track}
+                database = pycolmap.Database.open(db)
+                try:
+                    poses |= _localise(rec, database, names, features, opts)
+                finally:
+                    database.close()
             if poses:
                 models.append(poses)
     return sorted(models, key=len, reverse=True)
+
+
+#: Tracking (:func:`_localise`): SIFT ratio test, the inliers a localised frame needs (count and
+#: share of its 2D-3D matches), the RANSAC threshold [px], and the largest rotation [deg] by which
+#: its pose may differ from the slerp of the keyframes around it.
+TRACK_RATIO, TRACK_MIN_INLIERS, TRACK_MIN_INLIER_SHARE, TRACK_MAX_ERROR_PX, TRACK_MAX_TURN_DEG = 0.8, 20, 0.25, 4.0, 5.0
+
+
+def _features(extractor, gray: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """SIFT keypoints ``(P, 2)`` (COLMAP pixel convention, centres at +0.5) inside the lens
+    ``mask (H, W)`` and their unit descriptors ``(P, 128)`` float32."""
+    kps, desc = extractor.extract_from_uint8_array(np.ascontiguousarray(gray))
+    xy = np.array([(k.x, k.y) for k in kps], np.float64).reshape(-1, 2)
+    d = desc.data.astype(np.float32)
+    h, w = mask.shape
+    inside = mask[np.clip(xy[:, 1].astype(int), 0, h - 1), np.clip(xy[:, 0].astype(int), 0, w - 1)]
+    d = d[inside] / np.maximum(np.linalg.norm(d[inside], axis=1, keepdims=True), 1e-9)
+    return xy[inside], d
+
+
+def _localise(
+    rec, db, names: Mapping[str, int], features: Mapping[int, tuple[np.ndarray, np.ndarray]], opts: ChestPoseParams
+) -> dict[int, np.ndarray]:
+    """Track frames in one SfM map, as a SLAM system tracks every frame against its keyframes:
+    each frame of ``features`` (frame -> its :func:`_features`) between two registered keyframes
+    is matched (ratio test) to the 3D-point keypoints of the two keyframes before and after it,
+    and posed by LO-RANSAC PnP + refinement on the map's fixed camera (``pycolmap``). A frame is
+    kept with at least ``TRACK_MIN_INLIERS`` inliers making ``TRACK_MIN_INLIER_SHARE`` of its
+    matches, and a rotation within ``TRACK_MAX_TURN_DEG`` of the keyframes' slerp.
+
+    Why: between keyframes ``keyframe_stride`` frames apart a swaying chest turns by up to 8
+    degrees per frame, and the slerp of the keyframes is off by 0.5 degrees (median) on the
+    frames between them, 1.5 at worst, where the keyframes themselves are within 0.2.
+
+    Returns:
+        frame -> ``(4, 4)`` cam_from_world in the map's frame, for the frames localised.
+    """
+    import pycolmap
+
+    kf = {names[im.name]: im for im in rec.images.values() if im.has_pose}
+    order = np.array(sorted(kf), np.int64)
+    if order.size < 2:
+        return {}
+    camera = rec.cameras[next(iter(kf.values())).camera_id]
+    key_desc: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    matcher = cv2.BFMatcher(cv2.NORM_L2)
+    est = pycolmap.AbsolutePoseEstimationOptions()
+    est.ransac.max_error = TRACK_MAX_ERROR_PX
+    est.ransac.random_seed = opts.seed
+    ref = pycolmap.AbsolutePoseRefinementOptions()
+    ref.refine_focal_length = False
+    ref.refine_extra_params = False
+    out: dict[int, np.ndarray] = {}
+    for f, (xy, desc) in features.items():
+        i = int(np.searchsorted(order, f))
+        if i == 0 or i == order.size or f in kf:
+            continue  # localise between keyframes only: outside them a map barely reaches
+        p2, p3 = [], []
+        used: set[int] = set()
+        for k in order[max(i - 2, 0) : i + 2]:
+            if int(k) not in key_desc:
+                im = kf[int(k)]
+                has = np.array([p.has_point3D() for p in im.points2D], bool)
+                d = db.read_descriptors(im.image_id).data.astype(np.float32)[has]
+                d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+                xyz = np.array([rec.points3D[p.point3D_id].xyz for p, h in zip(im.points2D, has) if h]).reshape(-1, 3)
+                key_desc[int(k)] = (d, xyz)
+            d, xyz = key_desc[int(k)]
+            if len(d) < 2 or len(desc) < 2:
+                continue
+            for m, n in matcher.knnMatch(desc, d, k=2):
+                if m.distance < TRACK_RATIO * n.distance and m.queryIdx not in used:
+                    used.add(m.queryIdx)
+                    p2.append(xy[m.queryIdx])
+                    p3.append(xyz[m.trainIdx])
+        if len(p2) < TRACK_MIN_INLIERS:
+            continue
+        res = pycolmap.estimate_and_refine_absolute_pose(np.array(p2), np.array(p3), camera, est, ref)
+        if res is None or res["num_inliers"] < max(TRACK_MIN_INLIERS, TRACK_MIN_INLIER_SHARE * len(p2)):
+            continue
+        T = np.eye(4)
+        T[:3, :] = res["cam_from_world"].matrix()
+        a, b = (_pose_of(kf[int(order[j])]) for j in (i - 1, i))
+        expect = pose_at(np.stack([a, b]), order[i - 1 : i + 1].astype(np.float64), np.array([float(f)]))[0]
+        if np.degrees(geodesic_angle(T[:3, :3], expect[:3, :3])) <= TRACK_MAX_TURN_DEG:
+            out[int(f)] = T
+    return out
+
+
+def _pose_of(image) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :] = image.cam_from_world().matrix()
+    return T
 
 
 # --------------------------------------------------------------------------------------------
@@ -633,6 +743,33 @@ def refine_pose_graph(
     return {int(f): T for f, T in zip(kf, poses)}, stats
 
 
+def carry_corrections(aligned: Mapping[int, np.ndarray], refined: Mapping[int, np.ndarray]) -> dict[int, np.ndarray]:
+    """Every frame of one model in the world after the pose graph moved its keyframes.
+
+    Args:
+        aligned: frame -> ``(4, 4)`` cam_from_world of the rigidly aligned model (keyframes and
+            tracked frames).
+        refined: frame -> ``(4, 4)`` the pose graph's cam_from_world of the keyframes (a subset
+            of ``aligned``).
+    Returns:
+        frame -> cam_from_world: the refined keyframes as they are; any other frame ``W`` as
+        ``W @ C``, where ``C`` is the world-side correction ``W_k^{-1} W'_k`` of the keyframes
+        interpolated at that frame (slerp and linear, by frame index), the nearest keyframe's
+        beyond the first or last.
+    """
+    if not refined:
+        return dict(aligned)
+    kf = np.array(sorted(refined), np.int64)
+    C = np.stack([np.linalg.inv(aligned[int(f)]) @ refined[int(f)] for f in kf])
+    rest = np.array(sorted(set(aligned) - set(refined)), np.int64)
+    out = {int(f): refined[int(f)] for f in kf}
+    if rest.size:
+        q = np.clip(rest, kf[0], kf[-1]).astype(np.float64)
+        for f, Cf in zip(rest, pose_at(C, kf.astype(np.float64), q)):
+            out[int(f)] = aligned[int(f)] @ Cf
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # fusion
 
@@ -763,15 +900,16 @@ def estimate_chest_trajectory(
     if np.isin(keyframes, seeds).sum() < opts.min_align_frames:  # too few to align: map the seeds too
         keyframes = np.union1d(keyframes, seeds).astype(np.int64)
     sfm_error, passes = None, 1
+    others = lambda keys: np.setdiff1d(np.arange(n), keys) if opts.track_frames else None  # noqa: E731
     try:
-        models = sfm_trajectories(frames, keyframes, calib, opts)
+        models = sfm_trajectories(frames, keyframes, calib, opts, others(keyframes))
         missing = np.setdiff1d(keyframes, [f for m in models for f in m])
         if missing.size and opts.densify_missing:
             # a second pass with every frame around the unregistered keyframes: a chest camera that
             # turns fast (bending over a table) keeps too few matches at the keyframe stride
             near = (missing[:, None] + np.arange(-opts.keyframe_stride, opts.keyframe_stride + 1)).ravel()
             dense = np.union1d(keyframes, near[(near >= 0) & (near < n)])
-            second = sfm_trajectories(frames, dense, calib, opts)
+            second = sfm_trajectories(frames, dense, calib, opts, others(dense))
             if len(np.intersect1d(keyframes, [f for m in second for f in m])) > keyframes.size - missing.size:
                 models, keyframes, passes = second, dense, 2
     except Exception as err:  # noqa: BLE001 — pycolmap raises plain RuntimeErrors; fall back to markers (flagged)
@@ -798,14 +936,16 @@ def estimate_chest_trajectory(
                 poses, al, reads, marker_poses, board.corners, camera, opts
             )
             world = {f: al.apply(T) for f, T in poses.items()}
-            if opts.pose_graph and poses:
-                refined, info["pose_graph"] = refine_pose_graph(poses, al, reads, board.corners, opts)
+            info["tracked"] = int(np.isin(list(poses), keyframes, invert=True).sum())
+            key = {f: T for f, T in poses.items() if f in set(keyframes.tolist())}
+            if opts.pose_graph and key:
+                refined, info["pose_graph"] = refine_pose_graph(key, al, reads, board.corners, opts)
                 # a graph that fits the markers worse than the rigid alignment has diverged: keep the alignment
                 info["pose_graph"]["kept"] = info["pose_graph"].get("marker_rms_deg", 0.0) <= max(
                     3.0 * al.rms_deg, opts.max_marker_err_deg
                 )
                 if info["pose_graph"]["kept"]:
-                    world = refined
+                    world = carry_corrections(world, refined)
             aligned.append(world)
         else:
             aligned.append({})

@@ -500,6 +500,12 @@ class ChestRig:
             raise ValueError(f"R_left, t_left: expected shapes (3, 3) and (3,), got {R_left.shape} and {t_left.shape}")
         return self.R @ R_left, self.R @ t_left + self.t
 
+    def matrix(self) -> np.ndarray:
+        """``right_from_left`` as a ``(4, 4)`` homogeneous transform (metres)."""
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.R, self.t
+        return T
+
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ChestRig:
         d = _keys(d, "", ("right_from_left",))

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +20,7 @@ from reach.annotate.chest_pose import (
 )
 from reach.artifacts.chest_pose import write_chest_poses
 from reach.artifacts.sync import frame_times_ref, read_time_model
-from reach.io.capture import CHEST_SIDES, check_unique_take_ids, find_captures, load_capture
+from reach.io.capture import CHEST_SIDES, Capture, check_unique_take_ids, find_captures, load_capture
 from reach.io.pool import process_map
 from reach.params import ChestPoseParams, Params
 
@@ -29,14 +29,13 @@ PARAMS = ("chest_pose",)
 log = logging.getLogger(__name__)
 
 
-def _one_camera(job: tuple[Path, str, np.ndarray | None, ChestPoseParams]) -> tuple[str, str, ChestTrajectory]:
+def _one_camera(job: tuple[Capture, str, np.ndarray | None, ChestPoseParams]) -> tuple[str, str, ChestTrajectory]:
     import cv2
     import torch
 
-    take_dir, side, times, p = job
+    cap, side, times, p = job
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
-    cap = load_capture(take_dir)
     calib = cap.calibration
     try:
         traj = estimate_chest_trajectory(
@@ -89,13 +88,16 @@ def _marker_gaps(
 
 
 def pose_takes(
-    takes: list[Path], out: Path, p: ChestPoseParams, frame_times: Mapping[str, Mapping[str, np.ndarray]] | None = None
+    captures: Sequence[Capture],
+    out: Path,
+    p: ChestPoseParams,
+    frame_times: Mapping[str, Mapping[str, np.ndarray]] | None = None,
 ) -> list[Path]:
-    """World poses of both chest cameras of every take of ``takes``, one job per chest video in
-    ``p.workers`` processes (one thread each).
+    """World poses of both chest cameras of every take of ``captures``, one job per chest video
+    in ``p.workers`` processes (one thread each).
 
     Args:
-        takes: take directories (``reach.io.capture`` layout).
+        captures: the loaded takes (:func:`reach.io.capture.load_capture`, videos checked).
         out: output root; each ``<out>/<take_id>/`` is replaced atomically when both its cameras
             are done.
         p: the ``chest_pose`` params.
@@ -108,21 +110,17 @@ def pose_takes(
     Returns:
         The written take directories.
     Raises:
-        CaptureError: a capture is invalid or a video unreadable. A camera that sees no markers or
+        CaptureError: a chest video is unreadable. A camera that sees no markers or
             cannot be posed at all is not an error of the stage: it is written as failed
             (:class:`CameraNotPosed`; NaN poses, ``summary.json`` ``cameras.<side>.status``).
     """
     options = {k: v for k, v in dataclasses.asdict(p).items() if k != "workers"}
-    check_unique_take_ids(takes)
+    check_unique_take_ids([cap.root for cap in captures])
     times: dict[str, dict[str, np.ndarray]] = {}
     given: dict[str, dict[str, np.ndarray | None]] = {}
     rigs: dict[str, tuple[np.ndarray, float]] = {}  # take -> (right_from_left (4, 4), max gap s)
-    for take_dir in takes:
-        cap = load_capture(take_dir)
-        rig = cap.calibration.chest_rig
-        right_from_left = np.eye(4)
-        right_from_left[:3, :3], right_from_left[:3, 3] = rig.R, rig.t
-        rigs[cap.take.take_id] = (right_from_left, p.max_interp_gap / cap.take.nominal_chest_fps)
+    for cap in captures:
+        rigs[cap.take.take_id] = (cap.calibration.chest_rig.matrix(), p.max_interp_gap / cap.take.nominal_chest_fps)
         tid, ft = cap.take.take_id, (frame_times or {}).get(cap.take.take_id, {})
         given[tid] = {s: None if ft.get(s) is None else np.asarray(ft[s], np.float64) for s in CHEST_SIDES}
         times[tid] = {
@@ -131,7 +129,7 @@ def pose_takes(
             else given[tid][s]
             for s in CHEST_SIDES
         }
-    jobs = [(Path(d), s, given[t][s], p) for d, t in zip(takes, given) for s in CHEST_SIDES]
+    jobs = [(cap, s, given[cap.take.take_id][s], p) for cap in captures for s in CHEST_SIDES]
     done: dict[str, dict[str, ChestTrajectory]] = {tid: {} for tid in given}
     written = []
     for take_id, side, traj in process_map(_one_camera, jobs, p.workers, "chest-pose", "video"):
@@ -160,12 +158,14 @@ def _rig_filled(
     return out
 
 
-def sync_frame_times(takes: list[Path], sync_dir: Path) -> dict[str, dict[str, np.ndarray]]:
-    """``{take_id: {side: (N,) t_ref}}`` of the chest cameras that ``reach sync`` placed (a take
-    or camera it could not place is left out: its frames keep ``k / fps`` and no rig)."""
+def sync_frame_times(captures: Sequence[Capture], sync_dir: Path) -> dict[str, dict[str, np.ndarray]]:
+    """``{take_id: {side: (N,) t_ref}}`` of the chest cameras that ``reach sync`` placed (a
+    camera it could not place is left out: its frames keep ``k / fps`` and no rig).
+
+    Raises:
+        CaptureError: a take's ``time_model.json`` is missing or unreadable (naming the file)."""
     out: dict[str, dict[str, np.ndarray]] = {}
-    for take_dir in takes:
-        cap = load_capture(take_dir)
+    for cap in captures:
         model = read_time_model(sync_dir, cap.take.take_id)
         for side in CHEST_SIDES:
             if model["cameras"].get(f"chest_{side}", {}).get("status") == "ok":
@@ -177,4 +177,6 @@ def sync_frame_times(takes: list[Path], sync_dir: Path) -> dict[str, dict[str, n
 def run(cfg: Params, captures: Path, sync_dir: Path, out: Path) -> list[Path]:
     """The stage: every take below ``captures``, on ``reach sync``'s time base."""
     takes = find_captures(captures)
-    return pose_takes(takes, out, cfg.chest_pose, sync_frame_times(takes, sync_dir))
+    check_unique_take_ids(takes)
+    caps = [load_capture(d) for d in takes]
+    return pose_takes(caps, out, cfg.chest_pose, sync_frame_times(caps, sync_dir))

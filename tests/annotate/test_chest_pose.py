@@ -21,16 +21,21 @@ from reach.annotate.chest_pose import (
     trajectory_errors,
 )
 from reach.annotate.markers import MarkerReads, predict_markers, solve_pnp_rays
+from reach.artifacts.chest_pose import POSE_COLUMNS
 from reach.geometry.align import Similarity, paper_translation
 from reach.geometry.cameras import FisheyeCamera
+from reach.geometry.rotations import geodesic_angle
+from reach.io.capture import load_capture
 from reach.io.errors import CaptureError
 from reach.io.shards import read_arrays
 from reach.params import ChestPoseParams
 from reach.stages.chest_pose import pose_takes
 
-SNAPSHOT = Path("/work/twin_snapshot")
-TAKE = SNAPSHOT / "captures" / "take_s01_00"
-needs_snapshot = pytest.mark.skipif(not TAKE.is_dir(), reason="twin snapshot absent")
+
+@pytest.fixture(scope="module")
+def take(twin_take) -> Path:
+    """The default twin's take (``tests/conftest.py``'s ``twin_take``: reading on the sofa)."""
+    return twin_take[0]
 
 
 def compose(R_wc: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -146,6 +151,27 @@ def test_pose_at_rejects_bad_input():
         pose_at(np.tile(np.eye(4), (3, 1, 1)), np.arange(4.0), np.zeros(1))
     with pytest.raises(ValueError, match="increasing"):
         pose_at(np.tile(np.eye(4), (3, 1, 1)), np.array([0.0, 0.2, 0.1]), np.zeros(1))
+
+
+def test_carried_corrections_follow_the_keyframes_exactly():
+    """A pose graph that moves every keyframe by one world-side transform ``C`` moves the tracked
+    frames by ``C`` too; a correction growing linearly (a world translation ``k v``) is
+    interpolated exactly by frame, and frames beyond the keyframes take the nearest one's."""
+    poses, _ = walk(13)
+    aligned = {k: poses[k] for k in range(13)}
+    keys = [2, 5, 8, 11]
+    C = compose(Rotation.from_rotvec([0.01, -0.02, 0.015]).as_matrix(), np.array([0.03, -0.01, 0.02]))
+    out = cp.carry_corrections(aligned, {k: aligned[k] @ C for k in keys})
+    assert sorted(out) == list(range(13))
+    for k in range(13):
+        np.testing.assert_allclose(out[k], aligned[k] @ C, atol=1e-12)
+    v = np.array([0.002, -0.001, 0.0005])
+    shift = lambda k: compose(np.eye(3), -k * v)  # noqa: E731 — C_k = [I | k v]
+    out = cp.carry_corrections(aligned, {k: aligned[k] @ shift(k) for k in keys})
+    for k in range(13):
+        expect = aligned[k] @ shift(min(max(k, 2), 11))
+        np.testing.assert_allclose(out[k], expect, atol=1e-12)
+    assert cp.carry_corrections(aligned, {}) == aligned
 
 
 def test_keyframes_cover_both_ends():
@@ -317,25 +343,23 @@ def test_markers_hidden_for_a_stretch_are_filled_by_sfm_and_interpolation():
 # the stage on the twin, and its error paths
 
 
-def _capture_copy(tmp_path: Path, left=None) -> Path:
-    """A copy of the snapshot take with ``left(path)`` writing its left chest video."""
-    dst = tmp_path / "captures" / TAKE.name
-    shutil.copytree(TAKE, dst)
+def _capture_copy(take: Path, tmp_path: Path, left=None) -> Path:
+    """A copy of ``take`` with ``left(path)`` writing its left chest video."""
+    dst = tmp_path / "captures" / take.name
+    shutil.copytree(take, dst)
     if left is not None:
         left(dst / "chest" / "left.mp4")
     return dst
 
 
-@needs_snapshot
-def test_unreadable_chest_video_is_a_capture_error(tmp_path):
-    take = _capture_copy(tmp_path, lambda p: p.write_bytes(b"not a video" * 100))
+def test_unreadable_chest_video_is_a_capture_error(take, tmp_path):
+    copy = _capture_copy(take, tmp_path, lambda p: p.write_bytes(b"not a video" * 100))
     with pytest.raises(CaptureError, match="left.mp4"):
-        pose_takes([take], tmp_path / "out", ChestPoseParams(workers=1))
-    assert not (tmp_path / "out" / TAKE.name).exists()
+        pose_takes([load_capture(copy)], tmp_path / "out", ChestPoseParams(workers=1))
+    assert not (tmp_path / "out" / take.name).exists()
 
 
-@needs_snapshot
-def test_a_camera_without_markers_is_an_error_of_that_camera_only(tmp_path):
+def test_a_camera_without_markers_is_an_error_of_that_camera_only(take, tmp_path):
     from reach.io.video import VideoWriter
 
     def blank(path: Path) -> None:
@@ -343,13 +367,13 @@ def test_a_camera_without_markers_is_an_error_of_that_camera_only(tmp_path):
             for k in range(20):
                 w.write(np.full((384, 384, 3), 90 + k, np.uint8))
 
-    take = _capture_copy(tmp_path, blank)
+    copy = _capture_copy(take, tmp_path, blank)
     with pytest.raises(CaptureError, match=r"no ceiling markers seen in .*left\.mp4"):
         cp.estimate_chest_trajectory(
-            take / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseParams()
+            copy / "chest" / "left.mp4", _calib(take, "left"), _board(take), None, 15.0, ChestPoseParams()
         )
     # the stage records the camera as failed (NaN poses, the reason in the summary) and poses the other one
-    (written,) = pose_takes([take], tmp_path / "out", ChestPoseParams(workers=1))
+    (written,) = pose_takes([load_capture(copy)], tmp_path / "out", ChestPoseParams(workers=1))
     summary = json.loads((written / "summary.json").read_text())["cameras"]
     assert summary["left"]["status"] == "failed" and "no ceiling markers" in summary["left"]["reason"]
     assert summary["right"]["status"] == "ok"
@@ -359,113 +383,147 @@ def test_a_camera_without_markers_is_an_error_of_that_camera_only(tmp_path):
     assert np.isfinite(poses["cam_from_world"][~left]).all(axis=(1, 2)).mean() > 0.9
 
 
-def _calib(side):
-    from reach.io.capture import Calibration
-
-    return Calibration.from_json(TAKE / "calibration.json").chest_cameras[side]
+def _calib(take: Path, side: str):
+    return load_capture(take, check_videos=False).calibration.chest_cameras[side]
 
 
-def _board():
-    from reach.io.capture import Calibration
-
-    return Calibration.from_json(TAKE / "calibration.json").markers
+def _board(take: Path):
+    return load_capture(take, check_videos=False).calibration.markers
 
 
-def _truth(side: str, n: int) -> np.ndarray:
-    fr = read_arrays(SNAPSHOT / "truth" / TAKE.name / "frames")
+def _n_frames(take: Path, side: str) -> int:
+    return load_capture(take).chest_video_info[side].frame_count
+
+
+def _truth(take: Path, side: str) -> np.ndarray:
+    """``(N, 4, 4)`` true cam_from_world of every frame of the take's ``side`` chest video."""
+    n = _n_frames(take, side)
+    fr = read_arrays(take.parent.parent / "truth" / take.name / "frames")
     sel = fr["camera"] == f"chest_{side}"
     T = np.full((n, 4, 4), np.nan)
     T[fr["frame"][sel]] = fr["cam_from_world"][sel]
     return T
 
 
-@needs_snapshot
-def test_sfm_failure_falls_back_to_markers_and_says_so(monkeypatch):
+def test_sfm_failure_falls_back_to_markers_and_says_so(take, monkeypatch):
     def fail(*args, **kwargs):
         raise RuntimeError("mapping exploded")
 
     monkeypatch.setattr(cp, "sfm_trajectories", fail)
     traj = cp.estimate_chest_trajectory(
-        TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseParams()
+        take / "chest" / "left.mp4", _calib(take, "left"), _board(take), None, 15.0, ChestPoseParams()
     )
     s = traj.summary["sfm"]
     assert not s["ok"] and "mapping exploded" in s["error"] and s["models"] == []
-    assert set(traj.source) <= {"pnp", "interp", "none"} and (traj.source == "pnp").sum() > 40
+    assert set(traj.source) <= {"pnp", "interp", "none"} and (traj.source == "pnp").sum() > len(traj.source) // 2
     assert (traj.sfm_model == -1).all()
-    e = trajectory_errors(traj.cam_from_world, _truth("left", len(traj.source)))
+    e = trajectory_errors(traj.cam_from_world, _truth(take, "left"))
     assert e["ate_mm"] < 150 and e["rot_deg_median"] < 2.0
 
     with pytest.raises(CaptureError, match="no frame could be posed.*mapping exploded"):
         cp.estimate_chest_trajectory(
-            TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseParams(min_pnp_markers=50)
+            take / "chest" / "left.mp4",
+            _calib(take, "left"),
+            _board(take),
+            None,
+            15.0,
+            ChestPoseParams(min_pnp_markers=50),
         )
 
 
-@needs_snapshot
-def test_unregistered_keyframes_trigger_a_dense_second_sfm_pass(monkeypatch):
-    """First pass: the keyframes after frame 50 stay unregistered; the second pass is asked for
+def test_unregistered_keyframes_trigger_a_dense_second_sfm_pass(take, monkeypatch):
+    """First pass: the keyframes after frame 30 stay unregistered; the second pass is asked for
     every frame within one stride of them, and its larger model is used."""
-    truth = _truth("left", 89)
+    truth = _truth(take, "left")
+    n = len(truth)
     calls = []
 
-    def fake_sfm(frames, keyframes, calib, opts):
+    def fake_sfm(frames, keyframes, calib, opts, track=None):
         calls.append(np.asarray(keyframes))
-        keep = keyframes if len(calls) > 1 else keyframes[keyframes <= 50]
+        keep = keyframes if len(calls) > 1 else keyframes[keyframes <= 30]
         return [{int(f): truth[int(f)] for f in keep}]
 
     monkeypatch.setattr(cp, "sfm_trajectories", fake_sfm)
     traj = cp.estimate_chest_trajectory(
-        TAKE / "chest" / "left.mp4", _calib("left"), _board(), None, 15.0, ChestPoseParams(pose_graph=False)
+        take / "chest" / "left.mp4", _calib(take, "left"), _board(take), None, 15.0, ChestPoseParams(pose_graph=False)
     )
     first, second = calls
-    assert first.tolist() == keyframe_indices(89, 3).tolist()
-    assert set(range(48, 89)) <= set(second.tolist()) and set(first.tolist()) <= set(second.tolist())
+    assert first.tolist() == keyframe_indices(n, 3).tolist()
+    assert set(range(30, n)) <= set(second.tolist()) and set(first.tolist()) <= set(second.tolist())
     assert traj.summary["sfm"]["passes"] == 2 and traj.summary["sfm"]["keyframes"] == len(second)
     assert (traj.source[second] == "sfm").all()
     sfm = traj.source == "sfm"  # the fake SfM is exact: what is left is the alignment's error
     e = trajectory_errors(traj.cam_from_world[sfm], truth[sfm])
-    assert e["ate_mm"] < 5 and e["rot_deg_median"] < 0.1
+    assert e["ate_mm"] < 10 and e["rot_deg_median"] < 0.2  # measured: 5.6 mm, 0.11 degrees
 
 
-LEFT_TIMES = 0.25 + np.arange(89) * 1.0002 / 15.0  # a synchronised time base: t_ref = A k / fps + B
+def _left_times(take: Path) -> np.ndarray:
+    """A synchronised time base for the left video: ``t_ref = A k / fps + B``."""
+    return 0.25 + np.arange(_n_frames(take, "left")) * 1.0002 / 15.0
 
 
-@needs_snapshot
-def test_frame_times_of_the_wrong_length_are_a_capture_error():
-    with pytest.raises(CaptureError, match=r"left\.mp4: frame_times: expected 89"):
+def test_frame_times_of_the_wrong_length_are_a_capture_error(take):
+    n = _n_frames(take, "left")
+    with pytest.raises(CaptureError, match=rf"left\.mp4: frame_times: expected {n}"):
         cp.estimate_chest_trajectory(
-            TAKE / "chest" / "left.mp4", _calib("left"), _board(), np.arange(80) / 15.0, 15.0, ChestPoseParams()
+            take / "chest" / "left.mp4",
+            _calib(take, "left"),
+            _board(take),
+            np.arange(n - 9) / 15.0,
+            15.0,
+            ChestPoseParams(),
         )
 
 
 @pytest.fixture(scope="module")
-def stage_out(tmp_path_factory):
-    if not TAKE.is_dir():
-        pytest.skip("twin snapshot absent")
+def stage_out(take, tmp_path_factory):
     out = tmp_path_factory.mktemp("chest_pose")
-    written = pose_takes([TAKE], out, ChestPoseParams(workers=1), frame_times={TAKE.name: {"left": LEFT_TIMES}})
-    assert written == [out / TAKE.name]
-    return out / TAKE.name
+    written = pose_takes(
+        [load_capture(take)], out, ChestPoseParams(workers=1), frame_times={take.name: {"left": _left_times(take)}}
+    )
+    assert written == [out / take.name]
+    return out / take.name
 
 
-def test_stage_meets_the_accuracy_targets_on_a_real_take(stage_out):
-    """take_s01_00 of the twin (walking): ATE < 30 mm and rotation < 2 degrees for both cameras."""
+def test_stage_meets_the_accuracy_targets_on_a_real_take(take, stage_out):
+    """The default twin's sofa take (measured: ATE 9.7 / 11.1 mm, rotation 0.19 / 0.21 degrees): ATE
+    < 30 mm and rotation < 1 degree for both cameras, most frames localised in the SfM map."""
     rows = read_arrays(stage_out / "poses")
     for side in ("left", "right"):
         sel = rows["camera"] == side
         assert (rows["frame"][sel] == np.arange(sel.sum())).all()
-        e = trajectory_errors(rows["cam_from_world"][sel], _truth(side, int(sel.sum())))
+        e = trajectory_errors(rows["cam_from_world"][sel], _truth(take, side))
         assert e["n"] == sel.sum(), f"{side}: only {e['n']} of {sel.sum()} frames posed"
-        assert e["ate_mm"] < 30 and e["rot_deg_median"] < 2.0, (side, e)
-        assert (rows["source"][sel] == "sfm").sum() >= sel.sum() // 4
+        assert e["ate_mm"] < 30 and e["rot_deg_median"] < 1.0, (side, e)
+        assert (rows["source"][sel] == "sfm").sum() >= 0.8 * sel.sum()
 
 
-def test_stage_outputs_and_summary(stage_out):
+def test_tracked_frames_are_posed_better_than_the_slerp_of_their_keyframes(take, stage_out):
+    """The frames between keyframes, localised in the map (``track_frames``), against the same
+    frames interpolated between the keyframes (what ``track_frames=False`` gives them)."""
     rows = read_arrays(stage_out / "poses")
-    assert set(rows) == set(cp.POSE_COLUMNS)
+    summary = json.loads((stage_out / "summary.json").read_text())["cameras"]
+    for side in ("left", "right"):
+        sel = rows["camera"] == side
+        est, truth = rows["cam_from_world"][sel], _truth(take, side)
+        keys = keyframe_indices(len(est), 3)
+        assert summary[side]["sfm"]["models"][0]["tracked"] >= 0.8 * (len(est) - len(keys))
+        between = np.setdiff1d(np.arange(keys[0], keys[-1]), keys)
+        slerp = pose_at(est[keys], keys.astype(float), between.astype(float))
+        tracked = np.degrees(geodesic_angle(est[between][:, :3, :3], truth[between][:, :3, :3]))
+        interpolated = np.degrees(geodesic_angle(slerp[:, :3, :3], truth[between][:, :3, :3]))
+        assert tracked.mean() < interpolated.mean(), (side, tracked.mean(), interpolated.mean())
+        turning = interpolated > 0.5  # where the chest turned between the keyframes (measured: 6 and 8 frames)
+        assert turning.sum() >= 3 and (tracked[turning] < interpolated[turning]).all(), side
+        assert np.median(tracked[turning]) < 0.5 * np.median(interpolated[turning]), side
+
+
+def test_stage_outputs_and_summary(take, stage_out):
+    rows = read_arrays(stage_out / "poses")
+    assert set(rows) == set(POSE_COLUMNS)
     assert rows["cam_from_world"].shape[1:] == (4, 4) and set(rows["source"]) <= set(cp.SOURCES)
-    np.testing.assert_array_equal(rows["time"][rows["camera"] == "left"], LEFT_TIMES)
-    np.testing.assert_allclose(rows["time"][rows["camera"] == "right"], np.arange(87) / 15.0)
+    np.testing.assert_array_equal(rows["time"][rows["camera"] == "left"], _left_times(take))
+    np.testing.assert_allclose(rows["time"][rows["camera"] == "right"], np.arange(_n_frames(take, "right")) / 15.0)
     ok = rows["n_markers"] > 0
     assert np.isfinite(rows["reproj_err_px"][ok]).all() and np.isnan(rows["reproj_err_px"][~ok]).all()
     assert np.nanmedian(rows["reproj_err_px"]) < 1.0
@@ -507,7 +565,7 @@ def _fake_marker_frames(monkeypatch, tmp_path, posed: set[int], n: int = 12) -> 
 
     asked = []
 
-    def failing_sfm(frames, keyframes, calib, opts):
+    def failing_sfm(frames, keyframes, calib, opts, track=None):
         asked.append(np.asarray(keyframes))
         raise RuntimeError("no model")
 

@@ -106,6 +106,10 @@ def test_chest_rig_composition():
     x_world = np.array([0.7, 0.1, 1.1])
     # independent route: world -> left -> right
     np.testing.assert_allclose(R_r @ x_world + t_r, rig.R @ (R_l @ x_world + t_l) + rig.t, atol=1e-12)
+    x_left = np.array([0.2, -0.4, 1.5])
+    np.testing.assert_allclose(
+        rig.matrix() @ np.append(x_left, 1.0), np.append(rig.R @ x_left + rig.t, 1.0), atol=1e-12
+    )
 
 
 def test_to_camera_uses_geometry_classes(take_dir: Path):
