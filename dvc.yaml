@@ -287,7 +287,7 @@ stages:
     params:
     - base.seed
     - split
-    - perception.body
+    - perception.body_features
     - perception.hand_regressor
     - perception.external
     - tokens
@@ -317,6 +317,7 @@ stages:
     - reach/perception/body_model.py
     - reach/perception/checkpoint.py
     - reach/perception/crops.py
+    - reach/perception/features.py
     - reach/perception/hand_regressor.py
     - reach/perception/nets.py
     - reach/stages/__init__.py
@@ -364,6 +365,7 @@ stages:
     - reach/perception/body_model.py
     - reach/perception/checkpoint.py
     - reach/perception/crops.py
+    - reach/perception/features.py
     - reach/perception/hand_regressor.py
     - reach/perception/nets.py
     - reach/stages/__init__.py
@@ -414,6 +416,7 @@ stages:
       - reach/perception/body_model.py
       - reach/perception/checkpoint.py
       - reach/perception/crops.py
+      - reach/perception/features.py
       - reach/perception/hand_regressor.py
       - reach/perception/nets.py
       - reach/stages/__init__.py
@@ -452,6 +455,7 @@ stages:
     - reach/perception/body_model.py
     - reach/perception/checkpoint.py
     - reach/perception/crops.py
+    - reach/perception/features.py
     - reach/perception/hand_regressor.py
     - reach/perception/nets.py
     - reach/stages/__init__.py
@@ -548,6 +552,7 @@ stages:
       - reach/perception/body_model.py
       - reach/perception/checkpoint.py
       - reach/perception/crops.py
+      - reach/perception/features.py
       - reach/perception/hand_regressor.py
       - reach/perception/nets.py
       - reach/stages/__init__.py
@@ -596,6 +601,7 @@ stages:
     - reach/perception/body_model.py
     - reach/perception/checkpoint.py
     - reach/perception/crops.py
+    - reach/perception/features.py
     - reach/perception/hand_regressor.py
     - reach/perception/nets.py
     - reach/stages/__init__.py
@@ -650,6 +656,7 @@ stages:
     params:
     - arctic
     - perception.body
+    - perception.body_features
     - perception.hand_regressor
     - perception.external
     - body2d.person_score_min

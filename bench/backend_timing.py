@@ -9,7 +9,10 @@ not depend on the values; the official files are not on this machine):
   its MANO transformer head), 256² crops;
 - ``reach_body``: the shipped body model on its person crops;
 - ``vitpose_base`` / ``vitpose_huge`` (with the ``transformers`` extra): transformers'
-  ``VitPoseForPoseEstimation`` at ViTPose-B and ViTPose-H sizes, 256×192 crops, simple decoder.
+  ``VitPoseForPoseEstimation`` at ViTPose-B and ViTPose-H sizes, 256×192 crops, simple decoder;
+- ``resnet50_layer3`` (with the ``transformers`` extra): the ``body_features: resnet`` backbone at
+  ResNet-50's size (transformers' ``ResNetBackbone`` up to stage 3,
+  :func:`reach.perception.features.to_layer3`), 256×192 person crops.
 
 Each model runs ``--warmup`` untimed then ``--repeats`` timed batches of ``--batch`` crops under
 ``torch.no_grad``; the result is the median seconds per crop. ``torch`` threads: all cores.
@@ -68,12 +71,21 @@ def _vitpose(hidden: int, layers: int, heads: int) -> Callable[[], tuple[torch.n
     return build
 
 
+def _resnet50_layer3() -> tuple[torch.nn.Module, tuple[int, ...]]:
+    import transformers as tf
+
+    from reach.perception.features import to_layer3
+
+    return to_layer3(tf.ResNetBackbone(tf.ResNetConfig(out_features=["stage3"]))), (3, 256, 192)
+
+
 MODELS: dict[str, Callable[[], tuple[torch.nn.Module, tuple[int, ...]]]] = {
     "reach_hand_regressor": _reach_hand_regressor,
     "hamer": _hamer,
     "reach_body": _reach_body,
     "vitpose_base": _vitpose(768, 12, 12),
     "vitpose_huge": _vitpose(1280, 32, 16),
+    "resnet50_layer3": _resnet50_layer3,
 }
 
 

@@ -33,6 +33,7 @@ split:
 perception:
   weights: models/perception  # the shipped pretrained weights, frozen
   body: reach
+  body_features: reach
   hand_detector: reach
   hand_regressor: reach
   external: weights

@@ -45,6 +45,7 @@ perception:
   weights: models/perception-paper  # the pretrained weights at the paper's scale: `dvc repro --force pretrain/dvc.yaml`
                            #   with this profile applied (not shipped: hours of CPU; paper: released weights)
   body: reach              # ViTPose + SAM2 + ResNet stand-in (profiles/official.yaml: ViTPose, HaMeR, MediaPipe)
+  body_features: reach     # ResNet layer 3 stand-in (profiles/official.yaml: resnet)
   hand_detector: reach     # MediaPipe stand-in
   hand_regressor: reach    # HaMeR stand-in
   external: weights        # official weights you supply (unused by the stand-ins)

@@ -9,6 +9,7 @@
 perception:
   weights: models/perception
   body: mediapipe
+  body_features: reach
   hand_detector: mediapipe
   hand_regressor: reach
   external: weights

@@ -121,11 +121,20 @@ def draw_hands(image: np.ndarray, camera, joints: dict[str, np.ndarray]) -> np.n
 
 @torch.no_grad()
 def infer_take(
-    capture_dir: Path, net: ReachNet, body_backend, regressor, out: Path, opts: InferOptions, body2d: dict | None = None
+    capture_dir: Path,
+    net: ReachNet,
+    body_backend,
+    features,
+    regressor,
+    out: Path,
+    opts: InferOptions,
+    body2d: dict | None = None,
 ) -> dict:
     """Run the model over one take; writes ``out/<take>/`` (atomically) and returns its summary.
 
-    ``body2d``: the take's body2d columns when already computed (else the ``body`` backend runs).
+    ``body_backend``, ``features``, ``regressor``: the ``body``, ``body_features`` and
+    ``hand_regressor`` backends (:mod:`reach.perception.backends`); ``body2d``: the take's body2d
+    columns when already computed (else the ``body`` backend runs).
     """
     from reach.prediction import predict_reach_net, root_relative_joints
 
@@ -137,7 +146,7 @@ def infer_take(
         ref_frames, time_ref = reference_frames(model, table, opts.stride)
         if body2d is None:
             body2d = body2d_take(cap, body_backend, 1, list(opts.cameras) if opts.cameras else None)
-        views = take_views(cap, model, table, ref_frames, body2d, body_backend.body, regressor, opts.conf_min)
+        views = take_views(cap, model, table, ref_frames, body2d, features, regressor, opts.conf_min)
         if opts.cameras is not None:
             unknown = sorted(set(opts.cameras) - {str(v["camera"][0]) for v in views})
             if unknown:

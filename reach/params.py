@@ -129,14 +129,16 @@ class PerceptionParams:
     """The perception backends the pipeline runs, frozen (:mod:`reach.perception.backends`).
 
     ``weights``: the directory of the pretrained checkpoints (``reach pretrain``; the repository
-    ships ``models/perception``, see its model cards). ``body`` / ``hand_detector`` /
-    ``hand_regressor``: backend names per role (``reach`` the pretrained models; ``mediapipe``
-    needs the optional extra; ``vitpose``, ``onnx`` and ``hamer`` official weights you supply). ``external``: the directory of
-    the official weights a user supplies (``reach backends`` lists what goes where).
+    ships ``models/perception``, see its model cards). ``body`` / ``body_features`` /
+    ``hand_detector`` / ``hand_regressor``: backend names per role (``reach`` the pretrained
+    models; ``mediapipe`` needs the optional extra; ``vitpose``, ``onnx``, ``resnet`` and ``hamer``
+    official weights you supply). ``external``: the directory of the official weights a user
+    supplies (``reach backends`` lists what goes where).
     """
 
     weights: str = "models/perception"
     body: Literal["reach", "mediapipe", "vitpose", "onnx"] = "reach"
+    body_features: Literal["reach", "resnet"] = "reach"
     hand_detector: Literal["reach", "mediapipe"] = "reach"
     hand_regressor: Literal["reach", "hamer"] = "reach"
     external: str = "weights"

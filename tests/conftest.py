@@ -13,6 +13,7 @@ from reach.params import SplitParams, SyncParams, SynthParams, TokensParams, par
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import box_from_keypoints
+from reach.perception.features import ReachBodyFeatures
 from reach.stages.sync import sync_takes
 from reach.stages.tokens import tokenise_takes
 from reach.synth.truth import interp_at
@@ -76,7 +77,7 @@ def tokenised(tiny_twin, tmp_path_factory):
         body2d,
         root / "truth",
         out,
-        body,
+        ReachBodyFeatures(body),
         reg,
         TokensParams(labels="truth"),
         SplitParams(n_val=1, n_test=1, method="last"),

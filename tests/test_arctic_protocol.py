@@ -354,6 +354,7 @@ def test_cropped_images_refuse_a_background_person_detector(doc):
             labels,
             _BackgroundBody(),
             None,
+            None,
             conf_min=0.3,
             crop_px=32,
             frames=np.arange(8, 12),

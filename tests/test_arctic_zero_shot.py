@@ -200,6 +200,7 @@ def test_the_metric_equals_a_naive_recomputation(setup):
     frames = pd.read_parquet(tmp / "out" / "per_frame.parquet")
     net, _ = load_reach_net(ckpt)
     body = load_backend("body", "reach", perception, score_min=0.3)
+    features = load_backend("body_features", "reach", perception)
     reg = load_backend("hand_regressor", "reach", perception)
     misc = A.read_misc(root)
     hands = A.hand_models()
@@ -214,6 +215,7 @@ def test_the_metric_equals_a_naive_recomputation(setup):
             VIEWS,
             A.gt_labels(mano, hands),
             body,
+            features,
             reg,
             conf_min=0.3,
             crop_px=32,
@@ -245,10 +247,11 @@ def test_the_documented_layout_end_to_end(setup, tmp_path):
     written = write_documented_arctic(root)
     net, _ = load_reach_net(ckpt)
     body = load_backend("body", "reach", perception, score_min=0.3)
+    features = load_backend("body_features", "reach", perception)
     reg = load_backend("hand_regressor", "reach", perception)
     mean = mean_pose_model(load_tokens(tokens, ("train",)))
     out, metrics = tmp_path / "out", tmp_path / "m.json"
-    s = R.run_arctic(root, net, body, reg, mean, out, metrics, views=VIEWS, checkpoint=ckpt, progress=False)
+    s = R.run_arctic(root, net, body, features, reg, mean, out, metrics, views=VIEWS, checkpoint=ckpt, progress=False)
     frames = pd.read_parquet(out / "per_frame.parquet")
     seqs = pd.read_parquet(out / "per_sequence.parquet").set_index("sequence")
     assert seqs["images"].to_dict() == {
@@ -281,6 +284,7 @@ def test_the_documented_layout_end_to_end(setup, tmp_path):
             VIEWS,
             A.gt_labels(A.read_mano(root, SUBJECT, q), hands),
             body,
+            features,
             reg,
             conf_min=0.3,
             crop_px=32,
@@ -318,9 +322,10 @@ def test_a_width_mismatched_checkpoint_is_refused(setup):
     bad = _net(tmp / "bad" / MODEL_FILE, 16, 6)
     net, _ = load_reach_net(bad)
     body = load_backend("body", "reach", perception)
+    features = load_backend("body_features", "reach", perception)
     reg = load_backend("hand_regressor", "reach", perception)
     with pytest.raises(CheckpointError, match=r"body_dim 16 vs 12") as err:
-        R.run_arctic(root, net, body, reg, {}, tmp / "bad_out", tmp / "bad.json", checkpoint=bad)
+        R.run_arctic(root, net, body, features, reg, {}, tmp / "bad_out", tmp / "bad.json", checkpoint=bad)
     assert str(bad) in str(err.value)
     assert not (tmp / "bad_out").exists() and not (tmp / "bad.json").exists()
 

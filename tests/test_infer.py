@@ -19,6 +19,7 @@ from reach.models.reach_net import ReachNetConfig
 from reach.params import Params, SyncParams
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
+from reach.perception.features import ReachBodyFeatures
 from reach.training import MODEL_FILE, load_reach_net, stage_settings, train
 
 
@@ -41,13 +42,13 @@ def trained(tokenised, tmp_path_factory):
     reg = hr.HandRegressor(
         hr.HandRegressorConfig(input_size=16, patch=8, dim=16, depth=1, heads=2, feature_dim=6)
     ).eval()
-    return load_reach_net(out / MODEL_FILE)[0], SimpleNamespace(body=body), reg, body2d, manifest
+    return load_reach_net(out / MODEL_FILE)[0], ReachBodyFeatures(body), reg, body2d, manifest
 
 
 @pytest.mark.parametrize("n_cameras", [2, 3])
 def test_infer_on_an_unseen_take(tokenised, trained, tmp_path, n_cameras):
     root = tokenised[0]
-    net, body, reg, body2d, manifest = trained
+    net, features, reg, body2d, manifest = trained
     take = next(
         t
         for t in sorted((root / "captures").iterdir())
@@ -59,7 +60,8 @@ def test_infer_on_an_unseen_take(tokenised, trained, tmp_path, n_cameras):
     s = infer_take(
         local,
         net,
-        body,
+        None,  # body2d given: no body backend runs
+        features,
         reg,
         tmp_path / "out",
         InferOptions(conf_min=0.3, sync=SyncParams(), cameras=tuple(cams)),
@@ -86,13 +88,14 @@ def test_infer_on_an_unseen_take(tokenised, trained, tmp_path, n_cameras):
 
 def test_infer_rejects_an_unknown_camera(tokenised, trained, tmp_path):
     root = tokenised[0]
-    net, body, reg, body2d, _ = trained
+    net, features, reg, body2d, _ = trained
     take = sorted((root / "captures").iterdir())[0]
     with pytest.raises(CaptureError, match="cam_nope"):
         infer_take(
             take,
             net,
-            body,
+            None,
+            features,
             reg,
             tmp_path / "out",
             InferOptions(conf_min=0.3, sync=SyncParams(), cameras=("cam_nope",)),

@@ -124,6 +124,7 @@ def sequence_tokens(
     views: Sequence[int],
     labels: Mapping[str, np.ndarray],
     body_backend,
+    features,
     regressor,
     *,
     conf_min: float,
@@ -180,9 +181,7 @@ def sequence_tokens(
             person[idx, c] = found
             if frame_cams is None:
                 parts.append(
-                    view_inputs(
-                        images, kp, regions, cam, body_backend.body, regressor, conf_min, crop_px, hand_boxes=boxes[idx]
-                    )
+                    view_inputs(images, kp, regions, cam, features, regressor, conf_min, crop_px, hand_boxes=boxes[idx])
                 )
                 continue
             for k, i in enumerate(idx):  # a camera per cropped frame
@@ -192,7 +191,7 @@ def sequence_tokens(
                         kp[k : k + 1],
                         regions[k : k + 1],
                         frame_cams[i],
-                        body_backend.body,
+                        features,
                         regressor,
                         conf_min,
                         crop_px,
@@ -362,6 +361,7 @@ def run_arctic(
     root: str | Path,
     net,
     body_backend,
+    features,
     regressor,
     mean_pose: Mapping[str, np.ndarray],
     out: Path,
@@ -380,8 +380,8 @@ def run_arctic(
     """Evaluate ``net`` zero-shot on every sequence under ``root`` (of ``subjects``); writes
     ``out`` (rewritten atomically) and ``metrics_path``; returns the metrics plus ``seconds``.
 
-    ``body_backend``: the ``body`` perception backend (``.body`` its BodyNet); ``regressor``: the
-    hand regressor; ``mean_pose``: :func:`training_mean_pose`; ``hands``: :func:`reach.arctic.reader.
+    ``body_backend``, ``features``, ``regressor``: the ``body``, ``body_features`` and
+    ``hand_regressor`` perception backends; ``mean_pose``: :func:`training_mean_pose`; ``hands``: :func:`reach.arctic.reader.
     hand_models` (default the built-in hand of the twin's size); ``trim``: the images ARCTIC's
     splits drop at each end (``arctic.trim_frames``); ``images``: ``auto``, ``images`` or
     ``cropped_images`` (``arctic.images``, :func:`reach.arctic.reader.image_source`);
@@ -402,7 +402,7 @@ def run_arctic(
             raise ValueError(f"views: expected allocentric view ids 1–8, got {views}")
     check_input_dims(
         net.cfg,
-        {"body_dim": body_backend.body.cfg.feature_channels, "hand_dim": regressor.cfg.feature_dim},
+        {"body_dim": features.channels, "hand_dim": regressor.cfg.feature_dim},
         checkpoint,
         "use the perception checkpoints the model's tokens were made with",
     )
@@ -413,7 +413,6 @@ def run_arctic(
         raise CaptureError(A.misc_path(root), f"no cameras for subject(s) {unknown} that raw_seqs holds")
     hands = hands or A.hand_models(None)
     layers = flat_layers(hands)
-    body_backend.body.eval()
     net.eval()
     rows, seq_info, n_person, n_view_frames = [], [], 0, 0
     for subject, seq in tqdm(seqs, desc="arctic", unit="seq", disable=not progress):
@@ -431,6 +430,7 @@ def run_arctic(
             views,
             labels,
             body_backend,
+            features,
             regressor,
             conf_min=conf_min,
             crop_px=crop_px,

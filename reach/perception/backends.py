@@ -3,13 +3,16 @@
 Roles (the paper's models → the defaults pretrained here by ``reach pretrain`` on a corpus of
 their own and shipped in ``models/perception``):
 
-* ``body`` (ViTPose + SAM2 + ResNet layer3): room frames → person box, COCO-17 keypoints with
-  confidences, body/hand segmentation, body feature map. Default ``reach``: the person
+* ``body`` (ViTPose + SAM2): room frames → person box, COCO-17 keypoints with confidences,
+  body/hand segmentation over the body model's crop region. Default ``reach``: the person
   detector + :class:`~reach.perception.body_model.BodyNet`, run twice per frame (the second crop
   is the box of the first pass's confident keypoints, as top-down pose estimators refine). Its
   person detector also reads the frame's difference from the camera's empty-room background
   (``needs_background``; :mod:`reach.perception.background`). ``mediapipe``: MediaPipe Pose on
   the same detector's boxes (:class:`MediaPipeBody`, the optional extra).
+* ``body_features`` (ResNet layer 3): person crops → the feature map the tokens ROI-align at the
+  keypoints (:mod:`reach.perception.features`). Default ``reach``: the pretrained body model's
+  map; ``resnet``: a ResNet's layer 3 (transformers, weights the user supplies).
 * ``hand_detector`` (MediaPipe): chest fisheye frames → a box and score per hand. Default
   ``reach`` (:mod:`reach.perception.detector`, on the raw fisheye frame); ``mediapipe`` runs
   MediaPipe Hands 0.10.x on perspective virtual views tiling the lens (:class:`MediaPipeHandDetector`)
@@ -40,6 +43,7 @@ from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception.body_model import BOX_GROWTH
 from reach.perception.checkpoint import build_from_checkpoint
+from reach.perception.features import BodyFeatureBackend
 from reach.perception.hamer import HAMER_FILES, load_hamer
 from reach.perception.topdown import TopDownBody
 
@@ -58,38 +62,34 @@ CHECKPOINTS = {
 class RoomBody:
     """Per frame: ``person_box (B, 4)`` xyxy px and ``person_score (B,)``; ``keypoints (B, 17, 3)``
     (x, y px, confidence); ``seg (B, h, w)`` uint8 classes over ``regions (B, 4)`` (the final crop,
-    image px); ``features (B, F, h16, w16)`` when asked for. Frames without a person (score below
-    the threshold) have NaN boxes and keypoints, zero confidences and an empty segmentation."""
+    image px). Frames without a person (score below the threshold) have NaN boxes and keypoints,
+    zero confidences and an empty segmentation."""
 
     person_box: np.ndarray
     person_score: np.ndarray
     keypoints: np.ndarray
     seg: np.ndarray
     regions: np.ndarray
-    features: np.ndarray | None = None
 
 
 @runtime_checkable
 class BodyBackend(Protocol):
-    """Role ``body`` (the paper's ViTPose + SAM2 + ResNet layer 3), as ``body2d``, ``tokens``,
-    ``infer`` and ``arctic`` call it.
+    """Role ``body`` (the paper's ViTPose + SAM2), as ``body2d``, ``infer`` and ``arctic`` call it.
 
-    ``__call__(frames (B, H, W, 3) BGR uint8 of one camera, *, background (H, W, 3) | None,
-    features: bool) -> RoomBody``: per frame the person box (xyxy image px) and score, COCO-17
-    keypoints (x, y image px, confidence in [0, 1]), the body/hand segmentation
-    (:data:`reach.artifacts.body2d.SEG_CLASSES`) over its crop region, and, with ``features``, the
-    body feature map ``(B, F, h/16, w/16)`` of that region. ``needs_background``: whether the
-    camera's empty-room image must be passed. ``body``: the body feature network whose map the
-    tokens ROI-align (``crop_hw``, ``features``) and the baselines start from."""
+    ``__call__(frames (B, H, W, 3) BGR uint8 of one camera, *, background (H, W, 3) | None) ->
+    RoomBody``: per frame the person box (xyxy image px) and score, COCO-17 keypoints (x, y image
+    px, confidence in [0, 1]) and the body/hand segmentation
+    (:data:`reach.artifacts.body2d.SEG_CLASSES`) over its crop region (the region the
+    ``body_features`` role reads). ``needs_background``: whether the camera's empty-room image
+    must be passed. ``body``: the pretrained body model whose crop geometry the regions follow
+    (``cfg.crop_hw``) and the ArcticNet baselines start from."""
 
     body: bm.BodyNet
 
     @property
     def needs_background(self) -> bool: ...
 
-    def __call__(
-        self, frames: np.ndarray, *, background: np.ndarray | None = None, features: bool = False
-    ) -> RoomBody: ...
+    def __call__(self, frames: np.ndarray, *, background: np.ndarray | None = None) -> RoomBody: ...
 
 
 @runtime_checkable
@@ -126,6 +126,7 @@ class HandRegressorBackend(Protocol):
 #: the interface each role's backends follow
 ROLE_PROTOCOLS: dict[str, type] = {
     "body": BodyBackend,
+    "body_features": BodyFeatureBackend,
     "hand_detector": HandDetectorBackend,
     "hand_regressor": HandRegressorBackend,
 }
@@ -171,27 +172,23 @@ class ReachBody:
         return self.detector.cfg.background
 
     @torch.no_grad()
-    def __call__(self, frames: np.ndarray, *, background: np.ndarray | None = None, features: bool = False) -> RoomBody:
+    def __call__(self, frames: np.ndarray, *, background: np.ndarray | None = None) -> RoomBody:
         """``frames (B, H, W, 3)`` BGR uint8 of one camera (``background (H, W, 3)``: its empty room,
         :mod:`reach.perception.background`; required when :attr:`needs_background`) → :class:`RoomBody`."""
         frames = np.asarray(frames)
-        B, H, W = frames.shape[:3]
+        H, W = frames.shape[1:3]
         box, score, kp, seg, regions = detect_people(self.detector, self.body.cfg, frames, background)
         found = score >= self.score_min
-        feats = None
         idx = np.flatnonzero(found)
         if len(idx):
             first = bm.predict_frames(self.body, frames[idx], box[idx])
             refined = box_from_keypoints(first.keypoints, self.refine_conf, W, H)
             use = np.where(np.isfinite(refined).all(1, keepdims=True), refined, box[idx])
-            second = bm.predict_frames(self.body, frames[idx], use, features=features)
+            second = bm.predict_frames(self.body, frames[idx], use)
             kp[idx], seg[idx], regions[idx] = second.keypoints, second.seg, second.regions
             box[idx] = use
-            if features:
-                feats = np.zeros((B, *second.features.shape[1:]), np.float32)
-                feats[idx] = second.features
         box[~found] = np.nan
-        return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions, features=feats)
+        return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions)
 
 
 class ReachHandDetector:
@@ -316,9 +313,9 @@ class MediaPipeBody:
     (confidence: the landmark's visibility). The segmentation is Pose's person mask (> 0.5) over
     the body model's crop region of the box; a hand class is the part of that mask within the
     hull of the side's hand landmarks (:data:`POSE_HANDS`) grown about its centre by half its
-    diameter (to a radius of at least ``hand_min_px`` segmentation cells). MediaPipe has no body
-    feature map: ``features=True`` takes the pretrained body model's on the same region (the
-    paper, too, takes them from another network, a ResNet).
+    diameter (to a radius of at least ``hand_min_px`` segmentation cells). The regions are the
+    body model's crop of the box, which the ``body_features`` role reads (the paper, too, takes
+    the body features from another network, a ResNet).
     """
 
     def __init__(
@@ -346,10 +343,9 @@ class MediaPipeBody:
         return np.array([c[0] - h, c[1] - h, c[0] + h, c[1] + h])
 
     @torch.no_grad()
-    def __call__(self, frames: np.ndarray, *, background: np.ndarray | None = None, features: bool = False) -> RoomBody:
+    def __call__(self, frames: np.ndarray, *, background: np.ndarray | None = None) -> RoomBody:
         """As :meth:`ReachBody.__call__`: ``frames (B, H, W, 3)`` BGR uint8 of one camera → :class:`RoomBody`."""
         frames = np.asarray(frames)
-        B = len(frames)
         cfg = self.body.cfg
         box, score, kp, seg, regions = detect_people(self.detector, cfg, frames, background)
         found = score >= self.score_min
@@ -390,12 +386,7 @@ class MediaPipeBody:
                 mask[(poly > 0) & (mask > 0)] = SEG_CLASSES.index(name)
             seg[i] = mask
         box[~found] = np.nan
-        feats = None
-        if features and len(idx):  # as ReachBody's: zeros where no person, None when none is found
-            out = bm.predict_frames(self.body, frames[idx], box[idx], features=True).features
-            feats = np.zeros((B, *out.shape[1:]), np.float32)
-            feats[idx] = out
-        return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions, features=feats)
+        return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions)
 
 
 class BackendUnavailable(ParamsError):
@@ -482,6 +473,22 @@ def _onnx_body(external: Path):
     return OnnxKeypoints(external / ONNX_BODY_FILE)
 
 
+#: the ResNet directory below ``perception.external`` (transformers' ``save_pretrained`` layout)
+RESNET_FILES = ("resnet/config.json", "resnet/model.safetensors|resnet/pytorch_model.bin")
+
+
+def _reach_features(directory: Path):
+    from reach.perception.features import ReachBodyFeatures
+
+    return ReachBodyFeatures(_load(directory, "body", bm.BodyNet, bm.BodyNetConfig))
+
+
+def _resnet_features(external: Path, options: dict):
+    from reach.perception.features import ResNetBodyFeatures
+
+    return ResNetBodyFeatures(external / "resnet", **options)
+
+
 def _hand_regressor(directory: Path):
     from reach.perception import hand_regressor as hr
 
@@ -501,8 +508,8 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
         "mediapipe": BackendSpec(
             "body",
             "mediapipe",
-            "MediaPipe Pose (bundled full model) on the pretrained person detector's boxes; "
-            "body features from the pretrained body model",
+            "MediaPipe Pose (bundled full model) on the pretrained person detector's boxes, its person mask "
+            "as the segmentation",
             weights=("person_detector", "body"),
             extra="mediapipe",
             module="mediapipe",
@@ -512,7 +519,7 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "body",
             "vitpose",
             "ViTPose (transformers, a local save_pretrained directory) on the pretrained person detector's "
-            "boxes; segmentation and body features from the pretrained body model",
+            "boxes; segmentation from the pretrained body model",
             weights=("person_detector", "body"),
             files=VITPOSE_FILES,
             extra="transformers",
@@ -523,12 +530,31 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "body",
             "onnx",
             "a top-down COCO-17 ONNX model (RTMPose SimCC or heatmaps) through onnxruntime on the pretrained "
-            "person detector's boxes; segmentation and body features from the pretrained body model",
+            "person detector's boxes; segmentation from the pretrained body model",
             weights=("person_detector", "body"),
             files=(ONNX_BODY_FILE,),
             extra="onnx",
             module="onnxruntime",
             build=lambda d, e, o: TopDownBody(*_person_and_body(d), _onnx_body(e), **o),
+        ),
+    },
+    "body_features": {
+        "reach": BackendSpec(
+            "body_features",
+            "reach",
+            "the pretrained body model's stride-16 feature map of the person crop",
+            weights=("body",),
+            build=lambda d, e, o: _reach_features(d),
+        ),
+        "resnet": BackendSpec(
+            "body_features",
+            "resnet",
+            "a ResNet's layer 3 (transformers ResNetBackbone stage 3, stride 16; a local save_pretrained "
+            "directory, e.g. microsoft/resnet-50) of a 256x192 person crop, ImageNet-normalised",
+            files=RESNET_FILES,
+            extra="transformers",
+            module="transformers",
+            build=lambda d, e, o: _resnet_features(e, o),
         ),
     },
     "hand_detector": {

@@ -33,8 +33,7 @@ MMPOSE_MEAN, MMPOSE_STD = (123.675, 116.28, 103.53), (58.395, 57.12, 57.375)
 
 class TopDownBody:
     """The ``body`` role from a top-down keypoint model on the pretrained detector's boxes;
-    segmentation and (with ``features``) the body feature map from the pretrained body model
-    over its crop region of the same box."""
+    segmentation from the pretrained body model over its crop region of the same box."""
 
     def __init__(
         self, detector: det.CenterDetector, body: bm.BodyNet, keypoints: KeypointModel, *, score_min: float = 0.3
@@ -46,26 +45,20 @@ class TopDownBody:
         return self.detector.cfg.background
 
     @torch.no_grad()
-    def __call__(self, frames: np.ndarray, *, background: np.ndarray | None = None, features: bool = False):
+    def __call__(self, frames: np.ndarray, *, background: np.ndarray | None = None):
         """As :meth:`reach.perception.backends.ReachBody.__call__`: ``frames (B, H, W, 3)`` BGR uint8 of
         one camera → :class:`reach.perception.backends.RoomBody`."""
         from reach.perception.backends import RoomBody, detect_people
 
         frames = np.asarray(frames)
-        B = len(frames)
-        cfg = self.body.cfg
-        box, score, kp, seg, regions = detect_people(self.detector, cfg, frames, background)
+        box, score, kp, seg, regions = detect_people(self.detector, self.body.cfg, frames, background)
         idx = np.flatnonzero(score >= self.score_min)
-        feats = None
         if len(idx):
-            pred = bm.predict_frames(self.body, frames[idx], box[idx], features=features)
+            pred = bm.predict_frames(self.body, frames[idx], box[idx])
             seg[idx], regions[idx] = pred.seg, pred.regions
             kp[idx] = self.keypoints(frames[idx], box[idx])
-            if features:
-                feats = np.zeros((B, *pred.features.shape[1:]), np.float32)
-                feats[idx] = pred.features
         box[score < self.score_min] = np.nan
-        return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions, features=feats)
+        return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions)
 
 
 class VitPoseKeypoints:

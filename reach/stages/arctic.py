@@ -15,6 +15,7 @@ from reach.training import load_reach_net
 PARAMS = (
     "arctic",
     "perception.body",
+    "perception.body_features",
     "perception.hand_regressor",
     "perception.external",
     "body2d.person_score_min",
@@ -46,12 +47,14 @@ def run(
     torch.set_num_threads(cfg.tokens.threads)
     net, _ = load_reach_net(checkpoint)
     body = load_selected("body", cfg.perception, perception, score_min=cfg.body2d.person_score_min)
+    features = load_selected("body_features", cfg.perception, perception)
     regressor = load_selected("hand_regressor", cfg.perception, perception)
     mean = training_mean_pose(tokens_dir)
     return run_arctic(
         root,
         net,
         body,
+        features,
         regressor,
         mean,
         out,

@@ -16,6 +16,7 @@ from reach.training import load_reach_net
 PARAMS = (
     "sync",
     "perception.body",
+    "perception.body_features",
     "perception.hand_regressor",
     "perception.external",
     "body2d.person_score_min",
@@ -44,6 +45,7 @@ def run(
     torch.set_num_threads(cfg.tokens.threads)
     net, _ = load_reach_net(checkpoint)
     body = load_selected("body", cfg.perception, perception, score_min=cfg.body2d.person_score_min)
+    features = load_selected("body_features", cfg.perception, perception)
     regressor = load_selected("hand_regressor", cfg.perception, perception)
     opts = InferOptions(
         conf_min=cfg.tokens.conf_min,
@@ -54,4 +56,4 @@ def run(
         overlay=overlay,
     )
     for take in takes:
-        yield infer_take(take, net, body, regressor, out, opts)
+        yield infer_take(take, net, body, features, regressor, out, opts)

@@ -13,13 +13,20 @@ from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import find_captures, load_capture
 from reach.io.shards import ShardWriter
 from reach.params import Params, SplitParams, TokensParams
-from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.backends import load_selected
+from reach.perception.features import BodyFeatureBackend
 from reach.split import assign_splits
 from reach.tokens.labels import take_tokens
 
-PARAMS = ("base.seed", "split", "perception.body", "perception.hand_regressor", "perception.external", "tokens")
+PARAMS = (
+    "base.seed",
+    "split",
+    "perception.body_features",
+    "perception.hand_regressor",
+    "perception.external",
+    "tokens",
+)
 
 MANIFEST = "manifest.json"
 BODY2D_COLUMNS = ["take", "camera", "frame", "keypoints", "region", "left_hand_px", "right_hand_px"]
@@ -31,14 +38,15 @@ def tokenise_takes(
     body2d: dict,
     labels_dir: Path,
     out: Path,
-    body: bm.BodyNet,
+    features: BodyFeatureBackend,
     regressor: hr.HandRegressor,
     p: TokensParams,
     split: SplitParams,
     seed: int,
 ) -> dict:
     """Tokenise every take into ``out`` (rewritten atomically); returns the manifest written.
-    ``body2d``: the body2d columns :data:`BODY2D_COLUMNS`."""
+    ``body2d``: the body2d columns :data:`BODY2D_COLUMNS`; ``features``: the ``body_features``
+    backend (:mod:`reach.perception.features`)."""
     from tqdm.auto import tqdm
 
     if not takes:
@@ -46,14 +54,13 @@ def tokenise_takes(
     t0 = time.perf_counter()
     caps = [load_capture(c) for c in takes]
     splits = assign_splits([c.take.subject_id for c in caps], split.n_val, split.n_test, method=split.method, seed=seed)
-    body.eval()
     writers: dict[tuple[str, str], ShardWriter] = {}
     counts: dict[str, dict[str, int]] = {}
     with atomic_dir(out) as tmp:
         try:
             for take_dir, cap in tqdm(list(zip(takes, caps)), desc="tokens", unit="take"):
                 part, room = splits[cap.take.subject_id], cap.take.room_id
-                cols = take_tokens(take_dir, sync_dir, body2d, labels_dir, body, regressor, p, part)
+                cols = take_tokens(take_dir, sync_dir, body2d, labels_dir, features, regressor, p, part)
                 key = (part, room)
                 if key not in writers:
                     writers[key] = ShardWriter(
@@ -74,7 +81,7 @@ def tokenise_takes(
         manifest = {
             "labels": p.labels,
             "stride": p.stride,
-            "body_dim": int(body.cfg.feature_channels),
+            "body_dim": int(features.channels),
             "hand_dim": int(regressor.cfg.feature_dim),
             "splits": splits,
             "parts": counts,
@@ -99,10 +106,10 @@ def run(
 
     t = cfg.tokens
     torch.set_num_threads(t.threads)
-    body = load_selected("body", cfg.perception, perception)
+    features = load_selected("body_features", cfg.perception, perception)
     regressor = load_selected("hand_regressor", cfg.perception, perception)
     labels_dir = labels_dir or (paths.ANNOTATIONS if t.labels == "annotations" else paths.TRUTH)
     body2d = read_body2d(body2d_dir, columns=BODY2D_COLUMNS)
     return tokenise_takes(
-        find_captures(captures), sync_dir, body2d, labels_dir, out, body.body, regressor, t, cfg.split, cfg.base.seed
+        find_captures(captures), sync_dir, body2d, labels_dir, out, features, regressor, t, cfg.split, cfg.base.seed
     )

@@ -49,7 +49,7 @@ from reach.io.video import read_frames
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
 from reach.perception.crops import make_crops, room_hand_view
-from reach.perception.nets import to_tensor
+from reach.perception.features import BodyFeatureBackend
 
 SIDES = ("left", "right")
 HAND_CENTRE_RATIO = 0.3
@@ -103,7 +103,7 @@ def view_inputs(
     keypoints: np.ndarray,
     regions: np.ndarray,
     camera,
-    body: bm.BodyNet,
+    features: BodyFeatureBackend,
     regressor: hr.HandRegressor,
     conf_min: float,
     crop_px: int = 64,
@@ -115,6 +115,8 @@ def view_inputs(
         frames: ``(B, H, W, 3)`` BGR uint8 frames of ``camera`` (a PinholeCamera with its pose).
         keypoints: ``(B, 17, 3)`` body keypoints (px, conf; NaN x/y: no person), from ``body2d``.
         regions: ``(B, 4)`` the body model's crop regions (image px) of those keypoints.
+        features: the ``body_features`` backend whose map of each region is ROI-aligned at the
+            keypoints (``body_roi``, ``features.channels`` wide).
         crop_px: side of the stored ``hand_crop`` images.
         hand_boxes: ``(B, 2, 3)`` hand crops (centre x, y, side; image px) given by the caller
             instead of the keypoint rule (datasets that come with hand boxes, e.g. ARCTIC's
@@ -127,7 +129,6 @@ def view_inputs(
         is False).
     """
     B = len(frames)
-    cfg = body.cfg
     height = person_height_px(keypoints, conf_min)
     person = np.isfinite(regions).all(1) & np.isfinite(height) & (height > 1)
     if hand_boxes is None:
@@ -144,7 +145,7 @@ def view_inputs(
     F_h = regressor.cfg.feature_dim
     out = {
         "view_ok": ok,
-        "body_roi": np.zeros((B, 17, cfg.feature_channels), np.float32),
+        "body_roi": np.zeros((B, 17, features.channels), np.float32),
         "body_kp": np.zeros((B, 17, 3), np.float32),
         "hand_feat": np.zeros((B, 2, F_h), np.float32),
         "hand_crop": np.zeros((B, 2, crop_px, crop_px, 3), np.uint8),
@@ -159,11 +160,11 @@ def view_inputs(
         return out
     with_body = idx[person[idx]]
     if len(with_body):
-        crops = np.concatenate([bm.person_crops(frames[i], regions[i][None], cfg.crop_hw) for i in with_body])
-        with torch.no_grad():
-            feats = torch.cat([body(to_tensor(crops[i : i + 64]))["features"] for i in range(0, len(crops), 64)])
-        xy_crop = np.stack([bm.image_to_crop(regions[i], cfg.crop_hw, keypoints[i, :, :2]) for i in with_body])
-        stride = cfg.crop_hw[0] // feats.shape[-2]
+        hw = features.crop_hw
+        crops = np.concatenate([bm.person_crops(frames[i], regions[i][None], hw) for i in with_body])
+        feats = torch.cat([features(crops[i : i + 64]) for i in range(0, len(crops), 64)])
+        xy_crop = np.stack([bm.image_to_crop(regions[i], hw, keypoints[i, :, :2]) for i in with_body])
+        stride = hw[0] // feats.shape[-2]
         out["body_roi"][with_body] = roi_align(feats, torch.as_tensor(xy_crop, dtype=torch.float32), stride).numpy()
         kp = keypoints[with_body]
         lo, hi = np.nanmin(kp[..., :2], 1), np.nanmax(kp[..., :2], 1)
@@ -202,7 +203,7 @@ def take_views(
     table: dict[str, np.ndarray],
     ref_frames: np.ndarray,
     body2d: dict,
-    body: bm.BodyNet,
+    features: BodyFeatureBackend,
     regressor: hr.HandRegressor,
     conf_min: float,
     crop_px: int = 64,
@@ -234,7 +235,7 @@ def take_views(
             regions[have] = body2d["region"][bi]
             seg_px[have] = np.stack([body2d[f"{sd}_hand_px"][bi] for sd in SIDES], 1)
             images[have] = read_frames(cap.room_videos[cam_id], frames[have])
-        v = view_inputs(images, kp, regions, cam, body, regressor, conf_min, crop_px)
+        v = view_inputs(images, kp, regions, cam, features, regressor, conf_min, crop_px)
         out.append(
             {
                 "take": np.full(n, take),

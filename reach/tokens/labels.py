@@ -14,8 +14,8 @@ from reach.artifacts.sync import read_frame_table, read_time_model
 from reach.artifacts.truth import read_truth_clocks, read_truth_hands
 from reach.io.capture import CaptureError, load_capture
 from reach.params import TokensParams
-from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
+from reach.perception.features import BodyFeatureBackend
 from reach.synth.truth import interp_at, reference_to_true_time
 from reach.tokens.build import SIDES, reference_frames, take_views
 
@@ -60,7 +60,7 @@ def take_tokens(
     sync_dir: Path,
     body2d: dict,
     labels_dir: Path,
-    body: bm.BodyNet,
+    features: BodyFeatureBackend,
     regressor: hr.HandRegressor,
     opts: TokensParams,
     split: str,
@@ -75,7 +75,7 @@ def take_tokens(
         labels = labels_from_annotations(labels_dir, take, ref_frames)
     else:
         labels = labels_from_truth(labels_dir, take, model["reference"], time_ref)
-    views = take_views(cap, model, table, ref_frames, body2d, body, regressor, opts.conf_min, opts.crop_px)
+    views = take_views(cap, model, table, ref_frames, body2d, features, regressor, opts.conf_min, opts.crop_px)
     if not views:
         raise CaptureError(sync_dir / take / "time_model.json", "no synchronised room camera: nothing to tokenise")
     wrists = labels["label_joints"][:, :, 0]

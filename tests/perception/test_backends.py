@@ -10,6 +10,7 @@ import typing
 
 import numpy as np
 import pytest
+import torch
 from stage_closure import ROOT
 
 from reach import paths
@@ -42,10 +43,29 @@ def test_the_body_backend_follows_its_documented_shapes():
     frames = np.zeros((2, 120, 160, 3), np.uint8)
     frames[:, 30:100, 70:90] = 200
     bg = np.zeros((120, 160, 3), np.uint8) if body.needs_background else None
-    out = body(frames, background=bg, features=True)
+    out = body(frames, background=bg)
     assert out.person_box.shape == (2, 4) and out.person_score.shape == (2,)
     assert out.keypoints.shape == (2, 17, 3) and out.regions.shape == (2, 4)
-    assert out.features is not None and out.features.ndim == 4 and len(out.features) == 2
+
+
+def test_the_reach_body_features_are_the_body_models_own_map():
+    """``body_features: reach`` against the body model run by hand on the same crops."""
+    from reach.perception.nets import to_tensor
+
+    features = backends.load_backend("body_features", "reach", WEIGHTS)
+    body = backends.load_backend("body", "reach", WEIGHTS).body
+    rng = np.random.default_rng(0)
+    crops = rng.integers(0, 256, (3, *features.crop_hw, 3), dtype=np.uint8)
+    out = features(crops)
+    h, w = features.crop_hw
+    assert out.shape == (3, features.channels, -(-h // 16), -(-w // 16)) and out.dtype == torch.float32
+    assert features.crop_hw == tuple(body.cfg.crop_hw) and features.channels == body.cfg.feature_channels
+    with torch.no_grad():
+        ref = body.eval()(to_tensor(crops))["features"]
+    torch.testing.assert_close(out, ref)
+    assert not out.requires_grad
+    with pytest.raises(ValueError, match=r"body_features 'reach': expected crops \(N, \d+, \d+, 3\) uint8"):
+        features(crops[:, :-1])
 
 
 def test_a_missing_weight_file_is_one_line_naming_it_and_the_backend(tmp_path):

@@ -248,7 +248,7 @@ def test_mediapipe_body_maps_pose_landmarks_to_coco_in_image_pixels(monkeypatch)
         lambda model, frames, bg=None: (np.tile(box, (len(frames), 1, 1)), np.ones((len(frames), 1))),
     )
     body = backends.load_backend("body", "mediapipe", "models/perception")
-    out = body(np.zeros((1, H, W, 3), np.uint8), background=np.zeros((H, W, 3), np.uint8), features=True)
+    out = body(np.zeros((1, H, W, 3), np.uint8), background=np.zeros((H, W, 3), np.uint8))
     kp = out.keypoints[0]
     np.testing.assert_allclose(kp[0, :2], [130 - 96, 110 - 96], atol=1e-6)  # nose: the square's corner
     np.testing.assert_allclose(kp[5, :2], [130, 110], atol=1e-6)  # left shoulder (landmark 11): the centre
@@ -261,7 +261,6 @@ def test_mediapipe_body_maps_pose_landmarks_to_coco_in_image_pixels(monkeypatch)
     sx = out.seg.shape[2] / (region[2] - region[0])
     u = region[0] + (xs.mean() + 0.5) / sx - 0.5  # the left-hand cells' centre, image px
     assert abs(u - (130 - 96 + 0.3 * 192)) < 3.0
-    assert out.features is not None and out.features.shape[0] == 1 and np.isfinite(out.features).all()
 
 
 def test_unknown_backend_names_are_refused():

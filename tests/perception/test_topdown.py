@@ -92,8 +92,8 @@ def test_the_onnx_backend_runs_on_the_pretrained_boxes_and_names_bad_models(tmp_
     frames = _frames()
     frames[:, 120:250, 215:245] = 120  # a grey "person" around the spot
     bg = np.zeros((480, 640, 3), np.uint8) if body.needs_background else None
-    out = body(frames, background=bg, features=True)
-    assert out.keypoints.shape == (2, 17, 3) and out.seg.ndim == 3 and out.features is not None
+    out = body(frames, background=bg)
+    assert out.keypoints.shape == (2, 17, 3) and out.seg.ndim == 3
     np.testing.assert_allclose(out.keypoints, OnnxKeypoints(tmp_path / "body.onnx")(frames, out.person_box))
 
     (tmp_path / "bad.onnx").write_bytes(b"not a model")

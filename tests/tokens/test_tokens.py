@@ -14,6 +14,7 @@ from reach.io.shards import read_arrays
 from reach.params import ParamsError, SplitParams, TokensParams, parse_params
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
+from reach.perception.features import ReachBodyFeatures
 from reach.stages.tokens import tokenise_takes
 from reach.synth.truth import interp_at
 from reach.tokens.build import HAND_CENTRE_RATIO, hand_centres, person_height_px, roi_align
@@ -148,7 +149,7 @@ def test_missing_annotations_fail_cleanly_and_write_nothing(tokenised, tmp_path)
             body2d,
             tmp_path / "no_annotations",
             tmp_path / "tok",
-            body,
+            ReachBodyFeatures(body),
             reg,
             TokensParams(labels="annotations"),
             SplitParams(n_val=1, n_test=1, method="last"),
@@ -203,13 +204,17 @@ def test_given_hand_boxes_need_no_person(tokenised):
     boxes = np.array([[[40.0, 50.0, 30.0], [80.0, 60.0, 20.0]], [[np.nan, 50.0, 30.0], [80.0, 60.0, 20.0]]])
     body = bm.BodyNet(bm.BodyNetConfig(widths=(4, 4, 8, 8), feature_channels=12)).eval()
     reg = hr.HandRegressor(hr.HandRegressorConfig(input_size=16, patch=4, dim=8, depth=1, heads=2, feature_dim=6))
-    v = view_inputs(frames, kp, np.full((2, 4), np.nan), cam, body, reg, 0.3, crop_px=8, hand_boxes=boxes)
+    v = view_inputs(
+        frames, kp, np.full((2, 4), np.nan), cam, ReachBodyFeatures(body), reg, 0.3, crop_px=8, hand_boxes=boxes
+    )
     assert v["view_ok"].tolist() == [True, False]
     assert not v["body_roi"].any() and not v["body_kp"].any()
     assert np.allclose(v["hand_center_px"][0], boxes[0, :, :2]) and v["crop_side_px"][0] == 30.0  # the larger side
     assert v["hand_crop"][0].any() and not v["hand_crop"][1].any()
     with pytest.raises(ValueError, match="hand_boxes"):
-        view_inputs(frames, kp, np.full((2, 4), np.nan), cam, body, reg, 0.3, hand_boxes=boxes[:, :1])
+        view_inputs(
+            frames, kp, np.full((2, 4), np.nan), cam, ReachBodyFeatures(body), reg, 0.3, hand_boxes=boxes[:, :1]
+        )
 
 
 def test_window_sampler_draws_only_windows_with_a_label():
