@@ -503,7 +503,6 @@ stages:
       params:
       - base.seed
       - baselines
-      - perception.body
       - perception.hand_regressor
       - perception.external
       - train.sequences

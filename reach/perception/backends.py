@@ -444,6 +444,15 @@ def _load(directory: Path, model: str, cls, config_cls):
     return build_from_checkpoint(directory / CHECKPOINTS[model], None, cls, config_cls)[0]
 
 
+def load_body_model(directory: str | Path) -> bm.BodyNet:
+    """The pretrained body model (``body.pt`` in ``directory``), whichever ``body`` backend the
+    params select: the CNN the ArcticNet baselines start from."""
+    path = Path(directory) / CHECKPOINTS["body"]
+    if not path.is_file():
+        raise BackendUnavailable(f"the pretrained body model: weight file {path} does not exist")
+    return _load(Path(directory), "body", bm.BodyNet, bm.BodyNetConfig)
+
+
 def _person_and_body(directory: Path) -> tuple[det.CenterDetector, bm.BodyNet]:
     return (
         _load(directory, "person_detector", det.CenterDetector, det.DetectorConfig),

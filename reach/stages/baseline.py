@@ -11,13 +11,12 @@ from pathlib import Path
 from reach import paths
 from reach.evaluation import evaluate_checkpoint
 from reach.params import Params, ParamsError
-from reach.perception.backends import load_selected
+from reach.perception.backends import load_body_model, load_selected
 from reach.training import MODEL_FILE, baseline_setup, train
 
 PARAMS = (
     "base.seed",
     "baselines",
-    "perception.body",
     "perception.hand_regressor",
     "perception.external",
     "train.sequences",
@@ -43,7 +42,7 @@ def train_baseline(
     if name in ("hamer", "wilor"):
         regressor = load_selected("hand_regressor", cfg.perception, perception_dir)
     elif name.startswith("arcticnet"):
-        body = load_selected("body", cfg.perception, perception_dir).body
+        body = load_body_model(perception_dir)
     net_cfg, s = baseline_setup(cfg, name, regressor, body)
     return train(
         tokens_dir,

@@ -106,3 +106,14 @@ def test_reach_backends_lists_every_backend_and_fails_when_a_chosen_one_is_missi
     bad = _backends_cli("--perception", str(tmp_path))
     assert bad.returncode == 1
     assert f"body backend 'reach': weight file {tmp_path / 'person_detector.pt'} does not exist" in bad.stderr
+
+
+def test_the_baselines_body_model_is_the_one_every_body_backend_carries(tmp_path):
+    """``load_body_model``: the pretrained body model the ArcticNets start from, read without
+    building a ``body`` backend (and so without MediaPipe or ViTPose)."""
+    model = backends.load_body_model(WEIGHTS)
+    carried = backends.load_backend("body", "reach", WEIGHTS).body
+    for (k, a), (k2, b) in zip(model.state_dict().items(), carried.state_dict().items()):
+        assert k == k2 and torch.equal(a, b), k
+    with pytest.raises(backends.BackendUnavailable, match=rf"weight file {tmp_path / 'body.pt'} does not exist"):
+        backends.load_body_model(tmp_path)
