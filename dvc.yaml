@@ -137,6 +137,7 @@ stages:
     - reach/stages/body2d.py
     params:
     - perception.body
+    - perception.segmentation
     - perception.external
     - body2d
     outs:

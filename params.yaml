@@ -49,6 +49,7 @@ perception:
   weights: models/perception  # the pretrained, frozen checkpoints (pretrain/dvc.yaml; model cards beside them)
   body: reach
   body_features: reach
+  segmentation: body
   hand_detector: reach
   hand_regressor: reach
   external: weights  # official weights you supply (HaMeR, ...): `reach backends` lists the files

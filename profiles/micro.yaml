@@ -34,6 +34,7 @@ perception:
   weights: models/perception  # the shipped pretrained weights, frozen
   body: reach
   body_features: reach
+  segmentation: body
   hand_detector: reach
   hand_regressor: reach
   external: weights

@@ -11,6 +11,7 @@ perception:
   weights: models/perception
   body: vitpose
   body_features: resnet
+  segmentation: body
   hand_detector: mediapipe
   hand_regressor: hamer
   external: weights

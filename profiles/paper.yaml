@@ -46,6 +46,7 @@ perception:
                            #   with this profile applied (not shipped: hours of CPU; paper: released weights)
   body: reach              # ViTPose + SAM2 + ResNet stand-in (profiles/official.yaml: ViTPose, HaMeR, MediaPipe)
   body_features: reach     # ResNet layer 3 stand-in (profiles/official.yaml: resnet)
+  segmentation: body       # SAM2 stand-in: the body model's own segmentation head
   hand_detector: reach     # MediaPipe stand-in
   hand_regressor: reach    # HaMeR stand-in
   external: weights        # official weights you supply (unused by the stand-ins)

@@ -10,6 +10,7 @@ perception:
   weights: models/perception
   body: mediapipe
   body_features: reach
+  segmentation: body
   hand_detector: mediapipe
   hand_regressor: reach
   external: weights

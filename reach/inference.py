@@ -129,12 +129,14 @@ def infer_take(
     out: Path,
     opts: InferOptions,
     body2d: dict | None = None,
+    segmentation=None,
 ) -> dict:
     """Run the model over one take; writes ``out/<take>/`` (atomically) and returns its summary.
 
     ``body_backend``, ``features``, ``regressor``: the ``body``, ``body_features`` and
     ``hand_regressor`` backends (:mod:`reach.perception.backends`); ``body2d``: the take's body2d
-    columns when already computed (else the ``body`` backend runs).
+    columns when already computed (else the ``body`` backend runs, with the ``segmentation``
+    backend, None: the body backend's own).
     """
     from reach.prediction import predict_reach_net, root_relative_joints
 
@@ -145,7 +147,8 @@ def infer_take(
         model, table = synchronised_table(cap, tmp / "sync", opts.assume_synchronised, opts.sync)
         ref_frames, time_ref = reference_frames(model, table, opts.stride)
         if body2d is None:
-            body2d = body2d_take(cap, body_backend, 1, list(opts.cameras) if opts.cameras else None)
+            cams = list(opts.cameras) if opts.cameras else None
+            body2d = body2d_take(cap, body_backend, 1, cams, segmentation=segmentation)
         views = take_views(cap, model, table, ref_frames, body2d, features, regressor, opts.conf_min)
         if opts.cameras is not None:
             unknown = sorted(set(opts.cameras) - {str(v["camera"][0]) for v in views})

@@ -130,8 +130,9 @@ class PerceptionParams:
 
     ``weights``: the directory of the pretrained checkpoints (``reach pretrain``; the repository
     ships ``models/perception``, see its model cards). ``body`` / ``body_features`` /
-    ``hand_detector`` / ``hand_regressor``: backend names per role (``reach`` the pretrained
-    models; ``mediapipe`` needs the optional extra; ``vitpose``, ``onnx``, ``resnet`` and ``hamer``
+    ``segmentation`` / ``hand_detector`` / ``hand_regressor``: backend names per role (``reach``
+    the pretrained models, ``body`` the body backend's own segmentation; ``mediapipe`` needs the
+    optional extra; ``vitpose``, ``onnx``, ``resnet`` and ``hamer``
     official weights you supply). ``external``: the directory of the official weights a user
     supplies (``reach backends`` lists what goes where).
     """
@@ -139,6 +140,7 @@ class PerceptionParams:
     weights: str = "models/perception"
     body: Literal["reach", "mediapipe", "vitpose", "onnx"] = "reach"
     body_features: Literal["reach", "resnet"] = "reach"
+    segmentation: Literal["body", "mediapipe"] = "body"
     hand_detector: Literal["reach", "mediapipe"] = "reach"
     hand_regressor: Literal["reach", "hamer"] = "reach"
     external: str = "weights"

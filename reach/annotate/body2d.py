@@ -41,9 +41,12 @@ def body2d_take(
     frame_stride: int,
     cameras: list[str] | None = None,
     backgrounds: Mapping[tuple[str, str], np.ndarray] | None = None,
+    segmentation=None,
 ) -> dict[str, np.ndarray]:
     """All rows of one loaded take (:mod:`reach.artifacts.body2d`), of ``cameras`` (default all).
 
+    ``backend``: the ``body`` backend; ``segmentation``: the ``segmentation`` backend
+    (:mod:`reach.perception.segmentation`; None: the body backend's own).
     ``backgrounds`` ``{(take_id, camera_id): (H, W, 3)}``: the cameras' empty rooms for a backend
     that :attr:`~reach.perception.backends.ReachBody.needs_background`; None: the medians of this
     take's own frames (:func:`reach.perception.background.room_backgrounds` of this take alone).
@@ -57,7 +60,9 @@ def body2d_take(
 
     def flush(cam: str, idx: list[int], frames: list[np.ndarray]) -> None:
         extra = {"background": backgrounds[(take_id, cam)]} if needs_background else {}
-        res = backend(np.stack(frames), **extra)
+        batch = np.stack(frames)
+        res = backend(batch, **extra)
+        seg = res.seg if segmentation is None else segmentation(batch, res)
         rows = {
             "take": [take_id] * len(idx),
             "camera": [cam] * len(idx),
@@ -66,10 +71,10 @@ def body2d_take(
             "person_box": res.person_box,
             "person_score": res.person_score.astype(np.float32),
             "region": res.regions,
-            "seg": res.seg,
+            "seg": seg,
         }
         for side, cls in (("left", 2), ("right", 3)):
-            b, a = hand_boxes(res.seg, res.regions, crop_hw, cls)
+            b, a = hand_boxes(seg, res.regions, crop_hw, cls)
             rows[f"{side}_hand_box"], rows[f"{side}_hand_px"] = b, a.astype(np.float32)
         for k, v in rows.items():
             cols.setdefault(k, []).extend(list(v))

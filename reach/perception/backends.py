@@ -13,6 +13,9 @@ their own and shipped in ``models/perception``):
 * ``body_features`` (ResNet layer 3): person crops → the feature map the tokens ROI-align at the
   keypoints (:mod:`reach.perception.features`). Default ``reach``: the pretrained body model's
   map; ``resnet``: a ResNet's layer 3 (transformers, weights the user supplies).
+* ``segmentation`` (SAM2): the body and hand classes over each person's crop region
+  (:mod:`reach.perception.segmentation`). Default ``body``: the ``body`` backend's own;
+  ``mediapipe``: MediaPipe's selfie segmentation with hand discs at the keypoints.
 * ``hand_detector`` (MediaPipe): chest fisheye frames → a box and score per hand. Default
   ``reach`` (:mod:`reach.perception.detector`, on the raw fisheye frame); ``mediapipe`` runs
   MediaPipe Hands 0.10.x on perspective virtual views tiling the lens (:class:`MediaPipeHandDetector`)
@@ -45,6 +48,7 @@ from reach.perception.body_model import BOX_GROWTH
 from reach.perception.checkpoint import build_from_checkpoint
 from reach.perception.features import BodyFeatureBackend
 from reach.perception.hamer import HAMER_FILES, load_hamer
+from reach.perception.segmentation import SegmentationBackend
 from reach.perception.topdown import TopDownBody
 
 #: where the official weights a user supplies live (``perception.external``; git-ignored)
@@ -127,6 +131,7 @@ class HandRegressorBackend(Protocol):
 ROLE_PROTOCOLS: dict[str, type] = {
     "body": BodyBackend,
     "body_features": BodyFeatureBackend,
+    "segmentation": SegmentationBackend,
     "hand_detector": HandDetectorBackend,
     "hand_regressor": HandRegressorBackend,
 }
@@ -498,6 +503,12 @@ def _resnet_features(external: Path, options: dict):
     return ResNetBodyFeatures(external / "resnet", **options)
 
 
+def _segmentation(name: str, options: dict):
+    from reach.perception.segmentation import BodySegmentation, MediaPipeSegmentation
+
+    return BodySegmentation() if name == "body" else MediaPipeSegmentation(**options)
+
+
 def _hand_regressor(directory: Path):
     from reach.perception import hand_regressor as hr
 
@@ -564,6 +575,24 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             extra="transformers",
             module="transformers",
             build=lambda d, e, o: _resnet_features(e, o),
+        ),
+    },
+    "segmentation": {
+        "body": BackendSpec(
+            "segmentation",
+            "body",
+            "the body backend's own segmentation (the pretrained body model's head; MediaPipe Pose's "
+            "person mask with its hand landmarks for body: mediapipe)",
+            build=lambda d, e, o: _segmentation("body", o),
+        ),
+        "mediapipe": BackendSpec(
+            "segmentation",
+            "mediapipe",
+            "MediaPipe selfie segmentation (bundled general model) on each person's crop region; hand "
+            "classes in discs about the hand centres the keypoints give",
+            extra="mediapipe",
+            module="mediapipe",
+            build=lambda d, e, o: _segmentation("mediapipe", o),
         ),
     },
     "hand_detector": {

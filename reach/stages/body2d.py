@@ -16,12 +16,13 @@ from reach.params import Params
 from reach.perception.backends import load_selected
 from reach.perception.background import room_backgrounds
 
-PARAMS = ("perception.body", "perception.external", "body2d")
+PARAMS = ("perception.body", "perception.segmentation", "perception.external", "body2d")
 
 
-def body2d_takes(takes: list[Path], backend, out: Path, frame_stride: int) -> dict:
-    """Write the body2d shard directory for ``takes``; returns a summary (``frames``,
-    ``person_found_share``, ``seconds``)."""
+def body2d_takes(takes: list[Path], backend, out: Path, frame_stride: int, segmentation=None) -> dict:
+    """Write the body2d shard directory for ``takes`` (``backend``: the ``body`` backend;
+    ``segmentation``: the ``segmentation`` one, None: the body backend's own); returns a summary
+    (``frames``, ``person_found_share``, ``seconds``)."""
     from tqdm.auto import tqdm
 
     if not takes:
@@ -31,7 +32,9 @@ def body2d_takes(takes: list[Path], backend, out: Path, frame_stride: int) -> di
     backgrounds = room_backgrounds(takes) if getattr(backend, "needs_background", False) else None
     with body2d_writer(out, frame_stride) as writer:
         for take in tqdm(takes, desc="body2d", unit="take"):
-            rows = body2d_take(load_capture(take), backend, frame_stride, backgrounds=backgrounds)
+            rows = body2d_take(
+                load_capture(take), backend, frame_stride, backgrounds=backgrounds, segmentation=segmentation
+            )
             writer.write(rows)
             n += len(rows["frame"])
             found += int(np.isfinite(rows["person_box"]).all(1).sum())
@@ -42,4 +45,5 @@ def body2d_takes(takes: list[Path], backend, out: Path, frame_stride: int) -> di
 def run(cfg: Params, captures: Path, perception: Path, out: Path) -> dict:
     """The stage: every take below ``captures``, with the checkpoints of ``perception``."""
     backend = load_selected("body", cfg.perception, perception, score_min=cfg.body2d.person_score_min)
-    return body2d_takes(find_captures(captures), backend, out, cfg.body2d.frame_stride)
+    segmentation = load_selected("segmentation", cfg.perception, perception)
+    return body2d_takes(find_captures(captures), backend, out, cfg.body2d.frame_stride, segmentation)

@@ -17,6 +17,7 @@ PARAMS = (
     "sync",
     "perception.body",
     "perception.body_features",
+    "perception.segmentation",
     "perception.hand_regressor",
     "perception.external",
     "body2d.person_score_min",
@@ -46,6 +47,7 @@ def run(
     net, _ = load_reach_net(checkpoint)
     body = load_selected("body", cfg.perception, perception, score_min=cfg.body2d.person_score_min)
     features = load_selected("body_features", cfg.perception, perception)
+    segmentation = load_selected("segmentation", cfg.perception, perception)
     regressor = load_selected("hand_regressor", cfg.perception, perception)
     opts = InferOptions(
         conf_min=cfg.tokens.conf_min,
@@ -56,4 +58,4 @@ def run(
         overlay=overlay,
     )
     for take in takes:
-        yield infer_take(take, net, body, features, regressor, out, opts)
+        yield infer_take(take, net, body, features, regressor, out, opts, segmentation=segmentation)

@@ -26,8 +26,8 @@ One row per (take, reference frame at ``stride``, room camera), for the room cam
 
 Choices where the paper is silent (documented once here):
 
-* the hand crop is centred ``HAND_CENTRE_RATIO`` of the forearm beyond the wrist keypoint
-  (``wrist + r · (wrist − elbow)``; the hand's centre, not its wrist) and resampled through a
+* the hand crop is centred ``reach.body.coco.HAND_CENTRE_RATIO`` of the forearm beyond the
+  wrist keypoint (``wrist + r · (wrist − elbow)``; the hand's centre, not its wrist) and resampled through a
   virtual camera like the chest crops (:func:`reach.perception.crops.room_hand_view`);
 * ROI-align samples a one-cell box around each keypoint with 2 × 2 bilinear points;
 * "person height from the keypoints" is the vertical extent of the confident keypoints.
@@ -44,7 +44,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from reach.body.coco import ELBOW, WRIST
+from reach.body.coco import WRIST, hand_centres
 from reach.io.video import read_frames
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
@@ -52,7 +52,6 @@ from reach.perception.crops import make_crops, room_hand_view
 from reach.perception.features import BodyFeatureBackend
 
 SIDES = ("left", "right")
-HAND_CENTRE_RATIO = 0.3
 
 
 def roi_align(features: torch.Tensor, xy_crop: torch.Tensor, stride: int) -> torch.Tensor:
@@ -86,16 +85,6 @@ def person_height_px(keypoints: np.ndarray, conf_min: float) -> np.ndarray:
             np.where(ok.any(1, keepdims=True), y, 0), 1
         )
     return np.where(ok.sum(1) >= 4, h, np.nan)
-
-
-def hand_centres(keypoints: np.ndarray) -> np.ndarray:
-    """``(B, 2, 2)`` hand crop centres (left, right) px from keypoints ``(B, 17, 3)`` (NaN where an
-    elbow or wrist is missing)."""
-    out = np.full((len(keypoints), 2, 2), np.nan)
-    for h, s in enumerate(SIDES):
-        e, w = keypoints[:, ELBOW[s], :2], keypoints[:, WRIST[s], :2]
-        out[:, h] = w + HAND_CENTRE_RATIO * (w - e)
-    return out
 
 
 def view_inputs(

@@ -34,7 +34,9 @@ def test_every_role_has_an_interface_and_the_params_choices_are_registered():
 
 @pytest.mark.parametrize("role", list(backends.BACKENDS))
 def test_the_shipped_backends_follow_their_role_interface(role):
-    model = backends.load_backend(role, "reach", WEIGHTS)
+    from reach.params import PerceptionParams
+
+    model = backends.load_backend(role, getattr(PerceptionParams(), role), WEIGHTS)  # the default
     assert isinstance(model, backends.ROLE_PROTOCOLS[role])
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from reach.body.coco import HAND_CENTRE_RATIO, hand_centres
 from reach.io.capture import CaptureError, load_capture
 from reach.io.shards import read_arrays
 from reach.params import ParamsError, SplitParams, TokensParams, parse_params
@@ -17,7 +18,7 @@ from reach.perception import hand_regressor as hr
 from reach.perception.features import ReachBodyFeatures
 from reach.stages.tokens import tokenise_takes
 from reach.synth.truth import interp_at
-from reach.tokens.build import HAND_CENTRE_RATIO, hand_centres, person_height_px, roi_align
+from reach.tokens.build import person_height_px, roi_align
 from reach.tokens.dataset import WindowSampler, load_tokens, take_batch
 
 
