@@ -261,7 +261,7 @@ class MediaPipeHandDetector:
     """
 
     def __init__(self, min_detection_confidence: float = 0.3, **tiles):
-        mp = _import_mediapipe("hand_detector")
+        mp = import_mediapipe("hand_detector")
         self._hands = mp.solutions.hands.Hands(
             static_image_mode=True, max_num_hands=2, min_detection_confidence=min_detection_confidence
         )
@@ -297,7 +297,8 @@ POSE_TO_COCO = np.array([0, 2, 5, 7, 8, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 
 POSE_HANDS = {"left_hand": (15, 17, 19, 21), "right_hand": (16, 18, 20, 22)}
 
 
-def _import_mediapipe(role: str):
+def import_mediapipe(role: str):
+    """The ``mediapipe`` module, or an ImportError naming the ``role``'s backend and the extra."""
     try:
         import mediapipe as mp
 
@@ -333,7 +334,7 @@ class MediaPipeBody:
         crop_px: int = 256,
         hand_min_px: float = 2.0,
     ):
-        mp = _import_mediapipe("body")
+        mp = import_mediapipe("body")
         self.detector, self.body = detector, body
         self.score_min, self.crop_scale, self.crop_px, self.hand_min_px = score_min, crop_scale, crop_px, hand_min_px
         self._pose = mp.solutions.pose.Pose(static_image_mode=True, model_complexity=1, enable_segmentation=True)

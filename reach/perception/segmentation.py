@@ -50,17 +50,6 @@ class BodySegmentation:
         return body.seg
 
 
-def _import_mediapipe():
-    try:
-        import mediapipe as mp
-
-        return mp
-    except ImportError:
-        raise ImportError(
-            "segmentation backend 'mediapipe' needs the optional extra: pip install 'reach[mediapipe]'"
-        ) from None
-
-
 def hand_discs(keypoints: np.ndarray, region: np.ndarray, seg_hw: tuple[int, int], hand_radius: float) -> np.ndarray:
     """``(2, h, w)`` bool: per hand (left, right) the cells of a ``seg_hw`` grid over ``region``
     (image px, xyxy) within ``hand_radius`` forearm lengths of the hand centre
@@ -85,7 +74,9 @@ class MediaPipeSegmentation:
     ``CROP_PER_CELL`` crop px per cell; ``threshold`` on its person probability."""
 
     def __init__(self, hand_radius: float = HAND_RADIUS, threshold: float = 0.5):
-        mp = _import_mediapipe()
+        from reach.perception.backends import import_mediapipe  # here: the registry imports this module
+
+        mp = import_mediapipe("segmentation")
         self._model = mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
         self.hand_radius, self.threshold = hand_radius, threshold
 

@@ -84,7 +84,7 @@ def test_a_missing_weight_file_is_one_line_naming_it_and_the_backend(tmp_path):
 
 def test_a_missing_extra_is_one_line_naming_the_extra_and_the_backend(monkeypatch):
     monkeypatch.setitem(sys.modules, "mediapipe", None)  # what an absent package looks like to importlib
-    for role in ("body", "hand_detector"):
+    for role in ("body", "segmentation", "hand_detector"):
         with pytest.raises(backends.BackendUnavailable, match=rf"^{role} backend 'mediapipe': .*reach\[mediapipe\]"):
             backends.load_backend(role, "mediapipe", WEIGHTS)
     assert backends.BACKENDS["body"]["mediapipe"].missing(WEIGHTS) and not backends.BACKENDS["body"]["reach"].missing(
