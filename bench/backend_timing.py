@@ -12,7 +12,11 @@ not depend on the values; the official files are not on this machine):
   ``VitPoseForPoseEstimation`` at ViTPose-B and ViTPose-H sizes, 256×192 crops, simple decoder;
 - ``resnet50_layer3`` (with the ``transformers`` extra): the ``body_features: resnet`` backbone at
   ResNet-50's size (transformers' ``ResNetBackbone`` up to stage 3,
-  :func:`reach.perception.features.to_layer3`), 256×192 person crops.
+  :func:`reach.perception.features.to_layer3`), 256×192 person crops;
+- ``sam2_tiny`` / ``sam2_large`` (with the ``transformers`` extra): the ``segmentation: sam2``
+  model, transformers' ``Sam2Model`` at SAM 2.1 Hiera-T and Hiera-L sizes, on its 1024² input
+  with the three box prompts the backend gives each person (image encoder + one decoder pass);
+  ``sam2_tiny_512`` at the backend's ``input_size: 512``.
 
 Each model runs ``--warmup`` untimed then ``--repeats`` timed batches of ``--batch`` crops under
 ``torch.no_grad``; the result is the median seconds per crop. ``torch`` threads: all cores.
@@ -79,6 +83,50 @@ def _resnet50_layer3() -> tuple[torch.nn.Module, tuple[int, ...]]:
     return to_layer3(tf.ResNetBackbone(tf.ResNetConfig(out_features=["stage3"]))), (3, 256, 192)
 
 
+#: SAM 2.1's Hiera image encoders (the official configs' stage depths, widths, heads, windows)
+SAM2_HIERA = {
+    "tiny": {},  # transformers' defaults are Hiera-T's
+    "large": {
+        "hidden_size": 144,
+        "num_attention_heads": 2,
+        "blocks_per_stage": [2, 6, 36, 4],
+        "embed_dim_per_stage": [144, 288, 576, 1152],
+        "num_attention_heads_per_stage": [2, 4, 8, 16],
+        "window_size_per_stage": [8, 4, 16, 8],
+        "global_attention_blocks": [23, 33, 43],
+    },
+}
+
+
+def _sam2(size: str, input_size: int = 1024) -> Callable[[], tuple[torch.nn.Module, tuple[int, ...]]]:
+    def build():
+        import transformers as tf
+
+        from reach.perception.segmentation import sam2_input_size
+
+        hiera = tf.Sam2HieraDetConfig(**SAM2_HIERA[size])
+        vision = tf.Sam2VisionConfig(backbone_config=hiera, backbone_channel_list=hiera.embed_dim_per_stage[::-1])
+        model = tf.Sam2Model(sam2_input_size(tf.Sam2Config(vision_config=vision), input_size))
+        person_and_hands = [[0.3, 0.1, 0.7, 1.0], [0.25, 0.5, 0.35, 0.6], [0.65, 0.5, 0.75, 0.6]]
+        boxes = torch.tensor([person_and_hands]) * input_size
+
+        class PromptedSam2(torch.nn.Module):
+            """The backend's call: an image and its person + two hand box prompts."""
+
+            def __init__(self):
+                super().__init__()
+                self.sam2 = model
+
+            def forward(self, x):
+                return self.sam2(
+                    pixel_values=x, input_boxes=boxes.to(x.device).expand(len(x), -1, -1), multimask_output=False
+                )
+
+        return PromptedSam2(), (3, input_size, input_size)
+
+    return build
+
+
 MODELS: dict[str, Callable[[], tuple[torch.nn.Module, tuple[int, ...]]]] = {
     "reach_hand_regressor": _reach_hand_regressor,
     "hamer": _hamer,
@@ -86,6 +134,9 @@ MODELS: dict[str, Callable[[], tuple[torch.nn.Module, tuple[int, ...]]]] = {
     "vitpose_base": _vitpose(768, 12, 12),
     "vitpose_huge": _vitpose(1280, 32, 16),
     "resnet50_layer3": _resnet50_layer3,
+    "sam2_tiny": _sam2("tiny"),
+    "sam2_tiny_512": _sam2("tiny", 512),
+    "sam2_large": _sam2("large"),
 }
 
 

@@ -132,7 +132,7 @@ class PerceptionParams:
     ships ``models/perception``, see its model cards). ``body`` / ``body_features`` /
     ``segmentation`` / ``hand_detector`` / ``hand_regressor``: backend names per role (``reach``
     the pretrained models, ``body`` the body backend's own segmentation; ``mediapipe`` needs the
-    optional extra; ``vitpose``, ``onnx``, ``resnet`` and ``hamer``
+    optional extra; ``vitpose``, ``onnx``, ``resnet``, ``sam2`` and ``hamer``
     official weights you supply). ``external``: the directory of the official weights a user
     supplies (``reach backends`` lists what goes where).
     """
@@ -140,7 +140,7 @@ class PerceptionParams:
     weights: str = "models/perception"
     body: Literal["reach", "mediapipe", "vitpose", "onnx"] = "reach"
     body_features: Literal["reach", "resnet"] = "reach"
-    segmentation: Literal["body", "mediapipe"] = "body"
+    segmentation: Literal["body", "mediapipe", "sam2"] = "body"
     hand_detector: Literal["reach", "mediapipe"] = "reach"
     hand_regressor: Literal["reach", "hamer"] = "reach"
     external: str = "weights"

@@ -182,15 +182,16 @@ def test_real_profile_selects_the_mediapipe_backends_and_nothing_else():
         assert spec.extra in (None, "mediapipe")
 
 
-def test_official_profile_selects_vitpose_resnet_mediapipe_hands_and_hamer_and_nothing_else():
+def test_official_profile_selects_vitpose_resnet_sam2_mediapipe_hands_and_hamer_and_nothing_else():
     from reach.perception.backends import BACKENDS
 
     base, official = _merged(), _merged("official")
     assert {k: v for k, v in official.items() if base[k] != v} == {
         "perception.body": "vitpose",
         "perception.body_features": "resnet",
+        "perception.segmentation": "sam2",
         "perception.hand_detector": "mediapipe",
         "perception.hand_regressor": "hamer",
     }
     assert BACKENDS["hand_regressor"]["hamer"].files and BACKENDS["body"]["vitpose"].files  # yours to supply
-    assert BACKENDS["body_features"]["resnet"].files
+    assert BACKENDS["body_features"]["resnet"].files and BACKENDS["segmentation"]["sam2"].files

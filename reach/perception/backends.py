@@ -15,7 +15,8 @@ their own and shipped in ``models/perception``):
   map; ``resnet``: a ResNet's layer 3 (transformers, weights the user supplies).
 * ``segmentation`` (SAM2): the body and hand classes over each person's crop region
   (:mod:`reach.perception.segmentation`). Default ``body``: the ``body`` backend's own;
-  ``mediapipe``: MediaPipe's selfie segmentation with hand discs at the keypoints.
+  ``mediapipe``: MediaPipe's selfie segmentation with hand discs at the keypoints; ``sam2``: SAM 2
+  prompted with the person's and the hands' boxes.
 * ``hand_detector`` (MediaPipe): chest fisheye frames → a box and score per hand. Default
   ``reach`` (:mod:`reach.perception.detector`, on the raw fisheye frame); ``mediapipe`` runs
   MediaPipe Hands 0.10.x on perspective virtual views tiling the lens (:class:`MediaPipeHandDetector`)
@@ -504,10 +505,16 @@ def _resnet_features(external: Path, options: dict):
     return ResNetBodyFeatures(external / "resnet", **options)
 
 
-def _segmentation(name: str, options: dict):
-    from reach.perception.segmentation import BodySegmentation, MediaPipeSegmentation
+#: the SAM 2 directory below ``perception.external`` (transformers' ``save_pretrained`` layout)
+SAM2_FILES = ("sam2/config.json", "sam2/model.safetensors|sam2/pytorch_model.bin")
 
-    return BodySegmentation() if name == "body" else MediaPipeSegmentation(**options)
+
+def _segmentation(name: str, external: Path, options: dict):
+    from reach.perception import segmentation as sg
+
+    if name == "sam2":
+        return sg.Sam2Segmentation(external / "sam2", **options)
+    return sg.BodySegmentation() if name == "body" else sg.MediaPipeSegmentation(**options)
 
 
 def _hand_regressor(directory: Path):
@@ -584,7 +591,7 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "body",
             "the body backend's own segmentation (the pretrained body model's head; MediaPipe Pose's "
             "person mask with its hand landmarks for body: mediapipe)",
-            build=lambda d, e, o: _segmentation("body", o),
+            build=lambda d, e, o: _segmentation("body", e, o),
         ),
         "mediapipe": BackendSpec(
             "segmentation",
@@ -593,7 +600,17 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "classes in discs about the hand centres the keypoints give",
             extra="mediapipe",
             module="mediapipe",
-            build=lambda d, e, o: _segmentation("mediapipe", o),
+            build=lambda d, e, o: _segmentation("mediapipe", e, o),
+        ),
+        "sam2": BackendSpec(
+            "segmentation",
+            "sam2",
+            "SAM 2 (transformers Sam2Model, a local save_pretrained directory, e.g. facebook/sam2.1-hiera-tiny) "
+            "on each person's crop region, prompted with the person's and each hand's box from the keypoints",
+            files=SAM2_FILES,
+            extra="transformers",
+            module="transformers",
+            build=lambda d, e, o: _segmentation("sam2", e, o),
         ),
     },
     "hand_detector": {
