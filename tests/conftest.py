@@ -51,7 +51,7 @@ on the sofa; both chest cameras see ceiling markers on ~80 % of their ~60 frames
 def twin_take(tmp_path_factory):
     """``(take_dir, truth_dir)`` of :data:`TWIN_TAKE` as the package defaults render it
     (``SynthParams()``, seed 0: byte for byte ``dvc repro``'s ``pipeline/captures/take_s00_00``
-    while params.yaml keeps the defaults); about a minute on one core."""
+    while params.yaml keeps the defaults); rendering it takes about two minutes (132–139 s measured beside other jobs)."""
     root = tmp_path_factory.mktemp("twin_take")
     synthesize(SynthParams(), 0, root / "captures", root / "truth", takes=[TWIN_TAKE])
     return root / "captures" / TWIN_TAKE, root / "truth" / TWIN_TAKE
