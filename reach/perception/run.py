@@ -126,6 +126,38 @@ def _subjects(dirs: list[Path]) -> dict[str, str]:
     return {d.name: load_capture(d).subject.subject_id for d in dirs}
 
 
+def corpus_split(captures: Path, truth: Path, cfg: PretrainSettings):
+    """The corpus's takes and people: ``(dirs, subjects, splits, train, val)`` — its take
+    directories, take → person, person → ``train`` / ``val`` (the last ``cfg.n_val`` people by
+    id held out) and the (capture, truth) take pairs of each split."""
+    dirs = find_captures(captures)
+    subjects = _subjects(dirs)
+    splits = assign_splits(subjects.values(), cfg.n_val, 0, method="last", seed=cfg.seed)
+    pick = lambda split: [(d, truth / d.name) for d in dirs if splits[subjects[d.name]] == split]  # noqa: E731
+    return dirs, subjects, splits, pick("train"), pick("val")
+
+
+def train_hand_detector(chest: bd.ChestSamples, camera, cfg: PretrainSettings, log=None) -> det.CenterDetector:
+    """The chest hand detector (``cfg.hand_detector``, ``cfg.hand_detector_steps``) trained on
+    ``chest`` (its boxes in the pixels of ``camera``, the chest calibration entry), with left/right
+    flips, at the pretraining's batch, rate, seed and threads."""
+    scale = _input_scale(cfg.hand_detector, camera)
+    model, _ = train_detector(
+        chest.frames,
+        chest.boxes * np.tile(scale, 2),
+        cfg.hand_detector,
+        steps=cfg.hand_detector_steps,
+        batch=cfg.batch,
+        lr=cfg.lr,
+        seed=cfg.seed,
+        threads=cfg.threads,
+        log=log,
+        desc="hand detector",
+        flip_perm=(1, 0),
+    )
+    return model
+
+
 @dataclass
 class _HeldOut:
     """Samples of the held-out people, in the inputs each model was trained on."""
@@ -353,11 +385,7 @@ def pretrain(
 ) -> dict:
     """Train every perception model on the corpus's training people, score them on its held-out
     people, write the weights and their model cards; returns the held-out metrics."""
-    dirs = find_captures(captures)
-    subjects = _subjects(dirs)
-    splits = assign_splits(subjects.values(), cfg.n_val, 0, method="last", seed=cfg.seed)
-    pick = lambda split: [(d, truth / d.name) for d in dirs if splits[subjects[d.name]] == split]  # noqa: E731
-    train, val = pick("train"), pick("val")
+    dirs, subjects, splits, train, val = corpus_split(captures, truth, cfg)
     fingerprint = _corpus_fingerprint(dirs)
     corpus = {
         "seed": cfg.seed,
@@ -395,7 +423,6 @@ def pretrain(
         time.perf_counter() - t0,
     )
     pscale = _input_scale(cfg.person_detector, next(iter(calib.room_cameras.values())))
-    hscale = _input_scale(cfg.hand_detector, calib.chest_cameras["left"])
     common = {"batch": cfg.batch, "lr": cfg.lr, "seed": cfg.seed, "threads": cfg.threads}
 
     def person_detector(log_fn):
@@ -417,16 +444,7 @@ def pretrain(
         return model, cfg.body, cfg.body_steps, len(room_tr.crops)
 
     def hand_detector(log_fn):
-        model, _ = train_detector(
-            chest_tr.frames,
-            chest_tr.boxes * np.tile(hscale, 2),
-            cfg.hand_detector,
-            steps=cfg.hand_detector_steps,
-            log=log_fn,
-            desc="hand detector",
-            flip_perm=(1, 0),
-            **common,
-        )
+        model = train_hand_detector(chest_tr, calib.chest_cameras["left"], cfg, log_fn)
         return model, cfg.hand_detector, cfg.hand_detector_steps, len(chest_tr.frames)
 
     def hand_regressor(log_fn):
