@@ -310,6 +310,7 @@ def sfm_trajectories(
     calib: ChestCameraCalib,
     opts: ChestPoseParams,
     track: np.ndarray | None = None,
+    features: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[dict[int, np.ndarray]]:
     """pycolmap incremental SfM on ``frames[keyframes]`` (CPU, one thread), and the frames of
     ``track`` localised in its maps (:func:`_localise`).
@@ -320,6 +321,8 @@ def sfm_trajectories(
         calib: the camera's calibrated Kannala-Brandt intrinsics (held fixed as ``OPENCV_FISHEYE``;
             COLMAP puts pixel centres at +0.5, so ``cx, cy`` are shifted by half a pixel).
         track: ``(M,)`` other frame indices to localise, or None.
+        features: frame index -> its :func:`_features`, read and filled here: a second pass over
+            the same frames reuses the first pass's extraction (None: a cache of this call's own).
     Returns:
         One dict per reconstructed model, largest first: frame index -> ``(4, 4)`` cam_from_world
         in that model's own frame and scale (its registered keyframes and the tracked frames it
@@ -401,16 +404,17 @@ def sfm_trajectories(
         (root / "sparse").mkdir()
         recs = pycolmap.incremental_mapping(db, images, root / "sparse", options=mapping)
         models = []
-        features: dict[int, tuple[np.ndarray, np.ndarray]] | None = None
+        cache = {} if features is None else features
         for rec in recs.values():
             poses = {names[im.name]: _pose_of(im) for im in rec.images.values() if im.has_pose}
             if poses and track is not None and len(track):
-                if features is None:
+                todo = [int(f) for f in track if int(f) not in cache]
+                if todo:
                     extractor = pycolmap.FeatureExtractor.create(extraction, device=pycolmap.Device.cpu)
-                    features = {int(f): _features(extractor, frames[int(f)], mask) for f in track}
+                    cache.update({f: _features(extractor, frames[f], mask) for f in todo})
                 database = pycolmap.Database.open(db)
                 try:
-                    poses |= _localise(rec, database, names, features, opts)
+                    poses |= _localise(rec, database, names, {int(f): cache[int(f)] for f in track}, opts)
                 finally:
                     database.close()
             if poses:
@@ -901,15 +905,16 @@ def estimate_chest_trajectory(
         keyframes = np.union1d(keyframes, seeds).astype(np.int64)
     sfm_error, passes = None, 1
     others = lambda keys: np.setdiff1d(np.arange(n), keys) if opts.track_frames else None  # noqa: E731
+    features: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # the tracked frames', shared by both passes
     try:
-        models = sfm_trajectories(frames, keyframes, calib, opts, others(keyframes))
+        models = sfm_trajectories(frames, keyframes, calib, opts, others(keyframes), features)
         missing = np.setdiff1d(keyframes, [f for m in models for f in m])
         if missing.size and opts.densify_missing:
             # a second pass with every frame around the unregistered keyframes: a chest camera that
             # turns fast (bending over a table) keeps too few matches at the keyframe stride
             near = (missing[:, None] + np.arange(-opts.keyframe_stride, opts.keyframe_stride + 1)).ravel()
             dense = np.union1d(keyframes, near[(near >= 0) & (near < n)])
-            second = sfm_trajectories(frames, dense, calib, opts, others(dense))
+            second = sfm_trajectories(frames, dense, calib, opts, others(dense), features)
             if len(np.intersect1d(keyframes, [f for m in second for f in m])) > keyframes.size - missing.size:
                 models, keyframes, passes = second, dense, 2
     except Exception as err:  # noqa: BLE001 — pycolmap raises plain RuntimeErrors; fall back to markers (flagged)
@@ -918,7 +923,7 @@ def estimate_chest_trajectory(
         sfm_error = "incremental mapping found no model"
     t_sfm = time.perf_counter()
 
-    aligned, model_info = [], []
+    aligned, model_info, keyset = [], [], set(keyframes.tolist())
     for poses in models:
         al = align_model(poses, reads, marker_poses, board.corners, opts)
         info = {"registered": len(poses), "aligned": al is not None}
@@ -937,7 +942,7 @@ def estimate_chest_trajectory(
             )
             world = {f: al.apply(T) for f, T in poses.items()}
             info["tracked"] = int(np.isin(list(poses), keyframes, invert=True).sum())
-            key = {f: T for f, T in poses.items() if f in set(keyframes.tolist())}
+            key = {f: T for f, T in poses.items() if f in keyset}
             if opts.pose_graph and key:
                 refined, info["pose_graph"] = refine_pose_graph(key, al, reads, board.corners, opts)
                 # a graph that fits the markers worse than the rigid alignment has diverged: keep the alignment

@@ -433,13 +433,15 @@ def test_sfm_failure_falls_back_to_markers_and_says_so(take, monkeypatch):
 
 def test_unregistered_keyframes_trigger_a_dense_second_sfm_pass(take, monkeypatch):
     """First pass: the keyframes after frame 30 stay unregistered; the second pass is asked for
-    every frame within one stride of them, and its larger model is used."""
+    every frame within one stride of them, and its larger model is used; both passes share one
+    cache of the tracked frames' features."""
     truth = _truth(take, "left")
     n = len(truth)
-    calls = []
+    calls, caches = [], []
 
-    def fake_sfm(frames, keyframes, calib, opts, track=None):
+    def fake_sfm(frames, keyframes, calib, opts, track=None, features=None):
         calls.append(np.asarray(keyframes))
+        caches.append(features)
         keep = keyframes if len(calls) > 1 else keyframes[keyframes <= 30]
         return [{int(f): truth[int(f)] for f in keep}]
 
@@ -448,6 +450,7 @@ def test_unregistered_keyframes_trigger_a_dense_second_sfm_pass(take, monkeypatc
         take / "chest" / "left.mp4", _calib(take, "left"), _board(take), None, 15.0, ChestPoseParams(pose_graph=False)
     )
     first, second = calls
+    assert isinstance(caches[0], dict) and caches[1] is caches[0]
     assert first.tolist() == keyframe_indices(n, 3).tolist()
     assert set(range(30, n)) <= set(second.tolist()) and set(first.tolist()) <= set(second.tolist())
     assert traj.summary["sfm"]["passes"] == 2 and traj.summary["sfm"]["keyframes"] == len(second)
@@ -565,7 +568,7 @@ def _fake_marker_frames(monkeypatch, tmp_path, posed: set[int], n: int = 12) -> 
 
     asked = []
 
-    def failing_sfm(frames, keyframes, calib, opts, track=None):
+    def failing_sfm(frames, keyframes, calib, opts, track=None, features=None):
         asked.append(np.asarray(keyframes))
         raise RuntimeError("no model")
 
