@@ -26,11 +26,9 @@ import torch
 
 from reach.io.errors import FileFieldError
 from reach.perception import body_model as bm
-from reach.perception.nets import to_tensor
+from reach.perception.nets import normalised, to_tensor
 
 #: ImageNet's RGB mean and standard deviation (of pixel values in [0, 1])
-IMAGENET_MEAN = (0.485, 0.456, 0.406)
-IMAGENET_STD = (0.229, 0.224, 0.225)
 #: the stride of every backend's map (ResNet's layer 3; the body model's encoder output)
 FEATURE_STRIDE = 16
 
@@ -109,12 +107,10 @@ class ResNetBodyFeatures:
         self.model = to_layer3(ResNetBackbone.from_pretrained(d, local_files_only=True, out_features=["stage3"]))
         self.crop_hw = (int(crop_hw[0]), int(crop_hw[1]))
         self.channels = int(config.hidden_sizes[2])
-        self._mean = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
-        self._std = torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
 
     def preprocess(self, crops: np.ndarray) -> torch.Tensor:
         """``crops (N, Hc, Wc, 3)`` BGR uint8 → ``(N, 3, Hc, Wc)`` RGB, ImageNet-normalised."""
-        return (to_tensor(_check_crops(crops, self.crop_hw, "resnet")) - self._mean) / self._std
+        return normalised(_check_crops(crops, self.crop_hw, "resnet"))
 
     @torch.no_grad()
     def __call__(self, crops: np.ndarray) -> torch.Tensor:

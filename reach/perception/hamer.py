@@ -62,6 +62,7 @@ from torch.nn import functional as F
 from reach.body.mano import UnsafePickleError, load_mano
 from reach.geometry.rotations import matrix_to_axis_angle, sixd_to_matrix
 from reach.io.errors import FileFieldError
+from reach.perception.nets import IMAGENET_MEAN, IMAGENET_STD, normalised
 
 #: the files of HaMeR's release the backend reads from its directory, as the official demo data
 #: names them (``_DATA/hamer_ckpts/checkpoints/hamer.ckpt``, ``_DATA/hamer_ckpts/model_config.yaml``,
@@ -72,7 +73,6 @@ IGNORED_PREFIXES = ("discriminator.", "mano.", "initialized")
 #: the crop's side over a square hand box's side (the demo's 2.0 widened by 256/192)
 BOX_SCALE = 8.0 / 3.0
 #: ImageNet RGB mean and std (``MODEL.IMAGE_MEAN`` / ``IMAGE_STD``)
-IMAGENET_MEAN, IMAGENET_STD = (0.485, 0.456, 0.406), (0.229, 0.224, 0.225)
 _PATCH_PADDING = 2  # ViTPose's patch embedding pads 2 px on each side
 
 
@@ -343,9 +343,7 @@ class HaMeR(nn.Module):
         S = self.cfg.image_size
         if c.ndim != 4 or c.shape[1:] != (S, S, 3) or c.dtype != np.uint8:
             raise ValueError(f"crops: HaMeR takes (N, {S}, {S}, 3) uint8 BGR, got shape {c.shape} dtype {c.dtype}")
-        x = torch.from_numpy(np.ascontiguousarray(c[..., ::-1])).permute(0, 3, 1, 2).float() / 255.0
-        mean = torch.tensor(self.cfg.image_mean).view(1, 3, 1, 1)
-        return (x - mean) / torch.tensor(self.cfg.image_std).view(1, 3, 1, 1)
+        return normalised(c, self.cfg.image_mean, self.cfg.image_std)
 
     def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """``x (N, 3, S, S)`` (:meth:`preprocess`) → the role's outputs (module docstring)."""

@@ -1,7 +1,8 @@
 """Small convolutional building blocks shared by the perception stand-ins, and seeded training.
 
 Images enter every network as ``(B, 3, H, W)`` float32 in [0, 1], RGB, from BGR uint8 frames via
-:func:`to_tensor`. All training here is deterministic on the CPU for a fixed seed and thread
+:func:`to_tensor` (the ImageNet-pretrained backends', ResNet, SAM 2 and HaMeR, normalised by
+:func:`normalised`). All training here is deterministic on the CPU for a fixed seed and thread
 count (:func:`deterministic`).
 """
 
@@ -23,6 +24,23 @@ def to_tensor(images: np.ndarray) -> torch.Tensor:
     if images.ndim != 4 or images.shape[-1] != 3 or images.dtype != np.uint8:
         raise ValueError(f"images: expected uint8 (B, H, W, 3), got {images.dtype} {images.shape}")
     return torch.from_numpy(np.ascontiguousarray(images[..., ::-1])).permute(0, 3, 1, 2).float().div_(255.0)
+
+
+#: ImageNet's RGB mean and standard deviation (of [0, 1] values), the input normalisation of the
+#: ImageNet-pretrained backbones
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+def normalised(
+    images: np.ndarray,
+    mean: tuple[float, float, float] = IMAGENET_MEAN,
+    std: tuple[float, float, float] = IMAGENET_STD,
+) -> torch.Tensor:
+    """BGR uint8 ``(B, H, W, 3)`` → RGB float32 ``(B, 3, H, W)``, ``(x / 255 − mean) / std`` per
+    channel (:func:`to_tensor`, then ``mean``/``std`` RGB, default ImageNet's)."""
+    m = torch.tensor(mean, dtype=torch.float32).view(1, 3, 1, 1)
+    return (to_tensor(images) - m) / torch.tensor(std, dtype=torch.float32).view(1, 3, 1, 1)
 
 
 class ConvBlock(nn.Sequential):

@@ -31,7 +31,7 @@ from reach.artifacts.body2d import SEG_CLASSES
 from reach.body.coco import ELBOW, WRIST, hand_centres
 from reach.io.errors import FileFieldError
 from reach.perception import body_model as bm
-from reach.perception.features import IMAGENET_MEAN, IMAGENET_STD
+from reach.perception.nets import normalised
 
 if TYPE_CHECKING:
     from reach.perception.backends import RoomBody
@@ -163,7 +163,7 @@ class Sam2Segmentation:
             and ``model.safetensors``), read with ``local_files_only``.
         input_size: the square input, px (a multiple of 32); default the checkpoint's (1024 for
             the released models). A room view's person is a few hundred px at most, so 512
-            resamples the crop no coarser than the frame and costs a quarter of 1024's
+            resamples the crop no coarser than the frame and costs a fifth of 1024's
             (``bench/backend_timing.py``); the weights do not depend on it (Hiera interpolates its
             positional embedding to the input).
         hand_radius: the hand box's half side, in forearm lengths.
@@ -207,14 +207,11 @@ class Sam2Segmentation:
         self.model = Sam2Model.from_pretrained(d, config=config, local_files_only=True).eval()
         self.input_size = int(size)
         self.hand_radius, self.person_margin, self.batch = hand_radius, person_margin, int(batch)
-        self._mean = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
-        self._std = torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
 
     def preprocess(self, crops: np.ndarray) -> torch.Tensor:
         """``crops (N, S, S, 3)`` BGR uint8 at the model's input size → ``(N, 3, S, S)`` float32
         RGB, rescaled to [0, 1] and ImageNet-normalised (SAM 2's image processor's values)."""
-        x = torch.from_numpy(np.ascontiguousarray(crops[..., ::-1])).permute(0, 3, 1, 2).float() / 255.0
-        return (x - self._mean) / self._std
+        return normalised(crops)
 
     def prompts(self, body: RoomBody, index: np.ndarray) -> np.ndarray:
         """``(len(index), 3, 4)`` xyxy box prompts in model-input px (person, left hand, right
