@@ -252,6 +252,8 @@ stages:
     - split
     - annotation_accuracy
     - annotate.max_marker_gap_s
+    - perception.hand_regressor
+    - perception.external
     outs:
     - reports/tables/annotation.md:
         cache: false
@@ -337,6 +339,8 @@ stages:
     - train.threads
     - train.loss
     - train.s1
+    - perception.hand_regressor
+    - perception.external
     outs:
     - pipeline/train/s1
     - reports/train/s1:
@@ -385,6 +389,8 @@ stages:
     - train.threads
     - train.loss
     - train.s2
+    - perception.hand_regressor
+    - perception.external
     outs:
     - pipeline/train/s2
     - reports/train/s2:
@@ -427,6 +433,8 @@ stages:
       - reach/tokens
       params:
       - evaluate
+      - perception.hand_regressor
+      - perception.external
       outs:
       - pipeline/eval/${key}
       metrics:
@@ -466,6 +474,8 @@ stages:
     - reach/tokens
     params:
     - evaluate
+    - perception.hand_regressor
+    - perception.external
     outs:
     - pipeline/eval/mean_pose
     metrics:
@@ -566,6 +576,8 @@ stages:
       - reach_net
       - train
       - evaluate
+      - perception.hand_regressor
+      - perception.external
       outs:
       - pipeline/train/${key}
       - pipeline/eval/${key}
@@ -615,6 +627,8 @@ stages:
     - reach_net
     - train
     - evaluate
+    - perception.hand_regressor
+    - perception.external
     outs:
     - pipeline/train/cross_room
     - pipeline/eval/cross_room

@@ -24,7 +24,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from fake_tokens import take_rows, write_tokens
 
-from reach.models.losses import hand_layers, reach_losses
+from reach.body.hand_model import HandModel
+from reach.models.losses import reach_losses
 from reach.models.reach_net import ReachNet, ReachNetConfig
 from reach.tokens.dataset import WindowSampler, dense_take, load_tokens, take_batch
 
@@ -37,7 +38,7 @@ def train_rate(cfg: ReachNetConfig, takes, N: int, seqs: int, device: str, steps
     torch.manual_seed(0)
     model = ReachNet(cfg).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=2e-5, weight_decay=1e-4)
-    layers = {k: v.to(device) for k, v in hand_layers().items()}
+    layers = {k: v.to(device) for k, v in HandModel().layers().items()}
     sampler = WindowSampler(takes, 4, N, torch.Generator().manual_seed(0))
 
     def step():

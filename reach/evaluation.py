@@ -41,7 +41,7 @@ import torch
 from reach import metrics as M
 from reach.artifacts.sync import read_time_model
 from reach.body.hand import HandLayer
-from reach.body.hand_mesh import build_reach_hand
+from reach.body.hand_model import HandModel
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import load_capture
@@ -68,38 +68,44 @@ def evaluate_predictions(
     clip_s: float,
     eval_dir: Path,
     metrics_path: Path,
+    *,
+    hand_model: HandModel = HandModel(),
 ) -> dict:
-    """Score every take's predictions and write ``eval_dir`` and the metrics (:func:`write_evaluation`)."""
+    """Score every take's predictions and write ``eval_dir`` and the metrics (:func:`write_evaluation`);
+    ``hand_model``: the model of the predictions' θ/β, their training labels'
+    (:func:`reach.body.hand_model.labels_hand_model`; default the built-in hand)."""
     frames = pd.concat(
-        [score_views(p, t, truth_dir, sync_dir, captures_dir) for p, t in zip(preds, takes)], ignore_index=True
+        [score_views(p, t, truth_dir, sync_dir, captures_dir, hand_model) for p, t in zip(preds, takes)],
+        ignore_index=True,
     )
-    records = {t.take: prediction_record(p, t, truth_dir, sync_dir, captures_dir) for p, t in zip(preds, takes)}
+    records = {
+        t.take: prediction_record(p, t, truth_dir, sync_dir, captures_dir, hand_model) for p, t in zip(preds, takes)
+    }
     return write_evaluation(name, frames, clip_s, eval_dir, metrics_path, records)
 
 
 @functools.lru_cache(maxsize=64)
-def subject_hand_layers(captures_dir: Path, take: str) -> tuple[HandLayer, HandLayer]:
-    """The (left, right) hand layers of the take's subject (float64, flat-hand-mean), from its
-    ``subject.json`` hand size (the videos are not probed); cached per take."""
+def subject_hand_layers(captures_dir: Path, take: str, hand_model: HandModel) -> tuple[HandLayer, HandLayer]:
+    """The (left, right) layers of ``hand_model`` for the take's subject (float64, flat-hand-mean;
+    the reach-hand sized to its ``subject.json`` hand, the videos not probed); cached per take."""
     subject = load_capture(captures_dir / take, check_videos=False).subject
-    return tuple(
-        HandLayer(
-            build_reach_hand(side, subject.hand_length_m, subject.hand_width_m),
-            flat_hand_mean=True,
-            dtype=torch.float64,
-        )
-        for side in SIDES
-    )
+    layers = hand_model.layers((subject.hand_length_m, subject.hand_width_m), dtype=torch.float64)
+    return layers[SIDES[0]], layers[SIDES[1]]
 
 
 def score_take(
-    pred: Predictions, take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path
+    pred: Predictions,
+    take: TakeTokens,
+    truth_dir: Path,
+    sync_dir: Path,
+    captures_dir: Path,
+    hand_model: HandModel = HandModel(),
 ) -> pd.DataFrame:
     """Per (reference frame, hand) metrics of one take (columns: take, subject, room, ref_frame,
-    time_ref, hand, distance_m, bin, and :data:`METRICS`)."""
+    time_ref, hand, distance_m, bin, and :data:`METRICS`); the predictions' θ/β posed with ``hand_model``."""
     reference = read_time_model(sync_dir, take.take)["reference"]
     gt = labels_from_truth(truth_dir, take.take, reference, take.time_ref)
-    layers = subject_hand_layers(captures_dir, take.take)
+    layers = subject_hand_layers(captures_dir, take.take, hand_model)
     centres = np.stack(
         [
             -(take.views["cam_R"][0, c].double().numpy().T @ take.views["cam_t"][0, c].double().numpy())
@@ -141,11 +147,16 @@ def score_take(
 
 
 def score_views(
-    preds: list[Predictions], take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path
+    preds: list[Predictions],
+    take: TakeTokens,
+    truth_dir: Path,
+    sync_dir: Path,
+    captures_dir: Path,
+    hand_model: HandModel = HandModel(),
 ) -> pd.DataFrame:
     """:func:`score_take` of each prediction, averaged per (reference frame, hand) over the views
     (one prediction: unchanged); the distance is then the mean over all the views' cameras."""
-    parts = [score_take(p, take, truth_dir, sync_dir, captures_dir) for p in preds]
+    parts = [score_take(p, take, truth_dir, sync_dir, captures_dir, hand_model) for p in preds]
     if len(parts) == 1:
         return parts[0]
     keys = ["take", "subject", "room", "ref_frame", "time_ref", "hand"]
@@ -162,7 +173,12 @@ def distance_bins(dist: np.ndarray) -> np.ndarray:
 
 
 def prediction_record(
-    preds: list[Predictions], take: TakeTokens, truth_dir: Path, sync_dir: Path, captures_dir: Path
+    preds: list[Predictions],
+    take: TakeTokens,
+    truth_dir: Path,
+    sync_dir: Path,
+    captures_dir: Path,
+    hand_model: HandModel = HandModel(),
 ) -> dict[str, np.ndarray]:
     """The arrays of ``predictions/<take>.npz``: ``ref_frame (F,)``, ``time_ref (F,)``,
     ``camera_names (C,)``, ``video_frame (F, C)``, ``views (V, n)`` camera indices of each
@@ -171,7 +187,7 @@ def prediction_record(
     reference = read_time_model(sync_dir, take.take)["reference"]
     gt = labels_from_truth(truth_dir, take.take, reference, take.time_ref)
     rel = np.zeros((len(preds), take.n_frames, 2, 21, 3))
-    for h, layer in enumerate(subject_hand_layers(captures_dir, take.take)):
+    for h, layer in enumerate(subject_hand_layers(captures_dir, take.take, hand_model)):
         for v, p in enumerate(preds):
             rel[v, :, h] = root_relative_joints(layer, p.O_world[:, h], p.hand_pose[:, h], p.betas[:, h])
     wrist = np.stack([p.wrist for p in preds])  # (V, F, 2, 3)
@@ -261,11 +277,24 @@ def evaluate_checkpoint(
     captures_dir: Path,
     eval_dir: Path,
     metrics_path: Path,
+    *,
+    hand_model: HandModel = HandModel(),
 ) -> dict:
     """Score any trained model on the ``split`` tokens (``rooms`` only; None: all) as ``name``
-    (:func:`evaluate_predictions`); returns the summary."""
+    (:func:`evaluate_predictions`, ``hand_model`` the model of its labels' θ/β); returns the summary."""
     from reach.tokens.dataset import load_tokens
 
     takes = load_tokens(tokens_dir, (split,), rooms)
     preds = checkpoint_predictions(checkpoint, takes, n_cameras)
-    return evaluate_predictions(name, preds, takes, truth_dir, sync_dir, captures_dir, clip_s, eval_dir, metrics_path)
+    return evaluate_predictions(
+        name,
+        preds,
+        takes,
+        truth_dir,
+        sync_dir,
+        captures_dir,
+        clip_s,
+        eval_dir,
+        metrics_path,
+        hand_model=hand_model,
+    )

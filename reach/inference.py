@@ -32,8 +32,7 @@ import torch
 from reach.annotate.body2d import body2d_take
 from reach.annotate.sync import sync_take
 from reach.artifacts.sync import read_frame_table, read_time_model, write_sync
-from reach.body.hand import HandLayer
-from reach.body.hand_mesh import build_reach_hand
+from reach.body.hand_model import HandModel
 from reach.body.joints import PARENTS
 from reach.geometry.rotations import matrix_to_axis_angle
 from reach.io.atomic import atomic_dir, write_json_atomic
@@ -53,7 +52,9 @@ class InferOptions:
     """``cameras``: room camera ids to use (default: every synchronised one); ``stride``: every
     ``stride``-th reference frame; ``assume_synchronised``: skip the strobe sync (frame k of every
     camera is reference frame k); ``overlay``: write the overlay video and PNG; ``conf_min`` and
-    ``sync``: the ``tokens.conf_min`` and ``sync`` params, as the pipeline uses them."""
+    ``sync``: the ``tokens.conf_min`` and ``sync`` params, as the pipeline uses them;
+    ``hand_model``: the model of the network's θ/β, its training labels'
+    (:func:`reach.body.hand_model.labels_hand_model`)."""
 
     conf_min: float
     sync: SyncParams
@@ -61,6 +62,7 @@ class InferOptions:
     stride: int = 1
     assume_synchronised: bool = False
     overlay: bool = True
+    hand_model: HandModel = HandModel()
 
 
 def synchronised_table(cap, work: Path, assume: bool, sync: SyncParams) -> tuple[dict, dict[str, np.ndarray]]:
@@ -175,12 +177,9 @@ def infer_take(
             "views": tokens.views["view_ok"].sum(1).numpy().astype(np.int64),
         }
         joints = {}
+        layers = opts.hand_model.layers((cap.subject.hand_length_m, cap.subject.hand_width_m), dtype=torch.float64)
         for h, side in enumerate(SIDES):
-            layer = HandLayer(
-                build_reach_hand(side, cap.subject.hand_length_m, cap.subject.hand_width_m),
-                flat_hand_mean=True,
-                dtype=torch.float64,
-            )
+            layer = layers[side]
             J = root_relative_joints(layer, pred.O_world[:, h], pred.hand_pose[:, h], pred.betas[:, h])
             J = J + pred.wrist[:, h, None]
             joints[side] = J

@@ -447,8 +447,9 @@ class ArcticParams:
     ``root``: the ARCTIC data root (``raw_seqs/``, ``meta/misc.json``, ``images/``; default the
     twin of ``reach synth-arctic``); ``views``: the allocentric views (1–8) REACH-Net sees, in
     order (the first is its reference camera; stage 2 is trained with N = 2); ``mano_dir``: a
-    directory with MANO_LEFT.pkl / MANO_RIGHT.pkl for real ARCTIC (None: the built-in hand of
-    the twin's size); ``trim_frames``: the images ARCTIC's splits drop at each end of a
+    directory with MANO_LEFT.pkl / MANO_RIGHT.pkl for real ARCTIC, the model of its ground
+    truth (None: the built-in hand of the twin's size; REACH-Net's predictions are posed with
+    its labels' model, :func:`reach.body.hand_model.labels_hand_model`); ``trim_frames``: the images ARCTIC's splits drop at each end of a
     sequence (10, ``src/arctic/split.py``; only the frames between are evaluated);
     ``images``: the image folder read, ``images`` (full frames), ``cropped_images`` (ARCTIC's
     1000 × 1000 crops, which need ``processed_seqs/``) or ``auto`` (``images`` where the

@@ -34,10 +34,11 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from reach.body.hand_model import HandModel, labels_hand_model
 from reach.curves import Curves
 from reach.io.atomic import atomic_path, to_jsonable, write_json_atomic
 from reach.io.errors import CaptureError, CheckpointError
-from reach.models.losses import hand_layers, reach_losses
+from reach.models.losses import reach_losses
 from reach.models.reach_net import MODEL_NAME, ReachNet, ReachNetConfig
 from reach.models.registry import build_model, check_input_dims, config_for, load_model, token_dims, with_input_dims
 from reach.params import LossParams
@@ -131,13 +132,17 @@ def baseline_setup(p, name: str, regressor=None, body=None):
     """``(config, settings)`` of the baseline ``name``: its backbone shaped like the pretrained
     perception stand-in it starts from (``regressor``: HaMeR/WiLoR's ViT; ``body``: the
     ArcticNets' CNN), single-view, ``baselines.steps`` (default: stage 2's) at ``baselines.lr``;
-    no confidence term (single-view models have none)."""
+    no confidence term (single-view models have none); HaMeR/WiLoR's ``mano_dir`` is the labels'
+    hand model's (:func:`reach.body.hand_model.labels_hand_model`)."""
     from reach.models.baselines import BASELINES
 
     if name not in BASELINES:
         raise ValueError(f"baseline {name!r}: expected one of {sorted(BASELINES)}")
     cls = BASELINES[name][0]
     cfg = cls()
+    if name in ("hamer", "wilor"):
+        mano_dir = labels_hand_model(p.perception).mano_dir
+        cfg = replace(cfg, mano_dir=None if mano_dir is None else str(mano_dir))
     if name in ("hamer", "wilor") and regressor is not None:
         r = regressor.cfg
         cfg = replace(
@@ -260,6 +265,7 @@ def train(
     progress: bool = True,
     model_name: str = MODEL_NAME,
     pretrained: Callable[[torch.nn.Module], list[str]] | None = None,
+    hand_model: HandModel = HandModel(),
 ) -> dict:
     """Run one training stage of ``model_name`` (config ``cfg``); returns its summary (also
     ``out/summary.json``).
@@ -267,6 +273,8 @@ def train(
     ``init``: a ``model.pt`` to start from (stage 2 from stage 1; its model and config win over
     ``cfg``). ``resume``: continue from ``out/state.pt``. ``pretrained``: called on a fresh model
     to copy pretrained weights into it (the baselines' backbones); returns what it copied.
+    ``hand_model``: the model of the labels' θ/β that the losses pose joints with
+    (:func:`reach.body.hand_model.labels_hand_model`; default the built-in hand).
     """
     from tqdm.auto import tqdm
 
@@ -314,7 +322,7 @@ def train(
         opt.load_state_dict(state["optimizer"])
         gen.set_state(state["generator"])
     sampler = WindowSampler(train_takes, s.frames, s.cameras, gen)
-    layers = hand_layers()
+    layers = hand_model.layers()
     windows = val_windows(val_takes, s)
     curves = None
     if rank == 0:
@@ -390,5 +398,13 @@ def train_two_stages(
     for stage in (1, 2):
         cfg, s = ablation(p, ablation_name, model_config(p), stage_settings(p, stage, rooms))
         init = root / "s1" / MODEL_FILE if stage == 2 else None
-        train(tokens_dir, root / f"s{stage}", curves.with_name(f"{curves.name}_s{stage}"), cfg, s, init=init)
+        train(
+            tokens_dir,
+            root / f"s{stage}",
+            curves.with_name(f"{curves.name}_s{stage}"),
+            cfg,
+            s,
+            init=init,
+            hand_model=labels_hand_model(p.perception),
+        )
     return root / "s2" / MODEL_FILE

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from reach import evaluation as E
 from reach import prediction as P
@@ -158,3 +159,34 @@ def test_prediction_records_hold_world_joints_and_truth(tokenised):
     assert rec["views"].tolist() == [[0, 1]] and rec["video_frame"].shape == (F, C)
     assert np.abs(rec["joints"][0] - rec["gt_joints"]).max() < 2e-3  # the truth's parameters → the truth's joints
     assert np.allclose(rec["joints_rel"][0], rec["joints"][0] - rec["joints"][0, :, :, :1])
+
+
+def test_predictions_are_posed_with_the_labels_hand_model(tokenised, tmp_path):
+    """With MANO as the labels' hand model (HaMeR's θ/β), the scored joints are MANO's: the
+    records hold exactly the MANO layer's joints of the predicted parameters, and the scores move."""
+    from body.mano_fixture import write_mano_dir
+
+    from reach.body.hand import HandLayer
+    from reach.body.hand_model import HandModel
+    from reach.body.mano import load_mano
+    from reach.geometry.rotations import matrix_to_axis_angle
+
+    root, tmp, out, _, _ = tokenised
+    (take,) = load_tokens(out, ("test",))
+    p = _truth_predictions(take)
+    mano = HandModel(write_mano_dir(tmp_path / "mano"))
+    rec = E.prediction_record([p], take, root / "truth", tmp / "sync", root / "captures", mano)
+    for h, side in enumerate(("left", "right")):
+        layer = HandLayer(
+            load_mano(mano.mano_dir / f"MANO_{side.upper()}.pkl"), flat_hand_mean=True, dtype=torch.float64
+        )
+        J = layer(
+            matrix_to_axis_angle(torch.as_tensor(p.O_world[:, h])),
+            torch.as_tensor(p.hand_pose[:, h]),
+            torch.as_tensor(p.betas[:, h]),
+        ).joints.numpy()
+        assert np.allclose(rec["joints_rel"][0, :, h], J - J[:, :1], atol=1e-9)
+    reach = E.score_take(p, take, root / "truth", tmp / "sync", root / "captures")
+    other = E.score_take(p, take, root / "truth", tmp / "sync", root / "captures", mano)
+    assert other["mpjpe_mm"].min() > 10 * reach["mpjpe_mm"].max()  # a random MANO is not the twin's hand
+    assert np.allclose(other["joint_angle_deg"], reach["joint_angle_deg"])  # θ itself is scored as it is

@@ -7,6 +7,7 @@ import os
 import socket
 from dataclasses import replace
 
+import numpy as np
 import pytest
 import torch
 import torch.multiprocessing as mp
@@ -177,3 +178,44 @@ def test_cli_rejects_unknown_variants(tmp_path):
         res = runner.invoke(app, [*args, "--tokens", str(tmp_path)])
         assert res.exit_code == 1 and says in res.output, (args, res.output)
         assert "Traceback" not in res.output
+
+
+def test_the_losses_pose_joints_with_the_labels_hand_model(tokens, tmp_path):
+    """With MANO as the labels' hand model, only the joint term L_J changes: the others compare
+    parameters, not posed joints."""
+    from body.mano_fixture import write_mano_dir
+
+    from reach.body.hand_model import HandModel
+
+    mano = HandModel(write_mano_dir(tmp_path / "mano"))
+    first = {}
+    for name, model in (("reach", HandModel()), ("mano", mano)):
+        curves = tmp_path / f"curves_{name}"
+        train(tokens, tmp_path / name, curves, CFG, _settings(steps=1), progress=False, hand_model=model)
+        metrics = curves / "plots" / "metrics"
+        first[name] = {f.stem: float(f.read_text().splitlines()[1].split("\t")[1]) for f in metrics.glob("loss_*.tsv")}
+    assert first["reach"].keys() == first["mano"].keys() and "loss_J" in first["reach"]
+    for term, value in first["reach"].items():
+        if term in ("loss_J", "loss_total"):
+            assert value != pytest.approx(first["mano"][term], rel=1e-3), term
+        else:
+            assert value == pytest.approx(first["mano"][term], rel=1e-6), term
+
+
+def test_wilor_poses_its_first_estimate_with_the_labels_hand_model(tmp_path):
+    from body.mano_fixture import write_mano_dir
+
+    from reach.body.mano import load_mano
+    from reach.models.baselines.wilor import Wilor
+    from reach.params import PerceptionParams
+    from reach.training import baseline_setup
+
+    d = write_mano_dir(tmp_path / "hamer")
+    p = Params(perception=PerceptionParams(hand_regressor="hamer", external=str(tmp_path)))
+    for name in ("hamer", "wilor"):
+        assert baseline_setup(p, name)[0].mano_dir == str(d)
+        assert baseline_setup(Params(), name)[0].mano_dir is None
+    right = load_mano(d / "MANO_RIGHT.pkl", side="right")
+    layer = Wilor(baseline_setup(p, "wilor")[0]).right
+    assert np.allclose(layer.v_template.numpy(), right.v_template, atol=1e-6)
+    assert np.allclose(layer.shapedirs.numpy(), right.shapedirs, atol=1e-6)

@@ -48,6 +48,7 @@ from reach.artifacts.sync import frame_times_ref, read_time_model
 from reach.artifacts.triangulation import read_joints
 from reach.artifacts.truth import read_truth_clocks, read_truth_frames, read_truth_hands
 from reach.body.coco import WRIST
+from reach.body.hand_model import HandModel
 from reach.geometry.rotations import axis_angle_to_matrix
 from reach.geometry.triangulate import triangulate_rays_dlt
 from reach.io.atomic import atomic_file, write_json_atomic
@@ -244,21 +245,21 @@ def _mean_pose_reference(per: list[dict], training: list[bool]) -> dict[str, np.
     return out
 
 
-def _mean_pose_errors(p: dict, mean_pose: dict[str, np.ndarray]) -> tuple[list[float], list[float]]:
+def _mean_pose_errors(
+    p: dict, mean_pose: dict[str, np.ndarray], hand_model: HandModel
+) -> tuple[list[float], list[float]]:
     """PA-MPJPE (mm) and joint-angle error (deg) of the labels' mean pose on one take's annotated
-    frames: the mean θ on the subject's hand with the annotation's β (PA-MPJPE removes the global
-    rotation, translation and scale, so only θ and β matter)."""
+    frames: the mean θ on the subject's hand with the annotation's β, posed with the annotation's
+    ``hand_model`` (PA-MPJPE removes the global rotation, translation and scale, so only θ and β matter)."""
     import torch
 
-    from reach.body.hand import HandLayer
-    from reach.body.hand_mesh import build_reach_hand
-
     pa, angle = [], []
+    layers = hand_model.layers(p["hand_size"], dtype=torch.float64)
     for s, ref in p["reference"].items():
         if s not in mean_pose or not len(ref["pose"]):
             continue
         n = len(ref["pose"])
-        layer = HandLayer(build_reach_hand(s, *p["hand_size"]), flat_hand_mean=True, dtype=torch.float64)
+        layer = layers[s]
         theta = np.broadcast_to(mean_pose[s], (n, 45))
         with torch.no_grad():
             joints = layer(
@@ -329,15 +330,17 @@ def annotation_accuracy(
     click_reference_width_px: int = 2704,
     clear_px: int = 30,
     max_marker_gap_s: float = 0.5,
+    hand_model: HandModel = HandModel(),
 ) -> dict:
     """The flat metrics dict over all ``captures`` (module docstring), plus :data:`HELD_OUT_KEYS`
     over the takes of subjects outside ``training_subjects`` (suffix ``_heldout``; NaN when every
     take is a training subject's).
 
-    The perception models that make the annotation (the hand regressor above all) are trained on
-    the training subjects' truth, so on their takes the annotation is partly recall; the held-out
-    subjects' figures are what a new capture gets. ``mean_pose_*`` is the trivial reference on the
-    same annotated frames: the training takes' mean annotated θ (:func:`_mean_pose_reference`)."""
+    The held-out subjects are those REACH-Net never trains on; their figures are what a new
+    capture gets. ``mean_pose_*`` is the trivial reference on the same annotated frames: the
+    training takes' mean annotated θ (:func:`_mean_pose_reference`), posed with ``hand_model``,
+    the model of the annotation's θ/β (:func:`reach.body.hand_model.labels_hand_model`; default
+    the built-in hand of the ``reach`` regressor)."""
     rng = np.random.default_rng([seed, 31])
     per = [
         _take_rows(
@@ -359,7 +362,7 @@ def annotation_accuracy(
     training = [p["subject"] in training_subjects for p in per]
     mean_pose = _mean_pose_reference(per, training)
     for p in per:
-        p["ref_pa"], p["ref_angle"] = _mean_pose_errors(p, mean_pose)
+        p["ref_pa"], p["ref_angle"] = _mean_pose_errors(p, mean_pose, hand_model)
     res = _summary(per)
     held_out = _summary([p for p, t in zip(per, training) if not t])
     res.update({f"{k}_heldout": held_out[k] for k in HELD_OUT_KEYS})

@@ -12,8 +12,10 @@ the orientation in the world is ``O^W = R_cwᵀ · R^Cᵀ · O`` with the chest 
 Per reference frame (``pipeline/sync``) and side, the estimates of both chest cameras in the
 frames nearest to it and their neighbours (±1 frame, half weight) are fused, weighted by the
 detector score: orientations and per-joint rotations by the weighted chordal mean, β by the
-weighted mean. The hand is sized to the subject's measured hand (the built-in hand model at
-``hand_length_m`` / ``hand_width_m``; β0, the overall size, is set to 0) and placed with its
+weighted mean. θ/β are posed with the hand model the regressor's parameters are in
+(:mod:`reach.body.hand_model`): the built-in hand sized to the subject's measured hand
+(``hand_length_m`` / ``hand_width_m``; β0, the overall size, is set to 0), or MANO (HaMeR's
+parameters; β keeps the size). The hand is placed with its
 wrist at the hand keypoint on the triangulated forearm (``pipeline/triangulate``), at the one
 ratio whose annotated meshes, over every take, best cover the room views' hand silhouettes
 (``pipeline/body2d``; :mod:`reach.annotate.hand_keypoint`). So every take is fused first, the
@@ -36,8 +38,7 @@ from reach.artifacts.chest_pose import read_chest_poses
 from reach.artifacts.sync import camera_frames, frame_times_ref, read_frame_table, read_time_model
 from reach.artifacts.triangulation import read_joints
 from reach.body.coco import ELBOW, WRIST
-from reach.body.hand import HandLayer
-from reach.body.hand_mesh import build_reach_hand
+from reach.body.hand_model import HandModel
 from reach.geometry.rotations import axis_angle_to_matrix, chordal_l2_mean, matrix_to_axis_angle
 from reach.io.capture import load_capture
 from reach.io.video import iter_frames
@@ -146,10 +147,12 @@ def fuse_take(
     detector,
     regressor,
     opts: AnnotateParams,
+    hand_model: HandModel,
 ) -> FusedTake:
     """Fuse one take's chest-view estimates per reference frame and hand, and score the candidate
     hand-keypoint ratios on its room views. ``body2d``: the body2d columns (``take``, ``camera``,
-    ``frame``, ``region``, ``seg``) of every take."""
+    ``frame``, ``region``, ``seg``) of every take; ``hand_model``: the model of the regressor's
+    θ/β (:func:`reach.body.hand_model.labels_hand_model`)."""
     cap = load_capture(capture_dir)
     take = cap.take.take_id
     model = read_time_model(sync_dir, take)
@@ -169,14 +172,7 @@ def fuse_take(
         e["time"] = frame_times_ref(model, cam_id, e["frame"])
         e["posed"] = np.array([int(f) in poses and np.isfinite(poses[int(f)]).all() for f in e["frame"]])
         est[side_cam] = e
-    layers = {
-        s: HandLayer(
-            build_reach_hand(s, cap.subject.hand_length_m, cap.subject.hand_width_m),
-            flat_hand_mean=True,
-            dtype=torch.float64,
-        )
-        for s in SIDES
-    }
+    layers = hand_model.layers((cap.subject.hand_length_m, cap.subject.hand_width_m), dtype=torch.float64)
     # the room views' hand silhouettes, for the hand keypoint's ratio
     table = read_frame_table(sync_dir, take)
     room = {c: cap.room_camera(c) for c in cap.room_camera_ids if model["cameras"].get(c, {}).get("status") == "ok"}
@@ -212,7 +208,8 @@ def fuse_take(
             Os, ps, bs, ws = (np.stack(x) for x in zip(*items))
             O_w[k], pose[k], betas[k] = fuse(Os, ps, bs, ws)
             valid[k], reason[k], views[k], score[k] = True, "ok", len(items), float(np.mean(ws))
-        betas[:, 0] = 0.0  # the size is the subject's measured hand, not β0
+        if hand_model.sized_by_subject:
+            betas[:, 0] = 0.0  # the size is the subject's measured hand, not β0
         with torch.no_grad():  # the annotated hand with its wrist at the origin
             out = layers[side](
                 matrix_to_axis_angle(torch.as_tensor(O_w)), torch.as_tensor(pose), torch.as_tensor(betas)

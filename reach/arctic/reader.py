@@ -58,7 +58,7 @@ import torch
 
 from reach.arctic.protocol import CROP_PX, crop_intrinsics
 from reach.body.hand import HandLayer, HandModelData
-from reach.body.hand_mesh import build_reach_hand
+from reach.body.hand_model import HandModel
 from reach.body.joints import to_flat
 from reach.io.capture import read_json
 from reach.io.errors import CaptureError
@@ -67,8 +67,6 @@ __all__ = [
     "SIDES",
     "ALLOCENTRIC_VIEWS",
     "MISC_FILE",
-    "TWIN_HAND_LENGTH_M",
-    "TWIN_HAND_WIDTH_M",
     "IMAGE_DIRS",
     "ArcticSubject",
     "ArcticProcessed",
@@ -95,9 +93,6 @@ ALLOCENTRIC_VIEWS = tuple(range(1, 9))
 IMAGE_DIRS = ("images", "cropped_images")
 """the two image folders of ARCTIC's release: full frames, and the 1000 × 1000 crops."""
 MISC_FILE = Path("meta") / "misc.json"
-TWIN_HAND_LENGTH_M = 0.18
-TWIN_HAND_WIDTH_M = 0.085
-"""the size of the twin's built-in hands (``reach.synth.arctic``)."""
 ROTATION_TOL = 1e-4
 """max |R^T R - I| accepted for the rotation of a world2cam (ARCTIC stores float32-rounded ones)."""
 _N_ALLO = len(ALLOCENTRIC_VIEWS)
@@ -585,29 +580,15 @@ def crop_cameras(misc: ArcticSubject, view: int, bbox: np.ndarray) -> list:
 
 
 def hand_models(mano_dir: str | PathLike[str] | None = None) -> dict[str, HandModelData]:
-    """The hand model per side: real MANO from ``mano_dir/MANO_{LEFT,RIGHT}.pkl`` when given
-    (``arctic.mano_dir``; fingertips in the smplx convention ARCTIC uses), else the built-in
-    reach-hand of the twin's size (``build_reach_hand(side, 0.18, 0.085)``), which reproduces the
-    twin's joints exactly. REACH-Net's θ/β are scored through the same models.
+    """ARCTIC's hand model per side, the one its MANO parameters are in: real MANO from
+    ``mano_dir/MANO_{LEFT,RIGHT}.pkl`` when given (``arctic.mano_dir``; fingertips in the smplx
+    convention ARCTIC uses), else the built-in reach-hand of the twin's size, which reproduces
+    the twin's joints exactly (:class:`reach.body.hand_model.HandModel`).
 
     Raises:
         CaptureError: a MANO file is missing or malformed.
     """
-    if mano_dir is None:
-        return {s: build_reach_hand(s, TWIN_HAND_LENGTH_M, TWIN_HAND_WIDTH_M) for s in SIDES}
-    from reach.body.mano import load_mano
-    from reach.io.errors import FileFieldError
-
-    out = {}
-    for s in SIDES:
-        path = Path(mano_dir) / f"MANO_{s.upper()}.pkl"
-        if not path.is_file():
-            raise CaptureError(path, "MANO model file missing (arctic.mano_dir)")
-        try:
-            out[s] = load_mano(path, side=s, tips="smplx")
-        except FileFieldError as err:
-            raise CaptureError(err.path, err.detail, err.field) from None
-    return out
+    return HandModel(None if mano_dir is None else Path(mano_dir)).models()
 
 
 def gt_labels(

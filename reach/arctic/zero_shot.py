@@ -37,8 +37,9 @@ first is REACH-Net's reference camera). Per sequence and view:
 Scoring (:func:`frame_errors`): ARCTIC's ``mpjpe.ra`` (:func:`reach.metrics.arctic_mpjpe_ra`,
 wrist-aligned MPJPE averaged over the valid hands of each frame, ``src/utils/eval_modules.py::
 eval_mpjpe_ra``) of the 21 joints posed from the predicted world orientation, θ and β through the
-hand model (:func:`reach.arctic.reader.hand_models`) vs the GT joints, both root-relative; a hand
-counts in a frame where ARCTIC's ``left_valid`` / ``right_valid`` × ``is_valid`` hold in at least
+hand model REACH-Net's labels are in (:func:`reach.body.hand_model.labels_hand_model`: β has
+that model's basis) vs the GT joints (ARCTIC's MANO parameters through its model,
+:func:`reach.arctic.reader.hand_models`), both root-relative; a hand counts in a frame where ARCTIC's ``left_valid`` / ``right_valid`` × ``is_valid`` hold in at least
 one of ``arctic.views`` (:func:`eval_masks`: from ``processed_seqs/`` where the sequence has
 one, else ARCTIC's hand rule against the full image), and a frame with no valid hand is not
 scored (NaN). PA-MPJPE (per valid hand, averaged over hands) for reference; and the trivial
@@ -369,6 +370,7 @@ def run_arctic(
     *,
     views: Sequence[int] = (1, 5),
     hands: Mapping[str, HandModelData] | None = None,
+    prediction_hands: Mapping[str, HandModelData] | None = None,
     subjects: Sequence[str] | None = None,
     conf_min: float = 0.3,
     crop_px: int = 32,
@@ -381,8 +383,10 @@ def run_arctic(
     ``out`` (rewritten atomically) and ``metrics_path``; returns the metrics plus ``seconds``.
 
     ``body_backend``, ``features``, ``regressor``: the ``body``, ``body_features`` and
-    ``hand_regressor`` perception backends; ``mean_pose``: :func:`training_mean_pose`; ``hands``: :func:`reach.arctic.reader.
-    hand_models` (default the built-in hand of the twin's size); ``trim``: the images ARCTIC's
+    ``hand_regressor`` perception backends; ``mean_pose``: :func:`training_mean_pose`;
+    ``hands``: ARCTIC's hand model, its GT parameters' (:func:`reach.arctic.reader.hand_models`;
+    default the built-in hand of the twin's size); ``prediction_hands``: the model of REACH-Net's
+    θ/β and of the mean pose, their training labels' (same default); ``trim``: the images ARCTIC's
     splits drop at each end (``arctic.trim_frames``); ``images``: ``auto``, ``images`` or
     ``cropped_images`` (``arctic.images``, :func:`reach.arctic.reader.image_source`);
     ``checkpoint``: named in errors.
@@ -412,7 +416,7 @@ def run_arctic(
     if unknown:
         raise CaptureError(A.misc_path(root), f"no cameras for subject(s) {unknown} that raw_seqs holds")
     hands = hands or A.hand_models(None)
-    layers = flat_layers(hands)
+    layers = flat_layers(prediction_hands or A.hand_models(None))
     net.eval()
     rows, seq_info, n_person, n_view_frames = [], [], 0, 0
     for subject, seq in tqdm(seqs, desc="arctic", unit="seq", disable=not progress):

@@ -6,6 +6,8 @@
   limits / ``clamp_pose``, mirroring, ``to_trimesh``.
 - :mod:`reach.body.hand_mesh` — the built-in reach-hand generator ``build_reach_hand``.
 - :mod:`reach.body.mano` — ``load_mano`` (restricted unpickler, no chumpy), ``UnsafePickleError``.
+- :mod:`reach.body.hand_model` — ``HandModel``: which of the two the annotation's θ/β (and every
+  stage after it) are posed with, ``labels_hand_model`` from the params' hand regressor.
 """
 
 from reach.body.hand import (

@@ -23,16 +23,10 @@ import torch
 import torch.nn.functional as F
 
 from reach.body.hand import HandLayer
-from reach.body.hand_mesh import build_reach_hand
 from reach.geometry.rotations import axis_angle_to_matrix, matrix_to_6d
 from reach.params import LossParams
 
 SIDES = ("left", "right")
-
-
-def hand_layers(dtype: torch.dtype = torch.float32) -> dict[str, HandLayer]:
-    """The hand layers the losses pose joints with (built-in hand at its default size)."""
-    return {s: HandLayer(build_reach_hand(s), flat_hand_mean=True, dtype=dtype) for s in SIDES}
 
 
 def local_joints(layers: dict[str, HandLayer], hand_pose: torch.Tensor, betas: torch.Tensor) -> torch.Tensor:

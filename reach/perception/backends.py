@@ -642,8 +642,9 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
             "hand_regressor",
             "hamer",
             "HaMeR's released checkpoint (ViT-H + MANO transformer head, our implementation); "
-            "hand features: its token map averaged",
-            files=tuple(f"hamer/{f}" for f in HAMER_FILES),
+            "hand features: its token map averaged; its θ/β are MANO's, so the annotation and every "
+            "later stage pose them with MANO_LEFT/RIGHT.pkl (reach.body.hand_model)",
+            files=tuple(f"hamer/{f}" for f in (*HAMER_FILES, "MANO_LEFT.pkl")),
             build=lambda d, e, o: load_hamer(e / "hamer"),
         ),
     },

@@ -8,11 +8,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from reach import paths
+from reach.body.hand_model import HAND_MODEL_PARAMS, labels_hand_model
 from reach.evaluation import evaluate_checkpoint
 from reach.params import Params, ParamsError
 from reach.training import train_two_stages
 
-PARAMS = ("base.seed", "ablations.{variant}", "reach_net", "train", "evaluate")
+PARAMS = ("base.seed", "ablations.{variant}", "reach_net", "train", "evaluate", *HAND_MODEL_PARAMS)
 
 
 def run(cfg: Params, name: str, tokens_dir: Path, captures: Path, truth: Path, sync_dir: Path) -> dict:
@@ -36,4 +37,5 @@ def run(cfg: Params, name: str, tokens_dir: Path, captures: Path, truth: Path, s
         captures,
         paths.EVAL / name,
         paths.METRICS / f"{name}.json",
+        hand_model=labels_hand_model(cfg.perception),
     )

@@ -14,6 +14,7 @@ from reach.annotate.annotate_hands import SIDES, fuse_take, place_hands
 from reach.annotate.hand_keypoint import choose_ratio
 from reach.artifacts.annotations import write_hand_labels, write_hand_ratio
 from reach.artifacts.body2d import read_body2d
+from reach.body.hand_model import HandModel, labels_hand_model
 from reach.io.atomic import atomic_dir
 from reach.io.capture import find_captures
 from reach.params import AnnotateParams, Params
@@ -32,9 +33,11 @@ def annotate_takes(
     detector,
     regressor,
     p: AnnotateParams,
+    hand_model: HandModel,
 ) -> list[dict]:
     """Annotate every take into ``out`` (rewritten atomically): every take is fused first, the
-    hand-keypoint ratio chosen from all of them, then the hands placed. One summary per take."""
+    hand-keypoint ratio chosen from all of them, then the hands placed (``hand_model``: the model
+    of the regressor's θ/β). One summary per take."""
     from tqdm.auto import tqdm
 
     if not takes:
@@ -43,7 +46,7 @@ def annotate_takes(
     fused, seconds = [], []
     for take_dir in tqdm(takes, desc="annotate-hands", unit="take"):
         t0 = time.perf_counter()
-        fused.append(fuse_take(take_dir, sync_dir, chest_dir, tri_dir, body2d, detector, regressor, p))
+        fused.append(fuse_take(take_dir, sync_dir, chest_dir, tri_dir, body2d, detector, regressor, p, hand_model))
         seconds.append(time.perf_counter() - t0)
     chosen = choose_ratio(np.concatenate([f.ious[s] for f in fused for s in SIDES], axis=1), p.ratios)
     chosen["takes"] = {f.take_id: {s: choose_ratio(f.ious[s], p.ratios) for s in SIDES} for f in fused}
@@ -77,6 +80,16 @@ def run(
     """The stage: every take below ``captures``, with the backends of ``perception``."""
     detector = load_selected("hand_detector", cfg.perception, perception)
     regressor = load_selected("hand_regressor", cfg.perception, perception)
+    hand_model = labels_hand_model(cfg.perception)
     return annotate_takes(
-        find_captures(captures), sync_dir, chest_dir, tri_dir, body2d_dir, out, detector, regressor, cfg.annotate
+        find_captures(captures),
+        sync_dir,
+        chest_dir,
+        tri_dir,
+        body2d_dir,
+        out,
+        detector,
+        regressor,
+        cfg.annotate,
+        hand_model,
     )

@@ -7,11 +7,18 @@ from __future__ import annotations
 from pathlib import Path
 
 from reach.annotate.accuracy import annotation_accuracy, trajectory_figure, write_accuracy
+from reach.body.hand_model import HAND_MODEL_PARAMS, labels_hand_model
 from reach.io.capture import find_captures, load_capture
 from reach.params import Params
 from reach.split import assign_splits, subjects_in
 
-PARAMS = ("base.seed", "split", "annotation_accuracy", "annotate.max_marker_gap_s")
+PARAMS = (
+    "base.seed",
+    "split",
+    "annotation_accuracy",
+    "annotate.max_marker_gap_s",
+    *HAND_MODEL_PARAMS,
+)
 
 
 def run(
@@ -46,6 +53,7 @@ def run(
         click_reference_width_px=a.click_reference_width_px,
         clear_px=a.clear_px,
         max_marker_gap_s=cfg.annotate.max_marker_gap_s,
+        hand_model=labels_hand_model(cfg.perception),
     )
     write_accuracy(res, metrics, table)
     trajectory_figure(takes[0], truth, chest_dir, figure)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from reach.arctic import reader as A
 from reach.arctic.zero_shot import run_arctic, training_mean_pose
+from reach.body.hand_model import labels_hand_model
 from reach.params import Params
 from reach.perception.backends import load_selected
 from reach.training import load_reach_net
@@ -61,6 +62,7 @@ def run(
         metrics,
         views=a.views,
         hands=hands,
+        prediction_hands=labels_hand_model(cfg.perception).models(),
         subjects=subjects,
         conf_min=cfg.tokens.conf_min,
         crop_px=cfg.tokens.crop_px,

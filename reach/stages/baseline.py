@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from reach import paths
+from reach.body.hand_model import HAND_MODEL_PARAMS, labels_hand_model
 from reach.evaluation import evaluate_checkpoint
 from reach.params import Params, ParamsError
 from reach.perception.backends import load_body_model, load_selected
@@ -17,8 +18,7 @@ from reach.training import MODEL_FILE, baseline_setup, train
 PARAMS = (
     "base.seed",
     "baselines",
-    "perception.hand_regressor",
-    "perception.external",
+    *HAND_MODEL_PARAMS,
     "train.sequences",
     "train.frames",
     "train.lr",
@@ -53,6 +53,7 @@ def train_baseline(
         resume=resume,
         model_name=name,
         pretrained=lambda m: m.load_pretrained(regressor=regressor, body=body),
+        hand_model=labels_hand_model(cfg.perception),
     )
 
 
@@ -77,4 +78,5 @@ def run(
         captures,
         paths.EVAL / name,
         paths.METRICS / f"{name}.json",
+        hand_model=labels_hand_model(cfg.perception),
     )

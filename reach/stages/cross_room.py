@@ -8,11 +8,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from reach import paths
+from reach.body.hand_model import HAND_MODEL_PARAMS, labels_hand_model
 from reach.evaluation import evaluate_checkpoint
 from reach.params import Params
 from reach.training import train_two_stages
 
-PARAMS = ("base.seed", "cross_room", "reach_net", "train", "evaluate")
+PARAMS = ("base.seed", "cross_room", "reach_net", "train", "evaluate", *HAND_MODEL_PARAMS)
 NAME = "cross_room"
 
 
@@ -35,4 +36,5 @@ def run(cfg: Params, tokens_dir: Path, captures: Path, truth: Path, sync_dir: Pa
         captures,
         paths.EVAL / NAME,
         paths.METRICS / f"{NAME}.json",
+        hand_model=labels_hand_model(cfg.perception),
     )

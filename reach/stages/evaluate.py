@@ -8,12 +8,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from reach import evaluation as E
+from reach.body.hand_model import HAND_MODEL_PARAMS, labels_hand_model
 from reach.io.errors import CaptureError
 from reach.params import Params
 from reach.prediction import mean_pose_model, predict_mean_pose
 from reach.tokens.dataset import load_tokens
 
-PARAMS = ("evaluate",)
+PARAMS = ("evaluate", *HAND_MODEL_PARAMS)
 
 
 def run(
@@ -34,9 +35,22 @@ def run(
     """Score ``checkpoint``, or with ``checkpoint`` None the mean pose at the hand keypoints of
     ``ann_dir``; returns the summary."""
     e = cfg.evaluate
+    hand_model = labels_hand_model(cfg.perception)
     if checkpoint is not None:
         return E.evaluate_checkpoint(
-            name, checkpoint, tokens_dir, split, rooms, e.n_cameras, e.clip_s, truth, sync_dir, captures, out, metrics
+            name,
+            checkpoint,
+            tokens_dir,
+            split,
+            rooms,
+            e.n_cameras,
+            e.clip_s,
+            truth,
+            sync_dir,
+            captures,
+            out,
+            metrics,
+            hand_model=hand_model,
         )
     if ann_dir is None:
         raise ValueError("ann_dir: the mean pose needs the annotations (their hand keypoints)")
@@ -46,4 +60,6 @@ def run(
     except ValueError as err:
         raise CaptureError(tokens_dir / "train", str(err)) from None
     preds = [[predict_mean_pose(mean, t, ann_dir, e.n_cameras)] for t in takes]
-    return E.evaluate_predictions(name, preds, takes, truth, sync_dir, captures, e.clip_s, out, metrics)
+    return E.evaluate_predictions(
+        name, preds, takes, truth, sync_dir, captures, e.clip_s, out, metrics, hand_model=hand_model
+    )

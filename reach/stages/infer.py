@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from pathlib import Path
 
+from reach.body.hand_model import labels_hand_model
 from reach.inference import InferOptions, infer_take
 from reach.io.capture import find_captures
 from reach.params import Params
@@ -56,6 +57,7 @@ def run(
         stride=stride,
         assume_synchronised=assume_synchronised,
         overlay=overlay,
+        hand_model=labels_hand_model(cfg.perception),
     )
     for take in takes:
         yield infer_take(take, net, body, features, regressor, out, opts, segmentation=segmentation)

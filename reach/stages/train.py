@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from reach.body.hand_model import HAND_MODEL_PARAMS, labels_hand_model
 from reach.params import Params
 from reach.training import MODEL_FILE, ablation, model_config, stage_settings, train
 
@@ -21,6 +22,7 @@ PARAMS = (
     "train.threads",
     "train.loss",
     "train.s{variant}",
+    *HAND_MODEL_PARAMS,
 )
 
 
@@ -42,7 +44,9 @@ def train_stage(
     net_cfg, s = ablation(cfg, ablation_name, model_config(cfg), stage_settings(cfg, stage, rooms))
     if init is None and stage == 2 and not resume:
         init = out.parent / "s1" / MODEL_FILE
-    return train(tokens_dir, out, curves, net_cfg, s, init=init, resume=resume)
+    return train(
+        tokens_dir, out, curves, net_cfg, s, init=init, resume=resume, hand_model=labels_hand_model(cfg.perception)
+    )
 
 
 run = train_stage

@@ -146,3 +146,11 @@ def naive_lbs(data, global_orient, hand_pose, betas, transl, flat_hand_mean: boo
         verts[i] = (M @ np.append(v_posed[i], 1.0))[:3]
     joints = np.concatenate([np.stack([g[:3, 3] for g in G]), verts[data.tip_vertex_ids]])
     return joints + transl, verts + transl, np.stack([g[:3, :3] for g in G])
+
+
+def write_mano_dir(d: Path, seed: int = 7) -> Path:
+    """A directory with fake ``MANO_RIGHT.pkl`` and ``MANO_LEFT.pkl`` (different random arrays)."""
+    d.mkdir(parents=True, exist_ok=True)
+    write_mano_pkl(d / "MANO_RIGHT.pkl", make_mano_arrays(np.random.default_rng(seed)))
+    write_mano_pkl(d / "MANO_LEFT.pkl", make_mano_arrays(np.random.default_rng(seed + 1)))
+    return d

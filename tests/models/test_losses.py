@@ -7,12 +7,13 @@ import torch
 import torch.nn.functional as F
 from fake_tokens import take_rows
 
+from reach.body.hand_model import HandModel
 from reach.geometry.rotations import axis_angle_to_matrix
-from reach.models.losses import hand_layers, local_joints, reach_losses
+from reach.models.losses import local_joints, reach_losses
 from reach.params import LossParams
 from reach.tokens.dataset import dense_take, take_batch
 
-LAYERS = hand_layers()
+LAYERS = HandModel().layers()
 
 
 def _batch(T=3, N=3, seed=0):

@@ -10,7 +10,8 @@ import torch
 from fake_tokens import take_rows
 from scipy.spatial.transform import Rotation
 
-from reach.models.losses import hand_layers, reach_losses
+from reach.body.hand_model import HandModel
+from reach.models.losses import reach_losses
 from reach.models.reach_net import ReachNet, ReachNetConfig, multiview_unification
 from reach.tokens.dataset import dense_take, take_batch
 
@@ -170,7 +171,7 @@ def test_paper_config_runs_one_training_step():
     torch.manual_seed(0)
     model = ReachNet(cfg)
     opt = torch.optim.AdamW(model.parameters(), lr=2e-5, weight_decay=1e-4)
-    terms = reach_losses(model(b)[0], b, hand_layers())
+    terms = reach_losses(model(b)[0], b, HandModel().layers())
     opt.zero_grad()
     terms["total"].backward()
     opt.step()

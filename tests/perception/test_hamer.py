@@ -161,6 +161,7 @@ def _release(tmp_path: Path, cfg: HaMeRConfig = TINY, **ckpt_kw) -> tuple[Path, 
     (d / "model_config.yaml").write_text(yaml.safe_dump(model_config))
     mano = make_mano_arrays(np.random.default_rng(7))
     write_mano_pkl(d / "MANO_RIGHT.pkl", mano)
+    write_mano_pkl(d / "MANO_LEFT.pkl", make_mano_arrays(np.random.default_rng(8)))  # the labels' left hands
     return d, state, mean, mano
 
 
@@ -318,3 +319,5 @@ def test_the_backend_needs_each_release_file_and_names_the_missing_one(tmp_path)
     with pytest.raises(backends.BackendUnavailable) as e:
         backends.load_backend("hand_regressor", "hamer", "models/perception", external=tmp_path)
     assert str(e.value) == f"hand_regressor backend 'hamer': weight file {d / HAMER_FILES[2]} does not exist"
+    (d / "MANO_LEFT.pkl").unlink()  # HaMeR itself needs only the right hand; the labels' left hands need it
+    assert spec.missing("models/perception", tmp_path)[-1] == f"weight file {d / 'MANO_LEFT.pkl'} does not exist"

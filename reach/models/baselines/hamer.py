@@ -25,8 +25,10 @@ _PIXEL_MEAN, _PIXEL_STD = 0.45, 0.25  # the hand regressor's input normalisation
 @dataclass(frozen=True)
 class HamerConfig:
     """``crop_px`` input side (set from the tokens), ViT ``patch × dim × depth × heads``, decoder
-    head ``head_layers``; WiLoR adds ``refine_dim`` (its refinement MLP width). No dropout: the
-    ViT was pretrained without it (the hand regressor's default), and fine-tuning keeps it so."""
+    head ``head_layers``; WiLoR adds ``refine_dim`` (its refinement MLP width) and ``mano_dir``
+    (the labels' hand model it poses its first estimate with: MANO from there, None the built-in
+    hand; :mod:`reach.body.hand_model`). No dropout: the ViT was pretrained without it (the hand
+    regressor's default), and fine-tuning keeps it so."""
 
     crop_px: int = 64
     patch: int = 8
@@ -38,6 +40,7 @@ class HamerConfig:
     num_betas: int = 10
     dropout: float = 0.0
     refine_dim: int = 128
+    mano_dir: str | None = None
 
     def __post_init__(self) -> None:
         if self.crop_px % self.patch or self.dim % self.heads:

@@ -11,12 +11,14 @@ parameters (WiLoR's refinement module, one iteration).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from reach.body.hand import HandLayer
-from reach.body.hand_mesh import build_reach_hand
+from reach.body.hand_model import HandModel
 from reach.geometry.rotations import sixd_to_matrix
 from reach.models.baselines.common import N_POSE, PARAMS, mlp, n_params
 from reach.models.baselines.hamer import Hamer, HamerConfig
@@ -30,8 +32,9 @@ class Wilor(Hamer):
         c4 = 32
         self.fine = nn.Sequential(nn.Conv2d(3, c4, 3, 2, 1), nn.GELU(), nn.Conv2d(c4, c4, 3, 2, 1), nn.GELU())
         self.refine = mlp(21 * (2 * cfg.dim + c4) + n_params(cfg.num_betas), cfg.refine_dim, n_params(cfg.num_betas))
-        # the mirrored estimates are all right hands: pose their joints with the right hand
-        self.right = HandLayer(build_reach_hand("right"), flat_hand_mean=True)
+        # the mirrored estimates are all right hands: pose their joints with the labels' right hand
+        hand_model = HandModel(None if cfg.mano_dir is None else Path(cfg.mano_dir))
+        self.right = HandLayer(hand_model.data("right"), flat_hand_mean=True)
 
     def estimate(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         cfg = self.cfg
