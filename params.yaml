@@ -81,6 +81,8 @@ pretrain:  # the perception models' own corpus and training: `dvc repro --force 
   person_detector_steps: 1500
   body_steps: 5000
   hand_detector_steps: 2000
+  hand_detector_widths: [8, 16, 24, 32]  # the chest hand detector: encoder channels at strides 2, 4, 8, 16 (bench/hand_detector_variants.py)
+  hand_detector_input: 192  # square px of the 384² chest frame
   hand_regressor_steps: 3000
   batch: 16
   lr: 0.01

@@ -14,7 +14,9 @@ scores it on the twin's validation and test people (their chest frames at ``--fr
         --weights-out /tmp/hd_wide192 --out bench/results/hand_detector_wide192.json
 
 Writes the scores to ``--out`` (with the variant's settings and training time) and a Markdown
-table beside it (``.md``).
+table beside it (``.md``). A variant is shipped by setting ``pretrain.hand_detector_widths`` and
+``pretrain.hand_detector_input`` and rerunning the pretraining (``reach pretrain`` retrains only
+the models whose settings changed).
 """
 
 from __future__ import annotations

@@ -61,6 +61,8 @@ pretrain:
   person_detector_steps: 4
   body_steps: 4
   hand_detector_steps: 4
+  hand_detector_widths: [8, 16, 24, 32]
+  hand_detector_input: 192
   hand_regressor_steps: 4
   batch: 4
   lr: 0.01

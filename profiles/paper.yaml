@@ -79,6 +79,8 @@ pretrain:                  # paper: released weights, trained on public datasets
   person_detector_steps: 400
   body_steps: 1800
   hand_detector_steps: 600
+  hand_detector_widths: [8, 16, 24, 32]
+  hand_detector_input: 192
   hand_regressor_steps: 150
   batch: 16
   lr: 0.01

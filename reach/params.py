@@ -159,7 +159,9 @@ class PretrainParams:
     steps of ``batch`` samples at peak learning rate ``lr`` (one-cycle; the hand regressor:
     ``hand_regressor_batch``, ``hand_regressor_lr``, warm-up + cosine); ``hand_feature_dim`` is
     the width of the hand feature the tokens use (paper: 1024); ``threads``: torch CPU threads.
-    ``scale``: input sizes and widths — ``demo`` (96×72 person crops, 64² hand crops, small
+    ``hand_detector_widths`` (the chest hand detector's encoder channels at strides 2, 4, 8, 16)
+    and ``hand_detector_input`` (its square input, px, of the chest frame; a multiple of 16):
+    ``bench/hand_detector_variants.py`` measures which it needs. ``scale``: input sizes and widths — ``demo`` (96×72 person crops, 64² hand crops, small
     networks) or ``paper`` (ViTPose's 256×192 person crops with a 256-channel ResNet-layer-3-wide
     body feature map, HaMeR's 256² hand crops into a ViT of HaMeR's MANO-head size):
     :func:`reach.perception.run.pretrain_settings`.
@@ -173,6 +175,8 @@ class PretrainParams:
     person_detector_steps: int = _bounded(400, ge=1, le=1_000_000)
     body_steps: int = _bounded(1800, ge=1, le=1_000_000)
     hand_detector_steps: int = _bounded(600, ge=1, le=1_000_000)
+    hand_detector_widths: tuple[int, ...] = _tuple((8, 16, 24, 32), min_len=4, ge=1, le=1024)
+    hand_detector_input: int = _bounded(192, ge=32, le=2048)
     hand_regressor_steps: int = _bounded(150, ge=1, le=1_000_000)
     batch: int = _bounded(16, ge=1, le=4096)
     lr: float = _bounded(1e-2, gt=0.0, le=1.0)
@@ -180,6 +184,17 @@ class PretrainParams:
     hand_regressor_lr: float = _bounded(1e-3, gt=0.0, le=1.0)
     hand_feature_dim: int = _bounded(256, ge=8, le=4096)
     threads: int = _bounded(2, ge=1, le=256)
+
+    def __post_init__(self) -> None:
+        if len(self.hand_detector_widths) != 4:
+            raise ParamsError(
+                f"pretrain.hand_detector_widths: expected 4 channel counts (strides 2, 4, 8, 16), "
+                f"got {list(self.hand_detector_widths)}"
+            )
+        if self.hand_detector_input % 16:
+            raise ParamsError(
+                f"pretrain.hand_detector_input: expected a multiple of 16, got {self.hand_detector_input}"
+            )
 
 
 @dataclass(frozen=True)

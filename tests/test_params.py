@@ -47,6 +47,7 @@ def test_defaults_fill_missing_sections():
         ({"synth": {"rooms": ["a", "a"]}}, "synth.rooms: items must be unique"),
         ({"synth": {"duration_s": float("nan")}}, "synth.duration_s: expected a finite number"),
         ({"base": 3}, "base: expected a mapping"),
+        ({"pretrain": {"hand_detector_widths": [8, 16, 24]}}, "pretrain.hand_detector_widths: expected at least 4"),
     ],
 )
 def test_bad_values_name_the_key(raw, message):
@@ -54,6 +55,18 @@ def test_bad_values_name_the_key(raw, message):
         parse_params(raw, src="params.yaml")
     assert str(err.value).startswith("params.yaml: ")
     assert message in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "raw, message",
+    [
+        ({"pretrain": {"hand_detector_widths": [8, 16, 24, 32, 48]}}, "pretrain.hand_detector_widths: expected 4"),
+        ({"pretrain": {"hand_detector_input": 200}}, "pretrain.hand_detector_input: expected a multiple of 16"),
+    ],
+)
+def test_inconsistent_values_name_the_key(raw, message):
+    with pytest.raises(ParamsError, match=message):
+        parse_params(raw, src="params.yaml")
 
 
 def test_load_params_errors_name_the_file(tmp_path):

@@ -140,6 +140,22 @@ def test_paper_scale_reaches_the_networks():
     assert demo.hand_regressor.input_size == 64 and demo.body.crop_hw == (96, 72) and demo.hand_view_scale == 1.25
 
 
+def test_the_hand_detectors_size_is_a_pretrain_setting_and_the_shipped_one_by_default():
+    """``pretrain.hand_detector_widths`` / ``_input`` reach the detector's config; at the defaults
+    it is the shipped detector's config, so ``reach pretrain`` keeps adopting the shipped weights."""
+    import torch
+
+    from reach.perception.run import pretrain_settings
+
+    raw = read_yaml(ROOT / "params.yaml")
+    shipped = torch.load(ROOT / "models" / "perception" / "hand_detector.pt", weights_only=True)["config"]
+    cfg = pretrain_settings(parse_params(raw)).hand_detector
+    assert (cfg.classes, cfg.input_hw, cfg.widths) == (shipped["classes"], shipped["input_hw"], shipped["widths"])
+    raw["pretrain"] = {**raw["pretrain"], "hand_detector_widths": [16, 32, 48, 64], "hand_detector_input": 256}
+    cfg = pretrain_settings(parse_params(raw)).hand_detector
+    assert cfg.widths == (16, 32, 48, 64) and cfg.input_hw == (256, 256)
+
+
 def test_the_papers_split_is_40_5_5_at_random():
     from reach.split import assign_splits
 

@@ -54,6 +54,9 @@ log = logging.getLogger(__name__)
 #: a chest hand counts as labelled for the hand detector from this many visible pixels
 MIN_HAND_PX = 30
 
+#: the chest hand detector's classes, one heatmap each
+HAND_CLASSES = ("left_hand", "right_hand")
+
 #: the command that reproduces the shipped weights (their model cards say it)
 PRETRAIN_COMMAND = "dvc repro pretrain/dvc.yaml"
 
@@ -80,7 +83,7 @@ class PretrainSettings:
     hand_feature_dim: int = 256
     person_detector: det.DetectorConfig = det.DetectorConfig(background=True)  # fixed cameras: frame + difference
     body: bm.BodyNetConfig = bm.BodyNetConfig()
-    hand_detector: det.DetectorConfig = det.DetectorConfig(classes=("left_hand", "right_hand"), input_hw=(192, 192))
+    hand_detector: det.DetectorConfig = det.DetectorConfig(classes=HAND_CLASSES, input_hw=(192, 192))
     hand_regressor_lr: float = 1e-3
     hand_regressor_batch: int = 64
     hand_regressor: hr.HandRegressorConfig | None = None  # None: the demo config at hand_feature_dim
@@ -94,7 +97,8 @@ class PretrainSettings:
 def pretrain_settings(params) -> PretrainSettings:
     """The :class:`PretrainSettings` of a validated :class:`reach.params.Params`.
 
-    ``pretrain.scale`` picks the networks' sizes: ``demo`` the dataclass defaults, ``paper``
+    ``pretrain.scale`` picks the networks' sizes (``pretrain.hand_detector_widths`` /
+    ``hand_detector_input`` the chest hand detector's at either scale): ``demo`` the dataclass defaults, ``paper``
     :meth:`BodyNetConfig.paper <reach.perception.body_model.BodyNetConfig.paper>` and
     :meth:`HandRegressorConfig.paper <reach.perception.hand_regressor.HandRegressorConfig.paper>`
     (at ``pretrain.hand_feature_dim``). The hand crops are cut at ``annotate.box_scale``, the
@@ -119,6 +123,11 @@ def pretrain_settings(params) -> PretrainSettings:
         body=bm.BodyNetConfig.paper() if paper else bm.BodyNetConfig(),
         hand_regressor=hr.HandRegressorConfig.paper(feature_dim=p.hand_feature_dim) if paper else None,
         hand_view_scale=params.annotate.box_scale,
+        hand_detector=det.DetectorConfig(
+            classes=HAND_CLASSES,
+            input_hw=(p.hand_detector_input, p.hand_detector_input),
+            widths=tuple(p.hand_detector_widths),
+        ),
     )
 
 
