@@ -404,6 +404,7 @@ stages:
       deps:
       - ${item}
       - pipeline/tokens
+      - pipeline/captures
       - pipeline/truth
       - pipeline/sync
       - reach/__init__.py
@@ -444,6 +445,7 @@ stages:
     cmd: reach evaluate mean_pose --mean-pose --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --annotations pipeline/annotations --out pipeline/eval/mean_pose --metrics reports/metrics/mean_pose.json
     deps:
     - pipeline/tokens
+    - pipeline/captures
     - pipeline/truth
     - pipeline/sync
     - pipeline/annotations
@@ -484,12 +486,10 @@ stages:
   baselines:
     foreach: ${baselines.names}
     do:
-      cmd: reach baseline '${item}' --tokens pipeline/tokens --perception '${perception.weights}' --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
+      cmd: reach baseline '${item}' --tokens pipeline/tokens --perception '${perception.weights}'
       deps:
       - pipeline/tokens
       - ${perception.weights}
-      - pipeline/truth
-      - pipeline/sync
       - reach/__init__.py
       - reach/cli.py
       - reach/curves.py
@@ -526,23 +526,60 @@ stages:
       - train.threads
       - train.loss
       - train.s2
-      - evaluate
       outs:
       - pipeline/train/${item}
-      - pipeline/eval/${item}
       - reports/train/${item}:
           cache: false
+  evaluate_baselines:
+    foreach: ${baselines.names}
+    do:
+      cmd: reach evaluate '${item}' --checkpoint pipeline/train/'${item}'/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --out pipeline/eval/'${item}' --metrics reports/metrics/'${item}'.json
+      deps:
+      - pipeline/train/${item}
+      - pipeline/tokens
+      - pipeline/captures
+      - pipeline/truth
+      - pipeline/sync
+      - reach/__init__.py
+      - reach/cli.py
+      - reach/evaluation.py
+      - reach/metrics.py
+      - reach/params.py
+      - reach/paths.py
+      - reach/prediction.py
+      - reach/variants.py
+      - reach/artifacts
+      - reach/body
+      - reach/geometry
+      - reach/io
+      - reach/models
+      - reach/perception/__init__.py
+      - reach/perception/body_model.py
+      - reach/perception/checkpoint.py
+      - reach/perception/crops.py
+      - reach/perception/features.py
+      - reach/perception/hand_regressor.py
+      - reach/perception/nets.py
+      - reach/stages/__init__.py
+      - reach/stages/evaluate.py
+      - reach/synth/__init__.py
+      - reach/synth/truth.py
+      - reach/tokens
+      params:
+      - evaluate
+      - perception.hand_regressor
+      - perception.external
+      outs:
+      - pipeline/eval/${item}
       metrics:
       - reports/metrics/${item}.json:
           cache: false
   ablations:
     foreach: ${ablations}
     do:
-      cmd: reach ablation '${key}' --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
+      cmd: reach ablation '${key}' --tokens pipeline/tokens
       deps:
       - pipeline/tokens
-      - pipeline/truth
-      - pipeline/sync
       - reach/__init__.py
       - reach/cli.py
       - reach/curves.py
@@ -575,25 +612,62 @@ stages:
       - ablations.${key}
       - reach_net
       - train
-      - evaluate
       - perception.hand_regressor
       - perception.external
       outs:
       - pipeline/train/${key}
-      - pipeline/eval/${key}
       - reports/train/${key}_s1:
           cache: false
       - reports/train/${key}_s2:
           cache: false
+  evaluate_ablations:
+    foreach: ${ablations}
+    do:
+      cmd: reach evaluate '${key}' --checkpoint pipeline/train/'${key}'/s2/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --out pipeline/eval/'${key}' --metrics reports/metrics/'${key}'.json
+      deps:
+      - pipeline/train/${key}
+      - pipeline/tokens
+      - pipeline/captures
+      - pipeline/truth
+      - pipeline/sync
+      - reach/__init__.py
+      - reach/cli.py
+      - reach/evaluation.py
+      - reach/metrics.py
+      - reach/params.py
+      - reach/paths.py
+      - reach/prediction.py
+      - reach/variants.py
+      - reach/artifacts
+      - reach/body
+      - reach/geometry
+      - reach/io
+      - reach/models
+      - reach/perception/__init__.py
+      - reach/perception/body_model.py
+      - reach/perception/checkpoint.py
+      - reach/perception/crops.py
+      - reach/perception/features.py
+      - reach/perception/hand_regressor.py
+      - reach/perception/nets.py
+      - reach/stages/__init__.py
+      - reach/stages/evaluate.py
+      - reach/synth/__init__.py
+      - reach/synth/truth.py
+      - reach/tokens
+      params:
+      - evaluate
+      - perception.hand_regressor
+      - perception.external
+      outs:
+      - pipeline/eval/${key}
       metrics:
       - reports/metrics/${key}.json:
           cache: false
   cross_room:
-    cmd: reach cross-room --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync
+    cmd: reach cross-room --tokens pipeline/tokens
     deps:
     - pipeline/tokens
-    - pipeline/truth
-    - pipeline/sync
     - reach/__init__.py
     - reach/cli.py
     - reach/curves.py
@@ -623,19 +697,56 @@ stages:
     - reach/tokens
     params:
     - base.seed
-    - cross_room
+    - cross_room.train_room
     - reach_net
     - train
-    - evaluate
     - perception.hand_regressor
     - perception.external
     outs:
     - pipeline/train/cross_room
-    - pipeline/eval/cross_room
     - reports/train/cross_room_s1:
         cache: false
     - reports/train/cross_room_s2:
         cache: false
+  evaluate_cross_room:
+    cmd: reach evaluate cross_room --checkpoint pipeline/train/cross_room/s2/model.pt --tokens pipeline/tokens --captures pipeline/captures --truth pipeline/truth --sync pipeline/sync --room '${cross_room.test_room}' --out pipeline/eval/cross_room --metrics reports/metrics/cross_room.json
+    deps:
+    - pipeline/train/cross_room
+    - pipeline/tokens
+    - pipeline/captures
+    - pipeline/truth
+    - pipeline/sync
+    - reach/__init__.py
+    - reach/cli.py
+    - reach/evaluation.py
+    - reach/metrics.py
+    - reach/params.py
+    - reach/paths.py
+    - reach/prediction.py
+    - reach/variants.py
+    - reach/artifacts
+    - reach/body
+    - reach/geometry
+    - reach/io
+    - reach/models
+    - reach/perception/__init__.py
+    - reach/perception/body_model.py
+    - reach/perception/checkpoint.py
+    - reach/perception/crops.py
+    - reach/perception/features.py
+    - reach/perception/hand_regressor.py
+    - reach/perception/nets.py
+    - reach/stages/__init__.py
+    - reach/stages/evaluate.py
+    - reach/synth/__init__.py
+    - reach/synth/truth.py
+    - reach/tokens
+    params:
+    - evaluate
+    - perception.hand_regressor
+    - perception.external
+    outs:
+    - pipeline/eval/cross_room
     metrics:
     - reports/metrics/cross_room.json:
         cache: false

@@ -567,36 +567,6 @@ def train(
     typer.echo(f"train s{stage}: " + ", ".join(f"{k} {v:.4g}" for k, v in s.items() if k in keys))
 
 
-@app.command("train-baseline")
-@user_errors
-def train_baseline(
-    name: Annotated[str, typer.Argument(help="A baseline of params.baselines.names.")],
-    params: ParamsOption = Path("params.yaml"),
-    tokens_dir: TokensOption = paths.TOKENS,
-    perception: Annotated[
-        Path, typer.Option(help="The pretrained perception weights (the backbones).")
-    ] = paths.PERCEPTION,
-    out: Annotated[
-        Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/<name>)."), OUTPUT
-    ] = None,
-    curves: Annotated[
-        Path | None, typer.Option(help="Training curves (default: reports/train/<name>)."), OUTPUT
-    ] = None,
-    resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
-) -> None:
-    """Train a baseline single-view on the same tokens and crops, for stage 2's iterations (no evaluation)."""
-    stage, cfg = _cfg("baseline", params, name)
-    if name not in cfg.baselines.names:
-        raise ParamsError(f"{name!r} is not a baseline of params.baselines.names ({', '.join(cfg.baselines.names)})")
-    s = stage.train_baseline(
-        cfg, name, tokens_dir, perception, out or paths.TRAIN / name, curves or paths.TRAIN_CURVES / name, resume=resume
-    )
-    typer.echo(
-        f"train-baseline {name}: loss {s['loss_total']:.4g}, {s['seconds']:.1f} s"
-        + (f", started from the pretrained {', '.join(s['pretrained'])}" if s["pretrained"] else "")
-    )
-
-
 @app.command("evaluate")
 @user_errors
 def evaluate(
@@ -606,7 +576,7 @@ def evaluate(
     checkpoint: Annotated[
         Path | None,
         typer.Option(
-            help="A model.pt of reach train / train-baseline (REACH-Net, an ablation or a baseline: the "
+            help="A model.pt of reach train / baseline / ablation / cross-room (REACH-Net, an ablation or a baseline: the "
             "checkpoint says which)."
         ),
     ] = None,
@@ -664,14 +634,24 @@ def baseline(
     perception: Annotated[
         Path, typer.Option(help="The pretrained perception weights (the baselines' backbones).")
     ] = paths.PERCEPTION,
-    captures: HandSizesOption = paths.CAPTURES,
-    truth: TruthOption = paths.TRUTH,
-    sync_dir: SyncOption = paths.SYNC,
+    out: Annotated[
+        Path | None, typer.Option(help="Checkpoint directory (default: pipeline/train/<name>)."), OUTPUT
+    ] = None,
+    curves: Annotated[
+        Path | None, typer.Option(help="Training curves (default: reports/train/<name>)."), OUTPUT
+    ] = None,
+    resume: Annotated[bool, typer.Option(help="Continue from <out>/state.pt.")] = False,
 ) -> None:
-    """Train one baseline and score it on the test split (dvc stage baselines@NAME): writes
-    pipeline/train/NAME, reports/train/NAME, pipeline/eval/NAME and reports/metrics/NAME.json."""
+    """Train one baseline single-view on the same tokens and crops, for stage 2's iterations (dvc
+    stage baselines@NAME; `reach evaluate NAME --checkpoint pipeline/train/NAME/model.pt` scores it)."""
     stage, cfg = _cfg("baseline", params, name)
-    typer.echo(f"baseline {name}: {_scores(stage.run(cfg, name, tokens_dir, perception, captures, truth, sync_dir))}")
+    s = stage.run(
+        cfg, name, tokens_dir, perception, out or paths.TRAIN / name, curves or paths.TRAIN_CURVES / name, resume=resume
+    )
+    typer.echo(
+        f"baseline {name}: loss {s['loss_total']:.4g}, {s['seconds']:.1f} s"
+        + (f", started from the pretrained {', '.join(s['pretrained'])}" if s["pretrained"] else "")
+    )
 
 
 @app.command("ablation")
@@ -680,15 +660,12 @@ def ablation(
     name: Annotated[str, typer.Argument(help="An ablation of params.ablations.")],
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: TokensOption = paths.TOKENS,
-    captures: HandSizesOption = paths.CAPTURES,
-    truth: TruthOption = paths.TRUTH,
-    sync_dir: SyncOption = paths.SYNC,
 ) -> None:
-    """Train one ablation through both stages and score it on the test split (dvc stage
-    ablations@NAME): writes pipeline/train/NAME, reports/train/NAME_s1|_s2, pipeline/eval/NAME and
-    reports/metrics/NAME.json."""
+    """Train one ablation through both stages (dvc stage ablations@NAME): writes
+    pipeline/train/NAME/s1|s2 and reports/train/NAME_s1|_s2 (`reach evaluate NAME --checkpoint
+    pipeline/train/NAME/s2/model.pt` scores it)."""
     stage, cfg = _cfg("ablation", params, name)
-    typer.echo(f"ablation {name}: {_scores(stage.run(cfg, name, tokens_dir, captures, truth, sync_dir))}")
+    typer.echo(f"ablation {name}: {stage.run(cfg, name, tokens_dir)}")
 
 
 @app.command("cross-room")
@@ -696,15 +673,12 @@ def ablation(
 def cross_room(
     params: ParamsOption = Path("params.yaml"),
     tokens_dir: TokensOption = paths.TOKENS,
-    captures: HandSizesOption = paths.CAPTURES,
-    truth: TruthOption = paths.TRUTH,
-    sync_dir: SyncOption = paths.SYNC,
 ) -> None:
-    """Train REACH-Net on cross_room.train_room and score it on cross_room.test_room: writes
-    pipeline/train/cross_room, reports/train/cross_room_s1|_s2, pipeline/eval/cross_room and
-    reports/metrics/cross_room.json."""
+    """Train REACH-Net (both stages) on cross_room.train_room only: writes pipeline/train/cross_room/s1|s2
+    and reports/train/cross_room_s1|_s2 (`reach evaluate cross_room --checkpoint
+    pipeline/train/cross_room/s2/model.pt --room <cross_room.test_room>` scores it)."""
     stage, cfg = _cfg("cross_room", params)
-    typer.echo(f"cross-room: {_scores(stage.run(cfg, tokens_dir, captures, truth, sync_dir))}")
+    typer.echo(f"cross-room: {stage.run(cfg, tokens_dir)}")
 
 
 @app.command("infer")

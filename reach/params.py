@@ -434,7 +434,7 @@ class CrossRoomParams:
 
 @dataclass(frozen=True)
 class BaselinesParams:
-    """``reach train-baseline NAME``: the baselines train single-view for ``steps`` (None: as many
+    """``reach baseline NAME``: the baselines train single-view for ``steps`` (None: as many
     as REACH-Net's stage 2, as the paper fine-tunes them) at AdamW rate ``lr``. The paper states
     no rate for the baselines: its profile fine-tunes them at REACH-Net's 2e-5; the demo's
     3e-4 is REACH-Net's demo stage-1 rate, since in the demo their heads start from scratch."""

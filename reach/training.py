@@ -1,5 +1,5 @@
 """REACH-Net training (paper, Sec. "Training" and appendix D), and
-the same loop for its ablations and the baselines (``reach train-baseline``): every model of
+the same loop for its ablations and the baselines (``reach baseline``): every model of
 :mod:`reach.models.registry` speaks REACH-Net's output contract and trains on the same losses.
 
 Each step draws ``sequences`` temporal batches of ``frames`` consecutive reference frames seen by

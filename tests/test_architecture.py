@@ -102,9 +102,6 @@ TRUTH_READERS = {
     "reach/synth/": "the twin writes and measures it",
     "reach/artifacts/truth.py": "its reader",
     "reach/stages/evaluate.py": "the evaluation",
-    "reach/stages/baseline.py": "trains then evaluates",
-    "reach/stages/ablation.py": "trains then evaluates",
-    "reach/stages/cross_room.py": "trains then evaluates",
     "reach/evaluation.py": "the evaluation's core",
     "reach/stages/annotation_accuracy.py": "the accuracy stage",
     "reach/annotate/accuracy.py": "the accuracy stage's core",
@@ -127,8 +124,12 @@ def test_only_the_evaluation_side_reads_the_truth():
         assert any(rel == k or (k.endswith("/") and rel.startswith(k)) for k in TRUTH_READERS), (
             f"{rel} reads the twin's truth; only {sorted(TRUTH_READERS)} may"
         )
-    # the annotation and inference stages must not (they run on real captures)
+    # the annotation, inference and training stages must not (they run on real captures)
     for rel in (
+        "reach/stages/baseline.py",
+        "reach/stages/ablation.py",
+        "reach/stages/cross_room.py",
+        "reach/stages/train.py",
         "reach/stages/sync.py",
         "reach/stages/chest_pose.py",
         "reach/stages/triangulate.py",
@@ -142,7 +143,8 @@ def test_only_the_evaluation_side_reads_the_truth():
 
 #: the default pipeline's stages that may read pipeline/truth: the synth writes it, the rest evaluate
 TRUTH_STAGES = re.compile(
-    r"synth|perception_eval|annotation_accuracy|evaluate(@.*)?|evaluate_mean_pose|baselines@.*|ablations@.*|cross_room"
+    r"synth|perception_eval|annotation_accuracy|evaluate(@.*)?|evaluate_mean_pose|evaluate_(baselines|ablations)@.*"
+    r"|evaluate_cross_room"
 )
 
 

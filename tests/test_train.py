@@ -171,7 +171,6 @@ def test_cli_rejects_unknown_variants(tmp_path):
     runner = CliRunner()
     for args, says in (
         (["train", "--ablation", "no_such"], "ablations has no entry 'no_such'"),
-        (["train-baseline", "no_such"], "not a baseline"),
         (["baseline", "no_such"], "not a baseline"),
         (["ablation", "no_such"], "ablations has no entry 'no_such'"),
     ):

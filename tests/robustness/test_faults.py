@@ -456,7 +456,7 @@ OUTPUT_OPTIONS = [
     (["annotation-accuracy"], "--figure"),
     (["tokens"], "--out"),
     (["train", "--stage", "1"], "--curves"),
-    (["train-baseline", "hamer"], "--out"),
+    (["baseline", "hamer"], "--out"),
     (["evaluate", "m", "--mean-pose"], "--metrics"),
     (["infer", "none.pt", "none"], "--out"),
     (["arctic"], "--metrics"),
