@@ -7,8 +7,10 @@ Order of a typical camera: supersampled render -> :func:`downsample` -> (optiona
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
+import cv2
 import numpy as np
 
 from .raycast import RenderResult
@@ -126,23 +128,70 @@ def add_sensor_noise(
     return x + shot + read
 
 
+def _encode(x: np.ndarray, gamma: float | str, tonemap: str) -> np.ndarray:
+    """The reference transfer: non-negative float32 ``x`` -> uint8 code (tone map, gamma, round)."""
+    x = x / (1 + x) if tonemap == "reinhard" else np.minimum(x, 1)
+    if gamma == "srgb":
+        x = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    else:
+        x = np.power(x, 1 / float(gamma))
+    return np.round(x * 255).astype(np.uint8)
+
+
+_BUCKET_SHIFT = 15  # a bucket: the float32 bit patterns that share their top 17 bits
+
+
+@functools.cache
+def _code_table(gamma: float | str, tonemap: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`_encode` as a lookup on float32 bit patterns, exact: ``(code (B,) uint8, step (B,)
+    uint32)``, the code of bucket ``b = bits >> 15`` being ``code[b] + (bits >= step[b])``.
+
+    Each bucket's first pattern gives its code; a bucket whose code changes before the next
+    bucket's is evaluated pattern by pattern, which finds its one step (the transfer is
+    monotone). ``None`` where some bucket holds more than one step (a gamma so steep that the
+    table would not be exact): the caller then evaluates :func:`_encode` directly.
+    """
+    n = 1 << (32 - 1 - _BUCKET_SHIFT)  # sign bit clear: every non-negative pattern, inf and NaN
+    finite = 0x7F800000 >> _BUCKET_SHIFT  # the first bucket of inf and NaN: they encode as inf
+    starts = (np.arange(n + 1, dtype=np.uint64) << _BUCKET_SHIFT).clip(max=0x7F800000).astype(np.uint32)
+    with np.errstate(invalid="ignore", over="ignore"):
+        at = _encode(starts.view(np.float32), gamma, tonemap)
+        code, step = at[:-1].copy(), np.full(n, 0xFFFFFFFF, np.uint32)
+        inside = np.arange(1 << _BUCKET_SHIFT, dtype=np.uint32)
+        for b in np.flatnonzero(at[:finite] != at[1 : finite + 1]):
+            bits = starts[b] + inside
+            codes = _encode(bits.view(np.float32), gamma, tonemap)
+            changes = np.flatnonzero(np.diff(codes.astype(np.int16)))
+            if len(changes) > 1 or int(codes[-1]) - int(codes[0]) not in (0, 1):
+                return None
+            if len(changes):  # else the step is the next bucket's first pattern
+                step[b] = bits[changes[0] + 1]
+    return code, step
+
+
 def to_uint8_bgr(
     image: np.ndarray, *, exposure: float = 1.0, gamma: float | str = "srgb", tonemap: str = "clip"
 ) -> np.ndarray:
     """Linear RGB (H, W, 3) -> uint8 BGR (OpenCV order).
 
     exposure: linear gain; tonemap: "clip" (clip to 0..1) or "reinhard" (x / (1 + x));
-    gamma: "srgb" (the sRGB transfer curve) or a float g (x ** (1/g)).
+    gamma: "srgb" (the sRGB transfer curve) or a float g (x ** (1/g)). The transfer is looked
+    up per float32 bit pattern (:func:`_code_table`), with exactly the codes of evaluating it
+    (``tests/render/test_render_post.py``); non-finite values are not checked.
     """
     img = _image(image, "image")
     if tonemap not in ("clip", "reinhard"):
         raise ValueError(f"tonemap: expected 'clip' or 'reinhard', got {tonemap!r}")
-    x = np.clip(img.astype(np.float32) * float(exposure), 0, None)
-    x = x / (1 + x) if tonemap == "reinhard" else np.minimum(x, 1)
-    if gamma == "srgb":
-        x = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-    elif isinstance(gamma, (int, float)) and gamma > 0:
-        x = np.power(x, 1 / float(gamma))
-    else:
+    if not (gamma == "srgb" or (isinstance(gamma, (int, float)) and not isinstance(gamma, bool) and gamma > 0)):
         raise ValueError(f"gamma: expected 'srgb' or a positive float, got {gamma!r}")
-    return np.ascontiguousarray(np.round(x * 255)[..., ::-1]).astype(np.uint8)
+    x = np.clip(img.astype(np.float32) * float(exposure), 0, None)
+    table = _code_table(gamma if gamma == "srgb" else float(gamma), tonemap)
+    if table is None:
+        return np.ascontiguousarray(_encode(x, gamma, tonemap)[..., ::-1])
+    code, step = table
+    bits = x.view(np.uint32)
+    bits &= np.uint32(0x7FFFFFFF)  # -0.0 -> 0.0
+    bucket = bits >> np.uint32(_BUCKET_SHIFT)
+    rgb = np.take(code, bucket)
+    rgb += bits >= np.take(step, bucket)
+    return cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)

@@ -48,6 +48,44 @@ def test_to_uint8_bgr_order_and_srgb_curve():
     assert r[0, 2, 2] == round(255 * (1.055 * (2 / 3) ** (1 / 2.4) - 0.055))
 
 
+def _naive_uint8_bgr(image, exposure=1.0, gamma="srgb", tonemap="clip"):
+    """The transfer evaluated formula by formula, in float32 as the renderer computes."""
+    x = np.clip(np.asarray(image, np.float32) * np.float32(exposure), 0, None)
+    x = x / (1 + x) if tonemap == "reinhard" else np.minimum(x, 1)
+    if gamma == "srgb":
+        x = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    else:
+        x = np.power(x, 1 / gamma)
+    return np.round(x * 255).astype(np.uint8)[..., ::-1]
+
+
+@pytest.mark.filterwarnings("ignore:.*encountered:RuntimeWarning")  # huge patterns overflow the formula
+@pytest.mark.parametrize(
+    "kw", [{}, {"exposure": 1.7}, {"gamma": 2.2}, {"gamma": 1.0}, {"tonemap": "reinhard"}, {"gamma": 0.3}]
+)
+def test_to_uint8_bgr_equals_the_formula_on_every_kind_of_value(kw):
+    """The looked-up transfer gives exactly the formula's codes: on random linear values, on
+    random float32 bit patterns of every magnitude, and on the patterns next to each code step."""
+    rng = np.random.default_rng(3)
+    linear = rng.uniform(-0.1, 1.3, (64, 96, 3)).astype(np.float32)
+    patterns = rng.integers(0, 0x7F800000, (200, 300, 3), dtype=np.uint32).view(np.float32)
+    samples = [linear, patterns, -patterns]
+    code = lambda bits: _naive_uint8_bgr(bits.view(np.float32)[:, None, None].repeat(3, 2), **kw)[:, 0, 0]  # noqa: E731
+    probe = np.linspace(0, 1.05, 5000, dtype=np.float32).view(np.uint32)
+    i = np.flatnonzero(np.diff(code(probe).astype(int)))
+    lo, hi = probe[i].astype(np.int64), probe[i + 1].astype(np.int64)  # a code step between each pair
+    while (hi - lo > 1).any():  # bisect on the bit patterns to the exact step
+        mid = (lo + hi) // 2
+        same = code(mid.astype(np.uint32)) == code(lo.astype(np.uint32))
+        lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+    near = (hi[:, None] + np.arange(-2, 2)).clip(0).astype(np.uint32).view(np.float32)
+    samples.append(near.ravel()[: near.size // 3 * 3].reshape(-1, 1, 3))
+    for x in samples:
+        np.testing.assert_array_equal(to_uint8_bgr(x, **kw), _naive_uint8_bgr(x, **kw))
+    if kw.get("tonemap", "clip") == "clip":
+        assert to_uint8_bgr(np.array([[[np.inf, -0.0, 0.0]]], np.float32), **kw).tolist() == [[[0, 0, 255]]]
+
+
 def test_vignette_and_blend():
     img = np.ones((101, 201, 3), np.float32)
     v = vignette(img, strength=0.5, power=2.0, center=(100, 50), radius=100.0)
