@@ -33,6 +33,7 @@ from scipy.spatial.transform import Rotation
 
 from reach.body.hand import HandLayer
 from reach.body.hand_mesh import build_reach_hand
+from reach.geometry.cameras import PinholeCamera
 from reach.io.atomic import atomic_dir, write_json_atomic
 from reach.io.capture import (
     Calibration,
@@ -50,7 +51,7 @@ from reach.io.shards import ShardWriter
 from reach.io.video import VideoWriter
 from reach.params import SplitParams, SynthParams
 from reach.render.post import to_uint8_bgr
-from reach.render.raycast import render, render_dynamic, render_static
+from reach.render.raycast import StaticLayer, render, render_dynamic, render_static
 from reach.render.scene import Label, Scene
 from reach.synth import activities as act
 from reach.synth.assemble import (
@@ -131,20 +132,91 @@ class _PoseTrack:
 
 class _Sensor:
     """Per-camera sensor: strobe row gains, then read + signal-dependent noise drawn from a bank
-    of pre-sampled fields (drawing fresh normals per frame costs more than rendering one)."""
+    of pre-sampled fields (drawing fresh normals per frame costs more than rendering one).
+
+    A room camera's frame differs from its static layer only inside the dynamic ROI: where no
+    flash lights a row, the image outside it is the layer's with the frame's noise field, so it
+    is encoded once per field (:meth:`__call__` with ``static``), with the same values.
+    """
 
     def __init__(self, rng: np.random.Generator, height: int, width: int, sigma: float, bank: int = 8):
         self.rng, self.sigma = rng, sigma
         self.bank = rng.standard_normal((bank, height, width, 3), dtype=np.float32) if sigma > 0 else None
+        self._static: dict[tuple[int, bool], np.ndarray] = {}
 
-    def __call__(self, color: np.ndarray, row_gain: np.ndarray) -> np.ndarray:
+    def _encode(self, color: np.ndarray, row_gain: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         img = color * row_gain.astype(np.float32)[:, None, None]
-        if self.bank is not None:
-            noise = self.bank[self.rng.integers(len(self.bank))]
-            if self.rng.random() < 0.5:
-                noise = noise[::-1]
+        if noise is not None:
             img = img + self.sigma * (0.5 + np.sqrt(np.clip(img, 0, None))) * noise
         return to_uint8_bgr(img)
+
+    def __call__(
+        self,
+        color: np.ndarray,
+        row_gain: np.ndarray,
+        *,
+        roi: tuple[int, int, int, int] | None = None,
+        static: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``color (H, W, 3)`` linear -> uint8 BGR, rows scaled by ``row_gain (H,)``. With
+        ``roi`` (x0, y0, x1, y1) and ``static (H, W, 3)``, the colour outside ``roi`` must be
+        ``static``'s (as :func:`~reach.render.raycast.render_dynamic` leaves it)."""
+        noise = None
+        if self.bank is not None:
+            index, flip = int(self.rng.integers(len(self.bank))), bool(self.rng.random() < 0.5)
+            noise = self.bank[index][::-1] if flip else self.bank[index]
+        if roi is None or static is None or np.any(row_gain != 1.0):
+            return self._encode(color, row_gain, noise)
+        key = (index, flip) if noise is not None else (0, False)
+        if key not in self._static:
+            self._static[key] = self._encode(static, row_gain, noise)
+        out = self._static[key].copy()
+        x0, y0, x1, y1 = roi
+        sub = None if noise is None else noise[y0:y1, x0:x1]
+        out[y0:y1, x0:x1] = self._encode(color[y0:y1, x0:x1], row_gain[y0:y1], sub)
+        return out
+
+
+@dataclass(frozen=True)
+class _RoomView:
+    """A room camera's rays (world frame: ``origin (3,)``, ``dirs (H, W, 3)``) and its render
+    of the static room."""
+
+    origin: np.ndarray
+    dirs: np.ndarray
+    layer: StaticLayer
+
+    @property
+    def nbytes(self) -> int:
+        arrays = [self.dirs, self.layer.albedo, self.layer.point]
+        arrays += [getattr(self.layer.result, k) for k in ("color", "t", "label", "instance", "normal")]
+        return sum(a.nbytes for a in arrays) + 3 * self.layer.result.t.nbytes  # + the ray tiles
+
+
+class _RoomViews:
+    """The room cameras' static renders, kept for the next takes in the same room (a room and
+    its camera installation are the same in every take: the render is too). Least recently
+    used first out once they hold more than ``budget_bytes`` (the newest always stays)."""
+
+    def __init__(self, budget_bytes: int = 2 << 30):
+        self.budget = budget_bytes
+        self._views: dict[tuple, _RoomView] = {}
+
+    def get(self, room: Room, static: Scene, cam: PinholeCamera) -> _RoomView:
+        key = (room.name, room.seed, room.layout, cam.width, cam.height, cam.K.tobytes(), cam.dist.tobytes())
+        key += (cam.R.tobytes(), cam.t.tobytes())
+        view = self._views.pop(key, None)
+        if view is None:
+            origin, dirs = cam.pixel_grid_rays_world()
+            view = _RoomView(origin, dirs, render_static(static, origin, dirs))
+        self._views[key] = view
+        while len(self._views) > 1 and sum(v.nbytes for v in self._views.values()) > self.budget:
+            del self._views[next(iter(self._views))]
+        return view
+
+
+#: This process's room views (each synth worker keeps its own).
+_ROOM_VIEWS = _RoomViews()
 
 
 # --------------------------------------------------------------------------------------------
@@ -366,8 +438,8 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
         for name, cam in room_cams.items():
             t_cam = time.perf_counter()
             clock = clocks[name]
-            origin, dirs = cam.pixel_grid_rays_world()
-            layer = render_static(take.static, origin, dirs)
+            view = _ROOM_VIEWS.get(room, take.static, cam)
+            origin, dirs, layer = view.origin, view.dirs, view.layer
             gains = take.strobe.row_gains(clock, clock.frame_times(), cam.height)
             sensor = _Sensor(rng, cam.height, cam.width, cfg.noise_sigma)
             dropped = set(clock.dropped)
@@ -375,8 +447,10 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
                 for k, t in enumerate(clock.content_times()):
                     if k not in dropped:  # a dropped slot repeats the last image, as CFR encoders do
                         st = take.state(float(t))
-                        res = render_dynamic(layer, st.scene, roi=_roi(cam, st.points))
-                        image, vis = sensor(res.color, gains[k]), _hand_visibility(cam, res.label, st, dirs, origin)
+                        roi = _roi(cam, st.points)
+                        res = render_dynamic(layer, st.scene, roi=roi)
+                        image = sensor(res.color, gains[k], roi=roi, static=layer.result.color)
+                        vis = _hand_visibility(cam, res.label, st, dirs, origin)
                         label = DYNAMIC_LABELS[res.label]
                     video.write(image)
                     room_labels.write({"camera": [name], "frame": [k], "label": label[None]})
@@ -549,9 +623,12 @@ def synthesize(
             raise ValueError(f"takes: unknown take {unknown[0]!r} (the twin has {', '.join(sorted(known))})")
         plans = [p for p in plans if p.take_id in set(takes)]
     with atomic_dir(captures) as cap_tmp, atomic_dir(truth) as truth_tmp:
-        jobs = [(plan, cfg, seed, cap_tmp, truth_tmp) for plan in plans]
-        summaries = list(process_map(_render_one, jobs, workers, "synth", "take"))
-    return summaries
+        # by room: a worker then meets one room's takes in turn and renders its cameras' static
+        # layers once (_ROOM_VIEWS); the takes themselves do not depend on the order
+        ordered = sorted(plans, key=lambda p: (p.room_index, p.take_id))
+        jobs = [(plan, cfg, seed, cap_tmp, truth_tmp) for plan in ordered]
+        done = {s["take_id"]: s for s in process_map(_render_one, jobs, workers, "synth", "take")}
+    return [done[p.take_id] for p in plans]
 
 
 def run_synth(
@@ -578,7 +655,7 @@ def run_synth(
     from reach.io.capture import find_captures
 
     takes = find_captures(captures)
-    summary = twin_stats(takes, truth) | motion_stats(takes, truth, splits)
+    summary = twin_stats(takes, truth, splits) | motion_stats(takes, truth, splits)
     summary["synth_seconds"] = round(elapsed, 1)
     write_json_atomic(stats, summary)
     contact_sheet(takes[0], truth, figure)

@@ -316,3 +316,62 @@ def test_one_take_renders_as_it_does_among_all(tiny_twin, tmp_path):
     with pytest.raises(ValueError, match="takes: unknown take 'take_s99_00'"):
         synthesize(cfg, 0, tmp_path / "x", tmp_path / "y", takes=["take_s99_00"])
     assert not (tmp_path / "x").exists()
+
+
+def test_the_sensor_encodes_a_frame_from_its_static_image_and_roi_as_from_the_whole_frame():
+    """A room frame that differs from the static render only inside the ROI encodes to the same
+    bytes through the cached static encoding as through the whole frame, flash rows included."""
+    from reach.synth.twin import _Sensor
+
+    h, w = 48, 64
+    gen = np.random.default_rng(5)
+    static = gen.uniform(0, 1, (h, w, 3)).astype(np.float32)
+    cached, whole = (
+        _Sensor(np.random.default_rng(1), h, w, 0.02, bank=3),
+        _Sensor(np.random.default_rng(1), h, w, 0.02, bank=3),
+    )
+    for k in range(12):
+        roi = (
+            int(gen.integers(0, 30)),
+            int(gen.integers(0, 20)),
+            int(gen.integers(34, w + 1)),
+            int(gen.integers(24, h + 1)),
+        )
+        color = static.copy()
+        x0, y0, x1, y1 = roi
+        color[y0:y1, x0:x1] = gen.uniform(0, 1.5, (y1 - y0, x1 - x0, 3))
+        gain = np.ones(h)
+        if k % 4 == 3:
+            gain[10:20] = 5.0  # a flash lights these rows: the whole frame is encoded
+        np.testing.assert_array_equal(cached(color, gain, roi=roi, static=static), whole(color, gain))
+    assert 0 < len(cached._static) <= 6  # (field, flip) pairs, each encoded once
+
+
+def test_a_rooms_static_render_serves_its_next_takes(tiny_twin, tmp_path, monkeypatch):
+    """The room cameras' static layers rendered for one take serve the next take in the same room
+    (each camera rendered once for both), which comes out byte for byte as a fresh render."""
+    import reach.synth.twin as twin
+
+    root, cfg = tiny_twin
+    plans = plan_takes(cfg, 0)
+    first, second = [p.take_id for p in plans if p.room_index == plans[0].room_index][:2]
+    calls = []
+    real = twin.render_static
+    monkeypatch.setattr(twin, "render_static", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setattr(twin, "_ROOM_VIEWS", twin._RoomViews())
+    twin.synthesize(cfg, 0, tmp_path / "captures", tmp_path / "truth", takes=[first, second])
+    assert len(calls) == cfg.n_room_cameras
+    for kind in ("captures", "truth"):
+        ours = sorted(p for p in (tmp_path / kind / second).rglob("*") if p.is_file())
+        theirs = sorted(p for p in (root / kind / second).rglob("*") if p.is_file())
+        assert [p.relative_to(tmp_path / kind) for p in ours] == [p.relative_to(root / kind) for p in theirs]
+        for a, b in zip(ours, theirs):
+            assert a.read_bytes() == b.read_bytes(), a
+    small = twin._RoomViews(budget_bytes=1)  # over budget: only the newest view stays
+    cam = room_camera(select_cameras(_rooms(cfg, 0)[0], 2)[0], 32, 24)
+    other = room_camera(select_cameras(_rooms(cfg, 0)[0], 2)[1], 32, 24)
+    scene = twin.room_scene(_rooms(cfg, 0)[0])
+    a = small.get(_rooms(cfg, 0)[0], scene, cam)
+    assert small.get(_rooms(cfg, 0)[0], scene, cam) is a
+    small.get(_rooms(cfg, 0)[0], scene, other)
+    assert len(small._views) == 1 and small.get(_rooms(cfg, 0)[0], scene, cam) is not a
