@@ -584,6 +584,20 @@ def dataset_table(twin: Mapping | None, manifest: Mapping | None, captures: Mapp
             )
         )
         rows.append((f"Hand size in room views, {label} (px, median (p10–p90))", val))
+    rows.append(
+        (
+            "Hand size in room views at 4 m / 8 m (px, median; the paper: about 40 / 20)",
+            f"{num(twin, 'hand_px_at_4m_p50', '{:.1f}')} / {num(twin, 'hand_px_at_8m_p50', '{:.1f}')}",
+        )
+    )
+    rows.append(
+        (
+            "Test hand-frames per distance bin (near / medium / distant, share)",
+            " / ".join(
+                num(twin, f"test_share_{b}", "{:.2f}") for b in ("near_lt4m", "medium_4to8m", "distant_gt8m")
+            ),
+        )
+    )
     slots = sorted(
         {
             int(k.rsplit("cam", 1)[1])

@@ -20,22 +20,30 @@ from reach.metrics import pa_mpjpe
 from reach.synth.truth import interp_at
 
 DISTANCE_BINS = (("near_lt4m", 0.0, 4.0), ("medium_4to8m", 4.0, 8.0), ("distant_gt8m", 8.0, np.inf))
+#: The paper's hand sizes in its 2704x2028 room views (about 40 px at 4 m, 20 px at 8 m), read
+#: off the twin's hands at those distances (+-0.5 m, +-1 m): name -> (from, to) m.
+PAPER_DISTANCES = (("at_4m", 3.5, 4.5), ("at_8m", 7.0, 9.0))
 OCCLUDED_BELOW = 0.5  # a hand is occluded when less than this share of its unoccluded pixels shows
 SIDES = ("left", "right")
 #: BGR colours of the paper's figures: left hand red, right hand blue.
 HAND_BGR = {"left": (40, 40, 230), "right": (230, 120, 30)}
 
 
-def twin_stats(take_dirs: list[Path], truth_root: Path) -> dict:
+def twin_stats(take_dirs: list[Path], truth_root: Path, splits: dict[str, str]) -> dict:
     """Flat statistics over all takes.
 
-    Keys: counts (takes, subjects, rooms, room/chest frames), hand size in room views (median
-    and 10th/90th percentile of the projected hand's extent, px) per distance bin, and per room
-    camera slot and hand the share of in-view frames where the hand is occluded.
+    Keys: counts (takes, subjects, rooms, room/chest frames); the hand's size in room views (the
+    largest extent of its projected joints, px): median and 10th/90th percentile per distance
+    bin (:data:`DISTANCE_BINS`), the median at the paper's distances (``hand_px_at_4m_p50``,
+    ``hand_px_at_8m_p50``: :data:`PAPER_DISTANCES`), and each bin's share of the test
+    subjects' in-view room hand-frames (``test_share_<bin>``; ``splits``: subject_id -> split);
+    per room camera slot and hand, the share of in-view frames where the hand is occluded.
     """
     takes, subjects, rooms = set(), set(), set()
     room_frames = chest_frames = 0
-    spans = {b[0]: [] for b in DISTANCE_BINS}
+    spans: list[np.ndarray] = []
+    dists: list[np.ndarray] = []
+    is_test: list[np.ndarray] = []
     occl: dict[str, list[bool]] = {}
     for take_dir in take_dirs:
         cap = load_capture(take_dir, check_videos=False)
@@ -51,14 +59,16 @@ def twin_stats(take_dirs: list[Path], truth_root: Path) -> dict:
         for side in SIDES:
             full, vis = fr[f"{side}_full_px"], fr[f"{side}_visible_px"]
             span, dist = fr[f"{side}_span_px"], fr[f"{side}_distance_m"]
-            for name, lo, hi in DISTANCE_BINS:
-                sel = ~is_chest & (full > 0) & (dist >= lo) & (dist < hi) & np.isfinite(span)
-                spans[name].extend(span[sel].tolist())
+            sel = ~is_chest & (full > 0) & np.isfinite(span)
+            spans.append(span[sel])
+            dists.append(dist[sel])
+            is_test.append(np.full(int(sel.sum()), splits.get(cap.subject.subject_id) == "test"))
             for cam in cap.room_camera_ids:
                 sel = (cams == cam) & (full > 0)
                 occl.setdefault(f"occluded_{side}_cam{slot[cam]}", []).extend(
                     (vis[sel] < OCCLUDED_BELOW * full[sel]).tolist()
                 )
+    span, dist, test = np.concatenate(spans), np.concatenate(dists), np.concatenate(is_test)
     out: dict[str, float] = {
         "takes": len(takes),
         "subjects": len(subjects),
@@ -66,11 +76,17 @@ def twin_stats(take_dirs: list[Path], truth_root: Path) -> dict:
         "room_frames": room_frames,
         "chest_frames": chest_frames,
     }
-    for name, values in spans.items():
-        v = np.asarray(values)
+    for name, lo, hi in DISTANCE_BINS:
+        v = span[(dist >= lo) & (dist < hi)]
         out[f"hand_px_{name}_count"] = int(v.size)
         for q in (10, 50, 90):
             out[f"hand_px_{name}_p{q}"] = float(np.percentile(v, q)) if v.size else -1.0
+        in_bin = (dist[test] >= lo) & (dist[test] < hi)
+        out[f"test_share_{name}"] = float(in_bin.mean()) if in_bin.size else -1.0
+    for name, lo, hi in PAPER_DISTANCES:
+        v = span[(dist >= lo) & (dist < hi)]
+        out[f"hand_px_{name}_count"] = int(v.size)
+        out[f"hand_px_{name}_p50"] = float(np.median(v)) if v.size else -1.0
     for key, flags in sorted(occl.items()):
         out[key] = float(np.mean(flags)) if flags else -1.0
     return out

@@ -203,6 +203,10 @@ def tree(tmp_path_factory):
                 "hand_px_near_lt4m_p10": 12.0,
                 "hand_px_near_lt4m_p50": 16.0,
                 "hand_px_near_lt4m_p90": 20.0,
+                "hand_px_at_4m_p50": 38.5,
+                "test_share_near_lt4m": 0.25,
+                "test_share_medium_4to8m": 0.7,
+                "test_share_distant_gt8m": 0.05,
                 "occluded_left_cam0": 0.25,
                 "occluded_right_cam0": 0.5,
             }
@@ -364,6 +368,10 @@ def test_annotation_and_dataset_tables(report):
     assert md_row(ds, "Room cameras per take")[1] == "2"
     assert md_row(ds, "Recorded duration (s, all takes)")[1] == f"{N_VIDEO / FPS:.1f}"
     assert md_row(ds, "Split test: subjects / takes / views (person found)")[1] == "1 / 1 / 20 (75.0 %)"
+    assert md_row(ds, "Hand size in room views at 4 m / 8 m (px, median; the paper: about 40 / 20)")[1] == (
+        f"38.5 / {T.MISSING}"
+    )
+    assert md_row(ds, "Test hand-frames per distance bin (near / medium / distant, share)")[1] == "0.25 / 0.70 / 0.05"
 
 
 def test_figures_and_readme_describe_what_they_show(report):

@@ -12,7 +12,7 @@ from reach.io.shards import read_arrays
 from reach.split import assign_splits
 from reach.synth import grasps as G
 from reach.synth.activities.gestures import FREE_HAND_LABELS, FreeHand, context_weights
-from reach.synth.stats import motion_stats
+from reach.synth.stats import motion_stats, twin_stats
 
 
 def _stream(seed=0, prefs_seed=0, tempo=1.0, fps=30.0, n=3000, context="stand"):
@@ -106,3 +106,37 @@ def test_motion_stats_against_a_frame_by_frame_count(tiny_twin):
     want = np.mean([_naive_pa_mm(mean, gt) for gt in local["test"]])
     assert got["mean_pose_pa_mpjpe_test_mm"] == pytest.approx(want, rel=1e-6)
     assert 0 < got["hand_theta_spread_deg"] < 90
+
+
+def test_twin_stats_hand_sizes_against_a_frame_by_frame_count(tiny_twin):
+    """The hand sizes at the paper's distances and the test split's share of each distance bin,
+    counted row by row from the truth's frame table."""
+    root, _ = tiny_twin
+    takes = find_captures(root / "captures")
+    subjects = [load_capture(t, check_videos=False).subject.subject_id for t in takes]
+    splits = assign_splits(subjects, 1, 1)
+    got = twin_stats(takes, root / "truth", splits)
+    at4, at8, test_dist = [], [], []
+    for take, subject in zip(takes, subjects):
+        fr = read_arrays(root / "truth" / take.name / "frames")
+        for r in range(len(fr["camera"])):
+            if str(fr["camera"][r]).startswith("chest_"):
+                continue
+            for side in ("left", "right"):
+                span, dist = fr[f"{side}_span_px"][r], fr[f"{side}_distance_m"][r]
+                if fr[f"{side}_full_px"][r] <= 0 or not np.isfinite(span):
+                    continue
+                if 3.5 <= dist < 4.5:
+                    at4.append(span)
+                if 7.0 <= dist < 9.0:
+                    at8.append(span)
+                if splits[subject] == "test":
+                    test_dist.append(dist)
+    assert got["hand_px_at_4m_count"] == len(at4) and got["hand_px_at_8m_count"] == len(at8)
+    assert got["hand_px_at_4m_p50"] == (pytest.approx(np.median(at4)) if at4 else -1.0)
+    assert got["hand_px_at_8m_p50"] == (pytest.approx(np.median(at8)) if at8 else -1.0)
+    d = np.array(test_dist)
+    assert d.size > 0
+    shares = [got["test_share_near_lt4m"], got["test_share_medium_4to8m"], got["test_share_distant_gt8m"]]
+    assert shares == pytest.approx([np.mean(d < 4), np.mean((d >= 4) & (d < 8)), np.mean(d >= 8)])
+    assert sum(shares) == pytest.approx(1.0)
