@@ -593,9 +593,7 @@ def dataset_table(twin: Mapping | None, manifest: Mapping | None, captures: Mapp
     rows.append(
         (
             "Test hand-frames per distance bin (near / medium / distant, share)",
-            " / ".join(
-                num(twin, f"test_share_{b}", "{:.2f}") for b in ("near_lt4m", "medium_4to8m", "distant_gt8m")
-            ),
+            " / ".join(num(twin, f"test_share_{b}", "{:.2f}") for b in ("near_lt4m", "medium_4to8m", "distant_gt8m")),
         )
     )
     slots = sorted(
