@@ -202,13 +202,14 @@ class _RoomViews:
         self.budget = budget_bytes
         self._views: dict[tuple, _RoomView] = {}
 
-    def get(self, room: Room, static: Scene, cam: PinholeCamera) -> _RoomView:
+    def get(self, room: Room, cam: PinholeCamera) -> _RoomView:
+        """``cam``'s view of ``room``'s static scene (:func:`room_scene`), rendered on first use."""
         key = (room.name, room.seed, room.layout, cam.width, cam.height, cam.K.tobytes(), cam.dist.tobytes())
         key += (cam.R.tobytes(), cam.t.tobytes())
         view = self._views.pop(key, None)
         if view is None:
             origin, dirs = cam.pixel_grid_rays_world()
-            view = _RoomView(origin, dirs, render_static(static, origin, dirs))
+            view = _RoomView(origin, dirs, render_static(room_scene(room), origin, dirs))
         self._views[key] = view
         while len(self._views) > 1 and sum(v.nbytes for v in self._views.values()) > self.budget:
             del self._views[next(iter(self._views))]
@@ -438,7 +439,7 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
         for name, cam in room_cams.items():
             t_cam = time.perf_counter()
             clock = clocks[name]
-            view = _ROOM_VIEWS.get(room, take.static, cam)
+            view = _ROOM_VIEWS.get(room, cam)
             origin, dirs, layer = view.origin, view.dirs, view.layer
             gains = take.strobe.row_gains(clock, clock.frame_times(), cam.height)
             sensor = _Sensor(rng, cam.height, cam.width, cfg.noise_sigma)

@@ -370,8 +370,7 @@ def test_a_rooms_static_render_serves_its_next_takes(tiny_twin, tmp_path, monkey
     small = twin._RoomViews(budget_bytes=1)  # over budget: only the newest view stays
     cam = room_camera(select_cameras(_rooms(cfg, 0)[0], 2)[0], 32, 24)
     other = room_camera(select_cameras(_rooms(cfg, 0)[0], 2)[1], 32, 24)
-    scene = twin.room_scene(_rooms(cfg, 0)[0])
-    a = small.get(_rooms(cfg, 0)[0], scene, cam)
-    assert small.get(_rooms(cfg, 0)[0], scene, cam) is a
-    small.get(_rooms(cfg, 0)[0], scene, other)
-    assert len(small._views) == 1 and small.get(_rooms(cfg, 0)[0], scene, cam) is not a
+    a = small.get(_rooms(cfg, 0)[0], cam)
+    assert small.get(_rooms(cfg, 0)[0], cam) is a
+    small.get(_rooms(cfg, 0)[0], other)
+    assert len(small._views) == 1 and small.get(_rooms(cfg, 0)[0], cam) is not a
