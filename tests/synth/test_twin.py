@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -298,6 +299,16 @@ def test_a_rooms_cameras_are_the_same_in_every_take(tiny_twin):
     assert not np.allclose(a["cam00"].K, b["cam00"].K)  # rooms have their own cameras
 
 
+def _assert_same_take(ours: Path, theirs: Path, take: str) -> None:
+    """``ours/{captures,truth}/<take>`` and ``theirs/...`` hold the same files, byte for byte."""
+    for kind in ("captures", "truth"):
+        a_files = sorted(p for p in (ours / kind / take).rglob("*") if p.is_file())
+        b_files = sorted(p for p in (theirs / kind / take).rglob("*") if p.is_file())
+        assert [p.relative_to(ours / kind) for p in a_files] == [p.relative_to(theirs / kind) for p in b_files]
+        for a, b in zip(a_files, b_files):
+            assert a.read_bytes() == b.read_bytes(), a
+
+
 def test_one_take_renders_as_it_does_among_all(tiny_twin, tmp_path):
     """``synthesize(takes=...)`` renders the named take byte for byte as the whole twin does (the
     accuracy tests rely on it), and an unknown take id is refused before any work."""
@@ -307,12 +318,7 @@ def test_one_take_renders_as_it_does_among_all(tiny_twin, tmp_path):
     take = sorted(p.name for p in (root / "captures").iterdir())[1]
     synthesize(cfg, 0, tmp_path / "captures", tmp_path / "truth", takes=[take])
     assert [p.name for p in (tmp_path / "captures").iterdir()] == [take]
-    for kind in ("captures", "truth"):
-        ours = sorted(p for p in (tmp_path / kind / take).rglob("*") if p.is_file())
-        theirs = sorted(p for p in (root / kind / take).rglob("*") if p.is_file())
-        assert [p.relative_to(tmp_path / kind) for p in ours] == [p.relative_to(root / kind) for p in theirs]
-        for a, b in zip(ours, theirs):
-            assert a.read_bytes() == b.read_bytes(), a
+    _assert_same_take(tmp_path, root, take)
     with pytest.raises(ValueError, match="takes: unknown take 'take_s99_00'"):
         synthesize(cfg, 0, tmp_path / "x", tmp_path / "y", takes=["take_s99_00"])
     assert not (tmp_path / "x").exists()
@@ -361,12 +367,7 @@ def test_a_rooms_static_render_serves_its_next_takes(tiny_twin, tmp_path, monkey
     monkeypatch.setattr(twin, "_ROOM_VIEWS", twin._RoomViews())
     twin.synthesize(cfg, 0, tmp_path / "captures", tmp_path / "truth", takes=[first, second])
     assert len(calls) == cfg.n_room_cameras
-    for kind in ("captures", "truth"):
-        ours = sorted(p for p in (tmp_path / kind / second).rglob("*") if p.is_file())
-        theirs = sorted(p for p in (root / kind / second).rglob("*") if p.is_file())
-        assert [p.relative_to(tmp_path / kind) for p in ours] == [p.relative_to(root / kind) for p in theirs]
-        for a, b in zip(ours, theirs):
-            assert a.read_bytes() == b.read_bytes(), a
+    _assert_same_take(tmp_path, root, second)
     small = twin._RoomViews(budget_bytes=1)  # over budget: only the newest view stays
     cam = room_camera(select_cameras(_rooms(cfg, 0)[0], 2)[0], 32, 24)
     other = room_camera(select_cameras(_rooms(cfg, 0)[0], 2)[1], 32, 24)
