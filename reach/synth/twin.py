@@ -134,9 +134,10 @@ class _Sensor:
     """Per-camera sensor: strobe row gains, then read + signal-dependent noise drawn from a bank
     of pre-sampled fields (drawing fresh normals per frame costs more than rendering one).
 
-    A room camera's frame differs from its static layer only inside the dynamic ROI: where no
-    flash lights a row, the image outside it is the layer's with the frame's noise field, so it
-    is encoded once per field (:meth:`__call__` with ``static``), with the same values.
+    A room camera's frame differs from its static layer only where the dynamic scene wrote a
+    pixel: where no flash lights a row, the rest of the image is the layer's with the frame's
+    noise field, so it is encoded once per field (:meth:`__call__` with ``static``), with the
+    same values.
     """
 
     def __init__(self, rng: np.random.Generator, height: int, width: int, sigma: float, bank: int = 8):
@@ -144,8 +145,9 @@ class _Sensor:
         self.bank = rng.standard_normal((bank, height, width, 3), dtype=np.float32) if sigma > 0 else None
         self._static: dict[tuple[int, bool], np.ndarray] = {}
 
-    def _encode(self, color: np.ndarray, row_gain: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
-        img = color * row_gain.astype(np.float32)[:, None, None]
+    def _encode(self, color: np.ndarray, gain: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
+        """``color (H, W, 3)`` times ``gain`` (broadcast to it), plus noise, to uint8 BGR."""
+        img = color * gain.astype(np.float32)
         if noise is not None:
             img = img + self.sigma * (0.5 + np.sqrt(np.clip(img, 0, None))) * noise
         return to_uint8_bgr(img)
@@ -155,25 +157,27 @@ class _Sensor:
         color: np.ndarray,
         row_gain: np.ndarray,
         *,
-        roi: tuple[int, int, int, int] | None = None,
         static: np.ndarray | None = None,
+        changed: np.ndarray | None = None,
     ) -> np.ndarray:
         """``color (H, W, 3)`` linear -> uint8 BGR, rows scaled by ``row_gain (H,)``. With
-        ``roi`` (x0, y0, x1, y1) and ``static (H, W, 3)``, the colour outside ``roi`` must be
-        ``static``'s (as :func:`~reach.render.raycast.render_dynamic` leaves it)."""
+        ``static (H, W, 3)`` and ``changed (H, W)`` bool, the colour wherever ``changed`` is
+        False must be ``static``'s (as :func:`~reach.render.raycast.render_dynamic` leaves it)."""
         noise = None
         if self.bank is not None:
             index, flip = int(self.rng.integers(len(self.bank))), bool(self.rng.random() < 0.5)
             noise = self.bank[index][::-1] if flip else self.bank[index]
-        if roi is None or static is None or np.any(row_gain != 1.0):
-            return self._encode(color, row_gain, noise)
+        gain = row_gain[:, None, None]
+        if static is None or changed is None or np.any(row_gain != 1.0):
+            return self._encode(color, gain, noise)
         key = (index, flip) if noise is not None else (0, False)
         if key not in self._static:
-            self._static[key] = self._encode(static, row_gain, noise)
+            self._static[key] = self._encode(static, gain, noise)
         out = self._static[key].copy()
-        x0, y0, x1, y1 = roi
-        sub = None if noise is None else noise[y0:y1, x0:x1]
-        out[y0:y1, x0:x1] = self._encode(color[y0:y1, x0:x1], row_gain[y0:y1], sub)
+        ys, xs = np.nonzero(changed)
+        if len(ys):  # every gain is 1 here: the changed pixels as one (1, M, 3) image
+            sub = None if noise is None else noise[ys, xs][None]
+            out[ys, xs] = self._encode(color[ys, xs][None], np.ones(1), sub)[0]
         return out
 
 
@@ -230,7 +234,6 @@ class _State:
     """Everything dynamic at one instant, ready for the renderer."""
 
     scene: Scene  # person + hands + props
-    points: np.ndarray  # (P, 3) points spanning the dynamic scene (for ROIs)
     hand_joints: dict  # side -> (21, 3)
     hand_scene: dict  # side -> Scene of that hand alone
     chest: dict  # side -> (4, 4) cam_from_world
@@ -336,15 +339,13 @@ class _Take:
                 [o.shape for o in objs], np.stack([lerp(o.sizes) for o in objs]), poses, [o.material for o in objs]
             )
         chest = {side: track.at(i, j, w) for side, track in self.chest_tracks.items()}
-        points = np.concatenate(
-            [lerp(g.capsules_a), lerp(g.capsules_b), lerp(g.ellipsoid_centres), *hand_joints.values()]
-        )
         scene = Scene(prims, lights=self.static.lights, ambient=self.static.ambient, id_offset=100_000)
-        return _State(scene, points, hand_joints, hand_scene, chest)
+        return _State(scene, hand_joints, hand_scene, chest)
 
 
-def _roi(cam, points: np.ndarray, pad_m: float = 0.35):
-    """Pixel box (x0, y0, x1, y1) holding the dynamic scene, or None (whole image)."""
+def _roi(cam, points: np.ndarray, pad_m: float):
+    """Pixel box (x0, y0, x1, y1) holding ``points (P, 3)`` grown by ``pad_m`` (m) at their
+    nearest depth, clipped to the image; None where a point is behind the camera."""
     uv, valid = cam.project(points, return_valid=True)
     if not valid.all():
         return None
@@ -448,9 +449,11 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
                 for k, t in enumerate(clock.content_times()):
                     if k not in dropped:  # a dropped slot repeats the last image, as CFR encoders do
                         st = take.state(float(t))
-                        roi = _roi(cam, st.points)
-                        res = render_dynamic(layer, st.scene, roi=roi)
-                        image = sensor(res.color, gains[k], roi=roi, static=layer.result.color)
+                        # the whole view: held and placed props reach well beyond the person
+                        res = render_dynamic(layer, st.scene)
+                        # a pixel the dynamic scene did not write keeps its static instance id
+                        changed = res.instance != layer.result.instance
+                        image = sensor(res.color, gains[k], static=layer.result.color, changed=changed)
                         vis = _hand_visibility(cam, res.label, st, dirs, origin)
                         label = DYNAMIC_LABELS[res.label]
                     video.write(image)

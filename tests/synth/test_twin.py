@@ -324,9 +324,10 @@ def test_one_take_renders_as_it_does_among_all(tiny_twin, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_the_sensor_encodes_a_frame_from_its_static_image_and_roi_as_from_the_whole_frame():
-    """A room frame that differs from the static render only inside the ROI encodes to the same
-    bytes through the cached static encoding as through the whole frame, flash rows included."""
+def test_the_sensor_encodes_a_frame_from_its_static_image_and_changes_as_from_the_whole_frame():
+    """A room frame that differs from the static render only at scattered changed pixels (a
+    person and props anywhere in the view) encodes to the same bytes through the cached static
+    encoding as through the whole frame, flash rows and a frame with no change included."""
     from reach.synth.twin import _Sensor
 
     h, w = 48, 64
@@ -337,20 +338,46 @@ def test_the_sensor_encodes_a_frame_from_its_static_image_and_roi_as_from_the_wh
         _Sensor(np.random.default_rng(1), h, w, 0.02, bank=3),
     )
     for k in range(12):
-        roi = (
-            int(gen.integers(0, 30)),
-            int(gen.integers(0, 20)),
-            int(gen.integers(34, w + 1)),
-            int(gen.integers(24, h + 1)),
-        )
+        changed = gen.random((h, w)) < (0.0 if k == 5 else 0.2)  # scattered, no box holds them
         color = static.copy()
-        x0, y0, x1, y1 = roi
-        color[y0:y1, x0:x1] = gen.uniform(0, 1.5, (y1 - y0, x1 - x0, 3))
+        color[changed] = gen.uniform(0, 1.5, (int(changed.sum()), 3))
         gain = np.ones(h)
         if k % 4 == 3:
             gain[10:20] = 5.0  # a flash lights these rows: the whole frame is encoded
-        np.testing.assert_array_equal(cached(color, gain, roi=roi, static=static), whole(color, gain))
+        np.testing.assert_array_equal(cached(color, gain, static=static, changed=changed), whole(color, gain))
     assert 0 < len(cached._static) <= 6  # (field, flip) pairs, each encoded once
+
+
+def test_a_room_frames_labels_are_the_render_of_the_whole_scene(twin_take):
+    """Every room camera's label map is the full render of the room with everything that moves
+    at that frame's time, held and placed props included wherever they are in the view (a box
+    around the person once cut a held object of ~2000 px out of take_s00_00's cam03)."""
+    from reach.params import SynthParams
+    from reach.synth.twin import DYNAMIC_LABELS
+
+    take_dir, truth_dir = twin_take
+    cfg = SynthParams()
+    plan = next(p for p in plan_takes(cfg, 0) if p.take_id == take_dir.name)
+    room, subject = _rooms(cfg, 0)[plan.room_index], make_subjects(cfg.n_subjects, 0)[plan.subject_index]
+    take = _Take(plan, cfg, room, subject)
+    cap = load_capture(take_dir, check_videos=False)
+    frames, labels = read_arrays(truth_dir / "frames"), read_arrays(truth_dir / "labels" / "room")
+    clocks = json.loads((truth_dir / "clocks.json").read_text())["cameras"]
+    props = {}
+    for cam_id in cap.room_camera_ids:
+        dropped = set(clocks[cam_id]["dropped"])
+        k = next(f for f in range(30, 10**6) if f not in dropped)  # mid-take, past the opening strobe
+        t = float(frames["time"][(frames["camera"] == cam_id) & (frames["frame"] == k)][0])
+        st = take.state(t)
+        origin, dirs = cap.room_camera(cam_id).pixel_grid_rays_world()
+        scene = Scene(
+            [*take.static.primitives, *st.scene.primitives], lights=take.static.lights, ambient=take.static.ambient
+        )
+        full = render(scene, origin, dirs)
+        stored = labels["label"][(labels["camera"] == cam_id) & (labels["frame"] == k)][0]
+        np.testing.assert_array_equal(stored, DYNAMIC_LABELS[full.label], err_msg=f"{cam_id} frame {k}")
+        props[cam_id] = int((stored == 4).sum())
+    assert max(props.values()) > 500, props  # a held object the views must show
 
 
 def test_a_rooms_static_render_serves_its_next_takes(tiny_twin, tmp_path, monkeypatch):
