@@ -1,6 +1,6 @@
 stages:
   synth:
-    cmd: reach synth --captures pipeline/captures --truth pipeline/truth --stats reports/twin_stats.json --figure reports/figures/twin.png
+    cmd: reach synth --captures pipeline/captures --truth pipeline/truth --stats reports/twin_stats.json --figure reports/figures/twin.png --hands-figure reports/figures/twin_hands.png
     deps:
     - reach/__init__.py
     - reach/cli.py
@@ -27,6 +27,8 @@ stages:
     - pipeline/captures
     - pipeline/truth
     - reports/figures/twin.png:
+        cache: false
+    - reports/figures/twin_hands.png:
         cache: false
     metrics:
     - reports/twin_stats.json:

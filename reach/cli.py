@@ -259,11 +259,14 @@ def synth(
     stats: Annotated[Path, typer.Option(help="Twin statistics (JSON metrics)."), OUTPUT] = paths.REPORTS
     / "twin_stats.json",
     figure: Annotated[Path, typer.Option(help="Contact sheet of one take (PNG)."), OUTPUT] = paths.FIGURES / "twin.png",
+    hands_figure: Annotated[
+        Path, typer.Option(help="Room-view hands at each distance, full resolution (PNG)."), OUTPUT
+    ] = paths.FIGURES / "twin_hands.png",
     workers: Annotated[int, typer.Option(min=1, max=64, help="Takes rendered in parallel.")] = 2,
 ) -> None:
     """Render the synthetic twin of the REACH capture: takes in the capture layout + ground truth."""
     stage, cfg = _cfg("synth", params)
-    stage.run(cfg, captures, truth, stats, figure, workers)
+    stage.run(cfg, captures, truth, stats, figure, hands_figure, workers)
 
 
 @app.command("synth-arctic")

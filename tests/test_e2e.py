@@ -74,6 +74,7 @@ def test_synth_stage_outputs(micro_repo):
     assert stats["takes"] == len(takes) and stats["rooms"] == len(params.synth.rooms)
     assert all(isinstance(v, (int, float)) for v in stats.values())  # flat, for `dvc metrics diff`
     assert (micro_repo / "reports" / "figures" / "twin.png").stat().st_size > 10_000
+    assert (micro_repo / "reports" / "figures" / "twin_hands.png").stat().st_size > 1_000
 
 
 def test_annotation_stages_outputs(micro_repo):

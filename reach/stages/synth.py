@@ -11,8 +11,16 @@ from reach.synth.twin import run_synth
 PARAMS = ("base.seed", "split", "synth")
 
 
-def run(cfg: Params, captures: Path, truth: Path, stats: Path, figure: Path, workers: int) -> None:
+def run(cfg: Params, captures: Path, truth: Path, stats: Path, figure: Path, hands_figure: Path, workers: int) -> None:
     """The stage."""
     run_synth(
-        cfg.synth, cfg.split, cfg.base.seed, captures=captures, truth=truth, stats=stats, figure=figure, workers=workers
+        cfg.synth,
+        cfg.split,
+        cfg.base.seed,
+        captures=captures,
+        truth=truth,
+        stats=stats,
+        figure=figure,
+        hands_figure=hands_figure,
+        workers=workers,
     )

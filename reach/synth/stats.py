@@ -1,5 +1,6 @@
-"""What the twin contains, measured from its ground truth: ``reports/twin_stats.json`` and the
-contact sheet ``reports/figures/twin.png`` (one frame of every camera, ground-truth hands drawn).
+"""What the twin contains, measured from its ground truth: ``reports/twin_stats.json``, the
+contact sheet ``reports/figures/twin.png`` (one frame of every camera, ground-truth hands drawn)
+and ``reports/figures/twin_hands.png`` (room-view hands at each distance, at full resolution).
 """
 
 from __future__ import annotations
@@ -190,4 +191,55 @@ def contact_sheet(take_dir: Path, truth_root: Path, out_png: Path, tile_width: i
 
     with atomic_path(out_png) as tmp:
         if not cv2.imwrite(str(tmp), grid):
+            raise OSError(f"{out_png}: could not write PNG")
+
+
+def hand_crops(
+    take_dirs: list[Path], truth_root: Path, out_png: Path, *, per_bin: int = 6, crop_px: int = 96, zoom: int = 2
+) -> None:
+    """Room-view hands by distance, one row per :data:`DISTANCE_BINS` bin: ``per_bin`` hands
+    spread over the bin's distances (at evenly spaced quantiles; hands at least 80 % visible),
+    each a ``crop_px``² window of the full-resolution frame centred on the hand, enlarged
+    ``zoom``× nearest-neighbour so that its pixels show, with its distance and projected size."""
+    rows: list[tuple] = []  # (distance, span, take_dir, camera, frame, time, side)
+    for take_dir in take_dirs:
+        cap = load_capture(take_dir, check_videos=False)
+        fr = read_arrays(truth_root / cap.take.take_id / "frames")
+        cams = fr["camera"].astype(str)
+        for side in SIDES:
+            full, vis = fr[f"{side}_full_px"], fr[f"{side}_visible_px"]
+            span, dist = fr[f"{side}_span_px"], fr[f"{side}_distance_m"]
+            ok = ~np.char.startswith(cams, "chest_") & (full > 0) & (vis >= 0.8 * full) & np.isfinite(span)
+            for k in np.flatnonzero(ok):
+                rows.append(
+                    (float(dist[k]), float(span[k]), take_dir, cams[k], int(fr["frame"][k]), float(fr["time"][k]), side)
+                )
+    size = crop_px * zoom
+    blank = np.zeros((size, size, 3), np.uint8)
+    grid = []
+    for name, lo, hi in DISTANCE_BINS:
+        in_bin = sorted(r for r in rows if lo <= r[0] < hi)
+        picks = [in_bin[int(round(q * (len(in_bin) - 1)))] for q in np.linspace(0, 1, per_bin)] if in_bin else []
+        tiles = []
+        for dist, span, take_dir, camera, frame, t, side in picks:
+            cap = load_capture(take_dir, check_videos=False)
+            hands = read_arrays(truth_root / cap.take.take_id / "hands", columns=["time", f"{side}_joints"])
+            uv = cap.room_camera(camera).project(interp_at(hands["time"], hands[f"{side}_joints"], t))
+            img = read_frames(cap.room_videos[camera], [frame])[0]
+            cx, cy = np.round(uv.mean(0)).astype(int)
+            pad = cv2.copyMakeBorder(img, crop_px, crop_px, crop_px, crop_px, cv2.BORDER_CONSTANT)
+            crop = pad[cy + crop_px // 2 : cy + crop_px // 2 + crop_px, cx + crop_px // 2 : cx + crop_px // 2 + crop_px]
+            tile = cv2.resize(crop, (size, size), interpolation=cv2.INTER_NEAREST)
+            for text, y in ((f"{dist:.1f} m", 14), (f"{span:.0f} px", size - 6)):
+                cv2.putText(tile, text, (4, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 255), 1, cv2.LINE_AA)
+            tiles.append(tile)
+        tiles += [blank] * (per_bin - len(tiles))
+        label = np.zeros((size, 120, 3), np.uint8)
+        cv2.putText(label, name, (4, size // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 255), 1, cv2.LINE_AA)
+        grid.append(np.hstack([label, *tiles]))
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    from reach.io.atomic import atomic_path
+
+    with atomic_path(out_png) as tmp:
+        if not cv2.imwrite(str(tmp), np.vstack(grid)):
             raise OSError(f"{out_png}: could not write PNG")

@@ -644,12 +644,14 @@ def run_synth(
     truth: Path,
     stats: Path,
     figure: Path,
+    hands_figure: Path | None = None,
     workers: int = 1,
 ) -> None:
     """The ``synth`` stage: render the twin, then measure it (``split``: which subjects the
-    mean-pose statistic trains and tests on) and draw its contact sheet."""
+    mean-pose statistic trains and tests on) and draw its contact sheet (``figure``) and, if
+    asked, its room-view hands by distance (``hands_figure``)."""
     from reach.split import assign_splits
-    from reach.synth.stats import contact_sheet, motion_stats, twin_stats
+    from reach.synth.stats import contact_sheet, hand_crops, motion_stats, twin_stats
 
     subjects = [s.subject_id for s in make_subjects(cfg.n_subjects, seed)]
     splits = assign_splits(subjects, split.n_val, split.n_test, method=split.method, seed=seed)  # fails before the work
@@ -663,6 +665,8 @@ def run_synth(
     summary["synth_seconds"] = round(elapsed, 1)
     write_json_atomic(stats, summary)
     contact_sheet(takes[0], truth, figure)
+    if hands_figure is not None:
+        hand_crops(takes, truth, hands_figure)
     logging.getLogger(__name__).info(
         "%d takes, %d room + %d chest frames in %.0f s",
         summary["takes"],

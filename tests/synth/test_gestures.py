@@ -140,3 +140,28 @@ def test_twin_stats_hand_sizes_against_a_frame_by_frame_count(tiny_twin):
     shares = [got["test_share_near_lt4m"], got["test_share_medium_4to8m"], got["test_share_distant_gt8m"]]
     assert shares == pytest.approx([np.mean(d < 4), np.mean((d >= 4) & (d < 8)), np.mean(d >= 8)])
     assert sum(shares) == pytest.approx(1.0)
+
+
+def test_the_hand_crop_panel_has_a_row_per_distance_bin(tiny_twin, tmp_path):
+    """One row of ``per_bin`` enlarged full-resolution crops per distance bin; a bin with no
+    (mostly visible) room-view hand in the twin stays blank."""
+    import cv2
+
+    from reach.synth.stats import DISTANCE_BINS, hand_crops
+
+    root, _ = tiny_twin
+    takes = find_captures(root / "captures")
+    hand_crops(takes, root / "truth", tmp_path / "hands.png", per_bin=3, crop_px=40, zoom=2)
+    img = cv2.imread(str(tmp_path / "hands.png"))
+    assert img.shape == (3 * 80, 120 + 3 * 80, 3)
+    dists = []
+    for take in takes:
+        fr = read_arrays(root / "truth" / take.name / "frames")
+        room = ~np.char.startswith(fr["camera"].astype(str), "chest_")
+        for side in ("left", "right"):
+            full, vis = fr[f"{side}_full_px"], fr[f"{side}_visible_px"]
+            dists += list(fr[f"{side}_distance_m"][room & (full > 0) & (vis >= 0.8 * full)])
+    d = np.array(dists)
+    for row, (_, lo, hi) in enumerate(DISTANCE_BINS):
+        tiles = img[row * 80 : (row + 1) * 80, 120:]
+        assert (tiles.max() > 0) == bool(((d >= lo) & (d < hi)).any()), (lo, hi)
