@@ -7,12 +7,12 @@ synth:
   rooms: [living_a, living_b]
   n_subjects: 20  # 14 train / 3 val / 3 test (split below)
   takes_per_subject: 1
-  activities_per_take: 1
+  activities_per_take: 3  # the take's window is the busiest stretch of three: test hands near, mid and far (docs/findings.md)
   duration_s: 2.0  # short takes keep 20 people within the CPU budget
   fps: 15.0
   n_room_cameras: 4
-  room_width: 640
-  room_height: 480
+  room_width: 2080  # the paper's hand sizes (40 px at 4 m, 20 px at 8 m) at the twin's 84° field of view
+  room_height: 1560
   chest_size: 384
   chest_fov_deg: 175.0
   noise_sigma: 0.01

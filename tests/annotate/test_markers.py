@@ -184,8 +184,8 @@ def test_detect_and_reread_on_a_synthetic_fisheye_frame():
 
 
 def test_marker_detection_regression_on_a_real_chest_frame(twin_take):
-    """Frame 2 of the default twin's take_s00_00, left chest video: the ids read are the ones
-    recorded when this test was written (OpenCV 5.1), all of them calibrated and truly in view."""
+    """Frame 6 of the default twin's take_s00_00, left chest video: the ids read are the ones
+    recorded when the twin last changed (OpenCV 5.1), all of them calibrated and truly in view."""
     from reach.io.capture import load_capture
     from reach.io.shards import read_arrays
     from reach.io.video import read_frames
@@ -194,20 +194,21 @@ def test_marker_detection_regression_on_a_real_chest_frame(twin_take):
     cap = load_capture(take)
     board = cap.calibration.markers
     cam = cap.chest_camera("left")
-    gray = cv2.cvtColor(read_frames(cap.chest_videos["left"], [2])[0], cv2.COLOR_BGR2GRAY)
+    gray = cv2.cvtColor(read_frames(cap.chest_videos["left"], [FRAME])[0], cv2.COLOR_BGR2GRAY)
     det, ref = make_detector(board.aruco_dictionary()), make_detector(board.aruco_dictionary(), refine=True)
     raw = detect_markers(gray, cam, det, None, set(board.corners))
     reads, pose = estimate_marker_pose(gray, cam, board.corners, det, ref)
     frames = read_arrays(truth / "frames")
-    row = np.flatnonzero((frames["camera"] == "chest_left") & (frames["frame"] == 2))[0]
+    row = np.flatnonzero((frames["camera"] == "chest_left") & (frames["frame"] == FRAME))[0]
     T = frames["cam_from_world"][row]
     in_view = set(predict_markers(T, cam, board.corners, margin_deg=0.0))
-    assert raw.ids.tolist() == RAW_IDS_FRAME2
-    assert reads.ids.tolist() == READ_IDS_FRAME2
+    assert raw.ids.tolist() == RAW_IDS
+    assert reads.ids.tolist() == READ_IDS
     assert set(reads.ids.tolist()) <= in_view
     ang, pos = pose_errors(pose.cam_from_world, T)
     assert ang < 2.0 and pos < 0.1, (ang, pos)
 
 
-RAW_IDS_FRAME2 = [24]  # found on the raw fisheye frame
-READ_IDS_FRAME2 = [21, 24, 26]  # after re-reading, 21 and 26 added by the predict step
+FRAME = 6
+RAW_IDS = [7, 20, 24, 42]  # found on the raw fisheye frame
+READ_IDS = [7, 20, 22, 24, 42]  # after re-reading, 22 added by the predict step
