@@ -5,6 +5,7 @@ and ``reports/figures/twin_hands.png`` (room-view hands at each distance, at ful
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -198,18 +199,22 @@ def hand_crops(
     take_dirs: list[Path], truth_root: Path, out_png: Path, *, per_bin: int = 6, crop_px: int = 96, zoom: int = 2
 ) -> None:
     """Room-view hands by distance, one row per :data:`DISTANCE_BINS` bin: ``per_bin`` hands
-    spread over the bin's distances (at evenly spaced quantiles; hands at least 80 % visible),
-    each a ``crop_px``² window of the full-resolution frame centred on the hand, enlarged
-    ``zoom``× nearest-neighbour so that its pixels show, with its distance and projected size."""
+    spread over the bin's distances (at the quantiles ``(i + 1/2) / per_bin``; hands at least
+    80 % visible, in frames no strobe flash lights), each a ``crop_px``² window of the
+    full-resolution frame centred on the hand, enlarged ``zoom``× nearest-neighbour so that its
+    pixels show, with its distance and projected size."""
     rows: list[tuple] = []  # (distance, span, take_dir, camera, frame, time, side)
     for take_dir in take_dirs:
         cap = load_capture(take_dir, check_videos=False)
         fr = read_arrays(truth_root / cap.take.take_id / "frames")
         cams = fr["camera"].astype(str)
+        clocks = json.loads((truth_root / cap.take.take_id / "clocks.json").read_text())["cameras"]
+        flashed = {c: set(v["flash_frames"]) for c, v in clocks.items()}
+        lit = np.array([int(f) in flashed[c] for c, f in zip(cams, fr["frame"])], bool)
         for side in SIDES:
             full, vis = fr[f"{side}_full_px"], fr[f"{side}_visible_px"]
             span, dist = fr[f"{side}_span_px"], fr[f"{side}_distance_m"]
-            ok = ~np.char.startswith(cams, "chest_") & (full > 0) & (vis >= 0.8 * full) & np.isfinite(span)
+            ok = ~np.char.startswith(cams, "chest_") & ~lit & (full > 0) & (vis >= 0.8 * full) & np.isfinite(span)
             for k in np.flatnonzero(ok):
                 rows.append(
                     (float(dist[k]), float(span[k]), take_dir, cams[k], int(fr["frame"][k]), float(fr["time"][k]), side)
@@ -219,14 +224,17 @@ def hand_crops(
     grid = []
     for name, lo, hi in DISTANCE_BINS:
         in_bin = sorted(r for r in rows if lo <= r[0] < hi)
-        picks = [in_bin[int(round(q * (len(in_bin) - 1)))] for q in np.linspace(0, 1, per_bin)] if in_bin else []
+        picks = [in_bin[int((i + 0.5) / per_bin * len(in_bin))] for i in range(per_bin)] if in_bin else []
         tiles = []
         for dist, span, take_dir, camera, frame, t, side in picks:
             cap = load_capture(take_dir, check_videos=False)
             hands = read_arrays(truth_root / cap.take.take_id / "hands", columns=["time", f"{side}_joints"])
             uv = cap.room_camera(camera).project(interp_at(hands["time"], hands[f"{side}_joints"], t))
             img = read_frames(cap.room_videos[camera], [frame])[0]
-            cx, cy = np.round(uv.mean(0)).astype(int)
+            half = crop_px // 2  # the window stays within the padded frame when the centre is off it
+            cx, cy = np.clip(
+                np.round(uv.mean(0)).astype(int), -half, [img.shape[1] - 1 + half, img.shape[0] - 1 + half]
+            )
             pad = cv2.copyMakeBorder(img, crop_px, crop_px, crop_px, crop_px, cv2.BORDER_CONSTANT)
             crop = pad[cy + crop_px // 2 : cy + crop_px // 2 + crop_px, cx + crop_px // 2 : cx + crop_px // 2 + crop_px]
             tile = cv2.resize(crop, (size, size), interpolation=cv2.INTER_NEAREST)

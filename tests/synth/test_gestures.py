@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import json
 
 import numpy as np
 import pytest
@@ -144,7 +145,7 @@ def test_twin_stats_hand_sizes_against_a_frame_by_frame_count(tiny_twin):
 
 def test_the_hand_crop_panel_has_a_row_per_distance_bin(tiny_twin, tmp_path):
     """One row of ``per_bin`` enlarged full-resolution crops per distance bin; a bin with no
-    (mostly visible) room-view hand in the twin stays blank."""
+    (mostly visible, unflashed) room-view hand in the twin stays blank."""
     import cv2
 
     from reach.synth.stats import DISTANCE_BINS, hand_crops
@@ -157,10 +158,14 @@ def test_the_hand_crop_panel_has_a_row_per_distance_bin(tiny_twin, tmp_path):
     dists = []
     for take in takes:
         fr = read_arrays(root / "truth" / take.name / "frames")
-        room = ~np.char.startswith(fr["camera"].astype(str), "chest_")
-        for side in ("left", "right"):
-            full, vis = fr[f"{side}_full_px"], fr[f"{side}_visible_px"]
-            dists += list(fr[f"{side}_distance_m"][room & (full > 0) & (vis >= 0.8 * full)])
+        clocks = json.loads((root / "truth" / take.name / "clocks.json").read_text())["cameras"]
+        for r, camera in enumerate(fr["camera"].astype(str)):
+            if camera.startswith("chest_") or int(fr["frame"][r]) in clocks[camera]["flash_frames"]:
+                continue
+            for side in ("left", "right"):
+                full, vis = fr[f"{side}_full_px"][r], fr[f"{side}_visible_px"][r]
+                if full > 0 and vis >= 0.8 * full:
+                    dists.append(fr[f"{side}_distance_m"][r])
     d = np.array(dists)
     for row, (_, lo, hi) in enumerate(DISTANCE_BINS):
         tiles = img[row * 80 : (row + 1) * 80, 120:]

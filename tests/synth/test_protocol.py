@@ -110,10 +110,10 @@ def test_markers_seen_by_geometry_are_read_in_the_rendered_chest_frame():
 
 
 def test_the_fridge_take_faces_the_room_for_a_strobe_burst():
-    """take_s03_00 (fridge_cup) of the default twin: without the protocol its most moving window
-    stands at the open fridge throughout, where no chest camera sees a marker; with it, a chest
-    camera sees three or more through a whole burst."""
-    cfg = load_params(Path("params.yaml")).synth
+    """take_s03_00 of the default twin with one activity a take (fridge_cup): without the
+    protocol its most moving window stands at the open fridge throughout, where no chest camera
+    sees a marker; with it, a chest camera sees three or more through a whole burst."""
+    cfg = dataclasses.replace(load_params(Path("params.yaml")).synth, activities_per_take=1)
     plan = next(p for p in plan_takes(cfg, 0) if p.take_id == "take_s03_00")
     assert plan.activities == ("fridge_cup",)
     room, subject = _rooms(cfg, 0)[plan.room_index], make_subjects(cfg.n_subjects, 0)[plan.subject_index]
