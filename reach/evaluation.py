@@ -13,15 +13,22 @@ reference frame through the twin's clocks):
 * ``mpjpe_mm``: root-relative MPJPE with the predicted world orientation;
 * ``global_orient_deg``: world orientation error; ``wrist_mm``: world wrist position error;
 * ``accel_mm_s2``: acceleration error of the root-relative joints (frames with both neighbours);
-* distance bins (paper: Near < 4 m, Medium 4–8 m, Distant > 8 m) by the mean distance from the
-  hand (truth wrist) to the cameras the model looked at.
+* distance bins (paper: Near < 4 m, Medium 4–8 m, Distant > 8 m) by the distance from the hand
+  (truth wrist) to the camera the model sees it from: every camera of a test take takes that
+  role in turn (:func:`reach.prediction.reference_views`), alone for a single-view model and as
+  the reference camera, followed by the ``n - 1`` others that see the person most, for a
+  multiview one; so every model's bins hold the same (frame, hand, camera) samples. (The mean
+  distance of two of the rooms' ceiling corners is 4–8 m nearly everywhere: binned by it, a
+  pair would put every sample in Medium; ``docs/findings.md``.) The other metrics use the one
+  view set per take of :func:`reach.prediction.eval_cameras`.
 
 Single-view models (the baselines, the ``no_multiview`` ablation: trained with N = 1) are run on
 each of the evaluation cameras separately; their per-sample errors are averaged over the views
 (:func:`score_views`).
 
 Per-clip means (non-overlapping ``clip_s`` windows of each take) are what significance tests
-use; ``pipeline/eval/<model>/{per_frame,per_clip}.parquet`` keep both, and
+use; ``pipeline/eval/<model>/{per_frame,per_clip}.parquet`` keep both (``per_camera.parquet``
+the distance breakdown's rows), and
 ``predictions/<take>.npz`` the estimates themselves (:func:`prediction_record`: world joints per
 view set, the truth, which cameras and video frames) for the report's figures. The summary (flat keys,
 identical for every model) goes to ``reports/metrics/<model>.json``: each metric's mean over
@@ -61,6 +68,7 @@ METRICS = ("pa_mpjpe_mm", "joint_angle_deg", "mpjpe_mm", "global_orient_deg", "w
 def evaluate_predictions(
     name: str,
     preds: list[list[Predictions]],
+    by_camera: list[list[Predictions]],
     takes: list[TakeTokens],
     truth_dir: Path,
     sync_dir: Path,
@@ -71,17 +79,27 @@ def evaluate_predictions(
     *,
     hand_model: HandModel = HandModel(),
 ) -> dict:
-    """Score every take's predictions and write ``eval_dir`` and the metrics (:func:`write_evaluation`);
-    ``hand_model``: the model of the predictions' θ/β, their training labels'
-    (:func:`reach.body.hand_model.labels_hand_model`; default the built-in hand)."""
+    """Score every take's predictions (``preds``: the headline's per take; ``by_camera``: the
+    distance breakdown's, one per camera, :func:`reach.prediction.reference_views`) and write
+    ``eval_dir`` and the metrics (:func:`write_evaluation`); ``hand_model``: the model of the
+    predictions' θ/β, their training labels' (:func:`reach.body.hand_model.labels_hand_model`;
+    default the built-in hand)."""
     frames = pd.concat(
         [score_views(p, t, truth_dir, sync_dir, captures_dir, hand_model) for p, t in zip(preds, takes)],
+        ignore_index=True,
+    )
+    per_camera = pd.concat(
+        [
+            score_take(p, t, truth_dir, sync_dir, captures_dir, hand_model, distance_to="reference")
+            for ps, t in zip(by_camera, takes)
+            for p in ps
+        ],
         ignore_index=True,
     )
     records = {
         t.take: prediction_record(p, t, truth_dir, sync_dir, captures_dir, hand_model) for p, t in zip(preds, takes)
     }
-    return write_evaluation(name, frames, clip_s, eval_dir, metrics_path, records)
+    return write_evaluation(name, frames, clip_s, eval_dir, metrics_path, records, per_camera=per_camera)
 
 
 @functools.lru_cache(maxsize=64)
@@ -100,17 +118,22 @@ def score_take(
     sync_dir: Path,
     captures_dir: Path,
     hand_model: HandModel = HandModel(),
+    *,
+    distance_to: str = "mean",
 ) -> pd.DataFrame:
-    """Per (reference frame, hand) metrics of one take (columns: take, subject, room, ref_frame,
-    time_ref, hand, distance_m, bin, and :data:`METRICS`); the predictions' θ/β posed with ``hand_model``."""
+    """Per (reference frame, hand) metrics of one take (columns: take, subject, room, camera,
+    ref_frame, time_ref, hand, distance_m, bin, and :data:`METRICS`); the predictions' θ/β posed
+    with ``hand_model``. ``distance_m``: from the hand to the predictions' cameras on average
+    (``distance_to="mean"``) or to their first, the reference (``"reference"``); ``camera``:
+    that first camera's name."""
+    if distance_to not in ("mean", "reference"):
+        raise ValueError(f"distance_to: expected 'mean' or 'reference', got {distance_to!r}")
     reference = read_time_model(sync_dir, take.take)["reference"]
     gt = labels_from_truth(truth_dir, take.take, reference, take.time_ref)
     layers = subject_hand_layers(captures_dir, take.take, hand_model)
+    cameras = pred.cameras[:1] if distance_to == "reference" else pred.cameras
     centres = np.stack(
-        [
-            -(take.views["cam_R"][0, c].double().numpy().T @ take.views["cam_t"][0, c].double().numpy())
-            for c in pred.cameras
-        ]
+        [-(take.views["cam_R"][0, c].double().numpy().T @ take.views["cam_t"][0, c].double().numpy()) for c in cameras]
     )
     fps = 1.0 / np.median(np.diff(take.time_ref)) if take.n_frames > 1 else None
     rows = []
@@ -129,6 +152,7 @@ def score_take(
                     "take": take.take,
                     "subject": take.subject,
                     "room": take.room,
+                    "camera": take.cameras[pred.cameras[0]],
                     "ref_frame": take.ref_frame,
                     "time_ref": take.time_ref,
                     "hand": side,
@@ -156,7 +180,7 @@ def score_views(
 ) -> pd.DataFrame:
     """:func:`score_take` of each prediction, averaged per (reference frame, hand) over the views
     (one prediction: unchanged); the distance is then the mean over all the views' cameras."""
-    parts = [score_take(p, take, truth_dir, sync_dir, captures_dir, hand_model) for p in preds]
+    parts = [score_take(p, take, truth_dir, sync_dir, captures_dir, hand_model).drop(columns="camera") for p in preds]
     if len(parts) == 1:
         return parts[0]
     keys = ["take", "subject", "room", "ref_frame", "time_ref", "hand"]
@@ -218,8 +242,11 @@ def per_clip(frames: pd.DataFrame, clip_s: float = 1.0) -> pd.DataFrame:
     return out.reset_index()
 
 
-def summarize(frames: pd.DataFrame, clips: pd.DataFrame) -> dict[str, float | int]:
-    """The flat metrics dict every model's metrics file holds (see the module docstring)."""
+def summarize(
+    frames: pd.DataFrame, clips: pd.DataFrame, per_camera: pd.DataFrame | None = None
+) -> dict[str, float | int]:
+    """The flat metrics dict every model's metrics file holds (see the module docstring); the
+    distance bins' keys from ``per_camera`` (:func:`evaluate_predictions`), else from ``frames``."""
 
     def stat(v: np.ndarray, fn) -> float | None:  # None (JSON null) where there is nothing to average
         v = v[np.isfinite(v)]
@@ -233,11 +260,12 @@ def summarize(frames: pd.DataFrame, clips: pd.DataFrame) -> dict[str, float | in
     for m in METRICS:
         v = frames[m].to_numpy(float)
         out[m], out[f"{m}_std"] = stat(v, np.mean), stat(v, np.std)
+    binned = frames if per_camera is None else per_camera
     for name, _, _ in DISTANCE_BINS:
-        sel = (frames["bin"] == name).to_numpy()
+        sel = (binned["bin"] == name).to_numpy()
         out[f"n_{name}"] = int(sel.sum())
         for m in ("pa_mpjpe_mm", "joint_angle_deg"):
-            out[f"{m}_{name}"] = stat(frames[m].to_numpy(float)[sel], np.mean)
+            out[f"{m}_{name}"] = stat(binned[m].to_numpy(float)[sel], np.mean)
     return out
 
 
@@ -248,14 +276,18 @@ def write_evaluation(
     eval_dir: Path,
     metrics_path: Path,
     records: dict[str, dict[str, np.ndarray]] | None = None,
+    *,
+    per_camera: pd.DataFrame | None = None,
 ) -> dict:
-    """Write ``eval_dir`` (per_frame / per_clip Parquet, ``predictions/<take>.npz`` from
-    ``records``; atomically) and the metrics JSON."""
+    """Write ``eval_dir`` (per_frame / per_clip Parquet, per_camera with ``per_camera``,
+    ``predictions/<take>.npz`` from ``records``; atomically) and the metrics JSON."""
     clips = per_clip(frames, clip_s)
-    summary = {"model": name, **summarize(frames, clips)}
+    summary = {"model": name, **summarize(frames, clips, per_camera)}
     with atomic_dir(eval_dir) as tmp:
         frames.to_parquet(tmp / "per_frame.parquet", index=False)
         clips.to_parquet(tmp / "per_clip.parquet", index=False)
+        if per_camera is not None:
+            per_camera.to_parquet(tmp / "per_camera.parquet", index=False)
         if records:
             (tmp / "predictions").mkdir()
             for take, arrays in records.items():
@@ -285,10 +317,11 @@ def evaluate_checkpoint(
     from reach.tokens.dataset import load_tokens
 
     takes = load_tokens(tokens_dir, (split,), rooms)
-    preds = checkpoint_predictions(checkpoint, takes, n_cameras)
+    preds, by_camera = checkpoint_predictions(checkpoint, takes, n_cameras)
     return evaluate_predictions(
         name,
         preds,
+        by_camera,
         takes,
         truth_dir,
         sync_dir,

@@ -62,6 +62,18 @@ def predict_reach_net(model: ReachNet, take: TakeTokens, cameras: np.ndarray) ->
     )
 
 
+def reference_views(take: TakeTokens, n_cameras: int) -> list[np.ndarray]:
+    """The view sets of the distance breakdown: one per camera of the take, that camera first (a
+    multiview model's reference camera) and then the ``n_cameras - 1`` others that see the
+    person most (:func:`eval_cameras`' rule); all cameras where the take has fewer."""
+    seen = take.views["view_ok"].float().sum(0).numpy()  # (C,)
+    sets = []
+    for c in range(len(take.cameras)):
+        others = sorted((o for o in range(len(take.cameras)) if o != c), key=lambda o: (-seen[o], o))
+        sets.append(np.array([c, *others[: n_cameras - 1]], np.int64))
+    return sets
+
+
 def predict_views(model, take: TakeTokens, cameras: np.ndarray, single_view: bool) -> list[Predictions]:
     """A multiview model's one prediction with ``cameras``, or a single-view model's one per camera."""
     if single_view:
@@ -69,16 +81,25 @@ def predict_views(model, take: TakeTokens, cameras: np.ndarray, single_view: boo
     return [predict_reach_net(model, take, cameras)]
 
 
-def checkpoint_predictions(checkpoint: Path, takes: list[TakeTokens], n_cameras: int) -> list[list[Predictions]]:
-    """Any trained model's predictions on ``takes`` (:func:`predict_views`; single-view if it
-    was trained with N = 1). ``CheckpointError`` naming the file on a bad checkpoint or one
+def checkpoint_predictions(
+    checkpoint: Path, takes: list[TakeTokens], n_cameras: int
+) -> tuple[list[list[Predictions]], list[list[Predictions]]]:
+    """Any trained model's predictions on ``takes``: per take, those of the headline
+    (:func:`predict_views` with :func:`eval_cameras`; single-view if it was trained with N = 1)
+    and those of the distance breakdown, one per camera (:func:`reference_views`; a single-view
+    model sees that camera alone). ``CheckpointError`` naming the file on a bad checkpoint or one
     trained on other input widths than the tokens hold."""
     from reach.models.registry import check_input_dims, load_model, token_dims
 
     net, _, meta = load_model(checkpoint)
     check_input_dims(net.cfg, token_dims(takes[0]), checkpoint, "the tokens were made with other perception backbones")
     single = int(meta.get("settings", {}).get("cameras", n_cameras)) == 1
-    return [predict_views(net, t, eval_cameras(t, n_cameras), single) for t in takes]
+    headline = [predict_views(net, t, eval_cameras(t, n_cameras), single) for t in takes]
+    by_camera = [
+        [predict_reach_net(net, t, views[:1] if single else views) for views in reference_views(t, n_cameras)]
+        for t in takes
+    ]
+    return headline, by_camera
 
 
 def mean_pose_model(train: list[TakeTokens]) -> dict[str, np.ndarray]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -125,6 +126,11 @@ def test_summary_has_the_same_flat_keys_for_every_model(tmp_path):
     assert (tmp_path / "eval" / "per_clip.parquet").is_file() and s["model"] == "x"
     empty = df.assign(bin="near")
     assert E.summarize(empty, E.per_clip(empty))["pa_mpjpe_mm_distant"] is None
+    # with the distance breakdown's rows, the bins are theirs and everything else the headline's
+    per_camera = pd.concat([df.assign(bin="distant", pa_mpjpe_mm=10.0), df.assign(bin="near", pa_mpjpe_mm=1.0)])
+    b = E.summarize(df, E.per_clip(df), per_camera)
+    assert b["n_distant"] == 8 and b["n_near"] == 8 and b["n_medium"] == 0 and b["pa_mpjpe_mm_medium"] is None
+    assert b["pa_mpjpe_mm_distant"] == 10.0 and b["pa_mpjpe_mm"] == pytest.approx(3.5) and b["n_samples"] == 8
 
 
 def test_single_view_scores_are_averaged_over_the_views(tokenised):
@@ -146,7 +152,7 @@ def test_single_view_scores_are_averaged_over_the_views(tokenised):
         rb = db[(db["ref_frame"] == r["ref_frame"]) & (db["hand"] == r["hand"])].iloc[0]
         for m in ("pa_mpjpe_mm", "joint_angle_deg", "wrist_mm", "distance_m"):
             assert r[m] == pytest.approx((ra[m] + rb[m]) / 2), m
-    assert set(df.columns) == set(da.columns)
+    assert set(df.columns) == set(da.columns) - {"camera"}  # a view set's rows name no one camera
 
 
 def test_prediction_records_hold_world_joints_and_truth(tokenised):
@@ -190,3 +196,60 @@ def test_predictions_are_posed_with_the_labels_hand_model(tokenised, tmp_path):
     other = E.score_take(p, take, root / "truth", tmp / "sync", root / "captures", mano)
     assert other["mpjpe_mm"].min() > 10 * reach["mpjpe_mm"].max()  # a random MANO is not the twin's hand
     assert np.allclose(other["joint_angle_deg"], reach["joint_angle_deg"])  # θ itself is scored as it is
+
+
+def test_reference_views_put_each_camera_first_once(tokenised):
+    """One view set per camera, that camera first, then the others by how often they see the
+    person (ties by id): a naive loop over the cameras' counts."""
+    root, tmp, out, _, _ = tokenised
+    (take,) = load_tokens(out, ("test",))
+    seen = take.views["view_ok"].float().sum(0).tolist()
+    C = len(take.cameras)
+    for n in (1, 2, 3, C + 2):
+        sets = P.reference_views(take, n)
+        assert [int(s[0]) for s in sets] == list(range(C))
+        for s in sets:
+            assert len(s) == min(n, C) and len(set(s.tolist())) == len(s)
+            rest = [o for o in range(C) if o != s[0]]
+            best = sorted(rest, key=lambda o: (-seen[o], o))
+            assert s[1:].tolist() == best[: len(s) - 1]
+
+
+def test_the_distance_breakdown_bins_by_the_reference_camera(tokenised, tmp_path):
+    """``distance_to="reference"`` measures from the hand's true wrist to the first camera only
+    (its centre from the capture's calibration), ``"mean"`` averages over the cameras; the
+    breakdown's rows (``per_camera.parquet``) hold every camera of the take once per (frame,
+    hand), and the metrics' bin counts are theirs."""
+    from reach.artifacts.sync import read_time_model
+    from reach.io.capture import load_capture
+    from reach.tokens.labels import labels_from_truth
+
+    root, tmp, out, _, _ = tokenised
+    (take,) = load_tokens(out, ("test",))
+    cap = load_capture(root / "captures" / take.take, check_videos=False)
+    ref = read_time_model(tmp / "sync", take.take)["reference"]
+    wrist = labels_from_truth(root / "truth", take.take, ref, take.time_ref)["label_joints"][:, :, 0]  # (F, 2, 3)
+    centre = {c: cap.room_camera(c).center for c in take.cameras}
+    p = _truth_predictions(take)
+    p.cameras = [1, 0]
+    by_ref = E.score_take(p, take, root / "truth", tmp / "sync", root / "captures", distance_to="reference")
+    by_mean = E.score_take(p, take, root / "truth", tmp / "sync", root / "captures")
+    for h, side in enumerate(("left", "right")):
+        d1 = np.linalg.norm(wrist[:, h] - centre[take.cameras[1]], axis=-1)
+        d0 = np.linalg.norm(wrist[:, h] - centre[take.cameras[0]], axis=-1)
+        np.testing.assert_allclose(by_ref[by_ref["hand"] == side]["distance_m"], d1, rtol=1e-5)
+        np.testing.assert_allclose(by_mean[by_mean["hand"] == side]["distance_m"], (d0 + d1) / 2, rtol=1e-5)
+    assert set(by_ref["camera"]) == {take.cameras[1]}
+    with pytest.raises(ValueError, match="distance_to"):
+        E.score_take(p, take, root / "truth", tmp / "sync", root / "captures", distance_to="nearest")
+    by_camera = [
+        [dataclasses.replace(_truth_predictions(take), cameras=v.tolist()) for v in P.reference_views(take, 2)]
+    ]
+    s = E.evaluate_predictions(
+        "truth", [[_truth_predictions(take)]], by_camera, [take], root / "truth", tmp / "sync", root / "captures",
+        1.0, tmp_path / "eval", tmp_path / "truth.json",
+    )  # fmt: skip
+    rows = pd.read_parquet(tmp_path / "eval" / "per_camera.parquet")
+    assert len(rows) == len(take.cameras) * 2 * take.n_frames
+    assert sorted(rows["camera"].unique()) == sorted(take.cameras)
+    assert s["n_near"] + s["n_medium"] + s["n_distant"] == len(rows) and s["n_samples"] == 2 * take.n_frames

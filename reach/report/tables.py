@@ -378,8 +378,9 @@ def baselines_table(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str
 
 
 def distance_table(metrics: Mapping[str, Mapping | None]) -> Table:
-    """Table 3: PA-MPJPE (mm) per distance bin (mean hand-to-camera distance of the views the
-    model used: Near < 4 m, Medium 4–8 m, Distant > 8 m) and the number of samples per bin."""
+    """Table 3: PA-MPJPE (mm) per distance bin (from the hand to the camera the model sees it
+    from, each camera of a take in turn, :mod:`reach.evaluation`: Near < 4 m, Medium 4–8 m,
+    Distant > 8 m) and the number of samples per bin."""
     cols = (
         Column("method", "Method", "text"),
         *(Column(b, label, best=True) for b, label in BINS),
@@ -395,7 +396,9 @@ def distance_table(metrics: Mapping[str, Mapping | None]) -> Table:
     rows, rules = _method_rows(metrics, row)
     return Table(
         "distance",
-        "PA-MPJPE (mm) per hand-to-camera distance range, with the number of (frame, hand) samples per range.",
+        "PA-MPJPE (mm) per hand-to-camera distance range, with the number of (frame, hand, camera) samples per"
+        " range: every camera of a test take is in turn the one a single-view model sees, or a multiview"
+        " model's reference camera.",
         cols,
         rows,
         rules,

@@ -5,13 +5,14 @@ keypoints) on a split against the twin's truth (:mod:`reach.evaluation`); writes
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from reach import evaluation as E
 from reach.body.hand_model import HAND_MODEL_PARAMS, labels_hand_model
 from reach.io.errors import CaptureError
 from reach.params import Params
-from reach.prediction import mean_pose_model, predict_mean_pose
+from reach.prediction import mean_pose_model, predict_mean_pose, reference_views
 from reach.tokens.dataset import load_tokens
 
 PARAMS = ("evaluate", *HAND_MODEL_PARAMS)
@@ -59,7 +60,22 @@ def run(
         mean = mean_pose_model(load_tokens(tokens_dir, ("train",), rooms))
     except ValueError as err:
         raise CaptureError(tokens_dir / "train", str(err)) from None
-    preds = [[predict_mean_pose(mean, t, ann_dir, e.n_cameras)] for t in takes]
+    preds = [predict_mean_pose(mean, t, ann_dir, e.n_cameras) for t in takes]
+    # it looks at no camera: the distance breakdown places the same estimate in every view set
+    by_camera = [
+        [dataclasses.replace(p, cameras=views.tolist()) for views in reference_views(t, e.n_cameras)]
+        for p, t in zip(preds, takes)
+    ]
     return E.evaluate_predictions(
-        name, preds, takes, truth, sync_dir, captures, e.clip_s, out, metrics, hand_model=hand_model
+        name,
+        [[p] for p in preds],
+        by_camera,
+        takes,
+        truth,
+        sync_dir,
+        captures,
+        e.clip_s,
+        out,
+        metrics,
+        hand_model=hand_model,
     )
