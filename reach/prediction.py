@@ -37,9 +37,14 @@ def eval_cameras(take: TakeTokens, n_cameras: int) -> np.ndarray:
     """The cameras a multiview model sees on a test take: the ``n_cameras`` that see the person
     (body backend) in the most frames, ties broken by camera id; all if the take has fewer.
     Chosen from the model's inputs only, and the same for every model. Returned in id order."""
+    return np.sort(np.array(_by_person_frames(take)[:n_cameras], np.int64))
+
+
+def _by_person_frames(take: TakeTokens) -> list[int]:
+    """The take's camera indices, those that see the person (body backend) in the most frames
+    first, ties by camera id."""
     seen = take.views["view_ok"].float().sum(0).numpy()  # (C,)
-    order = sorted(range(len(take.cameras)), key=lambda c: (-seen[c], c))
-    return np.sort(np.array(order[:n_cameras], np.int64))
+    return sorted(range(len(take.cameras)), key=lambda c: (-seen[c], c))
 
 
 @torch.no_grad()
@@ -66,12 +71,8 @@ def reference_views(take: TakeTokens, n_cameras: int) -> list[np.ndarray]:
     """The view sets of the distance breakdown: one per camera of the take, that camera first (a
     multiview model's reference camera) and then the ``n_cameras - 1`` others that see the
     person most (:func:`eval_cameras`' rule); all cameras where the take has fewer."""
-    seen = take.views["view_ok"].float().sum(0).numpy()  # (C,)
-    sets = []
-    for c in range(len(take.cameras)):
-        others = sorted((o for o in range(len(take.cameras)) if o != c), key=lambda o: (-seen[o], o))
-        sets.append(np.array([c, *others[: n_cameras - 1]], np.int64))
-    return sets
+    order = _by_person_frames(take)
+    return [np.array([c, *[o for o in order if o != c][: n_cameras - 1]], np.int64) for c in range(len(order))]
 
 
 def predict_views(model, take: TakeTokens, cameras: np.ndarray, single_view: bool) -> list[Predictions]:

@@ -5,7 +5,6 @@ and ``reports/figures/twin_hands.png`` (room-view hands at each distance, at ful
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
@@ -15,7 +14,8 @@ import numpy as np
 from reach.body.hand import mirror_points, mirror_pose
 from reach.body.joints import BONES
 from reach.geometry.rotations import axis_angle_to_matrix
-from reach.io.capture import load_capture
+from reach.io.atomic import atomic_path
+from reach.io.capture import load_capture, read_json
 from reach.io.shards import read_arrays
 from reach.io.video import read_frames
 from reach.metrics import pa_mpjpe
@@ -187,12 +187,7 @@ def contact_sheet(take_dir: Path, truth_root: Path, out_png: Path, tile_width: i
     while len(tiles) % cols:
         tiles.append(np.zeros_like(tiles[0]))
     grid = np.vstack([np.hstack(tiles[i : i + cols]) for i in range(0, len(tiles), cols)])
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    from reach.io.atomic import atomic_path
-
-    with atomic_path(out_png) as tmp:
-        if not cv2.imwrite(str(tmp), grid):
-            raise OSError(f"{out_png}: could not write PNG")
+    _write_png(out_png, grid)
 
 
 def hand_crops(
@@ -200,7 +195,8 @@ def hand_crops(
 ) -> None:
     """Room-view hands by distance, one row per :data:`DISTANCE_BINS` bin: ``per_bin`` hands
     spread over the bin's distances (at the quantiles ``(i + 1/2) / per_bin``; hands at least
-    80 % visible, in frames no strobe flash lights), each a ``crop_px``² window of the
+    80 % visible, in recorded frames no strobe flash lights: no dropped slot, which repeats the
+    image before it), each a ``crop_px``² window of the
     full-resolution frame centred on the hand, enlarged ``zoom``× nearest-neighbour so that its
     pixels show, with its distance and projected size."""
     rows: list[tuple] = []  # (distance, span, take_dir, camera, frame, time, side)
@@ -208,9 +204,9 @@ def hand_crops(
         cap = load_capture(take_dir, check_videos=False)
         fr = read_arrays(truth_root / cap.take.take_id / "frames")
         cams = fr["camera"].astype(str)
-        clocks = json.loads((truth_root / cap.take.take_id / "clocks.json").read_text())["cameras"]
-        flashed = {c: set(v["flash_frames"]) for c, v in clocks.items()}
-        lit = np.array([int(f) in flashed[c] for c, f in zip(cams, fr["frame"])], bool)
+        clocks = read_json(truth_root / cap.take.take_id / "clocks.json")["cameras"]
+        skip = {c: {*v["flash_frames"], *v["dropped"]} for c, v in clocks.items()}
+        lit = np.array([int(f) in skip[c] for c, f in zip(cams, fr["frame"])], bool)
         for side in SIDES:
             full, vis = fr[f"{side}_full_px"], fr[f"{side}_visible_px"]
             span, dist = fr[f"{side}_span_px"], fr[f"{side}_distance_m"]
@@ -245,9 +241,12 @@ def hand_crops(
         label = np.zeros((size, 120, 3), np.uint8)
         cv2.putText(label, name, (4, size // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 255), 1, cv2.LINE_AA)
         grid.append(np.hstack([label, *tiles]))
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    from reach.io.atomic import atomic_path
+    _write_png(out_png, np.vstack(grid))
 
+
+def _write_png(out_png: Path, image: np.ndarray) -> None:
+    """``image`` (uint8 BGR) to ``out_png``, atomically; ``OSError`` naming the file if OpenCV cannot."""
+    out_png.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(out_png) as tmp:
-        if not cv2.imwrite(str(tmp), np.vstack(grid)):
+        if not cv2.imwrite(str(tmp), image):
             raise OSError(f"{out_png}: could not write PNG")

@@ -145,7 +145,7 @@ def test_twin_stats_hand_sizes_against_a_frame_by_frame_count(tiny_twin):
 
 def test_the_hand_crop_panel_has_a_row_per_distance_bin(tiny_twin, tmp_path):
     """One row of ``per_bin`` enlarged full-resolution crops per distance bin; a bin with no
-    (mostly visible, unflashed) room-view hand in the twin stays blank."""
+    (mostly visible, unflashed, not dropped) room-view hand in the twin stays blank."""
     import cv2
 
     from reach.synth.stats import DISTANCE_BINS, hand_crops
@@ -160,7 +160,8 @@ def test_the_hand_crop_panel_has_a_row_per_distance_bin(tiny_twin, tmp_path):
         fr = read_arrays(root / "truth" / take.name / "frames")
         clocks = json.loads((root / "truth" / take.name / "clocks.json").read_text())["cameras"]
         for r, camera in enumerate(fr["camera"].astype(str)):
-            if camera.startswith("chest_") or int(fr["frame"][r]) in clocks[camera]["flash_frames"]:
+            skip = {*clocks[camera]["flash_frames"], *clocks[camera]["dropped"]} if camera in clocks else set()
+            if camera.startswith("chest_") or int(fr["frame"][r]) in skip:
                 continue
             for side in ("left", "right"):
                 full, vis = fr[f"{side}_full_px"][r], fr[f"{side}_visible_px"][r]
