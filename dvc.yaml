@@ -169,10 +169,11 @@ stages:
     outs:
     - pipeline/chest_pose
   triangulate:
-    cmd: reach triangulate --captures pipeline/captures --sync pipeline/sync --body2d pipeline/body2d --out pipeline/triangulate
+    cmd: reach triangulate --captures pipeline/captures --sync pipeline/sync --chest-pose pipeline/chest_pose --body2d pipeline/body2d --out pipeline/triangulate
     deps:
     - pipeline/captures
     - pipeline/sync
+    - pipeline/chest_pose
     - pipeline/body2d
     - reach/__init__.py
     - reach/cli.py
@@ -182,6 +183,7 @@ stages:
     - reach/annotate/__init__.py
     - reach/annotate/triangulate.py
     - reach/artifacts
+    - reach/body
     - reach/geometry
     - reach/io
     - reach/stages/__init__.py

@@ -121,6 +121,7 @@ triangulate:
   conf_min: 0.3
   min_views: 3
   rolling_shutter: false
+  resolve_sides: true
 annotate:
   score_min: 0.3
   box_scale: 1.25

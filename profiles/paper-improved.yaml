@@ -31,3 +31,4 @@ triangulate:
   conf_min: 0.3
   min_views: 3             # 2 views cannot outvote a wrong detection (App. C: a reliable pair suffices)
   rolling_shutter: false
+  resolve_sides: true      # views that swap left and right are mirrored per frame (beyond App. C)

@@ -131,6 +131,7 @@ triangulate:
   conf_min: 0.3            # paper: silent
   min_views: 2             # App. C: one reliable pair suffices
   rolling_shutter: false   # paper: silent (the twin renders each frame at one instant)
+  resolve_sides: false     # paper: silent (each keypoint triangulated on its own)
 annotate:
   score_min: 0.3           # paper: silent
   box_scale: 1.0           # Sec. 3.2: the virtual camera "has the same FoV as the longer side of the bounding box"

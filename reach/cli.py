@@ -195,6 +195,7 @@ def _override_value(value, key: str) -> str:
 CapturesOption = Annotated[Path, typer.Option(help="Takes in the capture layout.")]
 SyncOption = Annotated[Path, typer.Option("--sync", help="Output of reach sync.")]
 Body2dOption = Annotated[Path, typer.Option("--body2d", help="Output of reach body2d.")]
+ChestPoseOption = Annotated[Path, typer.Option("--chest-pose", help="Output of reach chest-pose.")]
 PerceptionOption = Annotated[Path, typer.Option(help="The pretrained perception weights (reach pretrain).")]
 TokensOption = Annotated[Path, typer.Option("--tokens", help="Output of reach tokens.")]
 TruthOption = Annotated[Path, typer.Option(help="The twin's truth (evaluation only).")]
@@ -432,12 +433,14 @@ def triangulate(
     params: ParamsOption = Path("params.yaml"),
     captures: CapturesOption = paths.CAPTURES,
     sync_dir: SyncOption = paths.SYNC,
+    chest_dir: ChestPoseOption = paths.CHEST_POSE,
     body2d_dir: Body2dOption = paths.BODY2D,
     out: Annotated[Path, typer.Option(help="Per take: joints/ shard."), OUTPUT] = paths.TRIANGULATE,
 ) -> None:
-    """3D body keypoints from the room views, with camera selection."""
+    """3D body keypoints from the room views, with camera selection; the chest cameras' poses
+    name the person's left and right."""
     stage, cfg = _cfg("triangulate", params)
-    s = stage.run(cfg, captures, sync_dir, body2d_dir, out)
+    s = stage.run(cfg, captures, sync_dir, chest_dir, body2d_dir, out)
     share = 100 * sum(x["joint_ok_share"] for x in s) / len(s)
     typer.echo(f"triangulate: {len(s)} takes, joints triangulated in {share:.1f} % of frames")
 
@@ -448,7 +451,7 @@ def annotate_hands(
     params: ParamsOption = Path("params.yaml"),
     captures: CapturesOption = paths.CAPTURES,
     sync_dir: SyncOption = paths.SYNC,
-    chest_dir: Annotated[Path, typer.Option("--chest-pose", help="Output of reach chest-pose.")] = paths.CHEST_POSE,
+    chest_dir: ChestPoseOption = paths.CHEST_POSE,
     tri_dir: Annotated[Path, typer.Option("--triangulate", help="Output of reach triangulate.")] = paths.TRIANGULATE,
     body2d_dir: Annotated[
         Path, typer.Option("--body2d", help="Output of reach body2d (the hand silhouettes).")
@@ -475,7 +478,7 @@ def annotation_accuracy(
     captures: CapturesOption = paths.CAPTURES,
     truth: TruthOption = paths.TRUTH,
     sync_dir: SyncOption = paths.SYNC,
-    chest_dir: Annotated[Path, typer.Option("--chest-pose")] = paths.CHEST_POSE,
+    chest_dir: ChestPoseOption = paths.CHEST_POSE,
     tri_dir: Annotated[Path, typer.Option("--triangulate")] = paths.TRIANGULATE,
     ann_dir: Annotated[Path, typer.Option("--annotations")] = paths.ANNOTATIONS,
     metrics: Annotated[Path, typer.Option(help="Metrics JSON."), OUTPUT] = paths.METRICS / "annotation.json",

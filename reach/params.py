@@ -289,7 +289,10 @@ class TriangulateParams:
     the joints (both are kept); ``tau_m`` pair agreement and ``accept_m`` acceptance (m);
     ``conf_min`` lowest 2D keypoint confidence used; ``min_views`` cameras an accepted joint is
     triangulated from (2 views cannot outvote a wrong detection); ``rolling_shutter``: time keypoints by
-    their row (real sensors; the twin renders each frame's geometry at one instant)."""
+    their row (real sensors; the twin renders each frame's geometry at one instant);
+    ``resolve_sides``: per frame, mirror the views whose detector named left and right the other
+    way round (:func:`reach.geometry.robust_triangulation.mirrored_views`), then keep the skeleton
+    whose nose is in front (:func:`reach.body.coco.facing`)."""
 
     method: Literal["consensus", "paper"] = "consensus"
     tau_m: float = _bounded(0.15, gt=0.0, le=2.0)
@@ -297,6 +300,7 @@ class TriangulateParams:
     conf_min: float = _bounded(0.3, ge=0.0, le=1.0)
     min_views: int = _bounded(3, ge=2, le=64)
     rolling_shutter: bool = False
+    resolve_sides: bool = True
 
 
 @dataclass(frozen=True)

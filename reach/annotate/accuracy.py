@@ -13,7 +13,9 @@ Reported (flat keys, mm / degrees / ms):
   ``chest_posed_frame_share`` / ``chest_used_frame_share``: the share of chest video frames with a
   pose / with one the annotation uses (per take and side in ``chest_posed_share_by_take``, which
   the table lists and the flat metrics file leaves out);
-* ``wrist_error_mm_{consensus,paper}``: triangulated COCO wrists vs the truth's body wrists;
+* ``wrist_error_mm_{consensus,paper}``: triangulated COCO wrists vs the truth's body wrists
+  (medians), ``wrist_error_mm_p90`` the consensus wrists' 90th percentile, and
+  ``wrist_wrong_side_share`` the share of triangulated wrists nearer the other side's true wrist;
   ``hand_keypoint_error_mm``: the hand keypoint vs the truth's MANO wrist;
 * ``annotation_mpjpe_mm`` / ``annotation_pa_mpjpe_mm`` / ``annotation_joint_angle_deg`` over all
   annotated frames; ``annotation_velocity_deg_per_frame`` and ``truth_velocity_deg_per_frame``
@@ -151,6 +153,12 @@ def _take_rows(
     for m in ("consensus", "paper"):
         err = [np.linalg.norm(J[f"joints_{m}"][:, WRIST[s]] - body[:, WRIST[s]], axis=-1) for s in SIDES]
         out[f"wrist_mm_{m}"] = list(1000 * np.concatenate(err))
+    # a triangulated wrist nearer the other side's true wrist: the views' left and right mixed up
+    near, other = (
+        np.concatenate([np.linalg.norm(J["joints"][:, WRIST[s]] - body[:, WRIST[o]], axis=-1) for s, o in pairs])
+        for pairs in ((("left", "left"), ("right", "right")), (("left", "right"), ("right", "left")))
+    )
+    out["wrist_wrong_side"] = list((other < near)[np.isfinite(near)].astype(float))
     out["hand_kp_mm"], out["mpjpe"], out["pa"], out["angle"], out["vel_ann"], out["vel_truth"] = [], [], [], [], [], []
     out["coverage"] = {}
     manual_pool = []
@@ -293,6 +301,10 @@ def _summary(per: list[dict]) -> dict:
         "chest_cameras_not_posed": int(cat("not_posed").sum()),
         "wrist_error_mm_consensus": med("wrist_mm_consensus"),
         "wrist_error_mm_paper": med("wrist_mm_paper"),
+        "wrist_error_mm_p90": float(np.nanpercentile(cat("wrist_mm_consensus"), 90))
+        if np.isfinite(cat("wrist_mm_consensus")).any()
+        else float("nan"),
+        "wrist_wrong_side_share": mean("wrist_wrong_side"),
         "hand_keypoint_error_mm": med("hand_kp_mm"),
         "annotation_mpjpe_mm": mean("mpjpe"),
         "annotation_pa_mpjpe_mm": mean("pa"),
@@ -386,6 +398,11 @@ TABLE_ROWS = [
         "chest_used_frame_share",
     ),
     ("Wrist triangulation, consensus / paper rule (mm)", "wrist_error_mm_consensus", "wrist_error_mm_paper"),
+    (
+        "Triangulated wrists: 90th percentile error (mm, consensus) / share on the wrong side",
+        "wrist_error_mm_p90",
+        "wrist_wrong_side_share",
+    ),
     ("Hand keypoint vs MANO wrist (mm)", "hand_keypoint_error_mm", None),
     ("Annotation MPJPE / PA-MPJPE vs truth (mm)", "annotation_mpjpe_mm", "annotation_pa_mpjpe_mm"),
     ("Annotation joint-angle error (deg)", "annotation_joint_angle_deg", None),

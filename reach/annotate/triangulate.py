@@ -6,7 +6,13 @@ Per take, on the reference camera's frame grid (``pipeline/sync``):
 1. each room camera's 2D keypoints (``pipeline/body2d``) are interpolated to the reference
    time, per keypoint, accounting for the rolling shutter (row ``y`` of frame ``k`` exposes at
    ``t_ref(k) + y / H · readout``); duplicated (dropped) frames are skipped;
-2. undistorted rays → robust triangulation with camera selection
+2. left and right (``resolve_sides``): a 2D detector that sees the person from behind or from
+   above names every left keypoint right in some frames of some views. Each camera's frames
+   are first aligned to their predecessor (:func:`align_sides`, so interpolation never blends
+   the two sides); per reference frame the views that disagree with the others are mirrored
+   (:func:`reach.geometry.robust_triangulation.mirrored_views`); and the two labellings left
+   are told apart by the chest cameras, which are worn upright (:func:`chest_left`);
+3. undistorted rays → robust triangulation with camera selection
    (:func:`reach.geometry.robust_triangulation.triangulate_robust`), both the paper's
    pairwise-reliability rule and the consensus variant; ``method`` picks the one written as
    ``joints``, the other is kept for the accuracy report;
@@ -18,13 +24,16 @@ The columns of a take are those of :mod:`reach.artifacts.triangulation`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from reach.artifacts.body2d import rows_by_camera
+from reach.artifacts.chest_pose import read_chest_poses
 from reach.artifacts.sync import frame_times_ref, read_frame_table, read_time_model
-from reach.geometry.robust_triangulation import METHODS, triangulate_robust
+from reach.body.coco import MIRROR, left_axis
+from reach.geometry.robust_triangulation import METHODS, mirrored_views, triangulate_robust
 from reach.io.capture import load_capture
 from reach.io.errors import CaptureError
 from reach.params import TriangulateParams
@@ -69,8 +78,63 @@ def interpolate_keypoints(
     return out
 
 
-def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: TriangulateParams) -> dict:
-    """Triangulate one take: the columns of its joints shard (module docstring)."""
+def align_sides(kp: np.ndarray, mirror: Sequence[int]) -> np.ndarray:
+    """One camera's keypoints ``(F, K, 3)`` (x, y, conf; consecutive frames) with each frame's
+    left and right labels traded where that brings them closer to the frame before (after its
+    own alignment): a detector's side flip between two frames would otherwise interpolate each
+    keypoint between the person's two sides. Every left/right pair present in both frames votes
+    for keeping or trading (the sum of its two distances); the majority trades, a tie keeps, so
+    one wrong keypoint cannot. Which sides the aligned sequence names is settled later, across
+    the views (:func:`mirrored_views`). ``mirror``: each keypoint's other-side twin."""
+    left = np.array([j for j, m in enumerate(mirror) if j < m])
+    right = np.asarray(mirror)[left]
+    out = kp.copy()
+    for f in range(1, len(out)):
+        prev, cur = out[f - 1], out[f]
+        both = (prev[left, 2] > 0) & (prev[right, 2] > 0) & (cur[left, 2] > 0) & (cur[right, 2] > 0)
+        d = np.linalg.norm(cur[:, None, :2] - prev[None, :, :2], axis=-1)  # (K, K) px, current x previous
+        keep = d[left, left] + d[right, right]
+        trade = d[left, right] + d[right, left]
+        if (trade < keep)[both].sum() > (keep < trade)[both].sum():
+            out[f] = out[f, list(mirror)]
+    return out
+
+
+#: [s] a chest camera's pose tells the person's left at most this far from its frame (a person
+#: turns well under 90 degrees in half a second)
+CHEST_ANCHOR_S = 0.5
+
+
+def chest_left(chest_dir: Path, take_id: str, time_model: dict, query: np.ndarray) -> np.ndarray:
+    """``(Q, 3)`` unit direction to the person's left at reference times ``query (Q,)`` from the
+    chest cameras' poses (``pipeline/chest_pose``): each synchronised chest camera's image -x
+    axis in the world (a chest harness holds the cameras upright, image x to the wearer's right;
+    unlike the optical axis, it stays level when the wearer bends over or the camera looks down at
+    the hands), from its posed frame nearest in time within :data:`CHEST_ANCHOR_S`, summed over
+    the cameras; NaN where neither has one."""
+    poses = read_chest_poses(chest_dir, take_id)
+    total = np.zeros((len(query), 3))
+    for side in np.unique(poses["camera"]):
+        cam_id = f"chest_{side}"
+        if time_model["cameras"].get(cam_id, {}).get("status") != "ok":
+            continue
+        sel = (poses["camera"] == side) & np.isfinite(poses["cam_from_world"]).all((1, 2))
+        if not sel.any():
+            continue
+        t = frame_times_ref(time_model, cam_id, poses["frame"][sel])
+        left = -poses["cam_from_world"][sel, 0, :3]  # the camera's -x axis in world coordinates
+        near = np.abs(t[None, :] - query[:, None])
+        i = near.argmin(1)
+        ok = near[np.arange(len(query)), i] <= CHEST_ANCHOR_S
+        norm = np.linalg.norm(left[i], axis=1, keepdims=True)
+        total += np.where(ok[:, None] & (norm > 0), left[i] / np.maximum(norm, 1e-12), 0.0)
+    norm = np.linalg.norm(total, axis=1, keepdims=True)
+    return np.where(norm > 0, total / np.maximum(norm, 1e-12), np.nan)
+
+
+def triangulate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, body2d: dict, opts: TriangulateParams) -> dict:
+    """Triangulate one take: the columns of its joints shard (module docstring). ``chest_dir``:
+    ``pipeline/chest_pose``, which names the person's sides (``opts.resolve_sides``)."""
     cap = load_capture(capture_dir)
     take_id = cap.take.take_id
     model = read_time_model(sync_dir, take_id)
@@ -97,9 +161,10 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: Tria
         if rows is None:
             raise CaptureError(Path("body2d"), f"no rows for take {take_id}, camera {cam_id}")
         t_frame = frame_times_ref(model, cam_id, rows["frame"])
+        detected = rows["keypoints"].astype(float)
         kp = interpolate_keypoints(
             rows["frame"],
-            rows["keypoints"].astype(float),
+            align_sides(detected, MIRROR) if opts.resolve_sides else detected,
             t_frame,
             set(model["cameras"][cam_id]["dropped_frames"]),
             query,
@@ -112,21 +177,44 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, body2d: dict, opts: Tria
         dirs.append(np.where(np.isfinite(kp[..., :1]), d, np.nan))
     kp = np.stack(kps, 2)  # (Q, K, C, 3)
     Q, K, C = kp.shape[:3]
-    weights = np.where(kp[..., 2] >= opts.conf_min, kp[..., 2], 0.0).reshape(Q * K, C)
-    O = np.stack(origins, 2).reshape(Q * K, C, 3)
-    D = np.stack(dirs, 2).reshape(Q * K, C, 3)
+    weights = np.where(kp[..., 2] >= opts.conf_min, kp[..., 2], 0.0)
+    O, D = np.stack(origins, 2), np.stack(dirs, 2)
+    mirrored = np.zeros((Q, C), bool)
+    if opts.resolve_sides:
+        mirrored = mirrored_views(O, D, weights, MIRROR, tau_m=opts.tau_m)
+        src = np.where(mirrored[:, None, :], np.asarray(MIRROR)[None, :, None], np.arange(K)[None, :, None])
+        q, c = np.arange(Q)[:, None, None], np.arange(C)[None, None, :]
+        O, D, weights = O[q, src, c], D[q, src, c], weights[q, src, c]
     results = {
         m: triangulate_robust(
-            O, D, weights, method=m, tau_m=opts.tau_m, accept_m=opts.accept_m, min_views=opts.min_views
+            O.reshape(Q * K, C, 3),
+            D.reshape(Q * K, C, 3),
+            weights.reshape(Q * K, C),
+            method=m,
+            tau_m=opts.tau_m,
+            accept_m=opts.accept_m,
+            min_views=opts.min_views,
         )
         for m in METHODS
     }
-    cols = {"ref_frame": ref_frames.astype(np.int64), "time_ref": t_ref}
+    main = results[opts.method]
+    cols: dict[str, np.ndarray] = {
+        "ref_frame": ref_frames.astype(np.int64),
+        "time_ref": t_ref,
+        "joint_ok": main.ok.reshape(Q, K),
+        "joint_error_m": np.where(main.ok, main.error_m, np.nan).reshape(Q, K),
+        "joint_views": main.n_views.reshape(Q, K).astype(np.int64),
+    }
     for m, r in results.items():
         cols[f"joints_{m}"] = np.where(r.ok[:, None], r.points, np.nan).reshape(Q, K, 3)
-    main = results[opts.method]
+    if opts.resolve_sides:
+        # the views agree on the sides now; which of the two labellings is the person's, the chest
+        # cameras say (the skeleton's left must be the chest's left)
+        left = chest_left(chest_dir, take_id, model, query)
+        swap = np.sum(left_axis(cols[f"joints_{opts.method}"]) * left, axis=1) < 0
+        for name in ("joint_ok", "joint_error_m", "joint_views", *(f"joints_{m}" for m in METHODS)):
+            cols[name][swap] = cols[name][swap][:, list(MIRROR)]
+        mirrored[swap] = ~mirrored[swap]
     cols["joints"] = cols[f"joints_{opts.method}"]
-    cols["joint_ok"] = main.ok.reshape(Q, K)
-    cols["joint_error_m"] = np.where(main.ok, main.error_m, np.nan).reshape(Q, K)
-    cols["joint_views"] = main.n_views.reshape(Q, K).astype(np.int64)
+    cols["mirrored_views"] = mirrored.sum(1).astype(np.int64)
     return cols

@@ -4,6 +4,7 @@ frame (``pipeline/sync``)::
     ref_frame int64; time_ref float64 (s, reference clock)
     joints (17, 3), joints_paper (17, 3), joints_consensus (17, 3) float64 (m, world; NaN: failed)
     joint_ok (17,) bool; joint_error_m (17,) float64; joint_views (17,) int64
+    mirrored_views int64 (views whose detector named left and right the other way round)
 
 ``joints`` are those of the params' ``triangulate.method``; keypoints in COCO-17 order."""
 

@@ -41,3 +41,19 @@ def hand_centres(keypoints: np.ndarray) -> np.ndarray:
         e, w = keypoints[:, ELBOW[s], :2], keypoints[:, WRIST[s], :2]
         out[:, h] = w + HAND_CENTRE_RATIO * (w - e)
     return out
+
+
+#: each keypoint's other-side twin (itself for the nose): the labels of a mirrored detection
+MIRROR = tuple(
+    NAMES.index(n.replace("left_", "right_") if n.startswith("left_") else n.replace("right_", "left_")) for n in NAMES
+)
+
+
+def left_axis(joints: np.ndarray) -> np.ndarray:
+    """``(Q, 3)`` the direction from a person's right to their left side that 3D keypoints
+    ``(Q, 17, 3)`` name: the sum of ``left - right`` over the shoulders, hips and ears that are
+    both present (NaN where none is). A skeleton whose labels are swapped points it the other way."""
+    pairs = [(NAMES.index(f"left_{p}"), NAMES.index(f"right_{p}")) for p in ("shoulder", "hip", "ear")]
+    diff = np.stack([joints[:, left] - joints[:, right] for left, right in pairs])  # (3, Q, 3)
+    present = np.isfinite(diff).all(-1, keepdims=True)
+    return np.where(present.any(0), np.where(present, diff, 0.0).sum(0), np.nan)

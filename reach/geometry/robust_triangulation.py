@@ -38,15 +38,24 @@ away) mostly falls outside; ``DEFAULT_ACCEPT_M = 0.10`` is above the mean inlier
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import torch
 
 from reach.geometry.rotations import ArrayInput, _restore, _shape, _to_torch
 from reach.geometry.triangulate import ray_distances, triangulate_rays_dlt
 
-__all__ = ["DEFAULT_ACCEPT_M", "DEFAULT_TAU_M", "METHODS", "TriangulationResult", "triangulate_robust"]
+__all__ = [
+    "DEFAULT_ACCEPT_M",
+    "DEFAULT_TAU_M",
+    "METHODS",
+    "TriangulationResult",
+    "mirrored_views",
+    "triangulate_robust",
+]
 
 METHODS = ("paper", "consensus")
 DEFAULT_TAU_M = 0.15
@@ -275,3 +284,66 @@ def _solve(
         X = torch.where(keep[:, None], Xn, X)
         sel = torch.where(keep[:, None], S, sel)
     return X, sel, _mean_distance(X, O, D, sel), unambiguous
+
+
+def mirrored_views(
+    origins: np.ndarray,
+    dirs: np.ndarray,
+    weights: np.ndarray,
+    mirror: Sequence[int],
+    *,
+    tau_m: float = DEFAULT_TAU_M,
+) -> np.ndarray:
+    """Which views name the two sides of a symmetric skeleton the other way round, per frame.
+
+    A 2D keypoint detector that sees a person from behind or from above may swap every left and
+    right keypoint of one view (the COCO pairs at once); triangulating each keypoint on its own
+    then mixes the sides. For every frame this tries each assignment of "as detected" or
+    "mirrored" to the views, the first view held as detected (a mirror of every view is the same
+    skeleton with its labels swapped, which the rays cannot tell: the caller decides it, e.g. from
+    the chest cameras in ``reach triangulate``), triangulates the sided keypoints (``mirror[j] != j``) robustly ("consensus") under
+    each, and keeps the assignment whose rays pass closest to their points: the cost of a frame
+    is ``sum_j sum_c min(d(X_j, ray_jc), tau_m)`` over its present sided views (``tau_m`` for a
+    keypoint that does not triangulate). Ties keep fewer mirrored views, so a frame without
+    evidence stays as detected.
+
+    Args:
+        origins, dirs: ``(Q, K, C, 3)`` world rays of K keypoints in C views over Q frames [m].
+        weights: ``(Q, K, C)`` view weights; 0 or NaN = missing.
+        mirror: ``(K,)`` the index of each keypoint's other-side twin (itself for a midline one).
+        tau_m: [m] the agreement radius (as :func:`triangulate_robust`).
+    Returns:
+        ``(Q, C)`` bool: the views whose labels are to be mirrored in each frame.
+    """
+    Q, K, C = np.shape(weights)
+    mirror_idx = np.asarray(mirror, dtype=np.int64)
+    if np.shape(dirs) != (Q, K, C, 3) or np.shape(origins) != (Q, K, C, 3) or mirror_idx.shape != (K,):
+        raise ValueError(
+            f"origins, dirs: expected (Q, K, C, 3) = {(Q, K, C, 3)} and mirror ({K},), got "
+            f"{np.shape(origins)}, {np.shape(dirs)}, {mirror_idx.shape}"
+        )
+    if sorted(mirror_idx.tolist()) != list(range(K)) or (mirror_idx[mirror_idx] != np.arange(K)).any():
+        raise ValueError(
+            f"mirror: expected a permutation of 0..{K - 1} that is its own inverse, got {mirror_idx.tolist()}"
+        )
+    sided = np.flatnonzero(mirror_idx != np.arange(K))
+    hyps = np.array(
+        [[c > 0 and (h >> (c - 1)) & 1 for c in range(C)] for h in range(2 ** (C - 1))], bool
+    )  # view 0 as detected
+    present = np.isfinite(weights) & (weights > 0)
+    costs = np.empty((Q, len(hyps)))
+    for h, flip in enumerate(hyps):
+        src = np.where(flip[None, :], mirror_idx[sided][:, None], sided[:, None])  # (S, C) keypoint per view
+        cams = np.arange(C)[None, :]
+        O, D, W = origins[:, src, cams], dirs[:, src, cams], weights[:, src, cams]  # (Q, S, C, ...)
+        res = triangulate_robust(
+            O.reshape(-1, C, 3), D.reshape(-1, C, 3), W.reshape(-1, C), tau_m=tau_m, accept_m=tau_m, min_views=2
+        )
+        X = res.points.reshape(Q, len(sided), 3)
+        dist = np.minimum(np.nan_to_num(ray_distances(X, O, D), nan=tau_m), tau_m)
+        costs[:, h] = np.where(present[:, src, cams], dist, 0.0).sum((1, 2))
+    order = np.argsort(hyps.sum(1), kind="stable")  # fewer mirrored views first
+    ranked = costs[:, order]
+    best = order[np.argmax(ranked <= ranked.min(1, keepdims=True) + TIE * tau_m, axis=1)]
+    chosen: np.ndarray = hyps[best]
+    return chosen

@@ -18,7 +18,7 @@ PARAMS = ("triangulate",)
 
 
 def triangulate_takes(
-    takes: list[Path], sync_dir: Path, body2d_dir: Path, out: Path, p: TriangulateParams
+    takes: list[Path], sync_dir: Path, chest_dir: Path, body2d_dir: Path, out: Path, p: TriangulateParams
 ) -> list[dict]:
     """Triangulate every take into ``out`` (rewritten atomically); one summary per take:
     ``take_id``, ``seconds``, ``joint_ok_share``."""
@@ -29,7 +29,7 @@ def triangulate_takes(
     with atomic_dir(out) as tmp:
         for take_dir in tqdm(takes, desc="triangulate", unit="take"):
             t0 = time.perf_counter()
-            cols = triangulate_take(take_dir, sync_dir, body2d, p)
+            cols = triangulate_take(take_dir, sync_dir, chest_dir, body2d, p)
             write_joints(tmp / take_dir.name, cols, p.method)
             summaries.append(
                 {
@@ -41,6 +41,6 @@ def triangulate_takes(
     return summaries
 
 
-def run(cfg: Params, captures: Path, sync_dir: Path, body2d_dir: Path, out: Path) -> list[dict]:
+def run(cfg: Params, captures: Path, sync_dir: Path, chest_dir: Path, body2d_dir: Path, out: Path) -> list[dict]:
     """The stage: every take below ``captures``."""
-    return triangulate_takes(find_captures(captures), sync_dir, body2d_dir, out, cfg.triangulate)
+    return triangulate_takes(find_captures(captures), sync_dir, chest_dir, body2d_dir, out, cfg.triangulate)

@@ -320,3 +320,57 @@ def test_tied_hypotheses_go_to_the_first_camera_pair_in_both_paths():
             np.testing.assert_array_equal(r.inliers, inl)
             np.testing.assert_array_equal(r.inliers[0], [True, True, False, False])  # the pair (0, 1)
             assert not r.ok[0] and not ok[0]
+
+
+def _skeletons(rng, Q):
+    """``(Q, 7, 3)`` symmetric stick people in the room: a midline point (index 0) and three
+    left/right pairs 0.3-0.4 m apart, each frame at its own place and heading."""
+    base = np.array([[0, 0.1, 1.6], [0.18, 0, 1.45], [-0.18, 0, 1.45], [0.15, 0, 0.95], [-0.15, 0, 0.95]])
+    arms = np.array([[0.2, 0.3, 1.1], [-0.2, 0.3, 1.1]])
+    pts = np.concatenate([base, arms])  # nose, shoulders, hips, wrists (left has +x)
+    out = np.empty((Q, 7, 3))
+    for q in range(Q):
+        a = rng.uniform(0, 2 * np.pi)
+        R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        out[q] = pts @ R.T + [*rng.uniform([1.5, 1.5], ROOM[:2] - 1.5), 0]
+    return out
+
+
+MIRROR7 = [0, 2, 1, 4, 3, 6, 5]
+
+
+@pytest.mark.parametrize("noise_px, outlier_frac", [(0.0, 0.0), (1.0, 0.1)])
+def test_mirrored_views_finds_the_views_that_swapped_sides(noise_px, outlier_frac):
+    """Known geometry: five wall cameras; in each frame a random set of views has every left and
+    right keypoint's ray trade places (view 0 among them, sometimes). The answer is that set up to
+    a mirror of all views, which is the same skeleton with its labels swapped: relative to view 0."""
+    rng = np.random.default_rng(7)
+    Q, C = 40, 5
+    cams = wall_rig(rng, C)
+    X = _skeletons(rng, Q)
+    O = np.broadcast_to(np.stack([c.center for c in cams]), (Q, 7, C, 3)).copy()
+    D = np.stack(
+        [c.pixel_rays_world(c.project(X.reshape(-1, 3)) + rng.normal(0, noise_px, (Q * 7, 2)))[1] for c in cams], 1
+    )
+    D = D.reshape(Q, 7, C, 3)
+    W = np.ones((Q, 7, C))
+    bad = rng.random((Q, 7, C)) < outlier_frac  # wrong detections: a ray 0.5 m off the point
+    for q, j, c in zip(*np.nonzero(bad)):
+        D[q, j, c] = X[q, j] + rng.choice([-0.5, 0.5], 3) - O[q, j, c]
+    flips = rng.random((Q, C)) < 0.4
+    for q, c in zip(*np.nonzero(flips)):
+        D[q, :, c] = D[q, MIRROR7, c]
+    W[-1] = 0.0  # a frame without any detection stays as detected
+    got = rt.mirrored_views(O, D, W, MIRROR7)
+    want = flips ^ flips[:, :1]
+    assert got.shape == (Q, C) and got.dtype == bool
+    np.testing.assert_array_equal(got[:-1], want[:-1])
+    assert not got[-1].any()
+
+
+def test_mirrored_views_rejects_a_mirror_that_is_not_a_swap():
+    O = D = np.zeros((1, 3, 2, 3))
+    with pytest.raises(ValueError, match="own inverse"):
+        rt.mirrored_views(O, D, np.ones((1, 3, 2)), [1, 2, 0])
+    with pytest.raises(ValueError, match=r"\(Q, K, C, 3\)"):
+        rt.mirrored_views(O, D[..., :2], np.ones((1, 3, 2)), [0, 2, 1])
