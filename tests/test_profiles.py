@@ -77,6 +77,7 @@ PAPER = [
 IMPROVED = {
     "triangulate.method": "consensus",
     "triangulate.min_views": 3,
+    "triangulate.resolve_sides": True,
     "chest_pose.pose_graph": True,
     "chest_pose.rig_fill": True,
 }
