@@ -260,8 +260,9 @@ def chest_camera(size: int, fov_deg: float, R=np.eye(3), t=np.zeros(3)) -> Fishe
 # Bodies and props
 # --------------------------------------------------------------------------------------------
 
-_LEG_PARTS = ("thigh", "shank", "foot", "pelvis")
-_SKIN_PARTS = ("neck", "head")
+_LEG_PARTS = ("thigh", "shank", "pelvis")
+_SKIN_PARTS = ("neck", "head", "nose")
+_EYE_RGB = (0.05, 0.04, 0.04)
 
 
 def body_primitives(
@@ -276,9 +277,16 @@ def body_primitives(
     subject,
 ) -> list:
     """The body of one frame (:class:`reach.synth.skeleton.BodyGeometry` arrays of that frame)
-    as capsules and ellipsoids, coloured by part: top, trousers, skin (head/neck)."""
+    as capsules and ellipsoids, coloured by part: top, trousers, shoes, skin (head, neck,
+    nose), hair and eyes."""
 
     def colour(name: str):
+        if name == "hair":
+            return subject.hair_rgb
+        if name.endswith("_eye"):
+            return _EYE_RGB
+        if name.endswith("_foot"):
+            return subject.shoe_rgb
         if any(p in name for p in _SKIN_PARTS):
             return subject.skin_rgb
         if any(p in name for p in _LEG_PARTS):

@@ -42,6 +42,7 @@ _CLOTHES = np.array(
     ]
 )
 _HAIR = np.array([[0.05, 0.04, 0.03], [0.25, 0.16, 0.09], [0.45, 0.32, 0.18], [0.60, 0.58, 0.55]])
+_SHOES = np.array([[0.06, 0.06, 0.07], [0.85, 0.85, 0.82], [0.30, 0.18, 0.10], [0.15, 0.20, 0.35], [0.55, 0.10, 0.08]])
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,12 @@ class Subject:
 
     def skeleton(self) -> Skeleton:
         return make_skeleton(self.height_m, self.build, self.sex)
+
+    @property
+    def shoe_rgb(self) -> np.ndarray:
+        """The shoes' colour, drawn from the subject's own ``seed`` (so adding it changed no
+        other draw)."""
+        return _SHOES[np.random.default_rng([self.seed, 5]).integers(len(_SHOES))].copy()
 
     @property
     def dominant(self) -> str:

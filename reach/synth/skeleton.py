@@ -349,6 +349,15 @@ def make_skeleton(
         ("abdomen", "spine", (0.004 * H, 0.0, 0.010 * H), (0.064 * H * rb, 0.085 * H * rb, 0.075 * H)),
         ("pelvis", "pelvis", (-0.004 * H, 0.0, -0.005 * H), (0.066 * H * rb, 0.096 * H * rb * hip_w, 0.065 * H)),
     ]
+    # the face and the back of the head: without them a person seen from behind is the mirror
+    # image of one seen from the front, and a keypoint model cannot tell left from right
+    head_c, head_r = np.array(ell[0][2]), np.array(ell[0][3])
+    ell.append(("hair", "head", tuple(head_c + (-0.012 * H, 0.0, 0.010 * H)), tuple(head_r * (1.04, 1.06, 1.03))))
+    for s, ys in (("l", 1.0), ("r", -1.0)):  # on the face's surface at the eye joints' height
+        y, z = 0.018 * H * ys, 0.008 * H - head_c[2]
+        x = head_c[0] + head_r[0] * np.sqrt(1.0 - (y / head_r[1]) ** 2 - (z / head_r[2]) ** 2) - 0.003 * H
+        ell.append((f"{s}_eye", "head", (x, y, 0.008 * H), (0.007 * H,) * 3))
+    ell.append(("nose", "head", (0.062 * H, 0.0, -0.006 * H), (0.012 * H, 0.007 * H, 0.014 * H)))
 
     c_centre = np.array(ell[1][2])
     c_rad = np.array(ell[1][3])

@@ -50,3 +50,35 @@ def test_subject_json_fields_are_plain_json():
     assert set(d) == {"subject_id", "height_m", "hand_length_m", "hand_width_m", "sex", "build"}
     assert json.loads(json.dumps(d)) == d
     assert isinstance(d["height_m"], float) and isinstance(d["subject_id"], str)
+
+
+def test_body_parts_take_the_subjects_colours():
+    """Hair, shoes, eyes and skin are coloured apart (a front and a back to every person); the
+    shoes are the subject's own, the same on every call, and vary between people."""
+    from reach.synth.assemble import body_primitives
+    from reach.synth.skeleton import body_geometry, pose_trunk, posture_stand
+
+    s = SUBJECTS[0]
+    sk = s.skeleton()
+    g = body_geometry(pose_trunk(sk, np.zeros((1, 2)), np.zeros(1), posture_stand(sk)[None]))
+    caps, ells = body_primitives(
+        g.capsules_a[0],
+        g.capsules_b[0],
+        g.radii,
+        g.capsule_names,
+        g.ellipsoid_centres[0],
+        g.ellipsoid_axes[0],
+        g.ellipsoid_radii,
+        g.ellipsoid_names,
+        s,
+    )
+    ell = dict(zip(g.ellipsoid_names, np.asarray(ells.color)))
+    cap = dict(zip(g.capsule_names, np.asarray(caps.color)))
+    np.testing.assert_allclose(ell["hair"], s.hair_rgb)
+    np.testing.assert_allclose(ell["head"], s.skin_rgb)
+    np.testing.assert_allclose(ell["nose"], s.skin_rgb)
+    np.testing.assert_allclose(cap["l_foot"], s.shoe_rgb)
+    np.testing.assert_allclose(cap["l_thigh"], s.trousers_rgb)
+    assert ell["l_eye"].max() < 0.1
+    np.testing.assert_array_equal(s.shoe_rgb, SUBJECTS[0].shoe_rgb)
+    assert len({tuple(x.shoe_rgb) for x in SUBJECTS}) > 2

@@ -240,7 +240,7 @@ def test_body_geometry_shapes_and_forearm_ends_at_wrist():
     N, M = len(g.capsule_names), len(g.ellipsoid_names)
     assert g.capsules_a.shape == (3, N, 3) and g.capsules_b.shape == (3, N, 3) and g.radii.shape == (N,)
     assert g.ellipsoid_centres.shape == (3, M, 3) and g.ellipsoid_axes.shape == (3, M, 3, 3)
-    assert set(g.ellipsoid_names) == {"head", "chest", "abdomen", "pelvis"}
+    assert set(g.ellipsoid_names) == {"head", "chest", "abdomen", "pelvis", "hair", "l_eye", "r_eye", "nose"}
     for s in ("l", "r"):
         k = g.capsule_names.index(f"{s}_forearm")
         np.testing.assert_allclose(g.capsules_b[:, k], st_.joint(f"{s}_wrist"), atol=1e-12)
@@ -279,3 +279,28 @@ def test_chest_cameras_look_forward_down_and_form_a_rigid_rig():
         loc = g.ellipsoid_axes[0, k].T @ (c - g.ellipsoid_centres[0, k])
         assert np.sum((loc / g.ellipsoid_radii[k]) ** 2) > 1.0
         assert 0.72 * SK.height < c[2] < 0.80 * SK.height  # sternum height
+
+
+def test_the_head_has_a_face_in_front_and_hair_behind():
+    """A person seen from behind must not look like the mirror image of one seen from the
+    front: the hair covers the back and top of the head, not the face; eyes and nose stand out of
+    the face on the forward side, the left eye on the left."""
+    st_ = _trunk(SK, S.posture_stand(SK), yaw=0.0)
+    g = S.body_geometry(st_)
+
+    def inside(name, p):
+        k = g.ellipsoid_names.index(name)
+        loc = g.ellipsoid_axes[0, k].T @ (p - g.ellipsoid_centres[0, k])
+        return float(np.sum((loc / g.ellipsoid_radii[k]) ** 2)) < 1.0
+
+    k = g.ellipsoid_names.index("head")
+    c, axes, r = g.ellipsoid_centres[0, k], g.ellipsoid_axes[0, k], g.ellipsoid_radii[k]
+    forward, left, up = axes[:, 0], axes[:, 1], axes[:, 2]
+    assert forward[0] > 0.9 and left[1] > 0.9  # standing at yaw 0: x forward, y left
+    face, back, top = c + 0.99 * r[0] * forward, c - 0.99 * r[0] * forward, c + 0.99 * r[2] * up
+    assert not inside("hair", face) and inside("hair", back) and inside("hair", top)
+    for name, side in (("l_eye", 1), ("r_eye", -1), ("nose", 0)):
+        e = g.ellipsoid_centres[0, g.ellipsoid_names.index(name)]
+        tip = e + g.ellipsoid_radii[g.ellipsoid_names.index(name)][0] * forward
+        assert (e - c) @ forward > 0.8 * r[0] and not inside("head", tip) and not inside("hair", tip), name
+        assert np.sign(round(float((e - c) @ left), 6)) == side, name
