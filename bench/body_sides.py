@@ -1,16 +1,16 @@
 """How often the body keypoints name left and right the other way round, against the twin's truth.
 
 Usage: python bench/body_sides.py [--captures pipeline/captures] [--truth pipeline/truth]
-       [--body2d pipeline/body2d] [--triangulate pipeline/triangulate] [--out F.json]
+       [--body2d pipeline/body2d] [--out F.json]
 
 Per room camera frame with the shoulders and hips detected (confidence >= 0.3) and told apart
 (the nearer labelling's pixel error under 0.6 of the other's), a detection is *mirrored* when
 trading every left and right keypoint brings the shoulders and hips nearer the truth's
 projected body joints. Reported overall and binned by where the camera stands relative to the
 person's front (the truth's ``(left - right) x up``, horizontal angle to the camera), which
-shows whether the detector takes a person seen from the front for one seen from behind. With
-``--triangulate``, also the share of triangulated wrists nearer the other side's true wrist
-(``reports/metrics/annotation.json``: ``wrist_wrong_side_share``).
+shows whether the detector takes a person seen from the front for one seen from behind. What
+the triangulation makes of it (wrists nearer the other side's true wrist) is
+``wrist_wrong_side_share`` of ``reports/metrics/annotation.json``.
 """
 
 from __future__ import annotations
@@ -22,12 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from reach.artifacts.body2d import read_body2d, rows_by_camera
-from reach.artifacts.sync import read_time_model
-from reach.artifacts.triangulation import read_joints
-from reach.artifacts.truth import read_truth_clocks, read_truth_frames, read_truth_hands
-from reach.body.coco import MIRROR, NAMES, WRIST, left_axis
+from reach.artifacts.truth import read_truth_frames, read_truth_hands
+from reach.body.coco import MIRROR, NAMES, left_axis
 from reach.io.capture import find_captures, load_capture
-from reach.synth.truth import interp_at, reference_to_true_time
+from reach.synth.truth import interp_at
 
 TORSO = [NAMES.index(f"{s}_{p}") for p in ("shoulder", "hip") for s in ("left", "right")]
 FACING_BINS = ((0, 45), (45, 90), (90, 135), (135, 180.001))  # degrees between front and camera
@@ -67,31 +65,11 @@ def view_rows(captures: Path, truth: Path, body2d: dict) -> np.ndarray:
     return np.array(rows, float).reshape(-1, 2)
 
 
-def wrong_side_share(captures: Path, truth: Path, sync: Path, tri: Path) -> float:
-    """Share of triangulated wrists nearer the other side's true body wrist."""
-    wrong = []
-    for take_dir in find_captures(captures):
-        take = take_dir.name
-        J = read_joints(tri, take)
-        clocks, model = read_truth_clocks(truth, take), read_time_model(sync, take)
-        hands = read_truth_hands(truth, take, columns=["time", "body_joints"])
-        body = interp_at(
-            hands["time"], hands["body_joints"], reference_to_true_time(clocks, model["reference"], J["time_ref"])
-        )
-        for s, o in (("left", "right"), ("right", "left")):
-            near = np.linalg.norm(J["joints"][:, WRIST[s]] - body[:, WRIST[s]], axis=-1)
-            other = np.linalg.norm(J["joints"][:, WRIST[s]] - body[:, WRIST[o]], axis=-1)
-            wrong += list((other < near)[np.isfinite(near)])
-    return float(np.mean(wrong)) if wrong else float("nan")
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--captures", type=Path, default=Path("pipeline/captures"))
     ap.add_argument("--truth", type=Path, default=Path("pipeline/truth"))
     ap.add_argument("--body2d", type=Path, default=Path("pipeline/body2d"))
-    ap.add_argument("--sync", type=Path, default=Path("pipeline/sync"))
-    ap.add_argument("--triangulate", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=Path("bench/results/body_sides.json"))
     args = ap.parse_args()
     rows = view_rows(args.captures, args.truth, read_body2d(args.body2d))
@@ -100,8 +78,6 @@ def main() -> None:
         m = (rows[:, 0] >= lo) & (rows[:, 0] < hi)
         res[f"mirrored_share_camera_{lo}_{int(hi)}_deg_from_front"] = float(rows[m, 1].mean()) if m.any() else None
         res[f"frames_camera_{lo}_{int(hi)}_deg_from_front"] = int(m.sum())
-    if args.triangulate is not None:
-        res["wrist_wrong_side_share"] = wrong_side_share(args.captures, args.truth, args.sync, args.triangulate)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=2) + "\n")
     print(json.dumps(res, indent=2))
