@@ -1,6 +1,7 @@
 # The two commands of the README's Quickstart. Each creates .venv on first use.
 #   make repro   — set up and run the whole pipeline (`dvc repro`) on the embedded synthetic twin
 #   make test    — set up, lint (ruff, mypy) and run the test suite
+#   make pretrain — rebuild the shipped perception weights (hours; FROM="--from train" keeps the corpus)
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 # torch 2.13.0's CPU wheel is on our machines' local disk; override TORCH_SPEC elsewhere
@@ -12,7 +13,7 @@ STAMP  := $(VENV)/.installed
 # source of drift between machines; `make lock` rewrites it from the current .venv.
 LOCK   := requirements.lock
 
-.PHONY: setup repro lint test bench lock clean-venv
+.PHONY: setup repro pretrain lint test bench lock clean-venv
 
 $(STAMP): pyproject.toml $(LOCK)
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -33,10 +34,16 @@ repro: $(STAMP)
 	$(VENV)/bin/reach params show > /dev/null
 	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/dvc repro
 
+# The shipped perception weights, rebuilt: pretrain/dvc.yaml's two frozen stages (which no
+# `dvc repro` runs, not even with --force), hours on 2 cores; pretrain/rebuild.py says how.
+pretrain: $(STAMP)
+	$(VENV)/bin/reach params show > /dev/null
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/python pretrain/rebuild.py $(FROM)
+
 # The house style: ruff (lint + format) over the code, mypy strict where pyproject.toml says.
 lint: $(STAMP)
-	$(VENV)/bin/ruff check reach tests bench
-	$(VENV)/bin/ruff format --check reach tests bench
+	$(VENV)/bin/ruff check reach tests bench pretrain
+	$(VENV)/bin/ruff format --check reach tests bench pretrain
 	$(VENV)/bin/mypy
 
 test: lint

@@ -53,7 +53,7 @@ perception:
   hand_detector: reach
   hand_regressor: reach
   external: weights  # official weights you supply (HaMeR, ...): `reach backends` lists the files
-pretrain:  # the perception models' own corpus and training: `dvc repro --force pretrain/dvc.yaml`, not the default repro
+pretrain:  # the perception models' own corpus and training: `make pretrain`, not the default repro
   seed: 1000  # people, motion, furniture jitter, cameras and markers the twin (base.seed) never draws
   corpus:
     rooms: [living_a, living_b]

@@ -1,15 +1,17 @@
-# The perception models' pretraining: `dvc repro --force pretrain/dvc.yaml`. It renders its own
+# The perception models' pretraining: `make pretrain` (pretrain/rebuild.py). It renders its own
 # corpus (params.yaml: pretrain) and trains the weights that the default pipeline uses frozen
 # (params.yaml: perception.weights, committed to git with their model cards). Both stages are
 # frozen, like downloaded weights: the default `dvc repro` (and a fresh clone, which has no
-# corpus) uses the committed weights and never re-renders the corpus or retrains; --force runs
-# them (hours on 2 cores; `reach pretrain` resumes after the last finished model, pretrain/work/).
+# corpus) uses the committed weights and never re-renders the corpus or retrains. DVC never runs
+# a frozen stage, not even with --force, so `make pretrain` runs these two commands as DVC renders
+# them and `dvc commit`s each (hours on 2 cores; `reach pretrain` resumes after the last finished
+# model, pretrain/work/).
 vars:
 - ../params.yaml
 stages:
   corpus:
     wdir: ..
-    frozen: true  # the shipped weights: `dvc repro --force pretrain/dvc.yaml` rebuilds them, `dvc repro` never
+    frozen: true  # the shipped weights: `make pretrain` rebuilds them, `dvc repro` never
     cmd: reach pretrain-corpus --captures pretrain/corpus/captures --truth pretrain/corpus/truth --stats pretrain/reports/corpus_stats.json --figure pretrain/reports/corpus.png
     deps:
     - reach/__init__.py
@@ -44,7 +46,7 @@ stages:
         cache: false
   train:
     wdir: ..
-    frozen: true  # the shipped weights: `dvc repro --force pretrain/dvc.yaml` rebuilds them, `dvc repro` never
+    frozen: true  # the shipped weights: `make pretrain` rebuilds them, `dvc repro` never
     cmd: reach pretrain --captures pretrain/corpus/captures --truth pretrain/corpus/truth --out '${perception.weights}' --curves pretrain/reports/train --metrics pretrain/reports/metrics.json --work pretrain/work
     deps:
     - pretrain/corpus/captures

@@ -1,7 +1,7 @@
 # The paper's configuration (profiles/paper.yaml) at smoke scale: apply after it, e.g.
 #   dvc exp run $(reach params set-args profiles/paper.yaml profiles/paper-smoke.yaml)
 # Only counts, sizes and durations differ from the paper (tests/test_profiles.py checks), and
-# one label source: the paper-scale weights train for 4 steps here (`dvc repro --force pretrain/dvc.yaml` first) and find no hand to annotate, so the
+# one label source: the paper-scale weights train for 4 steps here (`make pretrain` first) and find no hand to annotate, so the
 # tokens carry the twin's truth as labels. The networks keep the paper's widths and depths.
 synth:
   rooms: [living_a, living_b]

@@ -42,7 +42,7 @@ split:
   n_test: 5
   method: random           # App. D: "randomly split" (drawn from base.seed)
 perception:
-  weights: models/perception-paper  # the pretrained weights at the paper's scale: `dvc repro --force pretrain/dvc.yaml`
+  weights: models/perception-paper  # the pretrained weights at the paper's scale: `make pretrain`
                            #   with this profile applied (not shipped: hours of CPU; paper: released weights)
   body: reach              # ViTPose + SAM2 + ResNet stand-in (profiles/official.yaml: ViTPose, HaMeR, MediaPipe)
   body_features: reach     # ResNet layer 3 stand-in (profiles/official.yaml: resnet)

@@ -58,7 +58,7 @@ MIN_HAND_PX = 30
 HAND_CLASSES = ("left_hand", "right_hand")
 
 #: the command that reproduces the shipped weights (their model cards say it)
-PRETRAIN_COMMAND = "dvc repro pretrain/dvc.yaml"
+PRETRAIN_COMMAND = "make pretrain"
 
 
 @dataclass(frozen=True)
