@@ -51,6 +51,7 @@ from reach.geometry.triangulate import ray_distances, triangulate_rays_dlt
 __all__ = [
     "DEFAULT_ACCEPT_M",
     "DEFAULT_TAU_M",
+    "EXHAUSTIVE_MAX_VIEWS",
     "METHODS",
     "TriangulationResult",
     "mirrored_views",
@@ -64,6 +65,8 @@ _MAX_CHUNK_ELEMENTS = 1 << 20  # points per chunk x pairs x cameras
 #: hypothesis scores (count - mean d^2 / tau^2) closer than this are a tie (the first pair wins):
 #: 1e-6 tau^2 is 2e-8 m^2 at the default tau, far below any physical difference, far above float noise
 TIE = 1e-6
+#: :func:`mirrored_views` scores all 2^(C-1) view assignments up to this many views (128), searches above
+EXHAUSTIVE_MAX_VIEWS = 8
 
 
 @dataclass(frozen=True)
@@ -298,14 +301,20 @@ def mirrored_views(
 
     A 2D keypoint detector that sees a person from behind or from above may swap every left and
     right keypoint of one view (the COCO pairs at once); triangulating each keypoint on its own
-    then mixes the sides. For every frame this tries each assignment of "as detected" or
-    "mirrored" to the views, the first view held as detected (a mirror of every view is the same
-    skeleton with its labels swapped, which the rays cannot tell: the caller decides it, e.g. from
-    the chest cameras in ``reach triangulate``), triangulates the sided keypoints (``mirror[j] != j``) robustly ("consensus") under
-    each, and keeps the assignment whose rays pass closest to their points: the cost of a frame
-    is ``sum_j sum_c min(d(X_j, ray_jc), tau_m)`` over its present sided views (``tau_m`` for a
-    keypoint that does not triangulate). Ties keep fewer mirrored views, so a frame without
-    evidence stays as detected.
+    then mixes the sides. Each assignment of "as detected" or "mirrored" to the views is scored
+    per frame by triangulating the sided keypoints (``mirror[j] != j``) robustly ("consensus")
+    under it: the cost is ``sum_j sum_c min(d(X_j, ray_jc), tau_m)`` over the frame's present
+    sided views (``tau_m`` for a keypoint that does not triangulate). A mirror of every view is
+    the same skeleton with its labels swapped, which the rays cannot tell (the caller decides
+    it, e.g. from the chest cameras in ``reach triangulate``), so the answer is relative to
+    view 0, which stays as detected.
+
+    Up to :data:`EXHAUSTIVE_MAX_VIEWS` views every one of the ``2^(C-1)`` assignments is scored
+    and the cheapest kept (ties: fewer mirrored views, so a frame without evidence stays as
+    detected). Above, that count explodes (32768 for 16 cameras), and the search is a descent
+    from "all as detected": each round toggles, per frame, the one view (view 0 included) that
+    lowers the cost most, until no toggle helps; a frame that ends with view 0 mirrored is
+    mirrored back whole. ``C`` triangulations per round, a few rounds.
 
     Args:
         origins, dirs: ``(Q, K, C, 3)`` world rays of K keypoints in C views over Q frames [m].
@@ -327,23 +336,38 @@ def mirrored_views(
             f"mirror: expected a permutation of 0..{K - 1} that is its own inverse, got {mirror_idx.tolist()}"
         )
     sided = np.flatnonzero(mirror_idx != np.arange(K))
-    hyps = np.array(
-        [[c > 0 and (h >> (c - 1)) & 1 for c in range(C)] for h in range(2 ** (C - 1))], bool
-    )  # view 0 as detected
     present = np.isfinite(weights) & (weights > 0)
-    costs = np.empty((Q, len(hyps)))
-    for h, flip in enumerate(hyps):
-        src = np.where(flip[None, :], mirror_idx[sided][:, None], sided[:, None])  # (S, C) keypoint per view
-        cams = np.arange(C)[None, :]
-        O, D, W = origins[:, src, cams], dirs[:, src, cams], weights[:, src, cams]  # (Q, S, C, ...)
+    qi, ci = np.arange(Q)[:, None, None], np.arange(C)[None, None, :]
+
+    def cost(flip: np.ndarray) -> np.ndarray:
+        """``(Q, C)`` bool assignment -> ``(Q,)`` cost [m]."""
+        src = np.where(flip[:, None, :], mirror_idx[sided][None, :, None], sided[None, :, None])  # (Q, S, C)
+        O, D, W = origins[qi, src, ci], dirs[qi, src, ci], weights[qi, src, ci]  # (Q, S, C, ...)
         res = triangulate_robust(
             O.reshape(-1, C, 3), D.reshape(-1, C, 3), W.reshape(-1, C), tau_m=tau_m, accept_m=tau_m, min_views=2
         )
         X = res.points.reshape(Q, len(sided), 3)
         dist = np.minimum(np.nan_to_num(ray_distances(X, O, D), nan=tau_m), tau_m)
-        costs[:, h] = np.where(present[:, src, cams], dist, 0.0).sum((1, 2))
-    order = np.argsort(hyps.sum(1), kind="stable")  # fewer mirrored views first
-    ranked = costs[:, order]
-    best = order[np.argmax(ranked <= ranked.min(1, keepdims=True) + TIE * tau_m, axis=1)]
-    chosen: np.ndarray = hyps[best]
-    return chosen
+        total: np.ndarray = np.where(present[qi, src, ci], dist, 0.0).sum((1, 2))
+        return total
+
+    if C <= EXHAUSTIVE_MAX_VIEWS:
+        hyps = np.array(
+            [[c > 0 and (h >> (c - 1)) & 1 for c in range(C)] for h in range(2 ** (C - 1))], bool
+        )  # view 0 as detected
+        hyps = hyps[np.argsort(hyps.sum(1), kind="stable")]  # fewer mirrored views first
+        costs = np.stack([cost(np.broadcast_to(flip, (Q, C))) for flip in hyps], 1)  # (Q, H)
+        chosen: np.ndarray = hyps[np.argmax(costs <= costs.min(1, keepdims=True) + TIE * tau_m, axis=1)]
+        return chosen
+    flip = np.zeros((Q, C), bool)
+    current = cost(flip)
+    for _ in range(C):
+        toggled = np.stack([cost(flip ^ (np.arange(C) == c)) for c in range(C)], 1)  # (Q, C)
+        best = toggled.argmin(1)
+        better = toggled[np.arange(Q), best] < current - TIE * tau_m
+        if not better.any():
+            break
+        flip[better, best[better]] ^= True
+        current = np.where(better, toggled[np.arange(Q), best], current)
+    flip ^= flip[:, :1]  # relative to view 0
+    return flip

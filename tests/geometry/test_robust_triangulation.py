@@ -339,13 +339,27 @@ def _skeletons(rng, Q):
 MIRROR7 = [0, 2, 1, 4, 3, 6, 5]
 
 
-@pytest.mark.parametrize("noise_px, outlier_frac", [(0.0, 0.0), (1.0, 0.1)])
-def test_mirrored_views_finds_the_views_that_swapped_sides(noise_px, outlier_frac):
-    """Known geometry: five wall cameras; in each frame a random set of views has every left and
+@pytest.mark.parametrize(
+    "n_cams, noise_px, outlier_frac, search",
+    [
+        (5, 0.0, 0.0, "exhaustive"),
+        (5, 1.0, 0.1, "exhaustive"),
+        (5, 1.0, 0.1, "descent"),
+        (12, 1.0, 0.1, "descent"),
+        (16, 1.0, 0.1, "descent"),
+    ],
+)
+def test_mirrored_views_finds_the_views_that_swapped_sides(monkeypatch, n_cams, noise_px, outlier_frac, search):
+    """Known geometry: wall cameras; in each frame a random set of views has every left and
     right keypoint's ray trade places (view 0 among them, sometimes). The answer is that set up to
-    a mirror of all views, which is the same skeleton with its labels swapped: relative to view 0."""
+    a mirror of all views, which is the same skeleton with its labels swapped: relative to view 0.
+    Past EXHAUSTIVE_MAX_VIEWS (16 cameras: 32768 assignments) the search descends instead; forced
+    to descend on 5 cameras, it finds what the exhaustive search finds."""
+    if search == "descent":
+        monkeypatch.setattr(rt, "EXHAUSTIVE_MAX_VIEWS", 0)
+    assert (n_cams <= rt.EXHAUSTIVE_MAX_VIEWS) == (search == "exhaustive")
     rng = np.random.default_rng(7)
-    Q, C = 40, 5
+    Q, C = 40, n_cams
     cams = wall_rig(rng, C)
     X = _skeletons(rng, Q)
     O = np.broadcast_to(np.stack([c.center for c in cams]), (Q, 7, C, 3)).copy()
