@@ -5,7 +5,19 @@ Works on world-frame rays from any exact camera model; see :mod:`reach.render.ra
 
 from .post import add_sensor_noise, blend_subframes, downsample, supersample_pixels, to_uint8_bgr, vignette
 from .raycast import RenderResult, StaticLayer, render, render_dynamic, render_static, z_depth
-from .scene import Boxes, Capsules, DirectionalLight, Ellipsoids, Label, PointLight, Quads, Scene, Spheres
+from .scene import (
+    Boxes,
+    Capsules,
+    DirectionalLight,
+    Ellipsoids,
+    Label,
+    PointLight,
+    Quads,
+    Scene,
+    Spheres,
+    Triangles,
+    mesh_triangles,
+)
 from .textures import Checker, ImageTexture, Texture, Tiles, ValueNoise, Wood, aruco_marker_texture, poster_texture
 
 __all__ = [
@@ -24,10 +36,12 @@ __all__ = [
     "StaticLayer",
     "Texture",
     "Tiles",
+    "Triangles",
     "ValueNoise",
     "Wood",
     "add_sensor_noise",
     "aruco_marker_texture",
+    "mesh_triangles",
     "blend_subframes",
     "downsample",
     "poster_texture",

@@ -33,8 +33,9 @@ from .scene import PointLight, Scene
 
 __all__ = ["RenderResult", "StaticLayer", "render", "render_static", "render_dynamic", "z_depth"]
 
-_KINDS = ("quads", "boxes", "spheres", "ellipsoids", "capsules")
+_KINDS = ("quads", "boxes", "spheres", "ellipsoids", "capsules", "triangles")
 _NONE = 0x7FFFFFFF  # id of "no hit" in the packed nearest-hit key
+_BATCH_CULL_MIN = 64  # batches of this many primitives are culled as a whole first (see _nearest)
 _INF_KEY = (int(np.array(np.inf, np.float32).view(np.int32)) << 32) | _NONE
 
 
@@ -88,6 +89,7 @@ class _Packed:
     tex_index: torch.Tensor  # (N,) int64, -1 none
     textures: list
     n: int
+    batches: list  # (lo, hi, (4,) bounding sphere of the whole batch) per batch, in id order
 
 
 def _pack(scene: Scene) -> _Packed:
@@ -98,6 +100,7 @@ def _pack(scene: Scene) -> _Packed:
         if batch.n:
             by_kind[batch.kind].append((batch, ids))
     params, offsets, bs, color, label, inst, texi = {}, {}, [], [], [], [], []
+    batches: list = []
     textures: list = []
     tex_pos: dict = {}
     lo = 0
@@ -109,9 +112,12 @@ def _pack(scene: Scene) -> _Packed:
         if not n:
             continue
         params[k] = torch.from_numpy(np.concatenate([b.params() for b, _ in items], 1))
+        at = lo - n
         for b, ids in items:
             c, r = b.bounding_spheres()
             bs.append(np.concatenate([c, np.asarray(r, np.float32)[:, None]], 1))
+            batches.append((at, at + b.n, _enclosing_sphere(np.asarray(c, float), np.asarray(r, float))))
+            at += b.n
             color.append(b.color)
             label.append(b.label)
             inst.append(ids)
@@ -138,6 +144,7 @@ def _pack(scene: Scene) -> _Packed:
             cat(texi, np.int64),
             textures,
             lo,
+            batches,
         )
     z = torch.zeros
     return _Packed(
@@ -150,7 +157,16 @@ def _pack(scene: Scene) -> _Packed:
         z(0, dtype=torch.int64),
         textures,
         0,
+        [],
     )
+
+
+def _enclosing_sphere(centres: np.ndarray, radii: np.ndarray) -> torch.Tensor:
+    """``(4,)`` a sphere containing every sphere ``centres (n, 3)``, ``radii (n,)`` (about their
+    box centre), padded by 1e-4 relative + 1 um so that float32 rounding cannot cull a member."""
+    c = 0.5 * (centres.min(0) + centres.max(0))
+    r = float((np.linalg.norm(centres - c, axis=1) + radii).max())
+    return torch.tensor([*c, r * (1 + 1e-4) + 1e-6], dtype=torch.float32)
 
 
 # ----------------------------------------------------------------------------- rays and tiles
@@ -376,28 +392,79 @@ def _k_capsules(p, o, d, t_min):
     return torch.where(t > t_min, t, torch.inf)
 
 
+def _k_triangles(p, o, d, t_min):
+    """Moller-Trumbore, front faces only (``e1 . (d x e2) > 0``: the ray meets the
+    counter-clockwise side)."""
+    e1x, e1y, e1z, e2x, e2y, e2z = p[3], p[4], p[5], p[6], p[7], p[8]
+    px, py, pz = d[1] * e2z - d[2] * e2y, d[2] * e2x - d[0] * e2z, d[0] * e2y - d[1] * e2x  # d x e2
+    det = _dot(e1x, e1y, e1z, px, py, pz)
+    inv = 1.0 / torch.where(det > 0, det, torch.ones_like(det))
+    tx, ty, tz = o[0] - p[0], o[1] - p[1], o[2] - p[2]
+    u = _dot(tx, ty, tz, px, py, pz) * inv
+    qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # (o - a) x e1
+    v = _dot(d[0], d[1], d[2], qx, qy, qz) * inv
+    t = _dot(e2x, e2y, e2z, qx, qy, qz) * inv
+    hit = (det > 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > t_min)
+    return torch.where(hit, t, torch.inf)
+
+
 _KERNELS = {
     "quads": _k_quads,
     "boxes": _k_boxes,
     "spheres": _k_spheres,
     "ellipsoids": _k_ellipsoids,
     "capsules": _k_capsules,
+    "triangles": _k_triangles,
 }
 
 
-def _nearest(pk: _Packed, rays: _Rays, tiles: torch.Tensor, t_min: float, chunk: int) -> torch.Tensor:
-    """Packed nearest-hit keys (len(tiles), R) int64 for the rays of the given tiles."""
+def _cull_pairs(pk: _Packed, rays: _Rays, tiles: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The (tile position in ``tiles``, global primitive id) pairs whose cone and bounding sphere
+    overlap, as two (M,) int64 tensors.
+
+    Two-level: a batch of many primitives (a hand mesh) is first culled as one sphere around all
+    of them, and only the tiles it may reach test its primitives' own spheres. A primitive's
+    sphere lies inside its batch's, so the pairs are exactly those that testing every primitive
+    against every tile keeps."""
+    small = [(lo, hi) for lo, hi, _ in pk.batches if hi - lo < _BATCH_CULL_MIN]
+    large = [(lo, hi, sphere) for lo, hi, sphere in pk.batches if hi - lo >= _BATCH_CULL_MIN]
+    pairs_t, pairs_p = [torch.zeros(0, dtype=torch.int64)], [torch.zeros(0, dtype=torch.int64)]
+    if small:
+        ids = torch.cat([torch.arange(lo, hi) for lo, hi in small])
+        pt, pp = _cull(rays, tiles, pk.bs[:, ids]).nonzero(as_tuple=True)
+        pairs_t.append(pt), pairs_p.append(ids[pp])
+    if large:
+        reach = _cull(rays, tiles, torch.stack([s for *_, s in large], 1))  # (T, B)
+        for (lo, hi, _), hit in zip(large, reach.T):
+            near = hit.nonzero().squeeze(1)
+            if near.numel():
+                pt, pp = _cull(rays, tiles[near], pk.bs[:, lo:hi]).nonzero(as_tuple=True)
+                pairs_t.append(near[pt]), pairs_p.append(pp + lo)
+    return torch.cat(pairs_t), torch.cat(pairs_p)
+
+
+def _nearest(
+    pk: _Packed,
+    rays: _Rays,
+    tiles: torch.Tensor,
+    t_min: float,
+    chunk: int,
+    pairs: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> torch.Tensor:
+    """Packed nearest-hit keys (len(tiles), R) int64 for the rays of the given tiles
+    (``pairs``: :func:`_cull_pairs` of these tiles, if already known)."""
     r = rays.d.shape[2]
     best = torch.full((tiles.numel(), r), _INF_KEY, dtype=torch.int64)
     if pk.n == 0 or tiles.numel() == 0:
         return best
-    mask = _cull(rays, tiles, pk.bs)
+    all_t, all_p = _cull_pairs(pk, rays, tiles) if pairs is None else pairs
     per = max(1, chunk // r)
     for kind in _KINDS:
         lo, hi = pk.offsets[kind]
         if hi == lo:
             continue
-        pt, pp = mask[:, lo:hi].nonzero(as_tuple=True)
+        sel = ((all_p >= lo) & (all_p < hi)).nonzero().squeeze(1)
+        pt, pp = all_t[sel], all_p[sel] - lo
         params = pk.params[kind]
         for s in range(0, pt.numel(), per):
             ct, cp = pt[s : s + per], pp[s : s + per]
@@ -474,6 +541,21 @@ def _surface(pk: _Packed, gid: torch.Tensor, p: torch.Tensor, d: torch.Tensor):
             nrm[sel] = _unit(rel)
             uv[sel, 0] = torch.atan2(rel[:, 1], rel[:, 0]) * q[:, 3]
             uv[sel, 1] = torch.asin(nrm[sel][:, 2].clamp(-1, 1)) * q[:, 3]
+        elif kind == "triangles":
+            e1, e2 = q[:, 3:6], q[:, 6:9]
+            w = x - q[:, 0:3]
+            d00, d01, d11 = _d3(e1, e1), _d3(e1, e2), _d3(e2, e2)
+            d20, d21 = _d3(w, e1), _d3(w, e2)
+            den = (d00 * d11 - d01 * d01).clamp(min=1e-30)
+            bv = ((d11 * d20 - d01 * d21) / den).clamp(0, 1)
+            bw = ((d00 * d21 - d01 * d20) / den).clamp(0, 1)
+            bu = (1 - bv - bw).clamp(min=0)
+            n = bu[:, None] * q[:, 9:12] + bv[:, None] * q[:, 12:15] + bw[:, None] * q[:, 15:18]
+            n = _unit(n)
+            flip = torch.where(_d3(n, d[sel]) > 0, -1.0, 1.0)  # a smooth normal past the silhouette
+            nrm[sel] = n * flip[:, None]
+            uv[sel, 0] = bv * d00.sqrt()
+            uv[sel, 1] = bw * d11.sqrt()
         else:  # capsules
             a, b, ra, rb = q[:, 0:3], q[:, 3:6], q[:, 6], q[:, 7]
             ba = b - a
@@ -709,9 +791,12 @@ def render_dynamic(layer: StaticLayer, scene: Scene, roi=None, *, relight: bool 
         if pk.n == 0:
             return RenderResult(**buf)
         cand, inside = _roi_tiles(rays, roi)
-        keep = _cull(rays, cand, pk.bs).any(1)
+        pt, pp = _cull_pairs(pk, rays, cand)
+        keep = torch.zeros(cand.numel(), dtype=torch.bool)
+        keep[pt] = True
         tiles = cand[keep]
-        key = _nearest(pk, rays, tiles, layer.t_min, layer.chunk)
+        position = torch.cumsum(keep, 0) - 1  # candidate -> position among the kept tiles
+        key = _nearest(pk, rays, tiles, layer.t_min, layer.chunk, (position[pt], pp))
         t_dyn, _ = _unpack(key)
         lose = t_dyn >= layer._t_slots[tiles]
         if inside is not None:

@@ -10,9 +10,12 @@ per primitive):
 - :class:`Ellipsoids` oriented, ``|R^T (x - center) / radii| = 1``
 - :class:`Capsules`   segment ``a``-``b`` swept by a sphere; optionally tapered (radius ``r`` at
   ``a``, ``r_b`` at ``b``: the convex hull of the two end spheres, a "round cone")
+- :class:`Triangles`  the faces of a closed mesh, counter-clockwise seen from outside, shaded
+  with normals interpolated from its vertices (a smooth surface)
 
 Closed solids (all but quads) are hit only where a ray *enters* them: a ray starting inside a
-solid does not see it (useful for a chest camera sitting on the torso surface).
+solid does not see it (useful for a chest camera sitting on the torso surface); a triangle is
+hit only from the side its counter-clockwise winding faces (back faces are culled).
 
 Every batch carries per-primitive material and semantics:
 ``label`` (:class:`Label`, int16), ``color`` (linear RGB albedo in 0..1, Lambert, no specular),
@@ -26,7 +29,7 @@ quads: ``uv = (s + 1) |u|, (r + 1) |v|`` (origin at corner ``center - u - v``; s
 ``u x v`` points to, u runs right and v up); box faces: the two other local axes ``(i, j)`` with
 ``i x j`` = outward face normal, origin at the face corner; spheres/ellipsoids: longitude and
 latitude times radius; capsules: angle around the axis times mean radius, distance along
-``a -> b``.
+``a -> b``; triangles: the hit's distance along the edges ``a -> b`` and ``a -> c``.
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ __all__ = [
     "Spheres",
     "Ellipsoids",
     "Capsules",
+    "Triangles",
+    "mesh_triangles",
     "PointLight",
     "DirectionalLight",
     "Scene",
@@ -306,6 +311,71 @@ class Capsules(Primitives):
 
     def params(self):
         return np.concatenate([self.a, self.b, self.radius[:, None], self.radius_b[:, None]], 1).T.astype(np.float32)
+
+
+class Triangles(Primitives):
+    """Triangles of a closed mesh (a hand). Args: a, b, c (N, 3) corners, counter-clockwise seen
+    from outside, metres; normals (N, 3, 3) unit normals at a, b, c (None: each face's own, flat
+    shading). :func:`mesh_triangles` builds them from vertices and faces."""
+
+    kind = "triangles"
+
+    def __init__(
+        self,
+        a,
+        b,
+        c,
+        normals=None,
+        *,
+        label=Label.BODY,
+        color=(0.7, 0.7, 0.7),
+        texture=None,
+        group: str = "",
+        instance=None,
+    ) -> None:
+        self.a = _vec3(a, "a")
+        n = self.a.shape[0]
+        self.b, self.c = _vec3(b, "b", n), _vec3(c, "c", n)
+        face = np.cross(self.b - self.a, self.c - self.a)
+        area2 = np.linalg.norm(face, axis=1)
+        if np.any(~(area2 > 0)):
+            raise ValueError(f"a, b, c: triangle {int(np.argmin(area2))} is degenerate (zero area)")
+        if normals is None:
+            self.normals = np.repeat((face / area2[:, None])[:, None], 3, axis=1)
+        else:
+            nv = np.asarray(normals, float)
+            if nv.shape != (n, 3, 3) or not np.all(np.isfinite(nv)):
+                raise ValueError(f"normals: expected finite shape ({n}, 3, 3), got {nv.shape}")
+            self.normals = nv / np.maximum(np.linalg.norm(nv, axis=2, keepdims=True), 1e-12)
+        super().__init__(n, label=label, color=color, texture=texture, group=group, instance=instance)
+
+    def bounding_spheres(self):
+        centre = (self.a + self.b + self.c) / 3
+        r = np.max([np.linalg.norm(v - centre, axis=1) for v in (self.a, self.b, self.c)], axis=0)
+        return centre, r
+
+    def params(self):
+        return np.concatenate([self.a, self.b - self.a, self.c - self.a, self.normals.reshape(self.n, 9)], 1).T.astype(
+            np.float32
+        )
+
+
+def mesh_triangles(vertices, faces, **kwargs) -> Triangles:
+    """:class:`Triangles` of a mesh, ``vertices (V, 3)`` metres and ``faces (F, 3)`` int indices
+    (counter-clockwise seen from outside), smooth-shaded with area-weighted vertex normals;
+    ``kwargs`` go to :class:`Triangles` (``color`` may be per face)."""
+    v = np.asarray(vertices, float)
+    f = np.asarray(faces, np.int64)
+    if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
+        raise ValueError(f"vertices, faces: expected (V, 3) and (F, 3), got {v.shape} and {f.shape}")
+    if f.size and (f.min() < 0 or f.max() >= len(v)):
+        raise ValueError(f"faces: indices must lie in 0..{len(v) - 1}")
+    face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 x area
+    vn = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(vn, f[:, k], face_n)
+    vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
+    return Triangles(v[f[:, 0]], v[f[:, 1]], v[f[:, 2]], vn[f], **kwargs)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,19 @@ import pytest
 import trimesh
 from trimesh.ray.ray_triangle import ray_triangle_id
 
-from reach.render import Boxes, Capsules, Ellipsoids, Label, Quads, Scene, Spheres, render
+from reach.render import (
+    Boxes,
+    Capsules,
+    Ellipsoids,
+    Label,
+    Quads,
+    Scene,
+    Spheres,
+    Triangles,
+    mesh_triangles,
+    raycast,
+    render,
+)
 
 
 class _BoxTree:
@@ -146,6 +158,71 @@ def test_quad_matches_two_triangles_and_is_two_sided():
         compare(scene, mesh, c + side * 2.0 * n / np.linalg.norm(n) + [0.3, 0.2, 0.0], c, 1e-4, 0.002)
 
 
+def _random_mesh(rng):
+    """A closed, non-convex mesh: an icosphere pushed in and out along random directions."""
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.4)
+    v = mesh.vertices
+    bumps = rng.normal(size=(4, 3))
+    bumps /= np.linalg.norm(bumps, axis=1, keepdims=True)
+    scale = 1 + 0.25 * np.tanh(4 * (v / 0.4) @ bumps.T).sum(1) / 4
+    return trimesh.Trimesh(v * scale[:, None] + [0.2, -0.1, 1.1], mesh.faces, process=False)
+
+
+def test_triangles_match_trimesh_on_a_closed_mesh():
+    """Depth, mask and flat normals of every face against trimesh's ray-triangle code; smooth
+    normals interpolate the vertex normals (within the facets' angle of the flat ones)."""
+    mesh = _random_mesh(np.random.default_rng(3))
+    flat = Triangles(*(mesh.triangles[:, k] for k in range(3)))
+    smooth = mesh_triangles(mesh.vertices, mesh.faces)
+    centre = mesh.vertices.mean(0)
+    for eye in ([2.5, -1.5, 2.0], [-1.0, 2.0, -0.5], [0.2, -0.1, 4.0]):
+        compare(Scene([flat]), mesh, eye, centre, depth_tol=1e-4, max_mask_mismatch=0.002)
+        o, d = look_rays(eye, centre)
+        a, b = render(Scene([flat]), o, d), render(Scene([smooth]), o, d)
+        np.testing.assert_array_equal(a.t, b.t)
+        hit = np.isfinite(a.t)
+        cos = np.einsum("ni,ni->n", a.normal[hit], b.normal[hit])
+        assert np.median(cos) > np.cos(0.1) and np.all(np.einsum("ni,ni->n", b.normal[hit], d[hit]) <= 0)
+
+
+def test_smooth_normals_are_the_vertex_normals_at_the_vertices():
+    """Each corner's normal is the area-weighted mean of the faces around its vertex (a naive
+    loop), and on a sphere that is the radial direction to within the facets' size."""
+    mesh = _random_mesh(np.random.default_rng(5))
+    tri = mesh_triangles(mesh.vertices, mesh.faces)
+    for v in (0, 17, 100, len(mesh.vertices) - 1):
+        n = np.zeros(3)
+        for face in mesh.faces:
+            if v in face:
+                a, b, c = mesh.vertices[face]
+                n += np.cross(b - a, c - a)  # 2 x area x unit normal
+        f, k = np.argwhere(mesh.faces == v)[0]
+        np.testing.assert_allclose(tri.normals[f, k], n / np.linalg.norm(n), atol=1e-9)
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    cos = np.einsum("fki,fki->fk", mesh_triangles(sphere.vertices, sphere.faces).normals, sphere.vertices[sphere.faces])
+    assert cos.min() > np.cos(np.radians(2.0))
+
+
+def test_two_level_culling_keeps_exactly_the_per_primitive_pairs(monkeypatch):
+    """A mesh batch culled as one sphere first renders bit for bit as culling every face alone."""
+    mesh = _random_mesh(np.random.default_rng(4))
+    scene = Scene(
+        [
+            mesh_triangles(mesh.vertices, mesh.faces, color=(0.8, 0.6, 0.5)),
+            Capsules(np.array([[0.0, 0.0, 0.5]]), np.array([[0.6, 0.4, 1.4]]), 0.05),
+            Spheres(np.array([[0.9, 0.3, 1.0]]), 0.2),
+        ]
+    )
+    o, d = look_rays([2.0, -1.5, 1.5], [0.3, 0.0, 1.0], w=64, h=48, f=60.0)
+    assert len(mesh.faces) >= raycast._BATCH_CULL_MIN
+    two_level = render(scene, o, d)
+    monkeypatch.setattr(raycast, "_BATCH_CULL_MIN", 10**9)
+    every_face = render(scene, o, d)
+    for name in ("t", "color", "label", "instance", "normal"):
+        np.testing.assert_array_equal(getattr(two_level, name), getattr(every_face, name))
+    assert np.isfinite(two_level.t).mean() > 0.1
+
+
 def test_known_hits_and_entry_only_semantics():
     caps = Capsules(np.array([[0, 0, -1.0]]), np.array([[0, 0, 1.0]]), 0.5)
     o = np.array([[5.0, 0, 0.3], [0, 0, 5.0], [0.0, 0.0, -4.0], [5.0, 0, 1.2]])
@@ -160,6 +237,9 @@ def test_known_hits_and_entry_only_semantics():
         Boxes(np.zeros((1, 3)), np.full((1, 3), 0.5)),
         Ellipsoids(np.zeros((1, 3)), np.array([[1.0, 0.5, 0.3]])),
         caps,
+        mesh_triangles(
+            trimesh.creation.icosphere(subdivisions=2).vertices, trimesh.creation.icosphere(subdivisions=2).faces
+        ),
     ]
     _, dirs = look_rays([0, 0, 0.0], [1.0, 0.2, 0.1], w=8, h=8)
     for s in solids:
@@ -210,3 +290,9 @@ def test_bad_inputs_raise():
         render(Scene([]), np.zeros(3), np.ones((4, 3)))
     with pytest.raises(ValueError, match="rotation"):
         Boxes(np.zeros((1, 3)), np.ones((1, 3)), np.ones((1, 3, 3)))
+    with pytest.raises(ValueError, match="degenerate"):
+        Triangles([[0, 0, 0.0]], [[1, 0, 0.0]], [[2, 0, 0.0]])
+    with pytest.raises(ValueError, match="normals"):
+        Triangles([[0, 0, 0.0]], [[1, 0, 0.0]], [[0, 1, 0.0]], np.ones((1, 3, 2)))
+    with pytest.raises(ValueError, match="faces"):
+        mesh_triangles(np.zeros((3, 3)), [[0, 1, 3]])
