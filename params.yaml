@@ -23,6 +23,7 @@ synth:
   window: active
   markers_at_strobe: 3  # the protocol: a chest camera sees 3+ ceiling markers through one strobe burst
   hand_poses: task  # the scripts' fingers (broad: every articulation, for a perception corpus)
+  hands: capsules  # one capsule per bone (mesh: the hand model's skinned mesh; docs/findings.md)
 synth_arctic:
   n_subjects: 2
   seqs_per_subject: 2
@@ -75,6 +76,7 @@ pretrain:  # the perception models' own corpus and training: `dvc repro --force 
     window: active
     markers_at_strobe: 0  # no protocol (the shipped weights' corpus was rendered without one)
     hand_poses: task  # the shipped weights' corpus; broad (reach.synth.hand_prior) left the regressor at its prior (docs/findings.md)
+    hands: capsules  # the shipped weights' corpus
   n_val: 8  # held-out corpus people, for the model cards
   scale: demo  # input sizes and widths (paper: 256x192 person, 256x256 hand crops)
   sample_stride: 1

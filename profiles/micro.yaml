@@ -20,6 +20,7 @@ synth:
   window: active
   markers_at_strobe: 3  # the protocol: a chest camera sees 3+ ceiling markers through one strobe burst
   hand_poses: task
+  hands: capsules
 synth_arctic:
   n_subjects: 1
   seqs_per_subject: 1

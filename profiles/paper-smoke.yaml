@@ -23,6 +23,7 @@ synth:
   window: active
   markers_at_strobe: 3  # the protocol: a chest camera sees 3+ ceiling markers through one strobe burst
   hand_poses: task
+  hands: capsules
 synth_arctic:
   n_subjects: 1
   seqs_per_subject: 1
@@ -55,6 +56,7 @@ pretrain:
     window: active
     markers_at_strobe: 0  # no protocol (the shipped weights' corpus was rendered without one)
     hand_poses: broad
+    hands: capsules
   n_val: 1
   scale: paper
   sample_stride: 1

@@ -31,6 +31,7 @@ synth:
   window: active
   markers_at_strobe: 3  # the protocol: a chest camera sees 3+ ceiling markers through one strobe burst
   hand_poses: task         # the twin's scripted fingers (paper: a real capture)
+  hands: capsules           # one capsule per bone (paper: a real capture)
 synth_arctic:              # the ARCTIC-layout twin (real ARCTIC: point arctic.root at it)
   n_subjects: 2
   seqs_per_subject: 2
@@ -72,6 +73,7 @@ pretrain:                  # paper: released weights, trained on public datasets
     window: active
     markers_at_strobe: 0  # no protocol (the shipped weights' corpus was rendered without one)
     hand_poses: broad      # every articulation (paper: FreiHAND, HO3D, ... behind HaMeR)
+    hands: capsules    # as the shipped weights' corpus
   n_val: 8
   scale: paper             # Sec. 3.2 / 4.1: HaMeR's 256 x 256 hand crops, ViTPose's person crops,
                            #   256-d ResNet layer-3 body features

@@ -76,7 +76,10 @@ class SynthParams:
     every take's chest cameras can be placed in the world. ``hand_poses``: ``task`` the
     fingers the scripts give (the twin), ``broad`` a new articulation every 0.15–0.4 s from the
     whole repertoire and joint-limit box on the same body and wrists (the perception corpus,
-    :mod:`reach.synth.hand_prior`).
+    :mod:`reach.synth.hand_prior`). ``hands``: the hands' surface — ``capsules`` one tapered
+    capsule per bone (:func:`reach.synth.assemble.hand_primitives`), ``mesh`` the hand model's
+    own skinned mesh, smooth-shaded, with a paler palm and nails
+    (:func:`reach.synth.assemble.hand_mesh_primitives`).
     """
 
     rooms: tuple[str, ...] = _tuple(("living_a", "living_b"), min_len=1, ident=True)
@@ -98,6 +101,7 @@ class SynthParams:
     window: Literal["start", "active"] = "active"
     markers_at_strobe: int = _bounded(3, ge=0, le=1000)
     hand_poses: Literal["task", "broad"] = "task"
+    hands: Literal["capsules", "mesh"] = "capsules"
 
 
 @dataclass(frozen=True)

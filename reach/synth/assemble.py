@@ -12,9 +12,10 @@ import zlib
 
 import numpy as np
 
+from reach.body.hand import HandModelData
 from reach.body.joints import BONES
 from reach.geometry.cameras import FisheyeCamera, PinholeCamera, fisheye_theta_d
-from reach.render.scene import Boxes, Capsules, Ellipsoids, Label, PointLight, Quads, Scene
+from reach.render.scene import Boxes, Capsules, Ellipsoids, Label, PointLight, Quads, Scene, Triangles, mesh_triangles
 from reach.render.textures import Checker, Tiles, ValueNoise, Wood, aruco_marker_texture, poster_texture
 from reach.synth.rooms import MATERIAL_COLOURS, Room
 
@@ -212,6 +213,53 @@ def hand_primitives(joints: np.ndarray, side: str, hand_width: float, skin: tupl
     label = Label.LEFT_HAND if side == "left" else Label.RIGHT_HAND
     return Capsules(
         np.asarray(a), np.asarray(b), np.asarray(ra), np.asarray(rb), label=label, color=skin, group=f"{side}_hand"
+    )
+
+
+#: :func:`hand_face_parts`' classes of a hand mesh's faces
+HAND_PARTS = ("skin", "palm", "nail")
+#: the distal joint of each finger (canonical / MANO index) -> its tip in ``tip_vertex_ids`` order
+_DISTAL_TIP = {3: 1, 6: 2, 9: 4, 12: 3, 15: 0}  # index, middle, pinky, ring, thumb
+_PALM_RGB = np.array([0.80, 0.50, 0.45])  # what a palm's skin tends to (little melanin)
+_NAIL_RGB = np.array([0.85, 0.68, 0.66])
+
+
+def hand_face_parts(model: HandModelData) -> np.ndarray:
+    """``(F,)`` int8 index into :data:`HAND_PARTS` for each face of a hand model's mesh, from its
+    rest pose (the canonical frame of :mod:`reach.body.hand_mesh`: back of the hand +y, thumb side
+    +z, the left hand the x-mirror of the right): ``palm`` where the face looks palmar (rest
+    normal's y < -0.45: the palm and the fingers' palmar sides), ``nail`` on the back of each
+    distal phalanx between 30 % and 97 % of the way from its joint to the tip (the thumb's nail
+    faces 50 degrees towards the thumb side), ``skin`` elsewhere."""
+    v, f = np.asarray(model.v_template, float), np.asarray(model.faces, np.int64)
+    normal = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    centre = v[f].mean(1)
+    owner = np.asarray(model.weights)[f].sum(1).argmax(1)  # the joint that moves the face most
+    joints = model.joint_template if model.joint_template is not None else model.joint_regressor @ v
+    parts = np.zeros(len(f), np.int8)
+    parts[normal[:, 1] < -0.45] = HAND_PARTS.index("palm")
+    for distal, tip in _DISTAL_TIP.items():
+        seg = v[model.tip_vertex_ids[tip]] - joints[distal]
+        along = (centre - joints[distal]) @ seg / (seg @ seg)
+        up = np.array([0.0, np.cos(np.radians(50)), np.sin(np.radians(50))]) if distal == 15 else np.array([0.0, 1, 0])
+        nail = (owner == distal) & (normal @ up > 0.55) & (along > 0.3) & (along < 0.97)
+        parts[nail] = HAND_PARTS.index("nail")
+    return parts
+
+
+def hand_mesh_primitives(
+    vertices: np.ndarray, faces: np.ndarray, parts: np.ndarray, side: str, skin: tuple[float, float, float]
+) -> Triangles:
+    """The posed hand mesh (``vertices (V, 3)`` world metres, ``faces (F, 3)``, ``parts (F,)``
+    from :func:`hand_face_parts`) as smooth-shaded triangles labelled LEFT_HAND or RIGHT_HAND:
+    ``skin`` on the back, the palm 40 % and the nails 55 % of the way to a palm's and a nail's
+    colour."""
+    base = np.asarray(skin, float)
+    colours = np.stack([base, base + 0.4 * (_PALM_RGB - base), base + 0.55 * (_NAIL_RGB - base)])
+    label = Label.LEFT_HAND if side == "left" else Label.RIGHT_HAND
+    return mesh_triangles(
+        vertices, faces, label=label, color=np.clip(colours[np.asarray(parts)], 0, 1), group=f"{side}_hand"
     )
 
 

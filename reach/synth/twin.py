@@ -58,6 +58,8 @@ from reach.synth.assemble import (
     MARKER_DICTIONARY,
     body_primitives,
     chest_camera,
+    hand_face_parts,
+    hand_mesh_primitives,
     hand_primitives,
     object_primitives,
     room_camera,
@@ -270,7 +272,10 @@ class _Take:
                 )
         self.grid = np.asarray(self.motion.time, float) - motion_from_true
         self.betas = self.hand_betas(subject)
-        self.hand_joints = {side: self._pose_hand(side) for side in SIDES}
+        self.hand_faces: dict = {}  # side -> (faces (F, 3), parts (F,)), for synth.hands: mesh
+        posed = {side: self._pose_hand(side) for side in SIDES}
+        self.hand_joints = {side: joints for side, (joints, _) in posed.items()}
+        self.hand_vertices = {side: verts for side, (_, verts) in posed.items()}  # (T, V, 3) or None
         self.static = room_scene(room)
         self.object_tracks = [_PoseTrack(o.pose) for o in self.motion.objects]
         self.chest_tracks = {
@@ -293,13 +298,12 @@ class _Take:
         betas[0] = 0.0
         return betas
 
-    def _pose_hand(self, side: str) -> np.ndarray:
+    def _pose_hand(self, side: str) -> tuple[np.ndarray, np.ndarray | None]:
+        """The hand on the fine grid: joints ``(T, 21, 3)`` and, for ``synth.hands: mesh``, the
+        posed mesh's vertices ``(T, V, 3)`` float32 (else None), world metres."""
         h = self.motion.hands[side]
-        layer = HandLayer(
-            build_reach_hand(side, self.subject.hand_length_m, self.subject.hand_width_m),
-            flat_hand_mean=True,
-            dtype=torch.float64,
-        )
+        model = build_reach_hand(side, self.subject.hand_length_m, self.subject.hand_width_m)
+        layer = HandLayer(model, flat_hand_mean=True, dtype=torch.float64)
         T = len(self.grid)
         with torch.no_grad():
             res = layer(
@@ -308,7 +312,10 @@ class _Take:
                 torch.as_tensor(np.broadcast_to(self.betas, (T, 10)).copy()),
                 torch.as_tensor(h.wrist),
             )
-        return res.joints.numpy()
+        if self.cfg.hands != "mesh":
+            return res.joints.numpy(), None
+        self.hand_faces[side] = (model.faces, hand_face_parts(model))
+        return res.joints.numpy(), res.vertices.numpy().astype(np.float32)
 
     def state(self, t: float) -> _State:
         (i,), (j,), (w,) = (np.atleast_1d(x) for x in interp_weights(self.grid, t))
@@ -328,10 +335,16 @@ class _Take:
         hand_scene, hand_joints = {}, {}
         for side in SIDES:
             joints = lerp(self.hand_joints[side])
-            caps = hand_primitives(joints, side, self.subject.hand_width_m, tuple(self.subject.skin_rgb))
-            prims.append(caps)
+            skin = tuple(self.subject.skin_rgb)
+            verts = self.hand_vertices[side]
+            if verts is None:
+                hand = hand_primitives(joints, side, self.subject.hand_width_m, skin)
+            else:
+                faces, parts = self.hand_faces[side]
+                hand = hand_mesh_primitives(lerp(verts), faces, parts, side, skin)
+            prims.append(hand)
             hand_joints[side] = joints
-            hand_scene[side] = Scene([caps], lights=self.static.lights, ambient=self.static.ambient)
+            hand_scene[side] = Scene([hand], lights=self.static.lights, ambient=self.static.ambient)
         objs = m.objects
         if objs:
             poses = np.stack([track.at(i, j, w) for track in self.object_tracks])

@@ -54,6 +54,13 @@ def take():
 
 
 @pytest.fixture(scope="module")
+def mesh_take(take):
+    """The same take with ``synth.hands: mesh``."""
+    cfg = dataclasses.replace(take.cfg, hands="mesh")
+    return _Take(take.plan, cfg, take.room, take.subject)
+
+
+@pytest.fixture(scope="module")
 def written(tmp_path_factory):
     cfg = _cfg(drop_rate=0.1)
     out = tmp_path_factory.mktemp("twin")
@@ -63,10 +70,15 @@ def written(tmp_path_factory):
     return cfg, plan, room, subject, out
 
 
-def test_projected_truth_joints_fall_inside_the_rendered_hand_labels(take):
+@pytest.mark.parametrize("surface", ["take", "mesh_take"])
+def test_projected_truth_joints_fall_inside_the_rendered_hand_labels(request, surface):
     """≥ 95 % of the unoccluded ground-truth joints project onto that hand's label (the label is
     sampled by the camera ray through the joint's exact projection: at 640x480 a finger is about a
-    pixel wide, so a rounded pixel centre would test the rounding, not the geometry)."""
+    pixel wide, so a rounded pixel centre would test the rounding, not the geometry), whether the
+    hands are capsules or the hand model's mesh."""
+    take = request.getfixturevalue(surface)
+    kinds = {p.kind for p in take.state(1.0).hand_scene["left"].primitives}
+    assert kinds == ({"triangles"} if surface == "mesh_take" else {"capsules"})
     scene_static = take.static
     cams = [room_camera(m, 640, 480) for m in select_cameras(take.room, 4)]
     inside = total = 0
