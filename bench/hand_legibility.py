@@ -74,18 +74,9 @@ def finish(image: np.ndarray, imaging: str) -> np.ndarray:
 
 def detect(hands_model, rgb: np.ndarray, truth: np.ndarray, other: np.ndarray) -> tuple[bool, bool, float]:
     """(any hand returned, this hand detected, its mean landmark error px) under realism's rule."""
-    out = hands_model.process(rgb)
-    ok, centre = realism._box(truth, realism.HAND_BOX_GROWTH), truth.mean(0)
-    found, err = False, float("nan")
-    for lm in out.multi_hand_landmarks or []:
-        pred = realism._landmarks_px(lm, realism.CROP)
-        c = pred.mean(0)
-        if not (ok[0] <= c[0] <= ok[2] and ok[1] <= c[1] <= ok[3]):
-            continue
-        if np.all(np.isfinite(other)) and np.linalg.norm(c - other) < np.linalg.norm(c - centre):
-            continue
-        found, err = True, float(np.linalg.norm(pred - truth, axis=-1).mean())
-    return bool(out.multi_hand_landmarks), found, err
+    res = hands_model.process(rgb)
+    found = realism.match_hand(res, truth, other)
+    return bool(res.multi_hand_landmarks), found is not None, float("nan") if found is None else found["err"]
 
 
 def run(params: Path, takes: int, times: list[float], surfaces: list[str], imaging: list[str], panel: Path | None):

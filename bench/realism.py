@@ -191,11 +191,21 @@ def measure_hand(
     out: dict = {"crop": rgb, "truth": truth, "pred": None, "err": np.nan, "label": None}
     if not np.all(np.isfinite(truth)):
         return out
+    other = view.project_cam(camera.world_to_cam(other_world)).mean(0)
+    found = match_hand(hands_model.process(rgb), truth, other)
+    if found is not None:
+        out.update(found)
+    return out
+
+
+def match_hand(res, truth: np.ndarray, other: np.ndarray) -> dict | None:
+    """This hand's detection among MediaPipe Hands' results ``res`` for a crop, or None:
+    ``truth`` (21, 2) the hand's true joints in crop px (OpenPose order), ``other`` (2,) the
+    other hand's centroid (NaN if not in the crop). The rule of :func:`measure_hand`. Returns
+    ``pred`` (21, 2), ``err`` (mean landmark distance, px) and ``label`` ('left'/'right')."""
     ok = _box(truth, HAND_BOX_GROWTH)
     centre = truth.mean(0)
-    other = view.project_cam(camera.world_to_cam(other_world)).mean(0)
-    res = hands_model.process(rgb)
-    best = np.inf
+    best, found = np.inf, None
     for lm, hd in zip(res.multi_hand_landmarks or [], res.multi_handedness or []):
         pred = _landmarks_px(lm, CROP)
         c = pred.mean(0)
@@ -208,8 +218,8 @@ def measure_hand(
             best = d
             # MediaPipe labels hands as in a mirrored (selfie) image: "Left" is the right hand
             label = "right" if hd.classification[0].label == "Left" else "left"
-            out.update(pred=pred, err=float(np.linalg.norm(pred - truth, axis=-1).mean()), label=label)
-    return out
+            found = {"pred": pred, "err": float(np.linalg.norm(pred - truth, axis=-1).mean()), "label": label}
+    return found
 
 
 def joints_in_view(camera, uv: np.ndarray, label: np.ndarray | None) -> np.ndarray:

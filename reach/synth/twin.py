@@ -26,6 +26,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -241,6 +242,15 @@ class _State:
     chest: dict  # side -> (4, 4) cam_from_world
 
 
+class _HandMesh(NamedTuple):
+    """One hand's mesh over a take: ``vertices (T, V, 3)`` float32 world metres on the fine
+    grid, ``faces (F, 3)``, ``parts (F,)`` (:func:`reach.synth.assemble.hand_face_parts`)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    parts: np.ndarray
+
+
 class _Take:
     """A simulated take: its motion on the fine grid, posed hands, the static room."""
 
@@ -272,10 +282,9 @@ class _Take:
                 )
         self.grid = np.asarray(self.motion.time, float) - motion_from_true
         self.betas = self.hand_betas(subject)
-        self.hand_faces: dict = {}  # side -> (faces (F, 3), parts (F,)), for synth.hands: mesh
         posed = {side: self._pose_hand(side) for side in SIDES}
         self.hand_joints = {side: joints for side, (joints, _) in posed.items()}
-        self.hand_vertices = {side: verts for side, (_, verts) in posed.items()}  # (T, V, 3) or None
+        self.hand_meshes = {side: mesh for side, (_, mesh) in posed.items()}  # None for capsule hands
         self.static = room_scene(room)
         self.object_tracks = [_PoseTrack(o.pose) for o in self.motion.objects]
         self.chest_tracks = {
@@ -298,9 +307,9 @@ class _Take:
         betas[0] = 0.0
         return betas
 
-    def _pose_hand(self, side: str) -> tuple[np.ndarray, np.ndarray | None]:
-        """The hand on the fine grid: joints ``(T, 21, 3)`` and, for ``synth.hands: mesh``, the
-        posed mesh's vertices ``(T, V, 3)`` float32 (else None), world metres."""
+    def _pose_hand(self, side: str) -> tuple[np.ndarray, _HandMesh | None]:
+        """The hand on the fine grid: joints ``(T, 21, 3)`` world metres and, for
+        ``synth.hands: mesh``, its posed mesh (else None)."""
         h = self.motion.hands[side]
         model = build_reach_hand(side, self.subject.hand_length_m, self.subject.hand_width_m)
         layer = HandLayer(model, flat_hand_mean=True, dtype=torch.float64)
@@ -314,8 +323,9 @@ class _Take:
             )
         if self.cfg.hands != "mesh":
             return res.joints.numpy(), None
-        self.hand_faces[side] = (model.faces, hand_face_parts(model))
-        return res.joints.numpy(), res.vertices.numpy().astype(np.float32)
+        return res.joints.numpy(), _HandMesh(
+            res.vertices.numpy().astype(np.float32), model.faces, hand_face_parts(model)
+        )
 
     def state(self, t: float) -> _State:
         (i,), (j,), (w,) = (np.atleast_1d(x) for x in interp_weights(self.grid, t))
@@ -336,12 +346,11 @@ class _Take:
         for side in SIDES:
             joints = lerp(self.hand_joints[side])
             skin = tuple(self.subject.skin_rgb)
-            verts = self.hand_vertices[side]
-            if verts is None:
+            mesh = self.hand_meshes[side]
+            if mesh is None:
                 hand = hand_primitives(joints, side, self.subject.hand_width_m, skin)
             else:
-                faces, parts = self.hand_faces[side]
-                hand = hand_mesh_primitives(lerp(verts), faces, parts, side, skin)
+                hand = hand_mesh_primitives(lerp(mesh.vertices), mesh.faces, mesh.parts, side, skin)
             prims.append(hand)
             hand_joints[side] = joints
             hand_scene[side] = Scene([hand], lights=self.static.lights, ambient=self.static.ambient)
