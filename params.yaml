@@ -140,6 +140,7 @@ annotation_accuracy:
 tokens:
   stride: 1
   labels: annotations
+  sides: room  # left/right agreed across the room views, told apart by the head's facing
   conf_min: 0.3
   crop_px: 64
   threads: 2

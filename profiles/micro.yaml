@@ -47,6 +47,7 @@ annotation_accuracy:
 tokens:
   stride: 1
   labels: truth  # the e2e checks the stages, not how many hands the weights find at 160x120
+  sides: room
   conf_min: 0.3
   crop_px: 64
   threads: 2

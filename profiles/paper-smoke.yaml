@@ -80,6 +80,7 @@ annotation_accuracy:
 tokens:
   stride: 4
   labels: truth            # the one non-scale change (see the top)
+  sides: room
   conf_min: 0.3
   crop_px: 256
   threads: 2

@@ -150,6 +150,7 @@ annotation_accuracy:
 tokens:
   stride: 4                # App. D: temporal stride 4 (60 FPS sampled at 15 FPS)
   labels: annotations      # Sec. 3.2: trained on the automatic annotation
+  sides: room              # paper: silent (sides agreed across the room views)
   conf_min: 0.3            # paper: silent
   crop_px: 256             # Sec. 3.2: HaMeR's 256 x 256 input (the baselines' crops)
   threads: 2

@@ -52,7 +52,8 @@ class InferOptions:
     """``cameras``: room camera ids to use (default: every synchronised one); ``stride``: every
     ``stride``-th reference frame; ``assume_synchronised``: skip the strobe sync (frame k of every
     camera is reference frame k); ``overlay``: write the overlay video and PNG; ``conf_min`` and
-    ``sync``: the ``tokens.conf_min`` and ``sync`` params, as the pipeline uses them;
+    ``sync``, ``sides``: the ``tokens.conf_min``, ``sync`` and ``tokens.sides`` params, as the
+    pipeline uses them;
     ``hand_model``: the model of the network's θ/β, its training labels'
     (:func:`reach.body.hand_model.labels_hand_model`)."""
 
@@ -63,6 +64,7 @@ class InferOptions:
     assume_synchronised: bool = False
     overlay: bool = True
     hand_model: HandModel = HandModel()
+    sides: str = "room"
 
 
 def synchronised_table(cap, work: Path, assume: bool, sync: SyncParams) -> tuple[dict, dict[str, np.ndarray]]:
@@ -151,7 +153,7 @@ def infer_take(
         if body2d is None:
             cams = list(opts.cameras) if opts.cameras else None
             body2d = body2d_take(cap, body_backend, 1, cams, segmentation=segmentation)
-        views = take_views(cap, model, table, ref_frames, body2d, features, regressor, opts.conf_min)
+        views = take_views(cap, model, table, ref_frames, body2d, features, regressor, opts.conf_min, sides=opts.sides)
         if opts.cameras is not None:
             unknown = sorted(set(opts.cameras) - {str(v["camera"][0]) for v in views})
             if unknown:

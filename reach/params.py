@@ -349,10 +349,14 @@ class TokensParams:
     training ``labels`` (``annotations`` from ``reach annotate-hands``, or the twin's ``truth``
     to study label noise); ``conf_min`` keypoint confidence for the person's height and the
     hand crops; ``crop_px`` side of the stored hand crops (the baselines' image input);
-    ``threads``: torch CPU threads."""
+    ``sides``: each view's left and right as the body backend named them (``detected``) or
+    agreed across the room views and told apart by the head's facing (``room``,
+    :func:`reach.body.sides.room_sides`; also in ``reach infer``); ``threads``: torch
+    CPU threads."""
 
     stride: int = _bounded(1, ge=1, le=1000)
     labels: Literal["annotations", "truth"] = "annotations"
+    sides: Literal["detected", "room"] = "room"
     conf_min: float = _bounded(0.3, ge=0.0, le=1.0)
     crop_px: int = _bounded(64, ge=4, le=512)
     threads: int = _bounded(2, ge=1, le=256)

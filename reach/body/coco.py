@@ -57,3 +57,27 @@ def left_axis(joints: np.ndarray) -> np.ndarray:
     diff = np.stack([joints[:, left] - joints[:, right] for left, right in pairs])  # (3, Q, 3)
     present = np.isfinite(diff).all(-1, keepdims=True)
     return np.where(present.any(0), np.where(present, diff, 0.0).sum(0), np.nan)
+
+
+def facing_left(joints: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """``(Q, 3)`` unit direction to a person's left from the way their head faces, read from
+    midline points only, so it holds whatever sides the labels name: forward is the horizontal
+    part (orthogonal to ``up (3,)``) of the front of the head (the nose, or the eyes' midpoint)
+    minus its back (the ears' midpoint, else the shoulders'), and left is ``up × forward``.
+    ``joints (Q, 17, 3)``; NaN where a front or a back is missing or forward is shorter than 1 mm.
+    :func:`left_axis` of the same skeleton points the same way unless its labels are swapped."""
+    up = np.asarray(up, float) / np.linalg.norm(up)
+
+    def mid(part: str) -> np.ndarray:
+        return 0.5 * (joints[:, NAMES.index(f"left_{part}")] + joints[:, NAMES.index(f"right_{part}")])
+
+    nose = joints[:, NAMES.index("nose")]
+    front = np.where(np.isfinite(nose).all(1, keepdims=True), nose, mid("eye"))
+    ears = mid("ear")
+    back = np.where(np.isfinite(ears).all(1, keepdims=True), ears, mid("shoulder"))
+    forward = front - back
+    forward = forward - (forward @ up)[:, None] * up
+    norm = np.linalg.norm(forward, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore"):
+        left = np.cross(up, forward) / norm
+    return np.where(norm > 1e-3, left, np.nan)

@@ -93,6 +93,7 @@ __all__ = [
     "TAKE_FILE",
     "SUBJECT_FILE",
     "CHEST_SIDES",
+    "WORLD_UP",
     "ROTATION_TOL",
     "FPS_REL_TOL",
     "DEFAULT_MAX_START_SPREAD_S",
@@ -118,6 +119,8 @@ CALIBRATION_FILE = "calibration.json"
 TAKE_FILE = "take.json"
 SUBJECT_FILE = "subject.json"
 CHEST_SIDES = ("left", "right")
+WORLD_UP = np.array([0.0, 0.0, 1.0])
+"""the world's up direction (the capture's frame is z-up)."""
 ROTATION_TOL = 1e-6
 """max |R^T R - I| and |det R - 1| accepted for a rotation matrix."""
 FPS_REL_TOL = 0.01

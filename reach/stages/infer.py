@@ -23,6 +23,7 @@ PARAMS = (
     "perception.external",
     "body2d.person_score_min",
     "tokens.conf_min",
+    "tokens.sides",
     "tokens.threads",
 )
 
@@ -52,6 +53,7 @@ def run(
     regressor = load_selected("hand_regressor", cfg.perception, perception)
     opts = InferOptions(
         conf_min=cfg.tokens.conf_min,
+        sides=cfg.tokens.sides,
         sync=cfg.sync,
         cameras=cameras,
         stride=stride,

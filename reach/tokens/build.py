@@ -44,7 +44,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from reach.body.coco import WRIST, hand_centres
+from reach.body.coco import MIRROR, WRIST, hand_centres
+from reach.body.sides import room_sides
+from reach.geometry.robust_triangulation import DEFAULT_TAU_M
+from reach.io.capture import WORLD_UP
 from reach.io.video import read_frames
 from reach.perception import body_model as bm
 from reach.perception import hand_regressor as hr
@@ -196,12 +199,20 @@ def take_views(
     regressor: hr.HandRegressor,
     conf_min: float,
     crop_px: int = 64,
+    sides: str = "room",
 ) -> list[dict[str, np.ndarray]]:
     """The label-free token columns of one take, one dict per synchronised room camera (rows:
-    ``ref_frames``): ids, ``frame``, :func:`view_inputs`, ``cam_R``, ``cam_t``, ``hand_seg_px``."""
+    ``ref_frames``): ids, ``frame``, :func:`view_inputs`, ``cam_R``, ``cam_t``, ``hand_seg_px``.
+
+    ``sides``: ``detected`` keeps each view's left and right as the body backend named them;
+    ``room`` trades them where :func:`reach.body.sides.room_sides` says, from these
+    room views alone (what a test capture has), before the hand crops are cut, so that a token's
+    left hand is the person's left hand in every view."""
+    if sides not in ("detected", "room"):
+        raise ValueError(f"sides: expected 'detected' or 'room', got {sides!r}")
     take = cap.take.take_id
     in_take = body2d["take"] == take
-    out = []
+    cams, per_cam = [], []
     for cam_id in cap.room_camera_ids:
         if model["cameras"].get(cam_id, {}).get("status") != "ok":
             continue
@@ -217,26 +228,51 @@ def take_views(
         kp[..., 2] = 0.0
         regions = np.full((n, 4), np.nan)
         seg_px = np.zeros((n, 2), np.float32)
-        images = np.zeros((n, cam.height, cam.width, 3), np.uint8)
         if have.any():
             bi = np.array([b_row[int(f)] for f in frames[have]])
             kp[have] = body2d["keypoints"][bi]
             regions[have] = body2d["region"][bi]
             seg_px[have] = np.stack([body2d[f"{sd}_hand_px"][bi] for sd in SIDES], 1)
-            images[have] = read_frames(cap.room_videos[cam_id], frames[have])
-        v = view_inputs(images, kp, regions, cam, features, regressor, conf_min, crop_px)
+        cams.append(cam)
+        per_cam.append({"camera": cam_id, "frame": frames, "have": have, "kp": kp, "regions": regions, "seg": seg_px})
+    if sides == "room" and per_cam:
+        trade = view_sides(cams, [p["kp"] for p in per_cam], conf_min)
+        for p, t in zip(per_cam, trade.T):
+            p["kp"][t] = p["kp"][t][:, list(MIRROR)]
+            p["seg"][t] = p["seg"][t][:, ::-1]
+    out = []
+    for cam, p in zip(cams, per_cam):
+        n, have = len(p["frame"]), p["have"]
+        images = np.zeros((n, cam.height, cam.width, 3), np.uint8)
+        if have.any():
+            images[have] = read_frames(cap.room_videos[p["camera"]], p["frame"][have])
+        v = view_inputs(images, p["kp"], p["regions"], cam, features, regressor, conf_min, crop_px)
         out.append(
             {
                 "take": np.full(n, take),
                 "subject": np.full(n, cap.take.subject_id),
                 "room": np.full(n, cap.take.room_id),
-                "camera": np.full(n, cam_id),
+                "camera": np.full(n, p["camera"]),
                 "ref_frame": ref_frames.astype(np.int64),
-                "frame": frames,
+                "frame": p["frame"],
                 **v,
                 "cam_R": np.broadcast_to(np.asarray(cam.R, float), (n, 3, 3)).copy(),
                 "cam_t": np.broadcast_to(np.asarray(cam.t, float), (n, 3)).copy(),
-                "hand_seg_px": seg_px,
+                "hand_seg_px": p["seg"],
             }
         )
     return out
+
+
+def view_sides(cameras: list, keypoints: list[np.ndarray], conf_min: float) -> np.ndarray:
+    """``(F, C)`` bool: the views whose left and right to trade (:func:`reach.body.sides.room_sides`),
+    from ``keypoints`` ``(F, 17, 3)`` per camera of ``cameras`` at the same F consecutive
+    reference frames (NaN: no person); keypoints under ``conf_min`` do not count."""
+    origins, dirs, weights = [], [], []
+    for cam, kp in zip(cameras, keypoints):
+        o, d = cam.pixel_rays_world(np.nan_to_num(kp[..., :2]))
+        present = np.isfinite(kp[..., :2]).all(-1) & np.isfinite(d).all(-1) & (kp[..., 2] >= conf_min)
+        origins.append(np.broadcast_to(o, d.shape))
+        dirs.append(np.where(present[..., None], d, 0.0))
+        weights.append(np.where(present, kp[..., 2], 0.0))
+    return room_sides(np.stack(origins, 2), np.stack(dirs, 2), np.stack(weights, 2), WORLD_UP, tau_m=DEFAULT_TAU_M)

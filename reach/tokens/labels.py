@@ -75,7 +75,9 @@ def take_tokens(
         labels = labels_from_annotations(labels_dir, take, ref_frames)
     else:
         labels = labels_from_truth(labels_dir, take, model["reference"], time_ref)
-    views = take_views(cap, model, table, ref_frames, body2d, features, regressor, opts.conf_min, opts.crop_px)
+    views = take_views(
+        cap, model, table, ref_frames, body2d, features, regressor, opts.conf_min, opts.crop_px, opts.sides
+    )
     if not views:
         raise CaptureError(sync_dir / take / "time_model.json", "no synchronised room camera: nothing to tokenise")
     wrists = labels["label_joints"][:, :, 0]
