@@ -4,7 +4,16 @@ Works on world-frame rays from any exact camera model; see :mod:`reach.render.ra
 """
 
 from .post import add_sensor_noise, blend_subframes, downsample, supersample_pixels, to_uint8_bgr, vignette
-from .raycast import RenderResult, StaticLayer, render, render_dynamic, render_static, z_depth
+from .raycast import (
+    Hits,
+    RenderResult,
+    StaticLayer,
+    render,
+    render_dynamic,
+    render_dynamic_hits,
+    render_static,
+    z_depth,
+)
 from .scene import (
     Boxes,
     Capsules,
@@ -30,6 +39,7 @@ __all__ = [
     "Label",
     "PointLight",
     "Quads",
+    "Hits",
     "RenderResult",
     "Scene",
     "Spheres",
@@ -47,6 +57,7 @@ __all__ = [
     "poster_texture",
     "render",
     "render_dynamic",
+    "render_dynamic_hits",
     "render_static",
     "supersample_pixels",
     "to_uint8_bgr",

@@ -56,6 +56,21 @@ class RenderResult:
     normal: np.ndarray
 
 
+@dataclass
+class Hits:
+    """The pixels a dynamic scene wrote over a static layer (:func:`render_dynamic_hits`):
+    ``pixels (M,)`` int64 flat indices into the ray grid (row-major, each at most once) and
+    their ``color (M, 3)``, ``t (M,)``, ``label (M,)``, ``instance (M,)``, ``normal (M, 3)`` as
+    in :class:`RenderResult`. Every other pixel is the static layer's."""
+
+    pixels: np.ndarray
+    color: np.ndarray
+    t: np.ndarray
+    label: np.ndarray
+    instance: np.ndarray
+    normal: np.ndarray
+
+
 def z_depth(t: np.ndarray, dirs: np.ndarray, forward) -> np.ndarray:
     """Convert ray distances to depth along the optical axis.
 
@@ -669,14 +684,32 @@ def _blank(rays: _Rays, scene: Scene) -> dict:
     )
 
 
+def _hit_record(rays: _Rays, pk: _Packed, h: dict) -> Hits:
+    """The shaded hit slots of :func:`_hits` as :class:`Hits` (flat pixel indices of the grid)."""
+    return Hits(
+        pixels=rays.slot_pix[h["slots"]].numpy(),
+        color=h["col"].numpy(),
+        t=h["t"].numpy(),
+        label=pk.label[h["gid"]].numpy(),
+        instance=pk.instance[h["gid"]].numpy(),
+        normal=h["n"].numpy(),
+    )
+
+
+def _scatter(buf: dict, hits: Hits) -> None:
+    """Write ``hits`` into full-grid buffers (``color, t, label, instance, normal``)."""
+    pix = hits.pixels
+    buf["color"].reshape(-1, 3)[pix] = hits.color
+    buf["t"].reshape(-1)[pix] = hits.t
+    buf["label"].reshape(-1)[pix] = hits.label
+    buf["instance"].reshape(-1)[pix] = hits.instance
+    buf["normal"].reshape(-1, 3)[pix] = hits.normal
+
+
 def _write(buf: dict, rays: _Rays, pk: _Packed, h: dict, extra: dict | None = None) -> None:
-    pix = rays.slot_pix[h["slots"]].numpy()
-    buf["color"].reshape(-1, 3)[pix] = h["col"].numpy()
-    buf["t"].reshape(-1)[pix] = h["t"].numpy()
-    buf["label"].reshape(-1)[pix] = pk.label[h["gid"]].numpy()
-    buf["instance"].reshape(-1)[pix] = pk.instance[h["gid"]].numpy()
-    buf["normal"].reshape(-1, 3)[pix] = h["n"].numpy()
+    _scatter(buf, _hit_record(rays, pk, h))
     if extra is not None:
+        pix = rays.slot_pix[h["slots"]].numpy()
         extra["albedo"].reshape(-1, 3)[pix] = h["alb"].numpy()
         extra["point"].reshape(-1, 3)[pix] = h["p"].numpy()
 
@@ -768,12 +801,28 @@ def render_dynamic(layer: StaticLayer, scene: Scene, roi=None, *, relight: bool 
     (x0, y0, x1, y1), half-open pixel ranges of the ray grid, if given) are cast; a dynamic hit
     replaces the static pixel where it is nearer along the ray. The result equals ``render`` of
     the union scene (static primitives first, then dynamic; set ``scene.id_offset`` to keep ids
-    apart) inside the ROI, and the static layer outside it.
+    apart) inside the ROI, and the static layer outside it. :func:`render_dynamic_hits` returns
+    the replaced pixels alone.
 
     Lighting: by default the static scene's lights/ambient shade the dynamic hits; with
     ``relight=True`` the dynamic scene's lights/ambient/background shade every pixel (the
     static layer is re-shaded from its cached albedo; not available for layers with shadows).
     """
+    hits = render_dynamic_hits(layer, scene, roi, relight=relight)
+    res = layer.result
+    buf = {k: getattr(res, k).copy() for k in ("color", "t", "label", "instance", "normal")}
+    if relight:
+        with torch.no_grad():
+            _relight(buf, layer, scene)
+    _scatter(buf, hits)
+    return RenderResult(**buf)
+
+
+def render_dynamic_hits(layer: StaticLayer, scene: Scene, roi=None, *, relight: bool = False) -> Hits:
+    """The pixels :func:`render_dynamic` replaces in the static layer, and their values, without
+    copying the layer's full-frame buffers (what a video of a mostly static view needs per
+    frame). ``relight``: the dynamic hits are shaded by ``scene``'s lights (the static pixels'
+    re-shading is :func:`render_dynamic`'s)."""
     if not isinstance(layer, StaticLayer):
         raise ValueError(f"layer: expected a StaticLayer, got {type(layer).__name__}")
     if not isinstance(scene, Scene):
@@ -783,14 +832,10 @@ def render_dynamic(layer: StaticLayer, scene: Scene, roi=None, *, relight: bool 
     rays = layer._rays
     light_scene = scene if relight else layer.scene
     with torch.no_grad():
-        res = layer.result
-        buf = {k: getattr(res, k).copy() for k in ("color", "t", "label", "instance", "normal")}
-        if relight:
-            _relight(buf, layer, scene)
         pk = _pack(scene)
-        if pk.n == 0:
-            return RenderResult(**buf)
         cand, inside = _roi_tiles(rays, roi)
+        if pk.n == 0:
+            return _no_hits()
         pt, pp = _cull_pairs(pk, rays, cand)
         keep = torch.zeros(cand.numel(), dtype=torch.bool)
         keep[pt] = True
@@ -804,8 +849,18 @@ def render_dynamic(layer: StaticLayer, scene: Scene, roi=None, *, relight: bool 
         key = torch.where(lose, torch.full_like(key, _INF_KEY), key)
         occluders = [layer._packed, pk]
         h = _hits(pk, light_scene, rays, tiles, key, occluders, layer.t_min, layer.chunk, layer.shadows)
-        _write(buf, rays, pk, h)
-    return RenderResult(**buf)
+        return _hit_record(rays, pk, h)
+
+
+def _no_hits() -> Hits:
+    return Hits(
+        pixels=np.zeros(0, np.int64),
+        color=np.zeros((0, 3), np.float32),
+        t=np.zeros(0, np.float32),
+        label=np.zeros(0, np.int16),
+        instance=np.zeros(0, np.int32),
+        normal=np.zeros((0, 3), np.float32),
+    )
 
 
 def _relight(buf: dict, layer: StaticLayer, scene: Scene) -> None:

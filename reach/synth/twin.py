@@ -51,8 +51,8 @@ from reach.io.pool import process_map
 from reach.io.shards import ShardWriter
 from reach.io.video import VideoWriter
 from reach.params import SplitParams, SynthParams
+from reach.render import Hits, StaticLayer, render, render_dynamic_hits, render_static
 from reach.render.post import to_uint8_bgr
-from reach.render.raycast import StaticLayer, render, render_dynamic, render_static
 from reach.render.scene import Label, Scene
 from reach.synth import activities as act
 from reach.synth.assemble import (
@@ -139,8 +139,7 @@ class _Sensor:
 
     A room camera's frame differs from its static layer only where the dynamic scene wrote a
     pixel: where no flash lights a row, the rest of the image is the layer's with the frame's
-    noise field, so it is encoded once per field (:meth:`__call__` with ``static``), with the
-    same values.
+    noise field, so it is encoded once per field (:meth:`over_static`), with the same values.
     """
 
     def __init__(self, rng: np.random.Generator, height: int, width: int, sigma: float, bank: int = 8):
@@ -155,32 +154,35 @@ class _Sensor:
             img = img + self.sigma * (0.5 + np.sqrt(np.clip(img, 0, None))) * noise
         return to_uint8_bgr(img)
 
-    def __call__(
-        self,
-        color: np.ndarray,
-        row_gain: np.ndarray,
-        *,
-        static: np.ndarray | None = None,
-        changed: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """``color (H, W, 3)`` linear -> uint8 BGR, rows scaled by ``row_gain (H,)``. With
-        ``static (H, W, 3)`` and ``changed (H, W)`` bool, the colour wherever ``changed`` is
-        False must be ``static``'s (as :func:`~reach.render.raycast.render_dynamic` leaves it)."""
-        noise = None
-        if self.bank is not None:
-            index, flip = int(self.rng.integers(len(self.bank))), bool(self.rng.random() < 0.5)
-            noise = self.bank[index][::-1] if flip else self.bank[index]
+    def _field(self) -> tuple[tuple[int, bool], np.ndarray | None]:
+        """This frame's noise field (one draw per frame) and its key."""
+        if self.bank is None:
+            return (0, False), None
+        index, flip = int(self.rng.integers(len(self.bank))), bool(self.rng.random() < 0.5)
+        return (index, flip), (self.bank[index][::-1] if flip else self.bank[index])
+
+    def __call__(self, color: np.ndarray, row_gain: np.ndarray) -> np.ndarray:
+        """``color (H, W, 3)`` linear -> uint8 BGR, rows scaled by ``row_gain (H,)``."""
+        _, noise = self._field()
+        return self._encode(color, row_gain[:, None, None], noise)
+
+    def over_static(self, static: np.ndarray, row_gain: np.ndarray, hits: Hits) -> np.ndarray:
+        """The frame that is ``static (H, W, 3)`` linear except at ``hits`` (a dynamic scene's
+        pixels, :func:`~reach.render.raycast.render_dynamic_hits`) -> uint8 BGR, as
+        :meth:`__call__` of the composited frame gives it."""
+        key, noise = self._field()
         gain = row_gain[:, None, None]
-        if static is None or changed is None or np.any(row_gain != 1.0):
+        if np.any(row_gain != 1.0):
+            color = static.copy()
+            color.reshape(-1, 3)[hits.pixels] = hits.color
             return self._encode(color, gain, noise)
-        key = (index, flip) if noise is not None else (0, False)
         if key not in self._static:
             self._static[key] = self._encode(static, gain, noise)
         out = self._static[key].copy()
-        ys, xs = np.nonzero(changed)
-        if len(ys):  # every gain is 1 here: the changed pixels as one (1, M, 3) image
+        if len(hits.pixels):  # every gain is 1 here: the changed pixels as one (1, M, 3) image
+            ys, xs = np.divmod(hits.pixels, static.shape[1])
             sub = None if noise is None else noise[ys, xs][None]
-            out[ys, xs] = self._encode(color[ys, xs][None], np.ones(1), sub)[0]
+            out[ys, xs] = self._encode(hits.color[None], np.ones(1), sub)[0]
         return out
 
 
@@ -382,9 +384,10 @@ def _roi(cam, points: np.ndarray, pad_m: float):
     return (int(x0), int(y0), int(x1), int(y1))
 
 
-def _hand_visibility(cam, result_label, state: _State, dirs, origin) -> dict:
-    """Per hand: visible label pixels, pixels the hand covers when nothing occludes it, its size
-    in the image (largest extent of the projected joints, px) and its distance (m)."""
+def _hand_visibility(cam, labels: np.ndarray, state: _State, dirs, origin) -> dict:
+    """Per hand: visible pixels in the frame's ``labels (H, W)`` (:data:`DYNAMIC_LABELS` classes),
+    pixels the hand covers when nothing occludes it, its size in the image (largest extent of
+    the projected joints, px) and its distance (m)."""
     out = {}
     for side, label in (("left", Label.LEFT_HAND), ("right", Label.RIGHT_HAND)):
         j = state.hand_joints[side]
@@ -397,7 +400,7 @@ def _hand_visibility(cam, result_label, state: _State, dirs, origin) -> dict:
         sub = np.ascontiguousarray(dirs[y0:y1, x0:x1])
         alone = render(state.hand_scene[side], origin, sub)
         full = int((alone.label == label).sum())
-        visible = int((result_label[y0:y1, x0:x1] == label).sum())
+        visible = int((labels[y0:y1, x0:x1] == DYNAMIC_LABELS[label]).sum())
         uv = cam.project(j)
         span = float(np.max(np.ptp(uv, axis=0))) if np.isfinite(uv).all() else np.nan
         out[side] = (visible, full, span, dist)
@@ -466,18 +469,18 @@ def write_take(plan: TakePlan, cfg: SynthParams, room: Room, subject: Subject, c
             origin, dirs, layer = view.origin, view.dirs, view.layer
             gains = take.strobe.row_gains(clock, clock.frame_times(), cam.height)
             sensor = _Sensor(rng, cam.height, cam.width, cfg.noise_sigma)
+            static_label = DYNAMIC_LABELS[layer.result.label]
             dropped = set(clock.dropped)
             with VideoWriter(cap_dir / "room" / f"{name}.mp4", cfg.fps, (cam.width, cam.height)) as video:
                 for k, t in enumerate(clock.content_times()):
                     if k not in dropped:  # a dropped slot repeats the last image, as CFR encoders do
                         st = take.state(float(t))
                         # the whole view: held and placed props reach well beyond the person
-                        res = render_dynamic(layer, st.scene)
-                        # a pixel the dynamic scene did not write keeps its static instance id
-                        changed = res.instance != layer.result.instance
-                        image = sensor(res.color, gains[k], static=layer.result.color, changed=changed)
-                        vis = _hand_visibility(cam, res.label, st, dirs, origin)
-                        label = DYNAMIC_LABELS[res.label]
+                        hits = render_dynamic_hits(layer, st.scene)
+                        image = sensor.over_static(layer.result.color, gains[k], hits)
+                        label = static_label.copy()
+                        label.reshape(-1)[hits.pixels] = DYNAMIC_LABELS[hits.label]
+                        vis = _hand_visibility(cam, label, st, dirs, origin)
                     video.write(image)
                     room_labels.write({"camera": [name], "frame": [k], "label": label[None]})
                     frame_rows.append(_frame_row(name, k, t, vis, None))

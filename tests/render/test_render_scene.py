@@ -18,6 +18,7 @@ from reach.render import (
     downsample,
     render,
     render_dynamic,
+    render_dynamic_hits,
     render_static,
     supersample_pixels,
     z_depth,
@@ -223,6 +224,13 @@ def test_static_plus_dynamic_equals_full_render_of_union():
     layer = render_static(static, o, d)
     assert np.array_equal(layer.result.label, render(static, o, d).label)
     dyn = render_dynamic(layer, dynamic)
+    hits = render_dynamic_hits(layer, dynamic)
+    replaced = np.flatnonzero(dyn.instance != layer.result.instance)
+    np.testing.assert_array_equal(np.sort(hits.pixels), replaced)
+    for field in ("color", "t", "label", "instance", "normal"):
+        full_grid = getattr(dyn, field)
+        flat = full_grid.reshape(-1, *full_grid.shape[2:])
+        np.testing.assert_array_equal(getattr(hits, field), flat[hits.pixels])
     roi = (100, 60, 230, 200)
     dyn_roi = render_dynamic(layer, dynamic, roi)
     is_dyn = full.instance >= dynamic.id_offset

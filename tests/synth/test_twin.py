@@ -340,6 +340,7 @@ def test_the_sensor_encodes_a_frame_from_its_static_image_and_changes_as_from_th
     """A room frame that differs from the static render only at scattered changed pixels (a
     person and props anywhere in the view) encodes to the same bytes through the cached static
     encoding as through the whole frame, flash rows and a frame with no change included."""
+    from reach.render.raycast import Hits
     from reach.synth.twin import _Sensor
 
     h, w = 48, 64
@@ -351,12 +352,16 @@ def test_the_sensor_encodes_a_frame_from_its_static_image_and_changes_as_from_th
     )
     for k in range(12):
         changed = gen.random((h, w)) < (0.0 if k == 5 else 0.2)  # scattered, no box holds them
+        pixels = gen.permutation(np.flatnonzero(changed))  # in no particular order
+        values = gen.uniform(0, 1.5, (len(pixels), 3)).astype(np.float32)
         color = static.copy()
-        color[changed] = gen.uniform(0, 1.5, (int(changed.sum()), 3))
+        color.reshape(-1, 3)[pixels] = values
+        zeros = np.zeros(len(pixels))
+        hits = Hits(pixels, values, zeros, zeros, zeros, np.zeros((len(pixels), 3)))
         gain = np.ones(h)
         if k % 4 == 3:
             gain[10:20] = 5.0  # a flash lights these rows: the whole frame is encoded
-        np.testing.assert_array_equal(cached(color, gain, static=static, changed=changed), whole(color, gain))
+        np.testing.assert_array_equal(cached.over_static(static, gain, hits), whole(color, gain))
     assert 0 < len(cached._static) <= 6  # (field, flip) pairs, each encoded once
 
 
