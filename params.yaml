@@ -90,6 +90,7 @@ pretrain:  # the perception models' own corpus and training: `make pretrain`, no
   lr: 0.01
   hand_regressor_batch: 64
   hand_regressor_lr: 0.001
+  hand_regressor_backbone: cnn  # the hand regressor's network: a ViT (HaMeR's kind) or a CNN (bench/hand_crop_learnability.py)
   hand_feature_dim: 256
   threads: 2
 body2d:

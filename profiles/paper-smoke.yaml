@@ -70,6 +70,7 @@ pretrain:
   lr: 0.01
   hand_regressor_batch: 4
   hand_regressor_lr: 0.001
+  hand_regressor_backbone: vit
   hand_feature_dim: 1024
   threads: 2
 annotation_accuracy:

@@ -88,6 +88,7 @@ pretrain:                  # paper: released weights, trained on public datasets
   lr: 0.01
   hand_regressor_batch: 64
   hand_regressor_lr: 0.001
+  hand_regressor_backbone: vit  # Sec. 3.2: HaMeR, a ViT
   hand_feature_dim: 1024   # App. D: e = 256 + 1024 + 1024
   threads: 2
 body2d:

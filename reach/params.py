@@ -161,7 +161,8 @@ class PretrainParams:
     not share; its last ``n_val`` people by id are held out for the model cards' metrics.
     Training draws every ``sample_stride``-th frame of the other people; ``*_steps`` are AdamW
     steps of ``batch`` samples at peak learning rate ``lr`` (one-cycle; the hand regressor:
-    ``hand_regressor_batch``, ``hand_regressor_lr``, warm-up + cosine); ``hand_feature_dim`` is
+    ``hand_regressor_batch``, ``hand_regressor_lr``, warm-up + cosine, its network
+    ``hand_regressor_backbone``: :class:`reach.perception.hand_regressor.HandRegressorConfig`); ``hand_feature_dim`` is
     the width of the hand feature the tokens use (paper: 1024); ``threads``: torch CPU threads.
     ``hand_detector_widths`` (the chest hand detector's encoder channels at strides 2, 4, 8, 16)
     and ``hand_detector_input`` (its square input, px, of the chest frame; a multiple of 16):
@@ -186,6 +187,7 @@ class PretrainParams:
     lr: float = _bounded(1e-2, gt=0.0, le=1.0)
     hand_regressor_batch: int = _bounded(64, ge=1, le=4096)
     hand_regressor_lr: float = _bounded(1e-3, gt=0.0, le=1.0)
+    hand_regressor_backbone: Literal["vit", "cnn"] = "vit"
     hand_feature_dim: int = _bounded(256, ge=8, le=4096)
     threads: int = _bounded(2, ge=1, le=256)
 

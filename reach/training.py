@@ -130,7 +130,7 @@ def ablation(p, name: str | None, cfg: ReachNetConfig, s: TrainSettings) -> tupl
 
 def baseline_setup(p, name: str, regressor=None, body=None):
     """``(config, settings)`` of the baseline ``name``: its backbone shaped like the pretrained
-    perception stand-in it starts from (``regressor``: HaMeR/WiLoR's ViT; ``body``: the
+    perception stand-in it starts from (``regressor``: HaMeR/WiLoR's backbone; ``body``: the
     ArcticNets' CNN), single-view, ``baselines.steps`` (default: stage 2's) at ``baselines.lr``;
     no confidence term (single-view models have none); HaMeR/WiLoR's ``mano_dir`` is the labels'
     hand model's (:func:`reach.body.hand_model.labels_hand_model`)."""
@@ -146,7 +146,15 @@ def baseline_setup(p, name: str, regressor=None, body=None):
     if name in ("hamer", "wilor") and regressor is not None:
         r = regressor.cfg
         cfg = replace(
-            cfg, crop_px=r.input_size, patch=r.patch, dim=r.dim, depth=r.depth, heads=r.heads, mlp_ratio=r.mlp_ratio
+            cfg,
+            crop_px=r.input_size,
+            patch=r.patch,
+            dim=r.dim,
+            depth=r.depth,
+            heads=r.heads,
+            mlp_ratio=r.mlp_ratio,
+            backbone=r.backbone,
+            cnn_widths=tuple(r.cnn_widths),
         )
     if name.startswith("arcticnet") and body is not None:
         cfg = replace(cfg, widths=tuple(body.cfg.widths))

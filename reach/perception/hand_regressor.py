@@ -53,6 +53,7 @@ from reach.geometry.rotations import (
 )
 from reach.metrics import global_orientation_error, mpjpe_root_relative, pa_mpjpe, to_mm
 from reach.perception.checkpoint import build_from_checkpoint, save_checkpoint
+from reach.perception.nets import Encoder
 
 __all__ = [
     "HandRegressorConfig",
@@ -84,10 +85,13 @@ SOURCES = ("chest", "room")
 class HandRegressorConfig:
     """Architecture of :class:`HandRegressor` (stored in its checkpoints).
 
-    ``input_size`` crop side [px], divisible by ``patch`` [px]; a ViT of ``depth`` pre-norm blocks
-    of width ``dim`` with ``heads`` attention heads and MLP width ``mlp_ratio · dim``; the CLS token
-    goes through one ``feature_dim`` layer (the hand feature, paper 1024) to the parameter heads.
-    The default is the CPU demo scale; :meth:`paper` the paper's.
+    ``input_size`` crop side [px], divisible by ``patch`` [px] (by 16 for ``cnn``); ``backbone`` ``vit``: a ViT of
+    ``depth`` pre-norm blocks of width ``dim`` with ``heads`` attention heads and MLP width
+    ``mlp_ratio · dim``, whose CLS token goes through one ``feature_dim`` layer (the hand feature,
+    paper 1024) to the parameter heads; ``cnn``: a convolutional encoder with ``cnn_widths``
+    channels at strides 2, 4, 8, 16 (:class:`reach.perception.nets.Encoder`) whose stride-16 map,
+    flattened, goes through that layer instead (``patch``, ``dim``, ``depth``, ``heads`` and
+    ``mlp_ratio`` unused). The default is the CPU demo scale; :meth:`paper` the paper's.
     """
 
     input_size: int = 64
@@ -99,8 +103,17 @@ class HandRegressorConfig:
     feature_dim: int = 256
     num_betas: int = 10
     dropout: float = 0.0
+    backbone: str = "vit"
+    cnn_widths: tuple[int, int, int, int] = (32, 64, 128, 256)
 
     def __post_init__(self) -> None:
+        if self.backbone not in ("vit", "cnn"):
+            raise ValueError(f"HandRegressorConfig.backbone: expected 'vit' or 'cnn', got {self.backbone!r}")
+        if self.backbone == "cnn" and (self.input_size % 16 or len(self.cnn_widths) != 4 or min(self.cnn_widths) < 1):
+            raise ValueError(
+                f"HandRegressorConfig: a cnn backbone needs input_size divisible by 16 and four positive "
+                f"widths, got {self.input_size} and {self.cnn_widths}"
+            )
         for name in ("input_size", "patch", "dim", "depth", "heads", "feature_dim", "num_betas"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
@@ -141,24 +154,31 @@ class HandRegressor(nn.Module):
     def __init__(self, cfg: HandRegressorConfig):
         super().__init__()
         self.cfg = cfg
-        n = (cfg.input_size // cfg.patch) ** 2
-        self.patch_embed = nn.Conv2d(3, cfg.dim, cfg.patch, stride=cfg.patch)
-        self.cls_token = nn.Parameter(torch.zeros(1, 1, cfg.dim))
-        self.pos_embed = nn.Parameter(torch.randn(1, n + 1, cfg.dim) * 0.02)
-        self.blocks = nn.ModuleList(
-            nn.TransformerEncoderLayer(
-                cfg.dim,
-                cfg.heads,
-                int(round(cfg.mlp_ratio * cfg.dim)),
-                cfg.dropout,
-                activation="gelu",
-                batch_first=True,
-                norm_first=True,
+        if cfg.backbone == "cnn":
+            self.encoder = Encoder(cfg.cnn_widths)
+            cells = (cfg.input_size // 16) ** 2
+            self.feature = nn.Sequential(
+                nn.Flatten(), nn.Dropout(cfg.dropout), nn.Linear(cfg.cnn_widths[3] * cells, cfg.feature_dim), nn.GELU()
             )
-            for _ in range(cfg.depth)
-        )
-        self.norm = nn.LayerNorm(cfg.dim)
-        self.feature = nn.Sequential(nn.Linear(cfg.dim, cfg.feature_dim), nn.GELU())
+        else:
+            n = (cfg.input_size // cfg.patch) ** 2
+            self.patch_embed = nn.Conv2d(3, cfg.dim, cfg.patch, stride=cfg.patch)
+            self.cls_token = nn.Parameter(torch.zeros(1, 1, cfg.dim))
+            self.pos_embed = nn.Parameter(torch.randn(1, n + 1, cfg.dim) * 0.02)
+            self.blocks = nn.ModuleList(
+                nn.TransformerEncoderLayer(
+                    cfg.dim,
+                    cfg.heads,
+                    int(round(cfg.mlp_ratio * cfg.dim)),
+                    cfg.dropout,
+                    activation="gelu",
+                    batch_first=True,
+                    norm_first=True,
+                )
+                for _ in range(cfg.depth)
+            )
+            self.norm = nn.LayerNorm(cfg.dim)
+            self.feature = nn.Sequential(nn.Linear(cfg.dim, cfg.feature_dim), nn.GELU())
         self.head = nn.Linear(cfg.feature_dim, 6 + _NUM_POSE + cfg.num_betas + 3)
         nn.init.zeros_(self.head.weight)
         nn.init.zeros_(self.head.bias)
@@ -178,11 +198,14 @@ class HandRegressor(nn.Module):
         s = self.cfg.input_size
         if x.ndim != 4 or tuple(x.shape[1:]) != (3, s, s):
             raise ValueError(f"x: expected shape (N, 3, {s}, {s}), got {tuple(x.shape)}")
-        tok = self.patch_embed(x).flatten(2).transpose(1, 2)
-        tok = torch.cat([self.cls_token.expand(tok.shape[0], -1, -1), tok], dim=1) + self.pos_embed
-        for block in self.blocks:
-            tok = block(tok)
-        feat = self.feature(self.norm(tok[:, 0]))
+        if self.cfg.backbone == "cnn":
+            feat = self.feature(self.encoder(x)[16])
+        else:
+            tok = self.patch_embed(x).flatten(2).transpose(1, 2)
+            tok = torch.cat([self.cls_token.expand(tok.shape[0], -1, -1), tok], dim=1) + self.pos_embed
+            for block in self.blocks:
+                tok = block(tok)
+            feat = self.feature(self.norm(tok[:, 0]))
         out = self.head(feat)
         nb = self.cfg.num_betas
         rot6d = out[:, :6] + self.mean_rot6d

@@ -101,7 +101,7 @@ def pretrain_settings(params) -> PretrainSettings:
     ``hand_detector_input`` the chest hand detector's at either scale): ``demo`` the dataclass defaults, ``paper``
     :meth:`BodyNetConfig.paper <reach.perception.body_model.BodyNetConfig.paper>` and
     :meth:`HandRegressorConfig.paper <reach.perception.hand_regressor.HandRegressorConfig.paper>`
-    (at ``pretrain.hand_feature_dim``). The hand crops are cut at ``annotate.box_scale``, the
+    (at ``pretrain.hand_feature_dim``; either with ``pretrain.hand_regressor_backbone``). The hand crops are cut at ``annotate.box_scale``, the
     factor the annotation will crop with."""
     p = params.pretrain
     paper = p.scale == "paper"
@@ -121,7 +121,12 @@ def pretrain_settings(params) -> PretrainSettings:
         score_min=params.body2d.person_score_min,
         hand_feature_dim=p.hand_feature_dim,
         body=bm.BodyNetConfig.paper() if paper else bm.BodyNetConfig(),
-        hand_regressor=hr.HandRegressorConfig.paper(feature_dim=p.hand_feature_dim) if paper else None,
+        hand_regressor=replace(
+            hr.HandRegressorConfig.paper(feature_dim=p.hand_feature_dim)
+            if paper
+            else hr.HandRegressorConfig(feature_dim=p.hand_feature_dim),
+            backbone=p.hand_regressor_backbone,
+        ),
         hand_view_scale=params.annotate.box_scale,
         hand_detector=det.DetectorConfig(
             classes=HAND_CLASSES,

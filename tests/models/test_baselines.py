@@ -123,8 +123,28 @@ def test_hamer_starts_from_the_hand_regressors_vit():
     reg = HandRegressor(rcfg)
     cfg = HamerConfig(crop_px=16, patch=4, dim=32, depth=2, heads=2, mlp_ratio=rcfg.mlp_ratio)
     model = Hamer(cfg)
-    assert model.load_pretrained(regressor=reg) == ["vit"]
-    for k, v in model.vit.state_dict().items():
+    assert model.load_pretrained(regressor=reg) == ["backbone"]
+    for k, v in model.backbone.state_dict().items():
         assert torch.equal(v, reg.state_dict()[k]), k
     with pytest.raises(ValueError, match="does not match"):
         Hamer(replace(cfg, dim=16, heads=2)).load_pretrained(regressor=reg)
+
+
+@pytest.mark.parametrize("name", ["hamer", "wilor"])
+def test_hamer_and_wilor_start_from_a_cnn_hand_regressor(name):
+    """With the CNN hand regressor, HaMeR and WiLoR take its encoder (the decoder attends to its
+    stride-16 cells, WiLoR's refinement samples its stride-8 and -16 maps), and a ViT baseline
+    refuses it by name."""
+    rcfg = HandRegressorConfig(input_size=32, feature_dim=16, backbone="cnn", cnn_widths=(4, 8, 12, 16))
+    reg = HandRegressor(rcfg)
+    cfg = HamerConfig(crop_px=32, patch=4, dim=16, depth=1, heads=2, backbone="cnn", cnn_widths=(4, 8, 12, 16))
+    model = BASELINES[name][1](cfg)
+    assert model.load_pretrained(regressor=reg) == ["backbone"]
+    for k, v in model.backbone.encoder.state_dict().items():
+        assert torch.equal(v, reg.encoder.state_dict()[k]), k
+    t = dense_take(take_rows("t", n_frames=3), "t")
+    b = collate([take_batch(t, np.arange(3), np.array([0]))])
+    out, _ = model(b)
+    assert torch.isfinite(out["hand_pose"]).all() and out["hand_pose"].shape[:3] == (1, 3, 2)
+    with pytest.raises(ValueError, match=r"\(cnn\) does not match the baseline's \(vit"):
+        BASELINES[name][1](replace(cfg, backbone="vit")).load_pretrained(regressor=reg)

@@ -29,6 +29,7 @@ from reach.perception.hand_regressor import (
 from reach.split import SplitError, assign_splits
 
 TINY = HandRegressorConfig(input_size=32, patch=8, dim=48, depth=2, heads=2, mlp_ratio=2.0, feature_dim=32)
+TINY_CNN = HandRegressorConfig(input_size=32, feature_dim=32, backbone="cnn", cnn_widths=(8, 16, 24, 32))
 M = np.diag([-1.0, 1.0, 1.0])
 
 
@@ -86,10 +87,11 @@ def _synthetic_samples(n: int, size: int, seed: int = 0) -> HandSamples:
     )
 
 
-def test_left_hands_are_mirrored_in_and_out():
+@pytest.mark.parametrize("cfg", [TINY, TINY_CNN], ids=["vit", "cnn"])
+def test_left_hands_are_mirrored_in_and_out(cfg):
     """A left-hand crop gives the un-mirrored prediction of its flipped (right-hand) crop."""
-    model = _random_model()
-    crops = _crops(6, TINY.input_size, seed=1)
+    model = _random_model(cfg)
+    crops = _crops(6, cfg.input_size, seed=1)
     flipped = crops[:, :, ::-1].copy()
     left = predict(model, crops, np.ones(6, bool))
     right = predict(model, flipped, np.zeros(6, bool))
@@ -123,14 +125,15 @@ def test_predict_is_deterministic_and_batch_independent():
         predict(model, crops, is_left.astype(int))
 
 
-def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
-    model = _random_model()
+@pytest.mark.parametrize("cfg", [TINY, TINY_CNN], ids=["vit", "cnn"])
+def test_checkpoint_round_trip_gives_identical_outputs(tmp_path, cfg):
+    model = _random_model(cfg)
     with torch.no_grad():
         model.mean_pose.normal_(0, 0.1)  # buffers travel too
     path = save_hand_regressor(tmp_path / "hand.pt", model, {"subjects": ["s01"]})
     loaded, meta = load_hand_regressor(path)
-    assert loaded.cfg == TINY and meta == {"subjects": ["s01"]}
-    crops, is_left = _crops(5, TINY.input_size, seed=3), np.array([True, False, True, False, False])
+    assert loaded.cfg == cfg and meta == {"subjects": ["s01"]}
+    crops, is_left = _crops(5, cfg.input_size, seed=3), np.array([True, False, True, False, False])
     a, b = predict(model, crops, is_left), predict(loaded, crops, is_left)
     for k in a:
         np.testing.assert_array_equal(a[k], b[k])
@@ -139,18 +142,26 @@ def test_checkpoint_round_trip_gives_identical_outputs(tmp_path):
         load_hand_regressor(tmp_path / "bad.pt")
 
 
-def test_overfits_sixteen_samples_and_training_is_deterministic():
-    samples = _synthetic_samples(16, TINY.input_size)
+@pytest.mark.parametrize("cfg", [TINY, TINY_CNN], ids=["vit", "cnn"])
+def test_overfits_sixteen_samples_and_training_is_deterministic(cfg):
+    samples = _synthetic_samples(16, cfg.input_size)
     kw = dict(
         steps=120, batch=16, lr=2e-3, seed=0, room_fraction=0.25, warmup_steps=5, colour_jitter=0.0, eval_every=1000
     )
-    model, history = train_hand_regressor(samples, None, TINY, **kw)
+    model, history = train_hand_regressor(samples, None, cfg, **kw)
     losses = [h["loss"] for h in history if "loss" in h]
     assert history[0]["step"] == 1
     assert losses[-1] < losses[0] / 10
-    model2, _ = train_hand_regressor(samples, None, TINY, **kw)
+    model2, _ = train_hand_regressor(samples, None, cfg, **kw)
     for (k, v), v2 in zip(model.state_dict().items(), model2.state_dict().values()):
         assert torch.equal(v, v2), k
+
+
+def test_a_backbone_that_does_not_exist_or_fit_the_input_is_refused():
+    with pytest.raises(ValueError, match="backbone"):
+        HandRegressorConfig(backbone="resnet")
+    with pytest.raises(ValueError, match="divisible by 16"):
+        HandRegressorConfig(input_size=40, patch=8, backbone="cnn")
 
 
 def test_evaluation_of_exact_predictions_is_zero_for_both_sides():

@@ -1,12 +1,13 @@
-"""HaMeR baseline (Pavlakos et al. 2024): a ViT on the hand crop and a Transformer decoder head
-that regresses MANO (single view, single frame).
+"""HaMeR baseline (Pavlakos et al. 2024): a pretrained backbone on the hand crop and a Transformer
+decoder head that regresses MANO (single view, single frame).
 
-Small-scale reimplementation of the architecture class: a ViT over ``patch``² patches (the
-layout of the pipeline's HaMeR stand-in, :class:`reach.perception.hand_regressor.HandRegressor`,
-whose backbone it starts from, as HaMeR fine-tunes its pretrained ViT), then ``head_layers``
-Transformer decoder layers in which one learnable query cross-attends to the patch tokens, then
-a linear layer to the parameters (6D orientation, θ, β, camera) as residuals on the means.
-Left crops are mirrored in and their estimates mirrored out (HaMeR's right-hand network).
+Small-scale reimplementation of the architecture class: the backbone of the pipeline's HaMeR
+stand-in, :class:`reach.perception.hand_regressor.HandRegressor`, which it starts from, as HaMeR
+fine-tunes its pretrained ViT (``backbone`` ``vit``: its patch tokens; ``cnn``: the cells of
+its stride-16 map, projected to ``dim``), then ``head_layers`` Transformer decoder layers in
+which one learnable query cross-attends to those tokens, then a linear layer to the parameters
+(6D orientation, θ, β, camera) as residuals on the means. Left crops are mirrored in and their
+estimates mirrored out (HaMeR's right-hand network).
 """
 
 from __future__ import annotations
@@ -24,11 +25,12 @@ _PIXEL_MEAN, _PIXEL_STD = 0.45, 0.25  # the hand regressor's input normalisation
 
 @dataclass(frozen=True)
 class HamerConfig:
-    """``crop_px`` input side (set from the tokens), ViT ``patch × dim × depth × heads``, decoder
-    head ``head_layers``; WiLoR adds ``refine_dim`` (its refinement MLP width) and ``mano_dir``
-    (the labels' hand model it poses its first estimate with: MANO from there, None the built-in
-    hand; :mod:`reach.body.hand_model`). No dropout: the ViT was pretrained without it (the hand
-    regressor's default), and fine-tuning keeps it so."""
+    """``crop_px`` input side (set from the tokens), the hand regressor's ``backbone`` (``vit``:
+    ``patch × dim × depth × heads``; ``cnn``: ``cnn_widths``, its tokens projected to ``dim``),
+    decoder head ``head_layers`` of width ``dim``; WiLoR adds ``refine_dim`` (its refinement MLP
+    width) and ``mano_dir`` (the labels' hand model it poses its first estimate with: MANO from
+    there, None the built-in hand; :mod:`reach.body.hand_model`). No dropout: the backbone was
+    pretrained without it (the hand regressor's default), and fine-tuning keeps it so."""
 
     crop_px: int = 64
     patch: int = 8
@@ -41,6 +43,8 @@ class HamerConfig:
     dropout: float = 0.0
     refine_dim: int = 128
     mano_dir: str | None = None
+    backbone: str = "vit"
+    cnn_widths: tuple[int, int, int, int] = (32, 64, 128, 256)
 
     def __post_init__(self) -> None:
         if self.crop_px % self.patch or self.dim % self.heads:
@@ -49,58 +53,79 @@ class HamerConfig:
                 f"dim {self.dim} by heads {self.heads}"
             )
 
+    def regressor_config(self) -> HandRegressorConfig:
+        """The hand regressor whose backbone this baseline's is (and starts from)."""
+        return HandRegressorConfig(
+            input_size=self.crop_px,
+            patch=self.patch,
+            dim=self.dim,
+            depth=self.depth,
+            heads=self.heads,
+            mlp_ratio=self.mlp_ratio,
+            dropout=self.dropout,
+            backbone=self.backbone,
+            cnn_widths=self.cnn_widths,
+        )
 
-class ViT(nn.Module):
-    """The hand regressor's ViT (its patch_embed, cls_token, pos_embed, blocks and norm, built by
-    :class:`reach.perception.hand_regressor.HandRegressor` itself, without its heads):
-    ``(n, 3, S, S)`` normalised crops → tokens ``(n, 1 + (S/patch)², dim)`` after every block."""
+
+class Backbone(nn.Module):
+    """The hand regressor's backbone, built by :class:`reach.perception.hand_regressor.HandRegressor`
+    itself without its heads: ``(n, 3, S, S)`` normalised crops → ``(tokens (n, L, dim), maps)``,
+    the tokens the decoder attends to and two feature maps ``(n, C, h, w)`` for WiLoR's
+    refinement (of :attr:`map_channels` channels): the ViT's patch tokens after its middle and
+    last block, or the CNN's stride-8 and stride-16 maps (whose 16-cells, projected to ``dim``,
+    are its tokens)."""
+
+    #: the regressor's parameter groups this backbone holds (what :func:`load_backbone` copies)
+    GROUPS = {"vit": ("patch_embed", "cls_token", "pos_embed", "blocks", "norm"), "cnn": ("encoder",)}
 
     def __init__(self, cfg: HamerConfig):
         super().__init__()
-        r = HandRegressor(
-            HandRegressorConfig(
-                input_size=cfg.crop_px,
-                patch=cfg.patch,
-                dim=cfg.dim,
-                depth=cfg.depth,
-                heads=cfg.heads,
-                mlp_ratio=cfg.mlp_ratio,
-                dropout=cfg.dropout,
-            )
-        )
-        self.patch_embed, self.cls_token, self.pos_embed = r.patch_embed, r.cls_token, r.pos_embed
-        self.blocks, self.norm = r.blocks, r.norm
+        self.cfg = cfg
+        r = HandRegressor(cfg.regressor_config())
+        if cfg.backbone == "cnn":
+            self.encoder = r.encoder
+            self.project = nn.Linear(cfg.cnn_widths[3], cfg.dim)
+            self.map_channels = (cfg.cnn_widths[2], cfg.cnn_widths[3])
+        else:
+            self.patch_embed, self.cls_token, self.pos_embed = r.patch_embed, r.cls_token, r.pos_embed
+            self.blocks, self.norm = r.blocks, r.norm
+            self.map_channels = (cfg.dim, cfg.dim)
 
-    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        n = len(x)
+        if self.cfg.backbone == "cnn":
+            f = self.encoder(x)
+            return self.project(f[16].flatten(2).transpose(1, 2)), [f[8], f[16]]
         tok = self.patch_embed(x).flatten(2).transpose(1, 2)
-        tok = torch.cat([self.cls_token.expand(len(tok), -1, -1), tok], 1) + self.pos_embed
-        out = []
+        tok = torch.cat([self.cls_token.expand(n, -1, -1), tok], 1) + self.pos_embed
+        after = []
         for block in self.blocks:
             tok = block(tok)
-            out.append(tok)
-        out[-1] = self.norm(tok)
-        return out
+            after.append(tok)
+        after[-1] = self.norm(tok)
+        g = self.cfg.crop_px // self.cfg.patch
+        maps = [t[:, 1:].transpose(1, 2).reshape(n, self.cfg.dim, g, g) for t in (after[len(after) // 2], after[-1])]
+        return after[-1][:, 1:], maps
 
 
-def load_vit(vit: ViT, regressor) -> list[str]:
-    """Copy the hand regressor's ViT into ``vit`` (the same layout); a regressor of another
-    shape is an error naming both."""
+def load_backbone(backbone: Backbone, regressor) -> list[str]:
+    """Copy the hand regressor's backbone into ``backbone`` (the same layout); a regressor of
+    another kind or shape is an error naming both."""
     if regressor is None:
         return []
-    src = {
-        k: v
-        for k, v in regressor.state_dict().items()
-        if k.split(".")[0] in ("patch_embed", "cls_token", "pos_embed", "blocks", "norm")
-    }
-    dst = vit.state_dict()
+    groups = Backbone.GROUPS[backbone.cfg.backbone]
+    src = {k: v for k, v in regressor.state_dict().items() if k.split(".")[0] in groups}
+    dst = {k: v for k, v in backbone.state_dict().items() if k.split(".")[0] in groups}
     bad = [k for k in dst if k not in src or src[k].shape != dst[k].shape]
-    if bad:
+    if bad or not src:
         raise ValueError(
-            f"the hand regressor's ViT does not match the baseline's (e.g. {bad[0]}): set the "
-            "baseline's patch/dim/depth to the regressor's and tokens.crop_px to its input size"
+            f"the hand regressor's backbone ({regressor.cfg.backbone}) does not match the baseline's "
+            f"({backbone.cfg.backbone}, e.g. {bad[0] if bad else groups[0]}): take the baseline's backbone, "
+            "patch/dim/depth or widths from the regressor and tokens.crop_px from its input size"
         )
-    vit.load_state_dict({k: src[k] for k in dst})
-    return ["vit"]
+    backbone.load_state_dict(src, strict=False)
+    return ["backbone"]
 
 
 def normalise(x: torch.Tensor, size: int) -> torch.Tensor:
@@ -116,7 +141,7 @@ class Hamer(SingleViewBaseline):
     def __init__(self, cfg: HamerConfig):
         super().__init__(cfg.num_betas)
         self.cfg = cfg
-        self.vit = ViT(cfg)
+        self.backbone = Backbone(cfg)
         self.query = nn.Parameter(torch.randn(1, 1, cfg.dim) * 0.02)
         layer = nn.TransformerDecoderLayer(
             cfg.dim,
@@ -131,14 +156,14 @@ class Hamer(SingleViewBaseline):
         self.head = mlp(cfg.dim, cfg.dim, n_params(cfg.num_betas))
 
     def load_pretrained(self, regressor=None, body=None) -> list[str]:
-        return load_vit(self.vit, regressor)
+        return load_backbone(self.backbone, regressor)
 
     def first_estimate(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor], torch.Tensor]:
-        """``(params (n, P), ViT tokens per block, input images (n, 3, S, S))``, n = B·T·2."""
+        """``(params (n, P), the backbone's two feature maps, input images (n, 3, S, S))``, n = B·T·2."""
         x = normalise(crop_images(batch, mirror_left=True), self.cfg.crop_px)
-        tokens = self.vit(x)
-        q = self.decoder(self.query.expand(len(x), -1, -1), tokens[-1][:, 1:])
-        return self.head(q[:, 0]), tokens, x
+        tokens, maps = self.backbone(x)
+        q = self.decoder(self.query.expand(len(x), -1, -1), tokens)
+        return self.head(q[:, 0]), maps, x
 
     def estimate(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         B, T = batch["view_ok"].shape[:2]

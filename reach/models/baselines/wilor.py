@@ -3,9 +3,9 @@ multi-scale features (single view, single frame).
 
 Small-scale reimplementation of the architecture class: the :mod:`hamer` ViT and decoder head
 give a first MANO + camera estimate; its 21 joints are posed and projected into the crop; at
-each projection the refinement samples (bilinearly) three feature maps — the ViT's patch tokens
-after the middle and the last block (stride ``patch``) and a stride-4 convolutional map of the
-crop — and an MLP over the 21 concatenated joint features predicts a residual update of all the
+each projection the refinement samples (bilinearly) three feature maps — the backbone's two
+(the ViT's patch tokens after its middle and last block, or the CNN's stride-8 and stride-16
+maps) and a stride-4 convolutional map of the crop — and an MLP over the 21 concatenated joint features predicts a residual update of all the
 parameters (WiLoR's refinement module, one iteration).
 """
 
@@ -31,7 +31,8 @@ class Wilor(Hamer):
         super().__init__(cfg)
         c4 = 32
         self.fine = nn.Sequential(nn.Conv2d(3, c4, 3, 2, 1), nn.GELU(), nn.Conv2d(c4, c4, 3, 2, 1), nn.GELU())
-        self.refine = mlp(21 * (2 * cfg.dim + c4) + n_params(cfg.num_betas), cfg.refine_dim, n_params(cfg.num_betas))
+        width = sum(self.backbone.map_channels) + c4
+        self.refine = mlp(21 * width + n_params(cfg.num_betas), cfg.refine_dim, n_params(cfg.num_betas))
         # the mirrored estimates are all right hands: pose their joints with the labels' right hand
         hand_model = HandModel(None if cfg.mano_dir is None else Path(cfg.mano_dir))
         self.right = HandLayer(hand_model.data("right"), flat_hand_mean=True)
@@ -39,7 +40,7 @@ class Wilor(Hamer):
     def estimate(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         cfg = self.cfg
         B, T = batch["view_ok"].shape[:2]
-        p0, tokens, x = self.first_estimate(batch)
+        p0, maps, x = self.first_estimate(batch)
         n, nb = len(p0), cfg.num_betas
         pose = self.pose_mean[1] + p0[:, 6 : 6 + N_POSE]  # right-hand-like: the right hand's mean
         betas = self.betas_mean[1] + p0[:, PARAMS : PARAMS + nb]
@@ -53,9 +54,7 @@ class Wilor(Hamer):
         # normalised crop coordinates in [-1, 1] across the crop (grid_sample's convention)
         uv = X[..., :2] / X[..., 2:].clamp_min(0.05) / torch.tan(angle / 2)[:, None, None]
         grid = uv.clamp(-2, 2)[:, None]  # (n, 1, 21, 2)
-        g = cfg.crop_px // cfg.patch
-        maps = [tk[:, 1:].transpose(1, 2).reshape(n, cfg.dim, g, g) for tk in (tokens[len(tokens) // 2], tokens[-1])]
-        maps.append(self.fine(x))
+        maps = [*maps, self.fine(x)]
         feats = torch.cat([F.grid_sample(m, grid, align_corners=False)[:, :, 0] for m in maps], 1)  # (n, C, 21)
         dp = self.refine(torch.cat([feats.transpose(1, 2).reshape(n, -1), p0], -1))
         return (p0 + dp).reshape(B, T, 2, -1)
