@@ -144,18 +144,7 @@ def baseline_setup(p, name: str, regressor=None, body=None):
         mano_dir = labels_hand_model(p.perception).mano_dir
         cfg = replace(cfg, mano_dir=None if mano_dir is None else str(mano_dir))
     if name in ("hamer", "wilor") and regressor is not None:
-        r = regressor.cfg
-        cfg = replace(
-            cfg,
-            crop_px=r.input_size,
-            patch=r.patch,
-            dim=r.dim,
-            depth=r.depth,
-            heads=r.heads,
-            mlp_ratio=r.mlp_ratio,
-            backbone=r.backbone,
-            cnn_widths=tuple(r.cnn_widths),
-        )
+        cfg = cfg.following(regressor.cfg)
     if name.startswith("arcticnet") and body is not None:
         cfg = replace(cfg, widths=tuple(body.cfg.widths))
     s = stage_settings(p, 2)

@@ -12,7 +12,7 @@ estimates mirrored out (HaMeR's right-hand network).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 from torch import nn
@@ -52,6 +52,21 @@ class HamerConfig:
                 f"{type(self).__name__}: crop_px {self.crop_px} must be divisible by patch {self.patch}, "
                 f"dim {self.dim} by heads {self.heads}"
             )
+
+    def following(self, r: HandRegressorConfig) -> HamerConfig:
+        """This config with the backbone and input size of the hand regressor ``r`` (the one it
+        starts from; :meth:`regressor_config` is the way back)."""
+        return replace(
+            self,
+            crop_px=r.input_size,
+            patch=r.patch,
+            dim=r.dim,
+            depth=r.depth,
+            heads=r.heads,
+            mlp_ratio=r.mlp_ratio,
+            backbone=r.backbone,
+            cnn_widths=tuple(r.cnn_widths),
+        )
 
     def regressor_config(self) -> HandRegressorConfig:
         """The hand regressor whose backbone this baseline's is (and starts from)."""
