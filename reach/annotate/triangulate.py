@@ -33,7 +33,7 @@ from reach.artifacts.body2d import rows_by_camera
 from reach.artifacts.chest_pose import read_chest_poses
 from reach.artifacts.sync import frame_times_ref, read_frame_table, read_time_model
 from reach.body.coco import MIRROR, left_axis
-from reach.geometry.robust_triangulation import METHODS, mirrored_views, triangulate_robust
+from reach.geometry.robust_triangulation import METHODS, mirror_views, mirrored_views, triangulate_robust
 from reach.io.capture import load_capture
 from reach.io.errors import CaptureError
 from reach.params import TriangulateParams
@@ -182,9 +182,7 @@ def triangulate_take(capture_dir: Path, sync_dir: Path, chest_dir: Path, body2d:
     mirrored = np.zeros((Q, C), bool)
     if opts.resolve_sides:
         mirrored = mirrored_views(O, D, weights, MIRROR, tau_m=opts.tau_m)
-        src = np.where(mirrored[:, None, :], np.asarray(MIRROR)[None, :, None], np.arange(K)[None, :, None])
-        q, c = np.arange(Q)[:, None, None], np.arange(C)[None, None, :]
-        O, D, weights = O[q, src, c], D[q, src, c], weights[q, src, c]
+        O, D, weights = mirror_views(O, D, weights, mirrored, MIRROR)
     results = {
         m: triangulate_robust(
             O.reshape(Q * K, C, 3),

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from reach.body.coco import MIRROR, facing_left, left_axis
-from reach.geometry.robust_triangulation import mirrored_views, triangulate_robust
+from reach.geometry.robust_triangulation import mirror_views, mirrored_views, triangulate_robust
 
 #: weights of :func:`room_sides`' evidence: the head's facing, the views' own labels, and the
 #: skeleton's left staying where it was a frame before (cosines and a vote share, each in [-1, 1];
@@ -44,9 +44,7 @@ def room_sides(
     """
     Q, K, C = np.shape(weights)
     mirrored = mirrored_views(origins, dirs, weights, MIRROR, tau_m=tau_m)
-    src = np.where(mirrored[:, None, :], np.asarray(MIRROR)[None, :, None], np.arange(K)[None, :, None])
-    q, c = np.arange(Q)[:, None, None], np.arange(C)[None, None, :]
-    O, D, W = origins[q, src, c], dirs[q, src, c], weights[q, src, c]
+    O, D, W = mirror_views(origins, dirs, weights, mirrored, MIRROR)
     res = triangulate_robust(
         O.reshape(Q * K, C, 3), D.reshape(Q * K, C, 3), W.reshape(Q * K, C), tau_m=tau_m, accept_m=tau_m, min_views=2
     )

@@ -289,6 +289,17 @@ def _solve(
     return X, sel, _mean_distance(X, O, D, sel), unambiguous
 
 
+def mirror_views(
+    origins: np.ndarray, dirs: np.ndarray, weights: np.ndarray, mirrored: np.ndarray, mirror: Sequence[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rays ``(Q, K, C, 3)`` and weights ``(Q, K, C)`` with each keypoint's and its twin's
+    (``mirror``) traded in the views ``mirrored (Q, C)`` says (:func:`mirrored_views`)."""
+    Q, K, C = np.shape(weights)
+    src = np.where(mirrored[:, None, :], np.asarray(mirror)[None, :, None], np.arange(K)[None, :, None])
+    q, c = np.arange(Q)[:, None, None], np.arange(C)[None, None, :]
+    return origins[q, src, c], dirs[q, src, c], weights[q, src, c]
+
+
 def mirrored_views(
     origins: np.ndarray,
     dirs: np.ndarray,

@@ -707,9 +707,10 @@ def _scatter(buf: dict, hits: Hits) -> None:
 
 
 def _write(buf: dict, rays: _Rays, pk: _Packed, h: dict, extra: dict | None = None) -> None:
-    _scatter(buf, _hit_record(rays, pk, h))
+    hits = _hit_record(rays, pk, h)
+    _scatter(buf, hits)
     if extra is not None:
-        pix = rays.slot_pix[h["slots"]].numpy()
+        pix = hits.pixels
         extra["albedo"].reshape(-1, 3)[pix] = h["alb"].numpy()
         extra["point"].reshape(-1, 3)[pix] = h["p"].numpy()
 

@@ -5,8 +5,9 @@ Small-scale reimplementation of the architecture class: the :mod:`hamer` ViT and
 give a first MANO + camera estimate; its 21 joints are posed and projected into the crop; at
 each projection the refinement samples (bilinearly) three feature maps — the backbone's two
 (the ViT's patch tokens after its middle and last block, or the CNN's stride-8 and stride-16
-maps) and a stride-4 convolutional map of the crop — and an MLP over the 21 concatenated joint features predicts a residual update of all the
-parameters (WiLoR's refinement module, one iteration).
+maps) and a stride-4 convolutional map of the crop — and an MLP over the 21 concatenated joint
+features predicts a residual update of all the parameters (WiLoR's refinement module, one
+iteration).
 """
 
 from __future__ import annotations
