@@ -65,6 +65,7 @@ pretrain:
   hand_detector_steps: 4
   hand_detector_widths: [8, 16, 24, 32]
   hand_detector_input: 192
+  person_detector_input: [360, 480]
   hand_regressor_steps: 4
   batch: 4
   lr: 0.01

@@ -83,6 +83,7 @@ pretrain:                  # paper: released weights, trained on public datasets
   hand_detector_steps: 600
   hand_detector_widths: [8, 16, 24, 32]
   hand_detector_input: 192
+  person_detector_input: [360, 480]
   hand_regressor_steps: 150
   batch: 16
   lr: 0.01

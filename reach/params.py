@@ -166,7 +166,8 @@ class PretrainParams:
     the width of the hand feature the tokens use (paper: 1024); ``threads``: torch CPU threads.
     ``hand_detector_widths`` (the chest hand detector's encoder channels at strides 2, 4, 8, 16)
     and ``hand_detector_input`` (its square input, px, of the chest frame; a multiple of 16):
-    ``bench/hand_detector_variants.py`` measures which it needs. ``scale``: input sizes and widths — ``demo`` (96×72 person crops, 64² hand crops, small
+    ``bench/hand_detector_variants.py`` measures which it needs. ``person_detector_input``: the
+    room-view person detector's input (h, w px) that each room frame is resized to. ``scale``: input sizes and widths — ``demo`` (96×72 person crops, 64² hand crops, small
     networks) or ``paper`` (ViTPose's 256×192 person crops with a 256-channel ResNet-layer-3-wide
     body feature map, HaMeR's 256² hand crops into a ViT of HaMeR's MANO-head size):
     :func:`reach.perception.run.pretrain_settings`.
@@ -182,6 +183,7 @@ class PretrainParams:
     hand_detector_steps: int = _bounded(600, ge=1, le=1_000_000)
     hand_detector_widths: tuple[int, ...] = _tuple((8, 16, 24, 32), min_len=4, ge=1, le=1024)
     hand_detector_input: int = _bounded(192, ge=32, le=2048)
+    person_detector_input: tuple[int, ...] = _tuple((90, 120), min_len=2, ge=16, le=4096)
     hand_regressor_steps: int = _bounded(150, ge=1, le=1_000_000)
     batch: int = _bounded(16, ge=1, le=4096)
     lr: float = _bounded(1e-2, gt=0.0, le=1.0)
@@ -196,6 +198,10 @@ class PretrainParams:
             raise ParamsError(
                 f"pretrain.hand_detector_widths: expected 4 channel counts (strides 2, 4, 8, 16), "
                 f"got {list(self.hand_detector_widths)}"
+            )
+        if len(self.person_detector_input) != 2:
+            raise ParamsError(
+                f"pretrain.person_detector_input: expected [height, width] px, got {list(self.person_detector_input)}"
             )
         if self.hand_detector_input % 16:
             raise ParamsError(

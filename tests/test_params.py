@@ -62,6 +62,7 @@ def test_bad_values_name_the_key(raw, message):
     [
         ({"pretrain": {"hand_detector_widths": [8, 16, 24, 32, 48]}}, "pretrain.hand_detector_widths: expected 4"),
         ({"pretrain": {"hand_detector_input": 200}}, "pretrain.hand_detector_input: expected a multiple of 16"),
+        ({"pretrain": {"person_detector_input": [180, 240, 320]}}, "pretrain.person_detector_input: expected"),
     ],
 )
 def test_inconsistent_values_name_the_key(raw, message):

@@ -157,6 +157,21 @@ def test_the_hand_detectors_size_is_a_pretrain_setting_and_the_shipped_one_by_de
     assert cfg.widths == (16, 32, 48, 64) and cfg.input_hw == (256, 256)
 
 
+def test_the_person_detectors_input_is_a_pretrain_setting_and_the_shipped_one_by_default():
+    """``pretrain.person_detector_input`` reaches the person detector's config; at the defaults it
+    is the shipped detector's, so ``reach pretrain`` keeps adopting the shipped weights."""
+    import torch
+
+    from reach.perception.run import pretrain_settings
+
+    raw = read_yaml(ROOT / "params.yaml")
+    shipped = torch.load(ROOT / "models" / "perception" / "person_detector.pt", weights_only=True)["config"]
+    cfg = pretrain_settings(parse_params(raw)).person_detector
+    assert (cfg.input_hw, cfg.background) == (tuple(shipped["input_hw"]), shipped["background"])
+    raw["pretrain"] = {**raw["pretrain"], "person_detector_input": [120, 160]}
+    assert pretrain_settings(parse_params(raw)).person_detector.input_hw == (120, 160)
+
+
 def test_the_papers_split_is_40_5_5_at_random():
     from reach.split import assign_splits
 

@@ -5,8 +5,7 @@ their own and shipped in ``models/perception``):
 
 * ``body`` (ViTPose + SAM2): room frames → person box, COCO-17 keypoints with confidences,
   body/hand segmentation over the body model's crop region. Default ``reach``: the person
-  detector + :class:`~reach.perception.body_model.BodyNet`, run twice per frame (the second crop
-  is the box of the first pass's confident keypoints, as top-down pose estimators refine). Its
+  detector + :class:`~reach.perception.body_model.BodyNet` on the detector's box. Its
   person detector also reads the frame's difference from the camera's empty-room background
   (``needs_background``; :mod:`reach.perception.background`). ``mediapipe``: MediaPipe Pose on
   the same detector's boxes (:class:`MediaPipeBody`, the optional extra).
@@ -164,13 +163,17 @@ def detect_people(detector: det.CenterDetector, cfg: bm.BodyNetConfig, frames: n
 
 
 class ReachBody:
-    """The default ``body`` backend: person detector → body model → body model on the refined box."""
+    """The default ``body`` backend: person detector → body model on the detector's box.
 
-    def __init__(
-        self, detector: det.CenterDetector, body: bm.BodyNet, *, score_min: float = 0.3, refine_conf: float = 0.3
-    ):
+    Both learn boxes of what is visible of a person
+    (:func:`reach.perception.body_data.visible_person_box`), and the body model learns from
+    half-body crops too, so the detector's box is the crop the body model expects; a second pass
+    at a box refined from the first pass's keypoints or segmentation placed the wrists no better
+    (``bench/body_boxes.py``; ``docs/findings.md``)."""
+
+    def __init__(self, detector: det.CenterDetector, body: bm.BodyNet, *, score_min: float = 0.3):
         self.detector, self.body = detector, body
-        self.score_min, self.refine_conf = score_min, refine_conf
+        self.score_min = score_min
 
     @property
     def needs_background(self) -> bool:
@@ -182,17 +185,12 @@ class ReachBody:
         """``frames (B, H, W, 3)`` BGR uint8 of one camera (``background (H, W, 3)``: its empty room,
         :mod:`reach.perception.background`; required when :attr:`needs_background`) → :class:`RoomBody`."""
         frames = np.asarray(frames)
-        H, W = frames.shape[1:3]
         box, score, kp, seg, regions = detect_people(self.detector, self.body.cfg, frames, background)
         found = score >= self.score_min
         idx = np.flatnonzero(found)
         if len(idx):
-            first = bm.predict_frames(self.body, frames[idx], box[idx])
-            refined = box_from_keypoints(first.keypoints, self.refine_conf, W, H)
-            use = np.where(np.isfinite(refined).all(1, keepdims=True), refined, box[idx])
-            second = bm.predict_frames(self.body, frames[idx], use)
-            kp[idx], seg[idx], regions[idx] = second.keypoints, second.seg, second.regions
-            box[idx] = use
+            pred = bm.predict_frames(self.body, frames[idx], box[idx])
+            kp[idx], seg[idx], regions[idx] = pred.keypoints, pred.seg, pred.regions
         box[~found] = np.nan
         return RoomBody(person_box=box, person_score=score, keypoints=kp, seg=seg, regions=regions)
 
@@ -529,7 +527,7 @@ BACKENDS: dict[str, dict[str, BackendSpec]] = {
         "reach": BackendSpec(
             "body",
             "reach",
-            "pretrained person detector + heatmap body model, run twice (the refined box)",
+            "pretrained person detector + heatmap body model on its box",
             weights=("person_detector", "body"),
             build=lambda d, e, o: ReachBody(*_person_and_body(d), **o),
         ),

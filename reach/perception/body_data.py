@@ -5,9 +5,14 @@ This is the stand-in of the public datasets the real models were trained on (COC
 hand datasets): the twin's truth of the allowed subjects only, never of the test subjects
 (:func:`reach.split.require_split`). Per frame:
 
-* room views: the frame downscaled for the person detector with the person box (the extent of
-  the projected body joints, grown by ``BOX_GROWTH``); a person crop around a jittered box with
-  the projected COCO-17 keypoints (crop px) and the label map resampled to the segmentation grid;
+* room views: the frame downscaled for the person detector with the person box: the box around
+  the person's visible label pixels (body and hands; COCO's boxes are of what is visible too), in
+  frames where the person is in view (half the projected body joints inside the image); a person
+  crop around a jittered box (for training; a quarter of them around the upper body alone) with
+  the projected COCO-17 keypoints (crop px) and the label map resampled to the segmentation grid. A box around the projected joints (grown by
+  ``BOX_GROWTH``) would hold the legs behind a desk, which no detector sees: the detector then
+  learns to box less than its target, and the body model, trained on such boxes, misplaces even
+  the visible joints in the smaller boxes a detector gives (``docs/findings.md``);
 * chest views: the frame downscaled for the hand detector with the box of each hand's visible
   label pixels (NaN where fewer than ``min_hand_px`` are visible).
 """
@@ -31,6 +36,9 @@ from reach.split import require_split
 from reach.synth.truth import interp_at
 
 SEG_FROM_LABEL = np.array([0, 1, 2, 3, 0], np.uint8)  # twin labels (bg, body, L, R, object) → seg classes
+#: what the room samples' person box encloses (:func:`visible_person_box`); part of the person
+#: detector's and body model's cache keys (``reach pretrain``), so a new rule retrains them
+PERSON_BOX = "visible label pixels"
 
 
 @dataclass
@@ -38,7 +46,7 @@ class RoomSamples:
     """``frames (N, h, w, 3 | 4)`` detector inputs (:func:`reach.perception.detector.prepare`) and
     ``person_box (N, 4)`` image px (NaN: no person); ``crops (M, Hc, Wc, 3)``, ``keypoints (M, 17, 2)`` crop px (NaN: outside the crop),
     ``seg (M, Hc/2, Wc/2)`` classes, ``crop_regions (M, 4)`` image px (jittered when training),
-    ``crop_person_box (M, 4)`` the true person box, ``keypoints_image (M, 17, 2)`` image px, for
+    ``crop_person_box (M, 4)`` the true (visible) person box, ``keypoints_image (M, 17, 2)`` image px, for
     the M frames with a person in view; ``subject (N,)`` and ``crop_subject (M,)``."""
 
     frames: np.ndarray
@@ -78,6 +86,34 @@ def person_box_from_joints(uv: np.ndarray, width: int, height: int) -> np.ndarra
     lo, hi = uv[ok].min(0), uv[ok].max(0)
     g = BOX_GROWTH * (hi - lo).max()
     return np.array([max(lo[0] - g, 0), max(lo[1] - g, 0), min(hi[0] + g, width - 1), min(hi[1] + g, height - 1)])
+
+
+def visible_person_box(label: np.ndarray) -> np.ndarray:
+    """Person box ``(4,)`` xyxy px around the pixels of a label map ``(H, W)`` (twin labels) that
+    show the person (body or hands; pixel ``i`` spans ``i ± 0.5``); NaN if none does."""
+    ys, xs = np.nonzero(SEG_FROM_LABEL[label] > 0)
+    if not len(xs):
+        return np.full(4, np.nan)
+    return np.array([xs.min() - 0.5, ys.min() - 0.5, xs.max() + 0.5, ys.max() + 0.5])
+
+
+#: share of the body model's training crops cut around the upper body alone (COCO nose to hips;
+#: HRNet's half-body augmentation): a detector that loses a person's legs against the sofa or
+#: behind a desk boxes the upper body, and a body model that has only seen whole people in its
+#: crops misplaces even the wrists in such a box (``docs/findings.md``)
+UPPER_BODY_SHARE = 0.25
+UPPER_BODY = slice(0, 13)
+
+
+def _training_box(box: np.ndarray, uv: np.ndarray, width: int, height: int, rng: np.random.Generator) -> np.ndarray:
+    """A training crop's person box: the true ``box (4,)`` or, for :data:`UPPER_BODY_SHARE` of
+    the crops, the box around the projected upper-body keypoints (of ``uv (17, 2)`` image px;
+    where half of them are in the image), jittered."""
+    if rng.uniform() < UPPER_BODY_SHARE:
+        upper = person_box_from_joints(uv[UPPER_BODY], width, height)
+        if np.isfinite(upper).all():
+            box = upper
+    return _jitter(box, rng)
 
 
 def _jitter(box: np.ndarray, rng: np.random.Generator, shift: float = 0.06, scale: float = 0.1) -> np.ndarray:
@@ -142,17 +178,20 @@ def room_samples(
             bg = backgrounds[(cap.take.take_id, cam_id)] if det_cfg.background else None
             small, _ = det.prepare(det_cfg, images, bg)
             for k, (image, f) in enumerate(zip(images, idx)):
-                box = person_box_from_joints(uv[k], cam.width, cam.height)
+                label = labels[(cam_id, int(f))]
+                in_view = np.isfinite(person_box_from_joints(uv[k], cam.width, cam.height)).all()
+                box = visible_person_box(label) if in_view else np.full(4, np.nan)
                 cols["frames"].append(small[k])
                 cols["person_box"].append(box)
                 cols["subject"].append(subject)
                 if not np.isfinite(box).all():
                     continue
-                region = bm.crop_box(body_cfg, _jitter(box, rng) if jitter else box)
+                crop = _training_box(box, uv[k, : bm.N_KEYPOINTS], cam.width, cam.height, rng) if jitter else box
+                region = bm.crop_box(body_cfg, crop)
                 kp = bm.image_to_crop(region, body_cfg.crop_hw, uv[k, : bm.N_KEYPOINTS])
                 out = ~((kp >= -0.5) & (kp <= np.array(body_cfg.crop_hw[::-1]) - 0.5)).all(1)
                 kp[out] = np.nan
-                lab = SEG_FROM_LABEL[labels[(cam_id, int(f))]]
+                lab = SEG_FROM_LABEL[label]
                 cols["crops"].append(bm.person_crops(image, region[None], body_cfg.crop_hw)[0])
                 cols["seg"].append(bm.person_crops(lab, region[None], seg_hw, interpolation=cv2.INTER_NEAREST)[0])
                 cols["keypoints"].append(kp)

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from reach.body.coco import WRIST
 from reach.curves import Curves
 from reach.io.atomic import atomic_dir, atomic_file, write_json_atomic
 from reach.io.capture import find_captures, load_capture
@@ -43,7 +44,7 @@ from reach.perception import body_data as bd
 from reach.perception import body_model as bm
 from reach.perception import detector as det
 from reach.perception import hand_regressor as hr
-from reach.perception.backends import CHECKPOINTS
+from reach.perception.backends import CHECKPOINTS, ReachBody
 from reach.perception.background import room_backgrounds
 from reach.perception.checkpoint import build_from_checkpoint, save_checkpoint
 from reach.perception.training import body_metrics, detector_recall, train_body, train_detector
@@ -128,6 +129,7 @@ def pretrain_settings(params) -> PretrainSettings:
             backbone=p.hand_regressor_backbone,
         ),
         hand_view_scale=params.annotate.box_scale,
+        person_detector=det.DetectorConfig(background=True, input_hw=tuple(p.person_detector_input)),
         hand_detector=det.DetectorConfig(
             classes=HAND_CLASSES,
             input_hw=(p.hand_detector_input, p.hand_detector_input),
@@ -238,6 +240,57 @@ def _score(
     return {k: (v if np.isfinite(v) else None) for k, v in result.items()}
 
 
+def pipeline_body_metrics(body, pairs: list[tuple[Path, Path]], backgrounds, stride: int) -> dict[str, float | None]:
+    """The ``body`` backend as ``reach body2d`` runs it (person detector, body model, its refined
+    box) on every ``stride``-th frame of every room camera of the (capture, truth) take ``pairs``,
+    against the projected true joints, for the frames with the person in view (half the body
+    joints inside the image): the share of those frames with a person found (``found``), PCK@0.1
+    over the COCO-17 keypoints inside the image (a keypoint is correct within 0.1 × the longer
+    side of the box around the person's projected joints; a frame without a person found counts
+    every keypoint wrong), and the keypoints' and the wrists' median error (image px, over the
+    found frames). :func:`reach.perception.training.body_metrics` scores the body model alone, on
+    crops of the true person box; this scores what the triangulation and the tokens get."""
+    from reach.io.video import read_frames
+    from reach.synth.truth import interp_at
+
+    found, correct, err, wrist = [], [], [], []
+    for cap_dir, truth_dir in pairs:
+        cap = load_capture(cap_dir)
+        hands, frames = bd._truth_frames(truth_dir)
+        for cam_id in cap.room_camera_ids:
+            cam = cap.room_camera(cam_id)
+            sel = np.flatnonzero(frames["camera"] == cam_id)
+            sel = sel[frames["frame"][sel] % stride == 0]
+            joints = interp_at(hands["time"], hands["body_joints"], frames["time"][sel])
+            uv = cam.project(joints.reshape(-1, 3)).reshape(len(sel), -1, 2)
+            box = np.array([bd.person_box_from_joints(u, cam.width, cam.height) for u in uv])
+            view = np.isfinite(box).all(1)
+            if not view.any():
+                continue
+            images = read_frames(cap.room_videos[cam_id], frames["frame"][sel][view].astype(int))
+            bg = backgrounds[(cap.take.take_id, cam_id)] if body.needs_background else None
+            kp = body(images, background=bg).keypoints[..., :2]
+            true, box = uv[view, : bm.N_KEYPOINTS], box[view]
+            inside = ((true >= 0) & (true < [cam.width, cam.height])).all(-1)
+            e = np.linalg.norm(kp - true, axis=-1)
+            side = (box[:, 2:] - box[:, :2]).max(1, keepdims=True)
+            hit = np.isfinite(kp).all(1).all(1)
+            found.append(hit)
+            correct.append(np.where(np.isfinite(e), e < 0.1 * side, False)[inside])
+            err.append(e[hit][inside[hit]])
+            wrist.append(e[hit][:, [WRIST["left"], WRIST["right"]]].ravel())
+    if not found:
+        return {}
+    median = lambda x: float(np.median(x)) if len(x) else None  # noqa: E731  (null without a found person)
+    w = np.concatenate(wrist)
+    return {
+        "found": float(np.concatenate(found).mean()),
+        "pck10": float(np.concatenate(correct).mean()),
+        "median_px": median(np.concatenate(err)),
+        "wrist_median_px": median(w[np.isfinite(w)]),
+    }
+
+
 def load_models(weights: Path) -> dict:
     """``{name: (model in eval mode, config, meta)}`` of the four checkpoints of a weights
     directory (:func:`reach.perception.checkpoint.build_from_checkpoint`)."""
@@ -298,6 +351,9 @@ def evaluate_perception(
     train_pairs = [(d, truth / d.name) for d in dirs if splits.get(subjects[d.name]) == "train"]
     references = {"twin_mean": mean_articulation(train_pairs)} if train_pairs else None
     result = _score(models, data, score_min, visible_hand_px, references)
+    body = ReachBody(models["person_detector"], models["body"], score_min=score_min)
+    piped = pipeline_body_metrics(body, pairs, backgrounds, stride)
+    result.update({f"body_pipeline_{k}": v for k, v in piped.items()})
     result["n_subjects"] = len({subjects[d.name] for d, _ in pairs})
     write_json_atomic(metrics, result)
     return result
@@ -497,8 +553,8 @@ def pretrain(
         "threads": cfg.threads,
     }
     own = {
-        "person_detector": (cfg.person_detector, cfg.person_detector_steps, cfg.batch, cfg.lr, cfg.body),
-        "body": (cfg.body, cfg.body_steps, cfg.batch, cfg.lr, cfg.person_detector),
+        "person_detector": (cfg.person_detector, cfg.person_detector_steps, cfg.batch, cfg.lr, bd.PERSON_BOX),
+        "body": (cfg.body, cfg.body_steps, cfg.batch, cfg.lr, bd.PERSON_BOX, bd.UPPER_BODY_SHARE),
         "hand_detector": (cfg.hand_detector, cfg.hand_detector_steps, cfg.batch, cfg.lr),
         "hand_regressor": (
             cfg.hand_regressor,

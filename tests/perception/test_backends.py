@@ -50,6 +50,23 @@ def test_the_body_backend_follows_its_documented_shapes():
     assert out.keypoints.shape == (2, 17, 3) and out.regions.shape == (2, 4)
 
 
+def test_the_body_backend_crops_the_body_model_at_the_detectors_box():
+    """One body-model pass, on the crop region of the detector's box: keypoints and region are
+    the body model's own on that crop."""
+    from reach.perception import body_model as bm
+
+    body = backends.load_backend("body", "reach", WEIGHTS, score_min=0.0)
+    frames = np.zeros((2, 120, 160, 3), np.uint8)
+    frames[:, 30:100, 70:90] = 200
+    bg = np.zeros((120, 160, 3), np.uint8) if body.needs_background else None
+    det_box = backends.detect_people(body.detector, body.body.cfg, frames, bg)[0]
+    out = body(frames, background=bg)
+    np.testing.assert_allclose(out.person_box, det_box)
+    np.testing.assert_allclose(out.regions, bm.crop_box(body.body.cfg, det_box))
+    alone = bm.predict_frames(body.body, frames, det_box)
+    np.testing.assert_allclose(out.keypoints, alone.keypoints, atol=1e-5)
+
+
 def test_the_reach_body_features_are_the_body_models_own_map():
     """``body_features: reach`` against the body model run by hand on the same crops."""
     from reach.perception.nets import to_tensor

@@ -63,6 +63,55 @@ def test_room_samples_put_keypoints_where_the_camera_projects_them(tiny_twin):
     assert (s.seg > 0).any() and set(np.unique(s.seg)) <= {0, 1, 2, 3}
 
 
+def test_the_person_box_is_what_the_camera_sees_of_the_person():
+    """The box of the body and hand label pixels (pixel edges), not of a held object's or the
+    room's; NaN where no person pixel shows."""
+    label = np.zeros((40, 60), np.uint8)
+    label[5:30, 10:20] = 1  # body
+    label[12:14, 20:24] = 3  # right hand
+    label[30:38, 40:50] = 4  # a held object beyond the person
+    np.testing.assert_array_equal(bd.visible_person_box(label), [9.5, 4.5, 23.5, 29.5])
+    assert np.isnan(bd.visible_person_box(np.where(label == 4, 4, 0).astype(np.uint8))).all()
+
+
+def test_room_samples_box_the_visible_person(tiny_twin):
+    """Each sample's person box is the extent of the person's label pixels in its frame: the
+    crop's label map (at the crop's scale) holds person pixels near all four box edges."""
+    root, _ = tiny_twin
+    caps = sorted((root / "captures").iterdir())
+    pairs = [(d, root / "truth" / d.name) for d in caps[:1]]
+    splits = {s: "train" for s in prun._subjects(caps).values()}
+    cfg = bm.BodyNetConfig(crop_hw=(96, 72))
+    s = bd.room_samples(pairs, splits, ("train",), cfg, det.DetectorConfig(), stride=4, seed=0, jitter=False)
+    assert len(s.crops)
+    for region, box, seg in zip(s.crop_regions, s.crop_person_box, s.seg):
+        ys, xs = np.nonzero(seg > 0)
+        # seg cells (stride 2 of the crop) → image px of their centres
+        centres = bm.crop_to_image(region, cfg.crop_hw, np.stack([2 * xs + 0.5, 2 * ys + 0.5], -1))
+        cell = 2 * (region[2] - region[0]) / cfg.crop_hw[1]  # one seg cell, image px
+        lo, hi = centres.min(0), centres.max(0)
+        np.testing.assert_allclose(lo, box[:2], atol=cell)
+        np.testing.assert_allclose(hi, box[2:], atol=cell)
+
+
+def test_half_body_training_crops_leave_the_legs_out(tiny_twin, monkeypatch):
+    """With every training crop a half-body one, the ankles fall outside most crops and the
+    wrists stay inside; with none, the ankles are inside as often as the wrists."""
+    root, _ = tiny_twin
+    caps = sorted((root / "captures").iterdir())
+    pairs = [(d, root / "truth" / d.name) for d in caps[:1]]
+    splits = {s: "train" for s in prun._subjects(caps).values()}
+    cfg = bm.BodyNetConfig(crop_hw=(96, 72))
+    inside = {}
+    for share in (0.0, 1.0):
+        monkeypatch.setattr(bd, "UPPER_BODY_SHARE", share)
+        s = bd.room_samples(pairs, splits, ("train",), cfg, det.DetectorConfig(), stride=4, seed=0, jitter=True)
+        seen = np.isfinite(s.keypoints).all(-1)
+        inside[share] = (seen[:, [15, 16]].mean(), seen[:, [9, 10]].mean())
+    assert inside[0.0][0] > 0.8 and inside[1.0][0] < 0.5
+    assert inside[1.0][1] > 0.8
+
+
 def test_pretrain_writes_weights_cards_and_curves_resumes_and_the_weights_run(tiny_twin, tmp_path, monkeypatch):
     root, _ = tiny_twin
     cfg = PretrainSettings(
@@ -90,6 +139,7 @@ def test_pretrain_writes_weights_cards_and_curves_resumes_and_the_weights_run(ti
     assert "| body |" in (out / "README.md").read_text()
     assert (curves / "body" / "plots" / "metrics" / "loss.tsv").is_file()
     # a rerun with the same settings and corpus trains nothing: every model comes from work/
+    real_detector = prun.train_detector
     monkeypatch.setattr(prun, "train_body", lambda *a, **k: pytest.fail("body retrained"))
     monkeypatch.setattr(prun, "train_detector", lambda *a, **k: pytest.fail("detector retrained"))
     monkeypatch.setattr(prun.hr, "train_hand_regressor", lambda *a, **k: pytest.fail("regressor retrained"))
@@ -98,6 +148,13 @@ def test_pretrain_writes_weights_cards_and_curves_resumes_and_the_weights_run(ti
     )
     assert again == pytest.approx(res)
     assert (tmp_path / "c2" / "body" / "plots" / "metrics" / "loss.tsv").is_file()
+    # a new person detector input retrains the person detector alone: the body learns from the
+    # person crops, not from the detector's input
+    trained = []
+    monkeypatch.setattr(prun, "train_detector", lambda *a, **k: trained.append(a[2]) or real_detector(*a, **k))
+    wider = replace(cfg, person_detector=replace(cfg.person_detector, input_hw=(60, 80)))
+    pretrain(root / "captures", root / "truth", tmp_path / "w3", tmp_path / "c3", tmp_path / "m3.json", work, wider)
+    assert [c.input_hw for c in trained] == [(60, 80)]
     for file in backends.CHECKPOINTS.values():
         assert prun.sha256_of(tmp_path / "w2" / file) == prun.sha256_of(out / file)
     # a fresh clone: an empty work/ takes each shipped checkpoint trained with these settings on
