@@ -85,6 +85,7 @@ pretrain:  # the perception models' own corpus and training: `make pretrain`, no
   hand_detector_steps: 2000
   hand_detector_widths: [8, 16, 24, 32]  # the chest hand detector: encoder channels at strides 2, 4, 8, 16 (bench/hand_detector_variants.py)
   hand_detector_input: 192  # square px of the 384² chest frame
+  person_detector_input: [180, 240]  # h, w px each room frame is resized to (90x120 lost limbs: bench/body_boxes.py)
   hand_regressor_steps: 3000
   batch: 16
   lr: 0.01
