@@ -158,21 +158,22 @@ reach_net:
   dropout: 0.1
 train:
   # demo scale: the full model, its four ablations, cross-room and the baselines all train within
-  # the experiments' CPU budget (paper: 8 sequences, 60k steps per stage: profiles/paper.yaml)
+  # the experiments' CPU budget (paper: 8 sequences, 60k steps per stage: profiles/paper.yaml);
+  # 150 + 150 steps left the world orientation at chance (docs/findings.md)
   sequences: 4
   frames: 4
   lr: 0.0003
   weight_decay: 0.01
   grad_clip: 1.0
-  val_every: 75
-  ckpt_every: 75
+  val_every: 250
+  ckpt_every: 250
   threads: 2
   s1:
-    steps: 150
+    steps: 1000
     cameras: 4
     lr: null  # train.lr
   s2:
-    steps: 150
+    steps: 500
     cameras: 2
     lr: 0.0001
   loss:

@@ -31,8 +31,8 @@ import torch
 
 from reach.body.coco import WRIST
 from reach.io.capture import find_captures, load_capture
-from reach.io.shards import iter_shard_arrays
 from reach.io.video import read_frames
+from reach.params import load_params
 from reach.perception import body_data as bd
 from reach.perception import body_model as bm
 from reach.perception import detector as det
@@ -40,19 +40,9 @@ from reach.perception.backends import box_from_keypoints
 from reach.perception.background import room_backgrounds
 from reach.perception.run import load_models
 from reach.split import assign_splits
-from reach.synth.truth import interp_at
 
 RULES = ("truth", "detector", "keypoints", "segmentation")
 SCORE_MIN = 0.3  # body2d.person_score_min
-
-
-def _labels(truth_dir: Path, stride: int) -> dict:
-    out = {}
-    for chunk in iter_shard_arrays(truth_dir / "labels" / "room"):
-        for c, f, lab in zip(chunk["camera"], chunk["frame"], chunk["label"]):
-            if int(f) % stride == 0:
-                out[(str(c), int(f))] = lab
-    return out
 
 
 def segmentation_box(seg: np.ndarray, regions: np.ndarray, crop_hw: tuple[int, int]) -> np.ndarray:
@@ -80,25 +70,13 @@ def take_errors(models: dict, cap_dir: Path, truth_dir: Path, background: dict, 
     """One take's per-rule ``keypoint`` errors ``(n, 17)`` and ``iou (n,)``, and ``scale (n,)``."""
     detector, body = models["person_detector"][0], models["body"][0]
     cap = load_capture(cap_dir)
-    hands, frames = bd._truth_frames(truth_dir)
-    labels = _labels(truth_dir, stride)
+    labels = bd.room_labels(truth_dir, stride)
     out: dict = {r: {"err": [], "iou": []} for r in RULES}
     out["scale"] = []
-    for cam_id in cap.room_camera_ids:
-        cam = cap.room_camera(cam_id)
-        sel = np.flatnonzero(frames["camera"] == cam_id)
-        sel = sel[frames["frame"][sel] % stride == 0]
-        idx = frames["frame"][sel].astype(int)
-        joints = interp_at(hands["time"], hands["body_joints"], frames["time"][sel])
-        uv = cam.project(joints.reshape(-1, 3)).reshape(len(sel), -1, 2)
-        joint_box = np.array([bd.person_box_from_joints(u, cam.width, cam.height) for u in uv])
-        true = np.array(
-            [
-                bd.visible_person_box(labels[(cam_id, int(f))]) if np.isfinite(j).all() else np.full(4, np.nan)
-                for j, f in zip(joint_box, idx)
-            ]
-        )
-        images = read_frames(cap.room_videos[cam_id], idx)
+    for cam_id, cam, truth in bd.camera_truths(cap, truth_dir, stride):
+        uv, joint_box = truth.uv, truth.joint_box
+        true = np.array([bd.true_person_box(labels[(cam_id, int(f))], j) for j, f in zip(joint_box, truth.frames)])
+        images = read_frames(cap.room_videos[cam_id], truth.frames)
         box, score = det.detect(detector, images, background[(cap.take.take_id, cam_id)])
         keep = np.isfinite(true).all(1) & (score[:, 0] >= SCORE_MIN)
         if not keep.any():
@@ -143,14 +121,15 @@ def main() -> None:
     ap.add_argument("--truth", type=Path, default=Path("pipeline/truth"))
     ap.add_argument("--weights", type=Path, default=Path("models/perception"))
     ap.add_argument("--splits", default="val,test")
-    ap.add_argument("--n-val", type=int, default=3)
-    ap.add_argument("--n-test", type=int, default=3)
+    ap.add_argument("--params", type=Path, default=Path("params.yaml"), help="the split is params.yaml's")
     ap.add_argument("--stride", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("bench/results/body_boxes.json"))
     args = ap.parse_args()
     dirs = find_captures(args.captures)
     subjects = {d.name: load_capture(d).subject.subject_id for d in dirs}
-    splits = assign_splits(list(subjects.values()), args.n_val, args.n_test, method="last", seed=0)
+    cfg = load_params(args.params)
+    s = cfg.split
+    splits = assign_splits(list(subjects.values()), s.n_val, s.n_test, method=s.method, seed=cfg.base.seed)
     wanted = set(args.splits.split(","))
     pairs = [(d, args.truth / d.name) for d in dirs if splits[subjects[d.name]] in wanted]
     models = load_models(args.weights)

@@ -413,8 +413,8 @@ class LossParams:
 class TrainParams:
     """``reach train --stage 1|2`` (:mod:`reach.training`): ``sequences`` temporal batches of
     ``frames`` frames per step (paper: 8 × 4), AdamW ``lr`` / ``weight_decay`` (paper: 2e-5 /
-    1e-4 for both stages; the demo trains 0.25 % of the paper's steps with half its batch on six
-    takes, so it uses a larger rate, 3e-4 then 1e-4 in stage 2, stronger weight decay and dropout
+    1e-4 for both stages; the default params train under 2 % of the paper's steps with half its
+    batch, so they use a larger rate, 3e-4 then 1e-4 in stage 2, stronger weight decay and dropout
     against overfitting), gradient clipping, validation and checkpoint intervals; ``s1`` / ``s2``
     the two stages (paper: N = 4, then 2; a stage's ``lr`` overrides ``lr``)."""
 

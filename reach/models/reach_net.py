@@ -337,14 +337,25 @@ def multiview_unification(
 INPUT_KEYS = ("body_roi", "body_kp", "hand_feat", "ray", "cam_R", "crop_angle", "view_ok")
 
 
+DEPTH_PULL = 3e-3
+"""Weight of a view's own wrist depth against its ray in :func:`world_wrists` (relative to the
+ray's lateral term): it makes the solve well-posed for any set of views without a special case
+(one view gives its own estimate, near-parallel rays their weighted depth), and is small enough
+to leave crossing rays where least squares puts them (on the validation split against its
+labels, median 49 mm at 3e-3, 50 mm at 1e-6, 53 mm at 1e-2, 66 mm at 2e-2)."""
+
+
 def world_wrists(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> torch.Tensor:
     """``(B, T, 2, 3)`` world wrist positions from the views' translations ``T_n``.
 
     Each view's ``T_n`` is a direction from its camera centre (what the image shows well) and a
-    depth along it (what one view shows poorly). Where two or more views see the person the
-    wrist is the point closest to their directions (weighted least squares over the rays
-    ``c_n + λ R_nᵀ T_n``, weights σ(c_n)); with one view it is that view's ``R_nᵀ (T_n − t_n)``;
-    NaN where no view sees the person (a position needs an observation; θ, β, O carry over).
+    depth along it (what one view shows poorly): its world estimate is ``X_n = R_nᵀ (T_n − t_n)``
+    on the ray ``c_n + λ d_n``. The wrist minimises ``Σ_n w_n (‖(I − d_n d_nᵀ)(p − c_n)‖² + ε ‖p −
+    X_n‖²)`` with ``w_n = σ(c_n)`` and ``ε`` = :data:`DEPTH_PULL`, i.e. it solves
+    ``Σ w_n (I − d_n d_nᵀ + εI) p = Σ w_n (I − d_n d_nᵀ + εI) X_n``: where the views' rays cross,
+    their crossing (least squares); along near-parallel rays, their weighted depth; with one
+    view, ``X_n``. NaN where no view sees the person (a position needs an observation; θ, β, O
+    carry over).
     """
     R, t = batch["cam_R"], batch["cam_t"]
     ok = batch["view_ok"].bool()
@@ -355,12 +366,8 @@ def world_wrists(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -
     d = d / d.norm(dim=-1, keepdim=True).clamp_min(1e-9)
     w = (torch.sigmoid(out["conf_logit"]) + 1e-3) * ok[..., None]  # (B, T, N, 2)
     eye = torch.eye(3, dtype=X.dtype, device=X.device)
-    A = (eye - d[..., :, None] * d[..., None, :]) * w[..., None, None]  # (B, T, N, 2, 3, 3)
-    lhs, rhs = A.sum(2), (A @ centre.expand_as(X)[..., None]).sum(2)[..., 0]
-    n_views = ok.sum(2)[..., None].expand(-1, -1, 2)  # (B, T, 2)
-    well_posed = (n_views >= 2) & (torch.linalg.det(lhs).abs() > 1e-9 * w.sum(2) ** 3)
-    safe = torch.where(well_posed[..., None, None], lhs, eye.expand_as(lhs))
-    tri = torch.linalg.solve(safe, torch.where(well_posed[..., None], rhs, torch.zeros_like(rhs)))
-    single = (X * w[..., None]).sum(2) / w.sum(2).clamp_min(1e-12)[..., None]
-    pos = torch.where(well_posed[..., None], tri, single)
-    return torch.where((n_views >= 1)[..., None], pos, torch.full_like(pos, float("nan")))
+    A = (eye * (1 + DEPTH_PULL) - d[..., :, None] * d[..., None, :]) * w[..., None, None]  # (B, T, N, 2, 3, 3)
+    seen = (ok.sum(2) >= 1)[..., None].expand(-1, -1, 2)  # (B, T, 2)
+    lhs = torch.where(seen[..., None, None], A.sum(2), eye.expand(*seen.shape, 3, 3))
+    pos = torch.linalg.solve(lhs, (A @ X[..., None]).sum(2)[..., 0])
+    return torch.where(seen[..., None], pos, torch.full_like(pos, float("nan")))

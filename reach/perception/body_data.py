@@ -19,14 +19,15 @@ hand datasets): the twin's truth of the allowed subjects only, never of the test
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from reach.io.capture import load_capture
+from reach.geometry.cameras import PinholeCamera
+from reach.io.capture import Capture, load_capture
 from reach.io.shards import iter_shard_arrays, read_arrays
 from reach.io.video import read_frames
 from reach.perception import body_model as bm
@@ -72,10 +73,6 @@ class ChestSamples:
     subject: np.ndarray
 
 
-def _truth_frames(truth_dir: Path) -> tuple[dict, dict]:
-    return read_arrays(truth_dir / "hands", columns=["time", "body_joints"]), read_arrays(truth_dir / "frames")
-
-
 def person_box_from_joints(uv: np.ndarray, width: int, height: int) -> np.ndarray:
     """Person box ``(4,)`` from projected joints ``(K, 2)`` (NaN rows ignored); NaN if fewer than
     half the joints fall inside the image."""
@@ -86,6 +83,51 @@ def person_box_from_joints(uv: np.ndarray, width: int, height: int) -> np.ndarra
     lo, hi = uv[ok].min(0), uv[ok].max(0)
     g = BOX_GROWTH * (hi - lo).max()
     return np.array([max(lo[0] - g, 0), max(lo[1] - g, 0), min(hi[0] + g, width - 1), min(hi[1] + g, height - 1)])
+
+
+@dataclass
+class CameraTruth:
+    """The twin's truth of one room camera at a frame stride: ``frames (n,)`` its video frame
+    indices, ``uv (n, J, 2)`` the person's body joints projected into them (image px) and
+    ``joint_box (n, 4)`` their box (:func:`person_box_from_joints`; NaN where the person is out
+    of view: fewer than half the joints inside the image)."""
+
+    frames: np.ndarray
+    uv: np.ndarray
+    joint_box: np.ndarray
+
+
+def camera_truths(cap: Capture, truth_dir: Path, stride: int) -> Iterator[tuple[str, PinholeCamera, CameraTruth]]:
+    """``(camera id, camera, truth)`` for each room camera of the capture ``cap`` (of
+    :func:`reach.io.capture.load_capture`), from the take's truth directory ``truth_dir``, at
+    every ``stride``-th video frame."""
+    hands = read_arrays(truth_dir / "hands", columns=["time", "body_joints"])
+    frames = read_arrays(truth_dir / "frames")
+    for cam_id in cap.room_camera_ids:
+        cam = cap.room_camera(cam_id)
+        sel = np.flatnonzero(frames["camera"] == cam_id)
+        sel = sel[frames["frame"][sel] % stride == 0]
+        joints = interp_at(hands["time"], hands["body_joints"], frames["time"][sel])  # (n, J, 3)
+        uv = cam.project(joints.reshape(-1, 3)).reshape(len(sel), -1, 2)
+        joint_box = np.array([person_box_from_joints(u, cam.width, cam.height) for u in uv]).reshape(-1, 4)
+        yield cam_id, cam, CameraTruth(frames["frame"][sel].astype(int), uv, joint_box)
+
+
+def room_labels(truth_dir: Path, stride: int) -> dict[tuple[str, int], np.ndarray]:
+    """The take's room label maps ``{(camera id, frame): (H, W) uint8}`` at every ``stride``-th frame."""
+    out = {}
+    for chunk in iter_shard_arrays(truth_dir / "labels" / "room"):
+        for c, f, lab in zip(chunk["camera"], chunk["frame"], chunk["label"]):
+            if int(f) % stride == 0:
+                out[(str(c), int(f))] = lab
+    return out
+
+
+def true_person_box(label: np.ndarray, joint_box: np.ndarray) -> np.ndarray:
+    """The person box ``(4,)`` the detector learns and the body model's crops are cut around: the
+    :func:`visible_person_box` of the label map where the person is in view (``joint_box (4,)``
+    finite, :class:`CameraTruth`), else NaN."""
+    return visible_person_box(label) if np.isfinite(joint_box).all() else np.full(4, np.nan)
 
 
 def visible_person_box(label: np.ndarray) -> np.ndarray:
@@ -161,26 +203,15 @@ def room_samples(
         cap = load_capture(cap_dir)
         subject = cap.subject.subject_id
         require_split(splits, subject, allowed, f"perception samples ({cap_dir.name})")
-        hands, frames = _truth_frames(truth_dir)
-        labels = {}
-        for chunk in iter_shard_arrays(truth_dir / "labels" / "room"):
-            for c, f, lab in zip(chunk["camera"], chunk["frame"], chunk["label"]):
-                if int(f) % stride == 0:
-                    labels[(str(c), int(f))] = lab
-        for cam_id in cap.room_camera_ids:
-            cam = cap.room_camera(cam_id)
-            sel = np.flatnonzero(frames["camera"] == cam_id)
-            sel = sel[frames["frame"][sel] % stride == 0]
-            idx = frames["frame"][sel].astype(int)
-            images = read_frames(cap.room_videos[cam_id], idx)
-            joints = interp_at(hands["time"], hands["body_joints"], frames["time"][sel])  # (n, K, 3)
-            uv = cam.project(joints.reshape(-1, 3)).reshape(len(sel), -1, 2)
+        labels = room_labels(truth_dir, stride)
+        for cam_id, cam, truth in camera_truths(cap, truth_dir, stride):
+            images = read_frames(cap.room_videos[cam_id], truth.frames)
+            uv = truth.uv
             bg = backgrounds[(cap.take.take_id, cam_id)] if det_cfg.background else None
             small, _ = det.prepare(det_cfg, images, bg)
-            for k, (image, f) in enumerate(zip(images, idx)):
+            for k, (image, f) in enumerate(zip(images, truth.frames)):
                 label = labels[(cam_id, int(f))]
-                in_view = np.isfinite(person_box_from_joints(uv[k], cam.width, cam.height)).all()
-                box = visible_person_box(label) if in_view else np.full(4, np.nan)
+                box = true_person_box(label, truth.joint_box[k])
                 cols["frames"].append(small[k])
                 cols["person_box"].append(box)
                 cols["subject"].append(subject)

@@ -251,26 +251,18 @@ def pipeline_body_metrics(body, pairs: list[tuple[Path, Path]], backgrounds, str
     found frames). :func:`reach.perception.training.body_metrics` scores the body model alone, on
     crops of the true person box; this scores what the triangulation and the tokens get."""
     from reach.io.video import read_frames
-    from reach.synth.truth import interp_at
 
     found, correct, err, wrist = [], [], [], []
     for cap_dir, truth_dir in pairs:
         cap = load_capture(cap_dir)
-        hands, frames = bd._truth_frames(truth_dir)
-        for cam_id in cap.room_camera_ids:
-            cam = cap.room_camera(cam_id)
-            sel = np.flatnonzero(frames["camera"] == cam_id)
-            sel = sel[frames["frame"][sel] % stride == 0]
-            joints = interp_at(hands["time"], hands["body_joints"], frames["time"][sel])
-            uv = cam.project(joints.reshape(-1, 3)).reshape(len(sel), -1, 2)
-            box = np.array([bd.person_box_from_joints(u, cam.width, cam.height) for u in uv])
-            view = np.isfinite(box).all(1)
+        for cam_id, cam, truth in bd.camera_truths(cap, truth_dir, stride):
+            view = np.isfinite(truth.joint_box).all(1)
             if not view.any():
                 continue
-            images = read_frames(cap.room_videos[cam_id], frames["frame"][sel][view].astype(int))
+            images = read_frames(cap.room_videos[cam_id], truth.frames[view])
             bg = backgrounds[(cap.take.take_id, cam_id)] if body.needs_background else None
             kp = body(images, background=bg).keypoints[..., :2]
-            true, box = uv[view, : bm.N_KEYPOINTS], box[view]
+            true, box = truth.uv[view, : bm.N_KEYPOINTS], truth.joint_box[view]
             inside = ((true >= 0) & (true < [cam.width, cam.height])).all(-1)
             e = np.linalg.norm(kp - true, axis=-1)
             side = (box[:, 2:] - box[:, :2]).max(1, keepdims=True)

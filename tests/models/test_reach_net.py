@@ -186,20 +186,53 @@ def test_config_rejects_bad_values():
         ReachNetConfig(layers=0)
 
 
-def test_world_wrists_triangulate_the_view_directions():
-    """Right directions with wrong depths: two or more views recover the wrist exactly; one view
-    keeps its own (wrong) depth; no view gives NaN."""
-    from reach.models.reach_net import world_wrists
+def _naive_world_wrist(X: np.ndarray, centre: np.ndarray, w: np.ndarray, eps: float) -> np.ndarray:
+    """The world wrist of one hand and frame as the stacked least-squares problem: for each view
+    ``n`` the rows ``√w_n (I − d_n d_nᵀ)(p − c_n) = 0`` and ``√(w_n ε) (p − X_n) = 0``."""
+    rows, rhs = [], []
+    for x, c, wn in zip(X, centre, w):
+        d = (x - c) / np.linalg.norm(x - c)
+        P = np.eye(3) - np.outer(d, d)
+        rows += [np.sqrt(wn) * P, np.sqrt(wn * eps) * np.eye(3)]
+        rhs += [np.sqrt(wn) * P @ c, np.sqrt(wn * eps) * x]
+    return np.linalg.lstsq(np.concatenate(rows), np.concatenate(rhs), rcond=None)[0]
+
+
+def test_world_wrists_solve_the_rays_with_a_weak_depth_pull():
+    """Against the stacked least-squares problem solved per frame and hand; right directions with
+    depths 20–30 % wrong land within 2 cm of the wrist from three views; one view gives its own
+    estimate; near-parallel rays give a point between the views' estimates, not metres away; no
+    view gives NaN."""
+    from reach.models.reach_net import DEPTH_PULL, world_wrists
 
     t = dense_take(take_rows("w", n_frames=5, n_cams=3, all_views_ok=True), "w")
     b = take_batch(t, np.arange(5), np.arange(3))
     wrist = b["label_joints"][..., 0, :]
     T = torch.einsum("btnij,bthj->btnhi", b["cam_R"], wrist) + b["cam_t"][:, :, :, None]
-    depth = torch.tensor([1.3, 0.8, 1.1])[None, None, :, None, None]
-    out = {"T_view": T * depth, "conf_logit": torch.randn(1, 5, 3, 2)}
-    assert torch.allclose(world_wrists(out, b), wrist, atol=1e-5)
+    depth = torch.tensor([1.3, 0.8, 1.2])[None, None, :, None, None]
+    g = torch.Generator().manual_seed(0)
+    out = {"T_view": T * depth + 0.05 * torch.randn(T.shape, generator=g), "conf_logit": torch.randn(1, 5, 3, 2)}
+    got = world_wrists(out, b)
+    R, tc = b["cam_R"][0].double().numpy(), b["cam_t"][0].double().numpy()
+    X = np.einsum("fnji,fnhj->fnhi", R, out["T_view"][0].double().numpy() - tc[:, :, None])
+    centre = -np.einsum("fnji,fnj->fni", R, tc)
+    w = torch.sigmoid(out["conf_logit"][0]).double().numpy() + 1e-3
+    for f in range(5):
+        for h in range(2):
+            ref = _naive_world_wrist(X[f, :, h], centre[f], w[f, :, h], DEPTH_PULL)
+            np.testing.assert_allclose(got[0, f, h].numpy(), ref, atol=1e-4)
+    out["T_view"] = T * depth
+    assert (world_wrists(out, b) - wrist).norm(dim=-1).max() < 0.02
+    # one view: its own estimate, wrong depth and all
     b["view_ok"][:, :, 1:] = False
-    centre = -torch.einsum("btji,btj->bti", b["cam_R"][:, :, 0], b["cam_t"][:, :, 0])[:, :, None]
-    assert torch.allclose(world_wrists(out, b), centre + 1.3 * (wrist - centre), atol=1e-5)
+    c0 = torch.as_tensor(centre[:, 0], dtype=torch.float32)[None, :, None]
+    assert torch.allclose(world_wrists(out, b), c0 + 1.3 * (wrist - c0), atol=1e-4)
+    # two views along (almost) the same ray: between their estimates
+    b["view_ok"][:, :, 1] = True
+    b["cam_R"][:, :, 1], b["cam_t"][:, :, 1] = b["cam_R"][:, :, 0], b["cam_t"][:, :, 0] + 1e-4
+    T1 = torch.einsum("btij,bthj->bthi", b["cam_R"][:, :, 1], wrist) + b["cam_t"][:, :, 1, None]
+    out["T_view"][:, :, 1] = 0.8 * T1
+    dist = ((world_wrists(out, b) - c0).norm(dim=-1) / (wrist - c0).norm(dim=-1))[0]
+    assert ((dist > 0.79) & (dist < 1.31)).all(), dist
     b["view_ok"][:, 2] = False
     assert torch.isnan(world_wrists(out, b)[0, 2]).all() and torch.isfinite(world_wrists(out, b)[0, 1]).all()
