@@ -877,6 +877,18 @@ stages:
         cache: false
     - reports/tables/baselines.csv:
         cache: false
+    - reports/tables/placement.md:
+        cache: false
+    - reports/tables/placement.tex:
+        cache: false
+    - reports/tables/placement.csv:
+        cache: false
+    - reports/tables/per_take.md:
+        cache: false
+    - reports/tables/per_take.tex:
+        cache: false
+    - reports/tables/per_take.csv:
+        cache: false
     - reports/tables/distance.md:
         cache: false
     - reports/tables/distance.tex:

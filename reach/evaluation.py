@@ -33,7 +33,7 @@ the distance breakdown's rows), and
 view set, the truth, which cameras and video frames) for the report's figures. The summary (flat keys,
 identical for every model) goes to ``reports/metrics/<model>.json``: each metric's mean over
 samples (where it is defined: ``wrist_share`` says for how many samples the model placed the
-wrist at all), ``<metric>_std``, ``<metric>_<bin>`` and counts.
+wrist at all), ``<metric>_std``, ``<metric>_median``, ``<metric>_<bin>`` and counts.
 """
 
 from __future__ import annotations
@@ -259,7 +259,7 @@ def summarize(
     }
     for m in METRICS:
         v = frames[m].to_numpy(float)
-        out[m], out[f"{m}_std"] = stat(v, np.mean), stat(v, np.std)
+        out[m], out[f"{m}_std"], out[f"{m}_median"] = stat(v, np.mean), stat(v, np.std), stat(v, np.median)
     binned = frames if per_camera is None else per_camera
     for name, _, _ in DISTANCE_BINS:
         sel = (binned["bin"] == name).to_numpy()

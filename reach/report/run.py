@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 
 TABLE_FORMATS = ("md", "tex", "csv")
 FIGURES = ("qualitative", "trajectory", "curves")
-METRIC_COLUMNS = ("pa_mpjpe_mm", "joint_angle_deg")
+METRIC_COLUMNS = ("pa_mpjpe_mm", "joint_angle_deg", "mpjpe_mm")
 PER_FRAME_COLUMNS = ("take", "hand", "room")
 #: Runs shown first in the curves figure, in this order (then any other run found, by name).
 CURVE_RUNS = ("s1", "s2") + tuple(n for n, _, _ in T.BASELINES if n != "mean_pose")
@@ -442,6 +442,14 @@ def _sentences(
             f"{_f(m('mean_pose', 'pa_mpjpe_mm'), ' mm')} / {_f(m('mean_pose', 'joint_angle_deg'), '°')}."
         )
     }
+    out["placement"] = (
+        f"With its world orientation REACH-Net's hands are {_f(m(full, 'mpjpe_mm'), ' mm')} MPJPE from the truth "
+        f"(mean pose {_f(m('mean_pose', 'mpjpe_mm'), ' mm')}, Welch one-tailed p = "
+        f"{T.fmt_p(T.welch_p(per_clip, 'mean_pose', 'mpjpe_mm'))}), its orientation "
+        f"{_f(m(full, 'global_orient_deg'), '°')} off ({_f(m('mean_pose', 'global_orient_deg'), '°')}), its wrist "
+        f"{_f(m(full, 'wrist_mm_median'), ' mm')} (median; the mean pose placed at the annotation's hand keypoints: "
+        f"{_f(m('mean_pose', 'wrist_mm_median'), ' mm')})."
+    )
     bins = ", ".join(
         f"{lab.split(' ')[0]} {_f(m(full, f'pa_mpjpe_mm_{b}'), ' mm')} "
         f"(n = {T.MISSING if m(full, f'n_{b}') is None else int(m(full, f'n_{b}'))})"
@@ -478,6 +486,7 @@ def _sentences(
 
 _TABLE_TITLES = {
     "baselines": "Comparison with the baselines",
+    "placement": "Hands in the world",
     "per_take": "Per test take",
     "distance": "Accuracy by distance",
     "ablations": "Ablations",

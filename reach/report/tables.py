@@ -377,6 +377,40 @@ def baselines_table(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str
     )
 
 
+def placement_table(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str, Any]) -> Table:
+    """What the paper's two metrics align away, for the same models: MPJPE of the root-relative
+    joints posed with each model's world orientation (mm), the world orientation error (deg, mean)
+    and the world wrist's error (mm, median: one view's wrong depth puts a wrist metres away), with
+    the Welch p of REACH-Net's per-clip MPJPE being lower. The mean pose's wrist is the
+    annotation's hand keypoint (:func:`reach.prediction.predict_mean_pose`)."""
+    cols = (
+        Column("method", "Method", "text"),
+        Column("mpjpe", "MPJPE (mm)", best=True),
+        Column("orient", "Orientation (deg)", best=True),
+        Column("wrist", "Wrist, median (mm)", best=True),
+        Column("p_mpjpe", "p (MPJPE)", "p"),
+    )
+
+    def row(name: str, m: Mapping | None) -> dict:
+        return {
+            "mpjpe": metric(m, "mpjpe_mm"),
+            "orient": metric(m, "global_orient_deg"),
+            "wrist": metric(m, "wrist_mm_median"),
+            "p_mpjpe": NA if name == FULL_MODEL else welch_p(per_clip, name, "mpjpe_mm"),
+        }
+
+    rows, rules = _method_rows(metrics, row)
+    return Table(
+        "placement",
+        "Hands in the world on the test split: MPJPE with each model's world orientation, the "
+        "orientation error and the wrist's median error (p: Welch's one-tailed t-test of "
+        "REACH-Net's per-clip MPJPE being lower).",
+        cols,
+        rows,
+        rules,
+    )
+
+
 def distance_table(metrics: Mapping[str, Mapping | None]) -> Table:
     """Table 3: PA-MPJPE (mm) per distance bin (from the hand to the camera the model sees it
     from, each camera of a take in turn, :mod:`reach.evaluation`: Near < 4 m, Medium 4–8 m,
@@ -681,6 +715,7 @@ def all_tables(
     activities = None if captures is None else captures.get("activities")
     return [
         baselines_table(metrics, per_clip),
+        placement_table(metrics, per_clip),
         per_take_table(per_frame or {}, activities),
         distance_table(metrics),
         ablations_table(metrics, per_clip),
@@ -711,6 +746,7 @@ __all__ = [
     "metric",
     "welch_p",
     "baselines_table",
+    "placement_table",
     "distance_table",
     "ablations_table",
     "per_take_table",

@@ -122,6 +122,7 @@ def tree(tmp_path_factory):
         for m in METRICS:
             d[m] = float(clip[m].mean())
             d[f"{m}_std"] = float(clip[m].std())
+            d[f"{m}_median"] = float(clip[m].median())
         for b, v in (("near", None), ("medium", pa + 0.1 * k), ("distant", pa + 1.0)):
             for m in ("pa_mpjpe_mm", "joint_angle_deg"):
                 d[f"{m}_{b}"] = v
@@ -291,6 +292,30 @@ def test_baselines_numbers_bold_and_p_values(tree, report):
             assert md_row(md, label)[3 if m == "pa_mpjpe_mm" else 4] == T.fmt_p(ref)
     assert float(rows["REACH-Net (ours)"]["PA-MPJPE (mm)"]) == pytest.approx(full["pa_mpjpe_mm"], rel=1e-9)
     assert rows["REACH-Net (ours)"]["p (PA)"] == ""  # the reference row has no p-value
+
+
+def test_placement_table_numbers_and_p_values(tree, report):
+    """MPJPE, orientation and the wrist's median from each model's metrics, REACH-Net's MPJPE
+    p-values equal to scipy's on the per-clip means, the missing mark for a model not evaluated,
+    and the README's sentence quoting REACH-Net's and the mean pose's numbers."""
+    root, clips, _, _ = tree
+    out, _ = report
+    md = out / "tables" / "placement.md"
+    rows = {r["Method"]: r for r in read_csv(out / "tables" / "placement.csv")}
+    for label, name in (("REACH-Net (ours)", "reach_net"), ("HaMeR", "hamer"), ("Mean pose (trivial)", "mean_pose")):
+        m = json.loads((root / "metrics" / f"{name}.json").read_text())
+        assert float(rows[label]["MPJPE (mm)"]) == pytest.approx(m["mpjpe_mm"], rel=1e-9)
+        assert float(rows[label]["Orientation (deg)"]) == pytest.approx(m["global_orient_deg"], rel=1e-9)
+        assert float(rows[label]["Wrist, median (mm)"]) == pytest.approx(m["wrist_mm_median"], rel=1e-9)
+        if name != "reach_net":
+            a, b = clips["reach_net"]["mpjpe_mm"], clips[name]["mpjpe_mm"]
+            ref = sps.ttest_ind(a, b, equal_var=False, alternative="less").pvalue
+            assert float(rows[label]["p (MPJPE)"]) == pytest.approx(ref, rel=1e-9)
+    assert rows["REACH-Net (ours)"]["p (MPJPE)"] == ""
+    assert md_row(md, "WiLoR")[1:] == [T.MISSING] * 4
+    full = json.loads((root / "metrics" / "reach_net.json").read_text())
+    readme = (out / "README.md").read_text()
+    assert "## Hands in the world" in readme and f"{full['mpjpe_mm']:.2f} mm MPJPE" in readme
 
 
 def test_missing_models_show_dash_and_are_listed(report):
@@ -515,6 +540,6 @@ def test_cli(tree, tmp_path):
     ]
     res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
-    assert "report: 21 table files" in res.output and (out / "tables" / "baselines.tex").is_file()
+    assert "report: 24 table files" in res.output and (out / "tables" / "baselines.tex").is_file()
     res = runner.invoke(app, args[:-4] + ["--take", "nope"])  # no predictions of that take: placeholders
     assert res.exit_code == 0 and "Qualitative results: not drawn" in (out / "README.md").read_text()
