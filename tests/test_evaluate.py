@@ -121,6 +121,10 @@ def test_summary_has_the_same_flat_keys_for_every_model(tmp_path):
     assert "model" not in saved and saved["n_samples"] == 8 and saved["n_clips"] == 2 and saved["wrist_share"] == 1.0
     for m in E.METRICS:
         assert saved[m] == pytest.approx(3.5) and saved[f"{m}_std"] == pytest.approx(np.std(np.arange(8)))
+        assert saved[f"{m}_median"] == pytest.approx(3.5)
+    skewed = df.assign(wrist_mm=[1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 4.0, 9000.0])  # one wrist metres away
+    summary = E.summarize(skewed, E.per_clip(skewed))
+    assert summary["wrist_mm_median"] == pytest.approx(2.5) and summary["wrist_mm"] == pytest.approx(9016 / 8)
     assert saved["pa_mpjpe_mm_near"] == pytest.approx(0.5) and saved["n_distant"] == 3
     assert saved["pa_mpjpe_mm_distant"] == pytest.approx(6.0)
     assert (tmp_path / "eval" / "per_clip.parquet").is_file() and s["model"] == "x"
