@@ -381,8 +381,9 @@ def placement_table(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str
     """What the paper's two metrics align away, for the same models: MPJPE of the root-relative
     joints posed with each model's world orientation (mm), the world orientation error (deg, mean)
     and the world wrist's error (mm, median: one view's wrong depth puts a wrist metres away), with
-    the Welch p of REACH-Net's per-clip MPJPE being lower. The mean pose's wrist is the
-    annotation's hand keypoint (:func:`reach.prediction.predict_mean_pose`)."""
+    the Welch p of REACH-Net's per-clip MPJPE being lower; the baselines' rows, then REACH-Net's
+    ablations'. The mean pose's wrist is the annotation's hand keypoint
+    (:func:`reach.prediction.predict_mean_pose`)."""
     cols = (
         Column("method", "Method", "text"),
         Column("mpjpe", "MPJPE (mm)", best=True),
@@ -400,14 +401,15 @@ def placement_table(metrics: Mapping[str, Mapping | None], per_clip: Mapping[str
         }
 
     rows, rules = _method_rows(metrics, row)
+    ablations = tuple({"method": label, **row(name, metrics.get(name))} for name, label in ABLATIONS)
     return Table(
         "placement",
         "Hands in the world on the test split: MPJPE with each model's world orientation, the "
-        "orientation error and the wrist's median error (p: Welch's one-tailed t-test of "
-        "REACH-Net's per-clip MPJPE being lower).",
+        "orientation error and the wrist's median error, for the baselines, REACH-Net and its "
+        "ablations (p: Welch's one-tailed t-test of REACH-Net's per-clip MPJPE being lower).",
         cols,
-        rows,
-        rules,
+        rows + ablations,
+        (*rules, len(rows)),
     )
 
 

@@ -313,6 +313,10 @@ def test_placement_table_numbers_and_p_values(tree, report):
             assert float(rows[label]["p (MPJPE)"]) == pytest.approx(ref, rel=1e-9)
     assert rows["REACH-Net (ours)"]["p (MPJPE)"] == ""
     assert md_row(md, "WiLoR")[1:] == [T.MISSING] * 4
+    no_body = json.loads((root / "metrics" / "no_body.json").read_text())
+    assert float(rows["w/o body pose"]["Orientation (deg)"]) == pytest.approx(no_body["global_orient_deg"], rel=1e-9)
+    assert md_row(md, "w/o multiview")[1:] == [T.MISSING] * 4
+    assert list(rows)[-len(T.ABLATIONS) :] == [label for _, label in T.ABLATIONS]
     full = json.loads((root / "metrics" / "reach_net.json").read_text())
     readme = (out / "README.md").read_text()
     assert "## Hands in the world" in readme and f"{full['mpjpe_mm']:.2f} mm MPJPE" in readme
