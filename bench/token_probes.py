@@ -43,8 +43,9 @@ ALPHAS = tuple(10.0**k for k in range(8))
 
 
 def view_inputs(take: TakeTokens, keys: tuple[str, ...], hand: int) -> np.ndarray:
-    """``(F, C, D)`` the per-view input of ``hand`` (the hand's own features; the body's for both)."""
-    parts = []
+    """``(F, C, D)`` the per-view input of ``hand`` (the hand's own features; the body's for both;
+    ``D = 0`` without ``keys``)."""
+    parts = [np.zeros((take.n_frames, len(take.cameras), 0))]
     for k in keys:
         v = take.views[k].double().numpy()
         v = v[:, :, hand] if k == "hand_feat" else v
@@ -106,11 +107,10 @@ def main() -> None:
         poses = {t.take: np.broadcast_to(mean["hand_pose"], (t.n_frames, 2, 45)).copy() for t in test}
         chosen, fit_deg = [], []
         for h in range(2):
+            X, Y = labelled_views(train, keys, h)
             if not keys:
-                _, Y = labelled_views(train, ("body_kp",), h)
                 fit_deg.append(float(np.degrees(np.abs(mean["hand_pose"][h] - Y)).mean()))
                 continue
-            X, Y = labelled_views(train, keys, h)
             Xv, Yv = labelled_views(val, keys, h)
             scored = [(float(np.degrees(np.abs(Ridge(X, Y, a)(Xv) - Yv)).mean()), a) for a in ALPHAS]
             _, alpha = min(scored)

@@ -241,8 +241,8 @@ def _score(
 
 
 def pipeline_body_metrics(body, pairs: list[tuple[Path, Path]], backgrounds, stride: int) -> dict[str, float | None]:
-    """The ``body`` backend as ``reach body2d`` runs it (person detector, body model, its refined
-    box) on every ``stride``-th frame of every room camera of the (capture, truth) take ``pairs``,
+    """The ``body`` backend as ``reach body2d`` runs it (person detector, then the body model on
+    its box) on every ``stride``-th frame of every room camera of the (capture, truth) take ``pairs``,
     against the projected true joints, for the frames with the person in view (half the body
     joints inside the image): the share of those frames with a person found (``found``), PCK@0.1
     over the COCO-17 keypoints inside the image (a keypoint is correct within 0.1 × the longer
